@@ -1,0 +1,280 @@
+//! The iceoryx2 side of the system: domains (one iceoryx2 prefix per run), the service names, and
+//! channels (a publish-subscribe service paired with an event service of the same name) with the
+//! same settings in every process, so that whoever opens a service first creates it right.
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::fmt::Debug;
+use std::time::Duration;
+
+use crate::MAX_ROBOTS;
+use crate::messages::agent_to_plant::WheelCommand;
+use crate::messages::launch_to_plant::Tick;
+use crate::messages::plant_to_agent::Sensing;
+use crate::messages::plant_to_launch::Frame;
+
+/// The iceoryx2 service type of the whole system: shared memory between processes.
+pub type Ipc = ipc::Service;
+
+/// The domain that runs use unless told otherwise.
+pub const DEFAULT_DOMAIN: &str = "formation";
+
+/// Service names; the domain is in the prefix, not in the name.
+pub mod names {
+    /// Blackboard with the run's [`RunConfig`](crate::messages::launch_to_all::RunConfig) (key 0).
+    pub const CONFIG: &str = "formation/config";
+    /// launch → plant ticks.
+    pub const TICK: &str = "formation/tick";
+    /// agents → plant wheel commands.
+    pub const COMMAND: &str = "formation/command";
+    /// plant → launch frames.
+    pub const FRAME: &str = "formation/frame";
+    /// plant → agent `id` sensing samples.
+    pub fn sensing(id: u32) -> String {
+        format!("formation/sensing/{id}")
+    }
+}
+
+/// The blackboard key under which the run's configuration is stored.
+pub const CONFIG_KEY: u32 = 0;
+
+/// What went wrong talking to iceoryx2.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IpcError {
+    /// The domain name is not usable as an iceoryx2 prefix.
+    #[error(
+        "domain `{domain}` is not valid: use 1 to 32 of the characters A-Z a-z 0-9 _ -"
+    )]
+    InvalidDomain { domain: String },
+    /// An iceoryx2 call failed; `what` says which.
+    #[error("{what}: {detail}")]
+    Iceoryx { what: String, detail: String },
+}
+
+pub(crate) fn iox<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+    let what = what.into();
+    move |e| IpcError::Iceoryx { what, detail: format!("{e:?}") }
+}
+
+/// Checks a domain name: 1 to 32 characters of `[A-Za-z0-9_-]`.
+pub fn check_domain(domain: &str) -> Result<(), IpcError> {
+    let ok = !domain.is_empty()
+        && domain.len() <= 32
+        && domain.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if ok { Ok(()) } else { Err(IpcError::InvalidDomain { domain: domain.into() }) }
+}
+
+/// The iceoryx2 file prefix of a domain. It ends in '.', a character no domain contains, so that
+/// the files of domain `a` are never mistaken for those of domain `a_b`.
+pub fn prefix(domain: &str) -> String {
+    format!("iox2_{domain}.")
+}
+
+/// The iceoryx2 configuration of a domain: the default one with the domain's prefix.
+pub fn config(domain: &str) -> Result<Config, IpcError> {
+    check_domain(domain)?;
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(prefix(domain).as_bytes()).map_err(iox("iceoryx2 prefix"))?;
+    Ok(cfg)
+}
+
+/// A node of this process in `domain`, named `name` (for example `agent-2`).
+pub fn node(domain: &str, name: &str) -> Result<Node<Ipc>, IpcError> {
+    let cfg = config(domain)?;
+    let node_name: NodeName = name.try_into().map_err(iox(format!("node name `{name}`")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&cfg)
+        .create::<Ipc>()
+        .map_err(iox(format!("create node `{name}` in domain `{domain}`")))
+}
+
+fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    name.try_into().map_err(iox(format!("service name `{name}`")))
+}
+
+/// Sizes of a channel.
+#[derive(Debug, Clone, Copy)]
+struct Sizes {
+    publishers: usize,
+    subscribers: usize,
+    buffer: usize,
+}
+
+// Room for a restarted process whose predecessor's ports are not yet cleaned up.
+const TICK_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
+const SENSING_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
+const COMMAND_SIZES: Sizes = Sizes { publishers: 4 * MAX_ROBOTS, subscribers: 4, buffer: 8 * MAX_ROBOTS };
+const FRAME_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 64 };
+const EVENT_PORTS: usize = 4 * MAX_ROBOTS;
+
+/// A publish-subscribe service and its paired event service.
+pub struct Channel<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    data: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    event: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
+    fn open(node: &Node<Ipc>, name: &str, sizes: Sizes) -> Result<Self, IpcError> {
+        let sn = service_name(name)?;
+        let data = node
+            .service_builder(&sn)
+            .publish_subscribe::<T>()
+            .max_publishers(sizes.publishers)
+            .max_subscribers(sizes.subscribers)
+            .subscriber_max_buffer_size(sizes.buffer)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(iox(format!("open service `{name}`")))?;
+        let event = node
+            .service_builder(&sn)
+            .event()
+            .max_notifiers(EVENT_PORTS)
+            .max_listeners(EVENT_PORTS)
+            .open_or_create()
+            .map_err(iox(format!("open event service `{name}`")))?;
+        Ok(Self { name: name.into(), data, event })
+    }
+
+    /// A publisher with its notifier.
+    pub fn sender(&self) -> Result<Sender<T>, IpcError> {
+        let publisher = self.data.publisher_builder().create().map_err(iox(format!("publisher on `{}`", self.name)))?;
+        let notifier = self.event.notifier_builder().create().map_err(iox(format!("notifier on `{}`", self.name)))?;
+        Ok(Sender { name: self.name.clone(), publisher, notifier })
+    }
+
+    /// A subscriber with its listener.
+    pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
+        let subscriber = self.data.subscriber_builder().create().map_err(iox(format!("subscriber on `{}`", self.name)))?;
+        let listener = self.event.listener_builder().create().map_err(iox(format!("listener on `{}`", self.name)))?;
+        Ok(Receiver { name: self.name.clone(), subscriber, listener })
+    }
+}
+
+pub fn tick_channel(node: &Node<Ipc>) -> Result<Channel<Tick>, IpcError> {
+    Channel::open(node, names::TICK, TICK_SIZES)
+}
+
+pub fn sensing_channel(node: &Node<Ipc>, id: u32) -> Result<Channel<Sensing>, IpcError> {
+    Channel::open(node, &names::sensing(id), SENSING_SIZES)
+}
+
+pub fn command_channel(node: &Node<Ipc>) -> Result<Channel<WheelCommand>, IpcError> {
+    Channel::open(node, names::COMMAND, COMMAND_SIZES)
+}
+
+pub fn frame_channel(node: &Node<Ipc>) -> Result<Channel<Frame>, IpcError> {
+    Channel::open(node, names::FRAME, FRAME_SIZES)
+}
+
+/// Publishes samples and wakes the listeners of the channel.
+pub struct Sender<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    publisher: Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    /// Writes `value` into a loaned shared-memory sample, sends it and notifies.
+    pub fn send(&self, value: T) -> Result<(), IpcError> {
+        let sample = self.publisher.loan_uninit().map_err(iox(format!("loan on `{}`", self.name)))?;
+        sample.write_payload(value).send().map_err(iox(format!("send on `{}`", self.name)))?;
+        self.notifier.notify().map_err(iox(format!("notify on `{}`", self.name)))?;
+        Ok(())
+    }
+}
+
+/// Receives samples; its listener is what a [`WaitSet`] waits on.
+pub struct Receiver<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    subscriber: Subscriber<Ipc, T, ()>,
+    listener: Listener<Ipc>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
+    pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
+        self.listener.try_wait(|_| ()).map_err(iox(format!("listener on `{}`", self.name)))?;
+        while let Some(sample) = self.subscriber.receive().map_err(iox(format!("receive on `{}`", self.name)))? {
+            f(*sample);
+        }
+        Ok(())
+    }
+}
+
+/// What a wait ended with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// A notification arrived (or the timeout passed): look for samples.
+    Ready,
+    /// SIGINT or SIGTERM: shut down.
+    Terminate,
+}
+
+/// Blocks on a waitset until one of its attachments is notified or `timeout` passes.
+pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
+    let result = waitset
+        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+        .map_err(iox("wait on waitset"))?;
+    Ok(match result {
+        WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => Wake::Terminate,
+        _ => Wake::Ready,
+    })
+}
+
+pub use iceoryx2::waitset::WaitSetRunResult;
+
+/// A waitset of this system's service type.
+pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {
+    WaitSetBuilder::new().create::<Ipc>().map_err(iox("create waitset"))
+}
+
+/// The run's configuration blackboard, as the launcher creates it.
+pub fn create_config_board(
+    node: &Node<Ipc>,
+    config: crate::messages::launch_to_all::RunConfig,
+) -> Result<iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>, IpcError> {
+    node.service_builder(&service_name(names::CONFIG)?)
+        .blackboard_creator::<u32>()
+        .max_readers(4 * MAX_ROBOTS)
+        .max_nodes(4 * MAX_ROBOTS)
+        .add::<crate::messages::launch_to_all::RunConfig>(CONFIG_KEY, config)
+        .create()
+        .map_err(iox("create the configuration blackboard (is a run already live in this domain?)"))
+}
+
+/// Reads the run's configuration from the blackboard, waiting up to `timeout` for a launcher to
+/// create it. `None` when no run appeared in time.
+pub fn read_config(
+    node: &Node<Ipc>,
+    timeout: Duration,
+) -> Result<Option<crate::messages::launch_to_all::RunConfig>, IpcError> {
+    let sn = service_name(names::CONFIG)?;
+    let start = std::time::Instant::now();
+    loop {
+        match node.service_builder(&sn).blackboard_opener::<u32>().max_readers(4 * MAX_ROBOTS).max_nodes(4 * MAX_ROBOTS).open() {
+            Ok(board) => {
+                let reader = board.reader_builder().create().map_err(iox("blackboard reader"))?;
+                let entry = reader
+                    .entry::<crate::messages::launch_to_all::RunConfig>(&CONFIG_KEY)
+                    .map_err(iox("blackboard entry"))?;
+                return Ok(Some(*entry.get()));
+            }
+            Err(_) if start.elapsed() < timeout => {
+                if node.wait(Duration::from_millis(20)).is_err() {
+                    return Ok(None);
+                }
+            }
+            Err(_) => return Ok(None),
+        }
+    }
+}
