@@ -1,0 +1,116 @@
+//! The agent: robot i's controller. It joins a running system knowing only its robot id and the
+//! domain, takes the run's parameters from the launcher's blackboard, and answers every sensing
+//! sample of its robot with a wheel command (Algorithm 1 of the paper).
+
+use nalgebra::Vector2;
+use shared::clock::monotonic_ns;
+use shared::control::{LawParams, NeighbourSense, algorithm1};
+use shared::ipc::{self, IpcError, Wake};
+use shared::kinematics::DiffDrive;
+use shared::messages::WheelSpeeds;
+use shared::messages::agent_to_plant::WheelCommand;
+use shared::messages::launch_to_all::RunConfig;
+use shared::messages::plant_to_agent::Sensing;
+use std::time::Duration;
+
+/// How long an agent waits for a run to appear in its domain.
+pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Why an agent stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error("no run is live in domain `{domain}` (waited {waited:?} for its launcher)")]
+    NoRun { domain: String, waited: Duration },
+    #[error("`--id {id}`: the run in domain `{domain}` has robots 1 to {count}")]
+    UnknownId { id: u32, domain: String, count: u32 },
+}
+
+/// The controller's parameters, from the run's configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Controller {
+    pub law: LawParams,
+    pub robot: DiffDrive,
+}
+
+impl Controller {
+    pub fn from_config(config: &RunConfig) -> Self {
+        Self {
+            law: LawParams { gain: config.gain, velocity_mps: Vector2::from(config.velocity_mps) },
+            robot: DiffDrive {
+                axle_track_m: config.axle_track_m,
+                lookahead_m: config.lookahead_m,
+                max_wheel_speed_mps: config.max_wheel_speed_mps,
+            },
+        }
+    }
+
+    /// The wheel command for one sensing sample. Outside the law's domain (a neighbour's control
+    /// point on top of this robot's, or a non-finite reading) the robot stops.
+    pub fn command(&self, sensing: &Sensing) -> Result<WheelSpeeds, shared::control::ControlError> {
+        let mut buf = [NeighbourSense { id: 0, displacement_m: Vector2::zeros(), desired_distance_m: 0.0 }; shared::MAX_NEIGHBOURS];
+        let neighbours = sensing.neighbours();
+        for (slot, n) in buf.iter_mut().zip(neighbours) {
+            *slot = NeighbourSense {
+                id: n.id,
+                displacement_m: Vector2::from(n.displacement_m),
+                desired_distance_m: n.desired_distance_m,
+            };
+        }
+        algorithm1(&sensing.pose, &buf[..neighbours.len()], &self.law, &self.robot)
+    }
+}
+
+/// Whether the process `pid` still exists.
+pub fn process_alive(pid: u32) -> bool {
+    // SAFETY: kill with signal 0 only checks for existence and permission.
+    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
+}
+
+/// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM.
+pub fn run(id: u32, domain: &str) -> Result<(), AgentError> {
+    let node = ipc::node(domain, &format!("agent-{id}"))?;
+    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
+        .ok_or_else(|| AgentError::NoRun { domain: domain.into(), waited: JOIN_TIMEOUT })?;
+    if id == 0 || id > config.robot_count {
+        return Err(AgentError::UnknownId { id, domain: domain.into(), count: config.robot_count });
+    }
+    let controller = Controller::from_config(&config);
+    let sensing = ipc::sensing_channel(&node, id)?.receiver()?;
+    let commands = ipc::command_channel(&node)?.sender()?;
+    let waitset = ipc::waitset()?;
+    let _guard = waitset
+        .attach_notification(sensing.listener())
+        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
+
+    loop {
+        if ipc::wait(&waitset, Duration::from_millis(500))? == Wake::Terminate {
+            return Ok(());
+        }
+        let mut latest: Option<(Sensing, u64)> = None;
+        sensing.drain(|s| latest = Some((s, monotonic_ns())))?;
+        let Some((sample, received_ns)) = latest else {
+            if !process_alive(config.launcher_pid) {
+                return Ok(());
+            }
+            continue;
+        };
+        if sample.stop != 0 {
+            return Ok(());
+        }
+        let wheels = controller.command(&sample).unwrap_or_else(|e| {
+            eprintln!("agent {id}: tick {}: {e}; stopping the robot", sample.tick);
+            WheelSpeeds::ZERO
+        });
+        commands.send(WheelCommand {
+            tick: sample.tick,
+            robot_id: id,
+            _reserved: 0,
+            wheels,
+            sensing_sent_ns: sample.sent_ns,
+            sensing_received_ns: received_ns,
+            sent_ns: monotonic_ns(),
+        })?;
+    }
+}
