@@ -1,0 +1,12 @@
+//! The launcher: validates the scenario, spawns the plant and one agent per robot as their own OS
+//! processes, owns the clock (realtime: one tick per dt on absolute deadlines; lockstep: as fast as
+//! the processes allow), records every frame, and leaves a run folder that `launch report`
+//! rebuilds from `run.bin` alone.
+
+pub mod children;
+pub mod record;
+pub mod report;
+pub mod run;
+
+pub use record::Mode;
+pub use run::{LaunchError, RunOptions, RunOutcome, run};

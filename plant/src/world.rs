@@ -138,7 +138,7 @@ mod tests {
         let mut world = World::new(&config);
         let mut out = Vec::new();
         for k in 0..=s.last_tick(s.duration_s) {
-            let t = k as f64 * s.dt_s();
+            let t = s.tick_time_s(k);
             let cmds: Vec<_> = (1..=config.robot_count)
                 .map(|id| Some(controller.command(&world.sensing(id, k, t)).unwrap()))
                 .collect();

@@ -226,6 +226,12 @@ impl Scenario {
         1.0 / self.rate_hz
     }
 
+    /// t_k = k / rate_hz, s (k / rate rather than k · dt, so that t_151 at 20 Hz is 7.55, not
+    /// 7.550000000000001).
+    pub fn tick_time_s(&self, tick: u64) -> f64 {
+        tick as f64 / self.rate_hz
+    }
+
     /// The last tick N of a run of `duration_s`: ticks 0..=N are run.
     pub fn last_tick(&self, duration_s: f64) -> u64 {
         (duration_s * self.rate_hz + 1e-9).floor() as u64

@@ -1,0 +1,97 @@
+//! `launch`: runs the formation (default), or `launch report DIR` rebuilds a run folder.
+//!
+//! Exit codes: 0 the run completed; 1 it failed (a process died, I/O); 2 bad input (scenario,
+//! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
+
+use clap::{Parser, Subcommand};
+use launch::{LaunchError, Mode, RunOptions};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "launch", version, about = "Runs the three-robot formation: plant, agents and the 20 Hz clock over iceoryx2.")]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Scenario file (TOML); the built-in paper scenario (scenarios/default.toml) if not given.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// realtime: one tick every 1/rate_hz s of wall time; lockstep: as fast as the processes allow.
+    #[arg(long, value_enum, default_value_t = Mode::Realtime)]
+    mode: Mode,
+    /// Simulated seconds to run (overrides the scenario's duration_s).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run folder (created if missing); default runs/<scenario>-<date>-<time>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Names the run's iceoryx2 prefix; runs in different domains never meet.
+    #[arg(long, default_value = shared::ipc::DEFAULT_DOMAIN)]
+    domain: String,
+    /// No live status line.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Rebuilds poses.csv, errors.csv and summary.json of a run folder from its run.bin alone.
+    Report {
+        /// The run folder.
+        dir: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    match cli.command {
+        Some(Command::Report { dir }) => match launch::report::rebuild(&dir) {
+            Ok((summary, rec)) => {
+                if rec.truncated {
+                    println!("note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it", rec.frames.len());
+                }
+                println!("{}", launch::report::summary_text(&summary, &dir));
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("launch report: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        None => {
+            let a = cli.run;
+            let opts = RunOptions {
+                scenario: a.scenario,
+                mode: a.mode,
+                duration_s: a.duration,
+                out: a.out,
+                domain: a.domain,
+                status: !a.quiet,
+            };
+            match launch::run(&opts) {
+                Ok(outcome) => {
+                    if outcome.interrupted {
+                        println!("interrupted: the run was stopped before its last tick");
+                    }
+                    println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
+                    if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+                }
+                Err(e) => {
+                    eprintln!("launch: error: {e}");
+                    match e {
+                        LaunchError::Scenario(_) | LaunchError::Duration { .. } | LaunchError::Ipc(shared::ipc::IpcError::InvalidDomain { .. }) => ExitCode::from(2),
+                        _ => ExitCode::FAILURE,
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,250 @@
+//! The recording, `run.bin`: a bincode header (scenario, program version, mode) then one frame per
+//! tick, each appended and flushed as the run goes, so that a killed launcher leaves a readable
+//! prefix.
+
+use serde::{Deserialize, Serialize};
+use shared::messages::plant_to_launch::{CommandSource, Frame};
+use shared::messages::{Pose, WheelSpeeds};
+use shared::scenario::Scenario;
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Write};
+use std::path::Path;
+
+/// Written first in every recording, so that a reader can tell what it is reading.
+pub const MAGIC: &str = "formation-run";
+/// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// How the launcher paced the ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// One tick every dt of wall time, on absolute deadlines.
+    Realtime,
+    /// The next tick as soon as the frame of the last one is in.
+    Lockstep,
+}
+
+impl Mode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// The head of a recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub magic: String,
+    pub format_version: u32,
+    /// `launch` and its version.
+    pub program: String,
+    pub program_version: String,
+    /// The scenario as run (after command-line overrides).
+    pub scenario: Scenario,
+    pub mode: Mode,
+    /// Simulated time of the run, s; ticks 0..=duration·rate.
+    pub duration_s: f64,
+    pub domain: String,
+    /// Wall-clock start, RFC 3339.
+    pub started_at: String,
+}
+
+/// Robot i at tick k.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotRecord {
+    /// q_i(t_k), world frame.
+    pub pose: Pose,
+    /// Wheel speeds applied over [t_k, t_k + dt), m/s.
+    pub applied: WheelSpeeds,
+    /// fresh, held or stopped ([`CommandSource`] as u8).
+    pub command: u8,
+    /// Plant → agent and agent → plant latency of this tick's samples, ns (0 when not fresh).
+    pub sensing_latency_ns: u64,
+    pub command_latency_ns: u64,
+}
+
+impl RobotRecord {
+    pub fn source(&self) -> CommandSource {
+        CommandSource::from_u8(self.command).unwrap_or(CommandSource::Stopped)
+    }
+}
+
+/// Edge (i, j) at tick k, on the control points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EdgeRecord {
+    pub i: u32,
+    pub j: u32,
+    /// ‖p_i − p_j‖, m.
+    pub distance_m: f64,
+    /// e_ij = ‖p_i − p_j‖ − d*_ij, m.
+    pub error_m: f64,
+}
+
+/// Wall-clock facts of tick k (CLOCK_MONOTONIC ns); not part of the trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TickTiming {
+    /// When the tick should have started (realtime), or did (lockstep).
+    pub scheduled_ns: u64,
+    /// When the launcher sent the tick.
+    pub tick_sent_ns: u64,
+    /// When the plant received it.
+    pub tick_received_ns: u64,
+    /// When the plant sent the frame.
+    pub frame_sent_ns: u64,
+    /// When the launcher received the frame.
+    pub frame_received_ns: u64,
+}
+
+/// One tick of the recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    pub tick: u64,
+    pub time_s: f64,
+    /// Robot i at index i − 1.
+    pub robots: Vec<RobotRecord>,
+    /// In scenario order.
+    pub edges: Vec<EdgeRecord>,
+    pub timing: TickTiming,
+}
+
+impl FrameRecord {
+    pub fn from_frame(frame: &Frame, timing: TickTiming) -> Self {
+        Self {
+            tick: frame.tick,
+            time_s: frame.time_s,
+            robots: frame
+                .robots()
+                .iter()
+                .map(|r| RobotRecord {
+                    pose: r.pose,
+                    applied: r.applied,
+                    command: r.command,
+                    sensing_latency_ns: r.sensing_latency_ns,
+                    command_latency_ns: r.command_latency_ns,
+                })
+                .collect(),
+            edges: frame
+                .edges()
+                .iter()
+                .map(|e| EdgeRecord { i: e.i, j: e.j, distance_m: e.distance_m, error_m: e.error_m })
+                .collect(),
+            timing,
+        }
+    }
+
+    /// The largest |e_ij|, m.
+    pub fn max_abs_error_m(&self) -> f64 {
+        self.edges.iter().map(|e| e.error_m.abs()).fold(0.0, f64::max)
+    }
+
+    /// The mean forward speed (v_L + v_R)/2 over the robots, m/s.
+    pub fn mean_speed_mps(&self) -> f64 {
+        if self.robots.is_empty() {
+            return 0.0;
+        }
+        self.robots.iter().map(|r| r.applied.forward_mps()).sum::<f64>() / self.robots.len() as f64
+    }
+}
+
+/// Why a recording could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: cannot encode the recording: {message}")]
+    Encode { path: String, message: String },
+    #[error("{path}: not a readable recording: {message}")]
+    Decode { path: String, message: String },
+    #[error("{path}: format version {found}, this program reads version {FORMAT_VERSION}")]
+    Version { path: String, found: u32 },
+}
+
+fn bincode_config() -> impl bincode::config::Config {
+    bincode::config::standard()
+}
+
+/// Appends frames to `run.bin`, flushing each so that the file is a readable prefix at any time.
+pub struct RecordWriter {
+    path: String,
+    out: BufWriter<File>,
+}
+
+impl RecordWriter {
+    pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
+        let p = path.display().to_string();
+        let file = File::create(path).map_err(|source| RecordError::Io { path: p.clone(), source })?;
+        let mut w = Self { path: p, out: BufWriter::new(file) };
+        w.write(header)?;
+        Ok(w)
+    }
+
+    fn write<T: Serialize>(&mut self, value: &T) -> Result<(), RecordError> {
+        bincode::serde::encode_into_std_write(value, &mut self.out, bincode_config())
+            .map_err(|e| RecordError::Encode { path: self.path.clone(), message: e.to_string() })?;
+        self.out.flush().map_err(|source| RecordError::Io { path: self.path.clone(), source })
+    }
+
+    pub fn append(&mut self, frame: &FrameRecord) -> Result<(), RecordError> {
+        self.write(frame)
+    }
+}
+
+/// A recording read back.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub header: Header,
+    pub frames: Vec<FrameRecord>,
+    /// True when the file ended inside a frame (a killed launcher): the frames before it are kept.
+    pub truncated: bool,
+}
+
+/// Reads `run.bin`. A recording cut off inside a frame gives the frames before the cut.
+pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    let p = path.display().to_string();
+    let file = File::open(path).map_err(|source| RecordError::Io { path: p.clone(), source })?;
+    let len = file.metadata().map_err(|source| RecordError::Io { path: p.clone(), source })?.len();
+    let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
+    let header: Header = bincode::serde::decode_from_std_read(&mut reader, bincode_config())
+        .map_err(|e| RecordError::Decode { path: p.clone(), message: format!("header: {e}") })?;
+    if header.magic != MAGIC {
+        return Err(RecordError::Decode { path: p, message: format!("starts with `{}`, not `{MAGIC}`", header.magic) });
+    }
+    if header.format_version != FORMAT_VERSION {
+        return Err(RecordError::Version { path: p, found: header.format_version });
+    }
+    let mut frames = Vec::new();
+    let mut truncated = false;
+    while reader.read < len {
+        match bincode::serde::decode_from_std_read::<FrameRecord, _, _>(&mut reader, bincode_config()) {
+            Ok(f) => frames.push(f),
+            Err(bincode::error::DecodeError::UnexpectedEnd { .. }) => {
+                truncated = true;
+                break;
+            }
+            Err(bincode::error::DecodeError::Io { inner, .. }) if inner.kind() == std::io::ErrorKind::UnexpectedEof => {
+                truncated = true;
+                break;
+            }
+            Err(e) => {
+                return Err(RecordError::Decode { path: p, message: format!("frame {}: {e}", frames.len()) });
+            }
+        }
+    }
+    Ok(Recording { header, frames, truncated })
+}
+
+struct CountingReader<R> {
+    inner: R,
+    read: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for CountingReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read += n as u64;
+        Ok(n)
+    }
+}

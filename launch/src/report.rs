@@ -1,0 +1,204 @@
+//! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv` and `summary.json`, computed from
+//! the frames alone, so that `launch report DIR` rebuilds exactly what the run wrote.
+
+use crate::record::{FrameRecord, Recording, read_recording, RecordError};
+use serde::{Deserialize, Serialize};
+use shared::messages::plant_to_launch::CommandSource;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The file names of a run folder.
+pub const RUN_BIN: &str = "run.bin";
+pub const POSES_CSV: &str = "poses.csv";
+pub const ERRORS_CSV: &str = "errors.csv";
+pub const SUMMARY_JSON: &str = "summary.json";
+
+/// Why a report could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: the recording holds no frame")]
+    Empty { path: String },
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub program_version: String,
+    pub mode: String,
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    /// Frames recorded.
+    pub ticks: u64,
+    /// Frames a complete run records: duration·rate + 1.
+    pub expected_ticks: u64,
+    /// Every tick 0..=N recorded exactly once, in order.
+    pub complete: bool,
+    pub settle_tolerance_m: f64,
+    pub settled: bool,
+    /// The first t from which every |e_ij| stays below the tolerance to the end; null if never.
+    pub settling_time_s: Option<f64>,
+    pub initial_max_error_m: f64,
+    pub final_max_error_m: f64,
+    /// Mean forward speed (v_L + v_R)/2 of the robots at the last tick, m/s.
+    pub final_speed_mps: f64,
+    /// Largest |v_L|, |v_R| applied over the run, m/s.
+    pub max_wheel_speed_mps: f64,
+    /// Commands missing at their deadline (held or stopped), all robots.
+    pub late_commands: u64,
+    /// The same per robot, robot i at index i − 1.
+    pub late_commands_per_robot: Vec<u64>,
+    /// Ticks on which a robot was stopped by the plant's watchdog, per robot.
+    pub stopped_ticks_per_robot: Vec<u64>,
+}
+
+/// Computes the summary of a recording.
+pub fn summarize(rec: &Recording) -> Summary {
+    let s = &rec.header.scenario;
+    let frames = &rec.frames;
+    let tol = s.settle_tolerance;
+    let expected = s.last_tick(rec.header.duration_s) + 1;
+    let complete = frames.len() as u64 == expected && frames.iter().enumerate().all(|(k, f)| f.tick == k as u64);
+    let settling_index = match frames.iter().rposition(|f| f.max_abs_error_m() >= tol) {
+        None if !frames.is_empty() => Some(0),
+        None => None,
+        Some(last) if last + 1 < frames.len() => Some(last + 1),
+        Some(_) => None,
+    };
+    let n = frames.first().map_or(0, |f| f.robots.len());
+    let mut late = vec![0u64; n];
+    let mut stopped = vec![0u64; n];
+    let mut max_wheel: f64 = 0.0;
+    for f in frames {
+        for (i, r) in f.robots.iter().enumerate().take(n) {
+            match r.source() {
+                CommandSource::Fresh => {}
+                CommandSource::Held => late[i] += 1,
+                CommandSource::Stopped => {
+                    late[i] += 1;
+                    stopped[i] += 1;
+                }
+            }
+            max_wheel = max_wheel.max(r.applied.max_abs_mps());
+        }
+    }
+    Summary {
+        scenario: s.name().to_string(),
+        program_version: rec.header.program_version.clone(),
+        mode: rec.header.mode.as_str().to_string(),
+        rate_hz: s.rate_hz,
+        duration_s: rec.header.duration_s,
+        ticks: frames.len() as u64,
+        expected_ticks: expected,
+        complete,
+        settle_tolerance_m: tol,
+        settled: settling_index.is_some(),
+        settling_time_s: settling_index.map(|k| frames[k].time_s),
+        initial_max_error_m: frames.first().map_or(f64::NAN, FrameRecord::max_abs_error_m),
+        final_max_error_m: frames.last().map_or(f64::NAN, FrameRecord::max_abs_error_m),
+        final_speed_mps: frames.last().map_or(f64::NAN, FrameRecord::mean_speed_mps),
+        max_wheel_speed_mps: max_wheel,
+        late_commands: late.iter().sum(),
+        late_commands_per_robot: late,
+        stopped_ticks_per_robot: stopped,
+    }
+}
+
+/// `poses.csv`: `tick,time_s,robot,x,y,theta,v_left,v_right,command`, one row per robot per tick.
+pub fn poses_csv(frames: &[FrameRecord]) -> String {
+    let mut out = String::from("tick,time_s,robot,x,y,theta,v_left,v_right,command\n");
+    for f in frames {
+        for (i, r) in f.robots.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{},{},{},{},{}",
+                f.tick,
+                f.time_s,
+                i + 1,
+                r.pose.x_m,
+                r.pose.y_m,
+                r.pose.theta_rad,
+                r.applied.left_mps,
+                r.applied.right_mps,
+                r.source().as_str()
+            );
+        }
+    }
+    out
+}
+
+/// `errors.csv`: `tick,time_s,i,j,distance,error`, one row per edge per tick; `distance` is
+/// ‖p_i − p_j‖ and `error` = distance − d*_ij, on the control points, m.
+pub fn errors_csv(frames: &[FrameRecord]) -> String {
+    let mut out = String::from("tick,time_s,i,j,distance,error\n");
+    for f in frames {
+        for e in &f.edges {
+            let _ = writeln!(out, "{},{},{},{},{},{}", f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m);
+        }
+    }
+    out
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
+/// reader never sees half a file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    let io = |source| ReportError::Io { path: path.display().to_string(), source };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })
+}
+
+/// Writes the CSVs and the summary of `rec` into `dir`; returns the summary.
+pub fn write_report(dir: &Path, rec: &Recording) -> Result<Summary, ReportError> {
+    let summary = summarize(rec);
+    write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
+    write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
+    let json = serde_json::to_string_pretty(&summary).expect("a summary serialises") + "\n";
+    write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
+    Ok(summary)
+}
+
+/// `launch report DIR`: rebuilds the CSVs and the summary from `DIR/run.bin` alone.
+pub fn rebuild(dir: &Path) -> Result<(Summary, Recording), ReportError> {
+    let path: PathBuf = dir.join(RUN_BIN);
+    let rec = read_recording(&path)?;
+    if rec.frames.is_empty() {
+        return Err(ReportError::Empty { path: path.display().to_string() });
+    }
+    let summary = write_report(dir, &rec)?;
+    Ok((summary, rec))
+}
+
+/// The lines printed at the end of a run or a report.
+pub fn summary_text(s: &Summary, dir: &Path) -> String {
+    let settled = match s.settling_time_s {
+        Some(t) => format!("yes, from t = {t:.2} s (every |e_ij| < {} m to the end)", s.settle_tolerance_m),
+        None => format!("no (|e_ij| < {} m not held to the end)", s.settle_tolerance_m),
+    };
+    format!(
+        "run {}: {} mode, {} of {} ticks{}\n\
+         settled: {settled}\n\
+         max |e_ij|: {:.3} m at the start, {:.6} m at the end\n\
+         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}\n\
+         run folder: {}",
+        s.scenario,
+        s.mode,
+        s.ticks,
+        s.expected_ticks,
+        if s.complete { "" } else { " (incomplete)" },
+        s.initial_max_error_m,
+        s.final_max_error_m,
+        s.final_speed_mps,
+        s.max_wheel_speed_mps,
+        s.late_commands,
+        dir.display()
+    )
+}

@@ -1,0 +1,321 @@
+//! One run: start the processes, drive the tick cycle, record, shut down and clean up.
+
+use crate::children::{self, Children, Role};
+use crate::record::{FrameRecord, Header, MAGIC, FORMAT_VERSION, Mode, RecordError, RecordWriter, Recording, TickTiming};
+use crate::report::{self, ReportError, Summary};
+use shared::clock::{monotonic_ns, sleep_until_ns};
+use shared::ipc::{self, IpcError, Wake};
+use shared::messages::launch_to_plant::Tick;
+use shared::messages::plant_to_launch::Frame;
+use shared::scenario::{Scenario, ScenarioError};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The scenario file; the built-in default (the paper's Section 4) when `None`.
+    pub scenario: Option<PathBuf>,
+    pub mode: Mode,
+    /// Overrides the scenario's `duration_s`.
+    pub duration_s: Option<f64>,
+    /// The run folder; `runs/<scenario>-<local time>` when `None`.
+    pub out: Option<PathBuf>,
+    /// Names the run's iceoryx2 prefix: runs in different domains never meet.
+    pub domain: String,
+    /// Print the live status line about once a second.
+    pub status: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self { scenario: None, mode: Mode::Realtime, duration_s: None, out: None, domain: ipc::DEFAULT_DOMAIN.into(), status: true }
+    }
+}
+
+/// How a run ended that produced a recording.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    pub dir: PathBuf,
+    pub summary: Summary,
+    /// SIGINT or SIGTERM stopped the run before its last tick.
+    pub interrupted: bool,
+}
+
+/// Why a run could not be done.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("`--duration` must be a positive finite number of seconds, got {value}")]
+    Duration { value: f64 },
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    #[error("cannot create the run folder {path}: {source}")]
+    OutDir { path: String, source: std::io::Error },
+    #[error("cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR")]
+    MissingBinary { name: String, path: String },
+    #[error("cannot start the {role}: {source}")]
+    Spawn { role: Role, source: std::io::Error },
+    #[error("a run is live in domain `{domain}`: node `{node}` (pid {pid}); stop it or choose another --domain")]
+    DomainBusy { domain: String, node: String, pid: u32 },
+    #[error("the {role} exited before the run started ({status})")]
+    ExitedAtStart { role: Role, status: String },
+    #[error("the processes were not connected within {waited:?}: {missing}")]
+    NotReady { waited: Duration, missing: String },
+    #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
+    PlantExited { tick: u64, status: String, recorded: usize },
+    #[error("the plant sent no frame for tick {tick} within {waited:?}; the recording holds the {recorded} frames before it")]
+    PlantSilent { tick: u64, waited: Duration, recorded: usize },
+}
+
+/// How long the children may take to connect.
+const READY_TIMEOUT: Duration = Duration::from_secs(10);
+/// Lockstep: how long the launcher waits for a frame before it declares the plant stuck.
+const LOCKSTEP_FRAME_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the children get to exit by themselves at the end.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
+
+/// Loads the scenario and applies the command line's overrides; validates everything.
+pub fn prepare_scenario(opts: &RunOptions) -> Result<Scenario, LaunchError> {
+    let mut s = match &opts.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default_scenario(),
+    };
+    if let Some(d) = opts.duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(LaunchError::Duration { value: d });
+        }
+        s.duration_s = d;
+    }
+    s.validate()?;
+    Ok(s)
+}
+
+fn default_out(s: &Scenario) -> PathBuf {
+    let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
+    PathBuf::from("runs").join(format!("{}-{stamp}", s.name()))
+}
+
+/// Runs a scenario to its end (or to SIGINT/SIGTERM) and writes the run folder.
+pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
+    let scenario = prepare_scenario(opts)?;
+    ipc::check_domain(&opts.domain)?;
+    let bins = children::bin_dir();
+    for name in ["plant", "agent"] {
+        let path = bins.join(name);
+        if !path.is_file() {
+            return Err(LaunchError::MissingBinary { name: name.into(), path: path.display().to_string() });
+        }
+    }
+    claim_domain(&opts.domain)?;
+    let dir = opts.out.clone().unwrap_or_else(|| default_out(&scenario));
+    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
+
+    let header = Header {
+        magic: MAGIC.into(),
+        format_version: FORMAT_VERSION,
+        program: "launch".into(),
+        program_version: env!("CARGO_PKG_VERSION").into(),
+        scenario: scenario.clone(),
+        mode: opts.mode,
+        duration_s: scenario.duration_s,
+        domain: opts.domain.clone(),
+        started_at: chrono::Local::now().to_rfc3339(),
+    };
+
+    let mut kids = Children::default();
+    let mut frames = Vec::new();
+    let driven = drive(&scenario, &header, opts, &dir, &bins, &mut kids, &mut frames);
+    // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
+    kids.shutdown(SHUTDOWN_GRACE);
+    let _ = ipc::remove_dead_nodes(&opts.domain);
+    let _ = ipc::remove_domain_files(&opts.domain);
+
+    let interrupted = match driven {
+        Ok(End::Completed) => false,
+        Ok(End::Interrupted) => true,
+        Err(e) => {
+            if !frames.is_empty() {
+                let rec = Recording { header, frames, truncated: false };
+                let _ = report::write_report(&dir, &rec);
+            }
+            return Err(e);
+        }
+    };
+    let rec = Recording { header, frames, truncated: false };
+    let summary = if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec)? };
+    Ok(RunOutcome { dir, summary, interrupted })
+}
+
+/// Refuses a domain in which a run is live; removes what a dead run left there.
+fn claim_domain(domain: &str) -> Result<(), LaunchError> {
+    let nodes = ipc::list_nodes(domain)?;
+    if let Some(live) = nodes.iter().find(|n| n.alive) {
+        return Err(LaunchError::DomainBusy { domain: domain.into(), node: live.name.clone(), pid: live.pid });
+    }
+    if !nodes.is_empty() {
+        ipc::remove_dead_nodes(domain)?;
+    }
+    // No process of the domain is alive: whatever files are left are stale.
+    ipc::remove_domain_files(domain)?;
+    Ok(())
+}
+
+enum End {
+    Completed,
+    Interrupted,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    scenario: &Scenario,
+    header: &Header,
+    opts: &RunOptions,
+    dir: &Path,
+    bins: &Path,
+    kids: &mut Children,
+    frames: &mut Vec<FrameRecord>,
+) -> Result<End, LaunchError> {
+    let domain = &opts.domain;
+    let node = ipc::node(domain, "launch")?;
+    let _board = ipc::create_config_board(&node, scenario.run_config(std::process::id()))?;
+    let tick_channel = ipc::tick_channel(&node)?;
+    let frame_channel = ipc::frame_channel(&node)?;
+    let command_channel = ipc::command_channel(&node)?;
+    let n = scenario.robots.len() as u32;
+    let sensing_channels = (1..=n).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
+    let ticks = tick_channel.sender()?;
+    let frames_rx = frame_channel.receiver()?;
+    let mut writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
+
+    for role in std::iter::once(Role::Plant).chain((1..=n).map(Role::Agent)) {
+        kids.spawn(role, bins, domain).map_err(|source| LaunchError::Spawn { role, source })?;
+    }
+
+    // Wait until every port of the cycle is connected, so that tick 0 reaches everyone.
+    let start = Instant::now();
+    loop {
+        if let Some((role, status)) = kids.reap().into_iter().next() {
+            return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
+        }
+        let mut missing = Vec::new();
+        if tick_channel.subscribers() < 1 || frame_channel.publishers() < 1 || command_channel.subscribers() < 1 {
+            missing.push("plant".to_string());
+        }
+        for (i, c) in sensing_channels.iter().enumerate() {
+            if c.subscribers() < 1 {
+                missing.push(format!("agent {}", i + 1));
+            }
+        }
+        if command_channel.publishers() < n as usize && missing.iter().all(|m| m == "plant") {
+            missing.push("agent command publishers".into());
+        }
+        if missing.is_empty() {
+            break;
+        }
+        if start.elapsed() > READY_TIMEOUT {
+            return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+
+    let waitset = ipc::waitset()?;
+    let _guard = waitset
+        .attach_notification(frames_rx.listener())
+        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
+
+    let dt_ns = 1e9 / scenario.rate_hz;
+    let last = scenario.last_tick(scenario.duration_s);
+    let realtime = opts.mode == Mode::Realtime;
+    let t0 = monotonic_ns() + 1_000_000;
+    let mut next_status = Instant::now() + Duration::from_secs(1);
+    let mut late_total = 0u64;
+    let mut end = End::Completed;
+
+    'ticks: for k in 0..=last {
+        let scheduled = if realtime { t0 + (k as f64 * dt_ns).round() as u64 } else { monotonic_ns() };
+        if realtime {
+            loop {
+                let now = monotonic_ns();
+                if now >= scheduled {
+                    break;
+                }
+                let remaining = scheduled - now;
+                if remaining > 2_000_000 {
+                    // Sleep on the waitset (it wakes for SIGINT/SIGTERM), then finish precisely.
+                    if ipc::wait(&waitset, Duration::from_nanos(remaining - 1_000_000))? == Wake::Terminate {
+                        end = End::Interrupted;
+                        break 'ticks;
+                    }
+                    frames_rx.drain(|_| ())?;
+                } else {
+                    sleep_until_ns(scheduled);
+                }
+            }
+        }
+        let tick = Tick {
+            tick: k,
+            time_s: scenario.tick_time_s(k),
+            command_deadline_ns: if realtime { scheduled + (0.5 * dt_ns) as u64 } else { 0 },
+            sent_ns: monotonic_ns(),
+            stop: 0,
+        };
+        ticks.send(tick)?;
+
+        let limit = if realtime { Duration::from_nanos(dt_ns as u64) + Duration::from_secs(1) } else { LOCKSTEP_FRAME_TIMEOUT };
+        let waited_from = Instant::now();
+        let (frame, received_ns) = loop {
+            let mut got: Option<(Frame, u64)> = None;
+            frames_rx.drain(|f| {
+                if f.tick == k {
+                    got = Some((f, monotonic_ns()));
+                }
+            })?;
+            if let Some(g) = got {
+                break g;
+            }
+            for (role, status) in kids.reap() {
+                if role == Role::Plant {
+                    return Err(LaunchError::PlantExited { tick: k, status: children::describe(status), recorded: frames.len() });
+                }
+                eprintln!("launch: tick {k}: {role} exited ({}); the plant holds, then stops its robot", children::describe(status));
+            }
+            let waited = waited_from.elapsed();
+            if waited >= limit {
+                return Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded: frames.len() });
+            }
+            if ipc::wait(&waitset, (limit - waited).min(Duration::from_millis(100)))? == Wake::Terminate {
+                end = End::Interrupted;
+                break 'ticks;
+            }
+        };
+        let timing = TickTiming {
+            scheduled_ns: scheduled,
+            tick_sent_ns: tick.sent_ns,
+            tick_received_ns: frame.tick_received_ns,
+            frame_sent_ns: frame.sent_ns,
+            frame_received_ns: received_ns,
+        };
+        let record = FrameRecord::from_frame(&frame, timing);
+        writer.append(&record)?;
+        late_total += record.robots.iter().filter(|r| r.command != 0).count() as u64;
+        if opts.status && (Instant::now() >= next_status || k == last) {
+            next_status += Duration::from_secs(1);
+            println!(
+                "tick {k:>6}/{last}  t = {:7.2} s  max|e_ij| = {:8.4} m  mean speed = {:6.3} m/s  late = {late_total}",
+                record.time_s,
+                record.max_abs_error_m(),
+                record.mean_speed_mps()
+            );
+        }
+        frames.push(record);
+    }
+    // Tell the plant (and through it the agents) that the run is over.
+    let _ = ticks.send(Tick { tick: last + 1, time_s: scenario.tick_time_s(last + 1), command_deadline_ns: 0, sent_ns: monotonic_ns(), stop: 1 });
+    Ok(end)
+}
