@@ -27,7 +27,7 @@ struct RunArgs {
     #[arg(long, value_enum, default_value_t = Mode::Realtime)]
     mode: Mode,
     /// Simulated seconds to run (overrides the scenario's duration_s).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     duration: Option<f64>,
     /// Run folder (created if missing); default runs/<scenario>-<date>-<time>.
     #[arg(long)]

@@ -304,7 +304,7 @@ fn drive(
         let record = FrameRecord::from_frame(&frame, timing);
         writer.append(&record)?;
         late_total += record.robots.iter().filter(|r| r.command != 0).count() as u64;
-        if opts.status && (Instant::now() >= next_status || k == last) {
+        if opts.status && (k == 0 || Instant::now() >= next_status || k == last) {
             next_status += Duration::from_secs(1);
             println!(
                 "tick {k:>6}/{last}  t = {:7.2} s  max|e_ij| = {:8.4} m  mean speed = {:6.3} m/s  late = {late_total}",

@@ -1,0 +1,198 @@
+//! Helpers for the tests across processes: find the built binaries, give each test its own
+//! iceoryx2 domain (prefix) and temp folder, run `launch` under a watchdog, and check that a run
+//! left no process and no iceoryx2 file behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// `target/<profile>/`, where cargo put `launch`, `plant` and `agent`.
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("current exe");
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>/deps/<test>").to_path_buf();
+    for name in ["launch", "plant", "agent"] {
+        assert!(
+            dir.join(name).is_file(),
+            "{} is missing: run the tests with `cargo test --release --workspace`, which builds them",
+            dir.join(name).display()
+        );
+    }
+    dir
+}
+
+pub fn bin(name: &str) -> PathBuf {
+    bin_dir().join(name)
+}
+
+/// A domain no other test uses: `t<pid>-<tag>-<n>` (at most 32 characters).
+pub fn unique_domain(tag: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    let tag: String = tag.chars().filter(|c| c.is_ascii_alphanumeric()).take(14).collect();
+    format!("t{}-{tag}-{n}", std::process::id())
+}
+
+/// Output of a watched process.
+#[derive(Debug)]
+pub struct Finished {
+    pub status: ExitStatus,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Kills the child (by its pid, which is ours) if the test ends while it still runs.
+pub struct Watched {
+    child: Option<Child>,
+    what: String,
+}
+
+impl Watched {
+    pub fn spawn(mut cmd: Command, what: &str) -> Self {
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
+        Self { child: Some(child), what: what.into() }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, |c| c.id())
+    }
+
+    /// Waits for the process to end; past `timeout` it is killed and the test fails.
+    pub fn wait(mut self, timeout: Duration) -> Finished {
+        let start = Instant::now();
+        let mut child = self.child.take().expect("child");
+        // Read the pipes on threads so that a chatty child never blocks on a full pipe.
+        let mut out = child.stdout.take().unwrap();
+        let mut err = child.stderr.take().unwrap();
+        let t_out = std::thread::spawn(move || {
+            let mut s = String::new();
+            std::io::Read::read_to_string(&mut out, &mut s).ok();
+            s
+        });
+        let t_err = std::thread::spawn(move || {
+            let mut s = String::new();
+            std::io::Read::read_to_string(&mut err, &mut s).ok();
+            s
+        });
+        let status = loop {
+            if let Some(status) = child.try_wait().expect("try_wait") {
+                break status;
+            }
+            if start.elapsed() > timeout {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("watchdog: {} still running after {timeout:?}; killed it", self.what);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        Finished { status, stdout: t_out.join().unwrap(), stderr: t_err.join().unwrap() }
+    }
+}
+
+impl Drop for Watched {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs `launch ARGS` with `--domain DOMAIN` under a watchdog.
+pub fn launch(args: &[&str], domain: &str, timeout: Duration) -> Finished {
+    let mut cmd = Command::new(bin("launch"));
+    cmd.args(args).arg("--domain").arg(domain);
+    Watched::spawn(cmd, &format!("launch {}", args.join(" "))).wait(timeout)
+}
+
+/// Runs `launch report DIR` under a watchdog.
+pub fn report(dir: &Path) -> Finished {
+    let mut cmd = Command::new(bin("launch"));
+    cmd.arg("report").arg(dir);
+    Watched::spawn(cmd, "launch report").wait(Duration::from_secs(60))
+}
+
+/// Pids of the project's processes (`plant`, `agent`, `launch`) started with `--domain DOMAIN`.
+pub fn processes_of(domain: &str) -> Vec<u32> {
+    let mut found = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else { return found };
+    for e in entries.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        let is_ours = args.first().is_some_and(|a| {
+            let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            matches!(name.as_str(), "plant" | "agent" | "launch")
+        });
+        let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
+        // A zombie has an empty cmdline, so it is not counted: it is no longer running.
+        if is_ours && in_domain {
+            found.push(pid);
+        }
+    }
+    found
+}
+
+/// The iceoryx2 files of `domain` still in /dev/shm or the iceoryx2 root folder.
+pub fn files_of(domain: &str) -> Vec<PathBuf> {
+    let prefix = shared::ipc::prefix(domain);
+    let mut found = Vec::new();
+    let mut stack: Vec<PathBuf> = vec!["/dev/shm".into()];
+    stack.extend(shared::ipc::resource_dirs(domain).unwrap().into_iter().skip(1).take(1));
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for e in entries.flatten() {
+            let t = e.file_type().unwrap();
+            if t.is_dir() && dir != Path::new("/dev/shm") {
+                stack.push(e.path());
+            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
+                found.push(e.path());
+            }
+        }
+    }
+    found
+}
+
+/// Fails the test if any process or iceoryx2 file of `domain` is left (waiting up to 2 s for
+/// processes that are on their way out).
+pub fn assert_domain_clean(domain: &str) {
+    let start = Instant::now();
+    while !processes_of(domain).is_empty() && start.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let procs = processes_of(domain);
+    let files = files_of(domain);
+    for pid in &procs {
+        // SAFETY: these pids run our binaries with this test's unique domain, so they are ours.
+        unsafe { libc::kill(*pid as libc::pid_t, libc::SIGKILL) };
+    }
+    assert!(procs.is_empty(), "processes of domain {domain} left running: {procs:?}");
+    assert!(files.is_empty(), "iceoryx2 files of domain {domain} left behind: {files:?}");
+}
+
+/// Parses `summary.json` of a run folder.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// The bad scenario fixtures, with their `# expect:` lines.
+pub fn bad_fixtures() -> Vec<(PathBuf, Vec<String>)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tests/fixtures/bad");
+    let mut out: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| {
+            let expect = std::fs::read_to_string(&p)
+                .unwrap()
+                .lines()
+                .filter_map(|l| l.strip_prefix("# expect: ").map(str::to_string))
+                .collect();
+            (p, expect)
+        })
+        .collect();
+    out.sort();
+    out
+}
