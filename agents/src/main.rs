@@ -14,8 +14,14 @@ struct Args {
     domain: String,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     let args = Args::parse();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    agents::run(args.id, &args.domain).map_err(|e| anyhow::anyhow!("agent {}: {e}", args.id))
+    match agents::run(args.id, &args.domain) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("agent {}: error: {e}", args.id);
+            std::process::ExitCode::FAILURE
+        }
+    }
 }

@@ -56,6 +56,9 @@ pub fn describe(status: ExitStatus) -> String {
     }
 }
 
+/// How long a child gets to exit after SIGTERM before SIGKILL.
+pub const TERM_GRACE: Duration = Duration::from_secs(1);
+
 /// The processes this launcher started. Dropping it ends and reaps every one still running.
 #[derive(Default)]
 pub struct Children {
@@ -96,13 +99,14 @@ impl Children {
     /// Reaps children that have exited; returns them with their status.
     pub fn reap(&mut self) -> Vec<(Role, ExitStatus)> {
         let mut exited = Vec::new();
-        self.list.retain_mut(|(role, child)| match child.try_wait() {
-            Ok(Some(status)) => {
-                exited.push((*role, status));
-                false
-            }
-            _ => true,
-        });
+        self.list
+            .retain_mut(|(role, child)| match child.try_wait() {
+                Ok(Some(status)) => {
+                    exited.push((*role, status));
+                    false
+                }
+                _ => true,
+            });
         exited
     }
 
@@ -111,14 +115,29 @@ impl Children {
     }
 
     pub fn pid_of(&self, role: Role) -> Option<u32> {
-        self.list.iter().find(|(r, _)| *r == role).map(|(_, c)| c.id())
+        self.list
+            .iter()
+            .find(|(r, _)| *r == role)
+            .map(|(_, c)| c.id())
+    }
+
+    /// Sends `signal` to the running child `role`; returns its pid, `None` if it is not running.
+    pub fn signal(&self, role: Role, signal: libc::c_int) -> Option<u32> {
+        let pid = self.pid_of(role)?;
+        // SAFETY: the pid is our own unreaped child, so it cannot have been reused.
+        unsafe { libc::kill(pid as libc::pid_t, signal) };
+        Some(pid)
     }
 
     /// Waits up to `grace` for every child to exit by itself, then sends SIGTERM, waits up to
-    /// `grace` again, then SIGKILL. Returns the children that had to be signalled.
+    /// [`TERM_GRACE`] again, then SIGKILL. Returns the children that had to be signalled.
     pub fn shutdown(&mut self, grace: Duration) -> Vec<Role> {
         let mut signalled = Vec::new();
-        for signal in [None, Some(libc::SIGTERM), Some(libc::SIGKILL)] {
+        for (signal, grace) in [
+            (None, grace),
+            (Some(libc::SIGTERM), TERM_GRACE),
+            (Some(libc::SIGKILL), TERM_GRACE),
+        ] {
             if let Some(sig) = signal {
                 for (role, child) in &self.list {
                     // SAFETY: the pid is our own unreaped child, so it cannot have been reused.

@@ -9,4 +9,4 @@ pub mod report;
 pub mod run;
 
 pub use record::Mode;
-pub use run::{LaunchError, RunOptions, RunOutcome, run};
+pub use run::{Kill, LaunchError, RunOptions, RunOutcome, run};

@@ -4,12 +4,17 @@
 //! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
-use launch::{LaunchError, Mode, RunOptions};
+use launch::{Kill, LaunchError, Mode, RunOptions};
+use shared::scenario::RestartPolicy;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "launch", version, about = "Runs the three-robot formation: plant, agents and the 20 Hz clock over iceoryx2.")]
+#[command(
+    name = "launch",
+    version,
+    about = "Runs the three-robot formation: plant, agents and the 20 Hz clock over iceoryx2."
+)]
 #[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
@@ -38,6 +43,19 @@ struct RunArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// Restart an agent that exits: on-failure (non-zero exit or signal), always, never
+    /// (overrides the scenario's `restart`, default on-failure).
+    #[arg(long, value_parser = clap::value_parser!(RestartPolicy))]
+    restart: Option<RestartPolicy>,
+    /// Restarts per robot before giving up (overrides `max_restarts`, default 10).
+    #[arg(long)]
+    max_restarts: Option<u32>,
+    /// Seconds between an agent's exit and its restart (overrides `restart_backoff_s`, default 0.1).
+    #[arg(long, allow_hyphen_values = true)]
+    restart_backoff: Option<f64>,
+    /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
+    #[arg(long, value_name = "ID@TICK")]
+    kill: Vec<Kill>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -56,7 +74,10 @@ fn main() -> ExitCode {
         Some(Command::Report { dir }) => match launch::report::rebuild(&dir) {
             Ok((summary, rec)) => {
                 if rec.truncated {
-                    println!("note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it", rec.frames.len());
+                    println!(
+                        "note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it",
+                        rec.frames.len()
+                    );
                 }
                 println!("{}", launch::report::summary_text(&summary, &dir));
                 ExitCode::SUCCESS
@@ -75,19 +96,35 @@ fn main() -> ExitCode {
                 out: a.out,
                 domain: a.domain,
                 status: !a.quiet,
+                restart: a.restart,
+                max_restarts: a.max_restarts,
+                restart_backoff_s: a.restart_backoff,
+                kills: a.kill,
             };
             match launch::run(&opts) {
                 Ok(outcome) => {
                     if outcome.interrupted {
                         println!("interrupted: the run was stopped before its last tick");
                     }
-                    println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
-                    if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+                    println!(
+                        "{}",
+                        launch::report::summary_text(&outcome.summary, &outcome.dir)
+                    );
+                    if outcome.interrupted {
+                        ExitCode::from(130)
+                    } else {
+                        ExitCode::SUCCESS
+                    }
                 }
                 Err(e) => {
                     eprintln!("launch: error: {e}");
                     match e {
-                        LaunchError::Scenario(_) | LaunchError::Duration { .. } | LaunchError::Ipc(shared::ipc::IpcError::InvalidDomain { .. }) => ExitCode::from(2),
+                        LaunchError::Scenario(_)
+                        | LaunchError::Duration { .. }
+                        | LaunchError::BadKill { .. }
+                        | LaunchError::Ipc(shared::ipc::IpcError::InvalidDomain { .. }) => {
+                            ExitCode::from(2)
+                        }
                         _ => ExitCode::FAILURE,
                     }
                 }

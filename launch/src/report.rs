@@ -1,7 +1,7 @@
 //! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv` and `summary.json`, computed from
 //! the frames alone, so that `launch report DIR` rebuilds exactly what the run wrote.
 
-use crate::record::{FrameRecord, Recording, read_recording, RecordError};
+use crate::record::{FrameRecord, RecordError, Recording, read_recording};
 use serde::{Deserialize, Serialize};
 use shared::messages::plant_to_launch::CommandSource;
 use std::fmt::Write as _;
@@ -19,7 +19,10 @@ pub enum ReportError {
     #[error(transparent)]
     Record(#[from] RecordError),
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("{path}: the recording holds no frame")]
     Empty { path: String },
 }
@@ -52,8 +55,14 @@ pub struct Summary {
     pub late_commands: u64,
     /// The same per robot, robot i at index i − 1.
     pub late_commands_per_robot: Vec<u64>,
-    /// Ticks on which a robot was stopped by the plant's watchdog, per robot.
+    /// Ticks on which the plant held a robot's last command, per robot.
+    pub held_ticks_per_robot: Vec<u64>,
+    /// Ticks on which the plant's watchdog stopped a robot, per robot.
     pub stopped_ticks_per_robot: Vec<u64>,
+    /// Times the launcher restarted each robot's agent.
+    pub restarts: Vec<u64>,
+    /// Times each robot's agent exited (killed, crashed or ended).
+    pub agent_exits: Vec<u64>,
 }
 
 /// Computes the summary of a recording.
@@ -62,7 +71,8 @@ pub fn summarize(rec: &Recording) -> Summary {
     let frames = &rec.frames;
     let tol = s.settle_tolerance;
     let expected = s.last_tick(rec.header.duration_s) + 1;
-    let complete = frames.len() as u64 == expected && frames.iter().enumerate().all(|(k, f)| f.tick == k as u64);
+    let complete = frames.len() as u64 == expected
+        && frames.iter().enumerate().all(|(k, f)| f.tick == k as u64);
     let settling_index = match frames.iter().rposition(|f| f.max_abs_error_m() >= tol) {
         None if !frames.is_empty() => Some(0),
         None => None,
@@ -70,22 +80,32 @@ pub fn summarize(rec: &Recording) -> Summary {
         Some(_) => None,
     };
     let n = frames.first().map_or(0, |f| f.robots.len());
-    let mut late = vec![0u64; n];
+    let mut held = vec![0u64; n];
     let mut stopped = vec![0u64; n];
+    let mut restarts = vec![0u64; n];
+    let mut exits = vec![0u64; n];
     let mut max_wheel: f64 = 0.0;
     for f in frames {
         for (i, r) in f.robots.iter().enumerate().take(n) {
             match r.source() {
                 CommandSource::Fresh => {}
-                CommandSource::Held => late[i] += 1,
-                CommandSource::Stopped => {
-                    late[i] += 1;
-                    stopped[i] += 1;
-                }
+                CommandSource::Held => held[i] += 1,
+                CommandSource::Stopped => stopped[i] += 1,
             }
             max_wheel = max_wheel.max(r.applied.max_abs_mps());
         }
+        for e in &f.events {
+            let (counter, robot) = match e {
+                crate::record::Event::AgentRestarted { robot, .. } => (&mut restarts, *robot),
+                crate::record::Event::AgentExited { robot, .. } => (&mut exits, *robot),
+                _ => continue,
+            };
+            if let Some(c) = counter.get_mut(robot as usize - 1) {
+                *c += 1;
+            }
+        }
     }
+    let late: Vec<u64> = held.iter().zip(&stopped).map(|(h, s)| h + s).collect();
     Summary {
         scenario: s.name().to_string(),
         program_version: rec.header.program_version.clone(),
@@ -98,13 +118,18 @@ pub fn summarize(rec: &Recording) -> Summary {
         settle_tolerance_m: tol,
         settled: settling_index.is_some(),
         settling_time_s: settling_index.map(|k| frames[k].time_s),
-        initial_max_error_m: frames.first().map_or(f64::NAN, FrameRecord::max_abs_error_m),
+        initial_max_error_m: frames
+            .first()
+            .map_or(f64::NAN, FrameRecord::max_abs_error_m),
         final_max_error_m: frames.last().map_or(f64::NAN, FrameRecord::max_abs_error_m),
         final_speed_mps: frames.last().map_or(f64::NAN, FrameRecord::mean_speed_mps),
         max_wheel_speed_mps: max_wheel,
         late_commands: late.iter().sum(),
         late_commands_per_robot: late,
+        held_ticks_per_robot: held,
         stopped_ticks_per_robot: stopped,
+        restarts,
+        agent_exits: exits,
     }
 }
 
@@ -137,7 +162,11 @@ pub fn errors_csv(frames: &[FrameRecord]) -> String {
     let mut out = String::from("tick,time_s,i,j,distance,error\n");
     for f in frames {
         for e in &f.edges {
-            let _ = writeln!(out, "{},{},{},{},{},{}", f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m);
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{},{}",
+                f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m
+            );
         }
     }
     out
@@ -146,8 +175,14 @@ pub fn errors_csv(frames: &[FrameRecord]) -> String {
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
 /// reader never sees half a file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    let io = |source| ReportError::Io { path: path.display().to_string(), source };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let io = |source| ReportError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(|e| {
@@ -171,7 +206,9 @@ pub fn rebuild(dir: &Path) -> Result<(Summary, Recording), ReportError> {
     let path: PathBuf = dir.join(RUN_BIN);
     let rec = read_recording(&path)?;
     if rec.frames.is_empty() {
-        return Err(ReportError::Empty { path: path.display().to_string() });
+        return Err(ReportError::Empty {
+            path: path.display().to_string(),
+        });
     }
     let summary = write_report(dir, &rec)?;
     Ok((summary, rec))
@@ -180,14 +217,20 @@ pub fn rebuild(dir: &Path) -> Result<(Summary, Recording), ReportError> {
 /// The lines printed at the end of a run or a report.
 pub fn summary_text(s: &Summary, dir: &Path) -> String {
     let settled = match s.settling_time_s {
-        Some(t) => format!("yes, from t = {t:.2} s (every |e_ij| < {} m to the end)", s.settle_tolerance_m),
-        None => format!("no (|e_ij| < {} m not held to the end)", s.settle_tolerance_m),
+        Some(t) => format!(
+            "yes, from t = {t:.2} s (every |e_ij| < {} m to the end)",
+            s.settle_tolerance_m
+        ),
+        None => format!(
+            "no (|e_ij| < {} m not held to the end)",
+            s.settle_tolerance_m
+        ),
     };
     format!(
         "run {}: {} mode, {} of {} ticks{}\n\
          settled: {settled}\n\
          max |e_ij|: {:.3} m at the start, {:.6} m at the end\n\
-         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}\n\
+         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}\n\
          run folder: {}",
         s.scenario,
         s.mode,
@@ -199,6 +242,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         s.final_speed_mps,
         s.max_wheel_speed_mps,
         s.late_commands,
+        s.restarts.iter().sum::<u64>(),
         dir.display()
     )
 }

@@ -1,13 +1,17 @@
 //! One run: start the processes, drive the tick cycle, record, shut down and clean up.
 
 use crate::children::{self, Children, Role};
-use crate::record::{FrameRecord, Header, MAGIC, FORMAT_VERSION, Mode, RecordError, RecordWriter, Recording, TickTiming};
+use crate::record::Event;
+use crate::record::{
+    FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordError, RecordWriter, Recording,
+    TickTiming,
+};
 use crate::report::{self, ReportError, Summary};
 use shared::clock::{monotonic_ns, sleep_until_ns};
 use shared::ipc::{self, IpcError, Wake};
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_launch::Frame;
-use shared::scenario::{Scenario, ScenarioError};
+use shared::scenario::{RestartPolicy, Scenario, ScenarioError};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -25,11 +29,47 @@ pub struct RunOptions {
     pub domain: String,
     /// Print the live status line about once a second.
     pub status: bool,
+    /// Overrides the scenario's `restart`, `max_restarts`, `restart_backoff_s`.
+    pub restart: Option<RestartPolicy>,
+    pub max_restarts: Option<u32>,
+    pub restart_backoff_s: Option<f64>,
+    /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
+    pub kills: Vec<Kill>,
+}
+
+/// `--kill ID@TICK`: the launcher sends SIGKILL to agent ID when tick TICK starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kill {
+    pub robot: u32,
+    pub tick: u64,
+}
+
+impl std::str::FromStr for Kill {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let err = || format!("`{s}` is not ID@TICK (for example 2@100)");
+        let (id, tick) = s.split_once('@').ok_or_else(err)?;
+        Ok(Kill {
+            robot: id.trim().parse().map_err(|_| err())?,
+            tick: tick.trim().parse().map_err(|_| err())?,
+        })
+    }
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        Self { scenario: None, mode: Mode::Realtime, duration_s: None, out: None, domain: ipc::DEFAULT_DOMAIN.into(), status: true }
+        Self {
+            scenario: None,
+            mode: Mode::Realtime,
+            duration_s: None,
+            out: None,
+            domain: ipc::DEFAULT_DOMAIN.into(),
+            status: true,
+            restart: None,
+            max_restarts: None,
+            restart_backoff_s: None,
+            kills: Vec::new(),
+        }
     }
 }
 
@@ -49,6 +89,8 @@ pub enum LaunchError {
     Scenario(#[from] ScenarioError),
     #[error("`--duration` must be a positive finite number of seconds, got {value}")]
     Duration { value: f64 },
+    #[error("`--kill {robot}@{tick}`: {why}")]
+    BadKill { robot: u32, tick: u64, why: String },
     #[error(transparent)]
     Ipc(#[from] IpcError),
     #[error(transparent)]
@@ -56,21 +98,44 @@ pub enum LaunchError {
     #[error(transparent)]
     Report(#[from] ReportError),
     #[error("cannot create the run folder {path}: {source}")]
-    OutDir { path: String, source: std::io::Error },
-    #[error("cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR")]
+    OutDir {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error(
+        "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
+    )]
     MissingBinary { name: String, path: String },
     #[error("cannot start the {role}: {source}")]
     Spawn { role: Role, source: std::io::Error },
-    #[error("a run is live in domain `{domain}`: node `{node}` (pid {pid}); stop it or choose another --domain")]
-    DomainBusy { domain: String, node: String, pid: u32 },
+    #[error(
+        "a run is live in domain `{domain}`: {node} (pid {pid}); stop it or choose another --domain"
+    )]
+    DomainBusy {
+        domain: String,
+        node: String,
+        pid: u32,
+    },
     #[error("the {role} exited before the run started ({status})")]
     ExitedAtStart { role: Role, status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
-    #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
-    PlantExited { tick: u64, status: String, recorded: usize },
-    #[error("the plant sent no frame for tick {tick} within {waited:?}; the recording holds the {recorded} frames before it")]
-    PlantSilent { tick: u64, waited: Duration, recorded: usize },
+    #[error(
+        "the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it"
+    )]
+    PlantExited {
+        tick: u64,
+        status: String,
+        recorded: usize,
+    },
+    #[error(
+        "the plant sent no frame for tick {tick} within {waited:?}; the recording holds the {recorded} frames before it"
+    )]
+    PlantSilent {
+        tick: u64,
+        waited: Duration,
+        recorded: usize,
+    },
 }
 
 /// How long the children may take to connect.
@@ -92,7 +157,35 @@ pub fn prepare_scenario(opts: &RunOptions) -> Result<Scenario, LaunchError> {
         }
         s.duration_s = d;
     }
+    if let Some(p) = opts.restart {
+        s.restart = p;
+    }
+    if let Some(m) = opts.max_restarts {
+        s.max_restarts = m;
+    }
+    if let Some(b) = opts.restart_backoff_s {
+        s.restart_backoff_s = b;
+    }
     s.validate()?;
+    let last = s.last_tick(s.duration_s);
+    for k in &opts.kills {
+        if k.robot == 0 || k.robot as usize > s.robots.len() {
+            let why = format!("the scenario has robots 1 to {}", s.robots.len());
+            return Err(LaunchError::BadKill {
+                robot: k.robot,
+                tick: k.tick,
+                why,
+            });
+        }
+        if k.tick > last {
+            let why = format!("the run has ticks 0 to {last}");
+            return Err(LaunchError::BadKill {
+                robot: k.robot,
+                tick: k.tick,
+                why,
+            });
+        }
+    }
     Ok(s)
 }
 
@@ -109,12 +202,18 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
     for name in ["plant", "agent"] {
         let path = bins.join(name);
         if !path.is_file() {
-            return Err(LaunchError::MissingBinary { name: name.into(), path: path.display().to_string() });
+            return Err(LaunchError::MissingBinary {
+                name: name.into(),
+                path: path.display().to_string(),
+            });
         }
     }
     claim_domain(&opts.domain)?;
     let dir = opts.out.clone().unwrap_or_else(|| default_out(&scenario));
-    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
+    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir {
+        path: dir.display().to_string(),
+        source,
+    })?;
 
     let header = Header {
         magic: MAGIC.into(),
@@ -130,33 +229,104 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
 
     let mut kids = Children::default();
     let mut frames = Vec::new();
-    let driven = drive(&scenario, &header, opts, &dir, &bins, &mut kids, &mut frames);
+    let driven = drive(
+        &scenario,
+        &header,
+        opts,
+        &dir,
+        &bins,
+        &mut kids,
+        &mut frames,
+    );
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
-    kids.shutdown(SHUTDOWN_GRACE);
-    let _ = ipc::remove_dead_nodes(&opts.domain);
-    let _ = ipc::remove_domain_files(&opts.domain);
+    // After a clean end the children got the stop and leave by themselves; after a failure (the
+    // plant died, so the agents hear nothing) they are told with SIGTERM at once.
+    kids.shutdown(if driven.is_ok() {
+        SHUTDOWN_GRACE
+    } else {
+        Duration::ZERO
+    });
+    release_domain(&opts.domain);
 
     let interrupted = match driven {
         Ok(End::Completed) => false,
         Ok(End::Interrupted) => true,
         Err(e) => {
             if !frames.is_empty() {
-                let rec = Recording { header, frames, truncated: false };
+                let rec = Recording {
+                    header,
+                    frames,
+                    truncated: false,
+                };
                 let _ = report::write_report(&dir, &rec);
             }
             return Err(e);
         }
     };
-    let rec = Recording { header, frames, truncated: false };
-    let summary = if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec)? };
-    Ok(RunOutcome { dir, summary, interrupted })
+    let rec = Recording {
+        header,
+        frames,
+        truncated: false,
+    };
+    let summary = if rec.frames.is_empty() {
+        report::summarize(&rec)
+    } else {
+        report::write_report(&dir, &rec)?
+    };
+    Ok(RunOutcome {
+        dir,
+        summary,
+        interrupted,
+    })
+}
+
+/// After the run: waits for agents started by hand to leave (the plant told them the run is
+/// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
+/// left alone, with a warning.
+fn release_domain(domain: &str) {
+    let start = Instant::now();
+    loop {
+        let alive: Vec<_> = ipc::list_nodes(domain)
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|n| n.alive)
+            .collect();
+        if alive.is_empty() {
+            break;
+        }
+        if start.elapsed() > SHUTDOWN_GRACE {
+            for n in alive {
+                eprintln!(
+                    "launch: node `{}` (pid {}) is still alive in domain `{domain}`; its iceoryx2 files stay",
+                    n.name, n.pid
+                );
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = ipc::remove_dead_nodes(domain);
+    let _ = ipc::remove_domain_files(domain);
 }
 
 /// Refuses a domain in which a run is live; removes what a dead run left there.
 fn claim_domain(domain: &str) -> Result<(), LaunchError> {
     let nodes = ipc::list_nodes(domain)?;
-    if let Some(live) = nodes.iter().find(|n| n.alive) {
-        return Err(LaunchError::DomainBusy { domain: domain.into(), node: live.name.clone(), pid: live.pid });
+    let live = nodes
+        .iter()
+        .find(|n| n.alive && n.name == "launch")
+        .or_else(|| nodes.iter().find(|n| n.alive));
+    if let Some(live) = live {
+        let node = if live.name == "launch" {
+            "its launcher".to_string()
+        } else {
+            format!("node `{}`", live.name)
+        };
+        return Err(LaunchError::DomainBusy {
+            domain: domain.into(),
+            node,
+            pid: live.pid,
+        });
     }
     if !nodes.is_empty() {
         ipc::remove_dead_nodes(domain)?;
@@ -169,6 +339,132 @@ fn claim_domain(domain: &str) -> Result<(), LaunchError> {
 enum End {
     Completed,
     Interrupted,
+}
+
+/// Restarts agents by the scenario's policy, injects `--kill`s, and collects what it did.
+struct Supervisor<'a> {
+    policy: RestartPolicy,
+    max_restarts: u32,
+    backoff: Duration,
+    bins: &'a Path,
+    domain: &'a str,
+    restarts: Vec<u32>,
+    due: Vec<Option<Instant>>,
+    kills: Vec<Kill>,
+    /// Events since the last recorded frame.
+    events: Vec<Event>,
+}
+
+impl<'a> Supervisor<'a> {
+    fn new(scenario: &Scenario, opts: &'a RunOptions, bins: &'a Path) -> Self {
+        let n = scenario.robots.len();
+        Self {
+            policy: scenario.restart,
+            max_restarts: scenario.max_restarts,
+            backoff: Duration::from_secs_f64(scenario.restart_backoff_s),
+            bins,
+            domain: &opts.domain,
+            restarts: vec![0; n],
+            due: vec![None; n],
+            kills: opts.kills.clone(),
+            events: Vec::new(),
+        }
+    }
+
+    fn log(&mut self, tick: u64, event: Event) {
+        eprintln!("launch: tick {tick}: {event}");
+        self.events.push(event);
+    }
+
+    /// Reaps exited children: a dead plant ends the run; a dead agent is restarted (after the
+    /// back-off) if the policy says so.
+    fn reap(&mut self, kids: &mut Children, tick: u64, recorded: usize) -> Result<(), LaunchError> {
+        let exited = kids.reap();
+        if exited.is_empty() {
+            return Ok(());
+        }
+        for (role, status) in exited {
+            let Role::Agent(robot) = role else {
+                return Err(LaunchError::PlantExited {
+                    tick,
+                    status: children::describe(status),
+                    recorded,
+                });
+            };
+            let clean = status.success();
+            self.log(
+                tick,
+                Event::AgentExited {
+                    robot,
+                    status: children::describe(status),
+                    clean,
+                },
+            );
+            let i = robot as usize - 1;
+            if self.policy.restarts(clean) {
+                if self.restarts[i] < self.max_restarts {
+                    self.due[i] = Some(Instant::now() + self.backoff);
+                } else {
+                    self.log(
+                        tick,
+                        Event::RestartsExhausted {
+                            robot,
+                            restarts: self.restarts[i],
+                        },
+                    );
+                }
+            }
+        }
+        // Free the dead agents' ports now, so that the plant sees them gone.
+        let _ = ipc::remove_dead_nodes(self.domain);
+        Ok(())
+    }
+
+    /// At the start of tick `tick`: restarts that are due, then the kills of this tick.
+    fn on_tick(&mut self, kids: &mut Children, tick: u64) -> Result<(), LaunchError> {
+        let now = Instant::now();
+        for i in 0..self.due.len() {
+            if self.due[i].is_some_and(|t| t <= now) {
+                self.due[i] = None;
+                let role = Role::Agent(i as u32 + 1);
+                let pid = kids
+                    .spawn(role, self.bins, self.domain)
+                    .map_err(|source| LaunchError::Spawn { role, source })?;
+                self.restarts[i] += 1;
+                self.log(
+                    tick,
+                    Event::AgentRestarted {
+                        robot: i as u32 + 1,
+                        attempt: self.restarts[i],
+                        pid,
+                    },
+                );
+            }
+        }
+        let kills: Vec<Kill> = self
+            .kills
+            .iter()
+            .filter(|k| k.tick == tick)
+            .copied()
+            .collect();
+        for k in kills {
+            if let Some(pid) = kids.signal(Role::Agent(k.robot), libc::SIGKILL) {
+                self.log(
+                    tick,
+                    Event::AgentKilled {
+                        robot: k.robot,
+                        pid,
+                    },
+                );
+            } else {
+                eprintln!(
+                    "launch: tick {tick}: --kill {}@{tick}: agent {} is not running",
+                    k.robot, k.robot
+                );
+            }
+        }
+        Ok(())
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -188,23 +484,32 @@ fn drive(
     let frame_channel = ipc::frame_channel(&node)?;
     let command_channel = ipc::command_channel(&node)?;
     let n = scenario.robots.len() as u32;
-    let sensing_channels = (1..=n).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
+    let sensing_channels = (1..=n)
+        .map(|id| ipc::sensing_channel(&node, id))
+        .collect::<Result<Vec<_>, _>>()?;
     let ticks = tick_channel.sender()?;
     let frames_rx = frame_channel.receiver()?;
     let mut writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
 
     for role in std::iter::once(Role::Plant).chain((1..=n).map(Role::Agent)) {
-        kids.spawn(role, bins, domain).map_err(|source| LaunchError::Spawn { role, source })?;
+        kids.spawn(role, bins, domain)
+            .map_err(|source| LaunchError::Spawn { role, source })?;
     }
 
     // Wait until every port of the cycle is connected, so that tick 0 reaches everyone.
     let start = Instant::now();
     loop {
         if let Some((role, status)) = kids.reap().into_iter().next() {
-            return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
+            return Err(LaunchError::ExitedAtStart {
+                role,
+                status: children::describe(status),
+            });
         }
         let mut missing = Vec::new();
-        if tick_channel.subscribers() < 1 || frame_channel.publishers() < 1 || command_channel.subscribers() < 1 {
+        if tick_channel.subscribers() < 1
+            || frame_channel.publishers() < 1
+            || command_channel.subscribers() < 1
+        {
             missing.push("plant".to_string());
         }
         for (i, c) in sensing_channels.iter().enumerate() {
@@ -212,110 +517,140 @@ fn drive(
                 missing.push(format!("agent {}", i + 1));
             }
         }
-        if command_channel.publishers() < n as usize && missing.iter().all(|m| m == "plant") {
-            missing.push("agent command publishers".into());
-        }
         if missing.is_empty() {
             break;
         }
         if start.elapsed() > READY_TIMEOUT {
-            return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
+            return Err(LaunchError::NotReady {
+                waited: READY_TIMEOUT,
+                missing: missing.join(", "),
+            });
         }
-        std::thread::sleep(Duration::from_millis(5));
+        if node.wait(Duration::from_millis(5)).is_err() {
+            return Ok(End::Interrupted);
+        }
     }
 
     let waitset = ipc::waitset()?;
     let _guard = waitset
         .attach_notification(frames_rx.listener())
-        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
+        .map_err(|e| IpcError::Iceoryx {
+            what: "attach listener".into(),
+            detail: format!("{e:?}"),
+        })?;
 
+    let mut sup = Supervisor::new(scenario, opts, bins);
     let dt_ns = 1e9 / scenario.rate_hz;
     let last = scenario.last_tick(scenario.duration_s);
     let realtime = opts.mode == Mode::Realtime;
     let t0 = monotonic_ns() + 1_000_000;
     let mut next_status = Instant::now() + Duration::from_secs(1);
     let mut late_total = 0u64;
-    let mut end = End::Completed;
 
-    'ticks: for k in 0..=last {
-        let scheduled = if realtime { t0 + (k as f64 * dt_ns).round() as u64 } else { monotonic_ns() };
-        if realtime {
-            loop {
-                let now = monotonic_ns();
-                if now >= scheduled {
-                    break;
-                }
-                let remaining = scheduled - now;
-                if remaining > 2_000_000 {
-                    // Sleep on the waitset (it wakes for SIGINT/SIGTERM), then finish precisely.
-                    if ipc::wait(&waitset, Duration::from_nanos(remaining - 1_000_000))? == Wake::Terminate {
-                        end = End::Interrupted;
-                        break 'ticks;
+    let mut run_ticks = || -> Result<End, LaunchError> {
+        for k in 0..=last {
+            let scheduled = if realtime {
+                t0 + (k as f64 * dt_ns).round() as u64
+            } else {
+                monotonic_ns()
+            };
+            if realtime {
+                loop {
+                    let now = monotonic_ns();
+                    if now >= scheduled {
+                        break;
                     }
-                    frames_rx.drain(|_| ())?;
+                    let remaining = scheduled - now;
+                    if remaining > 2_000_000 {
+                        // Sleep on the waitset (it wakes for SIGINT/SIGTERM), then finish precisely.
+                        if ipc::wait(&waitset, Duration::from_nanos(remaining - 1_000_000))?
+                            == Wake::Terminate
+                        {
+                            return Ok(End::Interrupted);
+                        }
+                        frames_rx.drain(|_| ())?;
+                    } else {
+                        sleep_until_ns(scheduled);
+                    }
+                }
+            }
+            sup.reap(kids, k, frames.len())?;
+            sup.on_tick(kids, k)?;
+            let tick = Tick {
+                tick: k,
+                time_s: scenario.tick_time_s(k),
+                command_deadline_ns: if realtime {
+                    scheduled + (0.5 * dt_ns) as u64
                 } else {
-                    sleep_until_ns(scheduled);
-                }
-            }
-        }
-        let tick = Tick {
-            tick: k,
-            time_s: scenario.tick_time_s(k),
-            command_deadline_ns: if realtime { scheduled + (0.5 * dt_ns) as u64 } else { 0 },
-            sent_ns: monotonic_ns(),
-            stop: 0,
-        };
-        ticks.send(tick)?;
+                    0
+                },
+                sent_ns: monotonic_ns(),
+                stop: 0,
+            };
+            ticks.send(tick)?;
 
-        let limit = if realtime { Duration::from_nanos(dt_ns as u64) + Duration::from_secs(1) } else { LOCKSTEP_FRAME_TIMEOUT };
-        let waited_from = Instant::now();
-        let (frame, received_ns) = loop {
-            let mut got: Option<(Frame, u64)> = None;
-            frames_rx.drain(|f| {
-                if f.tick == k {
-                    got = Some((f, monotonic_ns()));
+            let limit = if realtime {
+                Duration::from_nanos(dt_ns as u64) + Duration::from_secs(1)
+            } else {
+                LOCKSTEP_FRAME_TIMEOUT
+            };
+            let waited_from = Instant::now();
+            let (frame, received_ns) = loop {
+                let mut got: Option<(Frame, u64)> = None;
+                frames_rx.drain(|f| {
+                    if f.tick == k {
+                        got = Some((f, monotonic_ns()));
+                    }
+                })?;
+                if let Some(g) = got {
+                    break g;
                 }
-            })?;
-            if let Some(g) = got {
-                break g;
-            }
-            for (role, status) in kids.reap() {
-                if role == Role::Plant {
-                    return Err(LaunchError::PlantExited { tick: k, status: children::describe(status), recorded: frames.len() });
+                sup.reap(kids, k, frames.len())?;
+                let waited = waited_from.elapsed();
+                if waited >= limit {
+                    return Err(LaunchError::PlantSilent {
+                        tick: k,
+                        waited: limit,
+                        recorded: frames.len(),
+                    });
                 }
-                eprintln!("launch: tick {k}: {role} exited ({}); the plant holds, then stops its robot", children::describe(status));
+                if ipc::wait(&waitset, (limit - waited).min(Duration::from_millis(100)))?
+                    == Wake::Terminate
+                {
+                    return Ok(End::Interrupted);
+                }
+            };
+            let timing = TickTiming {
+                scheduled_ns: scheduled,
+                tick_sent_ns: tick.sent_ns,
+                tick_received_ns: frame.tick_received_ns,
+                frame_sent_ns: frame.sent_ns,
+                frame_received_ns: received_ns,
+            };
+            let record = FrameRecord::from_frame(&frame, timing, std::mem::take(&mut sup.events));
+            writer.append(&record)?;
+            late_total += record.robots.iter().filter(|r| r.command != 0).count() as u64;
+            if opts.status && (k == 0 || Instant::now() >= next_status || k == last) {
+                next_status += Duration::from_secs(1);
+                println!(
+                    "tick {k:>6}/{last}  t = {:7.2} s  max|e_ij| = {:8.4} m  mean speed = {:6.3} m/s  late = {late_total}",
+                    record.time_s,
+                    record.max_abs_error_m(),
+                    record.mean_speed_mps()
+                );
             }
-            let waited = waited_from.elapsed();
-            if waited >= limit {
-                return Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded: frames.len() });
-            }
-            if ipc::wait(&waitset, (limit - waited).min(Duration::from_millis(100)))? == Wake::Terminate {
-                end = End::Interrupted;
-                break 'ticks;
-            }
-        };
-        let timing = TickTiming {
-            scheduled_ns: scheduled,
-            tick_sent_ns: tick.sent_ns,
-            tick_received_ns: frame.tick_received_ns,
-            frame_sent_ns: frame.sent_ns,
-            frame_received_ns: received_ns,
-        };
-        let record = FrameRecord::from_frame(&frame, timing);
-        writer.append(&record)?;
-        late_total += record.robots.iter().filter(|r| r.command != 0).count() as u64;
-        if opts.status && (k == 0 || Instant::now() >= next_status || k == last) {
-            next_status += Duration::from_secs(1);
-            println!(
-                "tick {k:>6}/{last}  t = {:7.2} s  max|e_ij| = {:8.4} m  mean speed = {:6.3} m/s  late = {late_total}",
-                record.time_s,
-                record.max_abs_error_m(),
-                record.mean_speed_mps()
-            );
+            frames.push(record);
         }
-        frames.push(record);
-    }
-    // Tell the plant (and through it the agents) that the run is over.
-    let _ = ticks.send(Tick { tick: last + 1, time_s: scenario.tick_time_s(last + 1), command_deadline_ns: 0, sent_ns: monotonic_ns(), stop: 1 });
-    Ok(end)
+        Ok(End::Completed)
+    };
+    let end = run_ticks();
+    // Tell the plant (and through it the agents) that the run is over, however it ended.
+    let _ = ticks.send(Tick {
+        tick: last + 1,
+        time_s: scenario.tick_time_s(last + 1),
+        command_deadline_ns: 0,
+        sent_ns: monotonic_ns(),
+        stop: 1,
+    });
+    end
 }

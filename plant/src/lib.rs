@@ -26,6 +26,67 @@ pub enum PlantError {
     NoRun { domain: String, waited: Duration },
 }
 
+/// Lockstep: how long the plant waits for a missing command before it checks the agent's liveness.
+const LIVENESS_SLICE: Duration = Duration::from_millis(5);
+/// How often the plant re-reads the node registry when every agent is believed alive.
+const REFRESH_ALIVE: Duration = Duration::from_millis(50);
+/// ... and when one is believed dead (to notice its return quickly).
+const REFRESH_DEAD: Duration = Duration::from_millis(5);
+
+/// Which agents have a live iceoryx2 node (`agent-<id>`), from the domain's node registry.
+struct Liveness {
+    domain: String,
+    alive: Vec<bool>,
+    checked: std::time::Instant,
+}
+
+impl Liveness {
+    fn new(domain: &str, n: usize) -> Self {
+        Self {
+            domain: domain.into(),
+            alive: vec![true; n],
+            checked: std::time::Instant::now(),
+        }
+    }
+
+    fn refresh_if_due(&mut self) {
+        let every = if self.alive.iter().all(|a| *a) {
+            REFRESH_ALIVE
+        } else {
+            REFRESH_DEAD
+        };
+        if self.checked.elapsed() >= every {
+            self.refresh();
+        }
+    }
+
+    fn refresh(&mut self) {
+        self.checked = std::time::Instant::now();
+        let Ok(nodes) = ipc::list_nodes(&self.domain) else {
+            return;
+        };
+        self.alive.iter_mut().for_each(|a| *a = false);
+        let mut dead = false;
+        for node in nodes {
+            let Some(id) = node
+                .name
+                .strip_prefix("agent-")
+                .and_then(|s| s.parse::<usize>().ok())
+            else {
+                continue;
+            };
+            if node.alive && (1..=self.alive.len()).contains(&id) {
+                self.alive[id - 1] = true;
+            }
+            dead |= !node.alive;
+        }
+        if dead {
+            // Remove the dead agents' ports, so that a subscriber count means a live subscriber.
+            let _ = ipc::remove_dead_nodes(&self.domain);
+        }
+    }
+}
+
 fn alive(pid: u32) -> bool {
     // SAFETY: kill with signal 0 only checks for existence and permission.
     pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
@@ -34,25 +95,36 @@ fn alive(pid: u32) -> bool {
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
 pub fn run(domain: &str) -> Result<(), PlantError> {
     let node = ipc::node(domain, "plant")?;
-    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
-        .ok_or_else(|| PlantError::NoRun { domain: domain.into(), waited: JOIN_TIMEOUT })?;
+    let config = ipc::read_config(&node, JOIN_TIMEOUT)?.ok_or_else(|| PlantError::NoRun {
+        domain: domain.into(),
+        waited: JOIN_TIMEOUT,
+    })?;
     let n = config.robot_count as usize;
     let ticks = ipc::tick_channel(&node)?.receiver()?;
     let commands = ipc::command_channel(&node)?.receiver()?;
     let frames = ipc::frame_channel(&node)?.sender()?;
-    let sensing = (1..=config.robot_count)
-        .map(|id| ipc::sensing_channel(&node, id).and_then(|c| c.sender()))
+    let sensing_channels = (1..=config.robot_count)
+        .map(|id| ipc::sensing_channel(&node, id))
+        .collect::<Result<Vec<_>, _>>()?;
+    let sensing = sensing_channels
+        .iter()
+        .map(|c| c.sender())
         .collect::<Result<Vec<_>, _>>()?;
     let waitset = ipc::waitset()?;
     let attach = |l| {
         waitset
             .attach_notification(l)
-            .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })
+            .map_err(|e| IpcError::Iceoryx {
+                what: "attach listener".into(),
+                detail: format!("{e:?}"),
+            })
     };
     let _tick_guard = attach(ticks.listener())?;
     let _command_guard = attach(commands.listener())?;
 
     let mut world = World::new(&config);
+    let mut liveness = Liveness::new(domain, n);
+    let mut expected = vec![true; n];
     let mut pending: Vec<Option<WheelSpeeds>> = vec![None; n];
     let mut latency: Vec<(u64, u64)> = vec![(0, 0); n];
     loop {
@@ -72,11 +144,25 @@ pub fn run(domain: &str) -> Result<(), PlantError> {
         commands.drain(|_| ())?;
         if tick.stop != 0 {
             for s in &sensing {
-                s.send(Sensing { stop: 1, ..world.sensing(1, tick.tick, tick.time_s) })?;
+                s.send(Sensing {
+                    stop: 1,
+                    ..world.sensing(1, tick.tick, tick.time_s)
+                })?;
             }
             return Ok(());
         }
 
+        let lockstep = tick.command_deadline_ns == 0;
+        if lockstep {
+            // Wait only for agents that are alive and subscribed when their sample goes out; the
+            // watchdog covers the others (a dead agent must never stall a lockstep run).
+            liveness.refresh_if_due();
+            for (i, e) in expected.iter_mut().enumerate() {
+                *e = liveness.alive[i] && sensing_channels[i].subscribers() > 0;
+            }
+        } else {
+            expected.iter_mut().for_each(|e| *e = true);
+        }
         for (i, s) in sensing.iter().enumerate() {
             let mut sample = world.sensing(i as u32 + 1, tick.tick, tick.time_s);
             sample.sent_ns = monotonic_ns();
@@ -89,25 +175,44 @@ pub fn run(domain: &str) -> Result<(), PlantError> {
         } else {
             monotonic_ns() + LOCKSTEP_COMMAND_TIMEOUT.as_nanos() as u64
         };
-        let mut missing = n;
+        let mut missing = expected.iter().filter(|e| **e).count();
         loop {
             commands.drain(|c| {
                 let slot = c.robot_id as usize;
                 if c.tick == tick.tick && (1..=n).contains(&slot) && pending[slot - 1].is_none() {
                     pending[slot - 1] = Some(c.wheels);
+                    if expected[slot - 1] {
+                        missing -= 1;
+                    } else {
+                        expected[slot - 1] = true;
+                    }
                     latency[slot - 1] = (
                         c.sensing_received_ns.saturating_sub(c.sensing_sent_ns),
                         monotonic_ns().saturating_sub(c.sent_ns),
                     );
-                    missing -= 1;
                 }
             })?;
             let now = monotonic_ns();
             if missing == 0 || now >= deadline_ns {
                 break;
             }
-            if ipc::wait(&waitset, Duration::from_nanos(deadline_ns - now))? == Wake::Terminate {
+            let slice = if lockstep {
+                LIVENESS_SLICE.min(Duration::from_nanos(deadline_ns - now))
+            } else {
+                Duration::from_nanos(deadline_ns - now)
+            };
+            if ipc::wait(&waitset, slice)? == Wake::Terminate {
                 return Ok(());
+            }
+            if lockstep && monotonic_ns() >= now + slice.as_nanos() as u64 {
+                // Nothing came for a while: has a missing agent died?
+                liveness.refresh();
+                for i in 0..n {
+                    if expected[i] && pending[i].is_none() && !liveness.alive[i] {
+                        expected[i] = false;
+                        missing -= 1;
+                    }
+                }
             }
         }
 

@@ -11,8 +11,14 @@ struct Args {
     domain: String,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     let args = Args::parse();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    plant::run(&args.domain).map_err(|e| anyhow::anyhow!("plant: {e}"))
+    match plant::run(&args.domain) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("plant: error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }

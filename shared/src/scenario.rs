@@ -3,7 +3,8 @@
 //!
 //! A missing top-level or `[robot]` key takes the paper's value (Section 4 with ERRATA §4–5):
 //! `rate_hz = 20`, `duration_s = 20`, `gain = 0.15`, `velocity = [0.25, 0.25·√3]`,
-//! `settle_tolerance = 0.05`, `hold_ticks = 2`, `robot.axle_track = 0.331` (Pioneer P3-DX),
+//! `settle_tolerance = 0.05`, `hold_ticks = 2`, `restart = "on-failure"`, `max_restarts = 10`,
+//! `restart_backoff_s = 0.1`, `robot.axle_track = 0.331` (Pioneer P3-DX),
 //! `robot.lookahead = axle_track / 2`, `robot.max_wheel_speed = 0.7`. `robots` and `edges` are
 //! required.
 
@@ -43,6 +44,15 @@ pub struct Scenario {
     /// wheels are stopped.
     #[serde(default = "defaults::hold_ticks")]
     pub hold_ticks: u32,
+    /// What the launcher does when an agent exits: `on-failure`, `always` or `never`.
+    #[serde(default)]
+    pub restart: RestartPolicy,
+    /// Restarts per robot before the launcher gives up on it.
+    #[serde(default = "defaults::max_restarts")]
+    pub max_restarts: u32,
+    /// Wall-clock delay between an agent's exit and its restart, s.
+    #[serde(default = "defaults::restart_backoff_s")]
+    pub restart_backoff_s: f64,
     /// The robot model, shared by all robots.
     #[serde(default)]
     pub robot: RobotModel,
@@ -50,6 +60,52 @@ pub struct Scenario {
     pub robots: Vec<RobotStart>,
     /// The formation graph with its desired distances.
     pub edges: Vec<EdgeDef>,
+}
+
+/// When the launcher restarts an agent that exited.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// After a non-zero exit or a signal (a clean exit, for example after SIGTERM, is left alone).
+    #[default]
+    OnFailure,
+    /// After any exit.
+    Always,
+    /// Never: the robot's command is held, then the robot stops; an agent started by hand rejoins.
+    Never,
+}
+
+impl RestartPolicy {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::OnFailure => "on-failure",
+            Self::Always => "always",
+            Self::Never => "never",
+        }
+    }
+
+    /// Whether an agent that exited (`clean`: with code 0) is to be restarted.
+    pub fn restarts(self, clean: bool) -> bool {
+        match self {
+            Self::OnFailure => !clean,
+            Self::Always => true,
+            Self::Never => false,
+        }
+    }
+}
+
+impl std::str::FromStr for RestartPolicy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "on-failure" => Ok(Self::OnFailure),
+            "always" => Ok(Self::Always),
+            "never" => Ok(Self::Never),
+            _ => Err(format!(
+                "`{s}` is not a restart policy: use on-failure, always or never"
+            )),
+        }
+    }
 }
 
 /// The robot model (`[robot]`).
@@ -69,7 +125,11 @@ pub struct RobotModel {
 
 impl Default for RobotModel {
     fn default() -> Self {
-        Self { axle_track: defaults::axle_track(), lookahead: None, max_wheel_speed: defaults::max_wheel_speed() }
+        Self {
+            axle_track: defaults::axle_track(),
+            lookahead: None,
+            max_wheel_speed: defaults::max_wheel_speed(),
+        }
     }
 }
 
@@ -107,14 +167,36 @@ pub struct EdgeDef {
 }
 
 mod defaults {
-    pub fn rate_hz() -> f64 { 20.0 }
-    pub fn duration_s() -> f64 { 20.0 }
-    pub fn gain() -> f64 { 0.15 }
-    pub fn velocity() -> [f64; 2] { [0.25, 0.25 * 3f64.sqrt()] }
-    pub fn settle_tolerance() -> f64 { 0.05 }
-    pub fn hold_ticks() -> u32 { 2 }
-    pub fn axle_track() -> f64 { 0.331 }
-    pub fn max_wheel_speed() -> f64 { 0.7 }
+    pub fn rate_hz() -> f64 {
+        20.0
+    }
+    pub fn duration_s() -> f64 {
+        20.0
+    }
+    pub fn gain() -> f64 {
+        0.15
+    }
+    pub fn velocity() -> [f64; 2] {
+        [0.25, 0.25 * 3f64.sqrt()]
+    }
+    pub fn settle_tolerance() -> f64 {
+        0.05
+    }
+    pub fn hold_ticks() -> u32 {
+        2
+    }
+    pub fn max_restarts() -> u32 {
+        10
+    }
+    pub fn restart_backoff_s() -> f64 {
+        0.1
+    }
+    pub fn axle_track() -> f64 {
+        0.331
+    }
+    pub fn max_wheel_speed() -> f64 {
+        0.7
+    }
 }
 
 /// Why a scenario cannot be run. Every variant names the field and the value.
@@ -128,6 +210,8 @@ pub enum ScenarioError {
     NotFinite { field: String, value: f64 },
     #[error("`{field}` must be positive, got {value}")]
     NotPositive { field: String, value: f64 },
+    #[error("`{field}` must not be negative, got {value}")]
+    Negative { field: String, value: f64 },
     #[error("`{field}` must be at least 1, got {value}")]
     TooFewTicks { field: String, value: f64 },
     #[error("`robots` lists {count} robot(s); a formation needs at least 2")]
@@ -138,20 +222,43 @@ pub enum ScenarioError {
     NoEdges,
     #[error("`edges` lists {count} edges; at most {max} are supported")]
     TooManyEdges { count: usize, max: usize },
-    #[error("`edges[{index}].between` = [{a}, {b}] names robot {id}, but the scenario has robots 1 to {count}")]
-    UnknownRobot { index: usize, a: u32, b: u32, id: u32, count: usize },
+    #[error(
+        "`edges[{index}].between` = [{a}, {b}] names robot {id}, but the scenario has robots 1 to {count}"
+    )]
+    UnknownRobot {
+        index: usize,
+        a: u32,
+        b: u32,
+        id: u32,
+        count: usize,
+    },
     #[error("`edges[{index}].between` = [{id}, {id}] joins robot {id} to itself")]
     SelfEdge { index: usize, id: u32 },
     #[error("`edges[{index}].between` = [{a}, {b}] repeats the pair of `edges[{first}]`")]
-    DuplicateEdge { index: usize, a: u32, b: u32, first: usize },
-    #[error("`edges` does not join robot {id} to the others; the formation graph must be connected")]
+    DuplicateEdge {
+        index: usize,
+        a: u32,
+        b: u32,
+        first: usize,
+    },
+    #[error(
+        "`edges` does not join robot {id} to the others; the formation graph must be connected"
+    )]
     Disconnected { id: u32 },
-    #[error("three robots need the three edges of the triangle; `edges` has no edge between robots {a} and {b}")]
+    #[error(
+        "three robots need the three edges of the triangle; `edges` has no edge between robots {a} and {b}"
+    )]
     MissingTriangleEdge { a: u32, b: u32 },
     #[error(
         "`edges` distances are not realizable: d_{i}{j} = {d_ij} is not below d_{i}{k} + d_{j}{k} = {sum} (strict triangle inequality)"
     )]
-    NotRealizable { i: u32, j: u32, k: u32, d_ij: f64, sum: f64 },
+    NotRealizable {
+        i: u32,
+        j: u32,
+        k: u32,
+        d_ij: f64,
+        sum: f64,
+    },
     #[error(
         "`robots[*].pose`: the initial control points of robots 1, 2, 3 are collinear (det[p12, p23] = {det:e} m²); Assumption 1 needs a proper triangle"
     )]
@@ -159,26 +266,47 @@ pub enum ScenarioError {
     #[error(
         "`robots[{a_index}].pose` and `robots[{b_index}].pose`: the initial control points of robots {a} and {b} coincide (at [{x}, {y}])"
     )]
-    Coinciding { a: u32, b: u32, a_index: usize, b_index: usize, x: f64, y: f64 },
+    Coinciding {
+        a: u32,
+        b: u32,
+        a_index: usize,
+        b_index: usize,
+        x: f64,
+        y: f64,
+    },
     #[error(
         "`velocity` = [{vx}, {vy}] has |v*| = {norm} m/s, not below `robot.max_wheel_speed` = {max} m/s: no robot can travel that fast and the formation would never settle (ERRATA §4)"
     )]
-    VelocityTooFast { vx: f64, vy: f64, norm: f64, max: f64 },
+    VelocityTooFast {
+        vx: f64,
+        vy: f64,
+        norm: f64,
+        max: f64,
+    },
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
     if !value.is_finite() {
-        return Err(ScenarioError::NotFinite { field: field.into(), value });
+        return Err(ScenarioError::NotFinite {
+            field: field.into(),
+            value,
+        });
     }
     if value <= 0.0 {
-        return Err(ScenarioError::NotPositive { field: field.into(), value });
+        return Err(ScenarioError::NotPositive {
+            field: field.into(),
+            value,
+        });
     }
     Ok(())
 }
 
 fn finite(field: &str, value: f64) -> Result<(), ScenarioError> {
     if !value.is_finite() {
-        return Err(ScenarioError::NotFinite { field: field.into(), value });
+        return Err(ScenarioError::NotFinite {
+            field: field.into(),
+            value,
+        });
     }
     Ok(())
 }
@@ -191,11 +319,16 @@ pub const COLLINEAR_TOLERANCE: f64 = 1e-9;
 impl Scenario {
     /// Parses TOML text; `origin` names it in errors (a path, or "default"). Does not validate.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let mut s: Scenario = toml::from_str(text)
-            .map_err(|e| ScenarioError::Parse { origin: origin.into(), message: e.to_string() })?;
+        let mut s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            origin: origin.into(),
+            message: e.to_string(),
+        })?;
         if s.name.is_none() {
             s.name = Some(
-                Path::new(origin).file_stem().map(|x| x.to_string_lossy().into_owned()).unwrap_or_else(|| origin.into()),
+                Path::new(origin)
+                    .file_stem()
+                    .map(|x| x.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| origin.into()),
             );
         }
         Ok(s)
@@ -203,8 +336,10 @@ impl Scenario {
 
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::Read { path: path.display().to_string(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         let s = Self::from_toml_str(&text, &path.display().to_string())?;
         s.validate()?;
         Ok(s)
@@ -212,7 +347,8 @@ impl Scenario {
 
     /// The paper's Section 4 scenario (ERRATA §5).
     pub fn default_scenario() -> Self {
-        let s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default").expect("the default scenario parses");
+        let s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default")
+            .expect("the default scenario parses");
         s.validate().expect("the default scenario is valid");
         s
     }
@@ -247,12 +383,22 @@ impl Scenario {
         positive("rate_hz", self.rate_hz)?;
         positive("duration_s", self.duration_s)?;
         if self.duration_s * self.rate_hz < 1.0 {
-            return Err(ScenarioError::TooFewTicks { field: "duration_s × rate_hz".into(), value: self.duration_s * self.rate_hz });
+            return Err(ScenarioError::TooFewTicks {
+                field: "duration_s × rate_hz".into(),
+                value: self.duration_s * self.rate_hz,
+            });
         }
         positive("gain", self.gain)?;
         finite("velocity[0]", self.velocity[0])?;
         finite("velocity[1]", self.velocity[1])?;
         positive("settle_tolerance", self.settle_tolerance)?;
+        finite("restart_backoff_s", self.restart_backoff_s)?;
+        if self.restart_backoff_s < 0.0 {
+            return Err(ScenarioError::Negative {
+                field: "restart_backoff_s".into(),
+                value: self.restart_backoff_s,
+            });
+        }
         positive("robot.axle_track", self.robot.axle_track)?;
         if let Some(c) = self.robot.lookahead {
             positive("robot.lookahead", c)?;
@@ -264,7 +410,10 @@ impl Scenario {
             return Err(ScenarioError::TooFewRobots { count: n });
         }
         if n > MAX_ROBOTS {
-            return Err(ScenarioError::TooManyRobots { count: n, max: MAX_ROBOTS });
+            return Err(ScenarioError::TooManyRobots {
+                count: n,
+                max: MAX_ROBOTS,
+            });
         }
         for (index, r) in self.robots.iter().enumerate() {
             for (k, v) in r.pose.iter().enumerate() {
@@ -292,19 +441,31 @@ impl Scenario {
             return Err(ScenarioError::NoEdges);
         }
         if self.edges.len() > MAX_EDGES {
-            return Err(ScenarioError::TooManyEdges { count: self.edges.len(), max: MAX_EDGES });
+            return Err(ScenarioError::TooManyEdges {
+                count: self.edges.len(),
+                max: MAX_EDGES,
+            });
         }
         for (index, e) in self.edges.iter().enumerate() {
             let [a, b] = e.between;
             for id in [a, b] {
                 if id == 0 || id as usize > n {
-                    return Err(ScenarioError::UnknownRobot { index, a, b, id, count: n });
+                    return Err(ScenarioError::UnknownRobot {
+                        index,
+                        a,
+                        b,
+                        id,
+                        count: n,
+                    });
                 }
             }
             if a == b {
                 return Err(ScenarioError::SelfEdge { index, id: a });
             }
-            if let Some(first) = self.edges[..index].iter().position(|f| same_pair(f.between, e.between)) {
+            if let Some(first) = self.edges[..index]
+                .iter()
+                .position(|f| same_pair(f.between, e.between))
+            {
                 return Err(ScenarioError::DuplicateEdge { index, a, b, first });
             }
             positive(&format!("edges[{index}].distance"), e.distance)?;
@@ -325,17 +486,32 @@ impl Scenario {
             }
         }
         if let Some(missing) = reached.iter().position(|r| !r) {
-            return Err(ScenarioError::Disconnected { id: missing as u32 + 1 });
+            return Err(ScenarioError::Disconnected {
+                id: missing as u32 + 1,
+            });
         }
         if n == 3 {
             let d = |a: u32, b: u32| {
-                self.edges.iter().find(|e| same_pair(e.between, [a, b])).map(|e| e.distance)
+                self.edges
+                    .iter()
+                    .find(|e| same_pair(e.between, [a, b]))
+                    .map(|e| e.distance)
                     .ok_or(ScenarioError::MissingTriangleEdge { a, b })
             };
             let (d12, d23, d13) = (d(1, 2)?, d(2, 3)?, d(1, 3)?);
-            for (i, j, k, dij, dik, djk) in [(1, 2, 3, d12, d13, d23), (2, 3, 1, d23, d12, d13), (1, 3, 2, d13, d12, d23)] {
+            for (i, j, k, dij, dik, djk) in [
+                (1, 2, 3, d12, d13, d23),
+                (2, 3, 1, d23, d12, d13),
+                (1, 3, 2, d13, d12, d23),
+            ] {
                 if dij >= dik + djk {
-                    return Err(ScenarioError::NotRealizable { i, j, k, d_ij: dij, sum: dik + djk });
+                    return Err(ScenarioError::NotRealizable {
+                        i,
+                        j,
+                        k,
+                        d_ij: dij,
+                        sum: dik + djk,
+                    });
                 }
             }
         }
@@ -344,7 +520,9 @@ impl Scenario {
 
     fn validate_initial_points(&self) -> Result<(), ScenarioError> {
         let c = self.robot.lookahead_m();
-        let points: Vec<_> = (0..self.robots.len()).map(|i| control_point(&self.initial_pose(i), c)).collect();
+        let points: Vec<_> = (0..self.robots.len())
+            .map(|i| control_point(&self.initial_pose(i), c))
+            .collect();
         for a in 0..points.len() {
             for b in a + 1..points.len() {
                 if (points[a] - points[b]).norm() < COINCIDENT_TOLERANCE_M {
@@ -378,8 +556,15 @@ impl Scenario {
         }
         let mut edges = [EdgeSpec::default(); MAX_EDGES];
         for (slot, e) in edges.iter_mut().zip(&self.edges) {
-            let (i, j) = (e.between[0].min(e.between[1]), e.between[0].max(e.between[1]));
-            *slot = EdgeSpec { i, j, distance_m: e.distance };
+            let (i, j) = (
+                e.between[0].min(e.between[1]),
+                e.between[0].max(e.between[1]),
+            );
+            *slot = EdgeSpec {
+                i,
+                j,
+                distance_m: e.distance,
+            };
         }
         RunConfig {
             rate_hz: self.rate_hz,

@@ -10,7 +10,11 @@ use std::time::{Duration, Instant};
 /// `target/<profile>/`, where cargo put `launch`, `plant` and `agent`.
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
-    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>/deps/<test>").to_path_buf();
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps/<test>")
+        .to_path_buf();
     for name in ["launch", "plant", "agent"] {
         assert!(
             dir.join(name).is_file(),
@@ -29,7 +33,11 @@ pub fn bin(name: &str) -> PathBuf {
 pub fn unique_domain(tag: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let tag: String = tag.chars().filter(|c| c.is_ascii_alphanumeric()).take(14).collect();
+    let tag: String = tag
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .take(14)
+        .collect();
     format!("t{}-{tag}-{n}", std::process::id())
 }
 
@@ -49,9 +57,16 @@ pub struct Watched {
 
 impl Watched {
     pub fn spawn(mut cmd: Command, what: &str) -> Self {
-        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
-        Self { child: Some(child), what: what.into() }
+        cmd.stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .stdin(Stdio::null());
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
+        Self {
+            child: Some(child),
+            what: what.into(),
+        }
     }
 
     pub fn pid(&self) -> u32 {
@@ -82,11 +97,18 @@ impl Watched {
             if start.elapsed() > timeout {
                 let _ = child.kill();
                 let _ = child.wait();
-                panic!("watchdog: {} still running after {timeout:?}; killed it", self.what);
+                panic!(
+                    "watchdog: {} still running after {timeout:?}; killed it",
+                    self.what
+                );
             }
             std::thread::sleep(Duration::from_millis(10));
         };
-        Finished { status, stdout: t_out.join().unwrap(), stderr: t_err.join().unwrap() }
+        Finished {
+            status,
+            stdout: t_out.join().unwrap(),
+            stderr: t_err.join().unwrap(),
+        }
     }
 }
 
@@ -116,16 +138,30 @@ pub fn report(dir: &Path) -> Finished {
 /// Pids of the project's processes (`plant`, `agent`, `launch`) started with `--domain DOMAIN`.
 pub fn processes_of(domain: &str) -> Vec<u32> {
     let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else { return found };
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return found;
+    };
     for e in entries.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else { continue };
-        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmdline
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
         let is_ours = args.first().is_some_and(|a| {
-            let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = Path::new(a)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             matches!(name.as_str(), "plant" | "agent" | "launch")
         });
-        let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
+        let in_domain = args
+            .windows(2)
+            .any(|w| w[0] == "--domain" && w[1] == domain);
         // A zombie has an empty cmdline, so it is not counted: it is no longer running.
         if is_ours && in_domain {
             found.push(pid);
@@ -139,9 +175,17 @@ pub fn files_of(domain: &str) -> Vec<PathBuf> {
     let prefix = shared::ipc::prefix(domain);
     let mut found = Vec::new();
     let mut stack: Vec<PathBuf> = vec!["/dev/shm".into()];
-    stack.extend(shared::ipc::resource_dirs(domain).unwrap().into_iter().skip(1).take(1));
+    stack.extend(
+        shared::ipc::resource_dirs(domain)
+            .unwrap()
+            .into_iter()
+            .skip(1)
+            .take(1),
+    );
     while let Some(dir) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
         for e in entries.flatten() {
             let t = e.file_type().unwrap();
             if t.is_dir() && dir != Path::new("/dev/shm") {
@@ -167,8 +211,14 @@ pub fn assert_domain_clean(domain: &str) {
         // SAFETY: these pids run our binaries with this test's unique domain, so they are ours.
         unsafe { libc::kill(*pid as libc::pid_t, libc::SIGKILL) };
     }
-    assert!(procs.is_empty(), "processes of domain {domain} left running: {procs:?}");
-    assert!(files.is_empty(), "iceoryx2 files of domain {domain} left behind: {files:?}");
+    assert!(
+        procs.is_empty(),
+        "processes of domain {domain} left running: {procs:?}"
+    );
+    assert!(
+        files.is_empty(),
+        "iceoryx2 files of domain {domain} left behind: {files:?}"
+    );
 }
 
 /// Parses `summary.json` of a run folder.
