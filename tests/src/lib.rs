@@ -246,3 +246,60 @@ pub fn bad_fixtures() -> Vec<(PathBuf, Vec<String>)> {
     out.sort();
     out
 }
+
+/// The pid of the running `binary` (`plant`, `agent`, `launch`) of `domain`; for `agent`, the one
+/// with `--id ID`.
+pub fn pid_of(domain: &str, binary: &str, id: Option<u32>) -> Option<u32> {
+    processes_of(domain).into_iter().find(|pid| {
+        let Ok(cmdline) = std::fs::read(format!("/proc/{pid}/cmdline")) else { return false };
+        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        let name_ok = args.first().and_then(|a| Path::new(a).file_name()).is_some_and(|n| n == binary);
+        let id_ok = id.is_none_or(|id| args.windows(2).any(|w| w[0] == "--id" && w[1] == id.to_string()));
+        name_ok && id_ok
+    })
+}
+
+/// Polls `cond` every 10 ms until it holds (true) or `timeout` passes (false).
+pub fn wait_until(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let start = Instant::now();
+    loop {
+        if cond() {
+            return true;
+        }
+        if start.elapsed() > timeout {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Starts `launch ARGS --domain DOMAIN` and returns it running, under a watchdog.
+pub fn start_launch(args: &[&str], domain: &str) -> Watched {
+    let mut cmd = Command::new(bin("launch"));
+    cmd.args(args).arg("--domain").arg(domain);
+    Watched::spawn(cmd, &format!("launch {}", args.join(" ")))
+}
+
+/// Starts `agent --id ID --domain DOMAIN` by hand, as a user would.
+pub fn start_agent(id: u32, domain: &str) -> Watched {
+    let mut cmd = Command::new(bin("agent"));
+    cmd.arg("--id").arg(id.to_string()).arg("--domain").arg(domain);
+    Watched::spawn(cmd, &format!("agent --id {id}"))
+}
+
+/// Waits until every process of a three-robot run in `domain` is up and connected (the agents hold
+/// their locks and the first ticks have gone round).
+pub fn wait_for_live_run(domain: &str) {
+    assert!(
+        wait_until(Duration::from_secs(20), || (1..=3).all(|i| pid_of(domain, "agent", Some(i)).is_some())
+            && pid_of(domain, "plant", None).is_some()),
+        "the run in {domain} did not come up"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+}
+
+/// Sends `signal` to `pid` (a process of this test's own domain).
+pub fn signal(pid: u32, signal: i32) {
+    // SAFETY: the pid was found running one of our binaries with this test's unique domain.
+    unsafe { libc::kill(pid as libc::pid_t, signal) };
+}
