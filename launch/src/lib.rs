@@ -4,6 +4,7 @@
 //! rebuilds from `run.bin` alone.
 
 pub mod children;
+pub mod plots;
 pub mod record;
 pub mod report;
 pub mod run;

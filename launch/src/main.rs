@@ -43,6 +43,9 @@ struct RunArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// Skip the figures (errors.svg, trajectories.svg, wheels.svg and their PNGs).
+    #[arg(long)]
+    no_plots: bool,
     /// Restart an agent that exits: on-failure (non-zero exit or signal), always, never
     /// (overrides the scenario's `restart`, default on-failure).
     #[arg(long, value_parser = clap::value_parser!(RestartPolicy))]
@@ -64,6 +67,9 @@ enum Command {
     Report {
         /// The run folder.
         dir: PathBuf,
+        /// Skip the figures.
+        #[arg(long)]
+        no_plots: bool,
     },
 }
 
@@ -71,7 +77,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     match cli.command {
-        Some(Command::Report { dir }) => match launch::report::rebuild(&dir) {
+        Some(Command::Report { dir, no_plots }) => match launch::report::rebuild(&dir, !no_plots) {
             Ok((summary, rec)) => {
                 if rec.truncated {
                     println!(
@@ -96,6 +102,7 @@ fn main() -> ExitCode {
                 out: a.out,
                 domain: a.domain,
                 status: !a.quiet,
+                plots: !a.no_plots,
                 restart: a.restart,
                 max_restarts: a.max_restarts,
                 restart_backoff_s: a.restart_backoff,

@@ -25,6 +25,8 @@ pub enum ReportError {
     },
     #[error("{path}: the recording holds no frame")]
     Empty { path: String },
+    #[error("{path}: cannot draw the figure: {message}")]
+    Plot { path: String, message: String },
 }
 
 /// `summary.json`.
@@ -191,9 +193,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
     })
 }
 
-/// Writes the CSVs and the summary of `rec` into `dir`; returns the summary.
-pub fn write_report(dir: &Path, rec: &Recording) -> Result<Summary, ReportError> {
+/// Writes the CSVs, the summary and (with `plots`) the figures of `rec` into `dir`; returns the
+/// summary.
+pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary, ReportError> {
     let summary = summarize(rec);
+    if plots {
+        crate::plots::write_plots(dir, rec)?;
+    }
     write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
     let json = serde_json::to_string_pretty(&summary).expect("a summary serialises") + "\n";
@@ -201,8 +207,9 @@ pub fn write_report(dir: &Path, rec: &Recording) -> Result<Summary, ReportError>
     Ok(summary)
 }
 
-/// `launch report DIR`: rebuilds the CSVs and the summary from `DIR/run.bin` alone.
-pub fn rebuild(dir: &Path) -> Result<(Summary, Recording), ReportError> {
+/// `launch report DIR`: rebuilds the CSVs, the summary and (with `plots`) the figures from
+/// `DIR/run.bin` alone.
+pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportError> {
     let path: PathBuf = dir.join(RUN_BIN);
     let rec = read_recording(&path)?;
     if rec.frames.is_empty() {
@@ -210,7 +217,7 @@ pub fn rebuild(dir: &Path) -> Result<(Summary, Recording), ReportError> {
             path: path.display().to_string(),
         });
     }
-    let summary = write_report(dir, &rec)?;
+    let summary = write_report(dir, &rec, plots)?;
     Ok((summary, rec))
 }
 

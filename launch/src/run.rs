@@ -29,6 +29,8 @@ pub struct RunOptions {
     pub domain: String,
     /// Print the live status line about once a second.
     pub status: bool,
+    /// Draw the figures (errors, trajectories, wheels) into the run folder at the end.
+    pub plots: bool,
     /// Overrides the scenario's `restart`, `max_restarts`, `restart_backoff_s`.
     pub restart: Option<RestartPolicy>,
     pub max_restarts: Option<u32>,
@@ -65,6 +67,7 @@ impl Default for RunOptions {
             out: None,
             domain: ipc::DEFAULT_DOMAIN.into(),
             status: true,
+            plots: true,
             restart: None,
             max_restarts: None,
             restart_backoff_s: None,
@@ -258,7 +261,7 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
                     frames,
                     truncated: false,
                 };
-                let _ = report::write_report(&dir, &rec);
+                let _ = report::write_report(&dir, &rec, opts.plots);
             }
             return Err(e);
         }
@@ -271,7 +274,7 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
     let summary = if rec.frames.is_empty() {
         report::summarize(&rec)
     } else {
-        report::write_report(&dir, &rec)?
+        report::write_report(&dir, &rec, opts.plots)?
     };
     Ok(RunOutcome {
         dir,

@@ -251,10 +251,21 @@ pub fn bad_fixtures() -> Vec<(PathBuf, Vec<String>)> {
 /// with `--id ID`.
 pub fn pid_of(domain: &str, binary: &str, id: Option<u32>) -> Option<u32> {
     processes_of(domain).into_iter().find(|pid| {
-        let Ok(cmdline) = std::fs::read(format!("/proc/{pid}/cmdline")) else { return false };
-        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
-        let name_ok = args.first().and_then(|a| Path::new(a).file_name()).is_some_and(|n| n == binary);
-        let id_ok = id.is_none_or(|id| args.windows(2).any(|w| w[0] == "--id" && w[1] == id.to_string()));
+        let Ok(cmdline) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+            return false;
+        };
+        let args: Vec<String> = cmdline
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let name_ok = args
+            .first()
+            .and_then(|a| Path::new(a).file_name())
+            .is_some_and(|n| n == binary);
+        let id_ok = id.is_none_or(|id| {
+            args.windows(2)
+                .any(|w| w[0] == "--id" && w[1] == id.to_string())
+        });
         name_ok && id_ok
     })
 }
@@ -283,7 +294,10 @@ pub fn start_launch(args: &[&str], domain: &str) -> Watched {
 /// Starts `agent --id ID --domain DOMAIN` by hand, as a user would.
 pub fn start_agent(id: u32, domain: &str) -> Watched {
     let mut cmd = Command::new(bin("agent"));
-    cmd.arg("--id").arg(id.to_string()).arg("--domain").arg(domain);
+    cmd.arg("--id")
+        .arg(id.to_string())
+        .arg("--domain")
+        .arg(domain);
     Watched::spawn(cmd, &format!("agent --id {id}"))
 }
 
@@ -291,7 +305,12 @@ pub fn start_agent(id: u32, domain: &str) -> Watched {
 /// their locks and the first ticks have gone round).
 pub fn wait_for_live_run(domain: &str) {
     assert!(
-        wait_until(Duration::from_secs(20), || (1..=3).all(|i| pid_of(domain, "agent", Some(i)).is_some())
+        wait_until(Duration::from_secs(20), || (1..=3).all(|i| pid_of(
+            domain,
+            "agent",
+            Some(i)
+        )
+        .is_some())
             && pid_of(domain, "plant", None).is_some()),
         "the run in {domain} did not come up"
     );
