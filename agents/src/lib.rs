@@ -41,10 +41,7 @@ pub struct Controller {
 impl Controller {
     pub fn from_config(config: &RunConfig) -> Self {
         Self {
-            law: LawParams {
-                gain: config.gain,
-                velocity_mps: Vector2::from(config.velocity_mps),
-            },
+            law: LawParams { gain: config.gain, velocity_mps: Vector2::from(config.velocity_mps) },
             robot: DiffDrive {
                 axle_track_m: config.axle_track_m,
                 lookahead_m: config.lookahead_m,
@@ -56,11 +53,8 @@ impl Controller {
     /// The wheel command for one sensing sample. Outside the law's domain (a neighbour's control
     /// point on top of this robot's, or a non-finite reading) the robot stops.
     pub fn command(&self, sensing: &Sensing) -> Result<WheelSpeeds, shared::control::ControlError> {
-        let mut buf = [NeighbourSense {
-            id: 0,
-            displacement_m: Vector2::zeros(),
-            desired_distance_m: 0.0,
-        }; shared::MAX_NEIGHBOURS];
+        let mut buf = [NeighbourSense { id: 0, displacement_m: Vector2::zeros(), desired_distance_m: 0.0 };
+            shared::MAX_NEIGHBOURS];
         let neighbours = sensing.neighbours();
         for (slot, n) in buf.iter_mut().zip(neighbours) {
             *slot = NeighbourSense {
@@ -69,12 +63,7 @@ impl Controller {
                 desired_distance_m: n.desired_distance_m,
             };
         }
-        algorithm1(
-            &sensing.pose,
-            &buf[..neighbours.len()],
-            &self.law,
-            &self.robot,
-        )
+        algorithm1(&sensing.pose, &buf[..neighbours.len()], &self.law, &self.robot)
     }
 }
 
@@ -87,22 +76,12 @@ pub fn process_alive(pid: u32) -> bool {
 /// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM.
 pub fn run(id: u32, domain: &str) -> Result<(), AgentError> {
     let node = ipc::node(domain, &format!("agent-{id}"))?;
-    let config = ipc::read_config(&node, JOIN_TIMEOUT)?.ok_or_else(|| AgentError::NoRun {
-        domain: domain.into(),
-        waited: JOIN_TIMEOUT,
-    })?;
+    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
+        .ok_or_else(|| AgentError::NoRun { domain: domain.into(), waited: JOIN_TIMEOUT })?;
     if id == 0 || id > config.robot_count {
-        return Err(AgentError::UnknownId {
-            id,
-            domain: domain.into(),
-            count: config.robot_count,
-        });
+        return Err(AgentError::UnknownId { id, domain: domain.into(), count: config.robot_count });
     }
-    let _lock = ipc::lock_agent(domain, id)?.map_err(|pid| AgentError::Duplicate {
-        id,
-        domain: domain.into(),
-        pid,
-    })?;
+    let _lock = ipc::lock_agent(domain, id)?.map_err(|pid| AgentError::Duplicate { id, domain: domain.into(), pid })?;
     let controller = Controller::from_config(&config);
     // The publisher first: once the plant sees our subscriber it expects our commands.
     let commands = ipc::command_channel(&node)?.sender()?;
@@ -110,10 +89,7 @@ pub fn run(id: u32, domain: &str) -> Result<(), AgentError> {
     let waitset = ipc::waitset()?;
     let _guard = waitset
         .attach_notification(sensing.listener())
-        .map_err(|e| IpcError::Iceoryx {
-            what: "attach listener".into(),
-            detail: format!("{e:?}"),
-        })?;
+        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
 
     loop {
         if ipc::wait(&waitset, Duration::from_millis(500))? == Wake::Terminate {

@@ -5,10 +5,7 @@ use std::process::Command;
 
 #[test]
 fn a_bad_domain_is_refused_with_its_name() {
-    let out = Command::new(env!("CARGO_BIN_EXE_agent"))
-        .args(["--id", "1", "--domain", "a b"])
-        .output()
-        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_agent")).args(["--id", "1", "--domain", "a b"]).output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("domain `a b` is not valid"), "{err}");

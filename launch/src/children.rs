@@ -3,7 +3,7 @@
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus};
+use std::process::{Command, ExitStatus};
 use std::time::{Duration, Instant};
 
 /// Which process a child is.
@@ -28,10 +28,7 @@ pub fn bin_dir() -> PathBuf {
     if let Some(dir) = std::env::var_os("FORMATION_BIN_DIR") {
         return dir.into();
     }
-    std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf))
-        .unwrap_or_else(|| PathBuf::from("."))
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
 }
 
 /// Describes an exit status: "exit code 1" or "signal 9 (SIGKILL)".
@@ -59,17 +56,53 @@ pub fn describe(status: ExitStatus) -> String {
 /// How long a child gets to exit after SIGTERM before SIGKILL.
 pub const TERM_GRACE: Duration = Duration::from_secs(1);
 
-/// The processes this launcher started. Dropping it ends and reaps every one still running.
+/// What an exited child used, from `wait4`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Usage {
+    /// User plus system CPU time, s.
+    pub cpu_s: f64,
+    /// Peak resident set size, KiB.
+    pub max_rss_kib: u64,
+}
+
+impl Usage {
+    fn from_rusage(r: &libc::rusage) -> Self {
+        let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+        Self { cpu_s: t(r.ru_utime) + t(r.ru_stime), max_rss_kib: r.ru_maxrss.max(0) as u64 }
+    }
+
+    /// This process's own usage so far (`getrusage(RUSAGE_SELF)`).
+    pub fn of_self() -> Self {
+        // SAFETY: an all-zero rusage is valid, and getrusage fills it.
+        let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+        unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut r) };
+        Self::from_rusage(&r)
+    }
+}
+
+/// A child that exited.
+#[derive(Debug, Clone, Copy)]
+pub struct Exited {
+    pub role: Role,
+    pub pid: u32,
+    pub status: ExitStatus,
+    pub usage: Usage,
+}
+
+/// The processes this launcher started, by pid. Dropping it ends and reaps every one still
+/// running.
 #[derive(Default)]
 pub struct Children {
-    list: Vec<(Role, Child)>,
+    list: Vec<(Role, u32)>,
+    /// Every child reaped so far, with what it used.
+    pub exited: Vec<Exited>,
 }
 
 impl Children {
-    /// Starts `role` in `domain`. The child gets its own process group (a Ctrl-C at the terminal
-    /// reaches only the launcher, which then stops the run in order) and SIGTERM when the launcher
-    /// dies (Linux parent-death signal).
-    pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &str) -> std::io::Result<u32> {
+    /// Starts `role` in `domain`, with `extra` arguments. The child gets its own process group (a
+    /// Ctrl-C at the terminal reaches only the launcher, which then stops the run in order) and
+    /// SIGTERM when the launcher dies (Linux parent-death signal).
+    pub fn spawn_with(&mut self, role: Role, bin_dir: &Path, domain: &str, extra: &[&str]) -> std::io::Result<u32> {
         let mut cmd = match role {
             Role::Plant => Command::new(bin_dir.join("plant")),
             Role::Agent(id) => {
@@ -78,7 +111,7 @@ impl Children {
                 c
             }
         };
-        cmd.arg("--domain").arg(domain).process_group(0);
+        cmd.arg("--domain").arg(domain).args(extra).process_group(0);
         let parent = std::process::id() as libc::pid_t;
         // SAFETY: only async-signal-safe calls (prctl, getppid, _exit) between fork and exec.
         unsafe {
@@ -90,35 +123,51 @@ impl Children {
                 Ok(())
             });
         }
-        let child = cmd.spawn()?;
-        let pid = child.id();
-        self.list.push((role, child));
+        // The std handle is dropped at once (that neither kills nor waits); we reap by pid.
+        let pid = cmd.spawn()?.id();
+        self.list.push((role, pid));
         Ok(pid)
     }
 
-    /// Reaps children that have exited; returns them with their status.
+    /// [`Children::spawn_with`] without extra arguments.
+    pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &str) -> std::io::Result<u32> {
+        self.spawn_with(role, bin_dir, domain, &[])
+    }
+
+    /// Reaps children that have exited (`wait4`, without blocking); returns them.
     pub fn reap(&mut self) -> Vec<(Role, ExitStatus)> {
+        use std::os::unix::process::ExitStatusExt;
         let mut exited = Vec::new();
-        self.list
-            .retain_mut(|(role, child)| match child.try_wait() {
-                Ok(Some(status)) => {
-                    exited.push((*role, status));
-                    false
-                }
-                _ => true,
-            });
-        exited
+        self.list.retain(|&(role, pid)| {
+            let mut status = 0;
+            // SAFETY: an all-zero rusage is valid; wait4 on our own child's pid.
+            let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+            let got = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut r) };
+            if got == pid as libc::pid_t {
+                let status = ExitStatus::from_raw(status);
+                exited.push(Exited { role, pid, status, usage: Usage::from_rusage(&r) });
+                false
+            } else {
+                // 0: still running; -1 (ECHILD): not ours to wait for any more.
+                got == 0
+            }
+        });
+        let out = exited.iter().map(|e| (e.role, e.status)).collect();
+        self.exited.extend(exited);
+        out
     }
 
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
     }
 
+    /// Pids of the running children.
+    pub fn pids(&self) -> Vec<(Role, u32)> {
+        self.list.clone()
+    }
+
     pub fn pid_of(&self, role: Role) -> Option<u32> {
-        self.list
-            .iter()
-            .find(|(r, _)| *r == role)
-            .map(|(_, c)| c.id())
+        self.list.iter().find(|(r, _)| *r == role).map(|(_, pid)| *pid)
     }
 
     /// Sends `signal` to the running child `role`; returns its pid, `None` if it is not running.
@@ -133,17 +182,13 @@ impl Children {
     /// [`TERM_GRACE`] again, then SIGKILL. Returns the children that had to be signalled.
     pub fn shutdown(&mut self, grace: Duration) -> Vec<Role> {
         let mut signalled = Vec::new();
-        for (signal, grace) in [
-            (None, grace),
-            (Some(libc::SIGTERM), TERM_GRACE),
-            (Some(libc::SIGKILL), TERM_GRACE),
-        ] {
+        for (signal, grace) in [(None, grace), (Some(libc::SIGTERM), TERM_GRACE), (Some(libc::SIGKILL), TERM_GRACE)] {
             if let Some(sig) = signal {
-                for (role, child) in &self.list {
+                for &(role, pid) in &self.list {
                     // SAFETY: the pid is our own unreaped child, so it cannot have been reused.
-                    unsafe { libc::kill(child.id() as libc::pid_t, sig) };
-                    if !signalled.contains(role) {
-                        signalled.push(*role);
+                    unsafe { libc::kill(pid as libc::pid_t, sig) };
+                    if !signalled.contains(&role) {
+                        signalled.push(role);
                     }
                 }
             }
@@ -151,17 +196,14 @@ impl Children {
             while !self.list.is_empty() && start.elapsed() < grace {
                 self.reap();
                 if !self.list.is_empty() {
-                    std::thread::sleep(Duration::from_millis(5));
+                    std::thread::sleep(Duration::from_millis(2));
                 }
             }
+            self.reap();
             if self.list.is_empty() {
                 break;
             }
         }
-        for (_, child) in &mut self.list {
-            let _ = child.wait();
-        }
-        self.list.clear();
         signalled
     }
 }

@@ -113,15 +113,8 @@ fn main() -> ExitCode {
                     if outcome.interrupted {
                         println!("interrupted: the run was stopped before its last tick");
                     }
-                    println!(
-                        "{}",
-                        launch::report::summary_text(&outcome.summary, &outcome.dir)
-                    );
-                    if outcome.interrupted {
-                        ExitCode::from(130)
-                    } else {
-                        ExitCode::SUCCESS
-                    }
+                    println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
+                    if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
                 }
                 Err(e) => {
                     eprintln!("launch: error: {e}");
@@ -129,9 +122,7 @@ fn main() -> ExitCode {
                         LaunchError::Scenario(_)
                         | LaunchError::Duration { .. }
                         | LaunchError::BadKill { .. }
-                        | LaunchError::Ipc(shared::ipc::IpcError::InvalidDomain { .. }) => {
-                            ExitCode::from(2)
-                        }
+                        | LaunchError::Ipc(shared::ipc::IpcError::InvalidDomain { .. }) => ExitCode::from(2),
                         _ => ExitCode::FAILURE,
                     }
                 }

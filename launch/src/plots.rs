@@ -72,20 +72,14 @@ fn fault_spans(frames: &[FrameRecord], dt: f64) -> (Vec<(f64, f64)>, Vec<f64>) {
     }
     let restarts = frames
         .iter()
-        .filter(|f| {
-            f.events
-                .iter()
-                .any(|e| matches!(e, Event::AgentRestarted { .. } | Event::AgentExited { .. }))
-        })
+        .filter(|f| f.events.iter().any(|e| matches!(e, Event::AgentRestarted { .. } | Event::AgentExited { .. })))
         .map(|f| f.time_s)
         .collect();
     (spans, restarts)
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -106,41 +100,27 @@ fn draw_shades<DB: DrawingBackend>(
     let (spans, restarts) = fault_spans(frames, dt);
     if !spans.is_empty() {
         chart
-            .draw_series(spans.iter().map(|&(a, b)| {
-                Rectangle::new([(a, y.0), (b, y.1)], FAULT_SHADE.mix(0.35).filled())
-            }))
+            .draw_series(
+                spans.iter().map(|&(a, b)| Rectangle::new([(a, y.0), (b, y.1)], FAULT_SHADE.mix(0.35).filled())),
+            )
             .map_err(e)?
             .label("held or stopped command")
-            .legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 20, y + 5)],
-                    FAULT_SHADE.mix(0.35).filled(),
-                )
-            });
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], FAULT_SHADE.mix(0.35).filled()));
     }
     if !restarts.is_empty() {
         chart
-            .draw_series(restarts.iter().map(|&t| {
-                Rectangle::new([(t, y.0), (t + dt, y.1)], RESTART_SHADE.mix(0.5).filled())
-            }))
+            .draw_series(
+                restarts.iter().map(|&t| Rectangle::new([(t, y.0), (t + dt, y.1)], RESTART_SHADE.mix(0.5).filled())),
+            )
             .map_err(e)?
             .label("agent exit or restart")
-            .legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 20, y + 5)],
-                    RESTART_SHADE.mix(0.5).filled(),
-                )
-            });
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], RESTART_SHADE.mix(0.5).filled()));
     }
     Ok(())
 }
 
 fn title(rec: &Recording, what: &str) -> String {
-    format!(
-        "{}: {what} ({} mode)",
-        rec.header.scenario.name(),
-        rec.header.mode.as_str()
-    )
+    format!("{}: {what} ({} mode)", rec.header.scenario.name(), rec.header.mode.as_str())
 }
 
 fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
@@ -148,17 +128,9 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     let frames = &rec.frames;
     let dt = rec.header.scenario.dt_s();
     let t_end = frames.last().map_or(1.0, |f| f.time_s + dt);
-    let y = range(
-        frames
-            .iter()
-            .flat_map(|f| f.edges.iter().map(|e| e.error_m))
-            .chain([0.0]),
-    );
+    let y = range(frames.iter().flat_map(|f| f.edges.iter().map(|e| e.error_m)).chain([0.0]));
     let mut chart = ChartBuilder::on(root)
-        .caption(
-            title(rec, "formation separation errors e_ij(t)"),
-            ("sans-serif", 22),
-        )
+        .caption(title(rec, "formation separation errors e_ij(t)"), ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -177,15 +149,10 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
         let colour = edge_colour(k);
         let (i, j) = (frames[0].edges[k].i, frames[0].edges[k].j);
         chart
-            .draw_series(LineSeries::new(
-                frames.iter().map(|f| (f.time_s, f.edges[k].error_m)),
-                colour.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(frames.iter().map(|f| (f.time_s, f.edges[k].error_m)), colour.stroke_width(2)))
             .map_err(e)?
             .label(format!("e_{i}{j}"))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
     chart
         .configure_series_labels()
@@ -206,11 +173,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     let y = range(
         frames
             .iter()
-            .flat_map(|f| {
-                f.robots
-                    .iter()
-                    .flat_map(|r| [r.applied.left_mps, r.applied.right_mps])
-            })
+            .flat_map(|f| f.robots.iter().flat_map(|r| [r.applied.left_mps, r.applied.right_mps]))
             .chain([vm, -vm]),
     );
     let mut chart = ChartBuilder::on(root)
@@ -230,18 +193,11 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     draw_shades(&mut chart, frames, dt, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
         let s = chart
-            .draw_series(DashedLineSeries::new(
-                [(0.0, sign * vm), (t_end, sign * vm)],
-                8,
-                6,
-                BLACK.stroke_width(1),
-            ))
+            .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
             .map_err(e)?;
         if sign > 0.0 {
             s.label(format!("{name}, -v_m = ±{vm} m/s"))
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
-                });
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
         }
     }
     let n = frames.first().map_or(0, |f| f.robots.len());
@@ -249,30 +205,22 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
         let colour = robot_colour(i);
         chart
             .draw_series(LineSeries::new(
-                frames
-                    .iter()
-                    .map(|f| (f.time_s, f.robots[i].applied.left_mps)),
+                frames.iter().map(|f| (f.time_s, f.robots[i].applied.left_mps)),
                 colour.stroke_width(2),
             ))
             .map_err(e)?
             .label(format!("robot {} v_L", i + 1))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
             .draw_series(DashedLineSeries::new(
-                frames
-                    .iter()
-                    .map(|f| (f.time_s, f.robots[i].applied.right_mps)),
+                frames.iter().map(|f| (f.time_s, f.robots[i].applied.right_mps)),
                 6,
                 4,
                 colour.stroke_width(2),
             ))
             .map_err(e)?
             .label(format!("robot {} v_R (dashed)", i + 1))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2))
-            });
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2)));
     }
     chart
         .configure_series_labels()
@@ -288,29 +236,14 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
 fn robot_triangle(x: f64, y: f64, theta: f64, size: f64) -> Vec<(f64, f64)> {
     let (s, c) = theta.sin_cos();
     let p = |fx: f64, fy: f64| (x + fx * c - fy * s, y + fx * s + fy * c);
-    vec![
-        p(size, 0.0),
-        p(-0.6 * size, 0.55 * size),
-        p(-0.6 * size, -0.55 * size),
-    ]
+    vec![p(size, 0.0), p(-0.6 * size, 0.55 * size), p(-0.6 * size, -0.55 * size)]
 }
 
-fn draw_trajectories<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    rec: &Recording,
-) -> DrawResult {
+fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
     let frames = &rec.frames;
     let n = frames.first().map_or(0, |f| f.robots.len());
-    let xs = range(
-        frames
-            .iter()
-            .flat_map(|f| f.robots.iter().map(|r| r.pose.x_m)),
-    );
-    let ys = range(
-        frames
-            .iter()
-            .flat_map(|f| f.robots.iter().map(|r| r.pose.y_m)),
-    );
+    let xs = range(frames.iter().flat_map(|f| f.robots.iter().map(|r| r.pose.x_m)));
+    let ys = range(frames.iter().flat_map(|f| f.robots.iter().map(|r| r.pose.y_m)));
     let build = |xr: (f64, f64), yr: (f64, f64)| {
         ChartBuilder::on(root)
             .caption(title(rec, "trajectories"), ("sans-serif", 22))
@@ -342,23 +275,16 @@ fn draw_trajectories<DB: DrawingBackend>(
         let colour = robot_colour(i);
         chart
             .draw_series(LineSeries::new(
-                frames
-                    .iter()
-                    .map(|f| (f.robots[i].pose.x_m, f.robots[i].pose.y_m)),
+                frames.iter().map(|f| (f.robots[i].pose.x_m, f.robots[i].pose.y_m)),
                 colour.stroke_width(2),
             ))
             .map_err(e)?
             .label(format!("robot {}", i + 1))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
             .draw_series(frames.iter().step_by(every).map(|f| {
                 let p = f.robots[i].pose;
-                Polygon::new(
-                    robot_triangle(p.x_m, p.y_m, p.theta_rad, size),
-                    colour.mix(0.8).filled(),
-                )
+                Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())
             }))
             .map_err(e)?;
     }
@@ -372,27 +298,14 @@ fn draw_trajectories<DB: DrawingBackend>(
         .map_err(e)?;
     let centroid = |f: &FrameRecord| {
         let k = f.robots.len().max(1) as f64;
-        (
-            f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / k,
-            f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / k,
-        )
+        (f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / k, f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / k)
     };
     chart
-        .draw_series(LineSeries::new(
-            frames.iter().map(centroid),
-            BLACK.stroke_width(2),
-        ))
+        .draw_series(LineSeries::new(frames.iter().map(centroid), BLACK.stroke_width(2)))
         .map_err(e)?
         .label("centroid")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart
-        .draw_series(
-            frames
-                .iter()
-                .step_by(every)
-                .map(|f| Circle::new(centroid(f), 5, BLACK.filled())),
-        )
-        .map_err(e)?;
+    chart.draw_series(frames.iter().step_by(every).map(|f| Circle::new(centroid(f), 5, BLACK.filled()))).map_err(e)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -426,11 +339,7 @@ impl Figure {
         }
     }
 
-    fn draw<DB: DrawingBackend>(
-        self,
-        root: &DrawingArea<DB, Shift>,
-        rec: &Recording,
-    ) -> DrawResult {
+    fn draw<DB: DrawingBackend>(self, root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
         match self {
             Figure::Errors => draw_errors(root, rec),
             Figure::Trajectories => draw_trajectories(root, rec),
@@ -443,10 +352,7 @@ impl Figure {
 /// renamed into place).
 fn render(dir: &Path, fig: Figure, rec: &Recording) -> Result<(), ReportError> {
     let name = fig.name();
-    let fail = |message: String| ReportError::Plot {
-        path: dir.join(name).display().to_string(),
-        message,
-    };
+    let fail = |message: String| ReportError::Plot { path: dir.join(name).display().to_string(), message };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, fig.size()).into_drawing_area();
@@ -463,10 +369,7 @@ fn render(dir: &Path, fig: Figure, rec: &Recording) -> Result<(), ReportError> {
         let _ = std::fs::remove_file(&tmp);
         return Err(fail(m));
     }
-    std::fs::rename(&tmp, &png).map_err(|source| ReportError::Io {
-        path: png.display().to_string(),
-        source,
-    })
+    std::fs::rename(&tmp, &png).map_err(|source| ReportError::Io { path: png.display().to_string(), source })
 }
 
 /// Writes the three figures (SVG and PNG) of `rec` into `dir`.

@@ -102,11 +102,7 @@ pub struct TickTiming {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Event {
     /// Agent `robot` exited; `status` is "exit code N" or "signal N (NAME)".
-    AgentExited {
-        robot: u32,
-        status: String,
-        clean: bool,
-    },
+    AgentExited { robot: u32, status: String, clean: bool },
     /// The launcher started agent `robot` again (`attempt` counts from 1).
     AgentRestarted { robot: u32, attempt: u32, pid: u32 },
     /// `--kill` fault injection: the launcher sent SIGKILL to agent `robot`.
@@ -121,19 +117,14 @@ impl std::fmt::Display for Event {
             Event::AgentExited { robot, status, .. } => {
                 write!(f, "agent {robot} exited ({status})")
             }
-            Event::AgentRestarted {
-                robot,
-                attempt,
-                pid,
-            } => write!(f, "agent {robot} restarted (restart {attempt}, pid {pid})"),
+            Event::AgentRestarted { robot, attempt, pid } => {
+                write!(f, "agent {robot} restarted (restart {attempt}, pid {pid})")
+            }
             Event::AgentKilled { robot, pid } => {
                 write!(f, "agent {robot} killed with SIGKILL (--kill, pid {pid})")
             }
             Event::RestartsExhausted { robot, restarts } => {
-                write!(
-                    f,
-                    "agent {robot} not restarted: it already was {restarts} times (max_restarts)"
-                )
+                write!(f, "agent {robot} not restarted: it already was {restarts} times (max_restarts)")
             }
         }
     }
@@ -172,12 +163,7 @@ impl FrameRecord {
             edges: frame
                 .edges()
                 .iter()
-                .map(|e| EdgeRecord {
-                    i: e.i,
-                    j: e.j,
-                    distance_m: e.distance_m,
-                    error_m: e.error_m,
-                })
+                .map(|e| EdgeRecord { i: e.i, j: e.j, distance_m: e.distance_m, error_m: e.error_m })
                 .collect(),
             timing,
             events,
@@ -186,10 +172,7 @@ impl FrameRecord {
 
     /// The largest |e_ij|, m.
     pub fn max_abs_error_m(&self) -> f64 {
-        self.edges
-            .iter()
-            .map(|e| e.error_m.abs())
-            .fold(0.0, f64::max)
+        self.edges.iter().map(|e| e.error_m.abs()).fold(0.0, f64::max)
     }
 
     /// The mean forward speed (v_L + v_R)/2 over the robots, m/s.
@@ -197,11 +180,7 @@ impl FrameRecord {
         if self.robots.is_empty() {
             return 0.0;
         }
-        self.robots
-            .iter()
-            .map(|r| r.applied.forward_mps())
-            .sum::<f64>()
-            / self.robots.len() as f64
+        self.robots.iter().map(|r| r.applied.forward_mps()).sum::<f64>() / self.robots.len() as f64
     }
 }
 
@@ -209,10 +188,7 @@ impl FrameRecord {
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("{path}: cannot encode the recording: {message}")]
     Encode { path: String, message: String },
     #[error("{path}: not a readable recording: {message}")]
@@ -234,29 +210,16 @@ pub struct RecordWriter {
 impl RecordWriter {
     pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
         let p = path.display().to_string();
-        let file = File::create(path).map_err(|source| RecordError::Io {
-            path: p.clone(),
-            source,
-        })?;
-        let mut w = Self {
-            path: p,
-            out: BufWriter::new(file),
-        };
+        let file = File::create(path).map_err(|source| RecordError::Io { path: p.clone(), source })?;
+        let mut w = Self { path: p, out: BufWriter::new(file) };
         w.write(header)?;
         Ok(w)
     }
 
     fn write<T: Serialize>(&mut self, value: &T) -> Result<(), RecordError> {
-        bincode::serde::encode_into_std_write(value, &mut self.out, bincode_config()).map_err(
-            |e| RecordError::Encode {
-                path: self.path.clone(),
-                message: e.to_string(),
-            },
-        )?;
-        self.out.flush().map_err(|source| RecordError::Io {
-            path: self.path.clone(),
-            source,
-        })
+        bincode::serde::encode_into_std_write(value, &mut self.out, bincode_config())
+            .map_err(|e| RecordError::Encode { path: self.path.clone(), message: e.to_string() })?;
+        self.out.flush().map_err(|source| RecordError::Io { path: self.path.clone(), source })
     }
 
     pub fn append(&mut self, frame: &FrameRecord) -> Result<(), RecordError> {
@@ -276,69 +239,36 @@ pub struct Recording {
 /// Reads `run.bin`. A recording cut off inside a frame gives the frames before the cut.
 pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
     let p = path.display().to_string();
-    let file = File::open(path).map_err(|source| RecordError::Io {
-        path: p.clone(),
-        source,
-    })?;
-    let len = file
-        .metadata()
-        .map_err(|source| RecordError::Io {
-            path: p.clone(),
-            source,
-        })?
-        .len();
-    let mut reader = CountingReader {
-        inner: BufReader::new(file),
-        read: 0,
-    };
+    let file = File::open(path).map_err(|source| RecordError::Io { path: p.clone(), source })?;
+    let len = file.metadata().map_err(|source| RecordError::Io { path: p.clone(), source })?.len();
+    let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
     let header: Header = bincode::serde::decode_from_std_read(&mut reader, bincode_config())
-        .map_err(|e| RecordError::Decode {
-            path: p.clone(),
-            message: format!("header: {e}"),
-        })?;
+        .map_err(|e| RecordError::Decode { path: p.clone(), message: format!("header: {e}") })?;
     if header.magic != MAGIC {
-        return Err(RecordError::Decode {
-            path: p,
-            message: format!("starts with `{}`, not `{MAGIC}`", header.magic),
-        });
+        return Err(RecordError::Decode { path: p, message: format!("starts with `{}`, not `{MAGIC}`", header.magic) });
     }
     if header.format_version != FORMAT_VERSION {
-        return Err(RecordError::Version {
-            path: p,
-            found: header.format_version,
-        });
+        return Err(RecordError::Version { path: p, found: header.format_version });
     }
     let mut frames = Vec::new();
     let mut truncated = false;
     while reader.read < len {
-        match bincode::serde::decode_from_std_read::<FrameRecord, _, _>(
-            &mut reader,
-            bincode_config(),
-        ) {
+        match bincode::serde::decode_from_std_read::<FrameRecord, _, _>(&mut reader, bincode_config()) {
             Ok(f) => frames.push(f),
             Err(bincode::error::DecodeError::UnexpectedEnd { .. }) => {
                 truncated = true;
                 break;
             }
-            Err(bincode::error::DecodeError::Io { inner, .. })
-                if inner.kind() == std::io::ErrorKind::UnexpectedEof =>
-            {
+            Err(bincode::error::DecodeError::Io { inner, .. }) if inner.kind() == std::io::ErrorKind::UnexpectedEof => {
                 truncated = true;
                 break;
             }
             Err(e) => {
-                return Err(RecordError::Decode {
-                    path: p,
-                    message: format!("frame {}: {e}", frames.len()),
-                });
+                return Err(RecordError::Decode { path: p, message: format!("frame {}: {e}", frames.len()) });
             }
         }
     }
-    Ok(Recording {
-        header,
-        frames,
-        truncated,
-    })
+    Ok(Recording { header, frames, truncated })
 }
 
 struct CountingReader<R> {

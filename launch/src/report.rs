@@ -19,10 +19,7 @@ pub enum ReportError {
     #[error(transparent)]
     Record(#[from] RecordError),
     #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("{path}: the recording holds no frame")]
     Empty { path: String },
     #[error("{path}: cannot draw the figure: {message}")]
@@ -73,8 +70,7 @@ pub fn summarize(rec: &Recording) -> Summary {
     let frames = &rec.frames;
     let tol = s.settle_tolerance;
     let expected = s.last_tick(rec.header.duration_s) + 1;
-    let complete = frames.len() as u64 == expected
-        && frames.iter().enumerate().all(|(k, f)| f.tick == k as u64);
+    let complete = frames.len() as u64 == expected && frames.iter().enumerate().all(|(k, f)| f.tick == k as u64);
     let settling_index = match frames.iter().rposition(|f| f.max_abs_error_m() >= tol) {
         None if !frames.is_empty() => Some(0),
         None => None,
@@ -120,9 +116,7 @@ pub fn summarize(rec: &Recording) -> Summary {
         settle_tolerance_m: tol,
         settled: settling_index.is_some(),
         settling_time_s: settling_index.map(|k| frames[k].time_s),
-        initial_max_error_m: frames
-            .first()
-            .map_or(f64::NAN, FrameRecord::max_abs_error_m),
+        initial_max_error_m: frames.first().map_or(f64::NAN, FrameRecord::max_abs_error_m),
         final_max_error_m: frames.last().map_or(f64::NAN, FrameRecord::max_abs_error_m),
         final_speed_mps: frames.last().map_or(f64::NAN, FrameRecord::mean_speed_mps),
         max_wheel_speed_mps: max_wheel,
@@ -164,11 +158,7 @@ pub fn errors_csv(frames: &[FrameRecord]) -> String {
     let mut out = String::from("tick,time_s,i,j,distance,error\n");
     for f in frames {
         for e in &f.edges {
-            let _ = writeln!(
-                out,
-                "{},{},{},{},{},{}",
-                f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m
-            );
+            let _ = writeln!(out, "{},{},{},{},{},{}", f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m);
         }
     }
     out
@@ -177,14 +167,8 @@ pub fn errors_csv(frames: &[FrameRecord]) -> String {
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
 /// reader never sees half a file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    let io = |source| ReportError::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let io = |source| ReportError::Io { path: path.display().to_string(), source };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(|e| {
@@ -213,9 +197,7 @@ pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportEr
     let path: PathBuf = dir.join(RUN_BIN);
     let rec = read_recording(&path)?;
     if rec.frames.is_empty() {
-        return Err(ReportError::Empty {
-            path: path.display().to_string(),
-        });
+        return Err(ReportError::Empty { path: path.display().to_string() });
     }
     let summary = write_report(dir, &rec, plots)?;
     Ok((summary, rec))
@@ -224,14 +206,8 @@ pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportEr
 /// The lines printed at the end of a run or a report.
 pub fn summary_text(s: &Summary, dir: &Path) -> String {
     let settled = match s.settling_time_s {
-        Some(t) => format!(
-            "yes, from t = {t:.2} s (every |e_ij| < {} m to the end)",
-            s.settle_tolerance_m
-        ),
-        None => format!(
-            "no (|e_ij| < {} m not held to the end)",
-            s.settle_tolerance_m
-        ),
+        Some(t) => format!("yes, from t = {t:.2} s (every |e_ij| < {} m to the end)", s.settle_tolerance_m),
+        None => format!("no (|e_ij| < {} m not held to the end)", s.settle_tolerance_m),
     };
     format!(
         "run {}: {} mode, {} of {} ticks{}\n\

@@ -3,8 +3,7 @@
 use crate::children::{self, Children, Role};
 use crate::record::Event;
 use crate::record::{
-    FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordError, RecordWriter, Recording,
-    TickTiming,
+    FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordError, RecordWriter, Recording, TickTiming,
 };
 use crate::report::{self, ReportError, Summary};
 use shared::clock::{monotonic_ns, sleep_until_ns};
@@ -51,10 +50,7 @@ impl std::str::FromStr for Kill {
     fn from_str(s: &str) -> Result<Self, String> {
         let err = || format!("`{s}` is not ID@TICK (for example 2@100)");
         let (id, tick) = s.split_once('@').ok_or_else(err)?;
-        Ok(Kill {
-            robot: id.trim().parse().map_err(|_| err())?,
-            tick: tick.trim().parse().map_err(|_| err())?,
-        })
+        Ok(Kill { robot: id.trim().parse().map_err(|_| err())?, tick: tick.trim().parse().map_err(|_| err())? })
     }
 }
 
@@ -83,6 +79,18 @@ pub struct RunOutcome {
     pub summary: Summary,
     /// SIGINT or SIGTERM stopped the run before its last tick.
     pub interrupted: bool,
+    /// CPU time and peak RSS of every process of the run: the launcher, then each child as it
+    /// exited (an agent that was restarted appears once per process).
+    pub processes: Vec<ProcessUsage>,
+}
+
+/// What one process of the run used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessUsage {
+    /// `launch`, `plant` or `agent N`.
+    pub name: String,
+    pub pid: u32,
+    pub usage: children::Usage,
 }
 
 /// Why a run could not be done.
@@ -101,44 +109,25 @@ pub enum LaunchError {
     #[error(transparent)]
     Report(#[from] ReportError),
     #[error("cannot create the run folder {path}: {source}")]
-    OutDir {
-        path: String,
-        source: std::io::Error,
-    },
+    OutDir { path: String, source: std::io::Error },
     #[error(
         "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
     )]
     MissingBinary { name: String, path: String },
     #[error("cannot start the {role}: {source}")]
     Spawn { role: Role, source: std::io::Error },
-    #[error(
-        "a run is live in domain `{domain}`: {node} (pid {pid}); stop it or choose another --domain"
-    )]
-    DomainBusy {
-        domain: String,
-        node: String,
-        pid: u32,
-    },
+    #[error("a run is live in domain `{domain}`: {node} (pid {pid}); stop it or choose another --domain")]
+    DomainBusy { domain: String, node: String, pid: u32 },
     #[error("the {role} exited before the run started ({status})")]
     ExitedAtStart { role: Role, status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
-    #[error(
-        "the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it"
-    )]
-    PlantExited {
-        tick: u64,
-        status: String,
-        recorded: usize,
-    },
+    #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
+    PlantExited { tick: u64, status: String, recorded: usize },
     #[error(
         "the plant sent no frame for tick {tick} within {waited:?}; the recording holds the {recorded} frames before it"
     )]
-    PlantSilent {
-        tick: u64,
-        waited: Duration,
-        recorded: usize,
-    },
+    PlantSilent { tick: u64, waited: Duration, recorded: usize },
 }
 
 /// How long the children may take to connect.
@@ -174,19 +163,11 @@ pub fn prepare_scenario(opts: &RunOptions) -> Result<Scenario, LaunchError> {
     for k in &opts.kills {
         if k.robot == 0 || k.robot as usize > s.robots.len() {
             let why = format!("the scenario has robots 1 to {}", s.robots.len());
-            return Err(LaunchError::BadKill {
-                robot: k.robot,
-                tick: k.tick,
-                why,
-            });
+            return Err(LaunchError::BadKill { robot: k.robot, tick: k.tick, why });
         }
         if k.tick > last {
             let why = format!("the run has ticks 0 to {last}");
-            return Err(LaunchError::BadKill {
-                robot: k.robot,
-                tick: k.tick,
-                why,
-            });
+            return Err(LaunchError::BadKill { robot: k.robot, tick: k.tick, why });
         }
     }
     Ok(s)
@@ -205,18 +186,12 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
     for name in ["plant", "agent"] {
         let path = bins.join(name);
         if !path.is_file() {
-            return Err(LaunchError::MissingBinary {
-                name: name.into(),
-                path: path.display().to_string(),
-            });
+            return Err(LaunchError::MissingBinary { name: name.into(), path: path.display().to_string() });
         }
     }
     claim_domain(&opts.domain)?;
     let dir = opts.out.clone().unwrap_or_else(|| default_out(&scenario));
-    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir {
-        path: dir.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
 
     let header = Header {
         magic: MAGIC.into(),
@@ -232,23 +207,11 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
 
     let mut kids = Children::default();
     let mut frames = Vec::new();
-    let driven = drive(
-        &scenario,
-        &header,
-        opts,
-        &dir,
-        &bins,
-        &mut kids,
-        &mut frames,
-    );
+    let driven = drive(&scenario, &header, opts, &dir, &bins, &mut kids, &mut frames);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
-    kids.shutdown(if driven.is_ok() {
-        SHUTDOWN_GRACE
-    } else {
-        Duration::ZERO
-    });
+    kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
     release_domain(&opts.domain);
 
     let interrupted = match driven {
@@ -256,31 +219,19 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
         Ok(End::Interrupted) => true,
         Err(e) => {
             if !frames.is_empty() {
-                let rec = Recording {
-                    header,
-                    frames,
-                    truncated: false,
-                };
+                let rec = Recording { header, frames, truncated: false };
                 let _ = report::write_report(&dir, &rec, opts.plots);
             }
             return Err(e);
         }
     };
-    let rec = Recording {
-        header,
-        frames,
-        truncated: false,
-    };
-    let summary = if rec.frames.is_empty() {
-        report::summarize(&rec)
-    } else {
-        report::write_report(&dir, &rec, opts.plots)?
-    };
-    Ok(RunOutcome {
-        dir,
-        summary,
-        interrupted,
-    })
+    let mut processes =
+        vec![ProcessUsage { name: "launch".into(), pid: std::process::id(), usage: children::Usage::of_self() }];
+    processes.extend(kids.exited.iter().map(|e| ProcessUsage { name: e.role.to_string(), pid: e.pid, usage: e.usage }));
+    let rec = Recording { header, frames, truncated: false };
+    let summary =
+        if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, opts.plots)? };
+    Ok(RunOutcome { dir, summary, interrupted, processes })
 }
 
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
@@ -289,11 +240,7 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
 fn release_domain(domain: &str) {
     let start = Instant::now();
     loop {
-        let alive: Vec<_> = ipc::list_nodes(domain)
-            .unwrap_or_default()
-            .into_iter()
-            .filter(|n| n.alive)
-            .collect();
+        let alive: Vec<_> = ipc::list_nodes(domain).unwrap_or_default().into_iter().filter(|n| n.alive).collect();
         if alive.is_empty() {
             break;
         }
@@ -315,21 +262,10 @@ fn release_domain(domain: &str) {
 /// Refuses a domain in which a run is live; removes what a dead run left there.
 fn claim_domain(domain: &str) -> Result<(), LaunchError> {
     let nodes = ipc::list_nodes(domain)?;
-    let live = nodes
-        .iter()
-        .find(|n| n.alive && n.name == "launch")
-        .or_else(|| nodes.iter().find(|n| n.alive));
+    let live = nodes.iter().find(|n| n.alive && n.name == "launch").or_else(|| nodes.iter().find(|n| n.alive));
     if let Some(live) = live {
-        let node = if live.name == "launch" {
-            "its launcher".to_string()
-        } else {
-            format!("node `{}`", live.name)
-        };
-        return Err(LaunchError::DomainBusy {
-            domain: domain.into(),
-            node,
-            pid: live.pid,
-        });
+        let node = if live.name == "launch" { "its launcher".to_string() } else { format!("node `{}`", live.name) };
+        return Err(LaunchError::DomainBusy { domain: domain.into(), node, pid: live.pid });
     }
     if !nodes.is_empty() {
         ipc::remove_dead_nodes(domain)?;
@@ -388,33 +324,16 @@ impl<'a> Supervisor<'a> {
         }
         for (role, status) in exited {
             let Role::Agent(robot) = role else {
-                return Err(LaunchError::PlantExited {
-                    tick,
-                    status: children::describe(status),
-                    recorded,
-                });
+                return Err(LaunchError::PlantExited { tick, status: children::describe(status), recorded });
             };
             let clean = status.success();
-            self.log(
-                tick,
-                Event::AgentExited {
-                    robot,
-                    status: children::describe(status),
-                    clean,
-                },
-            );
+            self.log(tick, Event::AgentExited { robot, status: children::describe(status), clean });
             let i = robot as usize - 1;
             if self.policy.restarts(clean) {
                 if self.restarts[i] < self.max_restarts {
                     self.due[i] = Some(Instant::now() + self.backoff);
                 } else {
-                    self.log(
-                        tick,
-                        Event::RestartsExhausted {
-                            robot,
-                            restarts: self.restarts[i],
-                        },
-                    );
+                    self.log(tick, Event::RestartsExhausted { robot, restarts: self.restarts[i] });
                 }
             }
         }
@@ -430,40 +349,18 @@ impl<'a> Supervisor<'a> {
             if self.due[i].is_some_and(|t| t <= now) {
                 self.due[i] = None;
                 let role = Role::Agent(i as u32 + 1);
-                let pid = kids
-                    .spawn(role, self.bins, self.domain)
-                    .map_err(|source| LaunchError::Spawn { role, source })?;
+                let pid =
+                    kids.spawn(role, self.bins, self.domain).map_err(|source| LaunchError::Spawn { role, source })?;
                 self.restarts[i] += 1;
-                self.log(
-                    tick,
-                    Event::AgentRestarted {
-                        robot: i as u32 + 1,
-                        attempt: self.restarts[i],
-                        pid,
-                    },
-                );
+                self.log(tick, Event::AgentRestarted { robot: i as u32 + 1, attempt: self.restarts[i], pid });
             }
         }
-        let kills: Vec<Kill> = self
-            .kills
-            .iter()
-            .filter(|k| k.tick == tick)
-            .copied()
-            .collect();
+        let kills: Vec<Kill> = self.kills.iter().filter(|k| k.tick == tick).copied().collect();
         for k in kills {
             if let Some(pid) = kids.signal(Role::Agent(k.robot), libc::SIGKILL) {
-                self.log(
-                    tick,
-                    Event::AgentKilled {
-                        robot: k.robot,
-                        pid,
-                    },
-                );
+                self.log(tick, Event::AgentKilled { robot: k.robot, pid });
             } else {
-                eprintln!(
-                    "launch: tick {tick}: --kill {}@{tick}: agent {} is not running",
-                    k.robot, k.robot
-                );
+                eprintln!("launch: tick {tick}: --kill {}@{tick}: agent {} is not running", k.robot, k.robot);
             }
         }
         Ok(())
@@ -487,32 +384,23 @@ fn drive(
     let frame_channel = ipc::frame_channel(&node)?;
     let command_channel = ipc::command_channel(&node)?;
     let n = scenario.robots.len() as u32;
-    let sensing_channels = (1..=n)
-        .map(|id| ipc::sensing_channel(&node, id))
-        .collect::<Result<Vec<_>, _>>()?;
+    let sensing_channels = (1..=n).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
     let ticks = tick_channel.sender()?;
     let frames_rx = frame_channel.receiver()?;
     let mut writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
 
     for role in std::iter::once(Role::Plant).chain((1..=n).map(Role::Agent)) {
-        kids.spawn(role, bins, domain)
-            .map_err(|source| LaunchError::Spawn { role, source })?;
+        kids.spawn(role, bins, domain).map_err(|source| LaunchError::Spawn { role, source })?;
     }
 
     // Wait until every port of the cycle is connected, so that tick 0 reaches everyone.
     let start = Instant::now();
     loop {
         if let Some((role, status)) = kids.reap().into_iter().next() {
-            return Err(LaunchError::ExitedAtStart {
-                role,
-                status: children::describe(status),
-            });
+            return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
         }
         let mut missing = Vec::new();
-        if tick_channel.subscribers() < 1
-            || frame_channel.publishers() < 1
-            || command_channel.subscribers() < 1
-        {
+        if tick_channel.subscribers() < 1 || frame_channel.publishers() < 1 || command_channel.subscribers() < 1 {
             missing.push("plant".to_string());
         }
         for (i, c) in sensing_channels.iter().enumerate() {
@@ -524,10 +412,7 @@ fn drive(
             break;
         }
         if start.elapsed() > READY_TIMEOUT {
-            return Err(LaunchError::NotReady {
-                waited: READY_TIMEOUT,
-                missing: missing.join(", "),
-            });
+            return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
         }
         if node.wait(Duration::from_millis(5)).is_err() {
             return Ok(End::Interrupted);
@@ -537,10 +422,7 @@ fn drive(
     let waitset = ipc::waitset()?;
     let _guard = waitset
         .attach_notification(frames_rx.listener())
-        .map_err(|e| IpcError::Iceoryx {
-            what: "attach listener".into(),
-            detail: format!("{e:?}"),
-        })?;
+        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
 
     let mut sup = Supervisor::new(scenario, opts, bins);
     let dt_ns = 1e9 / scenario.rate_hz;
@@ -552,11 +434,7 @@ fn drive(
 
     let mut run_ticks = || -> Result<End, LaunchError> {
         for k in 0..=last {
-            let scheduled = if realtime {
-                t0 + (k as f64 * dt_ns).round() as u64
-            } else {
-                monotonic_ns()
-            };
+            let scheduled = if realtime { t0 + (k as f64 * dt_ns).round() as u64 } else { monotonic_ns() };
             if realtime {
                 loop {
                     let now = monotonic_ns();
@@ -566,9 +444,7 @@ fn drive(
                     let remaining = scheduled - now;
                     if remaining > 2_000_000 {
                         // Sleep on the waitset (it wakes for SIGINT/SIGTERM), then finish precisely.
-                        if ipc::wait(&waitset, Duration::from_nanos(remaining - 1_000_000))?
-                            == Wake::Terminate
-                        {
+                        if ipc::wait(&waitset, Duration::from_nanos(remaining - 1_000_000))? == Wake::Terminate {
                             return Ok(End::Interrupted);
                         }
                         frames_rx.drain(|_| ())?;
@@ -582,11 +458,7 @@ fn drive(
             let tick = Tick {
                 tick: k,
                 time_s: scenario.tick_time_s(k),
-                command_deadline_ns: if realtime {
-                    scheduled + (0.5 * dt_ns) as u64
-                } else {
-                    0
-                },
+                command_deadline_ns: if realtime { scheduled + (0.5 * dt_ns) as u64 } else { 0 },
                 sent_ns: monotonic_ns(),
                 stop: 0,
             };
@@ -611,15 +483,9 @@ fn drive(
                 sup.reap(kids, k, frames.len())?;
                 let waited = waited_from.elapsed();
                 if waited >= limit {
-                    return Err(LaunchError::PlantSilent {
-                        tick: k,
-                        waited: limit,
-                        recorded: frames.len(),
-                    });
+                    return Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded: frames.len() });
                 }
-                if ipc::wait(&waitset, (limit - waited).min(Duration::from_millis(100)))?
-                    == Wake::Terminate
-                {
+                if ipc::wait(&waitset, (limit - waited).min(Duration::from_millis(100)))? == Wake::Terminate {
                     return Ok(End::Interrupted);
                 }
             };

@@ -42,19 +42,11 @@ struct Liveness {
 
 impl Liveness {
     fn new(domain: &str, n: usize) -> Self {
-        Self {
-            domain: domain.into(),
-            alive: vec![true; n],
-            checked: std::time::Instant::now(),
-        }
+        Self { domain: domain.into(), alive: vec![true; n], checked: std::time::Instant::now() }
     }
 
     fn refresh_if_due(&mut self) {
-        let every = if self.alive.iter().all(|a| *a) {
-            REFRESH_ALIVE
-        } else {
-            REFRESH_DEAD
-        };
+        let every = if self.alive.iter().all(|a| *a) { REFRESH_ALIVE } else { REFRESH_DEAD };
         if self.checked.elapsed() >= every {
             self.refresh();
         }
@@ -68,11 +60,7 @@ impl Liveness {
         self.alive.iter_mut().for_each(|a| *a = false);
         let mut dead = false;
         for node in nodes {
-            let Some(id) = node
-                .name
-                .strip_prefix("agent-")
-                .and_then(|s| s.parse::<usize>().ok())
-            else {
+            let Some(id) = node.name.strip_prefix("agent-").and_then(|s| s.parse::<usize>().ok()) else {
                 continue;
             };
             if node.alive && (1..=self.alive.len()).contains(&id) {
@@ -95,29 +83,20 @@ fn alive(pid: u32) -> bool {
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
 pub fn run(domain: &str) -> Result<(), PlantError> {
     let node = ipc::node(domain, "plant")?;
-    let config = ipc::read_config(&node, JOIN_TIMEOUT)?.ok_or_else(|| PlantError::NoRun {
-        domain: domain.into(),
-        waited: JOIN_TIMEOUT,
-    })?;
+    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
+        .ok_or_else(|| PlantError::NoRun { domain: domain.into(), waited: JOIN_TIMEOUT })?;
     let n = config.robot_count as usize;
     let ticks = ipc::tick_channel(&node)?.receiver()?;
     let commands = ipc::command_channel(&node)?.receiver()?;
     let frames = ipc::frame_channel(&node)?.sender()?;
-    let sensing_channels = (1..=config.robot_count)
-        .map(|id| ipc::sensing_channel(&node, id))
-        .collect::<Result<Vec<_>, _>>()?;
-    let sensing = sensing_channels
-        .iter()
-        .map(|c| c.sender())
-        .collect::<Result<Vec<_>, _>>()?;
+    let sensing_channels =
+        (1..=config.robot_count).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
+    let sensing = sensing_channels.iter().map(|c| c.sender()).collect::<Result<Vec<_>, _>>()?;
     let waitset = ipc::waitset()?;
     let attach = |l| {
         waitset
             .attach_notification(l)
-            .map_err(|e| IpcError::Iceoryx {
-                what: "attach listener".into(),
-                detail: format!("{e:?}"),
-            })
+            .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })
     };
     let _tick_guard = attach(ticks.listener())?;
     let _command_guard = attach(commands.listener())?;
@@ -144,10 +123,7 @@ pub fn run(domain: &str) -> Result<(), PlantError> {
         commands.drain(|_| ())?;
         if tick.stop != 0 {
             for s in &sensing {
-                s.send(Sensing {
-                    stop: 1,
-                    ..world.sensing(1, tick.tick, tick.time_s)
-                })?;
+                s.send(Sensing { stop: 1, ..world.sensing(1, tick.tick, tick.time_s) })?;
             }
             return Ok(());
         }

@@ -63,12 +63,7 @@ impl World {
         let mut neighbours = [Neighbour::default(); MAX_NEIGHBOURS];
         for (slot, &(j, d)) in neighbours.iter_mut().zip(&self.neighbours[i]) {
             let disp = self.point(j as usize - 1) - p_i;
-            *slot = Neighbour {
-                id: j,
-                _reserved: 0,
-                displacement_m: [disp.x, disp.y],
-                desired_distance_m: d,
-            };
+            *slot = Neighbour { id: j, _reserved: 0, displacement_m: [disp.x, disp.y], desired_distance_m: d };
         }
         Sensing {
             tick,
@@ -94,10 +89,7 @@ impl World {
             let (applied, source) = match commands.get(i).copied().flatten() {
                 Some(w) => {
                     self.missing_streak[i] = 0;
-                    (
-                        kinematics::saturate_each(w, self.robot.max_wheel_speed_mps),
-                        CommandSource::Fresh,
-                    )
+                    (kinematics::saturate_each(w, self.robot.max_wheel_speed_mps), CommandSource::Fresh)
                 }
                 None => {
                     self.missing_streak[i] += 1;
@@ -109,31 +101,17 @@ impl World {
                 }
             };
             self.last_applied[i] = applied;
-            robots[i] = RobotState {
-                pose: self.poses[i],
-                applied,
-                command: source as u8,
-                ..Default::default()
-            };
+            robots[i] = RobotState { pose: self.poses[i], applied, command: source as u8, ..Default::default() };
         }
         let mut edges = [EdgeState::default(); MAX_EDGES];
         for (slot, e) in edges.iter_mut().zip(self.config.edges()) {
             let distance = (self.point(e.i as usize - 1) - self.point(e.j as usize - 1)).norm();
-            *slot = EdgeState {
-                i: e.i,
-                j: e.j,
-                distance_m: distance,
-                error_m: distance - e.distance_m,
-            };
+            *slot = EdgeState { i: e.i, j: e.j, distance_m: distance, error_m: distance - e.distance_m };
         }
         let dt = self.config.dt_s();
         for i in 0..n {
-            self.poses[i] = kinematics::integrate_arc(
-                &self.poses[i],
-                self.last_applied[i],
-                self.robot.axle_track_m,
-                dt,
-            );
+            self.poses[i] =
+                kinematics::integrate_arc(&self.poses[i], self.last_applied[i], self.robot.axle_track_m, dt);
         }
         Frame {
             tick,
@@ -166,22 +144,9 @@ mod tests {
                 .map(|id| Some(controller.command(&world.sensing(id, k, t)).unwrap()))
                 .collect();
             let f = world.step(k, t, &cmds);
-            let max_e = f
-                .edges()
-                .iter()
-                .map(|e| e.error_m.abs())
-                .fold(0.0, f64::max);
-            let speed = f
-                .robots()
-                .iter()
-                .map(|r| r.applied.forward_mps())
-                .sum::<f64>()
-                / f.robot_count as f64;
-            let wheel = f
-                .robots()
-                .iter()
-                .map(|r| r.applied.max_abs_mps())
-                .fold(0.0, f64::max);
+            let max_e = f.edges().iter().map(|e| e.error_m.abs()).fold(0.0, f64::max);
+            let speed = f.robots().iter().map(|r| r.applied.forward_mps()).sum::<f64>() / f.robot_count as f64;
+            let wheel = f.robots().iter().map(|r| r.applied.max_abs_mps()).fold(0.0, f64::max);
             out.push((max_e, speed, wheel));
         }
         out
@@ -194,18 +159,12 @@ mod tests {
         let (e0, _, w0) = trace[0];
         assert!((3.5..4.5).contains(&e0), "initial error {e0}");
         assert!((w0 - 0.7).abs() < 1e-12, "starts saturated: {w0}");
-        let settle = trace
-            .iter()
-            .rposition(|x| x.0 >= s.settle_tolerance)
-            .map_or(0, |k| k + 1);
+        let settle = trace.iter().rposition(|x| x.0 >= s.settle_tolerance).map_or(0, |k| k + 1);
         let t = settle as f64 * s.dt_s();
         eprintln!("settles at {t} s");
         assert!((4.0..10.0).contains(&t), "settling time {t}");
         let (e_end, v_end, w_end) = *trace.last().unwrap();
-        assert!(
-            e_end < 1e-3 && (v_end - 0.5).abs() < 1e-3 && (w_end - 0.5).abs() < 1e-2,
-            "{e_end} {v_end} {w_end}"
-        );
+        assert!(e_end < 1e-3 && (v_end - 0.5).abs() < 1e-3 && (w_end - 0.5).abs() < 1e-2, "{e_end} {v_end} {w_end}");
     }
 
     #[test]
@@ -224,19 +183,10 @@ mod tests {
             .collect();
         assert_eq!(sources[0], (CommandSource::Held as u8, w));
         assert_eq!(sources[1], (CommandSource::Held as u8, w));
-        assert_eq!(
-            sources[2],
-            (CommandSource::Stopped as u8, WheelSpeeds::ZERO)
-        );
-        assert_eq!(
-            sources[3],
-            (CommandSource::Stopped as u8, WheelSpeeds::ZERO)
-        );
+        assert_eq!(sources[2], (CommandSource::Stopped as u8, WheelSpeeds::ZERO));
+        assert_eq!(sources[3], (CommandSource::Stopped as u8, WheelSpeeds::ZERO));
         let f = world.step(5, 0.0, &[Some(w), Some(w), Some(w)]);
-        assert_eq!(
-            (f.robots[1].command, f.robots[1].applied),
-            (CommandSource::Fresh as u8, w)
-        );
+        assert_eq!((f.robots[1].command, f.robots[1].applied), (CommandSource::Fresh as u8, w));
     }
 
     #[test]
@@ -248,10 +198,7 @@ mod tests {
         let c = config.lookahead_m;
         // Robot 1 at (0,0) heading +x: p_1 = (c, 0). Robot 2 at (5,0) heading +y: p_2 = (5, c).
         let n2 = sense.neighbours().iter().find(|n| n.id == 2).unwrap();
-        assert!(
-            (n2.displacement_m[0] - (5.0 - c)).abs() < 1e-12
-                && (n2.displacement_m[1] - c).abs() < 1e-12
-        );
+        assert!((n2.displacement_m[0] - (5.0 - c)).abs() < 1e-12 && (n2.displacement_m[1] - c).abs() < 1e-12);
         assert_eq!(n2.desired_distance_m, 1.0);
         assert_eq!(sense.neighbour_count, 2);
     }

@@ -44,10 +44,7 @@ pub fn rho(gain: f64, beta_m2: f64, desired_distance_m: f64) -> f64 {
 }
 
 /// The gradient law (13): v_i = v* − Σ_{j ∈ N_i} ρ_ij (p_i − p_j), m/s, world frame.
-pub fn gradient_law(
-    params: &LawParams,
-    neighbours: &[NeighbourSense],
-) -> Result<Vector2<f64>, ControlError> {
+pub fn gradient_law(params: &LawParams, neighbours: &[NeighbourSense]) -> Result<Vector2<f64>, ControlError> {
     let mut v = params.velocity_mps;
     for n in neighbours {
         if !n.displacement_m.iter().all(|c| c.is_finite()) {
@@ -96,19 +93,12 @@ mod tests {
     }
 
     fn law() -> LawParams {
-        LawParams {
-            gain: K,
-            velocity_mps: Vector2::new(0.25, 0.25 * 3f64.sqrt()),
-        }
+        LawParams { gain: K, velocity_mps: Vector2::new(0.25, 0.25 * 3f64.sqrt()) }
     }
 
     #[test]
     fn law_at_the_desired_distance_is_the_desired_velocity() {
-        let n = [NeighbourSense {
-            id: 2,
-            displacement_m: Vector2::new(0.6, 0.8),
-            desired_distance_m: 1.0,
-        }];
+        let n = [NeighbourSense { id: 2, displacement_m: Vector2::new(0.6, 0.8), desired_distance_m: 1.0 }];
         let v = gradient_law(&law(), &n).unwrap();
         assert!((v - law().velocity_mps).norm() < 1e-15);
     }
@@ -119,16 +109,8 @@ mod tests {
         // Neighbour 3 at (0, 0.5) with d = 1: p_i − p_j = (0, −0.5), β = 1/4, ρ = −15K.
         // v = v* − ρ_12 (−2, 0) − ρ_13 (0, −0.5) = v* + (30K/16, 0) + (0, −7.5K).
         let n = [
-            NeighbourSense {
-                id: 2,
-                displacement_m: Vector2::new(2.0, 0.0),
-                desired_distance_m: 1.0,
-            },
-            NeighbourSense {
-                id: 3,
-                displacement_m: Vector2::new(0.0, 0.5),
-                desired_distance_m: 1.0,
-            },
+            NeighbourSense { id: 2, displacement_m: Vector2::new(2.0, 0.0), desired_distance_m: 1.0 },
+            NeighbourSense { id: 3, displacement_m: Vector2::new(0.0, 0.5), desired_distance_m: 1.0 },
         ];
         let v = gradient_law(&law(), &n).unwrap();
         let expected = law().velocity_mps + Vector2::new(30.0 * K / 16.0, -7.5 * K);
@@ -139,23 +121,9 @@ mod tests {
 
     #[test]
     fn law_refuses_coincident_and_nan() {
-        let n = [NeighbourSense {
-            id: 3,
-            displacement_m: Vector2::zeros(),
-            desired_distance_m: 1.0,
-        }];
-        assert_eq!(
-            gradient_law(&law(), &n),
-            Err(ControlError::Coincident { neighbour: 3 })
-        );
-        let n = [NeighbourSense {
-            id: 2,
-            displacement_m: Vector2::new(f64::NAN, 0.0),
-            desired_distance_m: 1.0,
-        }];
-        assert_eq!(
-            gradient_law(&law(), &n),
-            Err(ControlError::NotFinite { neighbour: 2 })
-        );
+        let n = [NeighbourSense { id: 3, displacement_m: Vector2::zeros(), desired_distance_m: 1.0 }];
+        assert_eq!(gradient_law(&law(), &n), Err(ControlError::Coincident { neighbour: 3 }));
+        let n = [NeighbourSense { id: 2, displacement_m: Vector2::new(f64::NAN, 0.0), desired_distance_m: 1.0 }];
+        assert_eq!(gradient_law(&law(), &n), Err(ControlError::NotFinite { neighbour: 2 }));
     }
 }

@@ -54,26 +54,15 @@ pub enum IpcError {
 
 pub(crate) fn iox<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
     let what = what.into();
-    move |e| IpcError::Iceoryx {
-        what,
-        detail: format!("{e:?}"),
-    }
+    move |e| IpcError::Iceoryx { what, detail: format!("{e:?}") }
 }
 
 /// Checks a domain name: 1 to 32 characters of `[A-Za-z0-9_-]`.
 pub fn check_domain(domain: &str) -> Result<(), IpcError> {
     let ok = !domain.is_empty()
         && domain.len() <= 32
-        && domain
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-    if ok {
-        Ok(())
-    } else {
-        Err(IpcError::InvalidDomain {
-            domain: domain.into(),
-        })
-    }
+        && domain.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if ok { Ok(()) } else { Err(IpcError::InvalidDomain { domain: domain.into() }) }
 }
 
 /// The iceoryx2 file prefix of a domain. It ends in '.', a character no domain contains, so that
@@ -93,9 +82,7 @@ pub fn config(domain: &str) -> Result<Config, IpcError> {
 /// A node of this process in `domain`, named `name` (for example `agent-2`).
 pub fn node(domain: &str, name: &str) -> Result<Node<Ipc>, IpcError> {
     let cfg = config(domain)?;
-    let node_name: NodeName = name
-        .try_into()
-        .map_err(iox(format!("node name `{name}`")))?;
+    let node_name: NodeName = name.try_into().map_err(iox(format!("node name `{name}`")))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&cfg)
@@ -104,8 +91,7 @@ pub fn node(domain: &str, name: &str) -> Result<Node<Ipc>, IpcError> {
 }
 
 fn service_name(name: &str) -> Result<ServiceName, IpcError> {
-    name.try_into()
-        .map_err(iox(format!("service name `{name}`")))
+    name.try_into().map_err(iox(format!("service name `{name}`")))
 }
 
 /// Sizes of a channel.
@@ -117,26 +103,10 @@ struct Sizes {
 }
 
 // Room for a restarted process whose predecessor's ports are not yet cleaned up.
-const TICK_SIZES: Sizes = Sizes {
-    publishers: 2,
-    subscribers: 4,
-    buffer: 4,
-};
-const SENSING_SIZES: Sizes = Sizes {
-    publishers: 2,
-    subscribers: 4,
-    buffer: 4,
-};
-const COMMAND_SIZES: Sizes = Sizes {
-    publishers: 4 * MAX_ROBOTS,
-    subscribers: 4,
-    buffer: 8 * MAX_ROBOTS,
-};
-const FRAME_SIZES: Sizes = Sizes {
-    publishers: 2,
-    subscribers: 4,
-    buffer: 64,
-};
+const TICK_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
+const SENSING_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
+const COMMAND_SIZES: Sizes = Sizes { publishers: 4 * MAX_ROBOTS, subscribers: 4, buffer: 8 * MAX_ROBOTS };
+const FRAME_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 64 };
 const EVENT_PORTS: usize = 4 * MAX_ROBOTS;
 
 /// A publish-subscribe service and its paired event service.
@@ -166,11 +136,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
             .max_listeners(EVENT_PORTS)
             .open_or_create()
             .map_err(iox(format!("open event service `{name}`")))?;
-        Ok(Self {
-            name: name.into(),
-            data,
-            event,
-        })
+        Ok(Self { name: name.into(), data, event })
     }
 
     /// Publishers connected to the service now (all processes).
@@ -187,40 +153,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
 
     /// A publisher with its notifier.
     pub fn sender(&self) -> Result<Sender<T>, IpcError> {
-        let publisher = self
-            .data
-            .publisher_builder()
-            .create()
-            .map_err(iox(format!("publisher on `{}`", self.name)))?;
-        let notifier = self
-            .event
-            .notifier_builder()
-            .create()
-            .map_err(iox(format!("notifier on `{}`", self.name)))?;
-        Ok(Sender {
-            name: self.name.clone(),
-            publisher,
-            notifier,
-        })
+        let publisher = self.data.publisher_builder().create().map_err(iox(format!("publisher on `{}`", self.name)))?;
+        let notifier = self.event.notifier_builder().create().map_err(iox(format!("notifier on `{}`", self.name)))?;
+        Ok(Sender { name: self.name.clone(), publisher, notifier })
     }
 
     /// A subscriber with its listener.
     pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
-        let subscriber = self
-            .data
-            .subscriber_builder()
-            .create()
-            .map_err(iox(format!("subscriber on `{}`", self.name)))?;
-        let listener = self
-            .event
-            .listener_builder()
-            .create()
-            .map_err(iox(format!("listener on `{}`", self.name)))?;
-        Ok(Receiver {
-            name: self.name.clone(),
-            subscriber,
-            listener,
-        })
+        let subscriber =
+            self.data.subscriber_builder().create().map_err(iox(format!("subscriber on `{}`", self.name)))?;
+        let listener = self.event.listener_builder().create().map_err(iox(format!("listener on `{}`", self.name)))?;
+        Ok(Receiver { name: self.name.clone(), subscriber, listener })
     }
 }
 
@@ -250,17 +193,9 @@ pub struct Sender<T: Debug + ZeroCopySend + 'static> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     /// Writes `value` into a loaned shared-memory sample, sends it and notifies.
     pub fn send(&self, value: T) -> Result<(), IpcError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(iox(format!("loan on `{}`", self.name)))?;
-        sample
-            .write_payload(value)
-            .send()
-            .map_err(iox(format!("send on `{}`", self.name)))?;
-        self.notifier
-            .notify()
-            .map_err(iox(format!("notify on `{}`", self.name)))?;
+        let sample = self.publisher.loan_uninit().map_err(iox(format!("loan on `{}`", self.name)))?;
+        sample.write_payload(value).send().map_err(iox(format!("send on `{}`", self.name)))?;
+        self.notifier.notify().map_err(iox(format!("notify on `{}`", self.name)))?;
         Ok(())
     }
 }
@@ -279,14 +214,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
-        self.listener
-            .try_wait(|_| ())
-            .map_err(iox(format!("listener on `{}`", self.name)))?;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(iox(format!("receive on `{}`", self.name)))?
-        {
+        self.listener.try_wait(|_| ()).map_err(iox(format!("listener on `{}`", self.name)))?;
+        while let Some(sample) = self.subscriber.receive().map_err(iox(format!("receive on `{}`", self.name)))? {
             f(*sample);
         }
         Ok(())
@@ -317,9 +246,7 @@ pub use iceoryx2::waitset::WaitSetRunResult;
 
 /// A waitset of this system's service type.
 pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {
-    WaitSetBuilder::new()
-        .create::<Ipc>()
-        .map_err(iox("create waitset"))
+    WaitSetBuilder::new().create::<Ipc>().map_err(iox("create waitset"))
 }
 
 /// The run's configuration blackboard, as the launcher creates it.
@@ -333,9 +260,7 @@ pub fn create_config_board(
         .max_nodes(4 * MAX_ROBOTS)
         .add::<crate::messages::launch_to_all::RunConfig>(CONFIG_KEY, config)
         .create()
-        .map_err(iox(
-            "create the configuration blackboard (is a run already live in this domain?)",
-        ))
+        .map_err(iox("create the configuration blackboard (is a run already live in this domain?)"))
 }
 
 /// Reads the run's configuration from the blackboard, waiting up to `timeout` for a launcher to
@@ -355,10 +280,7 @@ pub fn read_config(
             .open()
         {
             Ok(board) => {
-                let reader = board
-                    .reader_builder()
-                    .create()
-                    .map_err(iox("blackboard reader"))?;
+                let reader = board.reader_builder().create().map_err(iox("blackboard reader"))?;
                 let entry = reader
                     .entry::<crate::messages::launch_to_all::RunConfig>(&CONFIG_KEY)
                     .map_err(iox("blackboard entry"))?;
@@ -431,12 +353,7 @@ pub fn remove_dead_nodes(domain: &str) -> Result<usize, IpcError> {
 pub fn resource_dirs(domain: &str) -> Result<Vec<std::path::PathBuf>, IpcError> {
     let cfg = config(domain)?;
     let root = std::path::PathBuf::from(cfg.global.root_path().to_string());
-    Ok(vec![
-        "/dev/shm".into(),
-        root.clone(),
-        root.join("services"),
-        root.join("nodes"),
-    ])
+    Ok(vec!["/dev/shm".into(), root.clone(), root.join("services"), root.join("nodes")])
 }
 
 /// Deletes every file of `domain` that iceoryx2 left in /dev/shm and in its root folder (node
@@ -454,10 +371,7 @@ pub fn remove_domain_files(domain: &str) -> Result<Vec<std::path::PathBuf>, IpcE
         for e in entries.flatten() {
             let path = e.path();
             let is_file = e.file_type().map(|t| t.is_file()).unwrap_or(false);
-            if is_file
-                && e.file_name().to_string_lossy().starts_with(&pre)
-                && std::fs::remove_file(&path).is_ok()
-            {
+            if is_file && e.file_name().to_string_lossy().starts_with(&pre) && std::fs::remove_file(&path).is_ok() {
                 removed.push(path);
             }
         }
@@ -497,10 +411,7 @@ pub fn lock_agent(domain: &str, id: u32) -> Result<Result<AgentLock, u32>, IpcEr
     let root = std::path::PathBuf::from(config(domain)?.global.root_path().to_string());
     let io = |what: &str| {
         let what = what.to_string();
-        move |e: std::io::Error| IpcError::Iceoryx {
-            what,
-            detail: e.to_string(),
-        }
+        move |e: std::io::Error| IpcError::Iceoryx { what, detail: e.to_string() }
     };
     std::fs::create_dir_all(&root).map_err(io("create the iceoryx2 root folder"))?;
     let path = root.join(format!("{}agent-{id}.lock", prefix(domain)));

@@ -18,20 +18,13 @@ pub struct DiffDrive {
 
 /// p_i = (x + c cos θ, y + c sin θ), eq. (26), m, world frame.
 pub fn control_point(pose: &Pose, lookahead_m: f64) -> Vector2<f64> {
-    Vector2::new(
-        pose.x_m + lookahead_m * pose.theta_rad.cos(),
-        pose.y_m + lookahead_m * pose.theta_rad.sin(),
-    )
+    Vector2::new(pose.x_m + lookahead_m * pose.theta_rad.cos(), pose.y_m + lookahead_m * pose.theta_rad.sin())
 }
 
 /// The wheel speeds that move the control point with velocity `v` (m/s, world frame) at
 /// heading `theta_rad`, ERRATA §2: v = cos θ v_x + sin θ v_y, ω = (−sin θ v_x + cos θ v_y) / c,
 /// v_L = v − ω l / 2, v_R = v + ω l / 2.
-pub fn wheel_speeds_for_velocity(
-    theta_rad: f64,
-    v: Vector2<f64>,
-    robot: &DiffDrive,
-) -> WheelSpeeds {
+pub fn wheel_speeds_for_velocity(theta_rad: f64, v: Vector2<f64>, robot: &DiffDrive) -> WheelSpeeds {
     let (s, c) = theta_rad.sin_cos();
     let forward = c * v.x + s * v.y;
     let omega = (-s * v.x + c * v.y) / robot.lookahead_m;
@@ -86,11 +79,7 @@ pub fn integrate_arc(pose: &Pose, w: WheelSpeeds, axle_track_m: f64, dt_s: f64) 
     let phi = omega * dt_s;
     let chord = v * dt_s * sinc(0.5 * phi);
     let mid = pose.theta_rad + 0.5 * phi;
-    Pose::new(
-        pose.x_m + chord * mid.cos(),
-        pose.y_m + chord * mid.sin(),
-        wrap_angle(pose.theta_rad + phi),
-    )
+    Pose::new(pose.x_m + chord * mid.cos(), pose.y_m + chord * mid.sin(), wrap_angle(pose.theta_rad + phi))
 }
 
 #[cfg(test)]
@@ -98,11 +87,7 @@ mod tests {
     use super::*;
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
-    const P3DX: DiffDrive = DiffDrive {
-        axle_track_m: 0.331,
-        lookahead_m: 0.1655,
-        max_wheel_speed_mps: 0.7,
-    };
+    const P3DX: DiffDrive = DiffDrive { axle_track_m: 0.331, lookahead_m: 0.1655, max_wheel_speed_mps: 0.7 };
 
     #[test]
     fn transform_by_hand() {
@@ -116,10 +101,7 @@ mod tests {
         let w = wheel_speeds_for_velocity(FRAC_PI_2, Vector2::new(0.0, 0.4), &P3DX);
         assert!((w.left_mps - 0.4).abs() < 1e-15 && (w.right_mps - 0.4).abs() < 1e-15);
         // The ERRATA's closed form, at an arbitrary heading and c ≠ l/2.
-        let robot = DiffDrive {
-            lookahead_m: 0.2,
-            ..P3DX
-        };
+        let robot = DiffDrive { lookahead_m: 0.2, ..P3DX };
         let (th, vx, vy) = (0.7_f64, 0.3, -0.2);
         let k = robot.axle_track_m / (2.0 * robot.lookahead_m);
         let w = wheel_speeds_for_velocity(th, Vector2::new(vx, vy), &robot);
@@ -131,20 +113,13 @@ mod tests {
     #[test]
     fn the_control_point_moves_with_the_commanded_velocity() {
         // Over a short step the control point's velocity is the commanded one (eq. 27).
-        for &(th, vx, vy) in &[
-            (0.3, 0.2, 0.1),
-            (-2.0, -0.1, 0.25),
-            (PI, 0.0, -0.3),
-            (1.0, 0.05, 0.0),
-        ] {
+        for &(th, vx, vy) in &[(0.3, 0.2, 0.1), (-2.0, -0.1, 0.25), (PI, 0.0, -0.3), (1.0, 0.05, 0.0)] {
             let pose = Pose::new(1.0, -2.0, th);
             let v = Vector2::new(vx, vy);
             let w = wheel_speeds_for_velocity(th, v, &P3DX);
             let dt = 1e-6;
             let next = integrate_arc(&pose, w, P3DX.axle_track_m, dt);
-            let pv = (control_point(&next, P3DX.lookahead_m)
-                - control_point(&pose, P3DX.lookahead_m))
-                / dt;
+            let pv = (control_point(&next, P3DX.lookahead_m) - control_point(&pose, P3DX.lookahead_m)) / dt;
             assert!((pv - v).norm() < 1e-6, "theta {th}: {pv} vs {v}");
         }
     }
@@ -188,14 +163,8 @@ mod tests {
             let w = WheelSpeeds::new(l, r);
             let exact = integrate_arc(&start, w, 0.331, 0.05);
             let fine = euler(&start, w, 0.331, 0.05, 200_000);
-            assert!(
-                (exact.x_m - fine.x_m).abs() < 1e-7,
-                "{w:?}: {exact:?} vs {fine:?}"
-            );
-            assert!(
-                (exact.y_m - fine.y_m).abs() < 1e-7,
-                "{w:?}: {exact:?} vs {fine:?}"
-            );
+            assert!((exact.x_m - fine.x_m).abs() < 1e-7, "{w:?}: {exact:?} vs {fine:?}");
+            assert!((exact.y_m - fine.y_m).abs() < 1e-7, "{w:?}: {exact:?} vs {fine:?}");
             assert!(wrap_angle(exact.theta_rad - fine.theta_rad).abs() < 1e-9);
         }
         // A full circle comes back to the start: v = 0.35, ω = 0.7/0.331 rad/s, T = 2π/ω.
@@ -210,21 +179,11 @@ mod tests {
 
     #[test]
     fn straight_line() {
-        let p = integrate_arc(
-            &Pose::new(1.0, 2.0, FRAC_PI_4),
-            WheelSpeeds::new(0.5, 0.5),
-            0.331,
-            2.0,
-        );
+        let p = integrate_arc(&Pose::new(1.0, 2.0, FRAC_PI_4), WheelSpeeds::new(0.5, 0.5), 0.331, 2.0);
         let s = 1.0 / 2f64.sqrt();
         assert!((p.x_m - (1.0 + s)).abs() < 1e-15 && (p.y_m - (2.0 + s)).abs() < 1e-15);
         assert_eq!(p.theta_rad, FRAC_PI_4);
-        let back = integrate_arc(
-            &Pose::new(0.0, 0.0, PI),
-            WheelSpeeds::new(-0.2, -0.2),
-            0.331,
-            1.0,
-        );
+        let back = integrate_arc(&Pose::new(0.0, 0.0, PI), WheelSpeeds::new(-0.2, -0.2), 0.331, 1.0);
         assert!((back.x_m - 0.2).abs() < 1e-15 && back.y_m.abs() < 1e-15);
     }
 

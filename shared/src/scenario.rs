@@ -101,9 +101,7 @@ impl std::str::FromStr for RestartPolicy {
             "on-failure" => Ok(Self::OnFailure),
             "always" => Ok(Self::Always),
             "never" => Ok(Self::Never),
-            _ => Err(format!(
-                "`{s}` is not a restart policy: use on-failure, always or never"
-            )),
+            _ => Err(format!("`{s}` is not a restart policy: use on-failure, always or never")),
         }
     }
 }
@@ -125,11 +123,7 @@ pub struct RobotModel {
 
 impl Default for RobotModel {
     fn default() -> Self {
-        Self {
-            axle_track: defaults::axle_track(),
-            lookahead: None,
-            max_wheel_speed: defaults::max_wheel_speed(),
-        }
+        Self { axle_track: defaults::axle_track(), lookahead: None, max_wheel_speed: defaults::max_wheel_speed() }
     }
 }
 
@@ -222,43 +216,20 @@ pub enum ScenarioError {
     NoEdges,
     #[error("`edges` lists {count} edges; at most {max} are supported")]
     TooManyEdges { count: usize, max: usize },
-    #[error(
-        "`edges[{index}].between` = [{a}, {b}] names robot {id}, but the scenario has robots 1 to {count}"
-    )]
-    UnknownRobot {
-        index: usize,
-        a: u32,
-        b: u32,
-        id: u32,
-        count: usize,
-    },
+    #[error("`edges[{index}].between` = [{a}, {b}] names robot {id}, but the scenario has robots 1 to {count}")]
+    UnknownRobot { index: usize, a: u32, b: u32, id: u32, count: usize },
     #[error("`edges[{index}].between` = [{id}, {id}] joins robot {id} to itself")]
     SelfEdge { index: usize, id: u32 },
     #[error("`edges[{index}].between` = [{a}, {b}] repeats the pair of `edges[{first}]`")]
-    DuplicateEdge {
-        index: usize,
-        a: u32,
-        b: u32,
-        first: usize,
-    },
-    #[error(
-        "`edges` does not join robot {id} to the others; the formation graph must be connected"
-    )]
+    DuplicateEdge { index: usize, a: u32, b: u32, first: usize },
+    #[error("`edges` does not join robot {id} to the others; the formation graph must be connected")]
     Disconnected { id: u32 },
-    #[error(
-        "three robots need the three edges of the triangle; `edges` has no edge between robots {a} and {b}"
-    )]
+    #[error("three robots need the three edges of the triangle; `edges` has no edge between robots {a} and {b}")]
     MissingTriangleEdge { a: u32, b: u32 },
     #[error(
         "`edges` distances are not realizable: d_{i}{j} = {d_ij} is not below d_{i}{k} + d_{j}{k} = {sum} (strict triangle inequality)"
     )]
-    NotRealizable {
-        i: u32,
-        j: u32,
-        k: u32,
-        d_ij: f64,
-        sum: f64,
-    },
+    NotRealizable { i: u32, j: u32, k: u32, d_ij: f64, sum: f64 },
     #[error(
         "`robots[*].pose`: the initial control points of robots 1, 2, 3 are collinear (det[p12, p23] = {det:e} m²); Assumption 1 needs a proper triangle"
     )]
@@ -266,47 +237,26 @@ pub enum ScenarioError {
     #[error(
         "`robots[{a_index}].pose` and `robots[{b_index}].pose`: the initial control points of robots {a} and {b} coincide (at [{x}, {y}])"
     )]
-    Coinciding {
-        a: u32,
-        b: u32,
-        a_index: usize,
-        b_index: usize,
-        x: f64,
-        y: f64,
-    },
+    Coinciding { a: u32, b: u32, a_index: usize, b_index: usize, x: f64, y: f64 },
     #[error(
         "`velocity` = [{vx}, {vy}] has |v*| = {norm} m/s, not below `robot.max_wheel_speed` = {max} m/s: no robot can travel that fast and the formation would never settle (ERRATA §4)"
     )]
-    VelocityTooFast {
-        vx: f64,
-        vy: f64,
-        norm: f64,
-        max: f64,
-    },
+    VelocityTooFast { vx: f64, vy: f64, norm: f64, max: f64 },
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
     if !value.is_finite() {
-        return Err(ScenarioError::NotFinite {
-            field: field.into(),
-            value,
-        });
+        return Err(ScenarioError::NotFinite { field: field.into(), value });
     }
     if value <= 0.0 {
-        return Err(ScenarioError::NotPositive {
-            field: field.into(),
-            value,
-        });
+        return Err(ScenarioError::NotPositive { field: field.into(), value });
     }
     Ok(())
 }
 
 fn finite(field: &str, value: f64) -> Result<(), ScenarioError> {
     if !value.is_finite() {
-        return Err(ScenarioError::NotFinite {
-            field: field.into(),
-            value,
-        });
+        return Err(ScenarioError::NotFinite { field: field.into(), value });
     }
     Ok(())
 }
@@ -319,10 +269,8 @@ pub const COLLINEAR_TOLERANCE: f64 = 1e-9;
 impl Scenario {
     /// Parses TOML text; `origin` names it in errors (a path, or "default"). Does not validate.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let mut s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            origin: origin.into(),
-            message: e.to_string(),
-        })?;
+        let mut s: Scenario =
+            toml::from_str(text).map_err(|e| ScenarioError::Parse { origin: origin.into(), message: e.to_string() })?;
         if s.name.is_none() {
             s.name = Some(
                 Path::new(origin)
@@ -336,10 +284,8 @@ impl Scenario {
 
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError::Read { path: path.display().to_string(), message: e.to_string() })?;
         let s = Self::from_toml_str(&text, &path.display().to_string())?;
         s.validate()?;
         Ok(s)
@@ -347,8 +293,7 @@ impl Scenario {
 
     /// The paper's Section 4 scenario (ERRATA §5).
     pub fn default_scenario() -> Self {
-        let s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default")
-            .expect("the default scenario parses");
+        let s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default").expect("the default scenario parses");
         s.validate().expect("the default scenario is valid");
         s
     }
@@ -394,10 +339,7 @@ impl Scenario {
         positive("settle_tolerance", self.settle_tolerance)?;
         finite("restart_backoff_s", self.restart_backoff_s)?;
         if self.restart_backoff_s < 0.0 {
-            return Err(ScenarioError::Negative {
-                field: "restart_backoff_s".into(),
-                value: self.restart_backoff_s,
-            });
+            return Err(ScenarioError::Negative { field: "restart_backoff_s".into(), value: self.restart_backoff_s });
         }
         positive("robot.axle_track", self.robot.axle_track)?;
         if let Some(c) = self.robot.lookahead {
@@ -410,10 +352,7 @@ impl Scenario {
             return Err(ScenarioError::TooFewRobots { count: n });
         }
         if n > MAX_ROBOTS {
-            return Err(ScenarioError::TooManyRobots {
-                count: n,
-                max: MAX_ROBOTS,
-            });
+            return Err(ScenarioError::TooManyRobots { count: n, max: MAX_ROBOTS });
         }
         for (index, r) in self.robots.iter().enumerate() {
             for (k, v) in r.pose.iter().enumerate() {
@@ -441,31 +380,19 @@ impl Scenario {
             return Err(ScenarioError::NoEdges);
         }
         if self.edges.len() > MAX_EDGES {
-            return Err(ScenarioError::TooManyEdges {
-                count: self.edges.len(),
-                max: MAX_EDGES,
-            });
+            return Err(ScenarioError::TooManyEdges { count: self.edges.len(), max: MAX_EDGES });
         }
         for (index, e) in self.edges.iter().enumerate() {
             let [a, b] = e.between;
             for id in [a, b] {
                 if id == 0 || id as usize > n {
-                    return Err(ScenarioError::UnknownRobot {
-                        index,
-                        a,
-                        b,
-                        id,
-                        count: n,
-                    });
+                    return Err(ScenarioError::UnknownRobot { index, a, b, id, count: n });
                 }
             }
             if a == b {
                 return Err(ScenarioError::SelfEdge { index, id: a });
             }
-            if let Some(first) = self.edges[..index]
-                .iter()
-                .position(|f| same_pair(f.between, e.between))
-            {
+            if let Some(first) = self.edges[..index].iter().position(|f| same_pair(f.between, e.between)) {
                 return Err(ScenarioError::DuplicateEdge { index, a, b, first });
             }
             positive(&format!("edges[{index}].distance"), e.distance)?;
@@ -486,9 +413,7 @@ impl Scenario {
             }
         }
         if let Some(missing) = reached.iter().position(|r| !r) {
-            return Err(ScenarioError::Disconnected {
-                id: missing as u32 + 1,
-            });
+            return Err(ScenarioError::Disconnected { id: missing as u32 + 1 });
         }
         if n == 3 {
             let d = |a: u32, b: u32| {
@@ -499,19 +424,11 @@ impl Scenario {
                     .ok_or(ScenarioError::MissingTriangleEdge { a, b })
             };
             let (d12, d23, d13) = (d(1, 2)?, d(2, 3)?, d(1, 3)?);
-            for (i, j, k, dij, dik, djk) in [
-                (1, 2, 3, d12, d13, d23),
-                (2, 3, 1, d23, d12, d13),
-                (1, 3, 2, d13, d12, d23),
-            ] {
+            for (i, j, k, dij, dik, djk) in
+                [(1, 2, 3, d12, d13, d23), (2, 3, 1, d23, d12, d13), (1, 3, 2, d13, d12, d23)]
+            {
                 if dij >= dik + djk {
-                    return Err(ScenarioError::NotRealizable {
-                        i,
-                        j,
-                        k,
-                        d_ij: dij,
-                        sum: dik + djk,
-                    });
+                    return Err(ScenarioError::NotRealizable { i, j, k, d_ij: dij, sum: dik + djk });
                 }
             }
         }
@@ -520,9 +437,7 @@ impl Scenario {
 
     fn validate_initial_points(&self) -> Result<(), ScenarioError> {
         let c = self.robot.lookahead_m();
-        let points: Vec<_> = (0..self.robots.len())
-            .map(|i| control_point(&self.initial_pose(i), c))
-            .collect();
+        let points: Vec<_> = (0..self.robots.len()).map(|i| control_point(&self.initial_pose(i), c)).collect();
         for a in 0..points.len() {
             for b in a + 1..points.len() {
                 if (points[a] - points[b]).norm() < COINCIDENT_TOLERANCE_M {
@@ -556,15 +471,8 @@ impl Scenario {
         }
         let mut edges = [EdgeSpec::default(); MAX_EDGES];
         for (slot, e) in edges.iter_mut().zip(&self.edges) {
-            let (i, j) = (
-                e.between[0].min(e.between[1]),
-                e.between[0].max(e.between[1]),
-            );
-            *slot = EdgeSpec {
-                i,
-                j,
-                distance_m: e.distance,
-            };
+            let (i, j) = (e.between[0].min(e.between[1]), e.between[0].max(e.between[1]));
+            *slot = EdgeSpec { i, j, distance_m: e.distance };
         }
         RunConfig {
             rate_hz: self.rate_hz,

@@ -6,9 +6,7 @@ use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 fn fixtures(kind: &str) -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(kind);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(kind);
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.unwrap().path())
@@ -43,50 +41,23 @@ fn bad_fixtures_are_refused_naming_field_and_value() {
     assert!(files.len() >= 20, "{} bad fixtures", files.len());
     for f in files {
         let expect = expectations(&f);
-        assert!(
-            !expect.is_empty(),
-            "{} has no `# expect:` line",
-            f.display()
-        );
+        assert!(!expect.is_empty(), "{} has no `# expect:` line", f.display());
         let err = match Scenario::load(&f) {
             Ok(_) => panic!("{} was accepted", f.display()),
             Err(e) => e.to_string(),
         };
         for e in &expect {
-            assert!(
-                err.contains(e.as_str()),
-                "{}: message `{err}` lacks `{e}`",
-                f.display()
-            );
+            assert!(err.contains(e.as_str()), "{}: message `{err}` lacks `{e}`", f.display());
         }
     }
 }
 
 #[test]
 fn defaults_are_the_papers() {
-    let s = Scenario::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good/minimal.toml"),
-    )
-    .unwrap();
-    assert_eq!(
-        (
-            s.rate_hz,
-            s.duration_s,
-            s.gain,
-            s.settle_tolerance,
-            s.hold_ticks
-        ),
-        (20.0, 20.0, 0.15, 0.05, 2)
-    );
+    let s = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good/minimal.toml")).unwrap();
+    assert_eq!((s.rate_hz, s.duration_s, s.gain, s.settle_tolerance, s.hold_ticks), (20.0, 20.0, 0.15, 0.05, 2));
     assert_eq!(s.velocity, [0.25, 0.25 * 3f64.sqrt()]);
-    assert_eq!(
-        (
-            s.robot.axle_track,
-            s.robot.lookahead_m(),
-            s.robot.max_wheel_speed
-        ),
-        (0.331, 0.1655, 0.7)
-    );
+    assert_eq!((s.robot.axle_track, s.robot.lookahead_m(), s.robot.max_wheel_speed), (0.331, 0.1655, 0.7));
     assert_eq!(s.name(), "minimal");
     // The shipped default is the paper's Section 4.
     let d = Scenario::default_scenario();

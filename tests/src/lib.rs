@@ -10,11 +10,7 @@ use std::time::{Duration, Instant};
 /// `target/<profile>/`, where cargo put `launch`, `plant` and `agent`.
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
-    let dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>/deps/<test>")
-        .to_path_buf();
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>/deps/<test>").to_path_buf();
     for name in ["launch", "plant", "agent"] {
         assert!(
             dir.join(name).is_file(),
@@ -33,11 +29,7 @@ pub fn bin(name: &str) -> PathBuf {
 pub fn unique_domain(tag: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let tag: String = tag
-        .chars()
-        .filter(|c| c.is_ascii_alphanumeric())
-        .take(14)
-        .collect();
+    let tag: String = tag.chars().filter(|c| c.is_ascii_alphanumeric()).take(14).collect();
     format!("t{}-{tag}-{n}", std::process::id())
 }
 
@@ -57,16 +49,9 @@ pub struct Watched {
 
 impl Watched {
     pub fn spawn(mut cmd: Command, what: &str) -> Self {
-        cmd.stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .stdin(Stdio::null());
-        let child = cmd
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
-        Self {
-            child: Some(child),
-            what: what.into(),
-        }
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
+        Self { child: Some(child), what: what.into() }
     }
 
     pub fn pid(&self) -> u32 {
@@ -97,18 +82,11 @@ impl Watched {
             if start.elapsed() > timeout {
                 let _ = child.kill();
                 let _ = child.wait();
-                panic!(
-                    "watchdog: {} still running after {timeout:?}; killed it",
-                    self.what
-                );
+                panic!("watchdog: {} still running after {timeout:?}; killed it", self.what);
             }
             std::thread::sleep(Duration::from_millis(10));
         };
-        Finished {
-            status,
-            stdout: t_out.join().unwrap(),
-            stderr: t_err.join().unwrap(),
-        }
+        Finished { status, stdout: t_out.join().unwrap(), stderr: t_err.join().unwrap() }
     }
 }
 
@@ -148,20 +126,12 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
         let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else {
             continue;
         };
-        let args: Vec<String> = cmdline
-            .split(|b| *b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
+        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
         let is_ours = args.first().is_some_and(|a| {
-            let name = Path::new(a)
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             matches!(name.as_str(), "plant" | "agent" | "launch")
         });
-        let in_domain = args
-            .windows(2)
-            .any(|w| w[0] == "--domain" && w[1] == domain);
+        let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
         // A zombie has an empty cmdline, so it is not counted: it is no longer running.
         if is_ours && in_domain {
             found.push(pid);
@@ -175,13 +145,7 @@ pub fn files_of(domain: &str) -> Vec<PathBuf> {
     let prefix = shared::ipc::prefix(domain);
     let mut found = Vec::new();
     let mut stack: Vec<PathBuf> = vec!["/dev/shm".into()];
-    stack.extend(
-        shared::ipc::resource_dirs(domain)
-            .unwrap()
-            .into_iter()
-            .skip(1)
-            .take(1),
-    );
+    stack.extend(shared::ipc::resource_dirs(domain).unwrap().into_iter().skip(1).take(1));
     while let Some(dir) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
@@ -211,14 +175,8 @@ pub fn assert_domain_clean(domain: &str) {
         // SAFETY: these pids run our binaries with this test's unique domain, so they are ours.
         unsafe { libc::kill(*pid as libc::pid_t, libc::SIGKILL) };
     }
-    assert!(
-        procs.is_empty(),
-        "processes of domain {domain} left running: {procs:?}"
-    );
-    assert!(
-        files.is_empty(),
-        "iceoryx2 files of domain {domain} left behind: {files:?}"
-    );
+    assert!(procs.is_empty(), "processes of domain {domain} left running: {procs:?}");
+    assert!(files.is_empty(), "iceoryx2 files of domain {domain} left behind: {files:?}");
 }
 
 /// Parses `summary.json` of a run folder.
@@ -254,18 +212,9 @@ pub fn pid_of(domain: &str, binary: &str, id: Option<u32>) -> Option<u32> {
         let Ok(cmdline) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
             return false;
         };
-        let args: Vec<String> = cmdline
-            .split(|b| *b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
-        let name_ok = args
-            .first()
-            .and_then(|a| Path::new(a).file_name())
-            .is_some_and(|n| n == binary);
-        let id_ok = id.is_none_or(|id| {
-            args.windows(2)
-                .any(|w| w[0] == "--id" && w[1] == id.to_string())
-        });
+        let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        let name_ok = args.first().and_then(|a| Path::new(a).file_name()).is_some_and(|n| n == binary);
+        let id_ok = id.is_none_or(|id| args.windows(2).any(|w| w[0] == "--id" && w[1] == id.to_string()));
         name_ok && id_ok
     })
 }
@@ -294,10 +243,7 @@ pub fn start_launch(args: &[&str], domain: &str) -> Watched {
 /// Starts `agent --id ID --domain DOMAIN` by hand, as a user would.
 pub fn start_agent(id: u32, domain: &str) -> Watched {
     let mut cmd = Command::new(bin("agent"));
-    cmd.arg("--id")
-        .arg(id.to_string())
-        .arg("--domain")
-        .arg(domain);
+    cmd.arg("--id").arg(id.to_string()).arg("--domain").arg(domain);
     Watched::spawn(cmd, &format!("agent --id {id}"))
 }
 
@@ -305,12 +251,7 @@ pub fn start_agent(id: u32, domain: &str) -> Watched {
 /// their locks and the first ticks have gone round).
 pub fn wait_for_live_run(domain: &str) {
     assert!(
-        wait_until(Duration::from_secs(20), || (1..=3).all(|i| pid_of(
-            domain,
-            "agent",
-            Some(i)
-        )
-        .is_some())
+        wait_until(Duration::from_secs(20), || (1..=3).all(|i| pid_of(domain, "agent", Some(i)).is_some())
             && pid_of(domain, "plant", None).is_some()),
         "the run in {domain} did not come up"
     );

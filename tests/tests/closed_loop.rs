@@ -14,13 +14,7 @@ fn run_lockstep(domain: &str, dir: &Path, extra: &[&str]) -> Finished {
     let mut args = vec!["--mode", "lockstep", "--quiet", "--out", out];
     args.extend_from_slice(extra);
     let f = launch(&args, domain, WATCHDOG);
-    assert!(
-        f.status.success(),
-        "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}",
-        f.status,
-        f.stdout,
-        f.stderr
-    );
+    assert!(f.status.success(), "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
     f
 }
 
@@ -49,38 +43,20 @@ fn default_run_settles_and_reaches_the_desired_velocity() {
     let rec = recording(tmp.path());
     assert_every_tick_once(&rec, 401);
     let first = &rec.frames[0];
-    assert!(
-        (3.5..4.5).contains(&first.max_abs_error_m()),
-        "initial max error {}",
-        first.max_abs_error_m()
-    );
+    assert!((3.5..4.5).contains(&first.max_abs_error_m()), "initial max error {}", first.max_abs_error_m());
     // Wheel speeds start saturated at v_m and settle at |v*| = 0.5 m/s.
-    let w0 = first
-        .robots
-        .iter()
-        .map(|r| r.applied.max_abs_mps())
-        .fold(0.0, f64::max);
+    let w0 = first.robots.iter().map(|r| r.applied.max_abs_mps()).fold(0.0, f64::max);
     assert!((w0 - 0.7).abs() < 1e-12, "first wheel speed {w0}");
     let last = rec.frames.last().unwrap();
     for r in &last.robots {
-        assert!(
-            (r.applied.left_mps - 0.5).abs() < 5e-3 && (r.applied.right_mps - 0.5).abs() < 5e-3,
-            "{:?}",
-            r.applied
-        );
+        assert!((r.applied.left_mps - 0.5).abs() < 5e-3 && (r.applied.right_mps - 0.5).abs() < 5e-3, "{:?}", r.applied);
     }
     // Every robot moves with v* = [0.25, 0.25·√3] at the end (heading and speed, not just speed).
     let prev = &rec.frames[rec.frames.len() - 2];
     let dt = 0.05;
     for (a, b) in prev.robots.iter().zip(&last.robots) {
-        let v = (
-            (b.pose.x_m - a.pose.x_m) / dt,
-            (b.pose.y_m - a.pose.y_m) / dt,
-        );
-        assert!(
-            (v.0 - 0.25).abs() < 2e-3 && (v.1 - 0.25 * 3f64.sqrt()).abs() < 2e-3,
-            "velocity {v:?}"
-        );
+        let v = ((b.pose.x_m - a.pose.x_m) / dt, (b.pose.y_m - a.pose.y_m) / dt);
+        assert!((v.0 - 0.25).abs() < 2e-3 && (v.1 - 0.25 * 3f64.sqrt()).abs() < 2e-3, "velocity {v:?}");
     }
 
     let s = summary(tmp.path());
@@ -97,10 +73,7 @@ fn default_run_settles_and_reaches_the_desired_velocity() {
     // The CSVs hold one row per robot (edge) per tick.
     let poses = std::fs::read_to_string(tmp.path().join("poses.csv")).unwrap();
     let mut lines = poses.lines();
-    assert_eq!(
-        lines.next(),
-        Some("tick,time_s,robot,x,y,theta,v_left,v_right,command")
-    );
+    assert_eq!(lines.next(), Some("tick,time_s,robot,x,y,theta,v_left,v_right,command"));
     assert_eq!(lines.count(), 3 * 401);
     let errors = std::fs::read_to_string(tmp.path().join("errors.csv")).unwrap();
     let mut lines = errors.lines();
@@ -113,15 +86,7 @@ fn realtime_and_lockstep_give_the_same_trajectory() {
     let (d1, d2) = (unique_domain("rt"), unique_domain("ls"));
     let (t1, t2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let rt = launch(
-        &[
-            "--mode",
-            "realtime",
-            "--duration",
-            "3",
-            "--quiet",
-            "--out",
-            t1.path().to_str().unwrap(),
-        ],
+        &["--mode", "realtime", "--duration", "3", "--quiet", "--out", t1.path().to_str().unwrap()],
         &d1,
         WATCHDOG,
     );
@@ -133,23 +98,13 @@ fn realtime_and_lockstep_give_the_same_trajectory() {
     let (a, b) = (recording(t1.path()), recording(t2.path()));
     assert_every_tick_once(&a, 61);
     assert_every_tick_once(&b, 61);
-    assert_eq!(
-        summary(t1.path())["late_commands"],
-        0,
-        "a late command makes the runs differ by design"
-    );
+    assert_eq!(summary(t1.path())["late_commands"], 0, "a late command makes the runs differ by design");
     assert_eq!(a.header.mode, launch::Mode::Realtime);
     for (fa, fb) in a.frames.iter().zip(&b.frames) {
         // Bit for bit: poses, applied commands and errors.
         assert_eq!(
-            fa.robots
-                .iter()
-                .map(|r| (r.pose, r.applied, r.command))
-                .collect::<Vec<_>>(),
-            fb.robots
-                .iter()
-                .map(|r| (r.pose, r.applied, r.command))
-                .collect::<Vec<_>>(),
+            fa.robots.iter().map(|r| (r.pose, r.applied, r.command)).collect::<Vec<_>>(),
+            fb.robots.iter().map(|r| (r.pose, r.applied, r.command)).collect::<Vec<_>>(),
             "tick {}",
             fa.tick
         );
@@ -169,21 +124,14 @@ fn report_rebuilds_identical_files() {
     run_lockstep(&domain, tmp.path(), &["--duration", "5"]);
     assert_domain_clean(&domain);
     let names = ["poses.csv", "errors.csv", "summary.json"];
-    let before: Vec<Vec<u8>> = names
-        .iter()
-        .map(|n| std::fs::read(tmp.path().join(n)).unwrap())
-        .collect();
+    let before: Vec<Vec<u8>> = names.iter().map(|n| std::fs::read(tmp.path().join(n)).unwrap()).collect();
     for n in names {
         std::fs::remove_file(tmp.path().join(n)).unwrap();
     }
     let r = report(tmp.path());
     assert!(r.status.success(), "{}", r.stderr);
     for (n, b) in names.iter().zip(&before) {
-        assert_eq!(
-            &std::fs::read(tmp.path().join(n)).unwrap(),
-            b,
-            "{n} differs after report"
-        );
+        assert_eq!(&std::fs::read(tmp.path().join(n)).unwrap(), b, "{n} differs after report");
     }
 }
 
@@ -199,11 +147,7 @@ fn a_truncated_recording_still_reports_its_prefix() {
     std::fs::write(&bin, &full[..full.len() * 2 / 3]).unwrap();
     let rec = recording(tmp.path());
     assert!(rec.truncated);
-    assert!(
-        rec.frames.len() > 5 && rec.frames.len() < 41,
-        "{} frames",
-        rec.frames.len()
-    );
+    assert!(rec.frames.len() > 5 && rec.frames.len() < 41, "{} frames", rec.frames.len());
     let r = report(tmp.path());
     assert!(r.status.success(), "{}", r.stderr);
     assert!(r.stdout.contains("ends inside a frame"), "{}", r.stdout);
@@ -221,38 +165,15 @@ fn invalid_scenarios_are_refused_before_any_process_starts() {
         let tmp = tempfile::tempdir().unwrap();
         let out = tmp.path().join("run");
         let f = launch(
-            &[
-                "--scenario",
-                path.to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--out",
-                out.to_str().unwrap(),
-            ],
+            &["--scenario", path.to_str().unwrap(), "--mode", "lockstep", "--out", out.to_str().unwrap()],
             &domain,
             Duration::from_secs(30),
         );
-        assert_eq!(
-            f.status.code(),
-            Some(2),
-            "{}: {:?} {}",
-            path.display(),
-            f.status,
-            f.stderr
-        );
+        assert_eq!(f.status.code(), Some(2), "{}: {:?} {}", path.display(), f.status, f.stderr);
         for e in &expect {
-            assert!(
-                f.stderr.contains(e.as_str()),
-                "{}: stderr `{}` lacks `{e}`",
-                path.display(),
-                f.stderr
-            );
+            assert!(f.stderr.contains(e.as_str()), "{}: stderr `{}` lacks `{e}`", path.display(), f.stderr);
         }
-        assert!(
-            !out.exists(),
-            "{}: a run folder was created",
-            path.display()
-        );
+        assert!(!out.exists(), "{}: a run folder was created", path.display());
         assert_domain_clean(&domain);
     }
 }
@@ -260,22 +181,10 @@ fn invalid_scenarios_are_refused_before_any_process_starts() {
 #[test]
 fn bad_command_line_values_are_refused() {
     let domain = unique_domain("badcli");
-    let f = launch(
-        &["--duration", "-3", "--mode", "lockstep"],
-        &domain,
-        Duration::from_secs(30),
-    );
+    let f = launch(&["--duration", "-3", "--mode", "lockstep"], &domain, Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
-    assert!(
-        f.stderr.contains("`--duration`") && f.stderr.contains("-3"),
-        "{}",
-        f.stderr
-    );
-    let f = launch(
-        &["--mode", "lockstep"],
-        "no/slashes",
-        Duration::from_secs(30),
-    );
+    assert!(f.stderr.contains("`--duration`") && f.stderr.contains("-3"), "{}", f.stderr);
+    let f = launch(&["--mode", "lockstep"], "no/slashes", Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("domain `no/slashes`"), "{}", f.stderr);
 }

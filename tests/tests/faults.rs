@@ -17,38 +17,20 @@ fn recording(dir: &Path) -> Recording {
 fn assert_every_tick_once(rec: &Recording) {
     let expected = rec.header.scenario.last_tick(rec.header.duration_s) + 1;
     assert_eq!(rec.frames.len() as u64, expected, "frames recorded");
-    assert!(
-        rec.frames
-            .iter()
-            .enumerate()
-            .all(|(k, f)| f.tick == k as u64),
-        "ticks out of order"
-    );
+    assert!(rec.frames.iter().enumerate().all(|(k, f)| f.tick == k as u64), "ticks out of order");
 }
 
 /// (tick, event) for every supervision event of the run.
 fn events(rec: &Recording) -> Vec<(u64, Event)> {
-    rec.frames
-        .iter()
-        .flat_map(|f| f.events.iter().map(move |e| (f.tick, e.clone())))
-        .collect()
+    rec.frames.iter().flat_map(|f| f.events.iter().map(move |e| (f.tick, e.clone()))).collect()
 }
 
 fn sources(rec: &Recording, robot: usize) -> Vec<CommandSource> {
-    rec.frames
-        .iter()
-        .map(|f| f.robots[robot - 1].source())
-        .collect()
+    rec.frames.iter().map(|f| f.robots[robot - 1].source()).collect()
 }
 
 fn ok(f: &Finished) {
-    assert!(
-        f.status.success(),
-        "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}",
-        f.status,
-        f.stdout,
-        f.stderr
-    );
+    assert!(f.status.success(), "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
 }
 
 fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
@@ -56,17 +38,7 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let tmp = tempfile::tempdir().unwrap();
     let kill = format!("2@{kill_tick}");
     let f = launch(
-        &[
-            "--mode",
-            mode,
-            "--duration",
-            duration,
-            "--kill",
-            &kill,
-            "--quiet",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
+        &["--mode", mode, "--duration", duration, "--kill", &kill, "--quiet", "--out", tmp.path().to_str().unwrap()],
         &domain,
         WATCHDOG,
     );
@@ -75,66 +47,31 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let rec = recording(tmp.path());
     assert_every_tick_once(&rec);
     let ev = events(&rec);
-    assert!(
-        ev.iter()
-            .any(|(k, e)| *k == kill_tick && matches!(e, Event::AgentKilled { robot: 2, .. })),
-        "{ev:?}"
-    );
-    let exited = ev
-        .iter()
-        .find(|(_, e)| matches!(e, Event::AgentExited { robot: 2, .. }))
-        .expect("exit recorded");
+    assert!(ev.iter().any(|(k, e)| *k == kill_tick && matches!(e, Event::AgentKilled { robot: 2, .. })), "{ev:?}");
+    let exited = ev.iter().find(|(_, e)| matches!(e, Event::AgentExited { robot: 2, .. })).expect("exit recorded");
     assert!(
         matches!(&exited.1, Event::AgentExited { status, clean: false, .. } if status.contains("SIGKILL")),
         "{exited:?}"
     );
-    let restarted = ev.iter().find(|(_, e)| {
-        matches!(
-            e,
-            Event::AgentRestarted {
-                robot: 2,
-                attempt: 1,
-                ..
-            }
-        )
-    });
+    let restarted = ev.iter().find(|(_, e)| matches!(e, Event::AgentRestarted { robot: 2, attempt: 1, .. }));
     let restart_tick = restarted.expect("restart recorded").0;
     assert!(restart_tick > kill_tick);
     // Robot 2 goes without commands for a while (held, then maybe stopped), then drives again.
     let s2 = sources(&rec, 2);
-    assert!(
-        s2[..kill_tick as usize]
-            .iter()
-            .all(|s| *s == CommandSource::Fresh)
-    );
-    let gap: Vec<_> = s2[kill_tick as usize..]
-        .iter()
-        .take_while(|s| **s != CommandSource::Fresh)
-        .collect();
+    assert!(s2[..kill_tick as usize].iter().all(|s| *s == CommandSource::Fresh));
+    let gap: Vec<_> = s2[kill_tick as usize..].iter().take_while(|s| **s != CommandSource::Fresh).collect();
     assert!(!gap.is_empty(), "no tick without a command after the kill");
-    assert!(
-        gap.iter().take(2).all(|s| **s == CommandSource::Held),
-        "held first: {gap:?}"
-    );
-    assert!(
-        gap.iter().skip(2).all(|s| **s == CommandSource::Stopped),
-        "then stopped: {gap:?}"
-    );
+    assert!(gap.iter().take(2).all(|s| **s == CommandSource::Held), "held first: {gap:?}");
+    assert!(gap.iter().skip(2).all(|s| **s == CommandSource::Stopped), "then stopped: {gap:?}");
     assert_eq!(*s2.last().unwrap(), CommandSource::Fresh);
     assert!(sources(&rec, 1).iter().all(|s| *s == CommandSource::Fresh));
     let s = summary(tmp.path());
     assert_eq!(s["restarts"], serde_json::json!([0, 1, 0]));
     assert_eq!(s["agent_exits"], serde_json::json!([0, 1, 0]));
-    assert_eq!(
-        s["held_ticks_per_robot"][1].as_u64().unwrap(),
-        gap.len().min(2) as u64
-    );
+    assert_eq!(s["held_ticks_per_robot"][1].as_u64().unwrap(), gap.len().min(2) as u64);
     assert_eq!(s["settled"], true, "{s}");
     let settle = s["settling_time_s"].as_f64().unwrap();
-    assert!(
-        settle > rec.frames[kill_tick as usize].time_s,
-        "settled at {settle}, before the kill"
-    );
+    assert!(settle > rec.frames[kill_tick as usize].time_s, "settled at {settle}, before the kill");
     assert!(s["final_max_error_m"].as_f64().unwrap() < 0.05);
 }
 
@@ -156,24 +93,12 @@ fn a_kill_storm_never_stalls_the_run() {
     // 20 kills of seeded-random agents, 100 to 150 ticks apart.
     let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
     let mut next = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (state >> 33) as u32
     };
-    let kills: Vec<String> = (1..=20)
-        .map(|i| format!("{}@{}", next() % 3 + 1, 100 * i + (next() % 50) as u64))
-        .collect();
-    let mut args = vec![
-        "--mode",
-        "lockstep",
-        "--duration",
-        "250",
-        "--restart-backoff",
-        "0",
-        "--max-restarts",
-        "25",
-    ];
+    let kills: Vec<String> =
+        (1..=20).map(|i| format!("{}@{}", next() % 3 + 1, 100 * i + (next() % 50) as u64)).collect();
+    let mut args = vec!["--mode", "lockstep", "--duration", "250", "--restart-backoff", "0", "--max-restarts", "25"];
     args.extend(["--quiet", "--out", tmp.path().to_str().unwrap()]);
     for k in &kills {
         args.extend(["--kill", k.as_str()]);
@@ -184,41 +109,17 @@ fn a_kill_storm_never_stalls_the_run() {
     let rec = recording(tmp.path());
     assert_every_tick_once(&rec);
     let ev = events(&rec);
-    let killed: Vec<u64> = ev
-        .iter()
-        .filter(|(_, e)| matches!(e, Event::AgentKilled { .. }))
-        .map(|(k, _)| *k)
-        .collect();
-    assert_eq!(
-        killed.len(),
-        20,
-        "kills delivered: {killed:?}\n{}",
-        f.stderr
-    );
-    let restarts = ev
-        .iter()
-        .filter(|(_, e)| matches!(e, Event::AgentRestarted { .. }))
-        .count();
+    let killed: Vec<u64> = ev.iter().filter(|(_, e)| matches!(e, Event::AgentKilled { .. })).map(|(k, _)| *k).collect();
+    assert_eq!(killed.len(), 20, "kills delivered: {killed:?}\n{}", f.stderr);
+    let restarts = ev.iter().filter(|(_, e)| matches!(e, Event::AgentRestarted { .. })).count();
     assert_eq!(restarts, 20);
     let s = summary(tmp.path());
-    assert_eq!(
-        s["restarts"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap())
-            .sum::<u64>(),
-        20
-    );
+    assert_eq!(s["restarts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum::<u64>(), 20);
     assert_eq!(s["settled"], true, "{s}");
     let last_kill_time = rec.frames[*killed.last().unwrap() as usize].time_s;
     assert!(s["settling_time_s"].as_f64().unwrap() > last_kill_time);
     for r in 1..=3 {
-        assert_eq!(
-            *sources(&rec, r).last().unwrap(),
-            CommandSource::Fresh,
-            "robot {r}"
-        );
+        assert_eq!(*sources(&rec, r).last().unwrap(), CommandSource::Fresh, "robot {r}");
     }
 }
 
@@ -227,109 +128,45 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
     let domain = unique_domain("byhand");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(
-        &[
-            "--restart",
-            "never",
-            "--duration",
-            "14",
-            "--quiet",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
+        &["--restart", "never", "--duration", "14", "--quiet", "--out", tmp.path().to_str().unwrap()],
         &domain,
     );
     wait_for_live_run(&domain);
     let pid3 = pid_of(&domain, "agent", Some(3)).unwrap();
     signal(pid3, libc::SIGKILL);
-    assert!(wait_until(Duration::from_secs(5), || pid_of(
-        &domain,
-        "agent",
-        Some(3)
-    )
-    .is_none()));
+    assert!(wait_until(Duration::from_secs(5), || pid_of(&domain, "agent", Some(3)).is_none()));
     std::thread::sleep(Duration::from_millis(1000));
     let started_ns = shared::clock::monotonic_ns();
     let agent = start_agent(3, &domain);
     let f = run.wait(WATCHDOG);
     ok(&f);
     let a = agent.wait(Duration::from_secs(10));
-    assert!(
-        a.status.success(),
-        "the hand-started agent: {:?} {}",
-        a.status,
-        a.stderr
-    );
+    assert!(a.status.success(), "the hand-started agent: {:?} {}", a.status, a.stderr);
     assert_domain_clean(&domain);
 
     let rec = recording(tmp.path());
     assert_every_tick_once(&rec);
     let ev = events(&rec);
-    assert!(
-        ev.iter().any(|(_, e)| matches!(
-            e,
-            Event::AgentExited {
-                robot: 3,
-                clean: false,
-                ..
-            }
-        )),
-        "{ev:?}"
-    );
-    assert!(
-        !ev.iter()
-            .any(|(_, e)| matches!(e, Event::AgentRestarted { .. })),
-        "{ev:?}"
-    );
+    assert!(ev.iter().any(|(_, e)| matches!(e, Event::AgentExited { robot: 3, clean: false, .. })), "{ev:?}");
+    assert!(!ev.iter().any(|(_, e)| matches!(e, Event::AgentRestarted { .. })), "{ev:?}");
     let s3 = sources(&rec, 3);
-    let first_gap = s3
-        .iter()
-        .position(|s| *s != CommandSource::Fresh)
-        .expect("a gap");
-    assert_eq!(
-        &s3[first_gap..first_gap + 2],
-        &[CommandSource::Held, CommandSource::Held]
-    );
-    let back = first_gap
-        + s3[first_gap..]
-            .iter()
-            .position(|s| *s == CommandSource::Fresh)
-            .expect("robot 3 back");
-    assert!(
-        s3[first_gap + 2..back]
-            .iter()
-            .all(|s| *s == CommandSource::Stopped)
-    );
-    assert!(
-        back - first_gap > 15,
-        "stopped for about a second, got {} ticks",
-        back - first_gap
-    );
+    let first_gap = s3.iter().position(|s| *s != CommandSource::Fresh).expect("a gap");
+    assert_eq!(&s3[first_gap..first_gap + 2], &[CommandSource::Held, CommandSource::Held]);
+    let back = first_gap + s3[first_gap..].iter().position(|s| *s == CommandSource::Fresh).expect("robot 3 back");
+    assert!(s3[first_gap + 2..back].iter().all(|s| *s == CommandSource::Stopped));
+    assert!(back - first_gap > 15, "stopped for about a second, got {} ticks", back - first_gap);
     // Rejoined within 2 ticks of starting: the first tick scheduled after the start is k_s.
-    let k_s = rec
-        .frames
-        .iter()
-        .position(|f| f.timing.scheduled_ns >= started_ns)
-        .unwrap();
-    assert!(
-        back <= k_s + 2,
-        "agent started before tick {k_s}, first command at tick {back}"
-    );
+    let k_s = rec.frames.iter().position(|f| f.timing.scheduled_ns >= started_ns).unwrap();
+    assert!(back <= k_s + 2, "agent started before tick {k_s}, first command at tick {back}");
     assert!(s3[back..].iter().all(|s| *s == CommandSource::Fresh));
     let s = summary(tmp.path());
     assert_eq!(s["held_ticks_per_robot"], serde_json::json!([0, 0, 2]));
-    assert_eq!(
-        s["stopped_ticks_per_robot"][2].as_u64().unwrap(),
-        (back - first_gap - 2) as u64
-    );
+    assert_eq!(s["stopped_ticks_per_robot"][2].as_u64().unwrap(), (back - first_gap - 2) as u64);
     assert_eq!(s["restarts"], serde_json::json!([0, 0, 0]));
     assert_eq!(s["settled"], true, "{s}");
     let poses = std::fs::read_to_string(tmp.path().join("poses.csv")).unwrap();
     assert!(
-        poses
-            .lines()
-            .any(|l| l.starts_with(&format!("{},", first_gap))
-                && l.contains(",3,")
-                && l.ends_with(",held"))
+        poses.lines().any(|l| l.starts_with(&format!("{},", first_gap)) && l.contains(",3,") && l.ends_with(",held"))
     );
     assert!(poses.lines().any(|l| l.ends_with(",stopped")));
 }
@@ -338,16 +175,7 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
 fn a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run() {
     let domain = unique_domain("dup");
     let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(
-        &[
-            "--duration",
-            "5",
-            "--quiet",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
-        &domain,
-    );
+    let run = start_launch(&["--duration", "5", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
     let launcher = run.pid();
     wait_for_live_run(&domain);
     let pid2 = pid_of(&domain, "agent", Some(2)).unwrap();
@@ -355,34 +183,18 @@ fn a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run() {
     let dup = start_agent(2, &domain).wait(Duration::from_secs(30));
     assert_eq!(dup.status.code(), Some(1));
     assert!(
-        dup.stderr.contains("agent 2 is already running")
-            && dup.stderr.contains(&format!("pid {pid2}")),
+        dup.stderr.contains("agent 2 is already running") && dup.stderr.contains(&format!("pid {pid2}")),
         "{}",
         dup.stderr
     );
     let unknown = start_agent(4, &domain).wait(Duration::from_secs(30));
     assert_eq!(unknown.status.code(), Some(1));
-    assert!(
-        unknown.stderr.contains("`--id 4`") && unknown.stderr.contains("robots 1 to 3"),
-        "{}",
-        unknown.stderr
-    );
+    assert!(unknown.stderr.contains("`--id 4`") && unknown.stderr.contains("robots 1 to 3"), "{}", unknown.stderr);
     let other = tempfile::tempdir().unwrap();
-    let second = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--out",
-            other.path().to_str().unwrap(),
-        ],
-        &domain,
-        WATCHDOG,
-    );
+    let second = launch(&["--mode", "lockstep", "--out", other.path().to_str().unwrap()], &domain, WATCHDOG);
     assert_eq!(second.status.code(), Some(1));
     assert!(
-        second.stderr.contains(&format!(
-            "a run is live in domain `{domain}`: its launcher (pid {launcher})"
-        )),
+        second.stderr.contains(&format!("a run is live in domain `{domain}`: its launcher (pid {launcher})")),
         "{}",
         second.stderr
     );
@@ -391,10 +203,7 @@ fn a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run() {
     ok(&f);
     assert_domain_clean(&domain);
     let s = summary(tmp.path());
-    assert_eq!(
-        s["late_commands"], 0,
-        "the refused processes disturbed the run: {s}"
-    );
+    assert_eq!(s["late_commands"], 0, "the refused processes disturbed the run: {s}");
     assert_eq!(s["complete"], true);
 }
 
@@ -402,26 +211,13 @@ fn a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run() {
 fn a_killed_launcher_takes_its_children_along_and_the_domain_stays_usable() {
     let domain = unique_domain("launchkill");
     let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(
-        &[
-            "--duration",
-            "20",
-            "--quiet",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
-        &domain,
-    );
+    let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
     wait_for_live_run(&domain);
     signal(run.pid(), libc::SIGKILL);
     let f = run.wait(Duration::from_secs(10));
     assert!(f.status.code().is_none());
     let gone = wait_until(Duration::from_secs(2), || processes_of(&domain).is_empty());
-    assert!(
-        gone,
-        "left running 2 s after the launcher died: {:?}",
-        processes_of(&domain)
-    );
+    assert!(gone, "left running 2 s after the launcher died: {:?}", processes_of(&domain));
     // What was recorded up to then reads back.
     let r = report(tmp.path());
     assert!(r.status.success(), "{}", r.stderr);
@@ -429,15 +225,7 @@ fn a_killed_launcher_takes_its_children_along_and_the_domain_stays_usable() {
     // The next launch in the domain cleans up what the dead one left, and runs.
     let next = tempfile::tempdir().unwrap();
     let f = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--duration",
-            "2",
-            "--quiet",
-            "--out",
-            next.path().to_str().unwrap(),
-        ],
+        &["--mode", "lockstep", "--duration", "2", "--quiet", "--out", next.path().to_str().unwrap()],
         &domain,
         WATCHDOG,
     );
@@ -450,41 +238,18 @@ fn a_killed_launcher_takes_its_children_along_and_the_domain_stays_usable() {
 fn a_killed_plant_ends_the_run_with_an_error_and_a_readable_recording() {
     let domain = unique_domain("plantkill");
     let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(
-        &[
-            "--duration",
-            "20",
-            "--quiet",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
-        &domain,
-    );
+    let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
     wait_for_live_run(&domain);
     signal(pid_of(&domain, "plant", None).unwrap(), libc::SIGKILL);
     let killed = Instant::now();
     let f = run.wait(WATCHDOG);
     let took = killed.elapsed();
-    assert!(
-        took < Duration::from_secs(1),
-        "the launcher took {took:?} to end the run"
-    );
+    assert!(took < Duration::from_secs(1), "the launcher took {took:?} to end the run");
     assert_eq!(f.status.code(), Some(1));
-    assert!(
-        f.stderr.contains("the plant exited") && f.stderr.contains("SIGKILL"),
-        "{}",
-        f.stderr
-    );
+    assert!(f.stderr.contains("the plant exited") && f.stderr.contains("SIGKILL"), "{}", f.stderr);
     assert_domain_clean(&domain);
     let rec = recording(tmp.path());
-    assert!(
-        rec.frames.len() >= 10
-            && rec
-                .frames
-                .iter()
-                .enumerate()
-                .all(|(k, f)| f.tick == k as u64)
-    );
+    assert!(rec.frames.len() >= 10 && rec.frames.iter().enumerate().all(|(k, f)| f.tick == k as u64));
     let r = report(tmp.path());
     assert!(r.status.success(), "{}", r.stderr);
     assert_eq!(summary(tmp.path())["ticks"], rec.frames.len() as u64);
@@ -495,25 +260,12 @@ fn sigint_and_sigterm_stop_the_run_and_write_the_summary() {
     for sig in [libc::SIGINT, libc::SIGTERM] {
         let domain = unique_domain("signal");
         let tmp = tempfile::tempdir().unwrap();
-        let run = start_launch(
-            &[
-                "--duration",
-                "20",
-                "--quiet",
-                "--out",
-                tmp.path().to_str().unwrap(),
-            ],
-            &domain,
-        );
+        let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
         wait_for_live_run(&domain);
         signal(run.pid(), sig);
         let sent = Instant::now();
         let f = run.wait(WATCHDOG);
-        assert!(
-            sent.elapsed() < Duration::from_secs(1),
-            "signal {sig}: took {:?}",
-            sent.elapsed()
-        );
+        assert!(sent.elapsed() < Duration::from_secs(1), "signal {sig}: took {:?}", sent.elapsed());
         assert_eq!(f.status.code(), Some(130), "signal {sig}: {}", f.stderr);
         assert!(f.stdout.contains("interrupted"), "{}", f.stdout);
         assert_domain_clean(&domain);

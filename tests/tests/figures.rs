@@ -20,29 +20,18 @@ struct Svg {
 
 fn parse(path: &Path) -> Svg {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let doc = roxmltree::Document::parse(&text)
-        .unwrap_or_else(|e| panic!("{} is not well-formed: {e}", path.display()));
+    let doc =
+        roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{} is not well-formed: {e}", path.display()));
     assert_eq!(doc.root_element().tag_name().name(), "svg");
-    let mut svg = Svg {
-        polylines: Vec::new(),
-        texts: Vec::new(),
-        rect_fills: Vec::new(),
-    };
+    let mut svg = Svg { polylines: Vec::new(), texts: Vec::new(), rect_fills: Vec::new() };
     for n in doc.descendants() {
         match n.tag_name().name() {
             "polyline" => svg.polylines.push((
                 n.attribute("stroke").unwrap_or_default().to_string(),
-                n.attribute("points")
-                    .unwrap_or_default()
-                    .split_whitespace()
-                    .count(),
+                n.attribute("points").unwrap_or_default().split_whitespace().count(),
             )),
-            "text" => svg
-                .texts
-                .push(n.text().unwrap_or_default().trim().to_string()),
-            "rect" => svg
-                .rect_fills
-                .push(n.attribute("fill").unwrap_or_default().to_string()),
+            "text" => svg.texts.push(n.text().unwrap_or_default().trim().to_string()),
+            "rect" => svg.rect_fills.push(n.attribute("fill").unwrap_or_default().to_string()),
             _ => {}
         }
     }
@@ -52,11 +41,7 @@ fn parse(path: &Path) -> Svg {
 impl Svg {
     /// The series of colour `c`: polylines of that colour with more than a legend's two points.
     fn series(&self, c: &str) -> Vec<usize> {
-        self.polylines
-            .iter()
-            .filter(|(s, n)| s == c && *n > 2)
-            .map(|(_, n)| *n)
-            .collect()
+        self.polylines.iter().filter(|(s, n)| s == c && *n > 2).map(|(_, n)| *n).collect()
     }
 
     fn has_text(&self, t: &str) -> bool {
@@ -68,59 +53,24 @@ fn check_figures(dir: &Path, ticks: usize, faults: bool) {
     let name = "paper-section-4";
     let errors = parse(&dir.join("errors.svg"));
     for (k, label) in ["e_12", "e_23", "e_13"].iter().enumerate() {
-        assert_eq!(
-            errors.series(&hex(edge_colour(k))),
-            vec![ticks],
-            "errors.svg: the series of {label}"
-        );
+        assert_eq!(errors.series(&hex(edge_colour(k))), vec![ticks], "errors.svg: the series of {label}");
         assert!(errors.has_text(label), "errors.svg: legend {label}");
     }
-    assert!(
-        errors.has_text(name)
-            && errors.has_text("time t [s]")
-            && errors.has_text("separation error [m]")
-    );
+    assert!(errors.has_text(name) && errors.has_text("time t [s]") && errors.has_text("separation error [m]"));
 
     let traj = parse(&dir.join("trajectories.svg"));
     for i in 0..3 {
-        assert_eq!(
-            traj.series(&hex(robot_colour(i))),
-            vec![ticks],
-            "trajectories.svg: robot {}",
-            i + 1
-        );
+        assert_eq!(traj.series(&hex(robot_colour(i))), vec![ticks], "trajectories.svg: robot {}", i + 1);
         assert!(traj.has_text(&format!("robot {}", i + 1)));
     }
-    assert_eq!(
-        traj.series("#000000")
-            .iter()
-            .filter(|n| **n == ticks)
-            .count(),
-        1,
-        "the centroid's path"
-    );
-    assert!(
-        traj.has_text("centroid")
-            && traj.has_text("x [m]")
-            && traj.has_text("y [m]")
-            && traj.has_text(name)
-    );
+    assert_eq!(traj.series("#000000").iter().filter(|n| **n == ticks).count(), 1, "the centroid's path");
+    assert!(traj.has_text("centroid") && traj.has_text("x [m]") && traj.has_text("y [m]") && traj.has_text(name));
 
     let wheels = parse(&dir.join("wheels.svg"));
     for i in 0..3 {
         // v_L solid (one polyline of every tick); v_R dashed (many short pieces).
-        assert_eq!(
-            wheels
-                .series(&hex(robot_colour(i)))
-                .iter()
-                .filter(|n| **n == ticks)
-                .count(),
-            1
-        );
-        assert!(
-            wheels.has_text(&format!("robot {} v_L", i + 1))
-                && wheels.has_text(&format!("robot {} v_R", i + 1))
-        );
+        assert_eq!(wheels.series(&hex(robot_colour(i))).iter().filter(|n| **n == ticks).count(), 1);
+        assert!(wheels.has_text(&format!("robot {} v_L", i + 1)) && wheels.has_text(&format!("robot {} v_R", i + 1)));
     }
     assert!(wheels.has_text("±0.7 m/s") && wheels.has_text("wheel speed [m/s]"));
 
@@ -130,10 +80,7 @@ fn check_figures(dir: &Path, ticks: usize, faults: bool) {
 
     for f in ["errors.png", "trajectories.png", "wheels.png"] {
         let bytes = std::fs::read(dir.join(f)).unwrap();
-        assert!(
-            bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000,
-            "{f}"
-        );
+        assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{f}");
     }
 }
 
@@ -142,13 +89,7 @@ fn a_run_draws_the_three_figures() {
     let domain = unique_domain("figs");
     let tmp = tempfile::tempdir().unwrap();
     let f = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--quiet",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
+        &["--mode", "lockstep", "--quiet", "--out", tmp.path().to_str().unwrap()],
         &domain,
         Duration::from_secs(120),
     );
@@ -160,17 +101,7 @@ fn a_run_draws_the_three_figures() {
     let domain = unique_domain("figsfault");
     let tmp = tempfile::tempdir().unwrap();
     let f = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--quiet",
-            "--duration",
-            "10",
-            "--kill",
-            "1@50",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
+        &["--mode", "lockstep", "--quiet", "--duration", "10", "--kill", "1@50", "--out", tmp.path().to_str().unwrap()],
         &domain,
         Duration::from_secs(120),
     );
@@ -184,14 +115,7 @@ fn no_plots_skips_them_and_report_draws_them_from_a_truncated_recording() {
     let domain = unique_domain("noplots");
     let tmp = tempfile::tempdir().unwrap();
     let f = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--quiet",
-            "--no-plots",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ],
+        &["--mode", "lockstep", "--quiet", "--no-plots", "--out", tmp.path().to_str().unwrap()],
         &domain,
         Duration::from_secs(120),
     );

@@ -18,11 +18,7 @@ pub struct Pose {
 
 impl Pose {
     pub fn new(x_m: f64, y_m: f64, theta_rad: f64) -> Self {
-        Self {
-            x_m,
-            y_m,
-            theta_rad,
-        }
+        Self { x_m, y_m, theta_rad }
     }
 }
 
@@ -38,16 +34,10 @@ pub struct WheelSpeeds {
 }
 
 impl WheelSpeeds {
-    pub const ZERO: Self = Self {
-        left_mps: 0.0,
-        right_mps: 0.0,
-    };
+    pub const ZERO: Self = Self { left_mps: 0.0, right_mps: 0.0 };
 
     pub fn new(left_mps: f64, right_mps: f64) -> Self {
-        Self {
-            left_mps,
-            right_mps,
-        }
+        Self { left_mps, right_mps }
     }
 
     /// Forward speed of the axle mid-point, m/s: (v_L + v_R) / 2.
