@@ -11,6 +11,7 @@ use shared::messages::WheelSpeeds;
 use shared::messages::agent_to_plant::WheelCommand;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::plant_to_agent::Sensing;
+use shared::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use std::time::Duration;
 
 /// How long an agent waits for a run to appear in its domain.
@@ -25,6 +26,8 @@ pub enum AgentError {
     NoRun { domain: String, waited: Duration },
     #[error("`--id {id}`: the run in domain `{domain}` has robots 1 to {count}")]
     UnknownId { id: u32, domain: String, count: u32 },
+    #[error("{transport} transport: {message}")]
+    Socket { transport: &'static str, message: String },
     #[error(
         "agent {id} is already running in domain `{domain}` (pid {pid}); two controllers must never drive one robot"
     )]
@@ -75,6 +78,12 @@ pub fn process_alive(pid: u32) -> bool {
 
 /// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM.
 pub fn run(id: u32, domain: &str) -> Result<(), AgentError> {
+    run_with(id, domain, Transport::Iceoryx2)
+}
+
+/// [`run`] with the samples of the cycle on `transport` (the benchmark's baselines); the run's
+/// configuration always comes from the iceoryx2 blackboard.
+pub fn run_with(id: u32, domain: &str, transport: Transport) -> Result<(), AgentError> {
     let node = ipc::node(domain, &format!("agent-{id}"))?;
     let config = ipc::read_config(&node, JOIN_TIMEOUT)?
         .ok_or_else(|| AgentError::NoRun { domain: domain.into(), waited: JOIN_TIMEOUT })?;
@@ -83,25 +92,88 @@ pub fn run(id: u32, domain: &str) -> Result<(), AgentError> {
     }
     let _lock = ipc::lock_agent(domain, id)?.map_err(|pid| AgentError::Duplicate { id, domain: domain.into(), pid })?;
     let controller = Controller::from_config(&config);
-    // The publisher first: once the plant sees our subscriber it expects our commands.
-    let commands = ipc::command_channel(&node)?.sender()?;
-    let sensing = ipc::sensing_channel(&node, id)?.receiver()?;
-    let waitset = ipc::waitset()?;
-    let _guard = waitset
-        .attach_notification(sensing.listener())
-        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
-
-    loop {
-        if ipc::wait(&waitset, Duration::from_millis(500))? == Wake::Terminate {
-            return Ok(());
+    match transport {
+        Transport::Iceoryx2 => {
+            // The publisher first: once the plant sees our subscriber it expects our commands.
+            let commands = ipc::command_channel(&node)?.sender()?;
+            let sensing = ipc::sensing_channel(&node, id)?.receiver()?;
+            let waitset = ipc::waitset()?;
+            let _guard = waitset
+                .attach_notification(sensing.listener())
+                .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
+            serve(
+                id,
+                &controller,
+                config.launcher_pid,
+                |timeout| {
+                    if ipc::wait(&waitset, timeout)? == Wake::Terminate {
+                        return Ok(Step::Terminate);
+                    }
+                    let mut latest: Option<(Sensing, u64)> = None;
+                    sensing.drain(|s| latest = Some((s, monotonic_ns())))?;
+                    Ok(latest.map_or(Step::Idle, |(s, t)| Step::Sample(s, t)))
+                },
+                |c| Ok(commands.send(c)?),
+            )
         }
-        let mut latest: Option<(Sensing, u64)> = None;
-        sensing.drain(|s| latest = Some((s, monotonic_ns())))?;
-        let Some((sample, received_ns)) = latest else {
-            if !process_alive(config.launcher_pid) {
-                return Ok(());
+        t => {
+            let sock = |e: std::io::Error| AgentError::Socket { transport: t.as_str(), message: e.to_string() };
+            let end = std::cell::RefCell::new(
+                Endpoint::client(&socket_dir(domain), t, Peer::Agent(id), JOIN_TIMEOUT).map_err(sock)?,
+            );
+            serve(
+                id,
+                &controller,
+                config.launcher_pid,
+                |timeout| {
+                    let mut end = end.borrow_mut();
+                    match end.wait(timeout) {
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => return Ok(Step::Terminate),
+                        r => r.map_err(sock)?,
+                    }
+                    let mut latest = None;
+                    end.drain(|m| {
+                        if let Wire::Sensing(s) = m {
+                            latest = Some((s, monotonic_ns()));
+                        }
+                    })
+                    .map_err(sock)?;
+                    Ok(latest.map_or(Step::Idle, |(s, t)| Step::Sample(s, t)))
+                },
+                |c| end.borrow_mut().send(Peer::Plant, &Wire::Command(c)).map_err(sock),
+            )
+        }
+    }
+}
+
+/// What one wait of the agent brought.
+enum Step {
+    /// The newest sensing sample, with when it was received (ns).
+    Sample(Sensing, u64),
+    /// Nothing yet.
+    Idle,
+    /// SIGINT or SIGTERM.
+    Terminate,
+}
+
+/// The agent's loop over any transport: answer every newest sample with a command.
+fn serve(
+    id: u32,
+    controller: &Controller,
+    launcher_pid: u32,
+    mut next: impl FnMut(Duration) -> Result<Step, AgentError>,
+    mut send: impl FnMut(WheelCommand) -> Result<(), AgentError>,
+) -> Result<(), AgentError> {
+    loop {
+        let (sample, received_ns) = match next(Duration::from_millis(500))? {
+            Step::Terminate => return Ok(()),
+            Step::Idle => {
+                if !process_alive(launcher_pid) {
+                    return Ok(());
+                }
+                continue;
             }
-            continue;
+            Step::Sample(s, t) => (s, t),
         };
         if sample.stop != 0 {
             return Ok(());
@@ -110,7 +182,7 @@ pub fn run(id: u32, domain: &str) -> Result<(), AgentError> {
             eprintln!("agent {id}: tick {}: {e}; stopping the robot", sample.tick);
             WheelSpeeds::ZERO
         });
-        commands.send(WheelCommand {
+        send(WheelCommand {
             tick: sample.tick,
             robot_id: id,
             _reserved: 0,

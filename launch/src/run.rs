@@ -455,13 +455,8 @@ fn drive(
             }
             sup.reap(kids, k, frames.len())?;
             sup.on_tick(kids, k)?;
-            let tick = Tick {
-                tick: k,
-                time_s: scenario.tick_time_s(k),
-                command_deadline_ns: if realtime { scheduled + (0.5 * dt_ns) as u64 } else { 0 },
-                sent_ns: monotonic_ns(),
-                stop: 0,
-            };
+            let deadline = if realtime { scheduled + (0.5 * dt_ns) as u64 } else { 0 };
+            let tick = Tick::new(k, scenario.tick_time_s(k), deadline);
             ticks.send(tick)?;
 
             let limit = if realtime {
@@ -514,12 +509,6 @@ fn drive(
     };
     let end = run_ticks();
     // Tell the plant (and through it the agents) that the run is over, however it ended.
-    let _ = ticks.send(Tick {
-        tick: last + 1,
-        time_s: scenario.tick_time_s(last + 1),
-        command_deadline_ns: 0,
-        sent_ns: monotonic_ns(),
-        stop: 1,
-    });
+    let _ = ticks.send(Tick::stop(last + 1, scenario.tick_time_s(last + 1)));
     end
 }

@@ -2,13 +2,16 @@
 //! sensing sample, collects their commands (until the tick's deadline in realtime mode, until all
 //! are in in lockstep mode), integrates eq. (25) exactly over the period and reports the frame.
 
+pub mod bus;
 pub mod world;
 
+use bus::{IoxBus, PlantBus, SocketBus};
 use shared::clock::monotonic_ns;
 use shared::ipc::{self, IpcError, Wake};
 use shared::messages::WheelSpeeds;
-use shared::messages::launch_to_plant::Tick;
+use shared::messages::launch_to_all::RunConfig;
 use shared::messages::plant_to_agent::Sensing;
+use shared::sockets::Transport;
 use std::time::Duration;
 use world::World;
 
@@ -24,6 +27,8 @@ pub enum PlantError {
     Ipc(#[from] IpcError),
     #[error("no run is live in domain `{domain}` (waited {waited:?} for its launcher)")]
     NoRun { domain: String, waited: Duration },
+    #[error("{transport} transport: {message}")]
+    Socket { transport: &'static str, message: String },
 }
 
 /// Lockstep: how long the plant waits for a missing command before it checks the agent's liveness.
@@ -82,67 +87,65 @@ fn alive(pid: u32) -> bool {
 
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
 pub fn run(domain: &str) -> Result<(), PlantError> {
+    run_with(domain, Transport::Iceoryx2)
+}
+
+/// [`run`] with the samples of the cycle on `transport` (the benchmark's baselines); the run's
+/// configuration always comes from the iceoryx2 blackboard.
+pub fn run_with(domain: &str, transport: Transport) -> Result<(), PlantError> {
     let node = ipc::node(domain, "plant")?;
     let config = ipc::read_config(&node, JOIN_TIMEOUT)?
         .ok_or_else(|| PlantError::NoRun { domain: domain.into(), waited: JOIN_TIMEOUT })?;
-    let n = config.robot_count as usize;
-    let ticks = ipc::tick_channel(&node)?.receiver()?;
-    let commands = ipc::command_channel(&node)?.receiver()?;
-    let frames = ipc::frame_channel(&node)?.sender()?;
-    let sensing_channels =
-        (1..=config.robot_count).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
-    let sensing = sensing_channels.iter().map(|c| c.sender()).collect::<Result<Vec<_>, _>>()?;
-    let waitset = ipc::waitset()?;
-    let attach = |l| {
-        waitset
-            .attach_notification(l)
-            .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })
-    };
-    let _tick_guard = attach(ticks.listener())?;
-    let _command_guard = attach(commands.listener())?;
+    match transport {
+        Transport::Iceoryx2 => cycle(IoxBus::new(&node, &config)?, &config, Some(domain)),
+        t => cycle(SocketBus::new(domain, t)?, &config, None),
+    }
+}
 
-    let mut world = World::new(&config);
-    let mut liveness = Liveness::new(domain, n);
+/// The plant's cycle over any bus. `domain` is where to look up agent liveness (iceoryx2 only).
+fn cycle<B: PlantBus>(mut bus: B, config: &RunConfig, domain: Option<&str>) -> Result<(), PlantError> {
+    let n = config.robot_count as usize;
+    let mut world = World::new(config);
+    let mut liveness = domain.map(|d| Liveness::new(d, n));
     let mut expected = vec![true; n];
     let mut pending: Vec<Option<WheelSpeeds>> = vec![None; n];
     let mut latency: Vec<(u64, u64)> = vec![(0, 0); n];
     loop {
-        if ipc::wait(&waitset, Duration::from_millis(500))? == Wake::Terminate {
+        if bus.wait(Duration::from_millis(500))? == Wake::Terminate {
             return Ok(());
         }
-        let mut tick: Option<(Tick, u64)> = None;
-        ticks.drain(|t| tick = Some((t, monotonic_ns())))?;
-        let Some((tick, tick_received_ns)) = tick else {
+        let Some((tick, tick_received_ns)) = bus.take_tick()? else {
             // Commands that came too late for their tick wake us too: drop them.
-            commands.drain(|_| ())?;
+            bus.drain_commands(&mut |_| ())?;
             if !alive(config.launcher_pid) {
                 return Ok(());
             }
             continue;
         };
-        commands.drain(|_| ())?;
+        bus.drain_commands(&mut |_| ())?;
         if tick.stop != 0 {
-            for s in &sensing {
-                s.send(Sensing { stop: 1, ..world.sensing(1, tick.tick, tick.time_s) })?;
+            for i in 0..n {
+                bus.send_sensing(i, Sensing { stop: 1, ..world.sensing(i as u32 + 1, tick.tick, tick.time_s) })?;
             }
             return Ok(());
         }
 
         let lockstep = tick.command_deadline_ns == 0;
-        if lockstep {
-            // Wait only for agents that are alive and subscribed when their sample goes out; the
-            // watchdog covers the others (a dead agent must never stall a lockstep run).
-            liveness.refresh_if_due();
-            for (i, e) in expected.iter_mut().enumerate() {
-                *e = liveness.alive[i] && sensing_channels[i].subscribers() > 0;
+        match (&mut liveness, lockstep) {
+            (Some(live), true) => {
+                // Wait only for agents that are alive and subscribed when their sample goes out;
+                // the watchdog covers the others (a dead agent must never stall a lockstep run).
+                live.refresh_if_due();
+                for (i, e) in expected.iter_mut().enumerate() {
+                    *e = live.alive[i] && bus.agent_connected(i);
+                }
             }
-        } else {
-            expected.iter_mut().for_each(|e| *e = true);
+            _ => expected.iter_mut().for_each(|e| *e = true),
         }
-        for (i, s) in sensing.iter().enumerate() {
+        for i in 0..n {
             let mut sample = world.sensing(i as u32 + 1, tick.tick, tick.time_s);
             sample.sent_ns = monotonic_ns();
-            s.send(sample)?;
+            bus.send_sensing(i, sample)?;
         }
 
         pending.iter_mut().for_each(|p| *p = None);
@@ -153,7 +156,7 @@ pub fn run(domain: &str) -> Result<(), PlantError> {
         };
         let mut missing = expected.iter().filter(|e| **e).count();
         loop {
-            commands.drain(|c| {
+            bus.drain_commands(&mut |c| {
                 let slot = c.robot_id as usize;
                 if c.tick == tick.tick && (1..=n).contains(&slot) && pending[slot - 1].is_none() {
                     pending[slot - 1] = Some(c.wheels);
@@ -172,19 +175,18 @@ pub fn run(domain: &str) -> Result<(), PlantError> {
             if missing == 0 || now >= deadline_ns {
                 break;
             }
-            let slice = if lockstep {
-                LIVENESS_SLICE.min(Duration::from_nanos(deadline_ns - now))
-            } else {
-                Duration::from_nanos(deadline_ns - now)
-            };
-            if ipc::wait(&waitset, slice)? == Wake::Terminate {
+            let left = Duration::from_nanos(deadline_ns - now);
+            let slice = if lockstep && liveness.is_some() { LIVENESS_SLICE.min(left) } else { left };
+            if bus.wait(slice)? == Wake::Terminate {
                 return Ok(());
             }
-            if lockstep && monotonic_ns() >= now + slice.as_nanos() as u64 {
+            if let Some(live) = liveness.as_mut().filter(|_| lockstep)
+                && monotonic_ns() >= now + slice.as_nanos() as u64
+            {
                 // Nothing came for a while: has a missing agent died?
-                liveness.refresh();
+                live.refresh();
                 for i in 0..n {
-                    if expected[i] && pending[i].is_none() && !liveness.alive[i] {
+                    if expected[i] && pending[i].is_none() && !live.alive[i] {
                         expected[i] = false;
                         missing -= 1;
                     }
@@ -200,6 +202,6 @@ pub fn run(domain: &str) -> Result<(), PlantError> {
         }
         frame.tick_received_ns = tick_received_ns;
         frame.sent_ns = monotonic_ns();
-        frames.send(frame)?;
+        bus.send_frame(&frame)?;
     }
 }

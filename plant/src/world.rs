@@ -74,6 +74,7 @@ impl World {
             neighbours,
             sent_ns: 0,
             stop: 0,
+            _reserved: [0; 7],
         }
     }
 

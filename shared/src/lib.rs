@@ -10,6 +10,7 @@ pub mod ipc;
 pub mod kinematics;
 pub mod messages;
 pub mod scenario;
+pub mod sockets;
 
 /// The largest formation the message types are sized for.
 pub const MAX_ROBOTS: usize = 16;

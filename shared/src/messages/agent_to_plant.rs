@@ -4,7 +4,7 @@ use crate::messages::WheelSpeeds;
 use iceoryx2::prelude::*;
 
 /// Wheel speeds for robot `robot_id`, to be held over [t_k, t_k + dt).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::agent_to_plant::WheelCommand")]
 #[repr(C)]
 pub struct WheelCommand {

@@ -4,7 +4,9 @@ use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// A robot's pose: the mid-point of its wheel axle and its heading, world frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend, bincode::Encode, bincode::Decode,
+)]
 #[type_name("formation::Pose")]
 #[repr(C)]
 pub struct Pose {
@@ -23,7 +25,9 @@ impl Pose {
 }
 
 /// Linear speeds of the two driving wheels, m/s (positive drives the robot forwards).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend, bincode::Encode, bincode::Decode,
+)]
 #[type_name("formation::WheelSpeeds")]
 #[repr(C)]
 pub struct WheelSpeeds {

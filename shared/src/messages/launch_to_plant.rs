@@ -3,7 +3,7 @@
 use iceoryx2::prelude::*;
 
 /// Start tick `tick` at simulated time `time_s = tick · dt`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::launch_to_plant::Tick")]
 #[repr(C)]
 pub struct Tick {
@@ -18,4 +18,18 @@ pub struct Tick {
     pub sent_ns: u64,
     /// 1: the run is over; the plant tells the agents and exits. 0: run the tick.
     pub stop: u8,
+    /// Explicit padding: these samples are also sent as raw bytes (the benchmark's floor).
+    pub _reserved: [u8; 7],
+}
+
+impl Tick {
+    /// Tick `tick` at `time_s`, stamped now.
+    pub fn new(tick: u64, time_s: f64, command_deadline_ns: u64) -> Self {
+        Self { tick, time_s, command_deadline_ns, sent_ns: crate::clock::monotonic_ns(), stop: 0, _reserved: [0; 7] }
+    }
+
+    /// The end of the run.
+    pub fn stop(tick: u64, time_s: f64) -> Self {
+        Self { stop: 1, ..Self::new(tick, time_s, 0) }
+    }
 }

@@ -5,7 +5,7 @@ use crate::messages::Pose;
 use iceoryx2::prelude::*;
 
 /// One neighbour j of robot i as robot i senses it.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::plant_to_agent::Neighbour")]
 #[repr(C)]
 pub struct Neighbour {
@@ -19,7 +19,7 @@ pub struct Neighbour {
 }
 
 /// The sample robot i's controller computes its command from (Algorithm 1's input).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::plant_to_agent::Sensing")]
 #[repr(C)]
 pub struct Sensing {
@@ -39,6 +39,8 @@ pub struct Sensing {
     pub sent_ns: u64,
     /// 1: the run is over, the agent exits. 0: compute the command of `tick`.
     pub stop: u8,
+    /// Explicit padding: these samples are also sent as raw bytes (the benchmark's floor).
+    pub _reserved: [u8; 7],
 }
 
 impl Sensing {

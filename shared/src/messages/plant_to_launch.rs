@@ -36,7 +36,7 @@ impl CommandSource {
 }
 
 /// Robot i in the frame of tick k.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::plant_to_launch::RobotState")]
 #[repr(C)]
 pub struct RobotState {
@@ -54,7 +54,7 @@ pub struct RobotState {
 }
 
 /// Edge (i, j) in the frame of tick k, on the control points.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::plant_to_launch::EdgeState")]
 #[repr(C)]
 pub struct EdgeState {
@@ -68,7 +68,7 @@ pub struct EdgeState {
 }
 
 /// The frame of tick k.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::plant_to_launch::Frame")]
 #[repr(C)]
 pub struct Frame {
