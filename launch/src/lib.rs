@@ -3,6 +3,7 @@
 //! the processes allow), records every frame, and leaves a run folder that `launch report`
 //! rebuilds from `run.bin` alone.
 
+pub mod bench;
 pub mod children;
 pub mod plots;
 pub mod record;

@@ -63,6 +63,34 @@ struct RunArgs {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Measures the cycle (iceoryx2 against Unix-socket baseline and floor), its hops, a payload
+    /// sweep and a realtime run; prints a table, writes bench.json and bench.svg.
+    Bench {
+        /// Small counts, under 30 s (checks that everything runs; figures are rough).
+        #[arg(long)]
+        quick: bool,
+        /// Folder for bench.json, bench.svg and the realtime run.
+        #[arg(long, default_value = "bench")]
+        out: PathBuf,
+        /// Seconds of the realtime run (default 60, or 3 with --quick).
+        #[arg(long)]
+        realtime: Option<f64>,
+        /// Scenario whose formation is cycled (default: the paper's).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+    },
+    /// The receiving process of the payload sweep (started by `launch bench`).
+    #[command(hide = true)]
+    BenchPeer {
+        #[arg(long, value_parser = clap::value_parser!(shared::sockets::Transport))]
+        transport: shared::sockets::Transport,
+        #[arg(long)]
+        domain: String,
+        #[arg(long)]
+        bytes: usize,
+        #[arg(long)]
+        count: usize,
+    },
     /// Rebuilds poses.csv, errors.csv and summary.json of a run folder from its run.bin alone.
     Report {
         /// The run folder.
@@ -90,6 +118,27 @@ fn main() -> ExitCode {
             }
             Err(e) => {
                 eprintln!("launch report: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Some(Command::Bench { quick, out, realtime, scenario }) => {
+            let opts = launch::bench::BenchOptions { quick, out: out.clone(), realtime_s: realtime, scenario };
+            match launch::bench::run_bench(&opts) {
+                Ok(report) => {
+                    print!("{}", launch::bench::table(&report));
+                    println!("wrote {} and {}", out.join("bench.json").display(), out.join("bench.svg").display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("launch bench: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Some(Command::BenchPeer { transport, domain, bytes, count }) => match launch::bench::payload::peer(transport, &domain, bytes, count) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("launch bench-peer: {e}");
                 ExitCode::FAILURE
             }
         },

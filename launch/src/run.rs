@@ -100,6 +100,8 @@ pub enum LaunchError {
     Scenario(#[from] ScenarioError),
     #[error("`--duration` must be a positive finite number of seconds, got {value}")]
     Duration { value: f64 },
+    #[error("bench: {what}")]
+    Bench { what: String },
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
     #[error(transparent)]
@@ -228,11 +230,26 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
     let mut processes =
         vec![ProcessUsage { name: "launch".into(), pid: std::process::id(), usage: children::Usage::of_self() }];
     processes.extend(kids.exited.iter().map(|e| ProcessUsage { name: e.role.to_string(), pid: e.pid, usage: e.usage }));
+    write_resources(&dir, &processes)?;
     let rec = Recording { header, frames, truncated: false };
     let summary =
         if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, opts.plots)? };
     Ok(RunOutcome { dir, summary, interrupted, processes })
 }
+
+/// `resources.json`: CPU time and peak RSS of every process of the run (not in `run.bin`, so
+/// `launch report` leaves it alone).
+fn write_resources(dir: &Path, processes: &[ProcessUsage]) -> Result<(), LaunchError> {
+    let list: Vec<_> = processes
+        .iter()
+        .map(|p| serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib}))
+        .collect();
+    let text = serde_json::to_string_pretty(&serde_json::json!({ "processes": list })).expect("json") + "\n";
+    Ok(report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())?)
+}
+
+/// The file name of the run's resource usage.
+pub const RESOURCES_JSON: &str = "resources.json";
 
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
 /// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
@@ -465,7 +482,16 @@ fn drive(
                 LOCKSTEP_FRAME_TIMEOUT
             };
             let waited_from = Instant::now();
+            // Wait first, then read: a frame already in makes the wait return at once.
             let (frame, received_ns) = loop {
+                let waited = waited_from.elapsed();
+                if waited >= limit {
+                    return Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded: frames.len() });
+                }
+                let slice = (limit - waited).min(Duration::from_millis(100));
+                if ipc::wait(&waitset, slice)? == Wake::Terminate {
+                    return Ok(End::Interrupted);
+                }
                 let mut got: Option<(Frame, u64)> = None;
                 frames_rx.drain(|f| {
                     if f.tick == k {
@@ -475,13 +501,9 @@ fn drive(
                 if let Some(g) = got {
                     break g;
                 }
-                sup.reap(kids, k, frames.len())?;
-                let waited = waited_from.elapsed();
-                if waited >= limit {
-                    return Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded: frames.len() });
-                }
-                if ipc::wait(&waitset, (limit - waited).min(Duration::from_millis(100)))? == Wake::Terminate {
-                    return Ok(End::Interrupted);
+                if waited_from.elapsed() >= waited + slice {
+                    // No frame for a while: is the plant still there?
+                    sup.reap(kids, k, frames.len())?;
                 }
             };
             let timing = TickTiming {

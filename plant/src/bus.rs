@@ -3,7 +3,7 @@
 
 use crate::PlantError;
 use shared::clock::monotonic_ns;
-use shared::ipc::{self, Channel, Ipc, IpcError, Receiver, Sender, Wake};
+use shared::ipc::{self, Channel, Ipc, Receiver, Sender, Wake};
 use shared::messages::agent_to_plant::WheelCommand;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::launch_to_plant::Tick;
@@ -35,7 +35,6 @@ pub struct IoxBus {
     sensing_channels: Vec<Channel<Sensing>>,
     sensing: Vec<Sender<Sensing>>,
     waitset: iceoryx2::prelude::WaitSet<Ipc>,
-    attached: bool,
 }
 
 impl IoxBus {
@@ -43,33 +42,22 @@ impl IoxBus {
         let sensing_channels =
             (1..=config.robot_count).map(|id| ipc::sensing_channel(node, id)).collect::<Result<Vec<_>, _>>()?;
         let sensing = sensing_channels.iter().map(|c| c.sender()).collect::<Result<Vec<_>, _>>()?;
-        Ok(Self {
+        let bus = Self {
             ticks: ipc::tick_channel(node)?.receiver()?,
             commands: ipc::command_channel(node)?.receiver()?,
             frames: ipc::frame_channel(node)?.sender()?,
             sensing_channels,
             sensing,
             waitset: ipc::waitset()?,
-            attached: false,
-        })
+        };
+        ipc::attach_for_life(&bus.waitset, bus.ticks.listener())?;
+        ipc::attach_for_life(&bus.waitset, bus.commands.listener())?;
+        Ok(bus)
     }
 }
 
 impl PlantBus for IoxBus {
     fn wait(&mut self, timeout: Duration) -> Result<Wake, PlantError> {
-        if !self.attached {
-            // Attach on first use: the guards borrow the listeners, which live in `self`; the
-            // waitset only keeps their file descriptors, so we leak the guards (one per listener,
-            // for the life of the process) instead of tying up `self`.
-            for l in [self.ticks.listener(), self.commands.listener()] {
-                let guard = self
-                    .waitset
-                    .attach_notification(l)
-                    .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
-                std::mem::forget(guard);
-            }
-            self.attached = true;
-        }
         Ok(ipc::wait(&self.waitset, timeout)?)
     }
 
@@ -154,7 +142,10 @@ impl PlantBus for SocketBus {
         if !self.end.connected(to) {
             self.pump()?; // a stream agent may have connected since
         }
-        self.end.send(to, &Wire::Sensing(s)).map_err(|e| sock(self.transport, e))
+        // An agent that is not (yet) there misses its sample, as over iceoryx2; the watchdog
+        // covers it.
+        let _ = self.end.send(to, &Wire::Sensing(s));
+        Ok(())
     }
 
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError> {

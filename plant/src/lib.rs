@@ -33,9 +33,9 @@ pub enum PlantError {
 
 /// Lockstep: how long the plant waits for a missing command before it checks the agent's liveness.
 const LIVENESS_SLICE: Duration = Duration::from_millis(5);
-/// How often the plant re-reads the node registry when every agent is believed alive.
-const REFRESH_ALIVE: Duration = Duration::from_millis(50);
-/// ... and when one is believed dead (to notice its return quickly).
+/// How often the plant re-reads the node registry while an agent is believed dead, to notice its
+/// return. (While all are alive it reads it only when a command is missing: reading the registry
+/// costs hundreds of system calls.)
 const REFRESH_DEAD: Duration = Duration::from_millis(5);
 
 /// Which agents have a live iceoryx2 node (`agent-<id>`), from the domain's node registry.
@@ -51,8 +51,7 @@ impl Liveness {
     }
 
     fn refresh_if_due(&mut self) {
-        let every = if self.alive.iter().all(|a| *a) { REFRESH_ALIVE } else { REFRESH_DEAD };
-        if self.checked.elapsed() >= every {
+        if !self.alive.iter().all(|a| *a) && self.checked.elapsed() >= REFRESH_DEAD {
             self.refresh();
         }
     }
@@ -122,7 +121,6 @@ fn cycle<B: PlantBus>(mut bus: B, config: &RunConfig, domain: Option<&str>) -> R
             }
             continue;
         };
-        bus.drain_commands(&mut |_| ())?;
         if tick.stop != 0 {
             for i in 0..n {
                 bus.send_sensing(i, Sensing { stop: 1, ..world.sensing(i as u32 + 1, tick.tick, tick.time_s) })?;
@@ -155,7 +153,18 @@ fn cycle<B: PlantBus>(mut bus: B, config: &RunConfig, domain: Option<&str>) -> R
             monotonic_ns() + LOCKSTEP_COMMAND_TIMEOUT.as_nanos() as u64
         };
         let mut missing = expected.iter().filter(|e| **e).count();
-        loop {
+        // Wait first, then read: a command already in makes the wait return at once.
+        while missing > 0 {
+            let now = monotonic_ns();
+            if now >= deadline_ns {
+                break;
+            }
+            let left = Duration::from_nanos(deadline_ns - now);
+            let slice = if lockstep && liveness.is_some() { LIVENESS_SLICE.min(left) } else { left };
+            if bus.wait(slice)? == Wake::Terminate {
+                return Ok(());
+            }
+            let before = missing;
             bus.drain_commands(&mut |c| {
                 let slot = c.robot_id as usize;
                 if c.tick == tick.tick && (1..=n).contains(&slot) && pending[slot - 1].is_none() {
@@ -171,16 +180,8 @@ fn cycle<B: PlantBus>(mut bus: B, config: &RunConfig, domain: Option<&str>) -> R
                     );
                 }
             })?;
-            let now = monotonic_ns();
-            if missing == 0 || now >= deadline_ns {
-                break;
-            }
-            let left = Duration::from_nanos(deadline_ns - now);
-            let slice = if lockstep && liveness.is_some() { LIVENESS_SLICE.min(left) } else { left };
-            if bus.wait(slice)? == Wake::Terminate {
-                return Ok(());
-            }
             if let Some(live) = liveness.as_mut().filter(|_| lockstep)
+                && missing == before
                 && monotonic_ns() >= now + slice.as_nanos() as u64
             {
                 // Nothing came for a while: has a missing agent died?

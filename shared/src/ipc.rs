@@ -193,10 +193,15 @@ pub struct Sender<T: Debug + ZeroCopySend + 'static> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     /// Writes `value` into a loaned shared-memory sample, sends it and notifies.
     pub fn send(&self, value: T) -> Result<(), IpcError> {
-        let sample = self.publisher.loan_uninit().map_err(iox(format!("loan on `{}`", self.name)))?;
-        sample.write_payload(value).send().map_err(iox(format!("send on `{}`", self.name)))?;
-        self.notifier.notify().map_err(iox(format!("notify on `{}`", self.name)))?;
+        // Error texts are built only on failure: this is the hot path of the cycle.
+        let sample = self.publisher.loan_uninit().map_err(|e| self.fail("loan", e))?;
+        sample.write_payload(value).send().map_err(|e| self.fail("send", e))?;
+        self.notifier.notify().map_err(|e| self.fail("notify", e))?;
         Ok(())
+    }
+
+    fn fail(&self, what: &str, e: impl Debug) -> IpcError {
+        IpcError::Iceoryx { what: format!("{what} on `{}`", self.name), detail: format!("{e:?}") }
     }
 }
 
@@ -214,8 +219,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
-        self.listener.try_wait(|_| ()).map_err(iox(format!("listener on `{}`", self.name)))?;
-        while let Some(sample) = self.subscriber.receive().map_err(iox(format!("receive on `{}`", self.name)))? {
+        let fail = |what: &str, e: &dyn Debug| IpcError::Iceoryx {
+            what: format!("{what} on `{}`", self.name),
+            detail: format!("{e:?}"),
+        };
+        self.listener.try_wait(|_| ()).map_err(|e| fail("listener", &e))?;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| fail("receive", &e))? {
             f(*sample);
         }
         Ok(())
@@ -235,7 +244,7 @@ pub enum Wake {
 pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
     let result = waitset
         .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-        .map_err(iox("wait on waitset"))?;
+        .map_err(|e| IpcError::Iceoryx { what: "wait on waitset".into(), detail: format!("{e:?}") })?;
     Ok(match result {
         WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => Wake::Terminate,
         _ => Wake::Ready,
@@ -243,6 +252,16 @@ pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError>
 }
 
 pub use iceoryx2::waitset::WaitSetRunResult;
+
+/// Attaches `listener` to `waitset` for as long as both live. The guard iceoryx2 returns would
+/// detach it when dropped, and it borrows both, which ties up whatever struct owns them; the
+/// waitset keeps only the listener's file descriptor, so the guard is leaked instead (one per
+/// attachment, for the life of the process) and the attachment ends when the waitset is dropped.
+pub fn attach_for_life(waitset: &WaitSet<Ipc>, listener: &Listener<Ipc>) -> Result<(), IpcError> {
+    let guard = waitset.attach_notification(listener).map_err(iox("attach a listener to the waitset"))?;
+    std::mem::forget(guard);
+    Ok(())
+}
 
 /// A waitset of this system's service type.
 pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {

@@ -1,0 +1,228 @@
+//! The lockstep cycle of the real system (launcher tick → plant → agents → plant → frame at the
+//! launcher), over iceoryx2 and over the two socket transports, with the same plant and agent
+//! processes and the same samples.
+
+use crate::children::{Children, Role};
+use crate::run::LaunchError;
+use shared::clock::monotonic_ns;
+use shared::ipc::{self, Ipc, Receiver, Sender, Wake};
+use shared::messages::launch_to_plant::Tick;
+use shared::messages::plant_to_launch::{CommandSource, Frame};
+use shared::scenario::Scenario;
+use shared::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// How long a cycle may take before the benchmark gives up on a transport.
+const CYCLE_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// The launcher's end of one transport.
+enum Link {
+    Iox { ticks: Sender<Tick>, frames: Receiver<Frame>, waitset: iceoryx2::prelude::WaitSet<Ipc> },
+    Socket(Endpoint),
+}
+
+/// One complete system (plant and agents as processes) on one transport, in its own domain.
+pub struct System {
+    pub transport: Transport,
+    domain: String,
+    link: Link,
+    // Kept alive for the run's configuration blackboard; dropped after the link.
+    _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
+    _node: iceoryx2::prelude::Node<Ipc>,
+    kids: Children,
+    tick: u64,
+    time_s: f64,
+}
+
+/// One measured cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct Cycle {
+    /// Launcher tick sent → frame received, ns.
+    pub cycle_ns: u64,
+    /// Plant → agent and agent → plant hops of each robot, ns.
+    pub hops: [(u64, u64); shared::MAX_ROBOTS],
+    pub robots: usize,
+    /// Every command of the cycle arrived (none held or stopped).
+    pub all_fresh: bool,
+}
+
+impl System {
+    /// Starts the plant and one agent per robot of `scenario` on `transport`.
+    pub fn start(scenario: &Scenario, transport: Transport, domain: String, bins: &Path) -> Result<Self, LaunchError> {
+        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_domain_files(&domain);
+        let node = ipc::node(&domain, "launch")?;
+        let board = ipc::create_config_board(&node, scenario.run_config(std::process::id()))?;
+        let n = scenario.robots.len() as u32;
+        let sock = |e: std::io::Error| LaunchError::Bench { what: format!("{} transport: {e}", transport.as_str()) };
+        let mut kids = Children::default();
+        let extra = ["--transport", transport.as_str()];
+        let spawn = |kids: &mut Children, role: Role| {
+            kids.spawn_with(role, bins, &domain, &extra).map_err(|source| LaunchError::Spawn { role, source })
+        };
+        let link = match transport {
+            Transport::Iceoryx2 => {
+                let ticks = ipc::tick_channel(&node)?.sender()?;
+                let frames = ipc::frame_channel(&node)?.receiver()?;
+                let waitset = ipc::waitset()?;
+                ipc::attach_for_life(&waitset, frames.listener())?;
+                spawn(&mut kids, Role::Plant)?;
+                Link::Iox { ticks, frames, waitset }
+            }
+            Transport::Floor => {
+                // Bind our socket before the plant sends its first frame.
+                let end = Endpoint::client(&socket_dir(&domain), transport, Peer::Launch, Duration::ZERO).map_err(sock)?;
+                spawn(&mut kids, Role::Plant)?;
+                Link::Socket(end)
+            }
+            Transport::Baseline => {
+                // The plant listens; connect once it is up.
+                spawn(&mut kids, Role::Plant)?;
+                let timeout = Duration::from_secs(10);
+                Link::Socket(Endpoint::client(&socket_dir(&domain), transport, Peer::Launch, timeout).map_err(sock)?)
+            }
+        };
+        for id in 1..=n {
+            spawn(&mut kids, Role::Agent(id))?;
+        }
+        let mut sys = Self { transport, domain, link, _board: board, _node: node, kids, tick: 0, time_s: 0.0 };
+        sys.wait_ready(n)?;
+        Ok(sys)
+    }
+
+    /// Whether every process is up and connected, as far as this end can see.
+    fn connected(&self, robots: u32) -> Result<bool, LaunchError> {
+        Ok(match self.transport {
+            Transport::Iceoryx2 => {
+                let node = &self._node;
+                ipc::tick_channel(node)?.subscribers() > 0
+                    && ipc::frame_channel(node)?.publishers() > 0
+                    && ipc::command_channel(node)?.subscribers() > 0
+                    && (1..=robots).all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
+            }
+            Transport::Floor => {
+                let dir = socket_dir(&self.domain);
+                dir.join("plant.sock").exists() && (1..=robots).all(|id| dir.join(format!("agent-{id}.sock")).exists())
+            }
+            // We are connected to the plant; the agents' connections show in the first cycles.
+            Transport::Baseline => true,
+        })
+    }
+
+    /// Waits until the processes are connected, then runs cycles until 20 in a row have every
+    /// command fresh.
+    fn wait_ready(&mut self, robots: u32) -> Result<(), LaunchError> {
+        let start = Instant::now();
+        while !self.connected(robots)? {
+            if start.elapsed() > Duration::from_secs(20) {
+                return Err(LaunchError::Bench { what: format!("{}: the processes did not connect within 20 s", self.transport.as_str()) });
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let mut fresh_in_a_row = 0;
+        while fresh_in_a_row < 20 {
+            if start.elapsed() > Duration::from_secs(20) {
+                return Err(LaunchError::Bench {
+                    what: format!("{}: the {robots} agents did not all answer within 20 s", self.transport.as_str()),
+                });
+            }
+            if let Some(exited) = self.kids.reap().first() {
+                return Err(LaunchError::Bench {
+                    what: format!("{}: the {} exited ({})", self.transport.as_str(), exited.0, crate::children::describe(exited.1)),
+                });
+            }
+            // Give stream agents a moment to connect before the first samples go out.
+            std::thread::sleep(Duration::from_millis(if fresh_in_a_row == 0 { 10 } else { 0 }));
+            let c = self.cycle()?;
+            fresh_in_a_row = if c.all_fresh { fresh_in_a_row + 1 } else { 0 };
+        }
+        Ok(())
+    }
+
+    /// One lockstep cycle.
+    pub fn cycle(&mut self) -> Result<Cycle, LaunchError> {
+        let k = self.tick;
+        self.tick += 1;
+        self.time_s = k as f64 * 0.05;
+        let tick = Tick::new(k, self.time_s, 0);
+        let deadline = Instant::now() + CYCLE_TIMEOUT;
+        let transport = self.transport;
+        let fail = move |what: String| LaunchError::Bench { what: format!("{}: {what}", transport.as_str()) };
+        let (frame, received_ns) = match &mut self.link {
+            Link::Iox { ticks, frames, waitset } => {
+                ticks.send(tick)?;
+                loop {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}")));
+                    }
+                    if ipc::wait(waitset, left)? == Wake::Terminate {
+                        return Err(LaunchError::Bench { what: "interrupted".into() });
+                    }
+                    let mut got = None;
+                    frames.drain(|f| {
+                        if f.tick == k {
+                            got = Some((f, monotonic_ns()));
+                        }
+                    })?;
+                    if let Some(g) = got {
+                        break g;
+                    }
+                }
+            }
+            Link::Socket(end) => {
+                end.send(Peer::Plant, &Wire::Tick(tick)).map_err(|e| fail(e.to_string()))?;
+                loop {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}")));
+                    }
+                    end.wait(left).map_err(|e| fail(e.to_string()))?;
+                    let mut got = None;
+                    end.drain(|m| {
+                        if let Wire::Frame(f) = m
+                            && f.tick == k
+                        {
+                            got = Some((*f, monotonic_ns()));
+                        }
+                    })
+                    .map_err(|e| fail(e.to_string()))?;
+                    if let Some(g) = got {
+                        break g;
+                    }
+                }
+            }
+        };
+        let robots = frame.robots();
+        let mut hops = [(0, 0); shared::MAX_ROBOTS];
+        for (h, r) in hops.iter_mut().zip(robots) {
+            *h = (r.sensing_latency_ns, r.command_latency_ns);
+        }
+        Ok(Cycle {
+            cycle_ns: received_ns.saturating_sub(tick.sent_ns),
+            hops,
+            robots: robots.len(),
+            all_fresh: robots.iter().all(|r| r.command == CommandSource::Fresh as u8),
+        })
+    }
+
+    /// Stops the processes and removes the domain's files.
+    pub fn stop(mut self) {
+        let stop = Tick::stop(self.tick, self.time_s);
+        match &mut self.link {
+            Link::Iox { ticks, .. } => {
+                let _ = ticks.send(stop);
+            }
+            Link::Socket(end) => {
+                let _ = end.send(Peer::Plant, &Wire::Tick(stop));
+            }
+        }
+        self.kids.shutdown(Duration::from_secs(2));
+        let domain = self.domain.clone();
+        drop(self);
+        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_domain_files(&domain);
+        let _ = std::fs::remove_dir_all(socket_dir(&domain));
+    }
+}

@@ -1,0 +1,327 @@
+//! `launch bench`: latency of the real system and of what it is built on, with figures a user can
+//! reproduce. Sections: (1) the lockstep cycle over iceoryx2, (2) the hops inside it, (3) the same
+//! cycle, processes and samples over the socket `baseline` and `floor`, alternated block by block
+//! with iceoryx2 so that drift of the machine hits all three alike, (4) a payload sweep of one hop,
+//! (5) a realtime 20 Hz run: tick jitter, deadline misses, CPU and memory of every process.
+
+pub mod cycle;
+mod figure;
+pub mod payload;
+pub mod stats;
+
+use crate::children::bin_dir;
+use crate::record::read_recording;
+use crate::report::write_atomic;
+use crate::run::LaunchError;
+use serde::Serialize;
+use shared::messages::plant_to_launch::CommandSource;
+use shared::scenario::Scenario;
+use shared::sockets::Transport;
+use stats::Percentiles;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Small counts: finishes in under 30 s (for CI: the output, not the figures, is checked).
+    pub quick: bool,
+    /// Where bench.json, bench.svg and the realtime run go.
+    pub out: PathBuf,
+    /// Seconds of the realtime run; 3 with `quick`, 60 otherwise.
+    pub realtime_s: Option<f64>,
+    /// The formation to cycle; the default scenario when `None`.
+    pub scenario: Option<PathBuf>,
+}
+
+/// The cycle's figures on one transport.
+#[derive(Debug, Clone, Serialize)]
+pub struct CycleStats {
+    #[serde(flatten)]
+    pub latency: Percentiles,
+    pub cycles: usize,
+    pub cycles_per_s: f64,
+}
+
+/// The hops inside the cycle on one transport.
+#[derive(Debug, Clone, Serialize)]
+pub struct HopStats {
+    pub plant_to_agent: Percentiles,
+    pub agent_to_plant: Percentiles,
+}
+
+/// One size of the payload sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct PayloadPoint {
+    pub bytes: usize,
+    pub iceoryx2: Percentiles,
+    pub baseline: Percentiles,
+    /// baseline p50 / iceoryx2 p50.
+    pub speedup_p50: f64,
+}
+
+/// The realtime run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RealtimeStats {
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub ticks: usize,
+    /// Start of each tick (tick sent) against its schedule t_0 + k·dt, µs.
+    pub jitter_p50_us: f64,
+    pub jitter_p99_us: f64,
+    pub jitter_max_us: f64,
+    /// Ticks with a command that missed the plant's deadline, or whose frame came after the next
+    /// tick was due.
+    pub deadline_misses: usize,
+    /// CPU time of all processes together over the run's duration, % of one core.
+    pub cpu_percent: f64,
+    /// The largest peak RSS of one process, KiB.
+    pub peak_rss_kib: u64,
+    /// Each process: name, CPU % of one core, peak RSS KiB.
+    pub processes: Vec<serde_json::Value>,
+}
+
+/// Everything `bench.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub quick: bool,
+    pub robots: usize,
+    pub machine: BTreeMap<String, String>,
+    /// iceoryx2, baseline, floor.
+    pub cycle: BTreeMap<String, CycleStats>,
+    /// iceoryx2 against the floor and the baseline, from the same run.
+    pub ratios: BTreeMap<String, f64>,
+    pub hops: BTreeMap<String, HopStats>,
+    pub payload: Vec<PayloadPoint>,
+    pub realtime: RealtimeStats,
+}
+
+const TRANSPORTS: [Transport; 3] = [Transport::Iceoryx2, Transport::Baseline, Transport::Floor];
+const PAYLOAD_SIZES: [usize; 5] = [64, 4 * 1024, 64 * 1024, 1024 * 1024, 4 * 1024 * 1024];
+
+fn machine() -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    m.insert("cores".into(), std::thread::available_parallelism().map_or(0, |n| n.get()).to_string());
+    if let Ok(cpu) = std::fs::read_to_string("/proc/cpuinfo")
+        && let Some(model) = cpu.lines().find(|l| l.starts_with("model name"))
+    {
+        m.insert("cpu".into(), model.split(':').nth(1).unwrap_or("").trim().to_string());
+    }
+    if let Ok(k) = std::fs::read_to_string("/proc/sys/kernel/osrelease") {
+        m.insert("kernel".into(), k.trim().to_string());
+    }
+    m
+}
+
+/// Runs the benchmark, prints the table, writes `bench.json` and `bench.svg` into `opts.out`.
+pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
+    let scenario = match &opts.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default_scenario(),
+    };
+    std::fs::create_dir_all(&opts.out)
+        .map_err(|source| LaunchError::OutDir { path: opts.out.display().to_string(), source })?;
+    let bins = bin_dir();
+    let tag = format!("bench{}", std::process::id());
+    let (warmup, rounds, block) = if opts.quick { (300, 2, 1500) } else { (1000, 5, 2500) };
+
+    // (1)–(3): the three systems side by side, alternated block by block.
+    eprintln!("bench: cycle, {} rounds of {block} cycles per transport", rounds);
+    let mut systems = Vec::new();
+    for t in TRANSPORTS {
+        systems.push(cycle::System::start(&scenario, t, format!("{tag}-{}", t.as_str()), &bins)?);
+    }
+    let result = (|| {
+        let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); 3];
+        let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); 3];
+        let mut busy = [Duration::ZERO; 3];
+        for s in systems.iter_mut() {
+            for _ in 0..warmup {
+                s.cycle()?;
+            }
+        }
+        for round in 0..rounds {
+            for j in 0..3 {
+                let i = (round + j) % 3;
+                let start = Instant::now();
+                for _ in 0..block {
+                    let c = systems[i].cycle()?;
+                    cycles[i].push(c.cycle_ns);
+                    for h in &c.hops[..c.robots] {
+                        hops[i].0.push(h.0);
+                        hops[i].1.push(h.1);
+                    }
+                }
+                busy[i] += start.elapsed();
+            }
+        }
+        Ok::<_, LaunchError>((cycles, hops, busy))
+    })();
+    for s in systems {
+        s.stop();
+    }
+    let (mut cycles, mut hops, busy) = result?;
+    let mut cycle_stats = BTreeMap::new();
+    let mut hop_stats = BTreeMap::new();
+    for (i, t) in TRANSPORTS.iter().enumerate() {
+        let n = cycles[i].len();
+        cycle_stats.insert(
+            t.as_str().to_string(),
+            CycleStats { latency: Percentiles::of(&mut cycles[i]), cycles: n, cycles_per_s: n as f64 / busy[i].as_secs_f64() },
+        );
+        hop_stats.insert(
+            t.as_str().to_string(),
+            HopStats { plant_to_agent: Percentiles::of(&mut hops[i].0), agent_to_plant: Percentiles::of(&mut hops[i].1) },
+        );
+    }
+    let mut ratios = BTreeMap::new();
+    let (iox, base, floor) = (&cycle_stats["iceoryx2"].latency, &cycle_stats["baseline"].latency, &cycle_stats["floor"].latency);
+    ratios.insert("p50_vs_floor".into(), iox.p50_us / floor.p50_us);
+    ratios.insert("p99_vs_floor".into(), iox.p99_us / floor.p99_us);
+    ratios.insert("p50_vs_baseline".into(), iox.p50_us / base.p50_us);
+    ratios.insert("p99_vs_baseline".into(), iox.p99_us / base.p99_us);
+    ratios.insert(
+        "cycles_per_s_vs_floor".into(),
+        cycle_stats["iceoryx2"].cycles_per_s / cycle_stats["floor"].cycles_per_s,
+    );
+
+    // (4): the payload sweep.
+    let (p_warm, p_count) = if opts.quick { (20, 200) } else { (100, 2000) };
+    let mut payload = Vec::new();
+    for bytes in PAYLOAD_SIZES {
+        let count = if bytes >= 1024 * 1024 { p_count / 4 } else { p_count };
+        eprintln!("bench: payload {bytes} B, {count} messages per transport");
+        let domain = format!("{tag}-payload");
+        let iox = payload::sweep_point(Transport::Iceoryx2, bytes, p_warm, count, &domain, &bins);
+        let _ = shared::ipc::remove_dead_nodes(&domain);
+        let _ = shared::ipc::remove_domain_files(&domain);
+        let base = payload::sweep_point(Transport::Baseline, bytes, p_warm, count, &domain, &bins);
+        let _ = std::fs::remove_dir_all(shared::sockets::socket_dir(&domain));
+        let (iox, base) = (Percentiles::of(&mut iox?), Percentiles::of(&mut base?));
+        payload.push(PayloadPoint { bytes, speedup_p50: base.p50_us / iox.p50_us, iceoryx2: iox, baseline: base });
+    }
+
+    // (5): a realtime run of the real launcher, as a user starts it.
+    let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
+    eprintln!("bench: realtime {} Hz for {realtime_s} s", scenario.rate_hz);
+    let realtime = realtime_run(&opts.out.join("realtime-run"), opts.scenario.as_deref(), realtime_s, &format!("{tag}-rt"), &bins)?;
+
+    let report = BenchReport {
+        quick: opts.quick,
+        robots: scenario.robots.len(),
+        machine: machine(),
+        cycle: cycle_stats,
+        ratios,
+        hops: hop_stats,
+        payload,
+        realtime,
+    };
+    let json = serde_json::to_string_pretty(&report).expect("json") + "\n";
+    write_atomic(&opts.out.join("bench.json"), json.as_bytes())?;
+    let sorted: Vec<(&str, &[u64])> = TRANSPORTS.iter().zip(&cycles).map(|(t, c)| (t.as_str(), c.as_slice())).collect();
+    figure::write(&opts.out.join("bench.svg"), &report, &sorted)?;
+    Ok(report)
+}
+
+fn realtime_run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &str, bins: &Path) -> Result<RealtimeStats, LaunchError> {
+    let _ = std::fs::remove_dir_all(dir);
+    let mut cmd = std::process::Command::new(bins.join("launch"));
+    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--duration", &seconds.to_string(), "--domain", domain]);
+    cmd.arg("--out").arg(dir);
+    if let Some(s) = scenario {
+        cmd.arg("--scenario").arg(s);
+    }
+    let out = cmd.output().map_err(|e| LaunchError::Bench { what: format!("cannot start launch: {e}") })?;
+    if !out.status.success() {
+        return Err(LaunchError::Bench { what: format!("the realtime run failed: {}", String::from_utf8_lossy(&out.stderr)) });
+    }
+    let rec = read_recording(&dir.join(crate::report::RUN_BIN))?;
+    let rate = rec.header.scenario.rate_hz;
+    let dt_ns = (1e9 / rate) as u64;
+    let mut jitter: Vec<u64> = rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
+    let misses = rec
+        .frames
+        .iter()
+        .filter(|f| {
+            f.robots.iter().any(|r| r.source() != CommandSource::Fresh) || f.timing.frame_received_ns > f.timing.scheduled_ns + dt_ns
+        })
+        .count();
+    let j = Percentiles::of(&mut jitter);
+    let resources: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON)).map_err(|e| LaunchError::Bench { what: e.to_string() })?,
+    )
+    .map_err(|e| LaunchError::Bench { what: e.to_string() })?;
+    let duration = rec.frames.len() as f64 / rate;
+    let mut total_cpu = 0.0;
+    let mut peak = 0;
+    let mut processes = Vec::new();
+    for p in resources["processes"].as_array().into_iter().flatten() {
+        let cpu = p["cpu_s"].as_f64().unwrap_or(0.0);
+        let rss = p["max_rss_kib"].as_u64().unwrap_or(0);
+        total_cpu += cpu;
+        peak = peak.max(rss);
+        processes.push(serde_json::json!({"name": p["name"], "cpu_percent": 100.0 * cpu / duration, "peak_rss_kib": rss}));
+    }
+    Ok(RealtimeStats {
+        rate_hz: rate,
+        duration_s: duration,
+        ticks: rec.frames.len(),
+        jitter_p50_us: j.p50_us,
+        jitter_p99_us: j.p99_us,
+        jitter_max_us: j.max_us,
+        deadline_misses: misses,
+        cpu_percent: 100.0 * total_cpu / duration,
+        peak_rss_kib: peak,
+        processes,
+    })
+}
+
+/// The table `launch bench` prints.
+pub fn table(r: &BenchReport) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let row = |s: &mut String, name: &str, p: &Percentiles| {
+        let _ = write!(s, "  {name:<16}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}", p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us);
+    };
+    let _ = writeln!(s, "cycle: lockstep, {} robots (launch → plant → agents → plant → launch), µs", r.robots);
+    let _ = writeln!(s, "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}", "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s");
+    for t in TRANSPORTS {
+        let c = &r.cycle[t.as_str()];
+        row(&mut s, t.as_str(), &c.latency);
+        let _ = writeln!(s, "{:>9}{:>11.0}", c.cycles, c.cycles_per_s);
+    }
+    let _ = writeln!(
+        s,
+        "  iceoryx2 / floor: p50 {:.2}×, p99 {:.2}×;  iceoryx2 / baseline: p50 {:.2}×, p99 {:.2}×",
+        r.ratios["p50_vs_floor"], r.ratios["p99_vs_floor"], r.ratios["p50_vs_baseline"], r.ratios["p99_vs_baseline"]
+    );
+    let _ = writeln!(s, "hops inside the cycle, µs");
+    let _ = writeln!(s, "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}", "", "p50", "p90", "p99", "p99.9", "max");
+    for t in TRANSPORTS {
+        let h = &r.hops[t.as_str()];
+        row(&mut s, &format!("{} p→a", t.as_str()), &h.plant_to_agent);
+        s.push('\n');
+        row(&mut s, &format!("{} a→p", t.as_str()), &h.agent_to_plant);
+        s.push('\n');
+    }
+    let _ = writeln!(s, "payload, one hop, µs");
+    let _ = writeln!(s, "  {:<10}{:>13}{:>13}{:>13}{:>13}{:>10}", "bytes", "iceoryx2 p50", "iceoryx2 p99", "baseline p50", "baseline p99", "speed-up");
+    for p in &r.payload {
+        let _ = writeln!(
+            s,
+            "  {:<10}{:>13.1}{:>13.1}{:>13.1}{:>13.1}{:>9.1}×",
+            p.bytes, p.iceoryx2.p50_us, p.iceoryx2.p99_us, p.baseline.p50_us, p.baseline.p99_us, p.speedup_p50
+        );
+    }
+    let rt = &r.realtime;
+    let _ = writeln!(
+        s,
+        "realtime {} Hz, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
+        rt.rate_hz, rt.duration_s, rt.ticks, rt.jitter_p50_us, rt.jitter_p99_us, rt.jitter_max_us, rt.deadline_misses, rt.cpu_percent, rt.peak_rss_kib
+    );
+    for p in &rt.processes {
+        let _ = writeln!(s, "  {:<10} CPU {:.2} %, peak RSS {} KiB", p["name"].as_str().unwrap_or(""), p["cpu_percent"].as_f64().unwrap_or(0.0), p["peak_rss_kib"]);
+    }
+    s
+}
