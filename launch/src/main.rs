@@ -135,13 +135,15 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Command::BenchPeer { transport, domain, bytes, count }) => match launch::bench::payload::peer(transport, &domain, bytes, count) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("launch bench-peer: {e}");
-                ExitCode::FAILURE
+        Some(Command::BenchPeer { transport, domain, bytes, count }) => {
+            match launch::bench::payload::peer(transport, &domain, bytes, count) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("launch bench-peer: {e}");
+                    ExitCode::FAILURE
+                }
             }
-        },
+        }
         None => {
             let a = cli.run;
             let opts = RunOptions {

@@ -445,6 +445,11 @@ fn drive(
     let dt_ns = 1e9 / scenario.rate_hz;
     let last = scenario.last_tick(scenario.duration_s);
     let realtime = opts.mode == Mode::Realtime;
+    if realtime {
+        // The default timer slack (50 µs) would make every tick start up to 50 µs late.
+        // SAFETY: prctl(PR_SET_TIMERSLACK) only changes this thread's timer slack.
+        unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
+    }
     let t0 = monotonic_ns() + 1_000_000;
     let mut next_status = Instant::now() + Duration::from_secs(1);
     let mut late_total = 0u64;

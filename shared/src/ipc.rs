@@ -158,11 +158,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
         Ok(Sender { name: self.name.clone(), publisher, notifier })
     }
 
-    /// A subscriber with its listener.
+    /// A subscriber with its listener. The listener comes first, so that whoever sees the
+    /// subscriber connected may rely on the notification of its first sample being heard.
     pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
+        let listener = self.event.listener_builder().create().map_err(iox(format!("listener on `{}`", self.name)))?;
         let subscriber =
             self.data.subscriber_builder().create().map_err(iox(format!("subscriber on `{}`", self.name)))?;
-        let listener = self.event.listener_builder().create().map_err(iox(format!("listener on `{}`", self.name)))?;
         Ok(Receiver { name: self.name.clone(), subscriber, listener })
     }
 }

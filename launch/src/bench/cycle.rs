@@ -72,7 +72,8 @@ impl System {
             }
             Transport::Floor => {
                 // Bind our socket before the plant sends its first frame.
-                let end = Endpoint::client(&socket_dir(&domain), transport, Peer::Launch, Duration::ZERO).map_err(sock)?;
+                let end =
+                    Endpoint::client(&socket_dir(&domain), transport, Peer::Launch, Duration::ZERO).map_err(sock)?;
                 spawn(&mut kids, Role::Plant)?;
                 Link::Socket(end)
             }
@@ -116,7 +117,9 @@ impl System {
         let start = Instant::now();
         while !self.connected(robots)? {
             if start.elapsed() > Duration::from_secs(20) {
-                return Err(LaunchError::Bench { what: format!("{}: the processes did not connect within 20 s", self.transport.as_str()) });
+                return Err(LaunchError::Bench {
+                    what: format!("{}: the processes did not connect within 20 s", self.transport.as_str()),
+                });
             }
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -129,7 +132,12 @@ impl System {
             }
             if let Some(exited) = self.kids.reap().first() {
                 return Err(LaunchError::Bench {
-                    what: format!("{}: the {} exited ({})", self.transport.as_str(), exited.0, crate::children::describe(exited.1)),
+                    what: format!(
+                        "{}: the {} exited ({})",
+                        self.transport.as_str(),
+                        exited.0,
+                        crate::children::describe(exited.1)
+                    ),
                 });
             }
             // Give stream agents a moment to connect before the first samples go out.

@@ -43,7 +43,8 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
     for (name, sorted) in cycles {
         let n = sorted.len().max(1);
         let step = (n / 600).max(1);
-        let pts = (0..n).step_by(step).chain([n - 1]).map(|i| (sorted[i] as f64 / 1000.0, 100.0 * (i + 1) as f64 / n as f64));
+        let pts =
+            (0..n).step_by(step).chain([n - 1]).map(|i| (sorted[i] as f64 / 1000.0, 100.0 * (i + 1) as f64 / n as f64));
         let c = colour(name);
         let p50 = r.cycle[*name].latency.p50_us;
         chart
@@ -52,10 +53,17 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
             .label(format!("{name} (p50 {p50:.1} µs)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    chart.configure_series_labels().position(SeriesLabelPosition::LowerRight).border_style(BLACK).background_style(WHITE).draw().map_err(e)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(e)?;
 
     let bytes: Vec<f64> = r.payload.iter().map(|p| p.bytes as f64).collect();
-    let lat = r.payload.iter().flat_map(|p| [p.iceoryx2.p50_us, p.baseline.p50_us, p.iceoryx2.p99_us, p.baseline.p99_us]);
+    let lat =
+        r.payload.iter().flat_map(|p| [p.iceoryx2.p50_us, p.baseline.p50_us, p.iceoryx2.p99_us, p.baseline.p99_us]);
     let (ylo, yhi) = lat.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let (xlo, xhi) = (bytes.first().copied().unwrap_or(64.0) * 0.7, bytes.last().copied().unwrap_or(4e6) * 1.4);
     let mut chart = ChartBuilder::on(&right)
@@ -83,10 +91,18 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
             .map_err(e)?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        chart.draw_series(DashedLineSeries::new(r.payload.iter().map(|p| pick(p, true)), 6, 4, c.stroke_width(1))).map_err(e)?;
+        chart
+            .draw_series(DashedLineSeries::new(r.payload.iter().map(|p| pick(p, true)), 6, 4, c.stroke_width(1)))
+            .map_err(e)?;
         chart.draw_series(r.payload.iter().map(|p| Circle::new(pick(p, false), 4, c.filled()))).map_err(e)?;
     }
-    chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).border_style(BLACK).background_style(WHITE).draw().map_err(e)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(e)?;
     root.present().map_err(e)
 }
 

@@ -168,15 +168,23 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
         let n = cycles[i].len();
         cycle_stats.insert(
             t.as_str().to_string(),
-            CycleStats { latency: Percentiles::of(&mut cycles[i]), cycles: n, cycles_per_s: n as f64 / busy[i].as_secs_f64() },
+            CycleStats {
+                latency: Percentiles::of(&mut cycles[i]),
+                cycles: n,
+                cycles_per_s: n as f64 / busy[i].as_secs_f64(),
+            },
         );
         hop_stats.insert(
             t.as_str().to_string(),
-            HopStats { plant_to_agent: Percentiles::of(&mut hops[i].0), agent_to_plant: Percentiles::of(&mut hops[i].1) },
+            HopStats {
+                plant_to_agent: Percentiles::of(&mut hops[i].0),
+                agent_to_plant: Percentiles::of(&mut hops[i].1),
+            },
         );
     }
     let mut ratios = BTreeMap::new();
-    let (iox, base, floor) = (&cycle_stats["iceoryx2"].latency, &cycle_stats["baseline"].latency, &cycle_stats["floor"].latency);
+    let (iox, base, floor) =
+        (&cycle_stats["iceoryx2"].latency, &cycle_stats["baseline"].latency, &cycle_stats["floor"].latency);
     ratios.insert("p50_vs_floor".into(), iox.p50_us / floor.p50_us);
     ratios.insert("p99_vs_floor".into(), iox.p99_us / floor.p99_us);
     ratios.insert("p50_vs_baseline".into(), iox.p50_us / base.p50_us);
@@ -205,7 +213,13 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
     // (5): a realtime run of the real launcher, as a user starts it.
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
     eprintln!("bench: realtime {} Hz for {realtime_s} s", scenario.rate_hz);
-    let realtime = realtime_run(&opts.out.join("realtime-run"), opts.scenario.as_deref(), realtime_s, &format!("{tag}-rt"), &bins)?;
+    let realtime = realtime_run(
+        &opts.out.join("realtime-run"),
+        opts.scenario.as_deref(),
+        realtime_s,
+        &format!("{tag}-rt"),
+        &bins,
+    )?;
 
     let report = BenchReport {
         quick: opts.quick,
@@ -224,7 +238,13 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
     Ok(report)
 }
 
-fn realtime_run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &str, bins: &Path) -> Result<RealtimeStats, LaunchError> {
+fn realtime_run(
+    dir: &Path,
+    scenario: Option<&Path>,
+    seconds: f64,
+    domain: &str,
+    bins: &Path,
+) -> Result<RealtimeStats, LaunchError> {
     let _ = std::fs::remove_dir_all(dir);
     let mut cmd = std::process::Command::new(bins.join("launch"));
     cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--duration", &seconds.to_string(), "--domain", domain]);
@@ -234,22 +254,27 @@ fn realtime_run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &str,
     }
     let out = cmd.output().map_err(|e| LaunchError::Bench { what: format!("cannot start launch: {e}") })?;
     if !out.status.success() {
-        return Err(LaunchError::Bench { what: format!("the realtime run failed: {}", String::from_utf8_lossy(&out.stderr)) });
+        return Err(LaunchError::Bench {
+            what: format!("the realtime run failed: {}", String::from_utf8_lossy(&out.stderr)),
+        });
     }
     let rec = read_recording(&dir.join(crate::report::RUN_BIN))?;
     let rate = rec.header.scenario.rate_hz;
     let dt_ns = (1e9 / rate) as u64;
-    let mut jitter: Vec<u64> = rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
+    let mut jitter: Vec<u64> =
+        rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
     let misses = rec
         .frames
         .iter()
         .filter(|f| {
-            f.robots.iter().any(|r| r.source() != CommandSource::Fresh) || f.timing.frame_received_ns > f.timing.scheduled_ns + dt_ns
+            f.robots.iter().any(|r| r.source() != CommandSource::Fresh)
+                || f.timing.frame_received_ns > f.timing.scheduled_ns + dt_ns
         })
         .count();
     let j = Percentiles::of(&mut jitter);
     let resources: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON)).map_err(|e| LaunchError::Bench { what: e.to_string() })?,
+        &std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON))
+            .map_err(|e| LaunchError::Bench { what: e.to_string() })?,
     )
     .map_err(|e| LaunchError::Bench { what: e.to_string() })?;
     let duration = rec.frames.len() as f64 / rate;
@@ -261,7 +286,8 @@ fn realtime_run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &str,
         let rss = p["max_rss_kib"].as_u64().unwrap_or(0);
         total_cpu += cpu;
         peak = peak.max(rss);
-        processes.push(serde_json::json!({"name": p["name"], "cpu_percent": 100.0 * cpu / duration, "peak_rss_kib": rss}));
+        processes
+            .push(serde_json::json!({"name": p["name"], "cpu_percent": 100.0 * cpu / duration, "peak_rss_kib": rss}));
     }
     Ok(RealtimeStats {
         rate_hz: rate,
@@ -282,10 +308,18 @@ pub fn table(r: &BenchReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let row = |s: &mut String, name: &str, p: &Percentiles| {
-        let _ = write!(s, "  {name:<16}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}", p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us);
+        let _ = write!(
+            s,
+            "  {name:<16}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}",
+            p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us
+        );
     };
     let _ = writeln!(s, "cycle: lockstep, {} robots (launch → plant → agents → plant → launch), µs", r.robots);
-    let _ = writeln!(s, "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}", "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s");
+    let _ = writeln!(
+        s,
+        "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}",
+        "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s"
+    );
     for t in TRANSPORTS {
         let c = &r.cycle[t.as_str()];
         row(&mut s, t.as_str(), &c.latency);
@@ -306,7 +340,11 @@ pub fn table(r: &BenchReport) -> String {
         s.push('\n');
     }
     let _ = writeln!(s, "payload, one hop, µs");
-    let _ = writeln!(s, "  {:<10}{:>13}{:>13}{:>13}{:>13}{:>10}", "bytes", "iceoryx2 p50", "iceoryx2 p99", "baseline p50", "baseline p99", "speed-up");
+    let _ = writeln!(
+        s,
+        "  {:<10}{:>13}{:>13}{:>13}{:>13}{:>10}",
+        "bytes", "iceoryx2 p50", "iceoryx2 p99", "baseline p50", "baseline p99", "speed-up"
+    );
     for p in &r.payload {
         let _ = writeln!(
             s,
@@ -318,10 +356,24 @@ pub fn table(r: &BenchReport) -> String {
     let _ = writeln!(
         s,
         "realtime {} Hz, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
-        rt.rate_hz, rt.duration_s, rt.ticks, rt.jitter_p50_us, rt.jitter_p99_us, rt.jitter_max_us, rt.deadline_misses, rt.cpu_percent, rt.peak_rss_kib
+        rt.rate_hz,
+        rt.duration_s,
+        rt.ticks,
+        rt.jitter_p50_us,
+        rt.jitter_p99_us,
+        rt.jitter_max_us,
+        rt.deadline_misses,
+        rt.cpu_percent,
+        rt.peak_rss_kib
     );
     for p in &rt.processes {
-        let _ = writeln!(s, "  {:<10} CPU {:.2} %, peak RSS {} KiB", p["name"].as_str().unwrap_or(""), p["cpu_percent"].as_f64().unwrap_or(0.0), p["peak_rss_kib"]);
+        let _ = writeln!(
+            s,
+            "  {:<10} CPU {:.2} %, peak RSS {} KiB",
+            p["name"].as_str().unwrap_or(""),
+            p["cpu_percent"].as_f64().unwrap_or(0.0),
+            p["peak_rss_kib"]
+        );
     }
     s
 }

@@ -33,7 +33,8 @@ struct IoxEnds {
 }
 
 fn iox_services(node: &iceoryx2::prelude::Node<Ipc>) -> Result<IoxEnds, LaunchError> {
-    let name = |n: &str| -> Result<iceoryx2::prelude::ServiceName, LaunchError> { n.try_into().map_err(iox("service name")) };
+    let name =
+        |n: &str| -> Result<iceoryx2::prelude::ServiceName, LaunchError> { n.try_into().map_err(iox("service name")) };
     Ok(IoxEnds {
         payload: node
             .service_builder(&name(PAYLOAD)?)
@@ -45,9 +46,39 @@ fn iox_services(node: &iceoryx2::prelude::Node<Ipc>) -> Result<IoxEnds, LaunchEr
             .open_or_create()
             .map_err(iox("open the payload service"))?,
         payload_event: node.service_builder(&name(PAYLOAD)?).event().open_or_create().map_err(iox("payload event"))?,
-        ack: node.service_builder(&name(ACK)?).publish_subscribe::<u64>().open_or_create().map_err(iox("ack service"))?,
+        ack: node
+            .service_builder(&name(ACK)?)
+            .publish_subscribe::<u64>()
+            .open_or_create()
+            .map_err(iox("ack service"))?,
         ack_event: node.service_builder(&name(ACK)?).event().open_or_create().map_err(iox("ack event"))?,
     })
+}
+
+/// Pins the calling thread to `cpu`; returns the mask it had, to restore with [`restore_cpus`].
+/// The payload sweep pins its two processes to different cores (when there are two), for both
+/// transports alike, so that a hop measures the transport and not where the scheduler woke the
+/// receiver.
+pub fn pin_to(cpu: usize) -> Option<libc::cpu_set_t> {
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        return None;
+    }
+    // SAFETY: cpu_set_t is plain data; sched_{get,set}affinity on the calling thread (pid 0).
+    unsafe {
+        let mut old: libc::cpu_set_t = std::mem::zeroed();
+        libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut old);
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+        Some(old)
+    }
+}
+
+pub fn restore_cpus(old: Option<libc::cpu_set_t>) {
+    if let Some(old) = old {
+        // SAFETY: restores a mask sched_getaffinity gave us.
+        unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &old) };
+    }
 }
 
 fn payload_socket(domain: &str) -> std::path::PathBuf {
@@ -56,7 +87,14 @@ fn payload_socket(domain: &str) -> std::path::PathBuf {
 
 /// Sends `warmup + count` payloads of `bytes` to a `bench-peer` process; returns the `count`
 /// one-way latencies, ns.
-pub fn sweep_point(transport: Transport, bytes: usize, warmup: usize, count: usize, domain: &str, bins: &Path) -> Result<Vec<u64>, LaunchError> {
+pub fn sweep_point(
+    transport: Transport,
+    bytes: usize,
+    warmup: usize,
+    count: usize,
+    domain: &str,
+    bins: &Path,
+) -> Result<Vec<u64>, LaunchError> {
     let total = warmup + count;
     let spawn = || {
         let mut cmd = std::process::Command::new(bins.join("launch"));
@@ -69,6 +107,23 @@ pub fn sweep_point(transport: Transport, bytes: usize, warmup: usize, count: usi
         *b = i as u8;
     }
     let mut out = Vec::with_capacity(count);
+    let pinned = pin_to(0);
+    let result = sweep(transport, bytes, warmup, total, domain, &mut buf, &mut out, spawn);
+    restore_cpus(pinned);
+    result.map(|()| out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    transport: Transport,
+    bytes: usize,
+    warmup: usize,
+    total: usize,
+    domain: &str,
+    buf: &mut [u8],
+    out: &mut Vec<u64>,
+    spawn: impl Fn() -> Result<std::process::Child, LaunchError>,
+) -> Result<(), LaunchError> {
     match transport {
         Transport::Iceoryx2 => {
             let node = ipc::node(domain, "bench-sender")?;
@@ -85,7 +140,8 @@ pub fn sweep_point(transport: Transport, bytes: usize, warmup: usize, count: usi
             let mut peer = spawn()?;
             // Wait for the peer's subscriber.
             let start = std::time::Instant::now();
-            while iceoryx2::service::port_factory::PortFactory::dynamic_config(&s.payload).number_of_subscribers() == 0 {
+            while iceoryx2::service::port_factory::PortFactory::dynamic_config(&s.payload).number_of_subscribers() == 0
+            {
                 if start.elapsed() > TIMEOUT {
                     let _ = peer.kill();
                     let _ = peer.wait();
@@ -95,7 +151,18 @@ pub fn sweep_point(transport: Transport, bytes: usize, warmup: usize, count: usi
             }
             for i in 0..total {
                 let sample = publisher.loan_slice_uninit(buf.len()).map_err(iox("loan"))?;
-                let mut sample = sample.write_from_slice(&buf);
+                let mut sample = if i < warmup {
+                    sample.write_from_slice(buf)
+                } else {
+                    // Measured messages carry the payload the warm-up wrote into the pool and
+                    // write only their stamp, as the baseline sender re-sends its filled buffer:
+                    // both measure moving N bytes, not producing them (a producer that fills
+                    // 4 MB first evicts the caches the receiver's wake-up then misses; see
+                    // BENCHMARKS.md).
+                    // SAFETY: the sample lives in shared memory that the kernel zero-filled and
+                    // the warm-up wrote: every byte is initialised; the stamp is written below.
+                    unsafe { sample.assume_init() }
+                };
                 sample.payload_mut()[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
                 sample.send().map_err(iox("send"))?;
                 notifier.notify().map_err(iox("notify"))?;
@@ -127,7 +194,8 @@ pub fn sweep_point(transport: Transport, bytes: usize, warmup: usize, count: usi
                 buf[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
                 wbuf.clear();
                 wbuf.extend_from_slice(&[0; 4]);
-                bincode::encode_into_std_write(&buf, &mut wbuf, bincode::config::standard()).map_err(|e| err(e.to_string()))?;
+                bincode::encode_into_std_write(&*buf, &mut wbuf, bincode::config::standard())
+                    .map_err(|e| err(e.to_string()))?;
                 let len = (wbuf.len() - 4) as u32;
                 wbuf[..4].copy_from_slice(&len.to_le_bytes());
                 stream.write_all(&wbuf).map_err(|e| err(e.to_string()))?;
@@ -141,19 +209,21 @@ pub fn sweep_point(transport: Transport, bytes: usize, warmup: usize, count: usi
             let _ = std::fs::remove_file(&path);
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// `launch bench-peer`: the receiving process of the payload sweep.
 pub fn peer(transport: Transport, domain: &str, bytes: usize, count: usize) -> Result<(), LaunchError> {
+    pin_to(1);
     match transport {
         Transport::Iceoryx2 => {
             let node = ipc::node(domain, "bench-peer")?;
             let s = iox_services(&node)?;
-            let subscriber = s.payload.subscriber_builder().create().map_err(iox("payload subscriber"))?;
+            // Listener first: once the sender sees our subscriber, its notifications are heard.
             let listener = s.payload_event.listener_builder().create().map_err(iox("payload listener"))?;
             let acks = s.ack.publisher_builder().create().map_err(iox("ack publisher"))?;
             let notifier = s.ack_event.notifier_builder().create().map_err(iox("ack notifier"))?;
+            let subscriber = s.payload.subscriber_builder().create().map_err(iox("payload subscriber"))?;
             let waitset = ipc::waitset()?;
             ipc::attach_for_life(&waitset, &listener)?;
             let mut done = 0;

@@ -1,0 +1,82 @@
+//! `launch bench --quick`: the output is complete and consistent (keys present, p50 ≤ p99 ≤ max,
+//! counts right). Never a timing threshold: the figures themselves are for BENCHMARKS.md.
+
+use std::time::Duration;
+use tests::*;
+
+fn ordered(v: &serde_json::Value, what: &str) {
+    let keys = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"];
+    let vals: Vec<f64> =
+        keys.iter().map(|k| v[*k].as_f64().unwrap_or_else(|| panic!("{what}: no {k} in {v}"))).collect();
+    assert!(vals[0] > 0.0, "{what}: p50 {}", vals[0]);
+    assert!(vals.windows(2).all(|w| w[0] <= w[1]), "{what}: percentiles out of order {vals:?}");
+}
+
+#[test]
+fn quick_bench_writes_complete_consistent_figures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cmd = std::process::Command::new(bin("launch"));
+    cmd.arg("bench").arg("--quick").arg("--out").arg(tmp.path());
+    let run = Watched::spawn(cmd, "launch bench --quick");
+    let pid = run.pid();
+    let f = run.wait(Duration::from_secs(180));
+    assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
+    for d in ["iceoryx2", "baseline", "floor", "payload", "rt"] {
+        assert_domain_clean(&format!("bench{pid}-{d}"));
+        assert!(!shared::sockets::socket_dir(&format!("bench{pid}-{d}")).exists(), "socket folder of {d} left");
+    }
+    for line in ["cycle: lockstep", "iceoryx2 / floor", "payload, one hop", "realtime 20 Hz"] {
+        assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);
+    }
+
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("bench.json")).unwrap()).unwrap();
+    assert_eq!(j["robots"], 3);
+    for t in ["iceoryx2", "baseline", "floor"] {
+        let c = &j["cycle"][t];
+        ordered(c, &format!("cycle {t}"));
+        assert_eq!(c["cycles"], 3000, "{t}: 2 rounds of 1500 cycles");
+        assert_eq!(c["samples"], 3000);
+        assert!(c["cycles_per_s"].as_f64().unwrap() > 0.0);
+        for hop in ["plant_to_agent", "agent_to_plant"] {
+            let h = &j["hops"][t][hop];
+            ordered(h, &format!("{t} {hop}"));
+            assert_eq!(h["samples"], 9000, "{t} {hop}: one per robot per cycle");
+        }
+    }
+    for r in ["p50_vs_floor", "p99_vs_floor", "p50_vs_baseline", "p99_vs_baseline"] {
+        assert!(j["ratios"][r].as_f64().unwrap() > 0.0, "{r}");
+    }
+    let payload = j["payload"].as_array().unwrap();
+    let sizes: Vec<u64> = payload.iter().map(|p| p["bytes"].as_u64().unwrap()).collect();
+    assert_eq!(sizes, vec![64, 4096, 65536, 1 << 20, 4 << 20]);
+    for p in payload {
+        for t in ["iceoryx2", "baseline"] {
+            ordered(&p[t], &format!("payload {} {t}", p["bytes"]));
+            let expected = if p["bytes"].as_u64().unwrap() >= 1 << 20 { 50 } else { 200 };
+            assert_eq!(p[t]["samples"], expected);
+        }
+    }
+    let rt = &j["realtime"];
+    assert_eq!(rt["rate_hz"], 20.0);
+    assert_eq!(rt["ticks"], 61, "3 s at 20 Hz: ticks 0..=60");
+    let (p50, p99, max) = (
+        rt["jitter_p50_us"].as_f64().unwrap(),
+        rt["jitter_p99_us"].as_f64().unwrap(),
+        rt["jitter_max_us"].as_f64().unwrap(),
+    );
+    assert!(p50 <= p99 && p99 <= max, "jitter {p50} {p99} {max}");
+    assert!(rt["deadline_misses"].as_u64().is_some());
+    assert!(rt["cpu_percent"].as_f64().unwrap() > 0.0 && rt["peak_rss_kib"].as_u64().unwrap() > 0);
+    let names: Vec<&str> = rt["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    for n in ["launch", "plant", "agent 1", "agent 2", "agent 3"] {
+        assert!(names.contains(&n), "{n} missing from {names:?}");
+    }
+
+    let svg = std::fs::read_to_string(tmp.path().join("bench.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&svg).expect("bench.svg is well-formed");
+    let texts: Vec<&str> = doc.descendants().filter_map(|n| n.text()).collect();
+    for t in ["iceoryx2", "baseline", "floor"] {
+        assert!(texts.iter().any(|x| x.contains(t)), "bench.svg has no series {t}");
+    }
+}
