@@ -263,3 +263,17 @@ pub fn signal(pid: u32, signal: i32) {
     // SAFETY: the pid was found running one of our binaries with this test's unique domain.
     unsafe { libc::kill(pid as libc::pid_t, signal) };
 }
+
+static CPU: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// Held by a test that runs alone: one that counts late commands of a realtime run exactly (on a
+/// 2-core machine a busy neighbour test could make an agent miss its 25 ms deadline, failing the
+/// test for a reason that is not the system's), or one that keeps both cores busy.
+pub fn exclusive() -> std::sync::RwLockWriteGuard<'static, ()> {
+    CPU.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Held by every other test that starts processes: these may run together.
+pub fn shared_cpu() -> std::sync::RwLockReadGuard<'static, ()> {
+    CPU.read().unwrap_or_else(|e| e.into_inner())
+}

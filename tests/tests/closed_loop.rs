@@ -34,6 +34,7 @@ fn assert_every_tick_once(rec: &Recording, expected: u64) {
 
 #[test]
 fn default_run_settles_and_reaches_the_desired_velocity() {
+    let _cpu = shared_cpu();
     let domain = unique_domain("default");
     let tmp = tempfile::tempdir().unwrap();
     let f = run_lockstep(&domain, tmp.path(), &[]);
@@ -83,6 +84,7 @@ fn default_run_settles_and_reaches_the_desired_velocity() {
 
 #[test]
 fn realtime_and_lockstep_give_the_same_trajectory() {
+    let _cpu = exclusive();
     let (d1, d2) = (unique_domain("rt"), unique_domain("ls"));
     let (t1, t2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let rt = launch(
@@ -119,6 +121,7 @@ fn realtime_and_lockstep_give_the_same_trajectory() {
 
 #[test]
 fn report_rebuilds_identical_files() {
+    let _cpu = shared_cpu();
     let domain = unique_domain("report");
     let tmp = tempfile::tempdir().unwrap();
     run_lockstep(&domain, tmp.path(), &["--duration", "5"]);
@@ -137,6 +140,7 @@ fn report_rebuilds_identical_files() {
 
 #[test]
 fn a_truncated_recording_still_reports_its_prefix() {
+    let _cpu = shared_cpu();
     let domain = unique_domain("trunc");
     let tmp = tempfile::tempdir().unwrap();
     run_lockstep(&domain, tmp.path(), &["--duration", "2"]);
