@@ -458,20 +458,10 @@ fn drive(
         for k in 0..=last {
             let scheduled = if realtime { t0 + (k as f64 * dt_ns).round() as u64 } else { monotonic_ns() };
             if realtime {
-                loop {
-                    let now = monotonic_ns();
-                    if now >= scheduled {
-                        break;
-                    }
-                    let remaining = scheduled - now;
-                    if remaining > 2_000_000 {
-                        // Sleep on the waitset (it wakes for SIGINT/SIGTERM), then finish precisely.
-                        if ipc::wait(&waitset, Duration::from_nanos(remaining - 1_000_000))? == Wake::Terminate {
-                            return Ok(End::Interrupted);
-                        }
-                        frames_rx.drain(|_| ())?;
-                    } else {
-                        sleep_until_ns(scheduled);
+                // One absolute sleep per tick. A signal handler (SIGINT, SIGTERM) interrupts it.
+                while !sleep_until_ns(scheduled) {
+                    if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+                        return Ok(End::Interrupted);
                     }
                 }
             }

@@ -11,17 +11,13 @@ pub fn monotonic_ns() -> u64 {
 
 /// Sleeps until CLOCK_MONOTONIC reads `deadline_ns` (an absolute deadline, so a periodic loop
 /// that adds its period to the deadline does not drift). Returns at once if the deadline passed.
-pub fn sleep_until_ns(deadline_ns: u64) {
+/// Returns false when a signal handler interrupted the sleep before the deadline.
+pub fn sleep_until_ns(deadline_ns: u64) -> bool {
     let ts = libc::timespec {
         tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
         tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
     };
-    loop {
-        // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
-        let rc =
-            unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
-        if rc != libc::EINTR {
-            return;
-        }
-    }
+    // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
+    let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
+    rc != libc::EINTR
 }
