@@ -12,6 +12,7 @@ pub const RUN_BIN: &str = "run.bin";
 pub const POSES_CSV: &str = "poses.csv";
 pub const ERRORS_CSV: &str = "errors.csv";
 pub const SUMMARY_JSON: &str = "summary.json";
+pub const EDGES_CSV: &str = "edges.csv";
 
 /// Why a report could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +63,9 @@ pub struct Summary {
     pub restarts: Vec<u64>,
     /// Times each robot's agent exited (killed, crashed or ended).
     pub agent_exits: Vec<u64>,
+    /// With a `shape`: RMS distance, m, of the control points at the last tick to the shape after
+    /// the best rotation, translation and reflection. Null without a shape.
+    pub shape_error_m: Option<f64>,
 }
 
 /// Computes the summary of a recording.
@@ -126,6 +130,11 @@ pub fn summarize(rec: &Recording) -> Summary {
         stopped_ticks_per_robot: stopped,
         restarts,
         agent_exits: exits,
+        shape_error_m: s.shape_points().zip(frames.last()).map(|(shape, f)| {
+            let c = s.robot.lookahead_m();
+            let pts: Vec<_> = f.robots.iter().map(|r| shared::kinematics::control_point(&r.pose, c)).collect();
+            shared::rigidity::shape_error(&pts, &shape)
+        }),
     }
 }
 
@@ -164,6 +173,17 @@ pub fn errors_csv(frames: &[FrameRecord]) -> String {
     out
 }
 
+/// `edges.csv`: `i,j,distance,source`, the formation graph the run used; `source` is `shape`
+/// when the launcher derived the edges from the scenario's shape, `scenario` when it listed them.
+pub fn edges_csv(s: &shared::scenario::Scenario) -> String {
+    let source = if s.derived_edges { "shape" } else { "scenario" };
+    let mut out = String::from("i,j,distance,source\n");
+    for e in &s.edges {
+        let _ = writeln!(out, "{},{},{},{source}", e.between[0], e.between[1], e.distance);
+    }
+    out
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
 /// reader never sees half a file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
@@ -186,6 +206,7 @@ pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary,
     }
     write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
+    write_atomic(&dir.join(EDGES_CSV), edges_csv(&rec.header.scenario).as_bytes())?;
     let json = serde_json::to_string_pretty(&summary).expect("a summary serialises") + "\n";
     write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
     Ok(summary)
@@ -212,7 +233,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
     format!(
         "run {}: {} mode, {} of {} ticks{}\n\
          settled: {settled}\n\
-         max |e_ij|: {:.3} m at the start, {:.6} m at the end\n\
+         max |e_ij|: {:.3} m at the start, {:.6} m at the end{}\n\
          final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}\n\
          run folder: {}",
         s.scenario,
@@ -222,6 +243,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         if s.complete { "" } else { " (incomplete)" },
         s.initial_max_error_m,
         s.final_max_error_m,
+        s.shape_error_m.map_or(String::new(), |e| format!("; shape error {e:.4} m")),
         s.final_speed_mps,
         s.max_wheel_speed_mps,
         s.late_commands,

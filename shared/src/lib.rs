@@ -9,6 +9,7 @@ pub mod control;
 pub mod ipc;
 pub mod kinematics;
 pub mod messages;
+pub mod rigidity;
 pub mod scenario;
 pub mod sockets;
 

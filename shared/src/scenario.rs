@@ -58,8 +58,18 @@ pub struct Scenario {
     pub robot: RobotModel,
     /// The robots; ids 1, 2, 3, … in file order.
     pub robots: Vec<RobotStart>,
-    /// The formation graph with its desired distances.
+    /// The formation graph with its desired distances; derived from `shape` when that is given.
+    #[serde(default)]
     pub edges: Vec<EdgeDef>,
+    /// A target shape instead of `edges`: one [x m, y m] point per robot. The launcher derives a
+    /// triangulated, minimally rigid edge set (each robot after the first two joins the two
+    /// nearest earlier ones) and its distances.
+    #[serde(default)]
+    pub shape: Option<Vec<[f64; 2]>>,
+    /// True when `edges` were derived from `shape` (set by [`Scenario::resolve`]). (No
+    /// `skip_serializing_if` on these: the recording's bincode is not self-describing.)
+    #[serde(default)]
+    pub derived_edges: bool,
 }
 
 /// When the launcher restarts an agent that exited.
@@ -212,7 +222,7 @@ pub enum ScenarioError {
     TooFewRobots { count: usize },
     #[error("`robots` lists {count} robots; at most {max} are supported")]
     TooManyRobots { count: usize, max: usize },
-    #[error("`edges` is empty; a formation needs its graph")]
+    #[error("neither `edges` nor `shape` is given: a formation needs its graph")]
     NoEdges,
     #[error("`edges` lists {count} edges; at most {max} are supported")]
     TooManyEdges { count: usize, max: usize },
@@ -238,6 +248,18 @@ pub enum ScenarioError {
         "`robots[{a_index}].pose` and `robots[{b_index}].pose`: the initial control points of robots {a} and {b} coincide (at [{x}, {y}])"
     )]
     Coinciding { a: u32, b: u32, a_index: usize, b_index: usize, x: f64, y: f64 },
+    #[error("`edges`: {0}")]
+    Rigidity(#[from] crate::rigidity::RigidityError),
+    #[error("give either `edges` or `shape`, not both")]
+    ShapeAndEdges,
+    #[error("`shape` has {points} points, but `robots` lists {robots} robots")]
+    ShapeLength { points: usize, robots: usize },
+    #[error(
+        "`shape[{index}]` cannot be joined to two earlier points off one line with it: the shape is collinear there"
+    )]
+    ShapeCollinear { index: usize },
+    #[error("`shape[{a}]` and `shape[{b}]` coincide")]
+    ShapeCoinciding { a: usize, b: usize },
     #[error(
         "`velocity` = [{vx}, {vy}] has |v*| = {norm} m/s, not below `robot.max_wheel_speed` = {max} m/s: no robot can travel that fast and the formation would never settle (ERRATA §4)"
     )]
@@ -282,18 +304,57 @@ impl Scenario {
         Ok(s)
     }
 
-    /// Reads, parses and validates a scenario file.
+    /// Reads, parses, resolves and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ScenarioError::Read { path: path.display().to_string(), message: e.to_string() })?;
-        let s = Self::from_toml_str(&text, &path.display().to_string())?;
+        let mut s = Self::from_toml_str(&text, &path.display().to_string())?;
+        s.resolve()?;
         s.validate()?;
         Ok(s)
     }
 
+    /// Derives `edges` from `shape` when the scenario gives a shape (once; a resolved scenario,
+    /// such as a recording's, is left as it is).
+    pub fn resolve(&mut self) -> Result<(), ScenarioError> {
+        let Some(shape) = &self.shape else { return Ok(()) };
+        if self.derived_edges {
+            return Ok(());
+        }
+        if !self.edges.is_empty() {
+            return Err(ScenarioError::ShapeAndEdges);
+        }
+        if shape.len() != self.robots.len() {
+            return Err(ScenarioError::ShapeLength { points: shape.len(), robots: self.robots.len() });
+        }
+        for (k, p) in shape.iter().enumerate() {
+            finite(&format!("shape[{k}][0]"), p[0])?;
+            finite(&format!("shape[{k}][1]"), p[1])?;
+        }
+        let pts = self.shape_points().unwrap_or_default();
+        for a in 0..pts.len() {
+            for b in a + 1..pts.len() {
+                if (pts[a] - pts[b]).norm() < COINCIDENT_TOLERANCE_M {
+                    return Err(ScenarioError::ShapeCoinciding { a, b });
+                }
+            }
+        }
+        let edges = crate::rigidity::shape_edges(&pts).map_err(|index| ScenarioError::ShapeCollinear { index })?;
+        self.edges =
+            edges.iter().map(|e| EdgeDef { between: [e.i as u32 + 1, e.j as u32 + 1], distance: e.d }).collect();
+        self.derived_edges = true;
+        Ok(())
+    }
+
+    /// The target shape as points, if the scenario gives one.
+    pub fn shape_points(&self) -> Option<Vec<nalgebra::Vector2<f64>>> {
+        self.shape.as_ref().map(|s| s.iter().map(|p| nalgebra::Vector2::new(p[0], p[1])).collect())
+    }
+
     /// The paper's Section 4 scenario (ERRATA §5).
     pub fn default_scenario() -> Self {
-        let s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default").expect("the default scenario parses");
+        let mut s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default").expect("the default scenario parses");
+        s.resolve().expect("the default scenario resolves");
         s.validate().expect("the default scenario is valid");
         s
     }
@@ -414,6 +475,21 @@ impl Scenario {
         }
         if let Some(missing) = reached.iter().position(|r| !r) {
             return Err(ScenarioError::Disconnected { id: missing as u32 + 1 });
+        }
+        if n > 3 {
+            // Rigid (Laman's count, then the rigidity matrix's rank) and realizable (placing the
+            // robots one by one along a Henneberg order).
+            let edges: Vec<_> = self
+                .edges
+                .iter()
+                .map(|e| crate::rigidity::Edge {
+                    i: e.between[0] as usize - 1,
+                    j: e.between[1] as usize - 1,
+                    d: e.distance,
+                })
+                .collect();
+            crate::rigidity::check_rigid(n, &edges)?;
+            crate::rigidity::realize(n, &edges)?;
         }
         if n == 3 {
             let d = |a: u32, b: u32| {

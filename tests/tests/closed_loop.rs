@@ -192,3 +192,30 @@ fn bad_command_line_values_are_refused() {
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("domain `no/slashes`"), "{}", f.stderr);
 }
+
+#[test]
+fn six_and_ten_robot_shapes_settle() {
+    let _cpu = shared_cpu();
+    for (file, n, edges) in [("hexagon-6.toml", 6, 9), ("triangle-10.toml", 10, 17)] {
+        let domain = unique_domain("shape");
+        let tmp = tempfile::tempdir().unwrap();
+        let scenario = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(file);
+        let f = run_lockstep(&domain, tmp.path(), &["--scenario", scenario.to_str().unwrap(), "--no-plots"]);
+        assert_domain_clean(&domain);
+        assert!(f.stdout.contains("settled: yes"), "{file}: {}", f.stdout);
+        let rec = recording(tmp.path());
+        assert!(rec.frames.iter().all(|fr| fr.robots.len() == n && fr.edges.len() == edges));
+        let s = summary(tmp.path());
+        assert_eq!(s["settled"], true);
+        let err = s["shape_error_m"].as_f64().expect("a shape error");
+        assert!(err < 0.05, "{file}: shape error {err}");
+        assert_eq!(s["late_commands"], 0);
+        // The derived edge set: minimally rigid (2n − 3 edges), written down in the run folder.
+        let csv = std::fs::read_to_string(tmp.path().join("edges.csv")).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(lines.next(), Some("i,j,distance,source"));
+        let rows: Vec<_> = lines.collect();
+        assert_eq!(rows.len(), 2 * n - 3);
+        assert!(rows.iter().all(|r| r.ends_with(",shape")));
+    }
+}
