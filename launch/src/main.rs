@@ -78,6 +78,10 @@ enum Command {
         /// Scenario whose formation is cycled (default: the paper's).
         #[arg(long)]
         scenario: Option<PathBuf>,
+        /// Also measure the cycle for these formation sizes (robots on a circle), for example
+        /// `--robots 3,6,10,16`.
+        #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u16).range(2..=16))]
+        robots: Vec<u16>,
     },
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
@@ -121,8 +125,9 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
-        Some(Command::Bench { quick, out, realtime, scenario }) => {
-            let opts = launch::bench::BenchOptions { quick, out: out.clone(), realtime_s: realtime, scenario };
+        Some(Command::Bench { quick, out, realtime, scenario, robots }) => {
+            let robots = robots.into_iter().map(usize::from).collect();
+            let opts = launch::bench::BenchOptions { quick, out: out.clone(), realtime_s: realtime, scenario, robots };
             match launch::bench::run_bench(&opts) {
                 Ok(report) => {
                     print!("{}", launch::bench::table(&report));

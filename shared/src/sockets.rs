@@ -344,25 +344,40 @@ impl Endpoint {
             }
         }
         if let Some(d) = &self.dgram {
-            d.set_nonblocking(true)?;
+            // The socket stays blocking, so that a send to a full queue (more than
+            // net.unix.max_dgram_qlen datagrams waiting) waits; reads here must not.
             loop {
-                match d.recv(&mut self.rbuf) {
-                    Ok(n) if n >= 4 => {
-                        let tag = u32::from_le_bytes(self.rbuf[..4].try_into().unwrap());
-                        let body = &self.rbuf[4..n];
-                        let msg = match tag {
-                            1 => from_raw(body).map(Wire::Tick),
-                            2 => from_raw(body).map(Wire::Sensing),
-                            3 => from_raw(body).map(Wire::Command),
-                            4 => from_raw(body).map(|f| Wire::Frame(Box::new(f))),
-                            _ => None,
-                        };
-                        self.inbox.extend(msg);
+                // SAFETY: `rbuf` is a valid, writable buffer of its length.
+                let n = unsafe {
+                    libc::recv(
+                        d.as_raw_fd(),
+                        self.rbuf.as_mut_ptr() as *mut libc::c_void,
+                        self.rbuf.len(),
+                        libc::MSG_DONTWAIT,
+                    )
+                };
+                if n < 0 {
+                    let e = std::io::Error::last_os_error();
+                    match e.kind() {
+                        ErrorKind::WouldBlock => break,
+                        ErrorKind::Interrupted => continue,
+                        _ => return Err(e),
                     }
-                    Ok(_) => {}
-                    Err(e) if e.kind() == ErrorKind::WouldBlock => break,
-                    Err(e) => return Err(e),
                 }
+                let n = n as usize;
+                if n < 4 {
+                    continue;
+                }
+                let tag = u32::from_le_bytes(self.rbuf[..4].try_into().unwrap());
+                let body = &self.rbuf[4..n];
+                let msg = match tag {
+                    1 => from_raw(body).map(Wire::Tick),
+                    2 => from_raw(body).map(Wire::Sensing),
+                    3 => from_raw(body).map(Wire::Command),
+                    4 => from_raw(body).map(|f| Wire::Frame(Box::new(f))),
+                    _ => None,
+                };
+                self.inbox.extend(msg);
             }
         }
         let inbox = &mut self.inbox;

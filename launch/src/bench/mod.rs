@@ -33,6 +33,9 @@ pub struct BenchOptions {
     pub realtime_s: Option<f64>,
     /// The formation to cycle; the default scenario when `None`.
     pub scenario: Option<PathBuf>,
+    /// Formation sizes to measure the cycle for besides the scenario's (robots on a circle with a
+    /// derived minimally rigid graph).
+    pub robots: Vec<usize>,
 }
 
 /// The cycle's figures on one transport.
@@ -49,6 +52,15 @@ pub struct CycleStats {
 pub struct HopStats {
     pub plant_to_agent: Percentiles,
     pub agent_to_plant: Percentiles,
+}
+
+/// The cycle with `robots` robots.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScalePoint {
+    pub robots: usize,
+    pub cycle: BTreeMap<String, CycleStats>,
+    /// iceoryx2 p50 / floor p50 at this size.
+    pub p50_vs_floor: f64,
 }
 
 /// One size of the payload sweep.
@@ -93,6 +105,8 @@ pub struct BenchReport {
     /// iceoryx2 against the floor and the baseline, from the same run.
     pub ratios: BTreeMap<String, f64>,
     pub hops: BTreeMap<String, HopStats>,
+    /// The cycle for other formation sizes (`--robots`).
+    pub scaling: Vec<ScalePoint>,
     pub payload: Vec<PayloadPoint>,
     pub realtime: RealtimeStats,
 }
@@ -127,61 +141,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
     let (warmup, rounds, block) = if opts.quick { (300, 2, 1500) } else { (1000, 5, 2500) };
 
     // (1)–(3): the three systems side by side, alternated block by block.
-    eprintln!("bench: cycle, {} rounds of {block} cycles per transport", rounds);
-    let mut systems = Vec::new();
-    for t in TRANSPORTS {
-        systems.push(cycle::System::start(&scenario, t, format!("{tag}-{}", t.as_str()), &bins)?);
-    }
-    let result = (|| {
-        let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); 3];
-        let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); 3];
-        let mut busy = [Duration::ZERO; 3];
-        for s in systems.iter_mut() {
-            for _ in 0..warmup {
-                s.cycle()?;
-            }
-        }
-        for round in 0..rounds {
-            for j in 0..3 {
-                let i = (round + j) % 3;
-                let start = Instant::now();
-                for _ in 0..block {
-                    let c = systems[i].cycle()?;
-                    cycles[i].push(c.cycle_ns);
-                    for h in &c.hops[..c.robots] {
-                        hops[i].0.push(h.0);
-                        hops[i].1.push(h.1);
-                    }
-                }
-                busy[i] += start.elapsed();
-            }
-        }
-        Ok::<_, LaunchError>((cycles, hops, busy))
-    })();
-    for s in systems {
-        s.stop();
-    }
-    let (mut cycles, mut hops, busy) = result?;
-    let mut cycle_stats = BTreeMap::new();
-    let mut hop_stats = BTreeMap::new();
-    for (i, t) in TRANSPORTS.iter().enumerate() {
-        let n = cycles[i].len();
-        cycle_stats.insert(
-            t.as_str().to_string(),
-            CycleStats {
-                latency: Percentiles::of(&mut cycles[i]),
-                cycles: n,
-                cycles_per_s: n as f64 / busy[i].as_secs_f64(),
-            },
-        );
-        hop_stats.insert(
-            t.as_str().to_string(),
-            HopStats {
-                plant_to_agent: Percentiles::of(&mut hops[i].0),
-                agent_to_plant: Percentiles::of(&mut hops[i].1),
-            },
-        );
-    }
+    eprintln!("bench: cycle, {rounds} rounds of {block} cycles per transport");
+    let (cycle_stats, hop_stats, cycles) = measure_cycles(&scenario, &format!("{tag}-"), warmup, rounds, block, &bins)?;
     let mut ratios = BTreeMap::new();
     let (iox, base, floor) =
         (&cycle_stats["iceoryx2"].latency, &cycle_stats["baseline"].latency, &cycle_stats["floor"].latency);
@@ -193,6 +154,17 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
         "cycles_per_s_vs_floor".into(),
         cycle_stats["iceoryx2"].cycles_per_s / cycle_stats["floor"].cycles_per_s,
     );
+
+    // Scale: the same cycle for more robots, against the floor at each size.
+    let mut scaling = Vec::new();
+    for &n in opts.robots.iter().filter(|&&n| n != scenario.robots.len()) {
+        let (w, r, b) = if opts.quick { (100, 1, 500) } else { (300, 2, 1500) };
+        eprintln!("bench: cycle with {n} robots, {r} rounds of {b} cycles per transport");
+        let sc = generated_scenario(n)?;
+        let (stats, _, _) = measure_cycles(&sc, &format!("{tag}-n{n}-"), w, r, b, &bins)?;
+        let p50_vs_floor = stats["iceoryx2"].latency.p50_us / stats["floor"].latency.p50_us;
+        scaling.push(ScalePoint { robots: n, p50_vs_floor, cycle: stats });
+    }
 
     // (4): the payload sweep.
     let (p_warm, p_count) = if opts.quick { (20, 200) } else { (100, 2000) };
@@ -228,6 +200,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
         cycle: cycle_stats,
         ratios,
         hops: hop_stats,
+        scaling,
         payload,
         realtime,
     };
@@ -236,6 +209,105 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
     let sorted: Vec<(&str, &[u64])> = TRANSPORTS.iter().zip(&cycles).map(|(t, c)| (t.as_str(), c.as_slice())).collect();
     figure::write(&opts.out.join("bench.svg"), &report, &sorted)?;
     Ok(report)
+}
+
+type Measured = (BTreeMap<String, CycleStats>, BTreeMap<String, HopStats>, Vec<Vec<u64>>);
+
+/// Starts one system per transport for `scenario` and runs `rounds` rounds of `block` cycles on
+/// each in turn (the starting transport rotating), after `warmup` cycles each. The cycle
+/// latencies come back sorted.
+fn measure_cycles(
+    scenario: &Scenario,
+    prefix: &str,
+    warmup: usize,
+    rounds: usize,
+    block: usize,
+    bins: &Path,
+) -> Result<Measured, LaunchError> {
+    let mut systems = Vec::new();
+    for t in TRANSPORTS {
+        match cycle::System::start(scenario, t, format!("{prefix}{}", t.as_str()), bins) {
+            Ok(s) => systems.push(s),
+            Err(e) => {
+                systems.into_iter().for_each(cycle::System::stop);
+                return Err(e);
+            }
+        }
+    }
+    let result = (|| {
+        let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); 3];
+        let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); 3];
+        let mut busy = [Duration::ZERO; 3];
+        for s in systems.iter_mut() {
+            for _ in 0..warmup {
+                s.cycle()?;
+            }
+        }
+        for round in 0..rounds {
+            for j in 0..3 {
+                let i = (round + j) % 3;
+                let start = Instant::now();
+                for _ in 0..block {
+                    let c = systems[i].cycle()?;
+                    cycles[i].push(c.cycle_ns);
+                    for h in &c.hops[..c.robots] {
+                        hops[i].0.push(h.0);
+                        hops[i].1.push(h.1);
+                    }
+                }
+                busy[i] += start.elapsed();
+            }
+        }
+        Ok::<_, LaunchError>((cycles, hops, busy))
+    })();
+    systems.into_iter().for_each(cycle::System::stop);
+    let (mut cycles, mut hops, busy) = result?;
+    let mut cycle_stats = BTreeMap::new();
+    let mut hop_stats = BTreeMap::new();
+    for (i, t) in TRANSPORTS.iter().enumerate() {
+        let n = cycles[i].len();
+        cycle_stats.insert(
+            t.as_str().to_string(),
+            CycleStats {
+                latency: Percentiles::of(&mut cycles[i]),
+                cycles: n,
+                cycles_per_s: n as f64 / busy[i].as_secs_f64(),
+            },
+        );
+        hop_stats.insert(
+            t.as_str().to_string(),
+            HopStats {
+                plant_to_agent: Percentiles::of(&mut hops[i].0),
+                agent_to_plant: Percentiles::of(&mut hops[i].1),
+            },
+        );
+    }
+    Ok((cycle_stats, hop_stats, cycles))
+}
+
+/// `n` robots on a circle (about 1.2 m apart), their shape-derived minimally rigid graph, starting
+/// on the circle enlarged by a fifth: what `--robots n` cycles.
+pub fn generated_scenario(n: usize) -> Result<Scenario, LaunchError> {
+    use std::fmt::Write;
+    let radius = (1.2 * n as f64 / std::f64::consts::TAU).max(1.0);
+    let mut toml = format!("name = \"circle-{n}\"\nshape = [");
+    let pts: Vec<(f64, f64)> = (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            (radius * a.cos(), radius * a.sin())
+        })
+        .collect();
+    for (x, y) in &pts {
+        let _ = write!(toml, "[{x}, {y}],");
+    }
+    toml.push_str("]\n");
+    for (x, y) in &pts {
+        let _ = write!(toml, "[[robots]]\npose = [{}, {}, 0.0]\n", 1.2 * x, 1.2 * y);
+    }
+    let mut s = Scenario::from_toml_str(&toml, &format!("circle-{n}"))?;
+    s.resolve()?;
+    s.validate()?;
+    Ok(s)
 }
 
 fn realtime_run(
@@ -351,6 +423,32 @@ pub fn table(r: &BenchReport) -> String {
             "  {:<10}{:>13.1}{:>13.1}{:>13.1}{:>13.1}{:>9.1}×",
             p.bytes, p.iceoryx2.p50_us, p.iceoryx2.p99_us, p.baseline.p50_us, p.baseline.p99_us, p.speedup_p50
         );
+    }
+    if !r.scaling.is_empty() {
+        let _ = writeln!(s, "cycle by formation size (p50 / p99 µs, cycles/s)");
+        let _ =
+            writeln!(s, "  {:<8}{:>24}{:>24}{:>24}{:>14}", "robots", "iceoryx2", "baseline", "floor", "iox/floor p50");
+        let cell = |c: &CycleStats| format!("{:.1} / {:.1}, {:.0}", c.latency.p50_us, c.latency.p99_us, c.cycles_per_s);
+        let _ = writeln!(
+            s,
+            "  {:<8}{:>24}{:>24}{:>24}{:>13.2}×",
+            r.robots,
+            cell(&r.cycle["iceoryx2"]),
+            cell(&r.cycle["baseline"]),
+            cell(&r.cycle["floor"]),
+            r.ratios["p50_vs_floor"]
+        );
+        for p in &r.scaling {
+            let _ = writeln!(
+                s,
+                "  {:<8}{:>24}{:>24}{:>24}{:>13.2}×",
+                p.robots,
+                cell(&p.cycle["iceoryx2"]),
+                cell(&p.cycle["baseline"]),
+                cell(&p.cycle["floor"]),
+                p.p50_vs_floor
+            );
+        }
     }
     let rt = &r.realtime;
     let _ = writeln!(
