@@ -5,10 +5,11 @@
 
 pub mod bench;
 pub mod children;
+pub mod montecarlo;
 pub mod plots;
 pub mod record;
 pub mod report;
 pub mod run;
 
 pub use record::Mode;
-pub use run::{Kill, LaunchError, RunOptions, RunOutcome, run};
+pub use run::{Kill, LaunchError, RunOptions, RunOutcome, run, run_scenario};

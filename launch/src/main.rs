@@ -83,6 +83,35 @@ enum Command {
         #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u16).range(2..=16))]
         robots: Vec<u16>,
     },
+    /// Many lockstep runs from random initial poses: the share that settles, the settling times,
+    /// and (three robots) whether the triangle flipped (Lemma 2). Writes montecarlo.json and
+    /// settling.svg.
+    Montecarlo {
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Base scenario (formation, gains); the paper's if not given.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        #[arg(long, default_value = "montecarlo")]
+        out: PathBuf,
+        /// Runs at once (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Initial axle mid-points uniform in [-B, B]² m.
+        #[arg(long = "box", default_value_t = 4.0)]
+        box_half: f64,
+        /// Override the control rate, Hz.
+        #[arg(long)]
+        rate: Option<f64>,
+        /// Override the wheel limit v_m, m/s (a large value: no saturation).
+        #[arg(long)]
+        max_wheel_speed: Option<f64>,
+        /// Override the simulated seconds of each run.
+        #[arg(long)]
+        duration: Option<f64>,
+    },
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
     BenchPeer {
@@ -137,6 +166,53 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("launch bench: {e}");
                     ExitCode::FAILURE
+                }
+            }
+        }
+        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration }) => {
+            let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
+            let opts = launch::montecarlo::MonteCarloOptions {
+                runs,
+                seed,
+                scenario,
+                out: out.clone(),
+                jobs,
+                box_half_m: box_half,
+                rate_hz: rate,
+                max_wheel_speed,
+                duration_s: duration,
+                progress: true,
+            };
+            match launch::montecarlo::run_montecarlo(&opts) {
+                Ok(r) => {
+                    let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2}"));
+                    println!(
+                        "{} runs ({} Hz, v_m = {} m/s, {} s each, starts in ±{} m, {:.0} s): {} settled, {} flips; settling time p50 {} s, p90 {} s, max {} s",
+                        r.runs,
+                        r.rate_hz,
+                        r.max_wheel_speed_mps,
+                        r.duration_s,
+                        r.box_half_m,
+                        r.wall_s,
+                        r.settled,
+                        r.flips,
+                        f(r.settling_time_s.p50),
+                        f(r.settling_time_s.p90),
+                        f(r.settling_time_s.max)
+                    );
+                    println!(
+                        "wrote {} and {}",
+                        out.join("montecarlo.json").display(),
+                        out.join("settling.svg").display()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("launch montecarlo: {e}");
+                    match e {
+                        LaunchError::Scenario(_) => ExitCode::from(2),
+                        _ => ExitCode::FAILURE,
+                    }
                 }
             }
         }

@@ -183,6 +183,12 @@ fn default_out(s: &Scenario) -> PathBuf {
 /// Runs a scenario to its end (or to SIGINT/SIGTERM) and writes the run folder.
 pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
     let scenario = prepare_scenario(opts)?;
+    run_scenario(scenario, opts)
+}
+
+/// [`run`] with a scenario already loaded and validated (`opts.scenario` and the overrides are not
+/// looked at); the Monte-Carlo study draws its scenarios this way.
+pub fn run_scenario(scenario: Scenario, opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
     ipc::check_domain(&opts.domain)?;
     let bins = children::bin_dir();
     for name in ["plant", "agent"] {

@@ -16,12 +16,12 @@ fn ordered(v: &serde_json::Value, what: &str) {
 fn quick_bench_writes_complete_consistent_figures() {
     let tmp = tempfile::tempdir().unwrap();
     let mut cmd = std::process::Command::new(bin("launch"));
-    cmd.arg("bench").arg("--quick").arg("--out").arg(tmp.path());
+    cmd.arg("bench").arg("--quick").arg("--robots").arg("3,6").arg("--out").arg(tmp.path());
     let run = Watched::spawn(cmd, "launch bench --quick");
     let pid = run.pid();
     let f = run.wait(Duration::from_secs(180));
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
-    for d in ["iceoryx2", "baseline", "floor", "payload", "rt"] {
+    for d in ["iceoryx2", "baseline", "floor", "n6-iceoryx2", "n6-baseline", "n6-floor", "payload", "rt"] {
         assert_domain_clean(&format!("bench{pid}-{d}"));
         assert!(!shared::sockets::socket_dir(&format!("bench{pid}-{d}")).exists(), "socket folder of {d} left");
     }
@@ -46,6 +46,13 @@ fn quick_bench_writes_complete_consistent_figures() {
     }
     for r in ["p50_vs_floor", "p99_vs_floor", "p50_vs_baseline", "p99_vs_baseline"] {
         assert!(j["ratios"][r].as_f64().unwrap() > 0.0, "{r}");
+    }
+    let scaling = j["scaling"].as_array().unwrap();
+    assert_eq!(scaling.len(), 1, "--robots 3,6: the 3 is the main section");
+    assert_eq!(scaling[0]["robots"], 6);
+    for t in ["iceoryx2", "baseline", "floor"] {
+        ordered(&scaling[0]["cycle"][t], &format!("6 robots {t}"));
+        assert_eq!(scaling[0]["cycle"][t]["cycles"], 500);
     }
     let payload = j["payload"].as_array().unwrap();
     let sizes: Vec<u64> = payload.iter().map(|p| p["bytes"].as_u64().unwrap()).collect();

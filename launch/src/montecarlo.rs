@@ -1,0 +1,350 @@
+//! `launch montecarlo`: many real closed-loop runs from random initial poses, to check the paper's
+//! Proposition 1 (every non-collinear start settles) and Lemma 2 (the triangle does not flip: the
+//! sign of det[p̃_12, p̃_23] at the end is the one at the start) on the robots the paper actually
+//! runs (unicycles through the look-ahead transform, sampled, with saturated wheels), which its
+//! proofs (single integrators, continuous time) do not cover.
+
+use crate::record::read_recording;
+use crate::report::write_atomic;
+use crate::run::{LaunchError, RunOptions, run_scenario};
+use crate::{Mode, bench::stats::quantile};
+use nalgebra::Vector2;
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use shared::kinematics::control_point;
+use shared::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Draws whose control points have |det[p̃_12, p̃_23]| below this (m²) are drawn again: nearly
+/// collinear starts, outside Assumption 1.
+pub const COLLINEAR_THRESHOLD_M2: f64 = 0.25;
+/// Draws with two control points closer than this (m) are drawn again (robots overlap).
+pub const MIN_SEPARATION_M: f64 = 0.5;
+
+/// What to study.
+#[derive(Debug, Clone)]
+pub struct MonteCarloOptions {
+    pub runs: usize,
+    pub seed: u64,
+    /// The base scenario (formation, gains, rates); the paper's when `None`.
+    pub scenario: Option<PathBuf>,
+    pub out: PathBuf,
+    /// Runs at once.
+    pub jobs: usize,
+    /// Half-width of the square the initial axle mid-points are drawn from, m.
+    pub box_half_m: f64,
+    /// Overrides: control rate, wheel limit, simulated seconds.
+    pub rate_hz: Option<f64>,
+    pub max_wheel_speed: Option<f64>,
+    pub duration_s: Option<f64>,
+    /// Print a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// One run's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunResult {
+    pub index: usize,
+    pub poses: Vec<[f64; 3]>,
+    pub settled: bool,
+    pub settling_time_s: Option<f64>,
+    pub final_max_error_m: f64,
+    pub det_start_m2: f64,
+    pub det_end_m2: f64,
+    pub flipped: bool,
+}
+
+/// `montecarlo.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonteCarloReport {
+    pub runs: usize,
+    pub settled: usize,
+    pub flips: usize,
+    pub settling_time_s: SettleStats,
+    pub seed: u64,
+    pub rate_hz: f64,
+    pub max_wheel_speed_mps: f64,
+    pub duration_s: f64,
+    pub box_half_m: f64,
+    pub collinear_threshold_m2: f64,
+    pub min_separation_m: f64,
+    /// Draws rejected as nearly collinear or overlapping.
+    pub redraws: usize,
+    pub wall_s: f64,
+    pub results: Vec<RunResult>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SettleStats {
+    pub p50: Option<f64>,
+    pub p90: Option<f64>,
+    pub max: Option<f64>,
+}
+
+/// det[p̃_12, p̃_23] of three control points, m² (its sign is the triangle's orientation).
+pub fn orientation(p: &[Vector2<f64>]) -> f64 {
+    let (a, b) = (p[0] - p[1], p[1] - p[2]);
+    a.x * b.y - a.y * b.x
+}
+
+/// Lemma 2's question: did the orientation change sign between the start and the end?
+pub fn flipped(det_start: f64, det_end: f64) -> bool {
+    det_start.signum() != det_end.signum()
+}
+
+/// Draws the initial poses of run `index`: uniform in the box, headings uniform, redrawn while
+/// nearly collinear or overlapping. Returns the poses and how many draws were rejected.
+pub fn draw_poses(seed: u64, index: usize, n: usize, half: f64, lookahead: f64) -> (Vec<[f64; 3]>, usize) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let mut rejected = 0;
+    loop {
+        let poses: Vec<[f64; 3]> = (0..n)
+            .map(|_| {
+                [
+                    rng.random_range(-half..half),
+                    rng.random_range(-half..half),
+                    rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+                ]
+            })
+            .collect();
+        let pts: Vec<_> =
+            poses.iter().map(|p| control_point(&shared::messages::Pose::new(p[0], p[1], p[2]), lookahead)).collect();
+        let overlapping = (0..n).any(|a| (a + 1..n).any(|b| (pts[a] - pts[b]).norm() < MIN_SEPARATION_M));
+        let collinear = n == 3 && orientation(&pts).abs() < COLLINEAR_THRESHOLD_M2;
+        if !overlapping && !collinear {
+            return (poses, rejected);
+        }
+        rejected += 1;
+    }
+}
+
+fn control_points(poses: &[shared::messages::Pose], c: f64) -> Vec<Vector2<f64>> {
+    poses.iter().map(|p| control_point(p, c)).collect()
+}
+
+/// Runs the study; writes `montecarlo.json` and `settling.svg` into `opts.out`.
+pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, LaunchError> {
+    let mut base = match &opts.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default_scenario(),
+    };
+    if let Some(r) = opts.rate_hz {
+        base.rate_hz = r;
+    }
+    if let Some(v) = opts.max_wheel_speed {
+        base.robot.max_wheel_speed = v;
+    }
+    if let Some(d) = opts.duration_s {
+        base.duration_s = d;
+    }
+    base.shape = None; // the formation is the edge set; initial poses are drawn
+    base.validate()?;
+    std::fs::create_dir_all(&opts.out)
+        .map_err(|source| LaunchError::OutDir { path: opts.out.display().to_string(), source })?;
+    let work = tempfile_dir(&opts.out)?;
+    let started = std::time::Instant::now();
+    let next = Arc::new(AtomicUsize::new(0));
+    let done = Arc::new(AtomicUsize::new(0));
+    let results = Arc::new(Mutex::new(Vec::new()));
+    let redraws = Arc::new(AtomicUsize::new(0));
+    let failure: Arc<Mutex<Option<LaunchError>>> = Arc::new(Mutex::new(None));
+    let n = base.robots.len();
+    let c = base.robot.lookahead_m();
+    std::thread::scope(|scope| {
+        for job in 0..opts.jobs.max(1) {
+            let (next, done, results, redraws, failure, base, work) =
+                (next.clone(), done.clone(), results.clone(), redraws.clone(), failure.clone(), &base, &work);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= opts.runs || failure.lock().unwrap().is_some() {
+                        return;
+                    }
+                    let (poses, rejected) = draw_poses(opts.seed, i, n, opts.box_half_m, c);
+                    redraws.fetch_add(rejected, Ordering::Relaxed);
+                    let mut s = base.clone();
+                    s.name = Some(format!("montecarlo-{i}"));
+                    for (r, p) in s.robots.iter_mut().zip(&poses) {
+                        r.pose = *p;
+                    }
+                    let dir = work.join(format!("run-{i}"));
+                    let run_opts = RunOptions {
+                        mode: Mode::Lockstep,
+                        out: Some(dir.clone()),
+                        domain: format!("mc{}-{job}", std::process::id()),
+                        status: false,
+                        plots: false,
+                        ..RunOptions::default()
+                    };
+                    let outcome =
+                        s.validate().map_err(LaunchError::from).and_then(|()| run_scenario(s, &run_opts)).and_then(
+                            |o| {
+                                let rec = read_recording(&dir.join(crate::report::RUN_BIN))?;
+                                Ok((o, rec))
+                            },
+                        );
+                    let _ = std::fs::remove_dir_all(&dir);
+                    match outcome {
+                        Ok((o, rec)) => {
+                            let first: Vec<_> = rec
+                                .frames
+                                .first()
+                                .map(|f| f.robots.iter().map(|r| r.pose).collect())
+                                .unwrap_or_default();
+                            let last: Vec<_> = rec
+                                .frames
+                                .last()
+                                .map(|f| f.robots.iter().map(|r| r.pose).collect())
+                                .unwrap_or_default();
+                            let (ds, de) = if n == 3 {
+                                (orientation(&control_points(&first, c)), orientation(&control_points(&last, c)))
+                            } else {
+                                (f64::NAN, f64::NAN)
+                            };
+                            results.lock().unwrap().push(RunResult {
+                                index: i,
+                                poses,
+                                settled: o.summary.settled,
+                                settling_time_s: o.summary.settling_time_s,
+                                final_max_error_m: o.summary.final_max_error_m,
+                                det_start_m2: ds,
+                                det_end_m2: de,
+                                flipped: n == 3 && flipped(ds, de),
+                            });
+                        }
+                        Err(e) => {
+                            *failure.lock().unwrap() = Some(e);
+                            return;
+                        }
+                    }
+                    let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    if opts.progress {
+                        let width = 40;
+                        let filled = d * width / opts.runs.max(1);
+                        eprint!("\r[{}{}] {d}/{} runs", "#".repeat(filled), " ".repeat(width - filled), opts.runs);
+                    }
+                }
+            });
+        }
+    });
+    if opts.progress {
+        eprintln!();
+    }
+    let _ = std::fs::remove_dir_all(&work);
+    if let Some(e) = failure.lock().unwrap().take() {
+        return Err(e);
+    }
+    let mut results = std::mem::take(&mut *results.lock().unwrap());
+    results.sort_by_key(|r| r.index);
+    let mut times: Vec<u64> =
+        results.iter().filter_map(|r| r.settling_time_s).map(|t| (t * 1e6).round() as u64).collect();
+    times.sort_unstable();
+    let q = |x: f64| (!times.is_empty()).then(|| quantile(&times, x) as f64 / 1e6);
+    let report = MonteCarloReport {
+        runs: results.len(),
+        settled: results.iter().filter(|r| r.settled).count(),
+        flips: results.iter().filter(|r| r.flipped).count(),
+        settling_time_s: SettleStats { p50: q(0.5), p90: q(0.9), max: times.last().map(|t| *t as f64 / 1e6) },
+        seed: opts.seed,
+        rate_hz: base.rate_hz,
+        max_wheel_speed_mps: base.robot.max_wheel_speed,
+        duration_s: base.duration_s,
+        box_half_m: opts.box_half_m,
+        collinear_threshold_m2: COLLINEAR_THRESHOLD_M2,
+        min_separation_m: MIN_SEPARATION_M,
+        redraws: redraws.load(Ordering::Relaxed),
+        wall_s: started.elapsed().as_secs_f64(),
+        results,
+    };
+    let json = serde_json::to_string_pretty(&report).expect("json") + "\n";
+    write_atomic(&opts.out.join("montecarlo.json"), json.as_bytes())?;
+    histogram(&opts.out.join("settling.svg"), &report, &times)?;
+    Ok(report)
+}
+
+fn tempfile_dir(out: &Path) -> Result<PathBuf, LaunchError> {
+    let dir = out.join(format!(".runs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
+    Ok(dir)
+}
+
+/// The settling-time histogram, `settling.svg`.
+fn histogram(path: &Path, r: &MonteCarloReport, times_us: &[u64]) -> Result<(), LaunchError> {
+    use plotters::prelude::*;
+    let bins = 30usize;
+    let max = times_us.last().map_or(1.0, |t| *t as f64 / 1e6).max(0.1);
+    let width = max / bins as f64;
+    let mut counts = vec![0usize; bins];
+    for t in times_us {
+        counts[(((*t as f64 / 1e6) / width) as usize).min(bins - 1)] += 1;
+    }
+    let mut svg = String::new();
+    {
+        let e = |err: &dyn std::fmt::Debug| LaunchError::Bench { what: format!("histogram: {err:?}") };
+        let root = SVGBackend::with_string(&mut svg, (900, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "settling times: {} of {} runs settled, {} flips ({} Hz, v_m = {} m/s)",
+                    r.settled, r.runs, r.flips, r.rate_hz, r.max_wheel_speed_mps
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..max * 1.02, 0.0..top)
+            .map_err(|x| e(&x))?;
+        chart.configure_mesh().x_desc("settling time [s]").y_desc("runs").draw().map_err(|x| e(&x))?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(k, c)| {
+                Rectangle::new(
+                    [(k as f64 * width, 0.0), ((k + 1) as f64 * width, *c as f64)],
+                    RGBColor(31, 119, 180).mix(0.7).filled(),
+                )
+            }))
+            .map_err(|x| e(&x))?;
+    }
+    write_atomic(path, svg.as_bytes())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flip_check_on_a_constructed_flip_and_non_flip() {
+        let start = [Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0), Vector2::new(0.0, 1.0)];
+        // The same triangle moved and turned keeps its orientation.
+        let (s, c) = 2.0f64.sin_cos();
+        let turned: Vec<_> =
+            start.iter().map(|p| Vector2::new(c * p.x - s * p.y + 3.0, s * p.x + c * p.y - 1.0)).collect();
+        // Robot 3 reflected across the edge 1–2: the orientation changes sign.
+        let mirrored = [start[0], start[1], Vector2::new(0.0, -1.0)];
+        let d0 = orientation(&start);
+        assert!((orientation(&turned) - d0).abs() < 1e-12);
+        assert!(!flipped(d0, orientation(&turned)));
+        assert!(flipped(d0, orientation(&mirrored)));
+        assert_eq!(orientation(&mirrored), -d0);
+    }
+
+    #[test]
+    fn draws_are_reproducible_and_respect_the_thresholds() {
+        let (a, _) = draw_poses(7, 3, 3, 4.0, 0.1655);
+        let (b, _) = draw_poses(7, 3, 3, 4.0, 0.1655);
+        assert_eq!(a, b);
+        assert_ne!(a, draw_poses(7, 4, 3, 4.0, 0.1655).0);
+        for i in 0..200 {
+            let (p, _) = draw_poses(1, i, 3, 4.0, 0.1655);
+            let pts: Vec<_> =
+                p.iter().map(|q| control_point(&shared::messages::Pose::new(q[0], q[1], q[2]), 0.1655)).collect();
+            assert!(orientation(&pts).abs() >= COLLINEAR_THRESHOLD_M2);
+            assert!(p.iter().all(|q| q[0].abs() <= 4.0 && q[1].abs() <= 4.0));
+        }
+    }
+}
