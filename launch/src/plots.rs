@@ -123,14 +123,20 @@ fn title(rec: &Recording, what: &str) -> String {
     format!("{}: {what} ({} mode)", rec.header.scenario.name(), rec.header.mode.as_str())
 }
 
-fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
-    root.fill(&WHITE).map_err(e)?;
-    let frames = &rec.frames;
-    let dt = rec.header.scenario.dt_s();
-    let t_end = frames.last().map_or(1.0, |f| f.time_s + dt);
-    let y = range(frames.iter().flat_map(|f| f.edges.iter().map(|e| e.error_m)).chain([0.0]));
+type TimeChart<'a, DB> =
+    ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// A chart over the run's time with its title, axes and the shaded fault spans.
+fn time_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    rec: &Recording,
+    what: &str,
+    y_desc: &str,
+    t_end: f64,
+    y: (f64, f64),
+) -> Result<TimeChart<'a, DB>, String> {
     let mut chart = ChartBuilder::on(root)
-        .caption(title(rec, "formation separation errors e_ij(t)"), ("sans-serif", 22))
+        .caption(title(rec, what), ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -140,10 +146,20 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("time t [s]")
-        .y_desc("separation error [m]")
+        .y_desc(y_desc)
         .draw()
         .map_err(e)?;
-    draw_shades(&mut chart, frames, dt, y)?;
+    draw_shades(&mut chart, &rec.frames, rec.header.scenario.dt_s(), y)?;
+    Ok(chart)
+}
+
+fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
+    root.fill(&WHITE).map_err(e)?;
+    let frames = &rec.frames;
+    let dt = rec.header.scenario.dt_s();
+    let t_end = frames.last().map_or(1.0, |f| f.time_s + dt);
+    let y = range(frames.iter().flat_map(|f| f.edges.iter().map(|e| e.error_m)).chain([0.0]));
+    let mut chart = time_chart(root, rec, "formation separation errors e_ij(t)", "separation error [m]", t_end, y)?;
     let edges = frames.first().map_or(0, |f| f.edges.len());
     for k in 0..edges {
         let colour = edge_colour(k);
@@ -176,21 +192,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
             .flat_map(|f| f.robots.iter().flat_map(|r| [r.applied.left_mps, r.applied.right_mps]))
             .chain([vm, -vm]),
     );
-    let mut chart = ChartBuilder::on(root)
-        .caption(title(rec, "wheel speeds v_L, v_R"), ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t_end, y.0..y.1)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .light_line_style(RGBColor(238, 238, 238))
-        .x_desc("time t [s]")
-        .y_desc("wheel speed [m/s]")
-        .draw()
-        .map_err(e)?;
-    draw_shades(&mut chart, frames, dt, y)?;
+    let mut chart = time_chart(root, rec, "wheel speeds v_L, v_R", "wheel speed [m/s]", t_end, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
         let s = chart
             .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
