@@ -111,6 +111,10 @@ enum Command {
         /// Override the simulated seconds of each run.
         #[arg(long)]
         duration: Option<f64>,
+        /// Run only these indices of the seeded sequence (for example the runs that flipped in
+        /// another case), instead of 0..runs.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<usize>,
     },
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
@@ -169,7 +173,7 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration }) => {
+        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration, only }) => {
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             let opts = launch::montecarlo::MonteCarloOptions {
                 runs,
@@ -182,6 +186,7 @@ fn main() -> ExitCode {
                 max_wheel_speed,
                 duration_s: duration,
                 progress: true,
+                only,
             };
             match launch::montecarlo::run_montecarlo(&opts) {
                 Ok(r) => {

@@ -41,6 +41,8 @@ pub struct MonteCarloOptions {
     pub duration_s: Option<f64>,
     /// Print a progress bar on stderr.
     pub progress: bool,
+    /// Run only these indices of the seeded sequence (to reproduce given runs), not 0..runs.
+    pub only: Vec<usize>,
 }
 
 /// One run's outcome.
@@ -157,11 +159,13 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
             let (next, done, results, redraws, failure, base, work) =
                 (next.clone(), done.clone(), results.clone(), redraws.clone(), failure.clone(), &base, &work);
             scope.spawn(move || {
+                let total = if opts.only.is_empty() { opts.runs } else { opts.only.len() };
                 loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= opts.runs || failure.lock().unwrap().is_some() {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= total || failure.lock().unwrap().is_some() {
                         return;
                     }
+                    let i = if opts.only.is_empty() { k } else { opts.only[k] };
                     let (poses, rejected) = draw_poses(opts.seed, i, n, opts.box_half_m, c);
                     redraws.fetch_add(rejected, Ordering::Relaxed);
                     let mut s = base.clone();
@@ -222,8 +226,8 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
                     let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                     if opts.progress {
                         let width = 40;
-                        let filled = d * width / opts.runs.max(1);
-                        eprint!("\r[{}{}] {d}/{} runs", "#".repeat(filled), " ".repeat(width - filled), opts.runs);
+                        let filled = d * width / total.max(1);
+                        eprint!("\r[{}{}] {d}/{total} runs", "#".repeat(filled), " ".repeat(width - filled));
                     }
                 }
             });

@@ -464,7 +464,15 @@ fn drive(
         for k in 0..=last {
             let scheduled = if realtime { t0 + (k as f64 * dt_ns).round() as u64 } else { monotonic_ns() };
             if realtime {
-                // One absolute sleep per tick. A signal handler (SIGINT, SIGTERM) interrupts it.
+                // Sleep on the waitset until 1 ms before the tick (it wakes for SIGINT/SIGTERM),
+                // then to the tick on an absolute clock_nanosleep: a single long sleep was
+                // measured to start ticks later (the vCPU wakes from a deeper idle).
+                let now = monotonic_ns();
+                if scheduled > now + 2_000_000
+                    && ipc::wait(&waitset, Duration::from_nanos(scheduled - now - 1_000_000))? == Wake::Terminate
+                {
+                    return Ok(End::Interrupted);
+                }
                 while !sleep_until_ns(scheduled) {
                     if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
                         return Ok(End::Interrupted);
