@@ -173,7 +173,18 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration, only }) => {
+        Some(Command::Montecarlo {
+            runs,
+            seed,
+            scenario,
+            out,
+            jobs,
+            box_half,
+            rate,
+            max_wheel_speed,
+            duration,
+            only,
+        }) => {
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             let opts = launch::montecarlo::MonteCarloOptions {
                 runs,

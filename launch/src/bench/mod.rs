@@ -129,7 +129,32 @@ fn machine() -> BTreeMap<String, String> {
 }
 
 /// Runs the benchmark, prints the table, writes `bench.json` and `bench.svg` into `opts.out`.
+/// Whatever it ends with, no file of its domains is left behind once its processes have ended.
 pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
+    let tag = format!("bench{}", std::process::id());
+    let result = bench(opts, &tag);
+    sweep(&tag, opts);
+    result
+}
+
+/// Removes every file of the bench's domains (each system removes its own when it stops; this
+/// catches what a failure or a slow exit left).
+fn sweep(tag: &str, opts: &BenchOptions) {
+    let mut domains: Vec<String> = ["payload", "rt"].iter().map(|d| format!("{tag}-{d}")).collect();
+    let sizes = std::iter::once(0).chain(opts.robots.iter().copied());
+    for n in sizes {
+        for t in TRANSPORTS {
+            domains.push(if n == 0 { format!("{tag}-{}", t.as_str()) } else { format!("{tag}-n{n}-{}", t.as_str()) });
+        }
+    }
+    for d in domains {
+        let _ = shared::ipc::remove_dead_nodes(&d);
+        let _ = shared::ipc::remove_domain_files(&d);
+        let _ = std::fs::remove_dir_all(shared::sockets::socket_dir(&d));
+    }
+}
+
+fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
     let scenario = match &opts.scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default_scenario(),
@@ -137,7 +162,6 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
     std::fs::create_dir_all(&opts.out)
         .map_err(|source| LaunchError::OutDir { path: opts.out.display().to_string(), source })?;
     let bins = bin_dir();
-    let tag = format!("bench{}", std::process::id());
     let (warmup, rounds, block) = if opts.quick { (300, 2, 1500) } else { (1000, 5, 2500) };
 
     // (1)–(3): the three systems side by side, alternated block by block.
