@@ -140,7 +140,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    shared::cli::quiet_iceoryx2();
     match cli.command {
         Some(Command::Report { dir, no_plots }) => match launch::report::rebuild(&dir, !no_plots) {
             Ok((summary, rec)) => {

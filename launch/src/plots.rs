@@ -123,6 +123,21 @@ fn title(rec: &Recording, what: &str) -> String {
     format!("{}: {what} ({} mode)", rec.header.scenario.name(), rec.header.mode.as_str())
 }
 
+/// Draws the legend (upper right) and writes the figure out.
+fn finish<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    root: &DrawingArea<DB, Shift>,
+) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)
+}
+
 type TimeChart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
@@ -170,14 +185,7 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
             .label(format!("e_{i}{j}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+    finish(&mut chart, root)
 }
 
 fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
@@ -224,14 +232,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
             .label(format!("robot {} v_R (dashed)", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+    finish(&mut chart, root)
 }
 
 /// A triangle pointing along the robot's heading, around its axle mid-point, m.
@@ -308,14 +309,7 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
         .label("centroid")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     chart.draw_series(frames.iter().step_by(every).map(|f| Circle::new(centroid(f), 5, BLACK.filled()))).map_err(e)?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+    finish(&mut chart, root)
 }
 
 #[derive(Debug, Clone, Copy)]

@@ -6,19 +6,14 @@ use clap::Parser;
 #[derive(Parser, Debug)]
 #[command(name = "plant", version, about)]
 struct Args {
-    /// The run's domain (its iceoryx2 prefix).
-    #[arg(long, default_value = shared::ipc::DEFAULT_DOMAIN)]
-    domain: String,
-    /// How the samples of the cycle travel: iceoryx2 (the system), or the benchmark's socket
-    /// baselines (baseline: Unix stream sockets with bincode; floor: Unix datagrams, raw bytes).
-    #[arg(long, default_value = "iceoryx2", value_parser = clap::value_parser!(shared::sockets::Transport), hide = true)]
-    transport: shared::sockets::Transport,
+    #[command(flatten)]
+    join: shared::cli::JoinArgs,
 }
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    match plant::run_with(&args.domain, args.transport) {
+    shared::cli::quiet_iceoryx2();
+    match plant::run_with(&args.join.domain, args.join.transport) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("plant: error: {e}");

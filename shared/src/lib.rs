@@ -4,6 +4,7 @@
 //! The math modules ([`control`], [`kinematics`]) are pure: state, parameters and `dt` in,
 //! command or next state out; no I/O and no clock.
 
+pub mod cli;
 pub mod clock;
 pub mod control;
 pub mod ipc;
