@@ -128,7 +128,7 @@ enum Command {
         #[arg(long)]
         count: usize,
     },
-    /// Rebuilds poses.csv, errors.csv and summary.json of a run folder from its run.bin alone.
+    /// Rebuilds the CSVs, summary.json and the figures of a run folder from its run.bin alone.
     Report {
         /// The run folder.
         dir: PathBuf,

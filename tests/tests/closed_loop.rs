@@ -188,6 +188,16 @@ fn bad_command_line_values_are_refused() {
     let f = launch(&["--duration", "-3", "--mode", "lockstep"], &domain, Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("`--duration`") && f.stderr.contains("-3"), "{}", f.stderr);
+    let f = launch(&["--kill", "4@10", "--mode", "lockstep"], &domain, Duration::from_secs(30));
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(f.stderr.contains("`--kill 4@10`") && f.stderr.contains("robots 1 to 3"), "{}", f.stderr);
+    let f = launch(&["--kill", "2@9999", "--mode", "lockstep"], &domain, Duration::from_secs(30));
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(f.stderr.contains("ticks 0 to 400"), "{}", f.stderr);
+    let f = launch(&["--restart-backoff", "-1", "--mode", "lockstep"], &domain, Duration::from_secs(30));
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(f.stderr.contains("`restart_backoff_s`") && f.stderr.contains("-1"), "{}", f.stderr);
+    assert_domain_clean(&domain);
     let f = launch(&["--mode", "lockstep"], "no/slashes", Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("domain `no/slashes`"), "{}", f.stderr);
