@@ -147,6 +147,8 @@ pub fn run_with(id: u32, domain: &str, transport: Transport) -> Result<(), Agent
 }
 
 /// What one wait of the agent brought.
+// Returned once per tick by value; boxing the sample would allocate per tick.
+#[allow(clippy::large_enum_variant)]
 enum Step {
     /// The newest sensing sample, with when it was received (ns).
     Sample(Sensing, u64),

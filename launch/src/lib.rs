@@ -10,6 +10,7 @@ pub mod plots;
 pub mod record;
 pub mod report;
 pub mod run;
+mod supervise;
 
 pub use record::Mode;
 pub use run::{Kill, LaunchError, RunOptions, RunOutcome, run, run_scenario};

@@ -87,6 +87,8 @@ pub fn socket_dir(domain: &str) -> PathBuf {
 }
 
 /// One message of the cycle.
+// Sent by value on the benchmark's hot path; boxing a sample would allocate per message.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, bincode::Encode, bincode::Decode)]
 pub enum Wire {
     /// First message on a stream connection: who is talking (a [`Peer`] code).

@@ -17,6 +17,8 @@ use std::time::{Duration, Instant};
 const CYCLE_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// The launcher's end of one transport.
+// One per system, built once.
+#[allow(clippy::large_enum_variant)]
 enum Link {
     Iox { ticks: Sender<Tick>, frames: Receiver<Frame>, waitset: iceoryx2::prelude::WaitSet<Ipc> },
     Socket(Endpoint),
