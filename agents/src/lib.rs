@@ -5,7 +5,7 @@
 use nalgebra::Vector2;
 use shared::clock::monotonic_ns;
 use shared::control::{LawParams, NeighbourSense, algorithm1};
-use shared::ipc::{self, IpcError, Wake};
+use shared::ipc::{self, IpcError, JOIN_TIMEOUT, Wake};
 use shared::kinematics::DiffDrive;
 use shared::messages::WheelSpeeds;
 use shared::messages::agent_to_plant::WheelCommand;
@@ -13,9 +13,6 @@ use shared::messages::launch_to_all::RunConfig;
 use shared::messages::plant_to_agent::Sensing;
 use shared::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use std::time::Duration;
-
-/// How long an agent waits for a run to appear in its domain.
-pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// Why an agent stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -68,12 +65,6 @@ impl Controller {
         }
         algorithm1(&sensing.pose, &buf[..neighbours.len()], &self.law, &self.robot)
     }
-}
-
-/// Whether the process `pid` still exists.
-pub fn process_alive(pid: u32) -> bool {
-    // SAFETY: kill with signal 0 only checks for existence and permission.
-    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
 }
 
 /// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM.
@@ -170,7 +161,7 @@ fn serve(
         let (sample, received_ns) = match next(Duration::from_millis(500))? {
             Step::Terminate => return Ok(()),
             Step::Idle => {
-                if !process_alive(launcher_pid) {
+                if !ipc::process_alive(launcher_pid) {
                     return Ok(());
                 }
                 continue;

@@ -7,7 +7,7 @@ pub mod world;
 
 use bus::{IoxBus, PlantBus, SocketBus};
 use shared::clock::monotonic_ns;
-use shared::ipc::{self, IpcError, Wake};
+use shared::ipc::{self, IpcError, JOIN_TIMEOUT, Wake};
 use shared::messages::WheelSpeeds;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::plant_to_agent::Sensing;
@@ -15,8 +15,6 @@ use shared::sockets::Transport;
 use std::time::Duration;
 use world::World;
 
-/// How long the plant waits for a run to appear in its domain.
-pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Lockstep mode: the longest the plant waits for a command before it counts it missing.
 pub const LOCKSTEP_COMMAND_TIMEOUT: Duration = Duration::from_secs(2);
 
@@ -79,11 +77,6 @@ impl Liveness {
     }
 }
 
-fn alive(pid: u32) -> bool {
-    // SAFETY: kill with signal 0 only checks for existence and permission.
-    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
-}
-
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
 pub fn run(domain: &str) -> Result<(), PlantError> {
     run_with(domain, Transport::Iceoryx2)
@@ -116,7 +109,7 @@ fn cycle<B: PlantBus>(mut bus: B, config: &RunConfig, domain: Option<&str>) -> R
         let Some((tick, tick_received_ns)) = bus.take_tick()? else {
             // Commands that came too late for their tick wake us too: drop them.
             bus.drain_commands(&mut |_| ())?;
-            if !alive(config.launcher_pid) {
+            if !ipc::process_alive(config.launcher_pid) {
                 return Ok(());
             }
             continue;

@@ -38,6 +38,15 @@ pub mod names {
     }
 }
 
+/// How long the plant and an agent wait for a run to appear in their domain.
+pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Whether the process `pid` still exists (the plant and the agents watch their launcher's).
+pub fn process_alive(pid: u32) -> bool {
+    // SAFETY: kill with signal 0 only checks for existence and permission.
+    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
+}
+
 /// The blackboard key under which the run's configuration is stored.
 pub const CONFIG_KEY: u32 = 0;
 
