@@ -16,7 +16,7 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     shared::cli::quiet_iceoryx2();
-    match agents::run_with(args.id, &args.join.domain, args.join.transport) {
+    match agents::run(args.id, &args.join.domain) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("agent {}: error: {e}", args.id);

@@ -1,6 +1,7 @@
 //! The launcher's children: spawning the plant and the agents as their own OS processes, reaping
 //! them, and ending them (only the ones it started, by pid).
 
+use shared::ids::Domain;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
@@ -99,19 +100,22 @@ pub struct Children {
 }
 
 impl Children {
-    /// Starts `role` in `domain`, with `extra` arguments. The child gets its own process group (a
+    /// Starts `role` in `domain`: `plant --domain D` or `agent --id N --domain D` from `bin_dir`.
+    pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &Domain) -> std::io::Result<u32> {
+        let (program, mut args) = match role {
+            Role::Plant => (bin_dir.join("plant"), Vec::new()),
+            Role::Agent(id) => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
+        };
+        args.extend(["--domain".to_string(), domain.to_string()]);
+        self.spawn_program(role, &program, &args)
+    }
+
+    /// Starts `program` with `args` as the child `role`. The child gets its own process group (a
     /// Ctrl-C at the terminal reaches only the launcher, which then stops the run in order) and
     /// SIGTERM when the launcher dies (Linux parent-death signal).
-    pub fn spawn_with(&mut self, role: Role, bin_dir: &Path, domain: &str, extra: &[&str]) -> std::io::Result<u32> {
-        let mut cmd = match role {
-            Role::Plant => Command::new(bin_dir.join("plant")),
-            Role::Agent(id) => {
-                let mut c = Command::new(bin_dir.join("agent"));
-                c.arg("--id").arg(id.to_string());
-                c
-            }
-        };
-        cmd.arg("--domain").arg(domain).args(extra).process_group(0);
+    pub fn spawn_program(&mut self, role: Role, program: &Path, args: &[String]) -> std::io::Result<u32> {
+        let mut cmd = Command::new(program);
+        cmd.args(args).process_group(0);
         let parent = std::process::id() as libc::pid_t;
         // SAFETY: only async-signal-safe calls (prctl, getppid, _exit) between fork and exec.
         unsafe {
@@ -127,11 +131,6 @@ impl Children {
         let pid = cmd.spawn()?.id();
         self.list.push((role, pid));
         Ok(pid)
-    }
-
-    /// [`Children::spawn_with`] without extra arguments.
-    pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &str) -> std::io::Result<u32> {
-        self.spawn_with(role, bin_dir, domain, &[])
     }
 
     /// Reaps children that have exited (`wait4`, without blocking); returns them.
@@ -159,11 +158,6 @@ impl Children {
 
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
-    }
-
-    /// Pids of the running children.
-    pub fn pids(&self) -> Vec<(Role, u32)> {
-        self.list.clone()
     }
 
     pub fn pid_of(&self, role: Role) -> Option<u32> {

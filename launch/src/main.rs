@@ -39,7 +39,7 @@ struct RunArgs {
     out: Option<PathBuf>,
     /// Names the run's iceoryx2 prefix; runs in different domains never meet.
     #[arg(long, default_value = shared::ipc::DEFAULT_DOMAIN)]
-    domain: String,
+    domain: shared::ids::Domain,
     /// No live status line.
     #[arg(long)]
     quiet: bool,
@@ -119,13 +119,16 @@ enum Command {
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
     BenchPeer {
-        #[arg(long, value_parser = clap::value_parser!(shared::sockets::Transport))]
-        transport: shared::sockets::Transport,
+        /// `receiver` (the payload sweep), `plant` or `agent:N` (the cycle on a socket transport).
+        #[arg(long, default_value = "receiver")]
+        role: String,
+        #[arg(long, value_parser = clap::value_parser!(launch::bench::sockets::Transport))]
+        transport: launch::bench::sockets::Transport,
         #[arg(long)]
-        domain: String,
-        #[arg(long)]
+        domain: shared::ids::Domain,
+        #[arg(long, default_value_t = 0)]
         bytes: usize,
-        #[arg(long)]
+        #[arg(long, default_value_t = 0)]
         count: usize,
     },
     /// Rebuilds the CSVs, summary.json and the figures of a run folder from its run.bin alone.
@@ -232,8 +235,16 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Command::BenchPeer { transport, domain, bytes, count }) => {
-            match launch::bench::payload::peer(transport, &domain, bytes, count) {
+        Some(Command::BenchPeer { role, transport, domain, bytes, count }) => {
+            let result = match role.as_str() {
+                "receiver" => launch::bench::payload::peer(transport, &domain, bytes, count).map_err(|e| e.to_string()),
+                r => match r.strip_prefix("agent:").map(str::parse::<u32>) {
+                    Some(Ok(id)) => launch::bench::peers::run_peer(launch::bench::peers::PeerRole::Agent(id), &domain, transport),
+                    _ if r == "plant" => launch::bench::peers::run_peer(launch::bench::peers::PeerRole::Plant, &domain, transport),
+                    _ => Err(format!("`--role {r}`: use receiver, plant or agent:N")),
+                },
+            };
+            match result {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("launch bench-peer: {e}");
@@ -270,7 +281,7 @@ fn main() -> ExitCode {
                         LaunchError::Scenario(_)
                         | LaunchError::Duration { .. }
                         | LaunchError::BadKill { .. }
-                        | LaunchError::Ipc(shared::ipc::IpcError::InvalidDomain { .. }) => ExitCode::from(2),
+                        | LaunchError::InvalidDomain(_) => ExitCode::from(2),
                         _ => ExitCode::FAILURE,
                     }
                 }

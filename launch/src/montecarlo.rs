@@ -4,6 +4,7 @@
 //! runs (unicycles through the look-ahead transform, sampled, with saturated wheels), which its
 //! proofs (single integrators, continuous time) do not cover.
 
+use shared::ids::Domain;
 use crate::record::read_recording;
 use crate::report::write_atomic;
 use crate::run::{LaunchError, RunOptions, run_scenario};
@@ -177,7 +178,9 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
                     let run_opts = RunOptions {
                         mode: Mode::Lockstep,
                         out: Some(dir.clone()),
-                        domain: format!("mc{}-{job}", std::process::id()),
+                        // "mc" and two numbers of at most 10 and 20 digits: always a valid domain.
+                        domain: Domain::new(&format!("mc{}-{job}", std::process::id()))
+                            .unwrap_or_else(|_| Domain::default_domain()),
                         status: false,
                         plots: false,
                         ..RunOptions::default()

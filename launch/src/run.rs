@@ -7,6 +7,7 @@ use crate::record::{
 use crate::report::{self, ReportError, Summary};
 use crate::supervise::Supervisor;
 use shared::clock::{monotonic_ns, sleep_until_ns};
+use shared::ids::{Domain, RobotId};
 use shared::ipc::{self, IpcError, Wake};
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_launch::Frame;
@@ -25,7 +26,7 @@ pub struct RunOptions {
     /// The run folder; `runs/<scenario>-<local time>` when `None`.
     pub out: Option<PathBuf>,
     /// Names the run's iceoryx2 prefix: runs in different domains never meet.
-    pub domain: String,
+    pub domain: Domain,
     /// Print the live status line about once a second.
     pub status: bool,
     /// Draw the figures (errors, trajectories, wheels) into the run folder at the end.
@@ -61,7 +62,7 @@ impl Default for RunOptions {
             mode: Mode::Realtime,
             duration_s: None,
             out: None,
-            domain: ipc::DEFAULT_DOMAIN.into(),
+            domain: Domain::default_domain(),
             status: true,
             plots: true,
             restart: None,
@@ -105,6 +106,8 @@ pub enum LaunchError {
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
     #[error(transparent)]
+    InvalidDomain(#[from] shared::ids::InvalidDomain),
+    #[error(transparent)]
     Ipc(#[from] IpcError),
     #[error(transparent)]
     Record(#[from] RecordError),
@@ -119,7 +122,7 @@ pub enum LaunchError {
     #[error("cannot start the {role}: {source}")]
     Spawn { role: Role, source: std::io::Error },
     #[error("a run is live in domain `{domain}`: {node} (pid {pid}); stop it or choose another --domain")]
-    DomainBusy { domain: String, node: String, pid: u32 },
+    DomainBusy { domain: Domain, node: String, pid: u32 },
     #[error("the {role} exited before the run started ({status})")]
     ExitedAtStart { role: Role, status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
@@ -189,7 +192,6 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
 /// [`run`] with a scenario already loaded and validated (`opts.scenario` and the overrides are not
 /// looked at); the Monte-Carlo study draws its scenarios this way.
 pub fn run_scenario(scenario: Scenario, opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
-    ipc::check_domain(&opts.domain)?;
     let bins = children::bin_dir();
     for name in ["plant", "agent"] {
         let path = bins.join(name);
@@ -209,7 +211,7 @@ pub fn run_scenario(scenario: Scenario, opts: &RunOptions) -> Result<RunOutcome,
         scenario: scenario.clone(),
         mode: opts.mode,
         duration_s: scenario.duration_s,
-        domain: opts.domain.clone(),
+        domain: opts.domain.to_string(),
         started_at: chrono::Local::now().to_rfc3339(),
     };
 
@@ -260,7 +262,7 @@ pub const RESOURCES_JSON: &str = "resources.json";
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
 /// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
 /// left alone, with a warning.
-fn release_domain(domain: &str) {
+fn release_domain(domain: &Domain) {
     let start = Instant::now();
     loop {
         let alive: Vec<_> = ipc::list_nodes(domain).unwrap_or_default().into_iter().filter(|n| n.alive).collect();
@@ -283,12 +285,12 @@ fn release_domain(domain: &str) {
 }
 
 /// Refuses a domain in which a run is live; removes what a dead run left there.
-fn claim_domain(domain: &str) -> Result<(), LaunchError> {
+fn claim_domain(domain: &Domain) -> Result<(), LaunchError> {
     let nodes = ipc::list_nodes(domain)?;
     let live = nodes.iter().find(|n| n.alive && n.name == "launch").or_else(|| nodes.iter().find(|n| n.alive));
     if let Some(live) = live {
         let node = if live.name == "launch" { "its launcher".to_string() } else { format!("node `{}`", live.name) };
-        return Err(LaunchError::DomainBusy { domain: domain.into(), node, pid: live.pid });
+        return Err(LaunchError::DomainBusy { domain: domain.clone(), node, pid: live.pid });
     }
     if !nodes.is_empty() {
         ipc::remove_dead_nodes(domain)?;
@@ -320,7 +322,8 @@ fn drive(
     let frame_channel = ipc::frame_channel(&node)?;
     let command_channel = ipc::command_channel(&node)?;
     let n = scenario.robots.len() as u32;
-    let sensing_channels = (1..=n).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
+    let sensing_channels =
+        RobotId::all(n as usize).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
     let ticks = tick_channel.sender()?;
     let frames_rx = frame_channel.receiver()?;
     let mut writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
@@ -356,9 +359,7 @@ fn drive(
     }
 
     let waitset = ipc::waitset()?;
-    let _guard = waitset
-        .attach_notification(frames_rx.listener())
-        .map_err(|e| IpcError::Iceoryx { what: "attach listener".into(), detail: format!("{e:?}") })?;
+    ipc::attach_for_life(&waitset, frames_rx.listener())?;
 
     let mut sup = Supervisor::new(scenario, opts, bins);
     let dt_ns = 1e9 / scenario.rate_hz;

@@ -5,6 +5,7 @@
 use crate::children::{self, Children, Role};
 use crate::record::Event;
 use crate::run::{Kill, LaunchError, RunOptions};
+use shared::ids::Domain;
 use shared::ipc;
 use shared::scenario::{RestartPolicy, Scenario};
 use std::path::Path;
@@ -16,7 +17,7 @@ pub(crate) struct Supervisor<'a> {
     max_restarts: u32,
     backoff: Duration,
     bins: &'a Path,
-    domain: &'a str,
+    domain: &'a Domain,
     restarts: Vec<u32>,
     due: Vec<Option<Instant>>,
     kills: Vec<Kill>,

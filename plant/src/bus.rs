@@ -1,16 +1,16 @@
-//! What the plant's cycle needs of a transport, over iceoryx2 (the system) and over the
-//! benchmark's sockets.
+//! What the plant's cycle needs of a transport ([`PlantBus`]), and the system's own: iceoryx2
+//! ([`IoxBus`]), which also answers which agents are alive from the domain's node registry.
 
 use crate::PlantError;
 use shared::clock::monotonic_ns;
+use shared::ids::{Domain, RobotId};
 use shared::ipc::{self, Channel, Ipc, Receiver, Sender, Wake};
 use shared::messages::agent_to_plant::WheelCommand;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_agent::Sensing;
 use shared::messages::plant_to_launch::Frame;
-use shared::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The plant's side of the cycle.
 pub trait PlantBus {
@@ -20,11 +20,69 @@ pub trait PlantBus {
     fn take_tick(&mut self) -> Result<Option<(Tick, u64)>, PlantError>;
     /// Hands every command received to `f`.
     fn drain_commands(&mut self, f: &mut dyn FnMut(WheelCommand)) -> Result<(), PlantError>;
-    /// Sends robot `index + 1` its sample.
-    fn send_sensing(&mut self, index: usize, s: Sensing) -> Result<(), PlantError>;
+    /// Sends `robot` its sample.
+    fn send_sensing(&mut self, robot: RobotId, s: Sensing) -> Result<(), PlantError>;
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError>;
-    /// Whether the agent of robot `index + 1` receives what is sent to it now.
-    fn agent_connected(&self, index: usize) -> bool;
+    /// Which agents are there to answer a sample sent now (`present[i]` for robot i + 1), as far
+    /// as the bus knows cheaply. Lockstep waits only for these.
+    fn agents_present(&mut self, present: &mut [bool]);
+    /// As [`agents_present`](Self::agents_present), but looking again (a missing command: has its
+    /// agent died?).
+    fn recheck_agents(&mut self, present: &mut [bool]);
+    /// Whether the launcher of the run is still there.
+    fn launcher_alive(&self) -> bool;
+    /// CLOCK_MONOTONIC now, ns (the deadlines of the cycle are on this clock).
+    fn now_ns(&self) -> u64 {
+        monotonic_ns()
+    }
+}
+
+/// How often the plant re-reads the node registry while an agent is believed dead, to notice its
+/// return. (While all are alive it reads it only when a command is missing: reading the registry
+/// costs hundreds of system calls.)
+const REFRESH_DEAD: Duration = Duration::from_millis(5);
+
+/// Which agents have a live iceoryx2 node (`agent-<id>`), from the domain's node registry.
+struct Liveness {
+    domain: Domain,
+    alive: Vec<bool>,
+    checked: Instant,
+}
+
+impl Liveness {
+    fn new(domain: &Domain, n: usize) -> Self {
+        Self { domain: domain.clone(), alive: vec![true; n], checked: Instant::now() }
+    }
+
+    fn refresh_if_due(&mut self) {
+        if !self.alive.iter().all(|a| *a) && self.checked.elapsed() >= REFRESH_DEAD {
+            self.refresh();
+        }
+    }
+
+    fn refresh(&mut self) {
+        self.checked = Instant::now();
+        let Ok(nodes) = ipc::list_nodes(&self.domain) else {
+            return;
+        };
+        self.alive.iter_mut().for_each(|a| *a = false);
+        let mut dead = false;
+        for node in nodes {
+            let Some(id) = node.name.strip_prefix("agent-").and_then(|s| s.parse::<u32>().ok()) else {
+                continue;
+            };
+            if let Ok(robot) = RobotId::new(id, self.alive.len() as u32)
+                && node.alive
+            {
+                self.alive[robot.index()] = true;
+            }
+            dead |= !node.alive;
+        }
+        if dead {
+            // Remove the dead agents' ports, so that a subscriber count means a live subscriber.
+            let _ = ipc::remove_dead_nodes(&self.domain);
+        }
+    }
 }
 
 /// The system's transport: iceoryx2 publish-subscribe with events, waited on with a WaitSet.
@@ -35,12 +93,15 @@ pub struct IoxBus {
     sensing_channels: Vec<Channel<Sensing>>,
     sensing: Vec<Sender<Sensing>>,
     waitset: iceoryx2::prelude::WaitSet<Ipc>,
+    liveness: Liveness,
+    launcher_pid: u32,
 }
 
 impl IoxBus {
-    pub fn new(node: &iceoryx2::prelude::Node<Ipc>, config: &RunConfig) -> Result<Self, PlantError> {
+    pub fn new(node: &iceoryx2::prelude::Node<Ipc>, domain: &Domain, config: &RunConfig) -> Result<Self, PlantError> {
+        let n = config.robot_count as usize;
         let sensing_channels =
-            (1..=config.robot_count).map(|id| ipc::sensing_channel(node, id)).collect::<Result<Vec<_>, _>>()?;
+            RobotId::all(n).map(|id| ipc::sensing_channel(node, id)).collect::<Result<Vec<_>, _>>()?;
         let sensing = sensing_channels.iter().map(|c| c.sender()).collect::<Result<Vec<_>, _>>()?;
         let bus = Self {
             ticks: ipc::tick_channel(node)?.receiver()?,
@@ -49,10 +110,18 @@ impl IoxBus {
             sensing_channels,
             sensing,
             waitset: ipc::waitset()?,
+            liveness: Liveness::new(domain, n),
+            launcher_pid: config.launcher_pid,
         };
         ipc::attach_for_life(&bus.waitset, bus.ticks.listener())?;
         ipc::attach_for_life(&bus.waitset, bus.commands.listener())?;
         Ok(bus)
+    }
+
+    fn fill_present(&self, present: &mut [bool]) {
+        for (i, p) in present.iter_mut().enumerate() {
+            *p = self.liveness.alive[i] && self.sensing_channels[i].subscribers() > 0;
+        }
     }
 }
 
@@ -71,88 +140,25 @@ impl PlantBus for IoxBus {
         Ok(self.commands.drain(f)?)
     }
 
-    fn send_sensing(&mut self, index: usize, s: Sensing) -> Result<(), PlantError> {
-        Ok(self.sensing[index].send(s)?)
+    fn send_sensing(&mut self, robot: RobotId, s: Sensing) -> Result<(), PlantError> {
+        Ok(self.sensing[robot.index()].send(s)?)
     }
 
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError> {
         Ok(self.frames.send(*f)?)
     }
 
-    fn agent_connected(&self, index: usize) -> bool {
-        self.sensing_channels[index].subscribers() > 0
-    }
-}
-
-/// The benchmark's socket transports (`baseline`, `floor`).
-pub struct SocketBus {
-    transport: Transport,
-    end: Endpoint,
-    ticks: Vec<(Tick, u64)>,
-    commands: Vec<WheelCommand>,
-}
-
-impl SocketBus {
-    pub fn new(domain: &str, transport: Transport) -> Result<Self, PlantError> {
-        let end = Endpoint::plant(&socket_dir(domain), transport).map_err(|e| sock(transport, e))?;
-        Ok(Self { transport, end, ticks: Vec::new(), commands: Vec::new() })
+    fn agents_present(&mut self, present: &mut [bool]) {
+        self.liveness.refresh_if_due();
+        self.fill_present(present);
     }
 
-    fn pump(&mut self) -> Result<(), PlantError> {
-        let (ticks, commands) = (&mut self.ticks, &mut self.commands);
-        self.end
-            .drain(|m| match m {
-                Wire::Tick(t) => ticks.push((t, monotonic_ns())),
-                Wire::Command(c) => commands.push(c),
-                _ => {}
-            })
-            .map_err(|e| sock(self.transport, e))
-    }
-}
-
-fn sock(t: Transport, e: std::io::Error) -> PlantError {
-    PlantError::Socket { transport: t.as_str(), message: e.to_string() }
-}
-
-impl PlantBus for SocketBus {
-    fn wait(&mut self, timeout: Duration) -> Result<Wake, PlantError> {
-        if !self.ticks.is_empty() || !self.commands.is_empty() {
-            return Ok(Wake::Ready);
-        }
-        match self.end.wait(timeout) {
-            Ok(()) => Ok(Wake::Ready),
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(Wake::Terminate),
-            Err(e) => Err(sock(self.transport, e)),
-        }
+    fn recheck_agents(&mut self, present: &mut [bool]) {
+        self.liveness.refresh();
+        self.fill_present(present);
     }
 
-    fn take_tick(&mut self) -> Result<Option<(Tick, u64)>, PlantError> {
-        self.pump()?;
-        Ok(self.ticks.drain(..).next_back())
-    }
-
-    fn drain_commands(&mut self, f: &mut dyn FnMut(WheelCommand)) -> Result<(), PlantError> {
-        self.pump()?;
-        self.commands.drain(..).for_each(f);
-        Ok(())
-    }
-
-    fn send_sensing(&mut self, index: usize, s: Sensing) -> Result<(), PlantError> {
-        let to = Peer::Agent(index as u32 + 1);
-        if !self.end.connected(to) {
-            self.pump()?; // a stream agent may have connected since
-        }
-        // An agent that is not (yet) there misses its sample, as over iceoryx2; the watchdog
-        // covers it.
-        let _ = self.end.send(to, &Wire::Sensing(s));
-        Ok(())
-    }
-
-    fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError> {
-        self.end.send(Peer::Launch, &Wire::Frame(Box::new(*f))).map_err(|e| sock(self.transport, e))
-    }
-
-    fn agent_connected(&self, index: usize) -> bool {
-        self.end.connected(Peer::Agent(index as u32 + 1))
+    fn launcher_alive(&self) -> bool {
+        ipc::process_alive(self.launcher_pid)
     }
 }

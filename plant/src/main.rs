@@ -13,7 +13,7 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     shared::cli::quiet_iceoryx2();
-    match plant::run_with(&args.join.domain, args.join.transport) {
+    match plant::run(&args.join.domain) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("plant: error: {e}");

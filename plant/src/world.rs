@@ -32,11 +32,7 @@ impl World {
         }
         Self {
             config: *config,
-            robot: DiffDrive {
-                axle_track_m: config.axle_track_m,
-                lookahead_m: config.lookahead_m,
-                max_wheel_speed_mps: config.max_wheel_speed_mps,
-            },
+            robot: DiffDrive::from_config(config),
             poses: config.initial_poses().to_vec(),
             last_applied: vec![WheelSpeeds::ZERO; n],
             missing_streak: vec![0; n],
@@ -46,10 +42,6 @@ impl World {
 
     pub fn robot_count(&self) -> usize {
         self.poses.len()
-    }
-
-    pub fn poses(&self) -> &[Pose] {
-        &self.poses
     }
 
     fn point(&self, index: usize) -> nalgebra::Vector2<f64> {

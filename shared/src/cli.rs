@@ -1,16 +1,14 @@
-//! The command-line arguments every process of a run takes to join it: its domain and (for the
-//! benchmark) its transport. Flattened into the `plant` and `agent` argument parsers.
+//! The command-line arguments every process of a run takes to join it: its domain. Flattened into
+//! the `plant` and `agent` argument parsers.
 
-/// `--domain NAME [--transport T]`.
+use crate::ids::Domain;
+
+/// `--domain NAME`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct JoinArgs {
-    /// The run's domain (its iceoryx2 prefix).
+    /// The run's domain (its iceoryx2 prefix): 1 to 32 of A-Z a-z 0-9 _ -.
     #[arg(long, default_value = crate::ipc::DEFAULT_DOMAIN)]
-    pub domain: String,
-    /// How the samples of the cycle travel: iceoryx2 (the system), or the benchmark's socket
-    /// baselines (baseline: Unix stream sockets with bincode; floor: Unix datagrams, raw bytes).
-    #[arg(long, default_value = "iceoryx2", value_parser = clap::value_parser!(crate::sockets::Transport), hide = true)]
-    pub transport: crate::sockets::Transport,
+    pub domain: Domain,
 }
 
 /// Quiets iceoryx2's own logging to errors, as every binary of the project does.

@@ -11,6 +11,7 @@ use std::fmt::Debug;
 use std::time::Duration;
 
 use crate::MAX_ROBOTS;
+use crate::ids::{Domain, RobotId};
 use crate::messages::agent_to_plant::WheelCommand;
 use crate::messages::launch_to_plant::Tick;
 use crate::messages::plant_to_agent::Sensing;
@@ -33,7 +34,7 @@ pub mod names {
     /// plant → launch frames.
     pub const FRAME: &str = "formation/frame";
     /// plant → agent `id` sensing samples.
-    pub fn sensing(id: u32) -> String {
+    pub fn sensing(id: crate::ids::RobotId) -> String {
         format!("formation/sensing/{id}")
     }
 }
@@ -50,48 +51,46 @@ pub fn process_alive(pid: u32) -> bool {
 /// The blackboard key under which the run's configuration is stored.
 pub const CONFIG_KEY: u32 = 0;
 
+/// The cause of an iceoryx2 failure: iceoryx2's own error value.
+pub type IoxCause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// What went wrong talking to iceoryx2.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum IpcError {
-    /// The domain name is not usable as an iceoryx2 prefix.
-    #[error("domain `{domain}` is not valid: use 1 to 32 of the characters A-Z a-z 0-9 _ -")]
-    InvalidDomain { domain: String },
-    /// An iceoryx2 call failed; `what` says which.
-    #[error("{what}: {detail}")]
-    Iceoryx { what: String, detail: String },
+    /// An iceoryx2 call failed; `what` says which, `source` why.
+    #[error("cannot {what}: {source}")]
+    Iceoryx {
+        what: String,
+        #[source]
+        source: IoxCause,
+    },
+    /// A file of the domain (an agent lock) could not be used.
+    #[error("cannot {what} {path}: {source}")]
+    File {
+        what: &'static str,
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
-pub(crate) fn iox<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+/// The iceoryx2 error `e` of the call described by `what` ("open service `formation/tick`").
+pub fn iox<E: std::error::Error + Send + Sync + 'static>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
     let what = what.into();
-    move |e| IpcError::Iceoryx { what, detail: format!("{e:?}") }
-}
-
-/// Checks a domain name: 1 to 32 characters of `[A-Za-z0-9_-]`.
-pub fn check_domain(domain: &str) -> Result<(), IpcError> {
-    let ok = !domain.is_empty()
-        && domain.len() <= 32
-        && domain.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-    if ok { Ok(()) } else { Err(IpcError::InvalidDomain { domain: domain.into() }) }
-}
-
-/// The iceoryx2 file prefix of a domain. It ends in '.', a character no domain contains, so that
-/// the files of domain `a` are never mistaken for those of domain `a_b`.
-pub fn prefix(domain: &str) -> String {
-    format!("iox2_{domain}.")
+    move |e| IpcError::Iceoryx { what, source: Box::new(e) }
 }
 
 /// The iceoryx2 configuration of a domain: the default one with the domain's prefix.
-pub fn config(domain: &str) -> Result<Config, IpcError> {
-    check_domain(domain)?;
+pub fn config(domain: &Domain) -> Result<Config, IpcError> {
     let mut cfg = Config::default();
-    cfg.global.prefix = FileName::new(prefix(domain).as_bytes()).map_err(iox("iceoryx2 prefix"))?;
+    cfg.global.prefix = FileName::new(domain.prefix().as_bytes()).map_err(iox("use the domain as iceoryx2 prefix"))?;
     Ok(cfg)
 }
 
 /// A node of this process in `domain`, named `name` (for example `agent-2`).
-pub fn node(domain: &str, name: &str) -> Result<Node<Ipc>, IpcError> {
+pub fn node(domain: &Domain, name: &str) -> Result<Node<Ipc>, IpcError> {
     let cfg = config(domain)?;
-    let node_name: NodeName = name.try_into().map_err(iox(format!("node name `{name}`")))?;
+    let node_name: NodeName = name.try_into().map_err(iox(format!("use `{name}` as a node name")))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&cfg)
@@ -100,7 +99,7 @@ pub fn node(domain: &str, name: &str) -> Result<Node<Ipc>, IpcError> {
 }
 
 fn service_name(name: &str) -> Result<ServiceName, IpcError> {
-    name.try_into().map_err(iox(format!("service name `{name}`")))
+    name.try_into().map_err(iox(format!("use `{name}` as a service name")))
 }
 
 /// Sizes of a channel.
@@ -162,17 +161,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
 
     /// A publisher with its notifier.
     pub fn sender(&self) -> Result<Sender<T>, IpcError> {
-        let publisher = self.data.publisher_builder().create().map_err(iox(format!("publisher on `{}`", self.name)))?;
-        let notifier = self.event.notifier_builder().create().map_err(iox(format!("notifier on `{}`", self.name)))?;
+        let publisher = self.data.publisher_builder().create().map_err(iox(format!("create a publisher on `{}`", self.name)))?;
+        let notifier = self.event.notifier_builder().create().map_err(iox(format!("create a notifier on `{}`", self.name)))?;
         Ok(Sender { name: self.name.clone(), publisher, notifier })
     }
 
     /// A subscriber with its listener. The listener comes first, so that whoever sees the
     /// subscriber connected may rely on the notification of its first sample being heard.
     pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
-        let listener = self.event.listener_builder().create().map_err(iox(format!("listener on `{}`", self.name)))?;
+        let listener = self.event.listener_builder().create().map_err(iox(format!("create a listener on `{}`", self.name)))?;
         let subscriber =
-            self.data.subscriber_builder().create().map_err(iox(format!("subscriber on `{}`", self.name)))?;
+            self.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", self.name)))?;
         Ok(Receiver { name: self.name.clone(), subscriber, listener })
     }
 }
@@ -181,7 +180,7 @@ pub fn tick_channel(node: &Node<Ipc>) -> Result<Channel<Tick>, IpcError> {
     Channel::open(node, names::TICK, TICK_SIZES)
 }
 
-pub fn sensing_channel(node: &Node<Ipc>, id: u32) -> Result<Channel<Sensing>, IpcError> {
+pub fn sensing_channel(node: &Node<Ipc>, id: RobotId) -> Result<Channel<Sensing>, IpcError> {
     Channel::open(node, &names::sensing(id), SENSING_SIZES)
 }
 
@@ -210,8 +209,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
         Ok(())
     }
 
-    fn fail(&self, what: &str, e: impl Debug) -> IpcError {
-        IpcError::Iceoryx { what: format!("{what} on `{}`", self.name), detail: format!("{e:?}") }
+    fn fail(&self, what: &str, e: impl std::error::Error + Send + Sync + 'static) -> IpcError {
+        IpcError::Iceoryx { what: format!("{what} on `{}`", self.name), source: Box::new(e) }
     }
 }
 
@@ -229,12 +228,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
-        let fail = |what: &str, e: &dyn Debug| IpcError::Iceoryx {
-            what: format!("{what} on `{}`", self.name),
-            detail: format!("{e:?}"),
-        };
-        self.listener.try_wait(|_| ()).map_err(|e| fail("listener", &e))?;
-        while let Some(sample) = self.subscriber.receive().map_err(|e| fail("receive", &e))? {
+        self.listener.try_wait(|_| ()).map_err(|e| iox(format!("take the notifications of `{}`", self.name))(e))?;
+        while let Some(sample) =
+            self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))?
+        {
             f(*sample);
         }
         Ok(())
@@ -254,7 +251,7 @@ pub enum Wake {
 pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
     let result = waitset
         .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-        .map_err(|e| IpcError::Iceoryx { what: "wait on waitset".into(), detail: format!("{e:?}") })?;
+        .map_err(iox("wait on the waitset"))?;
     Ok(match result {
         WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => Wake::Terminate,
         _ => Wake::Ready,
@@ -275,7 +272,7 @@ pub fn attach_for_life(waitset: &WaitSet<Ipc>, listener: &Listener<Ipc>) -> Resu
 
 /// A waitset of this system's service type.
 pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {
-    WaitSetBuilder::new().create::<Ipc>().map_err(iox("create waitset"))
+    WaitSetBuilder::new().create::<Ipc>().map_err(iox("create a waitset"))
 }
 
 /// The run's configuration blackboard, as the launcher creates it.
@@ -309,10 +306,10 @@ pub fn read_config(
             .open()
         {
             Ok(board) => {
-                let reader = board.reader_builder().create().map_err(iox("blackboard reader"))?;
+                let reader = board.reader_builder().create().map_err(iox("create a reader of the configuration blackboard"))?;
                 let entry = reader
                     .entry::<crate::messages::launch_to_all::RunConfig>(&CONFIG_KEY)
-                    .map_err(iox("blackboard entry"))?;
+                    .map_err(iox("read the configuration entry of the blackboard"))?;
                 return Ok(Some(*entry.get()));
             }
             Err(_) if start.elapsed() < timeout => {
@@ -336,7 +333,7 @@ pub struct NodeInfo {
 }
 
 /// The nodes registered in `domain`, alive and dead.
-pub fn list_nodes(domain: &str) -> Result<Vec<NodeInfo>, IpcError> {
+pub fn list_nodes(domain: &Domain) -> Result<Vec<NodeInfo>, IpcError> {
     use iceoryx2::node::NodeView;
     let cfg = config(domain)?;
     let mut out = Vec::new();
@@ -359,7 +356,7 @@ pub fn list_nodes(domain: &str) -> Result<Vec<NodeInfo>, IpcError> {
 
 /// Removes what dead nodes of `domain` left behind (their ports, connections, and the services
 /// only they held). Returns how many dead nodes were cleaned up.
-pub fn remove_dead_nodes(domain: &str) -> Result<usize, IpcError> {
+pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, IpcError> {
     let cfg = config(domain)?;
     let mut dead = Vec::new();
     Node::<Ipc>::list(&cfg, |state| {
@@ -379,7 +376,7 @@ pub fn remove_dead_nodes(domain: &str) -> Result<usize, IpcError> {
 }
 
 /// The folders where iceoryx2 keeps the files of a domain: shared memory and its root folder.
-pub fn resource_dirs(domain: &str) -> Result<Vec<std::path::PathBuf>, IpcError> {
+pub fn resource_dirs(domain: &Domain) -> Result<Vec<std::path::PathBuf>, IpcError> {
     let cfg = config(domain)?;
     let root = std::path::PathBuf::from(cfg.global.root_path().to_string());
     Ok(vec!["/dev/shm".into(), root.clone(), root.join("services"), root.join("nodes")])
@@ -389,8 +386,8 @@ pub fn resource_dirs(domain: &str) -> Result<Vec<std::path::PathBuf>, IpcError> 
 /// folders that end up empty go too). Call it only once every process of the domain has ended:
 /// iceoryx2 keeps a small `…global_mgmt` file per prefix even after a clean exit.
 /// Returns the paths removed.
-pub fn remove_domain_files(domain: &str) -> Result<Vec<std::path::PathBuf>, IpcError> {
-    let pre = prefix(domain);
+pub fn remove_domain_files(domain: &Domain) -> Result<Vec<std::path::PathBuf>, IpcError> {
+    let pre = domain.prefix();
     let mut removed = Vec::new();
     let dirs = resource_dirs(domain)?;
     let visit = |dir: &std::path::Path, removed: &mut Vec<std::path::PathBuf>| {
@@ -434,16 +431,17 @@ pub struct AgentLock {
 }
 
 /// Takes robot `id`'s lock in `domain`; `Ok(Err(pid))` when the agent `pid` holds it already.
-pub fn lock_agent(domain: &str, id: u32) -> Result<Result<AgentLock, u32>, IpcError> {
+pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, u32>, IpcError> {
     use std::io::{Read, Seek, Write};
     use std::os::fd::AsRawFd;
     let root = std::path::PathBuf::from(config(domain)?.global.root_path().to_string());
-    let io = |what: &str| {
-        let what = what.to_string();
-        move |e: std::io::Error| IpcError::Iceoryx { what, detail: e.to_string() }
+    let path = root.join(format!("{}agent-{id}.lock", domain.prefix()));
+    let shown = path.display().to_string();
+    let io = |what: &'static str| {
+        let path = shown.clone();
+        move |source: std::io::Error| IpcError::File { what, path, source }
     };
-    std::fs::create_dir_all(&root).map_err(io("create the iceoryx2 root folder"))?;
-    let path = root.join(format!("{}agent-{id}.lock", prefix(domain)));
+    std::fs::create_dir_all(&root).map_err(io("create the folder of"))?;
     let mut file = std::fs::OpenOptions::new()
         .read(true)
         .write(true)

@@ -16,6 +16,17 @@ pub struct DiffDrive {
     pub max_wheel_speed_mps: f64,
 }
 
+impl DiffDrive {
+    /// The robot of a run, from its configuration: the one place that reads it.
+    pub fn from_config(config: &crate::messages::launch_to_all::RunConfig) -> Self {
+        Self {
+            axle_track_m: config.axle_track_m,
+            lookahead_m: config.lookahead_m,
+            max_wheel_speed_mps: config.max_wheel_speed_mps,
+        }
+    }
+}
+
 /// p_i = (x + c cos θ, y + c sin θ), eq. (26), m, world frame.
 pub fn control_point(pose: &Pose, lookahead_m: f64) -> Vector2<f64> {
     Vector2::new(pose.x_m + lookahead_m * pose.theta_rad.cos(), pose.y_m + lookahead_m * pose.theta_rad.sin())

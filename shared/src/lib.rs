@@ -7,12 +7,13 @@
 pub mod cli;
 pub mod clock;
 pub mod control;
+pub mod ids;
 pub mod ipc;
 pub mod kinematics;
 pub mod messages;
 pub mod rigidity;
 pub mod scenario;
-pub mod sockets;
+pub mod seconds;
 
 /// The largest formation the message types are sized for.
 pub const MAX_ROBOTS: usize = 16;

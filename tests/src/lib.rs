@@ -142,10 +142,11 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
 
 /// The iceoryx2 files of `domain` still in /dev/shm or the iceoryx2 root folder.
 pub fn files_of(domain: &str) -> Vec<PathBuf> {
-    let prefix = shared::ipc::prefix(domain);
+    let domain = shared::ids::Domain::new(domain).unwrap();
+    let prefix = domain.prefix();
     let mut found = Vec::new();
     let mut stack: Vec<PathBuf> = vec!["/dev/shm".into()];
-    stack.extend(shared::ipc::resource_dirs(domain).unwrap().into_iter().skip(1).take(1));
+    stack.extend(shared::ipc::resource_dirs(&domain).unwrap().into_iter().skip(1).take(1));
     while let Some(dir) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;

@@ -8,8 +8,9 @@ use shared::clock::monotonic_ns;
 use shared::ipc::{self, Ipc, Receiver, Sender, Wake};
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_launch::{CommandSource, Frame};
+use shared::ids::{Domain, RobotId};
 use shared::scenario::Scenario;
-use shared::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
+use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -27,7 +28,7 @@ enum Link {
 /// One complete system (plant and agents as processes) on one transport, in its own domain.
 pub struct System {
     pub transport: Transport,
-    domain: String,
+    domain: Domain,
     link: Link,
     // Kept alive for the run's configuration blackboard; dropped after the link.
     _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
@@ -51,7 +52,7 @@ pub struct Cycle {
 
 impl System {
     /// Starts the plant and one agent per robot of `scenario` on `transport`.
-    pub fn start(scenario: &Scenario, transport: Transport, domain: String, bins: &Path) -> Result<Self, LaunchError> {
+    pub fn start(scenario: &Scenario, transport: Transport, domain: Domain, bins: &Path) -> Result<Self, LaunchError> {
         let _ = ipc::remove_dead_nodes(&domain);
         let _ = ipc::remove_domain_files(&domain);
         let node = ipc::node(&domain, "launch")?;
@@ -59,9 +60,8 @@ impl System {
         let n = scenario.robots.len() as u32;
         let sock = |e: std::io::Error| LaunchError::Bench { what: format!("{} transport: {e}", transport.as_str()) };
         let mut kids = Children::default();
-        let extra = ["--transport", transport.as_str()];
         let spawn = |kids: &mut Children, role: Role| {
-            kids.spawn_with(role, bins, &domain, &extra).map_err(|source| LaunchError::Spawn { role, source })
+            super::spawn_peer(kids, role, bins, &domain, transport).map_err(|source| LaunchError::Spawn { role, source })
         };
         let link = match transport {
             Transport::Iceoryx2 => {
@@ -102,7 +102,7 @@ impl System {
                 ipc::tick_channel(node)?.subscribers() > 0
                     && ipc::frame_channel(node)?.publishers() > 0
                     && ipc::command_channel(node)?.subscribers() > 0
-                    && (1..=robots).all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
+                    && RobotId::all(robots as usize).all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
             }
             Transport::Floor => {
                 let dir = socket_dir(&self.domain);

@@ -7,6 +7,8 @@
 pub mod cycle;
 mod figure;
 pub mod payload;
+pub mod peers;
+pub mod sockets;
 pub mod stats;
 
 use crate::children::bin_dir;
@@ -16,7 +18,9 @@ use crate::run::LaunchError;
 use serde::Serialize;
 use shared::messages::plant_to_launch::CommandSource;
 use shared::scenario::Scenario;
-use shared::sockets::Transport;
+use sockets::Transport;
+use crate::children::{Children, Role};
+use shared::ids::Domain;
 use stats::Percentiles;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -128,6 +132,26 @@ fn machine() -> BTreeMap<String, String> {
     m
 }
 
+/// Starts `role` of a system on `transport`: the real `plant` or `agent` binary over iceoryx2, or
+/// `launch bench-peer` running the same loops over a socket transport.
+pub(crate) fn spawn_peer(
+    kids: &mut Children,
+    role: Role,
+    bins: &Path,
+    domain: &Domain,
+    transport: Transport,
+) -> std::io::Result<u32> {
+    if transport == Transport::Iceoryx2 {
+        return kids.spawn(role, bins, domain);
+    }
+    let who = match role {
+        Role::Plant => "plant".to_string(),
+        Role::Agent(id) => format!("agent:{id}"),
+    };
+    let args = ["bench-peer", "--role", &who, "--transport", transport.as_str(), "--domain", domain.as_str()];
+    kids.spawn_program(role, &bins.join("launch"), &args.map(String::from))
+}
+
 /// Runs the benchmark, prints the table, writes `bench.json` and `bench.svg` into `opts.out`.
 /// Whatever it ends with, no file of its domains is left behind once its processes have ended.
 pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
@@ -147,10 +171,10 @@ fn sweep(tag: &str, opts: &BenchOptions) {
             domains.push(if n == 0 { format!("{tag}-{}", t.as_str()) } else { format!("{tag}-n{n}-{}", t.as_str()) });
         }
     }
-    for d in domains {
+    for d in domains.iter().filter_map(|d| Domain::new(d).ok()) {
         let _ = shared::ipc::remove_dead_nodes(&d);
         let _ = shared::ipc::remove_domain_files(&d);
-        let _ = std::fs::remove_dir_all(shared::sockets::socket_dir(&d));
+        let _ = std::fs::remove_dir_all(sockets::socket_dir(&d));
     }
 }
 
@@ -196,12 +220,12 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
     for bytes in PAYLOAD_SIZES {
         let count = if bytes >= 1024 * 1024 { p_count / 4 } else { p_count };
         eprintln!("bench: payload {bytes} B, {count} messages per transport");
-        let domain = format!("{tag}-payload");
+        let domain = Domain::new(&format!("{tag}-payload"))?;
         let iox = payload::sweep_point(Transport::Iceoryx2, bytes, p_warm, count, &domain, &bins);
         let _ = shared::ipc::remove_dead_nodes(&domain);
         let _ = shared::ipc::remove_domain_files(&domain);
         let base = payload::sweep_point(Transport::Baseline, bytes, p_warm, count, &domain, &bins);
-        let _ = std::fs::remove_dir_all(shared::sockets::socket_dir(&domain));
+        let _ = std::fs::remove_dir_all(sockets::socket_dir(&domain));
         let (iox, base) = (Percentiles::of(&mut iox?), Percentiles::of(&mut base?));
         payload.push(PayloadPoint { bytes, speedup_p50: base.p50_us / iox.p50_us, iceoryx2: iox, baseline: base });
     }
@@ -213,7 +237,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
         &opts.out.join("realtime-run"),
         opts.scenario.as_deref(),
         realtime_s,
-        &format!("{tag}-rt"),
+        &Domain::new(&format!("{tag}-rt"))?,
         &bins,
     )?;
 
@@ -250,7 +274,7 @@ fn measure_cycles(
 ) -> Result<Measured, LaunchError> {
     let mut systems = Vec::new();
     for t in TRANSPORTS {
-        match cycle::System::start(scenario, t, format!("{prefix}{}", t.as_str()), bins) {
+        match cycle::System::start(scenario, t, Domain::new(&format!("{prefix}{}", t.as_str()))?, bins) {
             Ok(s) => systems.push(s),
             Err(e) => {
                 systems.into_iter().for_each(cycle::System::stop);
@@ -338,12 +362,12 @@ fn realtime_run(
     dir: &Path,
     scenario: Option<&Path>,
     seconds: f64,
-    domain: &str,
+    domain: &Domain,
     bins: &Path,
 ) -> Result<RealtimeStats, LaunchError> {
     let _ = std::fs::remove_dir_all(dir);
     let mut cmd = std::process::Command::new(bins.join("launch"));
-    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--duration", &seconds.to_string(), "--domain", domain]);
+    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--duration", &seconds.to_string(), "--domain", domain.as_str()]);
     cmd.arg("--out").arg(dir);
     if let Some(s) = scenario {
         cmd.arg("--scenario").arg(s);

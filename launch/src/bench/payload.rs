@@ -6,8 +6,9 @@
 
 use crate::run::LaunchError;
 use shared::clock::monotonic_ns;
-use shared::ipc::{self, Ipc, IpcError, Wake};
-use shared::sockets::{Transport, socket_dir};
+use shared::ipc::{self, Ipc, Wake};
+use super::sockets::{Transport, socket_dir};
+use shared::ids::Domain;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
@@ -21,8 +22,8 @@ fn err(what: impl Into<String>) -> LaunchError {
     LaunchError::Bench { what: what.into() }
 }
 
-fn iox<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LaunchError {
-    move |e| LaunchError::Ipc(IpcError::Iceoryx { what: what.into(), detail: format!("{e:?}") })
+fn iox<E: std::error::Error + Send + Sync + 'static>(what: &'static str) -> impl FnOnce(E) -> LaunchError {
+    move |e| LaunchError::Ipc(shared::ipc::iox(what)(e))
 }
 
 struct IoxEnds {
@@ -81,7 +82,7 @@ pub fn restore_cpus(old: Option<libc::cpu_set_t>) {
     }
 }
 
-fn payload_socket(domain: &str) -> std::path::PathBuf {
+fn payload_socket(domain: &Domain) -> std::path::PathBuf {
     socket_dir(domain).join("payload.sock")
 }
 
@@ -92,13 +93,13 @@ pub fn sweep_point(
     bytes: usize,
     warmup: usize,
     count: usize,
-    domain: &str,
+    domain: &Domain,
     bins: &Path,
 ) -> Result<Vec<u64>, LaunchError> {
     let total = warmup + count;
     let spawn = || {
         let mut cmd = std::process::Command::new(bins.join("launch"));
-        cmd.args(["bench-peer", "--transport", transport.as_str(), "--domain", domain]);
+        cmd.args(["bench-peer", "--transport", transport.as_str(), "--domain", domain.as_str()]);
         cmd.args(["--bytes", &bytes.to_string(), "--count", &total.to_string()]);
         cmd.spawn().map_err(|e| err(format!("cannot start the bench peer: {e}")))
     };
@@ -119,7 +120,7 @@ fn sweep(
     bytes: usize,
     warmup: usize,
     total: usize,
-    domain: &str,
+    domain: &Domain,
     buf: &mut [u8],
     out: &mut Vec<u64>,
     spawn: impl Fn() -> Result<std::process::Child, LaunchError>,
@@ -213,7 +214,7 @@ fn sweep(
 }
 
 /// `launch bench-peer`: the receiving process of the payload sweep.
-pub fn peer(transport: Transport, domain: &str, bytes: usize, count: usize) -> Result<(), LaunchError> {
+pub fn peer(transport: Transport, domain: &Domain, bytes: usize, count: usize) -> Result<(), LaunchError> {
     pin_to(1);
     match transport {
         Transport::Iceoryx2 => {

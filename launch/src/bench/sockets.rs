@@ -3,10 +3,11 @@
 //! sockets carrying length-prefixed bincode messages), and `floor` (Unix datagram sockets, the
 //! samples' bytes copied raw: the cost of the wake-ups alone).
 
-use crate::messages::agent_to_plant::WheelCommand;
-use crate::messages::launch_to_plant::Tick;
-use crate::messages::plant_to_agent::Sensing;
-use crate::messages::plant_to_launch::Frame;
+use crate::codec;
+use shared::messages::agent_to_plant::WheelCommand;
+use shared::messages::launch_to_plant::Tick;
+use shared::messages::plant_to_agent::Sensing;
+use shared::messages::plant_to_launch::Frame;
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
@@ -82,8 +83,8 @@ impl Peer {
 }
 
 /// The folder of a domain's sockets: `/tmp/formation-sockets/<domain>/`.
-pub fn socket_dir(domain: &str) -> PathBuf {
-    std::env::temp_dir().join("formation-sockets").join(domain)
+pub fn socket_dir(domain: &shared::ids::Domain) -> PathBuf {
+    std::env::temp_dir().join("formation-sockets").join(domain.as_str())
 }
 
 /// One message of the cycle.
@@ -111,24 +112,38 @@ impl Wire {
     }
 }
 
-/// The bytes of a plain `#[repr(C)]` sample without implicit padding.
-fn raw_bytes<T: Copy>(v: &T) -> &[u8] {
-    // SAFETY: the message types are repr(C) with explicit padding fields, so every byte is
-    // initialised; the slice lives as long as `v`.
+/// A sample that may travel as its raw bytes (the floor transport).
+///
+/// # Safety
+/// Implement it only for `#[repr(C)]` types (1) without implicit padding, so that every byte of a
+/// value is initialised, and (2) for which every bit pattern of their size is a valid value (only
+/// integers, floats, arrays and structs of such; no `bool`, enum, reference or pointer fields).
+pub unsafe trait RawBytes: Copy {}
+
+// SAFETY: each is repr(C) of u64/u32/u8/f64 fields and arrays of such, with explicit `_reserved`
+// padding fields (see the message modules), so both conditions hold.
+unsafe impl RawBytes for Tick {}
+// SAFETY: as above.
+unsafe impl RawBytes for Sensing {}
+// SAFETY: as above.
+unsafe impl RawBytes for WheelCommand {}
+// SAFETY: as above.
+unsafe impl RawBytes for Frame {}
+
+/// The bytes of a value.
+fn raw_bytes<T: RawBytes>(v: &T) -> &[u8] {
+    // SAFETY: `T: RawBytes` has every byte initialised; the slice lives as long as `v`.
     unsafe { std::slice::from_raw_parts(v as *const T as *const u8, std::mem::size_of::<T>()) }
 }
 
-fn from_raw<T: Copy>(b: &[u8]) -> Option<T> {
+/// A value from bytes that [`raw_bytes`] gave, if the length fits.
+fn from_raw<T: RawBytes>(b: &[u8]) -> Option<T> {
     if b.len() != std::mem::size_of::<T>() {
         return None;
     }
-    // SAFETY: the length matches and the message types are valid for any bit pattern the sender
-    // wrote (numbers and byte flags); read_unaligned copes with the buffer's alignment.
+    // SAFETY: the length matches and `T: RawBytes` is valid for any bit pattern; read_unaligned
+    // copes with the buffer's alignment.
     Some(unsafe { std::ptr::read_unaligned(b.as_ptr() as *const T) })
-}
-
-fn config() -> impl bincode::config::Config {
-    bincode::config::standard()
 }
 
 /// A stream connection carrying `u32` length-prefixed bincode messages.
@@ -148,7 +163,7 @@ impl Framed {
     fn send(&mut self, msg: &Wire) -> std::io::Result<()> {
         self.wbuf.clear();
         self.wbuf.extend_from_slice(&[0; 4]);
-        bincode::encode_into_std_write(msg, &mut self.wbuf, config()).map_err(std::io::Error::other)?;
+        codec::encode_into(msg, &mut self.wbuf).map_err(std::io::Error::other)?;
         let len = (self.wbuf.len() - 4) as u32;
         self.wbuf[..4].copy_from_slice(&len.to_le_bytes());
         let mut off = 0;
@@ -177,11 +192,12 @@ impl Framed {
         }
         let mut off = 0;
         while self.rbuf.len() - off >= 4 {
-            let len = u32::from_le_bytes(self.rbuf[off..off + 4].try_into().unwrap()) as usize;
+            let len = u32::from_le_bytes([self.rbuf[off], self.rbuf[off + 1], self.rbuf[off + 2], self.rbuf[off + 3]])
+                as usize;
             if self.rbuf.len() - off - 4 < len {
                 break;
             }
-            let (msg, _): (Wire, usize) = bincode::decode_from_slice(&self.rbuf[off + 4..off + 4 + len], config())
+            let (msg, _): (Wire, usize) = codec::decode(&self.rbuf[off + 4..off + 4 + len])
                 .map_err(|e| std::io::Error::new(ErrorKind::InvalidData, e))?;
             if let Wire::Hello(code) = msg {
                 self.peer = Some(Peer::from_code(code));
@@ -204,6 +220,10 @@ fn wait_fd(fd: RawFd, events: libc::c_short, timeout: Option<Duration>) -> std::
         return Err(std::io::Error::last_os_error());
     }
     Ok(())
+}
+
+fn not_a_socket() -> std::io::Error {
+    std::io::Error::other("iceoryx2 is not a socket transport")
 }
 
 /// One process's end of a socket transport.
@@ -231,7 +251,7 @@ impl Endpoint {
                 l.set_nonblocking(true)?;
                 e.listener = Some(l);
             }
-            Transport::Iceoryx2 => return Err(std::io::Error::other("iceoryx2 is not a socket transport")),
+            Transport::Iceoryx2 => return Err(not_a_socket()),
         }
         Ok(e)
     }
@@ -261,7 +281,7 @@ impl Endpoint {
                 f.send(&Wire::Hello(me.code()))?;
                 e.conns.push(f);
             }
-            Transport::Iceoryx2 => return Err(std::io::Error::other("iceoryx2 is not a socket transport")),
+            Transport::Iceoryx2 => return Err(not_a_socket()),
         }
         Ok(e)
     }
@@ -298,7 +318,8 @@ impl Endpoint {
                     Wire::Command(c) => buf.extend_from_slice(raw_bytes(c)),
                     Wire::Frame(f) => buf.extend_from_slice(raw_bytes(&**f)),
                 }
-                self.dgram.as_ref().expect("bound").send_to(&buf, self.dir.join(to.file()))?;
+                let Some(d) = &self.dgram else { return Err(not_a_socket()) };
+                d.send_to(&buf, self.dir.join(to.file()))?;
                 Ok(())
             }
             _ => match self.conns.iter_mut().find(|c| c.peer == Some(to)) {
@@ -370,7 +391,7 @@ impl Endpoint {
                 if n < 4 {
                     continue;
                 }
-                let tag = u32::from_le_bytes(self.rbuf[..4].try_into().unwrap());
+                let tag = u32::from_le_bytes([self.rbuf[0], self.rbuf[1], self.rbuf[2], self.rbuf[3]]);
                 let body = &self.rbuf[4..n];
                 let msg = match tag {
                     1 => from_raw(body).map(Wire::Tick),

@@ -1,0 +1,193 @@
+//! The plant's cycle over any [`PlantBus`]: per tick, which agents to expect, send the sensing,
+//! collect the commands, step the world, publish the frame.
+
+use crate::PlantError;
+use crate::bus::PlantBus;
+use crate::world::World;
+use shared::ids::RobotId;
+use shared::ipc::Wake;
+use shared::messages::WheelSpeeds;
+use shared::messages::agent_to_plant::WheelCommand;
+use shared::messages::launch_to_all::RunConfig;
+use shared::messages::launch_to_plant::Tick;
+use shared::messages::plant_to_agent::Sensing;
+use std::time::Duration;
+
+/// Lockstep mode: the longest the plant waits for a command before it counts it missing.
+pub const LOCKSTEP_COMMAND_TIMEOUT: Duration = Duration::from_secs(2);
+/// Lockstep: how long the plant waits for a missing command before it checks the agent's liveness.
+pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
+/// How long the plant waits for a tick before it checks that its launcher is still there.
+const IDLE_CHECK: Duration = Duration::from_millis(500);
+
+/// The plant's loop: one [`World`] driven by the ticks that arrive on a bus.
+pub struct Cycle<B: PlantBus> {
+    bus: B,
+    world: World,
+    /// Whose command this tick waits for (lockstep: live agents only; realtime: everyone's).
+    expected: Vec<bool>,
+    /// This tick's command of each robot, once in.
+    pending: Vec<Option<WheelSpeeds>>,
+    /// Each robot's (plant → agent, agent → plant) latency of this tick, ns.
+    latency: Vec<(u64, u64)>,
+    /// The commands of one drain (kept to avoid an allocation per tick).
+    inbox: Vec<WheelCommand>,
+}
+
+impl<B: PlantBus> Cycle<B> {
+    pub fn new(bus: B, config: &RunConfig) -> Self {
+        let n = config.robot_count as usize;
+        Self { bus, world: World::new(config), expected: vec![true; n], pending: vec![None; n], latency: vec![(0, 0); n], inbox: Vec::with_capacity(4 * n) }
+    }
+
+    /// The bus, for tests that look at what was sent.
+    pub fn bus(&self) -> &B {
+        &self.bus
+    }
+
+    /// Runs ticks until the stop tick, SIGINT/SIGTERM, or the launcher's disappearance.
+    pub fn run(&mut self) -> Result<(), PlantError> {
+        while let Some((tick, received_ns)) = self.next_tick()? {
+            if tick.stop != 0 {
+                return self.send_stop(&tick);
+            }
+            let lockstep = tick.command_deadline_ns == 0;
+            self.expect_agents(lockstep);
+            self.send_sensing(&tick)?;
+            if !self.collect_commands(&tick, lockstep)? {
+                return Ok(());
+            }
+            self.step_and_publish(&tick, received_ns)?;
+        }
+        Ok(())
+    }
+
+    /// Waits for the next tick; `None` when the plant should end (SIGINT/SIGTERM, launcher gone).
+    fn next_tick(&mut self) -> Result<Option<(Tick, u64)>, PlantError> {
+        loop {
+            if self.bus.wait(IDLE_CHECK)? == Wake::Terminate {
+                return Ok(None);
+            }
+            if let Some(t) = self.bus.take_tick()? {
+                return Ok(Some(t));
+            }
+            // Commands that came too late for their tick wake us too: drop them.
+            self.bus.drain_commands(&mut |_| ())?;
+            if !self.bus.launcher_alive() {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// The end of the run: every agent is told, then the plant leaves.
+    fn send_stop(&mut self, tick: &Tick) -> Result<(), PlantError> {
+        for robot in RobotId::all(self.world.robot_count()) {
+            let s = self.world.sensing(robot.get(), tick.tick, tick.time_s);
+            self.bus.send_sensing(robot, Sensing { stop: 1, ..s })?;
+        }
+        Ok(())
+    }
+
+    /// Lockstep waits only for agents that are alive and subscribed when their sample goes out;
+    /// the watchdog covers the others (a dead agent must never stall a lockstep run). Realtime
+    /// waits for everyone until the deadline.
+    fn expect_agents(&mut self, lockstep: bool) {
+        if lockstep {
+            self.bus.agents_present(&mut self.expected);
+        } else {
+            self.expected.iter_mut().for_each(|e| *e = true);
+        }
+    }
+
+    fn send_sensing(&mut self, tick: &Tick) -> Result<(), PlantError> {
+        for robot in RobotId::all(self.world.robot_count()) {
+            let mut sample = self.world.sensing(robot.get(), tick.tick, tick.time_s);
+            sample.sent_ns = self.bus.now_ns();
+            self.bus.send_sensing(robot, sample)?;
+        }
+        Ok(())
+    }
+
+    /// Collects this tick's commands until every expected one is in or the deadline passes.
+    /// False: SIGINT/SIGTERM came while waiting.
+    fn collect_commands(&mut self, tick: &Tick, lockstep: bool) -> Result<bool, PlantError> {
+        self.pending.iter_mut().for_each(|p| *p = None);
+        let deadline_ns = if lockstep {
+            self.bus.now_ns() + LOCKSTEP_COMMAND_TIMEOUT.as_nanos() as u64
+        } else {
+            tick.command_deadline_ns
+        };
+        let mut missing = self.expected.iter().filter(|e| **e).count();
+        // Wait first, then read: a command already in makes the wait return at once.
+        while missing > 0 {
+            let now = self.bus.now_ns();
+            if now >= deadline_ns {
+                break;
+            }
+            let left = Duration::from_nanos(deadline_ns - now);
+            let slice = if lockstep { LIVENESS_SLICE.min(left) } else { left };
+            if self.bus.wait(slice)? == Wake::Terminate {
+                return Ok(false);
+            }
+            let arrived = self.take_commands(tick.tick)?;
+            missing -= arrived;
+            if lockstep && arrived == 0 && self.bus.now_ns() >= now + slice.as_nanos() as u64 {
+                missing -= self.forget_dead_agents();
+            }
+        }
+        Ok(true)
+    }
+
+    /// Takes the commands that arrived; returns how many of the expected ones are now in.
+    fn take_commands(&mut self, tick: u64) -> Result<usize, PlantError> {
+        let mut arrived = 0;
+        let inbox = &mut self.inbox;
+        self.bus.drain_commands(&mut |c: WheelCommand| inbox.push(c))?;
+        let now = self.bus.now_ns();
+        let (pending, expected, latency) = (&mut self.pending, &mut self.expected, &mut self.latency);
+        let n = pending.len() as u32;
+        for c in self.inbox.drain(..) {
+            let Ok(robot) = RobotId::new(c.robot_id, n) else { continue };
+            let i = robot.index();
+            if c.tick != tick || pending[i].is_some() {
+                continue;
+            }
+            pending[i] = Some(c.wheels);
+            if expected[i] {
+                arrived += 1;
+            } else {
+                expected[i] = true;
+            }
+            latency[i] =
+                (c.sensing_received_ns.saturating_sub(c.sensing_sent_ns), now.saturating_sub(c.sent_ns));
+        }
+        Ok(arrived)
+    }
+
+    /// Nothing came for a while: stops expecting the missing agents that have died. Returns how
+    /// many it stopped expecting.
+    fn forget_dead_agents(&mut self) -> usize {
+        let mut present = vec![false; self.expected.len()];
+        self.bus.recheck_agents(&mut present);
+        let mut forgotten = 0;
+        for (i, e) in self.expected.iter_mut().enumerate() {
+            if *e && self.pending[i].is_none() && !present[i] {
+                *e = false;
+                forgotten += 1;
+            }
+        }
+        forgotten
+    }
+
+    fn step_and_publish(&mut self, tick: &Tick, tick_received_ns: u64) -> Result<(), PlantError> {
+        let mut frame = self.world.step(tick.tick, tick.time_s, &self.pending);
+        for (i, r) in frame.robots.iter_mut().take(self.pending.len()).enumerate() {
+            if self.pending[i].is_some() {
+                (r.sensing_latency_ns, r.command_latency_ns) = self.latency[i];
+            }
+        }
+        frame.tick_received_ns = tick_received_ns;
+        frame.sent_ns = self.bus.now_ns();
+        self.bus.send_frame(&frame)
+    }
+}
