@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod children;
+pub mod clock;
 pub mod codec;
 pub mod montecarlo;
 pub mod plots;

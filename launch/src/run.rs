@@ -6,7 +6,8 @@ use crate::record::{
 };
 use crate::report::{self, ReportError, Summary};
 use crate::supervise::Supervisor;
-use shared::clock::{monotonic_ns, sleep_until_ns};
+use crate::clock::{Monotonic, Pacer, Paced, TickClock, fine_timer_slack};
+use shared::clock::monotonic_ns;
 use shared::ids::{Domain, RobotId};
 use shared::ipc::{self, IpcError, Wake};
 use shared::messages::launch_to_plant::Tick;
@@ -137,8 +138,6 @@ pub enum LaunchError {
 
 /// How long the children may take to connect.
 const READY_TIMEOUT: Duration = Duration::from_secs(10);
-/// Lockstep: how long the launcher waits for a frame before it declares the plant stuck.
-const LOCKSTEP_FRAME_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the children get to exit by themselves at the end.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
 
@@ -362,48 +361,27 @@ fn drive(
     ipc::attach_for_life(&waitset, frames_rx.listener())?;
 
     let mut sup = Supervisor::new(scenario, opts, bins);
-    let dt_ns = 1e9 / scenario.rate_hz;
     let last = scenario.last_tick(scenario.duration_s);
     let realtime = opts.mode == Mode::Realtime;
     if realtime {
-        // The default timer slack (50 µs) would make every tick start up to 50 µs late.
-        // SAFETY: prctl(PR_SET_TIMERSLACK) only changes this thread's timer slack.
-        unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
+        fine_timer_slack();
     }
-    let t0 = monotonic_ns() + 1_000_000;
+    let mut clock = TickClock::new(opts.mode, scenario.rate_hz, Monotonic::new(&waitset));
     let mut next_status = Instant::now() + Duration::from_secs(1);
     let mut late_total = 0u64;
 
     let mut run_ticks = || -> Result<End, LaunchError> {
         for k in 0..=last {
-            let scheduled = if realtime { t0 + (k as f64 * dt_ns).round() as u64 } else { monotonic_ns() };
-            if realtime {
-                // Sleep on the waitset until 1 ms before the tick (it wakes for SIGINT/SIGTERM),
-                // then to the tick on an absolute clock_nanosleep: a single long sleep was
-                // measured to start ticks later (the vCPU wakes from a deeper idle).
-                let now = monotonic_ns();
-                if scheduled > now + 2_000_000
-                    && ipc::wait(&waitset, Duration::from_nanos(scheduled - now - 1_000_000))? == Wake::Terminate
-                {
-                    return Ok(End::Interrupted);
-                }
-                while !sleep_until_ns(scheduled) {
-                    if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
-                        return Ok(End::Interrupted);
-                    }
-                }
-            }
+            let (scheduled, deadline) = match clock.pace(k)? {
+                Paced::Start(s) => (s.scheduled_ns, s.deadline_ns),
+                Paced::Interrupted => return Ok(End::Interrupted),
+            };
             sup.reap(kids, k, frames.len())?;
             sup.on_tick(kids, k)?;
-            let deadline = if realtime { scheduled + (0.5 * dt_ns) as u64 } else { 0 };
             let tick = Tick::new(k, scenario.tick_time_s(k), deadline);
             ticks.send(tick)?;
 
-            let limit = if realtime {
-                Duration::from_nanos(dt_ns as u64) + Duration::from_secs(1)
-            } else {
-                LOCKSTEP_FRAME_TIMEOUT
-            };
+            let limit = clock.frame_limit();
             let waited_from = Instant::now();
             // Wait first, then read: a frame already in makes the wait return at once.
             let (frame, received_ns) = loop {
