@@ -7,6 +7,7 @@ pub mod bench;
 pub mod children;
 pub mod clock;
 pub mod codec;
+pub mod link;
 pub mod montecarlo;
 pub mod plots;
 pub mod record;

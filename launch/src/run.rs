@@ -6,12 +6,11 @@ use crate::record::{
 };
 use crate::report::{self, ReportError, Summary};
 use crate::supervise::Supervisor;
+use crate::link::{Awaited, FrameLink, TickLink};
 use crate::clock::{Monotonic, Pacer, Paced, TickClock, fine_timer_slack};
-use shared::clock::monotonic_ns;
 use shared::ids::{Domain, RobotId};
-use shared::ipc::{self, IpcError, Wake};
+use shared::ipc::{self, IpcError};
 use shared::messages::launch_to_plant::Tick;
-use shared::messages::plant_to_launch::Frame;
 use shared::scenario::{RestartPolicy, Scenario, ScenarioError};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -323,8 +322,7 @@ fn drive(
     let n = scenario.robots.len() as u32;
     let sensing_channels =
         RobotId::all(n as usize).map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
-    let ticks = tick_channel.sender()?;
-    let frames_rx = frame_channel.receiver()?;
+    let link = FrameLink::new(tick_channel.sender()?, frame_channel.receiver()?)?;
     let mut writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
 
     for role in std::iter::once(Role::Plant).chain((1..=n).map(Role::Agent)) {
@@ -357,8 +355,6 @@ fn drive(
         }
     }
 
-    let waitset = ipc::waitset()?;
-    ipc::attach_for_life(&waitset, frames_rx.listener())?;
 
     let mut sup = Supervisor::new(scenario, opts, bins);
     let last = scenario.last_tick(scenario.duration_s);
@@ -366,7 +362,7 @@ fn drive(
     if realtime {
         fine_timer_slack();
     }
-    let mut clock = TickClock::new(opts.mode, scenario.rate_hz, Monotonic::new(&waitset));
+    let mut clock = TickClock::new(opts.mode, scenario.rate_hz, Monotonic::new(link.waitset()));
     let mut next_status = Instant::now() + Duration::from_secs(1);
     let mut late_total = 0u64;
 
@@ -379,32 +375,16 @@ fn drive(
             sup.reap(kids, k, frames.len())?;
             sup.on_tick(kids, k)?;
             let tick = Tick::new(k, scenario.tick_time_s(k), deadline);
-            ticks.send(tick)?;
+            link.send_tick(tick)?;
 
             let limit = clock.frame_limit();
-            let waited_from = Instant::now();
-            // Wait first, then read: a frame already in makes the wait return at once.
-            let (frame, received_ns) = loop {
-                let waited = waited_from.elapsed();
-                if waited >= limit {
+            // No frame for a while: is the plant still there?
+            let idle = || sup.reap(kids, k, frames.len());
+            let (frame, received_ns) = match link.await_frame(k, limit, idle)? {
+                Awaited::Frame { frame, received_ns } => (frame, received_ns),
+                Awaited::Interrupted => return Ok(End::Interrupted),
+                Awaited::TimedOut => {
                     return Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded: frames.len() });
-                }
-                let slice = (limit - waited).min(Duration::from_millis(100));
-                if ipc::wait(&waitset, slice)? == Wake::Terminate {
-                    return Ok(End::Interrupted);
-                }
-                let mut got: Option<(Frame, u64)> = None;
-                frames_rx.drain(|f| {
-                    if f.tick == k {
-                        got = Some((f, monotonic_ns()));
-                    }
-                })?;
-                if let Some(g) = got {
-                    break g;
-                }
-                if waited_from.elapsed() >= waited + slice {
-                    // No frame for a while: is the plant still there?
-                    sup.reap(kids, k, frames.len())?;
                 }
             };
             let timing = TickTiming {
@@ -432,6 +412,6 @@ fn drive(
     };
     let end = run_ticks();
     // Tell the plant (and through it the agents) that the run is over, however it ended.
-    let _ = ticks.send(Tick::stop(last + 1, scenario.tick_time_s(last + 1)));
+    let _ = link.send_tick(Tick::stop(last + 1, scenario.tick_time_s(last + 1)));
     end
 }

@@ -1,0 +1,103 @@
+//! The launcher's end of the cycle over iceoryx2: send a tick, wait for the plant's frame of that
+//! tick. The one wait-for-frame of the run and the benchmark.
+
+use crate::run::LaunchError;
+use iceoryx2::prelude::WaitSet;
+use shared::clock::monotonic_ns;
+use shared::ipc::{self, Ipc, IpcError, Receiver, Sender, Wake};
+use shared::messages::launch_to_plant::Tick;
+use shared::messages::plant_to_launch::Frame;
+use std::time::{Duration, Instant};
+
+/// The longest single wait on the waitset while a frame is awaited: between slices the caller's
+/// `on_idle` runs (the run looks whether the plant is still alive).
+pub const IDLE_SLICE: Duration = Duration::from_millis(100);
+
+/// What waiting for a frame ended with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Awaited {
+    /// The frame of the tick, and when it was taken in (CLOCK_MONOTONIC ns).
+    Frame { frame: Frame, received_ns: u64 },
+    /// No frame of the tick within the limit.
+    TimedOut,
+    /// SIGINT or SIGTERM.
+    Interrupted,
+}
+
+/// The launcher's side of the cycle: one tick out, one frame back.
+pub trait TickLink {
+    /// Sends `tick` to the plant.
+    fn send_tick(&self, tick: Tick) -> Result<(), LaunchError>;
+    /// Waits up to `limit` for the frame of tick `k`; frames of other ticks are dropped.
+    /// `on_idle` runs after every [`IDLE_SLICE`] that passed without the frame.
+    fn await_frame(
+        &self,
+        k: u64,
+        limit: Duration,
+        on_idle: impl FnMut() -> Result<(), LaunchError>,
+    ) -> Result<Awaited, LaunchError>;
+}
+
+/// [`TickLink`] over iceoryx2: the tick sender, the frame receiver and a waitset on the frames.
+pub struct FrameLink {
+    ticks: Sender<Tick>,
+    frames: Receiver<Frame>,
+    waitset: WaitSet<Ipc>,
+}
+
+impl FrameLink {
+    /// Takes the tick sender and the frame receiver; makes a waitset on the frames' listener.
+    pub fn new(ticks: Sender<Tick>, frames: Receiver<Frame>) -> Result<Self, IpcError> {
+        let waitset = ipc::waitset()?;
+        ipc::attach_for_life(&waitset, frames.listener())?;
+        Ok(Self { ticks, frames, waitset })
+    }
+
+    /// The waitset, woken by frames and by SIGINT/SIGTERM (the realtime clock naps on it).
+    pub fn waitset(&self) -> &WaitSet<Ipc> {
+        &self.waitset
+    }
+
+    /// The frame of tick `k` if one is in; drops the others.
+    fn take(&self, k: u64) -> Result<Option<(Frame, u64)>, IpcError> {
+        let mut got = None;
+        self.frames.drain(|f| {
+            if f.tick == k {
+                got = Some((f, monotonic_ns()));
+            }
+        })?;
+        Ok(got)
+    }
+}
+
+impl TickLink for FrameLink {
+    fn send_tick(&self, tick: Tick) -> Result<(), LaunchError> {
+        Ok(self.ticks.send(tick)?)
+    }
+
+    fn await_frame(
+        &self,
+        k: u64,
+        limit: Duration,
+        mut on_idle: impl FnMut() -> Result<(), LaunchError>,
+    ) -> Result<Awaited, LaunchError> {
+        let from = Instant::now();
+        // Wait first, then read: a frame already in makes the wait return at once.
+        loop {
+            let waited = from.elapsed();
+            if waited >= limit {
+                return Ok(Awaited::TimedOut);
+            }
+            let slice = (limit - waited).min(IDLE_SLICE);
+            if ipc::wait(&self.waitset, slice)? == Wake::Terminate {
+                return Ok(Awaited::Interrupted);
+            }
+            if let Some((frame, received_ns)) = self.take(k)? {
+                return Ok(Awaited::Frame { frame, received_ns });
+            }
+            if from.elapsed() >= waited + slice {
+                on_idle()?;
+            }
+        }
+    }
+}
