@@ -9,7 +9,7 @@ fn config() -> impl bincode::config::Config {
 }
 
 /// Appends the encoding of `value` to `out`.
-pub fn encode_into<T: bincode::Encode>(value: &T, out: &mut Vec<u8>) -> Result<usize, bincode::error::EncodeError> {
+pub fn encode_into<T: bincode::Encode + ?Sized>(value: &T, out: &mut Vec<u8>) -> Result<usize, bincode::error::EncodeError> {
     bincode::encode_into_std_write(value, out, config())
 }
 

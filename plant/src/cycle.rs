@@ -191,3 +191,6 @@ impl<B: PlantBus> Cycle<B> {
         self.bus.send_frame(&frame)
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -78,6 +78,8 @@ impl World {
     pub fn step(&mut self, tick: u64, time_s: f64, commands: &[Option<WheelSpeeds>]) -> Frame {
         let n = self.robot_count();
         let mut robots = [RobotState::default(); MAX_ROBOTS];
+        // `i` indexes four per-robot arrays at once.
+        #[allow(clippy::needless_range_loop)]
         for i in 0..n {
             let (applied, source) = match commands.get(i).copied().flatten() {
                 Some(w) => {

@@ -147,7 +147,8 @@ fn place(
         }
     };
     let (a, b) = (nb[0], nb[1]);
-    let (da, db) = (distance(edges, *v, a).unwrap(), distance(edges, *v, b).unwrap());
+    // `order` lists for each robot two earlier neighbours it has edges to, so both distances exist.
+    let (Some(da), Some(db)) = (distance(edges, *v, a), distance(edges, *v, b)) else { return false };
     let dab = (p[a] - p[b]).norm();
     if !(dab < da + db && dab > (da - db).abs()) {
         fail(RigidityError::NotRealizable { robot: v + 1, a: a + 1, b: b + 1, da, db, dab }, deepest);

@@ -352,6 +352,8 @@ impl Scenario {
     }
 
     /// The paper's Section 4 scenario (ERRATA §5).
+    // The default scenario is compiled in, and a unit test parses, resolves and validates it.
+    #[allow(clippy::expect_used)]
     pub fn default_scenario() -> Self {
         let mut s = Self::from_toml_str(DEFAULT_SCENARIO_TOML, "default").expect("the default scenario parses");
         s.resolve().expect("the default scenario resolves");

@@ -252,7 +252,9 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
         payload,
         realtime,
     };
-    let json = serde_json::to_string_pretty(&report).expect("json") + "\n";
+    let json = serde_json::to_string_pretty(&report)
+        .map_err(|e| LaunchError::Bench { what: format!("cannot encode bench.json: {e}") })?
+        + "\n";
     write_atomic(&opts.out.join("bench.json"), json.as_bytes())?;
     let sorted: Vec<(&str, &[u64])> = TRANSPORTS.iter().zip(&cycles).map(|(t, c)| (t.as_str(), c.as_slice())).collect();
     figure::write(&opts.out.join("bench.svg"), &report, &sorted)?;

@@ -18,6 +18,11 @@ const PAYLOAD: &str = "bench/payload";
 const ACK: &str = "bench/ack";
 const TIMEOUT: Duration = Duration::from_secs(10);
 
+/// The send stamp in the first 8 bytes of a payload (0 if it is shorter).
+fn stamp(payload: &[u8]) -> u64 {
+    payload.get(..8).and_then(|b| b.try_into().ok()).map_or(0, u64::from_le_bytes)
+}
+
 fn err(what: impl Into<String>) -> LaunchError {
     LaunchError::Bench { what: what.into() }
 }
@@ -100,7 +105,7 @@ pub fn sweep_point(
     let spawn = || {
         let mut cmd = std::process::Command::new(bins.join("launch"));
         cmd.args(["bench-peer", "--transport", transport.as_str(), "--domain", domain.as_str()]);
-        cmd.args(["--bytes", &bytes.to_string(), "--count", &total.to_string()]);
+        cmd.args(["--count", &total.to_string()]);
         cmd.spawn().map_err(|e| err(format!("cannot start the bench peer: {e}")))
     };
     let mut buf = vec![0u8; bytes.max(8)];
@@ -185,7 +190,9 @@ fn sweep(
         }
         _ => {
             let path = payload_socket(domain);
-            std::fs::create_dir_all(path.parent().unwrap()).map_err(|e| err(e.to_string()))?;
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
+            }
             let _ = std::fs::remove_file(&path);
             let listener = UnixListener::bind(&path).map_err(|e| err(format!("{}: {e}", path.display())))?;
             let mut peer = spawn()?;
@@ -195,8 +202,7 @@ fn sweep(
                 buf[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
                 wbuf.clear();
                 wbuf.extend_from_slice(&[0; 4]);
-                bincode::encode_into_std_write(&*buf, &mut wbuf, bincode::config::standard())
-                    .map_err(|e| err(e.to_string()))?;
+                crate::codec::encode_into(&*buf, &mut wbuf).map_err(|e| err(e.to_string()))?;
                 let len = (wbuf.len() - 4) as u32;
                 wbuf[..4].copy_from_slice(&len.to_le_bytes());
                 stream.write_all(&wbuf).map_err(|e| err(e.to_string()))?;
@@ -214,7 +220,7 @@ fn sweep(
 }
 
 /// `launch bench-peer`: the receiving process of the payload sweep.
-pub fn peer(transport: Transport, domain: &Domain, bytes: usize, count: usize) -> Result<(), LaunchError> {
+pub fn peer(transport: Transport, domain: &Domain, count: usize) -> Result<(), LaunchError> {
     pin_to(1);
     match transport {
         Transport::Iceoryx2 => {
@@ -235,8 +241,7 @@ pub fn peer(transport: Transport, domain: &Domain, bytes: usize, count: usize) -
                 listener.try_wait(|_| ()).map_err(iox("listener"))?;
                 while let Some(sample) = subscriber.receive().map_err(iox("receive"))? {
                     let now = monotonic_ns();
-                    let sent = u64::from_le_bytes(sample.payload()[..8].try_into().unwrap());
-                    debug_assert!(sample.payload().len() >= bytes.min(8));
+                    let sent = stamp(sample.payload());
                     drop(sample);
                     acks.send_copy(now.saturating_sub(sent)).map_err(iox("send ack"))?;
                     notifier.notify().map_err(iox("notify ack"))?;
@@ -254,9 +259,9 @@ pub fn peer(transport: Transport, domain: &Domain, bytes: usize, count: usize) -
                 rbuf.resize(u32::from_le_bytes(len) as usize, 0);
                 stream.read_exact(&mut rbuf).map_err(|e| err(e.to_string()))?;
                 let (payload, _): (Vec<u8>, usize) =
-                    bincode::decode_from_slice(&rbuf, bincode::config::standard()).map_err(|e| err(e.to_string()))?;
+                    crate::codec::decode(&rbuf).map_err(|e| err(e.to_string()))?;
                 let now = monotonic_ns();
-                let sent = u64::from_le_bytes(payload[..8].try_into().unwrap());
+                let sent = stamp(&payload);
                 stream.write_all(&now.saturating_sub(sent).to_le_bytes()).map_err(|e| err(e.to_string()))?;
             }
             Ok(())
