@@ -43,7 +43,7 @@ pub struct IoxAgentBus {
 impl IoxAgentBus {
     pub fn new(node: &iceoryx2::prelude::Node<Ipc>, robot: RobotId, launcher_pid: u32) -> Result<Self, AgentError> {
         // The publisher first: once the plant sees our subscriber it expects our commands.
-        let commands = ipc::command_channel(node)?.sender()?;
+        let commands = ipc::command_channel(node, robot)?.sender()?;
         let sensing = ipc::sensing_channel(node, robot)?.receiver()?;
         let waitset = ipc::waitset()?;
         ipc::attach_for_life(&waitset, sensing.listener())?;

@@ -4,6 +4,7 @@
 //! over any [`bus::AgentBus`]; [`run`] runs it over iceoryx2.
 
 pub mod bus;
+pub mod fault;
 
 use nalgebra::Vector2;
 use shared::clock::monotonic_ns;
@@ -18,6 +19,7 @@ use shared::messages::plant_to_agent::Sensing;
 use std::time::Duration;
 
 pub use bus::{AgentBus, IoxAgentBus, Step};
+pub use fault::{Fault, FaultKind};
 
 /// Why an agent stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -99,11 +101,37 @@ pub fn join(id: u32, domain: &Domain) -> Result<Joined, AgentError> {
     Ok(Joined { robot, node, config, lock })
 }
 
-/// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM.
-pub fn run(id: u32, domain: &Domain) -> Result<(), AgentError> {
+/// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM;
+/// with `fault`, misbehaves from its tick on (fault injection).
+pub fn run(id: u32, domain: &Domain, fault: Option<Fault>) -> Result<(), AgentError> {
     let joined = join(id, domain)?;
     let bus = IoxAgentBus::new(&joined.node, joined.robot, joined.config.launcher_pid)?;
-    serve(joined.robot, &Controller::from_config(&joined.config), bus)
+    let controller = Controller::from_config(&joined.config);
+    match fault {
+        None => serve(joined.robot, &controller, bus),
+        Some(f) => serve(joined.robot, &controller, Faulty { bus, fault: f, robots: joined.config.robot_count }),
+    }
+}
+
+/// A bus whose commands go out through a [`Fault`].
+struct Faulty<B> {
+    bus: B,
+    fault: Fault,
+    robots: u32,
+}
+
+impl<B: AgentBus> AgentBus for Faulty<B> {
+    fn next(&mut self, timeout: Duration) -> Result<Step, AgentError> {
+        self.bus.next(timeout)
+    }
+
+    fn send(&mut self, command: WheelCommand) -> Result<(), AgentError> {
+        self.bus.send(self.fault.apply(command, self.robots))
+    }
+
+    fn launcher_alive(&self) -> bool {
+        self.bus.launcher_alive()
+    }
 }
 
 /// How long the agent waits for a sample before it checks that its launcher is still there.

@@ -11,12 +11,20 @@ struct Args {
     id: u32,
     #[command(flatten)]
     join: shared::cli::JoinArgs,
+    /// Fault injection: misbehave from tick --fault-from on: `nan` sends NaN wheel speeds,
+    /// `impostor` stamps the commands with the next robot's id. The plant refuses both.
+    #[arg(long, value_enum)]
+    fault: Option<agents::FaultKind>,
+    /// The first tick of --fault.
+    #[arg(long, default_value_t = 0, requires = "fault")]
+    fault_from: u64,
 }
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     shared::cli::quiet_iceoryx2();
-    match agents::run(args.id, &args.join.domain) {
+    let fault = args.fault.map(|kind| agents::Fault { kind, from_tick: args.fault_from });
+    match agents::run(args.id, &args.join.domain, fault) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("agent {}: error: {e}", args.id);

@@ -18,8 +18,9 @@ pub trait PlantBus {
     fn wait(&mut self, timeout: Duration) -> Result<Wake, PlantError>;
     /// The newest tick received since the last call, with when it was received (ns).
     fn take_tick(&mut self) -> Result<Option<(Tick, u64)>, PlantError>;
-    /// Hands every command received to `f`.
-    fn drain_commands(&mut self, f: &mut dyn FnMut(WheelCommand)) -> Result<(), PlantError>;
+    /// Hands every command received to `f`, with the robot whose channel it came on (on a bus
+    /// without per-robot channels, the robot it names).
+    fn drain_commands(&mut self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), PlantError>;
     /// Sends `robot` its sample.
     fn send_sensing(&mut self, robot: RobotId, s: Sensing) -> Result<(), PlantError>;
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError>;
@@ -88,7 +89,7 @@ impl Liveness {
 /// The system's transport: iceoryx2 publish-subscribe with events, waited on with a WaitSet.
 pub struct IoxBus {
     ticks: Receiver<Tick>,
-    commands: Receiver<WheelCommand>,
+    commands: ipc::CommandInbox,
     frames: Sender<Frame>,
     sensing_channels: Vec<Channel<Sensing>>,
     sensing: Vec<Sender<Sensing>>,
@@ -105,7 +106,7 @@ impl IoxBus {
         let sensing = sensing_channels.iter().map(|c| c.sender()).collect::<Result<Vec<_>, _>>()?;
         let bus = Self {
             ticks: ipc::tick_channel(node)?.receiver()?,
-            commands: ipc::command_channel(node)?.receiver()?,
+            commands: ipc::CommandInbox::new(node, n)?,
             frames: ipc::frame_channel(node)?.sender()?,
             sensing_channels,
             sensing,
@@ -136,7 +137,7 @@ impl PlantBus for IoxBus {
         Ok(tick)
     }
 
-    fn drain_commands(&mut self, f: &mut dyn FnMut(WheelCommand)) -> Result<(), PlantError> {
+    fn drain_commands(&mut self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), PlantError> {
         Ok(self.commands.drain(f)?)
     }
 

@@ -11,6 +11,7 @@ use shared::messages::agent_to_plant::WheelCommand;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_agent::Sensing;
+use shared::messages::plant_to_launch::CommandSource;
 use std::time::Duration;
 
 /// Lockstep mode: the longest the plant waits for a command before it counts it missing.
@@ -30,14 +31,58 @@ pub struct Cycle<B: PlantBus> {
     pending: Vec<Option<WheelSpeeds>>,
     /// Each robot's (plant → agent, agent → plant) latency of this tick, ns.
     latency: Vec<(u64, u64)>,
-    /// The commands of one drain (kept to avoid an allocation per tick).
-    inbox: Vec<WheelCommand>,
+    /// The commands of one drain, with the robot whose channel each came on (kept to avoid an
+    /// allocation per tick).
+    inbox: Vec<(RobotId, WheelCommand)>,
+    /// Robots with a command refused this tick.
+    rejected: Vec<bool>,
+    /// The kinds of refusal already logged, per robot (the log names the first of each kind).
+    logged: Vec<[bool; 2]>,
+}
+
+/// Why the plant refused a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Rejection {
+    /// A wheel speed is NaN or infinite.
+    NotFinite { left_mps: f64, right_mps: f64 },
+    /// It came on robot `channel`'s service but names robot `claimed`.
+    WrongRobot { claimed: u32 },
+}
+
+impl Rejection {
+    /// Checks a command that came on `channel`'s service.
+    pub fn check(channel: RobotId, c: &WheelCommand) -> Option<Self> {
+        if c.robot_id != channel.get() {
+            return Some(Self::WrongRobot { claimed: c.robot_id });
+        }
+        let w = c.wheels;
+        (!(w.left_mps.is_finite() && w.right_mps.is_finite()))
+            .then_some(Self::NotFinite { left_mps: w.left_mps, right_mps: w.right_mps })
+    }
+
+    fn kind(self) -> usize {
+        match self {
+            Self::NotFinite { .. } => 0,
+            Self::WrongRobot { .. } => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for Rejection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotFinite { left_mps, right_mps } => {
+                write!(f, "wheel speeds ({left_mps}, {right_mps}) m/s are not finite")
+            }
+            Self::WrongRobot { claimed } => write!(f, "it is stamped with robot {claimed}'s id"),
+        }
+    }
 }
 
 impl<B: PlantBus> Cycle<B> {
     pub fn new(bus: B, config: &RunConfig) -> Self {
         let n = config.robot_count as usize;
-        Self { bus, world: World::new(config), expected: vec![true; n], pending: vec![None; n], latency: vec![(0, 0); n], inbox: Vec::with_capacity(4 * n) }
+        Self { bus, world: World::new(config), expected: vec![true; n], pending: vec![None; n], latency: vec![(0, 0); n], inbox: Vec::with_capacity(4 * n), rejected: vec![false; n], logged: vec![[false; 2]; n] }
     }
 
     /// The bus, for tests that look at what was sent.
@@ -72,7 +117,7 @@ impl<B: PlantBus> Cycle<B> {
                 return Ok(Some(t));
             }
             // Commands that came too late for their tick wake us too: drop them.
-            self.bus.drain_commands(&mut |_| ())?;
+            self.bus.drain_commands(&mut |_, _| ())?;
             if !self.bus.launcher_alive() {
                 return Ok(None);
             }
@@ -112,6 +157,7 @@ impl<B: PlantBus> Cycle<B> {
     /// False: SIGINT/SIGTERM came while waiting.
     fn collect_commands(&mut self, tick: &Tick, lockstep: bool) -> Result<bool, PlantError> {
         self.pending.iter_mut().for_each(|p| *p = None);
+        self.rejected.iter_mut().for_each(|r| *r = false);
         let deadline_ns = if lockstep {
             self.bus.now_ns() + LOCKSTEP_COMMAND_TIMEOUT.as_nanos() as u64
         } else {
@@ -142,16 +188,27 @@ impl<B: PlantBus> Cycle<B> {
     fn take_commands(&mut self, tick: u64) -> Result<usize, PlantError> {
         let mut arrived = 0;
         let inbox = &mut self.inbox;
-        self.bus.drain_commands(&mut |c: WheelCommand| inbox.push(c))?;
+        self.bus.drain_commands(&mut |r, c| inbox.push((r, c)))?;
         let now = self.bus.now_ns();
-        let (pending, expected, latency) = (&mut self.pending, &mut self.expected, &mut self.latency);
-        let n = pending.len() as u32;
-        for c in self.inbox.drain(..) {
-            let Ok(robot) = RobotId::new(c.robot_id, n) else { continue };
+        let n = self.pending.len();
+        let mut inbox = std::mem::take(&mut self.inbox);
+        for (robot, c) in inbox.drain(..) {
             let i = robot.index();
-            if c.tick != tick || pending[i].is_some() {
+            // The first answer of a robot for this tick counts, good or bad.
+            if i >= n || c.tick != tick || self.pending[i].is_some() || self.rejected[i] {
                 continue;
             }
+            if let Some(why) = Rejection::check(robot, &c) {
+                self.reject(robot, tick, why);
+                // Its agent answered (badly): lockstep waits no longer for it.
+                if self.expected[i] {
+                    arrived += 1;
+                } else {
+                    self.expected[i] = true;
+                }
+                continue;
+            }
+            let (pending, expected, latency) = (&mut self.pending, &mut self.expected, &mut self.latency);
             pending[i] = Some(c.wheels);
             if expected[i] {
                 arrived += 1;
@@ -161,7 +218,18 @@ impl<B: PlantBus> Cycle<B> {
             latency[i] =
                 (c.sensing_received_ns.saturating_sub(c.sensing_sent_ns), now.saturating_sub(c.sent_ns));
         }
+        self.inbox = inbox;
         Ok(arrived)
+    }
+
+    /// Refuses robot `robot`'s command of `tick`; the log names the first refusal of each kind.
+    fn reject(&mut self, robot: RobotId, tick: u64, why: Rejection) {
+        self.rejected[robot.index()] = true;
+        let logged = &mut self.logged[robot.index()][why.kind()];
+        if !*logged {
+            *logged = true;
+            eprintln!("plant: tick {tick}: rejected robot {robot}'s command: {why} (further such are counted, not logged)");
+        }
     }
 
     /// Nothing came for a while: stops expecting the missing agents that have died. Returns how
@@ -171,7 +239,7 @@ impl<B: PlantBus> Cycle<B> {
         self.bus.recheck_agents(&mut present);
         let mut forgotten = 0;
         for (i, e) in self.expected.iter_mut().enumerate() {
-            if *e && self.pending[i].is_none() && !present[i] {
+            if *e && self.pending[i].is_none() && !self.rejected[i] && !present[i] {
                 *e = false;
                 forgotten += 1;
             }
@@ -184,6 +252,8 @@ impl<B: PlantBus> Cycle<B> {
         for (i, r) in frame.robots.iter_mut().take(self.pending.len()).enumerate() {
             if self.pending[i].is_some() {
                 (r.sensing_latency_ns, r.command_latency_ns) = self.latency[i];
+            } else if self.rejected[i] {
+                r.command = CommandSource::Rejected as u8;
             }
         }
         frame.tick_received_ns = tick_received_ns;

@@ -29,8 +29,13 @@ pub mod names {
     pub const CONFIG: &str = "formation/config";
     /// launch → plant ticks.
     pub const TICK: &str = "formation/tick";
-    /// agents → plant wheel commands.
+    /// agents → plant wheel commands: the event service every agent notifies.
     pub const COMMAND: &str = "formation/command";
+    /// agent `id` → plant wheel commands: one publish-subscribe service per robot, so that the
+    /// plant knows whose a command is (it accepts on service `id` only commands for robot `id`).
+    pub fn command(id: crate::ids::RobotId) -> String {
+        format!("formation/command/{id}")
+    }
     /// plant → launch frames.
     pub const FRAME: &str = "formation/frame";
     /// plant → agent `id` sensing samples.
@@ -64,6 +69,9 @@ pub enum IpcError {
         #[source]
         source: IoxCause,
     },
+    /// A run of no robots has no command services.
+    #[error("a run needs at least one robot")]
+    NoRobots,
     /// A file of the domain (an agent lock) could not be used.
     #[error("cannot {what} {path}: {source}")]
     File {
@@ -113,7 +121,7 @@ struct Sizes {
 // Room for a restarted process whose predecessor's ports are not yet cleaned up.
 const TICK_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
 const SENSING_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
-const COMMAND_SIZES: Sizes = Sizes { publishers: 4 * MAX_ROBOTS, subscribers: 4, buffer: 8 * MAX_ROBOTS };
+const COMMAND_SIZES: Sizes = Sizes { publishers: 4, subscribers: 4, buffer: 8 };
 const FRAME_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 64 };
 const EVENT_PORTS: usize = 4 * MAX_ROBOTS;
 
@@ -126,7 +134,13 @@ pub struct Channel<T: Debug + ZeroCopySend + 'static> {
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
     fn open(node: &Node<Ipc>, name: &str, sizes: Sizes) -> Result<Self, IpcError> {
+        Self::open_with_event(node, name, name, sizes)
+    }
+
+    /// The publish-subscribe service `name` paired with the event service `event_name`.
+    fn open_with_event(node: &Node<Ipc>, name: &str, event_name: &str, sizes: Sizes) -> Result<Self, IpcError> {
         let sn = service_name(name)?;
+        let en = service_name(event_name)?;
         let data = node
             .service_builder(&sn)
             .publish_subscribe::<T>()
@@ -138,12 +152,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
             .open_or_create()
             .map_err(iox(format!("open service `{name}`")))?;
         let event = node
-            .service_builder(&sn)
+            .service_builder(&en)
             .event()
             .max_notifiers(EVENT_PORTS)
             .max_listeners(EVENT_PORTS)
             .open_or_create()
-            .map_err(iox(format!("open event service `{name}`")))?;
+            .map_err(iox(format!("open event service `{event_name}`")))?;
         Ok(Self { name: name.into(), data, event })
     }
 
@@ -184,8 +198,52 @@ pub fn sensing_channel(node: &Node<Ipc>, id: RobotId) -> Result<Channel<Sensing>
     Channel::open(node, &names::sensing(id), SENSING_SIZES)
 }
 
-pub fn command_channel(node: &Node<Ipc>) -> Result<Channel<WheelCommand>, IpcError> {
-    Channel::open(node, names::COMMAND, COMMAND_SIZES)
+/// Robot `robot`'s commands (its own service), notified on the one command event.
+pub fn command_channel(node: &Node<Ipc>, robot: RobotId) -> Result<Channel<WheelCommand>, IpcError> {
+    Channel::open_with_event(node, &names::command(robot), names::COMMAND, COMMAND_SIZES)
+}
+
+/// The plant's end of every robot's commands: one subscriber per robot and one listener for the
+/// command event they all notify.
+pub struct CommandInbox {
+    subscribers: Vec<Subscriber<Ipc, WheelCommand, ()>>,
+    listener: Listener<Ipc>,
+}
+
+impl CommandInbox {
+    /// The inbox of the `robots` robots of a run. The listener comes first (see
+    /// [`Channel::receiver`]).
+    pub fn new(node: &Node<Ipc>, robots: usize) -> Result<Self, IpcError> {
+        let channels = RobotId::all(robots).map(|r| command_channel(node, r)).collect::<Result<Vec<_>, _>>()?;
+        let mut listener = None;
+        let mut subscribers = Vec::with_capacity(robots);
+        for c in &channels {
+            if listener.is_none() {
+                listener = Some(c.event.listener_builder().create().map_err(iox("create the command listener"))?);
+            }
+            subscribers.push(
+                c.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", c.name)))?,
+            );
+        }
+        let listener = listener.ok_or_else(|| IpcError::NoRobots)?;
+        Ok(Self { subscribers, listener })
+    }
+
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Consumes the pending notifications, then hands every command to `f` with the robot whose
+    /// service it came on.
+    pub fn drain(&self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), IpcError> {
+        self.listener.try_wait(|_| ()).map_err(iox("take the command notifications"))?;
+        for (i, s) in self.subscribers.iter().enumerate() {
+            while let Some(sample) = s.receive().map_err(iox("receive a command"))? {
+                f(RobotId::from_index(i), *sample);
+            }
+        }
+        Ok(())
+    }
 }
 
 pub fn frame_channel(node: &Node<Ipc>) -> Result<Channel<Frame>, IpcError> {
@@ -241,7 +299,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 /// What a wait ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
-    /// A notification arrived (or the timeout passed): look for samples.
+    /// A notification arrived, the timeout passed, or a signal other than SIGINT/SIGTERM
+    /// interrupted the wait: look for samples.
     Ready,
     /// SIGINT or SIGTERM: shut down.
     Terminate,
@@ -253,7 +312,10 @@ pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError>
         .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
         .map_err(iox("wait on the waitset"))?;
     Ok(match result {
-        WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => Wake::Terminate,
+        // Only SIGINT and SIGTERM end a process. Any other signal that interrupts the wait
+        // (SIGCONT after a pause: `kill -STOP`/`-CONT`, Ctrl-Z and `fg`, a debugger) is retried
+        // by the caller's loop, which looks for samples and waits again.
+        WaitSetRunResult::TerminationRequest => Wake::Terminate,
         _ => Wake::Ready,
     })
 }
@@ -313,7 +375,7 @@ pub fn read_config(
                 return Ok(Some(*entry.get()));
             }
             Err(_) if start.elapsed() < timeout => {
-                if node.wait(Duration::from_millis(20)).is_err() {
+                if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = node.wait(Duration::from_millis(20)) {
                     return Ok(None);
                 }
             }

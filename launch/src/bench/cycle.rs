@@ -101,7 +101,7 @@ impl System {
                 let node = &self._node;
                 ipc::tick_channel(node)?.subscribers() > 0
                     && ipc::frame_channel(node)?.publishers() > 0
-                    && ipc::command_channel(node)?.subscribers() > 0
+                    && ipc::command_channel(node, RobotId::from_index(0))?.subscribers() > 0
                     && RobotId::all(robots as usize).all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
             }
             Transport::Floor => {

@@ -89,9 +89,14 @@ impl PlantBus for SocketPlantBus {
         Ok(self.ticks.drain(..).next_back())
     }
 
-    fn drain_commands(&mut self, f: &mut dyn FnMut(WheelCommand)) -> Result<(), PlantError> {
+    fn drain_commands(&mut self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), PlantError> {
         self.pump()?;
-        self.commands.drain(..).for_each(f);
+        for c in self.commands.drain(..) {
+            // The benchmark's agents are the system's own: the robot a command names is its sender.
+            if let Ok(robot) = RobotId::new(c.robot_id, shared::MAX_ROBOTS as u32) {
+                f(robot, c);
+            }
+        }
         Ok(())
     }
 

@@ -23,6 +23,8 @@ struct MemBus {
     waits_for_tick: usize,
     /// Realtime: each tick's command deadline, this long after it arrives. None: lockstep.
     deadline_after_ns: Option<u64>,
+    /// From this tick on, this robot's agent stamps its commands with the next robot's id.
+    impostor_from: Option<(RobotId, u64)>,
 }
 
 impl MemBus {
@@ -36,6 +38,7 @@ impl MemBus {
             frames: Vec::new(),
             waits_for_tick: 0,
             deadline_after_ns: None,
+            impostor_from: None,
         }
     }
 }
@@ -66,11 +69,11 @@ impl PlantBus for MemBus {
         Ok(Some((t, self.now_ns)))
     }
 
-    fn drain_commands(&mut self, f: &mut dyn FnMut(WheelCommand)) -> Result<(), PlantError> {
+    fn drain_commands(&mut self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), PlantError> {
         let now = self.now_ns;
         self.in_flight.retain(|(t, c)| {
             if *t <= now {
-                f(*c);
+                f(RobotId::from_index(c._reserved as usize), *c);
                 false
             } else {
                 true
@@ -83,10 +86,11 @@ impl PlantBus for MemBus {
         if s.stop == 0
             && let Some((wheels, delay)) = (self.respond)(robot, &s)
         {
+            let impostor = self.impostor_from.is_some_and(|(r, k)| r == robot && s.tick >= k);
             let c = WheelCommand {
                 tick: s.tick,
-                robot_id: robot.get(),
-                _reserved: 0,
+                robot_id: robot.get() + u32::from(impostor),
+                _reserved: robot.index() as u32, // the channel it travels on
                 wheels,
                 sensing_sent_ns: s.sent_ns,
                 sensing_received_ns: s.sent_ns,
@@ -189,4 +193,28 @@ fn lockstep_waits_for_a_live_agent_up_to_the_timeout() {
     assert_eq!(sources(&cycle.bus.frames, 0), [Fresh, Fresh]);
     let applied = cycle.bus.frames[1].robots()[0].applied;
     assert_eq!(applied, shared::kinematics::saturate_each(W, 0.7));
+}
+
+#[test]
+fn nan_and_impostor_commands_are_rejected_and_the_others_drive_on() {
+    // From tick 2, robot 2's agent sends NaN (ticks 2, 3) and then stamps robot 3's id (ticks 4, 5).
+    let respond: Responder = Box::new(|r, s| {
+        let w = if r.get() == 2 && (2..4).contains(&s.tick) { WheelSpeeds::new(f64::NAN, 0.1) } else { W };
+        Some((w, MS))
+    });
+    let mut bus = MemBus::new(lockstep_ticks(6), vec![true; 3], respond);
+    bus.impostor_from = Some((RobotId::from_index(1), 4));
+    let mut cycle = Cycle::new(bus, &config());
+    cycle.run().unwrap();
+    let frames = &cycle.bus.frames;
+    use CommandSource::*;
+    assert_eq!(sources(frames, 1), [Fresh, Fresh, Rejected, Rejected, Rejected, Rejected]);
+    assert_eq!(sources(frames, 0), [Fresh; 6]);
+    assert_eq!(sources(frames, 2), [Fresh; 6], "robot 3 drives on its own agent's commands only");
+    // Held for hold_ticks (2), then stopped; every pose finite.
+    assert_eq!(frames[3].robots()[1].applied, frames[1].robots()[1].applied);
+    assert_eq!(frames[4].robots()[1].applied, WheelSpeeds::ZERO);
+    assert!(frames.iter().all(|f| f.robots().iter().all(|r| r.pose.x_m.is_finite() && r.pose.theta_rad.is_finite())));
+    // Lockstep did not wait out the timeout for the bad answers.
+    assert!(cycle.bus.now_ns - 1_000 * MS < 100 * MS);
 }

@@ -14,6 +14,9 @@ pub enum CommandSource {
     Held = 1,
     /// It was missing for longer than `hold_ticks`: the wheels were stopped.
     Stopped = 2,
+    /// A command came but was refused (wheel speeds not finite, or stamped with another robot's
+    /// id): the watchdog held or stopped the wheels as for a missing one.
+    Rejected = 3,
 }
 
 impl CommandSource {
@@ -22,6 +25,7 @@ impl CommandSource {
             0 => Some(Self::Fresh),
             1 => Some(Self::Held),
             2 => Some(Self::Stopped),
+            3 => Some(Self::Rejected),
             _ => None,
         }
     }
@@ -31,6 +35,7 @@ impl CommandSource {
             Self::Fresh => "fresh",
             Self::Held => "held",
             Self::Stopped => "stopped",
+            Self::Rejected => "rejected",
         }
     }
 }
