@@ -250,6 +250,8 @@ pub enum ScenarioError {
     Coinciding { a: u32, b: u32, a_index: usize, b_index: usize, x: f64, y: f64 },
     #[error("`edges`: {0}")]
     Rigidity(#[from] crate::rigidity::RigidityError),
+    #[error(transparent)]
+    Seconds(#[from] crate::seconds::SecondsError),
     #[error("give either `edges` or `shape`, not both")]
     ShapeAndEdges,
     #[error("`shape` has {points} points, but `robots` lists {robots} robots")]
@@ -390,6 +392,7 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), ScenarioError> {
         positive("rate_hz", self.rate_hz)?;
         positive("duration_s", self.duration_s)?;
+        crate::seconds::seconds("duration_s", self.duration_s)?;
         if self.duration_s * self.rate_hz < 1.0 {
             return Err(ScenarioError::TooFewTicks {
                 field: "duration_s × rate_hz".into(),
@@ -404,6 +407,7 @@ impl Scenario {
         if self.restart_backoff_s < 0.0 {
             return Err(ScenarioError::Negative { field: "restart_backoff_s".into(), value: self.restart_backoff_s });
         }
+        crate::seconds::seconds("restart_backoff_s", self.restart_backoff_s)?;
         positive("robot.axle_track", self.robot.axle_track)?;
         if let Some(c) = self.robot.lookahead {
             positive("robot.lookahead", c)?;

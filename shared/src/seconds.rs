@@ -17,7 +17,7 @@ pub enum SecondsError {
     Negative { field: String, value: f64 },
     #[error("`{field}` must be positive, got {value} s")]
     NotPositive { field: String, value: f64 },
-    #[error("`{field}` = {value} s is longer than the longest time allowed, {MAX_SECONDS:e} s")]
+    #[error("`{field}` = {value:e} s is longer than the longest time allowed, {MAX_SECONDS:e} s")]
     TooLong { field: String, value: f64 },
 }
 
