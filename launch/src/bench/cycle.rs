@@ -3,11 +3,12 @@
 //! processes and the same samples.
 
 use crate::children::{Children, Role};
+use crate::link::{Awaited, FrameLink, TickLink};
 use crate::run::LaunchError;
 use shared::clock::monotonic_ns;
-use shared::ipc::{self, Ipc, Receiver, Sender, Wake};
+use shared::ipc::{self, Ipc};
 use shared::messages::launch_to_plant::Tick;
-use shared::messages::plant_to_launch::{CommandSource, Frame};
+use shared::messages::plant_to_launch::CommandSource;
 use shared::ids::{Domain, RobotId};
 use shared::scenario::Scenario;
 use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
@@ -21,7 +22,7 @@ const CYCLE_TIMEOUT: Duration = Duration::from_secs(5);
 // One per system, built once.
 #[allow(clippy::large_enum_variant)]
 enum Link {
-    Iox { ticks: Sender<Tick>, frames: Receiver<Frame>, waitset: iceoryx2::prelude::WaitSet<Ipc> },
+    Iox(FrameLink),
     Socket(Endpoint),
 }
 
@@ -36,6 +37,8 @@ pub struct System {
     kids: Children,
     tick: u64,
     time_s: f64,
+    /// The scenario's period, s.
+    dt_s: f64,
 }
 
 /// One measured cycle.
@@ -65,12 +68,9 @@ impl System {
         };
         let link = match transport {
             Transport::Iceoryx2 => {
-                let ticks = ipc::tick_channel(&node)?.sender()?;
-                let frames = ipc::frame_channel(&node)?.receiver()?;
-                let waitset = ipc::waitset()?;
-                ipc::attach_for_life(&waitset, frames.listener())?;
+                let link = FrameLink::new(ipc::tick_channel(&node)?.sender()?, ipc::frame_channel(&node)?.receiver()?)?;
                 spawn(&mut kids, Role::Plant)?;
-                Link::Iox { ticks, frames, waitset }
+                Link::Iox(link)
             }
             Transport::Floor => {
                 // Bind our socket before the plant sends its first frame.
@@ -89,7 +89,7 @@ impl System {
         for id in 1..=n {
             spawn(&mut kids, Role::Agent(id))?;
         }
-        let mut sys = Self { transport, domain, link, _board: board, _node: node, kids, tick: 0, time_s: 0.0 };
+        let mut sys = Self { transport, domain, link, _board: board, _node: node, kids, tick: 0, time_s: 0.0, dt_s: scenario.dt_s() };
         sys.wait_ready(n)?;
         Ok(sys)
     }
@@ -154,31 +154,18 @@ impl System {
     pub fn cycle(&mut self) -> Result<Cycle, LaunchError> {
         let k = self.tick;
         self.tick += 1;
-        self.time_s = k as f64 * 0.05;
+        self.time_s = k as f64 * self.dt_s;
         let tick = Tick::new(k, self.time_s, 0);
         let deadline = Instant::now() + CYCLE_TIMEOUT;
         let transport = self.transport;
         let fail = move |what: String| LaunchError::Bench { what: format!("{}: {what}", transport.as_str()) };
         let (frame, received_ns) = match &mut self.link {
-            Link::Iox { ticks, frames, waitset } => {
-                ticks.send(tick)?;
-                loop {
-                    let left = deadline.saturating_duration_since(Instant::now());
-                    if left.is_zero() {
-                        return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}")));
-                    }
-                    if ipc::wait(waitset, left)? == Wake::Terminate {
-                        return Err(LaunchError::Bench { what: "interrupted".into() });
-                    }
-                    let mut got = None;
-                    frames.drain(|f| {
-                        if f.tick == k {
-                            got = Some((f, monotonic_ns()));
-                        }
-                    })?;
-                    if let Some(g) = got {
-                        break g;
-                    }
+            Link::Iox(link) => {
+                link.send_tick(tick)?;
+                match link.await_frame(k, CYCLE_TIMEOUT, || Ok(()))? {
+                    Awaited::Frame { frame, received_ns } => (frame, received_ns),
+                    Awaited::TimedOut => return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}"))),
+                    Awaited::Interrupted => return Err(LaunchError::Bench { what: "interrupted".into() }),
                 }
             }
             Link::Socket(end) => {
@@ -221,8 +208,8 @@ impl System {
     pub fn stop(mut self) {
         let stop = Tick::stop(self.tick, self.time_s);
         match &mut self.link {
-            Link::Iox { ticks, .. } => {
-                let _ = ticks.send(stop);
+            Link::Iox(link) => {
+                let _ = link.send_tick(stop);
             }
             Link::Socket(end) => {
                 let _ = end.send(Peer::Plant, &Wire::Tick(stop));
