@@ -1,7 +1,7 @@
 //! The launcher's end of the cycle over iceoryx2: send a tick, wait for the plant's frame of that
 //! tick. The one wait-for-frame of the run and the benchmark.
 
-use crate::run::LaunchError;
+use crate::error::LaunchError;
 use iceoryx2::prelude::WaitSet;
 use shared::clock::monotonic_ns;
 use shared::ipc::{self, Ipc, IpcError, Receiver, Sender, Wake};
@@ -14,6 +14,9 @@ use std::time::{Duration, Instant};
 pub const IDLE_SLICE: Duration = Duration::from_millis(100);
 
 /// What waiting for a frame ended with.
+// The frame stays by value: boxing it would allocate on every tick of the hot loop, and the
+// value is moved once, straight into the recording.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Awaited {
     /// The frame of the tick, and when it was taken in (CLOCK_MONOTONIC ns).

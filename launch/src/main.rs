@@ -4,7 +4,8 @@
 //! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
-use launch::{Kill, LaunchError, Mode, RunOptions};
+use launch::plan::KillArg;
+use launch::{LaunchError, Mode, RunOptions};
 use shared::scenario::RestartPolicy;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +14,7 @@ use std::process::ExitCode;
 #[command(
     name = "launch",
     version,
-    about = "Runs the three-robot formation: plant, agents and the 20 Hz clock over iceoryx2."
+    about = "Runs a robot formation: the plant, one agent per robot and the scenario's clock over iceoryx2."
 )]
 #[command(args_conflicts_with_subcommands = true)]
 struct Cli {
@@ -58,7 +59,7 @@ struct RunArgs {
     restart_backoff: Option<f64>,
     /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
     #[arg(long, value_name = "ID@TICK")]
-    kill: Vec<Kill>,
+    kill: Vec<KillArg>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -127,8 +128,6 @@ enum Command {
         #[arg(long)]
         domain: shared::ids::Domain,
         #[arg(long, default_value_t = 0)]
-        bytes: usize,
-        #[arg(long, default_value_t = 0)]
         count: usize,
     },
     /// Rebuilds the CSVs, summary.json and the figures of a run folder from its run.bin alone.
@@ -145,55 +144,18 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     shared::cli::quiet_iceoryx2();
     match cli.command {
-        Some(Command::Report { dir, no_plots }) => match launch::report::rebuild(&dir, !no_plots) {
-            Ok((summary, rec)) => {
-                if rec.truncated {
-                    println!(
-                        "note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it",
-                        rec.frames.len()
-                    );
-                }
-                println!("{}", launch::report::summary_text(&summary, &dir));
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("launch report: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        Some(Command::Report { dir, no_plots }) => report(&dir, !no_plots),
         Some(Command::Bench { quick, out, realtime, scenario, robots }) => {
             let robots = robots.into_iter().map(usize::from).collect();
-            let opts = launch::bench::BenchOptions { quick, out: out.clone(), realtime_s: realtime, scenario, robots };
-            match launch::bench::run_bench(&opts) {
-                Ok(report) => {
-                    print!("{}", launch::bench::table(&report));
-                    println!("wrote {} and {}", out.join("bench.json").display(), out.join("bench.svg").display());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("launch bench: {e}");
-                    ExitCode::FAILURE
-                }
-            }
+            bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
         }
-        Some(Command::Montecarlo {
-            runs,
-            seed,
-            scenario,
-            out,
-            jobs,
-            box_half,
-            rate,
-            max_wheel_speed,
-            duration,
-            only,
-        }) => {
+        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration, only }) => {
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
-            let opts = launch::montecarlo::MonteCarloOptions {
+            montecarlo(&launch::montecarlo::MonteCarloOptions {
                 runs,
                 seed,
                 scenario,
-                out: out.clone(),
+                out,
                 jobs,
                 box_half_m: box_half,
                 rate_hz: rate,
@@ -201,91 +163,114 @@ fn main() -> ExitCode {
                 duration_s: duration,
                 progress: true,
                 only,
-            };
-            match launch::montecarlo::run_montecarlo(&opts) {
-                Ok(r) => {
-                    let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2}"));
-                    println!(
-                        "{} runs ({} Hz, v_m = {} m/s, {} s each, starts in ±{} m, {:.0} s): {} settled, {} flips; settling time p50 {} s, p90 {} s, max {} s",
-                        r.runs,
-                        r.rate_hz,
-                        r.max_wheel_speed_mps,
-                        r.duration_s,
-                        r.box_half_m,
-                        r.wall_s,
-                        r.settled,
-                        r.flips,
-                        f(r.settling_time_s.p50),
-                        f(r.settling_time_s.p90),
-                        f(r.settling_time_s.max)
-                    );
-                    println!(
-                        "wrote {} and {}",
-                        out.join("montecarlo.json").display(),
-                        out.join("settling.svg").display()
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("launch montecarlo: {e}");
-                    match e {
-                        LaunchError::Scenario(_) => ExitCode::from(2),
-                        _ => ExitCode::FAILURE,
-                    }
-                }
-            }
+            })
         }
-        Some(Command::BenchPeer { role, transport, domain, bytes, count }) => {
-            let result = match role.as_str() {
-                "receiver" => launch::bench::payload::peer(transport, &domain, bytes, count).map_err(|e| e.to_string()),
-                r => match r.strip_prefix("agent:").map(str::parse::<u32>) {
-                    Some(Ok(id)) => launch::bench::peers::run_peer(launch::bench::peers::PeerRole::Agent(id), &domain, transport),
-                    _ if r == "plant" => launch::bench::peers::run_peer(launch::bench::peers::PeerRole::Plant, &domain, transport),
-                    _ => Err(format!("`--role {r}`: use receiver, plant or agent:N")),
-                },
-            };
-            match result {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("launch bench-peer: {e}");
-                    ExitCode::FAILURE
-                }
+        Some(Command::BenchPeer { role, transport, domain, count }) => bench_peer(&role, transport, &domain, count),
+        None => run(cli.run),
+    }
+}
+
+/// Exit code 2 for bad input, 1 for any other failure.
+fn failure(e: &LaunchError) -> ExitCode {
+    if e.is_bad_input() { ExitCode::from(2) } else { ExitCode::FAILURE }
+}
+
+fn run(a: RunArgs) -> ExitCode {
+    let opts = RunOptions {
+        scenario: a.scenario,
+        mode: a.mode,
+        duration_s: a.duration,
+        out: a.out,
+        domain: a.domain,
+        status: !a.quiet,
+        plots: !a.no_plots,
+        restart: a.restart,
+        max_restarts: a.max_restarts,
+        restart_backoff_s: a.restart_backoff,
+        kills: a.kill,
+    };
+    match launch::run(&opts) {
+        Ok(outcome) => {
+            if outcome.interrupted {
+                println!("interrupted: the run was stopped before its last tick");
             }
+            println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
+            if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
         }
-        None => {
-            let a = cli.run;
-            let opts = RunOptions {
-                scenario: a.scenario,
-                mode: a.mode,
-                duration_s: a.duration,
-                out: a.out,
-                domain: a.domain,
-                status: !a.quiet,
-                plots: !a.no_plots,
-                restart: a.restart,
-                max_restarts: a.max_restarts,
-                restart_backoff_s: a.restart_backoff,
-                kills: a.kill,
-            };
-            match launch::run(&opts) {
-                Ok(outcome) => {
-                    if outcome.interrupted {
-                        println!("interrupted: the run was stopped before its last tick");
-                    }
-                    println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
-                    if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
-                }
-                Err(e) => {
-                    eprintln!("launch: error: {e}");
-                    match e {
-                        LaunchError::Scenario(_)
-                        | LaunchError::Duration { .. }
-                        | LaunchError::BadKill { .. }
-                        | LaunchError::InvalidDomain(_) => ExitCode::from(2),
-                        _ => ExitCode::FAILURE,
-                    }
-                }
+        Err(e) => {
+            eprintln!("launch: error: {e}");
+            failure(&e)
+        }
+    }
+}
+
+fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
+    match launch::report::rebuild(dir, plots) {
+        Ok((summary, rec)) => {
+            if rec.truncated {
+                println!(
+                    "note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it",
+                    rec.frames.len()
+                );
             }
+            println!("{}", launch::report::summary_text(&summary, dir));
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch report: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
+    match launch::bench::run_bench(opts) {
+        Ok(report) => {
+            print!("{}", launch::bench::table(&report));
+            println!("wrote {} and {}", opts.out.join("bench.json").display(), opts.out.join("bench.svg").display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch bench: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {
+    match launch::montecarlo::run_montecarlo(opts) {
+        Ok(r) => {
+            println!("{}", launch::montecarlo::summary_line(&r));
+            println!("wrote {} and {}", opts.out.join("montecarlo.json").display(), opts.out.join("settling.svg").display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch montecarlo: {e}");
+            failure(&e)
+        }
+    }
+}
+
+fn bench_peer(
+    role: &str,
+    transport: launch::bench::sockets::Transport,
+    domain: &shared::ids::Domain,
+    count: usize,
+) -> ExitCode {
+    use launch::bench::peers::{PeerRole, run_peer};
+    let result = match role {
+        "receiver" => launch::bench::payload::peer(transport, domain, count).map_err(|e| e.to_string()),
+        "plant" => run_peer(PeerRole::Plant, domain, transport),
+        r => match r.strip_prefix("agent:").map(str::parse::<u32>) {
+            Some(Ok(id)) => run_peer(PeerRole::Agent(id), domain, transport),
+            _ => Err(format!("`--role {r}`: use receiver, plant or agent:N")),
+        },
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("launch bench-peer: {e}");
+            ExitCode::FAILURE
         }
     }
 }

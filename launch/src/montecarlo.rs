@@ -4,11 +4,15 @@
 //! runs (unicycles through the look-ahead transform, sampled, with saturated wheels), which its
 //! proofs (single integrators, continuous time) do not cover.
 
-use shared::ids::Domain;
+use crate::error::LaunchError;
+use crate::plan::{Plan, RunOptions};
 use crate::record::read_recording;
-use crate::report::write_atomic;
-use crate::run::{LaunchError, RunOptions, run_scenario};
+use crate::plots::PlotError;
+use crate::report::{ReportError, write_atomic};
+use crate::run::run_plan;
 use crate::{Mode, bench::stats::quantile};
+use shared::ids::Domain;
+use shared::seconds::positive_seconds;
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
@@ -16,7 +20,7 @@ use shared::kinematics::control_point;
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// Draws whose control points have |det[p̃_12, p̃_23]| below this (m²) are drawn again: nearly
 /// collinear starts, outside Assumption 1.
@@ -127,8 +131,9 @@ fn control_points(poses: &[shared::messages::Pose], c: f64) -> Vec<Vector2<f64>>
     poses.iter().map(|p| control_point(p, c)).collect()
 }
 
-/// Runs the study; writes `montecarlo.json` and `settling.svg` into `opts.out`.
-pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, LaunchError> {
+/// The base scenario of the study: the options' scenario with their overrides, no shape (the
+/// formation is the edge set; initial poses are drawn), validated.
+fn base_scenario(opts: &MonteCarloOptions) -> Result<Scenario, LaunchError> {
     let mut base = match &opts.scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default_scenario(),
@@ -140,110 +145,142 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
         base.robot.max_wheel_speed = v;
     }
     if let Some(d) = opts.duration_s {
+        positive_seconds("--duration", d)?;
         base.duration_s = d;
     }
-    base.shape = None; // the formation is the edge set; initial poses are drawn
+    base.shape = None;
     base.validate()?;
+    Ok(base)
+}
+
+/// Locks `m`; a worker that panicked leaves its data as it was, which is still worth reading.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The shared state of the study's worker threads.
+struct Study<'a> {
+    opts: &'a MonteCarloOptions,
+    base: &'a Scenario,
+    work: &'a Path,
+    /// Runs to do.
+    total: usize,
+    next: AtomicUsize,
+    done: AtomicUsize,
+    redraws: AtomicUsize,
+    results: Mutex<Vec<RunResult>>,
+    failure: Mutex<Option<LaunchError>>,
+}
+
+impl Study<'_> {
+    /// Takes runs until none is left or one failed; `job` names the worker's domain.
+    fn worker(&self, job: usize) {
+        loop {
+            let k = self.next.fetch_add(1, Ordering::Relaxed);
+            if k >= self.total || lock(&self.failure).is_some() {
+                return;
+            }
+            let i = if self.opts.only.is_empty() { k } else { self.opts.only[k] };
+            match self.run_one(i, job) {
+                Ok(r) => lock(&self.results).push(r),
+                Err(e) => {
+                    *lock(&self.failure) = Some(e);
+                    return;
+                }
+            }
+            self.progress();
+        }
+    }
+
+    /// Run `i` of the seeded sequence, in a run folder of its own that is removed after.
+    fn run_one(&self, i: usize, job: usize) -> Result<RunResult, LaunchError> {
+        let n = self.base.robots.len();
+        let c = self.base.robot.lookahead_m();
+        let (poses, rejected) = draw_poses(self.opts.seed, i, n, self.opts.box_half_m, c);
+        self.redraws.fetch_add(rejected, Ordering::Relaxed);
+        let mut s = self.base.clone();
+        s.name = Some(format!("montecarlo-{i}"));
+        for (r, p) in s.robots.iter_mut().zip(&poses) {
+            r.pose = *p;
+        }
+        let dir = self.work.join(format!("run-{i}"));
+        let run_opts = RunOptions {
+            mode: Mode::Lockstep,
+            out: Some(dir.clone()),
+            // "mc" and two numbers of at most 10 and 20 digits: always a valid domain.
+            domain: Domain::new(&format!("mc{}-{job}", std::process::id())).unwrap_or_else(|_| Domain::default_domain()),
+            status: false,
+            plots: false,
+            ..RunOptions::default()
+        };
+        let outcome = Plan::from_scenario(s, &run_opts)
+            .and_then(|plan| run_plan(&plan))
+            .and_then(|o| Ok((o, read_recording(&dir.join(crate::report::RUN_BIN))?)));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (o, rec) = outcome?;
+        let ends = |f: Option<&crate::record::FrameRecord>| -> Vec<_> {
+            f.map(|f| f.robots.iter().map(|r| r.pose).collect()).unwrap_or_default()
+        };
+        let (first, last) = (ends(rec.frames.first()), ends(rec.frames.last()));
+        let (ds, de) = if n == 3 {
+            (orientation(&control_points(&first, c)), orientation(&control_points(&last, c)))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        Ok(RunResult {
+            index: i,
+            poses,
+            settled: o.summary.settled,
+            settling_time_s: o.summary.settling_time_s,
+            final_max_error_m: o.summary.final_max_error_m,
+            det_start_m2: ds,
+            det_end_m2: de,
+            flipped: n == 3 && flipped(ds, de),
+        })
+    }
+
+    fn progress(&self) {
+        let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        if self.opts.progress {
+            let width = 40;
+            let filled = d * width / self.total.max(1);
+            eprint!("\r[{}{}] {d}/{} runs", "#".repeat(filled), " ".repeat(width - filled), self.total);
+        }
+    }
+}
+
+/// Runs the study; writes `montecarlo.json` and `settling.svg` into `opts.out`.
+pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, LaunchError> {
+    let base = base_scenario(opts)?;
     std::fs::create_dir_all(&opts.out)
         .map_err(|source| LaunchError::OutDir { path: opts.out.display().to_string(), source })?;
     let work = tempfile_dir(&opts.out)?;
     let started = std::time::Instant::now();
-    let next = Arc::new(AtomicUsize::new(0));
-    let done = Arc::new(AtomicUsize::new(0));
-    let results = Arc::new(Mutex::new(Vec::new()));
-    let redraws = Arc::new(AtomicUsize::new(0));
-    let failure: Arc<Mutex<Option<LaunchError>>> = Arc::new(Mutex::new(None));
-    let n = base.robots.len();
-    let c = base.robot.lookahead_m();
+    let study = Study {
+        opts,
+        base: &base,
+        work: &work,
+        total: if opts.only.is_empty() { opts.runs } else { opts.only.len() },
+        next: AtomicUsize::new(0),
+        done: AtomicUsize::new(0),
+        redraws: AtomicUsize::new(0),
+        results: Mutex::new(Vec::new()),
+        failure: Mutex::new(None),
+    };
     std::thread::scope(|scope| {
         for job in 0..opts.jobs.max(1) {
-            let (next, done, results, redraws, failure, base, work) =
-                (next.clone(), done.clone(), results.clone(), redraws.clone(), failure.clone(), &base, &work);
-            scope.spawn(move || {
-                let total = if opts.only.is_empty() { opts.runs } else { opts.only.len() };
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= total || failure.lock().unwrap().is_some() {
-                        return;
-                    }
-                    let i = if opts.only.is_empty() { k } else { opts.only[k] };
-                    let (poses, rejected) = draw_poses(opts.seed, i, n, opts.box_half_m, c);
-                    redraws.fetch_add(rejected, Ordering::Relaxed);
-                    let mut s = base.clone();
-                    s.name = Some(format!("montecarlo-{i}"));
-                    for (r, p) in s.robots.iter_mut().zip(&poses) {
-                        r.pose = *p;
-                    }
-                    let dir = work.join(format!("run-{i}"));
-                    let run_opts = RunOptions {
-                        mode: Mode::Lockstep,
-                        out: Some(dir.clone()),
-                        // "mc" and two numbers of at most 10 and 20 digits: always a valid domain.
-                        domain: Domain::new(&format!("mc{}-{job}", std::process::id()))
-                            .unwrap_or_else(|_| Domain::default_domain()),
-                        status: false,
-                        plots: false,
-                        ..RunOptions::default()
-                    };
-                    let outcome =
-                        s.validate().map_err(LaunchError::from).and_then(|()| run_scenario(s, &run_opts)).and_then(
-                            |o| {
-                                let rec = read_recording(&dir.join(crate::report::RUN_BIN))?;
-                                Ok((o, rec))
-                            },
-                        );
-                    let _ = std::fs::remove_dir_all(&dir);
-                    match outcome {
-                        Ok((o, rec)) => {
-                            let first: Vec<_> = rec
-                                .frames
-                                .first()
-                                .map(|f| f.robots.iter().map(|r| r.pose).collect())
-                                .unwrap_or_default();
-                            let last: Vec<_> = rec
-                                .frames
-                                .last()
-                                .map(|f| f.robots.iter().map(|r| r.pose).collect())
-                                .unwrap_or_default();
-                            let (ds, de) = if n == 3 {
-                                (orientation(&control_points(&first, c)), orientation(&control_points(&last, c)))
-                            } else {
-                                (f64::NAN, f64::NAN)
-                            };
-                            results.lock().unwrap().push(RunResult {
-                                index: i,
-                                poses,
-                                settled: o.summary.settled,
-                                settling_time_s: o.summary.settling_time_s,
-                                final_max_error_m: o.summary.final_max_error_m,
-                                det_start_m2: ds,
-                                det_end_m2: de,
-                                flipped: n == 3 && flipped(ds, de),
-                            });
-                        }
-                        Err(e) => {
-                            *failure.lock().unwrap() = Some(e);
-                            return;
-                        }
-                    }
-                    let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    if opts.progress {
-                        let width = 40;
-                        let filled = d * width / total.max(1);
-                        eprint!("\r[{}{}] {d}/{total} runs", "#".repeat(filled), " ".repeat(width - filled));
-                    }
-                }
-            });
+            let study = &study;
+            scope.spawn(move || study.worker(job));
         }
     });
     if opts.progress {
         eprintln!();
     }
     let _ = std::fs::remove_dir_all(&work);
-    if let Some(e) = failure.lock().unwrap().take() {
+    if let Some(e) = lock(&study.failure).take() {
         return Err(e);
     }
-    let mut results = std::mem::take(&mut *results.lock().unwrap());
+    let mut results = std::mem::take(&mut *lock(&study.results));
     results.sort_by_key(|r| r.index);
     let mut times: Vec<u64> =
         results.iter().filter_map(|r| r.settling_time_s).map(|t| (t * 1e6).round() as u64).collect();
@@ -261,14 +298,35 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
         box_half_m: opts.box_half_m,
         collinear_threshold_m2: COLLINEAR_THRESHOLD_M2,
         min_separation_m: MIN_SEPARATION_M,
-        redraws: redraws.load(Ordering::Relaxed),
+        redraws: study.redraws.load(Ordering::Relaxed),
         wall_s: started.elapsed().as_secs_f64(),
         results,
     };
-    let json = serde_json::to_string_pretty(&report).expect("json") + "\n";
+    let json = serde_json::to_string_pretty(&report)
+        .map_err(|source| LaunchError::Report(ReportError::Json { what: "montecarlo.json", source }))?
+        + "\n";
     write_atomic(&opts.out.join("montecarlo.json"), json.as_bytes())?;
     histogram(&opts.out.join("settling.svg"), &report, &times)?;
     Ok(report)
+}
+
+/// The line `launch montecarlo` prints at the end.
+pub fn summary_line(r: &MonteCarloReport) -> String {
+    let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2}"));
+    format!(
+        "{} runs ({} Hz, v_m = {} m/s, {} s each, starts in ±{} m, {:.0} s): {} settled, {} flips; settling time p50 {} s, p90 {} s, max {} s",
+        r.runs,
+        r.rate_hz,
+        r.max_wheel_speed_mps,
+        r.duration_s,
+        r.box_half_m,
+        r.wall_s,
+        r.settled,
+        r.flips,
+        f(r.settling_time_s.p50),
+        f(r.settling_time_s.p90),
+        f(r.settling_time_s.max)
+    )
 }
 
 fn tempfile_dir(out: &Path) -> Result<PathBuf, LaunchError> {
@@ -289,9 +347,9 @@ fn histogram(path: &Path, r: &MonteCarloReport, times_us: &[u64]) -> Result<(), 
     }
     let mut svg = String::new();
     {
-        let e = |err: &dyn std::fmt::Debug| LaunchError::Bench { what: format!("histogram: {err:?}") };
+        let e = |err| LaunchError::Report(ReportError::Figure(PlotError::draw(path, err)));
         let root = SVGBackend::with_string(&mut svg, (900, 520)).into_drawing_area();
-        root.fill(&WHITE).map_err(|x| e(&x))?;
+        root.fill(&WHITE).map_err(e)?;
         let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
         let mut chart = ChartBuilder::on(&root)
             .caption(
@@ -305,8 +363,8 @@ fn histogram(path: &Path, r: &MonteCarloReport, times_us: &[u64]) -> Result<(), 
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..max * 1.02, 0.0..top)
-            .map_err(|x| e(&x))?;
-        chart.configure_mesh().x_desc("settling time [s]").y_desc("runs").draw().map_err(|x| e(&x))?;
+            .map_err(e)?;
+        chart.configure_mesh().x_desc("settling time [s]").y_desc("runs").draw().map_err(e)?;
         chart
             .draw_series(counts.iter().enumerate().map(|(k, c)| {
                 Rectangle::new(
@@ -314,7 +372,7 @@ fn histogram(path: &Path, r: &MonteCarloReport, times_us: &[u64]) -> Result<(), 
                     RGBColor(31, 119, 180).mix(0.7).filled(),
                 )
             }))
-            .map_err(|x| e(&x))?;
+            .map_err(e)?;
     }
     write_atomic(path, svg.as_bytes())?;
     Ok(())

@@ -3,15 +3,12 @@
 //! the ±v_m limits, Fig. 3c), each also as PNG. Ticks with held or stopped commands show as shaded
 //! spans, agent exits and restarts as darker ones.
 
+use crate::files::{WriteError, write_atomic};
 use crate::record::{Event, FrameRecord, Recording};
-use crate::report::{ReportError, write_atomic};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use shared::messages::plant_to_launch::CommandSource;
-use std::path::Path;
-
-/// The figure files, without extension.
-pub const FIGURES: [&str; 3] = ["errors", "trajectories", "wheels"];
+use std::path::{Path, PathBuf};
 
 const SIZE: (u32, u32) = (1000, 640);
 const TRAJECTORY_SIZE: (u32, u32) = (900, 900);
@@ -52,11 +49,30 @@ pub fn edge_colour(k: usize) -> RGBColor {
 const FAULT_SHADE: RGBColor = RGBColor(255, 190, 120);
 const RESTART_SHADE: RGBColor = RGBColor(200, 80, 80);
 
-type DrawResult = Result<(), String>;
-
-fn e<E: std::fmt::Debug>(err: E) -> String {
-    format!("{err:?}")
+/// Why a figure could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// Plotters failed to draw or to save the figure at `path`.
+    #[error("cannot draw the figure {}: {source}", path.display())]
+    Draw {
+        path: PathBuf,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error(transparent)]
+    Write(#[from] WriteError),
 }
+
+impl PlotError {
+    /// Plotters' error `source` while drawing the figure at `path`.
+    pub fn draw<E: std::error::Error + Send + Sync + 'static>(path: &Path, source: DrawingAreaErrorKind<E>) -> Self {
+        Self::Draw { path: path.to_path_buf(), source: Box::new(source) }
+    }
+}
+
+/// What drawing on the backend `DB` fails with.
+type DrawError<DB> = DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>;
+type DrawResult<DB> = Result<(), DrawError<DB>>;
 
 /// Time spans [t_a, t_b) in which some robot's command was held or stopped, and the ticks at which
 /// agents exited or restarted.
@@ -96,14 +112,14 @@ fn draw_shades<DB: DrawingBackend>(
     frames: &[FrameRecord],
     dt: f64,
     y: (f64, f64),
-) -> DrawResult {
+) -> DrawResult<DB> {
     let (spans, restarts) = fault_spans(frames, dt);
     if !spans.is_empty() {
         chart
             .draw_series(
                 spans.iter().map(|&(a, b)| Rectangle::new([(a, y.0), (b, y.1)], FAULT_SHADE.mix(0.35).filled())),
             )
-            .map_err(e)?
+            ?
             .label("held or stopped command")
             .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], FAULT_SHADE.mix(0.35).filled()));
     }
@@ -112,7 +128,7 @@ fn draw_shades<DB: DrawingBackend>(
             .draw_series(
                 restarts.iter().map(|&t| Rectangle::new([(t, y.0), (t + dt, y.1)], RESTART_SHADE.mix(0.5).filled())),
             )
-            .map_err(e)?
+            ?
             .label("agent exit or restart")
             .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], RESTART_SHADE.mix(0.5).filled()));
     }
@@ -127,15 +143,15 @@ fn title(rec: &Recording, what: &str) -> String {
 fn finish<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     root: &DrawingArea<DB, Shift>,
-) -> DrawResult {
+) -> DrawResult<DB> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+        ?;
+    root.present()
 }
 
 type TimeChart<'a, DB> =
@@ -149,27 +165,27 @@ fn time_chart<'a, DB: DrawingBackend>(
     y_desc: &str,
     t_end: f64,
     y: (f64, f64),
-) -> Result<TimeChart<'a, DB>, String> {
+) -> Result<TimeChart<'a, DB>, DrawError<DB>> {
     let mut chart = ChartBuilder::on(root)
         .caption(title(rec, what), ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..t_end, y.0..y.1)
-        .map_err(e)?;
+        ?;
     chart
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("time t [s]")
         .y_desc(y_desc)
         .draw()
-        .map_err(e)?;
+        ?;
     draw_shades(&mut chart, &rec.frames, rec.header.scenario.dt_s(), y)?;
     Ok(chart)
 }
 
-fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
-    root.fill(&WHITE).map_err(e)?;
+fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
     let frames = &rec.frames;
     let dt = rec.header.scenario.dt_s();
     let t_end = frames.last().map_or(1.0, |f| f.time_s + dt);
@@ -181,15 +197,15 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
         let (i, j) = (frames[0].edges[k].i, frames[0].edges[k].j);
         chart
             .draw_series(LineSeries::new(frames.iter().map(|f| (f.time_s, f.edges[k].error_m)), colour.stroke_width(2)))
-            .map_err(e)?
+            ?
             .label(format!("e_{i}{j}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
     finish(&mut chart, root)
 }
 
-fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
-    root.fill(&WHITE).map_err(e)?;
+fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
     let frames = &rec.frames;
     let dt = rec.header.scenario.dt_s();
     let vm = rec.header.scenario.robot.max_wheel_speed;
@@ -204,7 +220,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
         let s = chart
             .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
-            .map_err(e)?;
+            ?;
         if sign > 0.0 {
             s.label(format!("{name}, -v_m = ±{vm} m/s"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
@@ -218,7 +234,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
                 frames.iter().map(|f| (f.time_s, f.robots[i].applied.left_mps)),
                 colour.stroke_width(2),
             ))
-            .map_err(e)?
+            ?
             .label(format!("robot {} v_L", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
@@ -228,7 +244,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
                 4,
                 colour.stroke_width(2),
             ))
-            .map_err(e)?
+            ?
             .label(format!("robot {} v_R (dashed)", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2)));
     }
@@ -242,7 +258,7 @@ fn robot_triangle(x: f64, y: f64, theta: f64, size: f64) -> Vec<(f64, f64)> {
     vec![p(size, 0.0), p(-0.6 * size, 0.55 * size), p(-0.6 * size, -0.55 * size)]
 }
 
-fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
+fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
     let frames = &rec.frames;
     let n = frames.first().map_or(0, |f| f.robots.len());
     let xs = range(frames.iter().flat_map(|f| f.robots.iter().map(|r| r.pose.x_m)));
@@ -256,20 +272,20 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
             .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
     };
     // Equal scales on both axes: measure the plotting area, then widen the narrower range.
-    root.fill(&WHITE).map_err(e)?;
-    let (pw, ph) = build(xs, ys).map_err(e)?.plotting_area().dim_in_pixel();
+    root.fill(&WHITE)?;
+    let (pw, ph) = build(xs, ys)?.plotting_area().dim_in_pixel();
     let m_per_px = ((xs.1 - xs.0) / pw as f64).max((ys.1 - ys.0) / ph as f64);
     let (cx, cy) = (0.5 * (xs.0 + xs.1), 0.5 * (ys.0 + ys.1));
     let (hx, hy) = (0.5 * m_per_px * pw as f64, 0.5 * m_per_px * ph as f64);
-    root.fill(&WHITE).map_err(e)?;
-    let mut chart = build((cx - hx, cx + hx), (cy - hy, cy + hy)).map_err(e)?;
+    root.fill(&WHITE)?;
+    let mut chart = build((cx - hx, cx + hx), (cy - hy, cy + hy))?;
     chart
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("x [m]")
         .y_desc("y [m]")
         .draw()
-        .map_err(e)?;
+        ?;
 
     let dt = rec.header.scenario.dt_s();
     let every = ((TRIANGLE_EVERY_S / dt).round() as usize).max(1);
@@ -281,7 +297,7 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
                 frames.iter().map(|f| (f.robots[i].pose.x_m, f.robots[i].pose.y_m)),
                 colour.stroke_width(2),
             ))
-            .map_err(e)?
+            ?
             .label(format!("robot {}", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
@@ -289,7 +305,7 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
                 let p = f.robots[i].pose;
                 Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())
             }))
-            .map_err(e)?;
+            ?;
     }
     // The formation triangle (robots joined in order) and the centroid, every 3 s.
     chart
@@ -298,17 +314,17 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
             pts.push(pts[0]);
             PathElement::new(pts, BLACK.mix(0.35).stroke_width(1))
         }))
-        .map_err(e)?;
+        ?;
     let centroid = |f: &FrameRecord| {
         let k = f.robots.len().max(1) as f64;
         (f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / k, f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / k)
     };
     chart
         .draw_series(LineSeries::new(frames.iter().map(centroid), BLACK.stroke_width(2)))
-        .map_err(e)?
+        ?
         .label("centroid")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart.draw_series(frames.iter().step_by(every).map(|f| Circle::new(centroid(f), 5, BLACK.filled()))).map_err(e)?;
+    chart.draw_series(frames.iter().step_by(every).map(|f| Circle::new(centroid(f), 5, BLACK.filled())))?;
     finish(&mut chart, root)
 }
 
@@ -335,7 +351,7 @@ impl Figure {
         }
     }
 
-    fn draw<DB: DrawingBackend>(self, root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult {
+    fn draw<DB: DrawingBackend>(self, root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
         match self {
             Figure::Errors => draw_errors(root, rec),
             Figure::Trajectories => draw_trajectories(root, rec),
@@ -346,30 +362,33 @@ impl Figure {
 
 /// Draws `fig` as SVG (into a string, written atomically) and as PNG (into a temporary file,
 /// renamed into place).
-fn render(dir: &Path, fig: Figure, rec: &Recording) -> Result<(), ReportError> {
+fn render(dir: &Path, fig: Figure, rec: &Recording) -> Result<(), PlotError> {
     let name = fig.name();
-    let fail = |message: String| ReportError::Plot { path: dir.join(name).display().to_string(), message };
+    let svg_path = dir.join(format!("{name}.svg"));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, fig.size()).into_drawing_area();
-        fig.draw(&root, rec).map_err(fail)?;
+        fig.draw(&root, rec).map_err(|e| PlotError::draw(&svg_path, e))?;
     }
-    write_atomic(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
+    write_atomic(&svg_path, svg.as_bytes())?;
     let png = dir.join(format!("{name}.png"));
     let tmp = dir.join(format!(".{name}.tmp-{}.png", std::process::id()));
     let drawn = {
         let root = BitMapBackend::new(&tmp, fig.size()).into_drawing_area();
         fig.draw(&root, rec)
     };
-    if let Err(m) = drawn {
+    if let Err(e) = drawn {
         let _ = std::fs::remove_file(&tmp);
-        return Err(fail(m));
+        return Err(PlotError::draw(&png, e));
     }
-    std::fs::rename(&tmp, &png).map_err(|source| ReportError::Io { path: png.display().to_string(), source })
+    std::fs::rename(&tmp, &png).map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        PlotError::Write(WriteError { path: png.clone(), source })
+    })
 }
 
 /// Writes the three figures (SVG and PNG) of `rec` into `dir`.
-pub fn write_plots(dir: &Path, rec: &Recording) -> Result<(), ReportError> {
+pub fn write_plots(dir: &Path, rec: &Recording) -> Result<(), PlotError> {
     if rec.frames.is_empty() {
         return Ok(());
     }

@@ -2,13 +2,14 @@
 //! tick, each appended and flushed as the run goes, so that a killed launcher leaves a readable
 //! prefix.
 
+use crate::codec;
 use serde::{Deserialize, Serialize};
 use shared::messages::plant_to_launch::{CommandSource, Frame};
 use shared::messages::{Pose, WheelSpeeds};
 use shared::scenario::Scenario;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
@@ -59,8 +60,9 @@ pub struct RobotRecord {
     pub pose: Pose,
     /// Wheel speeds applied over [t_k, t_k + dt), m/s.
     pub applied: WheelSpeeds,
-    /// fresh, held or stopped ([`CommandSource`] as u8).
-    pub command: u8,
+    /// Where `applied` came from: fresh, held, stopped or rejected (stored as its `u8`).
+    #[serde(with = "command_source")]
+    pub command: CommandSource,
     /// Plant → agent and agent → plant latency of this tick's samples, ns (0 when not fresh).
     pub sensing_latency_ns: u64,
     pub command_latency_ns: u64,
@@ -68,8 +70,30 @@ pub struct RobotRecord {
 
 impl RobotRecord {
     pub fn source(&self) -> CommandSource {
-        CommandSource::from_u8(self.command).unwrap_or(CommandSource::Stopped)
+        self.command
     }
+}
+
+/// [`CommandSource`] in `run.bin`: its `u8` (0 fresh, 1 held, 2 stopped, 3 rejected), as in the frame on the
+/// wire, so that the format is the one of version 1.
+mod command_source {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error as _};
+    use shared::messages::plant_to_launch::CommandSource;
+
+    pub fn serialize<S: Serializer>(c: &CommandSource, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(*c as u8)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<CommandSource, D::Error> {
+        let v = u8::deserialize(d)?;
+        CommandSource::from_u8(v).ok_or_else(|| D::Error::custom(format!("command source {v} is not 0 to 3")))
+    }
+}
+
+/// The plant's `u8` command source as its enum; a value the plant never sends reads as stopped
+/// (the wheels the plant reported are what was applied either way).
+fn source_of(command: u8) -> CommandSource {
+    CommandSource::from_u8(command).unwrap_or(CommandSource::Stopped)
 }
 
 /// Edge (i, j) at tick k, on the control points.
@@ -155,7 +179,7 @@ impl FrameRecord {
                 .map(|r| RobotRecord {
                     pose: r.pose,
                     applied: r.applied,
-                    command: r.command,
+                    command: source_of(r.command),
                     sensing_latency_ns: r.sensing_latency_ns,
                     command_latency_ns: r.command_latency_ns,
                 })
@@ -187,39 +211,52 @@ impl FrameRecord {
 /// Why a recording could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
-    #[error("{path}: cannot encode the recording: {message}")]
-    Encode { path: String, message: String },
-    #[error("{path}: not a readable recording: {message}")]
-    Decode { path: String, message: String },
-    #[error("{path}: format version {found}, this program reads version {FORMAT_VERSION}")]
-    Version { path: String, found: u32 },
-}
-
-fn bincode_config() -> impl bincode::config::Config {
-    bincode::config::standard()
+    #[error("cannot {what} the recording {}: {source}", path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot write the recording {}: {source}", path.display())]
+    Encode {
+        path: PathBuf,
+        #[source]
+        source: bincode::error::EncodeError,
+    },
+    #[error("{} is not a readable recording ({part}): {source}", path.display())]
+    Decode {
+        path: PathBuf,
+        /// `header` or `frame N`.
+        part: String,
+        #[source]
+        source: bincode::error::DecodeError,
+    },
+    #[error("{} is not a recording: it starts with `{found}`, not `{MAGIC}`", path.display())]
+    NotARecording { path: PathBuf, found: String },
+    #[error("{}: format version {found}, this program reads version {FORMAT_VERSION}", path.display())]
+    Version { path: PathBuf, found: u32 },
 }
 
 /// Appends frames to `run.bin`, flushing each so that the file is a readable prefix at any time.
 pub struct RecordWriter {
-    path: String,
+    path: PathBuf,
     out: BufWriter<File>,
 }
 
 impl RecordWriter {
     pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
-        let p = path.display().to_string();
-        let file = File::create(path).map_err(|source| RecordError::Io { path: p.clone(), source })?;
-        let mut w = Self { path: p, out: BufWriter::new(file) };
+        let file =
+            File::create(path).map_err(|source| RecordError::Io { what: "create", path: path.to_path_buf(), source })?;
+        let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(file) };
         w.write(header)?;
         Ok(w)
     }
 
     fn write<T: Serialize>(&mut self, value: &T) -> Result<(), RecordError> {
-        bincode::serde::encode_into_std_write(value, &mut self.out, bincode_config())
-            .map_err(|e| RecordError::Encode { path: self.path.clone(), message: e.to_string() })?;
-        self.out.flush().map_err(|source| RecordError::Io { path: self.path.clone(), source })
+        codec::write_serde(value, &mut self.out)
+            .map_err(|source| RecordError::Encode { path: self.path.clone(), source })?;
+        self.out.flush().map_err(|source| RecordError::Io { what: "write", path: self.path.clone(), source })
     }
 
     pub fn append(&mut self, frame: &FrameRecord) -> Result<(), RecordError> {
@@ -236,36 +273,39 @@ pub struct Recording {
     pub truncated: bool,
 }
 
+/// The end of the file inside a value: a recording cut off there.
+fn is_cut_off(e: &bincode::error::DecodeError) -> bool {
+    match e {
+        bincode::error::DecodeError::UnexpectedEnd { .. } => true,
+        bincode::error::DecodeError::Io { inner, .. } => inner.kind() == std::io::ErrorKind::UnexpectedEof,
+        _ => false,
+    }
+}
+
 /// Reads `run.bin`. A recording cut off inside a frame gives the frames before the cut.
 pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
-    let p = path.display().to_string();
-    let file = File::open(path).map_err(|source| RecordError::Io { path: p.clone(), source })?;
-    let len = file.metadata().map_err(|source| RecordError::Io { path: p.clone(), source })?.len();
+    let io = |source| RecordError::Io { what: "read", path: path.to_path_buf(), source };
+    let file = File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
     let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
-    let header: Header = bincode::serde::decode_from_std_read(&mut reader, bincode_config())
-        .map_err(|e| RecordError::Decode { path: p.clone(), message: format!("header: {e}") })?;
+    let decode = |part: String| move |source| RecordError::Decode { path: path.to_path_buf(), part, source };
+    let header: Header = codec::read_serde(&mut reader).map_err(decode("header".into()))?;
     if header.magic != MAGIC {
-        return Err(RecordError::Decode { path: p, message: format!("starts with `{}`, not `{MAGIC}`", header.magic) });
+        return Err(RecordError::NotARecording { path: path.to_path_buf(), found: header.magic });
     }
     if header.format_version != FORMAT_VERSION {
-        return Err(RecordError::Version { path: p, found: header.format_version });
+        return Err(RecordError::Version { path: path.to_path_buf(), found: header.format_version });
     }
     let mut frames = Vec::new();
     let mut truncated = false;
     while reader.read < len {
-        match bincode::serde::decode_from_std_read::<FrameRecord, _, _>(&mut reader, bincode_config()) {
+        match codec::read_serde::<FrameRecord, _>(&mut reader) {
             Ok(f) => frames.push(f),
-            Err(bincode::error::DecodeError::UnexpectedEnd { .. }) => {
+            Err(e) if is_cut_off(&e) => {
                 truncated = true;
                 break;
             }
-            Err(bincode::error::DecodeError::Io { inner, .. }) if inner.kind() == std::io::ErrorKind::UnexpectedEof => {
-                truncated = true;
-                break;
-            }
-            Err(e) => {
-                return Err(RecordError::Decode { path: p, message: format!("frame {}: {e}", frames.len()) });
-            }
+            Err(e) => return Err(decode(format!("frame {}", frames.len()))(e)),
         }
     }
     Ok(Recording { header, frames, truncated })

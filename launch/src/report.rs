@@ -1,8 +1,11 @@
 //! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv` and `summary.json`, computed from
 //! the frames alone, so that `launch report DIR` rebuilds exactly what the run wrote.
 
-use crate::record::{FrameRecord, RecordError, Recording, read_recording};
+use crate::files::WriteError;
+use crate::plots::PlotError;
+use crate::record::{Event, FrameRecord, RecordError, Recording, read_recording};
 use serde::{Deserialize, Serialize};
+use shared::ids::RobotId;
 use shared::messages::plant_to_launch::CommandSource;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -19,10 +22,19 @@ pub const EDGES_CSV: &str = "edges.csv";
 pub enum ReportError {
     #[error(transparent)]
     Record(#[from] RecordError),
-    #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
-    #[error("{path}: the recording holds no frame")]
-    Empty { path: String },
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("{}: the recording holds no frame", path.display())]
+    Empty { path: PathBuf },
+    #[error(transparent)]
+    Figure(#[from] PlotError),
+    #[error("cannot encode {what}: {source}")]
+    Json {
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The benchmark's figure (`bench/figure.rs`), until it draws with [`PlotError`] too.
     #[error("{path}: cannot draw the figure: {message}")]
     Plot { path: String, message: String },
 }
@@ -59,6 +71,9 @@ pub struct Summary {
     pub held_ticks_per_robot: Vec<u64>,
     /// Ticks on which the plant's watchdog stopped a robot, per robot.
     pub stopped_ticks_per_robot: Vec<u64>,
+    /// Ticks on which the plant refused a robot's command (not finite, or another robot's id),
+    /// per robot; counted in `late_commands` too.
+    pub rejected_ticks_per_robot: Vec<u64>,
     /// Times the launcher restarted each robot's agent.
     pub restarts: Vec<u64>,
     /// Times each robot's agent exited (killed, crashed or ended).
@@ -84,6 +99,7 @@ pub fn summarize(rec: &Recording) -> Summary {
     let n = frames.first().map_or(0, |f| f.robots.len());
     let mut held = vec![0u64; n];
     let mut stopped = vec![0u64; n];
+    let mut rejected = vec![0u64; n];
     let mut restarts = vec![0u64; n];
     let mut exits = vec![0u64; n];
     let mut max_wheel: f64 = 0.0;
@@ -93,21 +109,22 @@ pub fn summarize(rec: &Recording) -> Summary {
                 CommandSource::Fresh => {}
                 CommandSource::Held => held[i] += 1,
                 CommandSource::Stopped => stopped[i] += 1,
+                CommandSource::Rejected => rejected[i] += 1,
             }
             max_wheel = max_wheel.max(r.applied.max_abs_mps());
         }
         for e in &f.events {
             let (counter, robot) = match e {
-                crate::record::Event::AgentRestarted { robot, .. } => (&mut restarts, *robot),
-                crate::record::Event::AgentExited { robot, .. } => (&mut exits, *robot),
+                Event::AgentRestarted { robot, .. } => (&mut restarts, *robot),
+                Event::AgentExited { robot, .. } => (&mut exits, *robot),
                 _ => continue,
             };
-            if let Some(c) = counter.get_mut(robot as usize - 1) {
+            if let Some(c) = RobotId::new(robot, n as u32).ok().and_then(|id| counter.get_mut(id.index())) {
                 *c += 1;
             }
         }
     }
-    let late: Vec<u64> = held.iter().zip(&stopped).map(|(h, s)| h + s).collect();
+    let late: Vec<u64> = (0..n).map(|i| held[i] + stopped[i] + rejected[i]).collect();
     Summary {
         scenario: s.name().to_string(),
         program_version: rec.header.program_version.clone(),
@@ -128,6 +145,7 @@ pub fn summarize(rec: &Recording) -> Summary {
         late_commands_per_robot: late,
         held_ticks_per_robot: held,
         stopped_ticks_per_robot: stopped,
+        rejected_ticks_per_robot: rejected,
         restarts,
         agent_exits: exits,
         shape_error_m: s.shape_points().zip(frames.last()).map(|(shape, f)| {
@@ -184,17 +202,9 @@ pub fn edges_csv(s: &shared::scenario::Scenario) -> String {
     out
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
-/// reader never sees half a file.
+/// [`crate::files::write_atomic`] for the code that writes through the report.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    let io = |source| ReportError::Io { path: path.display().to_string(), source };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io(e)
-    })
+    Ok(crate::files::write_atomic(path, bytes)?)
 }
 
 /// Writes the CSVs, the summary and (with `plots`) the figures of `rec` into `dir`; returns the
@@ -207,7 +217,8 @@ pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary,
     write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(EDGES_CSV), edges_csv(&rec.header.scenario).as_bytes())?;
-    let json = serde_json::to_string_pretty(&summary).expect("a summary serialises") + "\n";
+    let json =
+        serde_json::to_string_pretty(&summary).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n";
     write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
     Ok(summary)
 }
@@ -218,7 +229,7 @@ pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportEr
     let path: PathBuf = dir.join(RUN_BIN);
     let rec = read_recording(&path)?;
     if rec.frames.is_empty() {
-        return Err(ReportError::Empty { path: path.display().to_string() });
+        return Err(ReportError::Empty { path });
     }
     let summary = write_report(dir, &rec, plots)?;
     Ok((summary, rec))

@@ -3,40 +3,41 @@
 //! the recording.
 
 use crate::children::{self, Children, Role};
+use crate::driver::Supervise;
+use crate::error::LaunchError;
+use crate::plan::{Kill, Plan, Restart};
 use crate::record::Event;
-use crate::run::{Kill, LaunchError, RunOptions};
-use shared::ids::Domain;
+use shared::ids::{Domain, RobotId};
 use shared::ipc;
-use shared::scenario::{RestartPolicy, Scenario};
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// Restarts agents by the scenario's policy, injects `--kill`s, and collects what it did.
 pub(crate) struct Supervisor<'a> {
-    policy: RestartPolicy,
-    max_restarts: u32,
-    backoff: Duration,
+    kids: &'a mut Children,
+    restart: Restart,
     bins: &'a Path,
     domain: &'a Domain,
+    /// Restarts so far, robot i at index i − 1.
     restarts: Vec<u32>,
+    /// When each robot's agent is due to be started again.
     due: Vec<Option<Instant>>,
-    kills: Vec<Kill>,
+    kills: &'a [Kill],
     /// Events since the last recorded frame.
-    pub(crate) events: Vec<Event>,
+    events: Vec<Event>,
 }
 
 impl<'a> Supervisor<'a> {
-    pub(crate) fn new(scenario: &Scenario, opts: &'a RunOptions, bins: &'a Path) -> Self {
-        let n = scenario.robots.len();
+    pub(crate) fn new(plan: &'a Plan, kids: &'a mut Children, bins: &'a Path) -> Self {
+        let n = plan.scenario.robots.len();
         Self {
-            policy: scenario.restart,
-            max_restarts: scenario.max_restarts,
-            backoff: Duration::from_secs_f64(scenario.restart_backoff_s),
+            kids,
+            restart: plan.restart,
             bins,
-            domain: &opts.domain,
+            domain: &plan.domain,
             restarts: vec![0; n],
             due: vec![None; n],
-            kills: opts.kills.clone(),
+            kills: &plan.kills,
             events: Vec::new(),
         }
     }
@@ -46,27 +47,67 @@ impl<'a> Supervisor<'a> {
         self.events.push(event);
     }
 
+    /// Agent `robot` exited with `status`: restart it after the back-off if the policy says so.
+    fn agent_exited(&mut self, tick: u64, robot: RobotId, status: std::process::ExitStatus) {
+        let clean = status.success();
+        self.log(tick, Event::AgentExited { robot: robot.get(), status: children::describe(status), clean });
+        if !self.restart.policy.restarts(clean) {
+            return;
+        }
+        let i = robot.index();
+        if self.restarts[i] < self.restart.max_restarts {
+            self.due[i] = Some(Instant::now() + self.restart.backoff);
+        } else {
+            self.log(tick, Event::RestartsExhausted { robot: robot.get(), restarts: self.restarts[i] });
+        }
+    }
+
+    /// Starts the agents whose back-off is over.
+    fn restart_due(&mut self, tick: u64) -> Result<(), LaunchError> {
+        let now = Instant::now();
+        for i in 0..self.due.len() {
+            if self.due[i].is_some_and(|t| t <= now) {
+                self.due[i] = None;
+                let robot = RobotId::from_index(i);
+                let role = Role::Agent(robot.get());
+                let pid =
+                    self.kids.spawn(role, self.bins, self.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+                self.restarts[i] += 1;
+                self.log(tick, Event::AgentRestarted { robot: robot.get(), attempt: self.restarts[i], pid });
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends SIGKILL to the agents `--kill` names for this tick.
+    fn inject_kills(&mut self, tick: u64) {
+        let kills: Vec<Kill> = self.kills.iter().filter(|k| k.tick == tick).copied().collect();
+        for k in kills {
+            let robot = k.robot.get();
+            if let Some(pid) = self.kids.signal(Role::Agent(robot), libc::SIGKILL) {
+                self.log(tick, Event::AgentKilled { robot, pid });
+            } else {
+                eprintln!("launch: tick {tick}: --kill {robot}@{tick}: agent {robot} is not running");
+            }
+        }
+    }
+}
+
+impl Supervise for Supervisor<'_> {
     /// Reaps exited children: a dead plant ends the run; a dead agent is restarted (after the
     /// back-off) if the policy says so.
-    pub(crate) fn reap(&mut self, kids: &mut Children, tick: u64, recorded: usize) -> Result<(), LaunchError> {
-        let exited = kids.reap();
+    fn reap(&mut self, tick: u64, recorded: usize) -> Result<(), LaunchError> {
+        let exited = self.kids.reap();
         if exited.is_empty() {
             return Ok(());
         }
         for (role, status) in exited {
-            let Role::Agent(robot) = role else {
+            let Role::Agent(id) = role else {
                 return Err(LaunchError::PlantExited { tick, status: children::describe(status), recorded });
             };
-            let clean = status.success();
-            self.log(tick, Event::AgentExited { robot, status: children::describe(status), clean });
-            let i = robot as usize - 1;
-            if self.policy.restarts(clean) {
-                if self.restarts[i] < self.max_restarts {
-                    self.due[i] = Some(Instant::now() + self.backoff);
-                } else {
-                    self.log(tick, Event::RestartsExhausted { robot, restarts: self.restarts[i] });
-                }
-            }
+            // Only agents 1..=n are spawned, so every id is a robot of the run.
+            let Ok(robot) = RobotId::new(id, self.restarts.len() as u32) else { continue };
+            self.agent_exited(tick, robot, status);
         }
         // Free the dead agents' ports now, so that the plant sees them gone.
         let _ = ipc::remove_dead_nodes(self.domain);
@@ -74,26 +115,13 @@ impl<'a> Supervisor<'a> {
     }
 
     /// At the start of tick `tick`: restarts that are due, then the kills of this tick.
-    pub(crate) fn on_tick(&mut self, kids: &mut Children, tick: u64) -> Result<(), LaunchError> {
-        let now = Instant::now();
-        for i in 0..self.due.len() {
-            if self.due[i].is_some_and(|t| t <= now) {
-                self.due[i] = None;
-                let role = Role::Agent(i as u32 + 1);
-                let pid =
-                    kids.spawn(role, self.bins, self.domain).map_err(|source| LaunchError::Spawn { role, source })?;
-                self.restarts[i] += 1;
-                self.log(tick, Event::AgentRestarted { robot: i as u32 + 1, attempt: self.restarts[i], pid });
-            }
-        }
-        let kills: Vec<Kill> = self.kills.iter().filter(|k| k.tick == tick).copied().collect();
-        for k in kills {
-            if let Some(pid) = kids.signal(Role::Agent(k.robot), libc::SIGKILL) {
-                self.log(tick, Event::AgentKilled { robot: k.robot, pid });
-            } else {
-                eprintln!("launch: tick {tick}: --kill {}@{tick}: agent {} is not running", k.robot, k.robot);
-            }
-        }
+    fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError> {
+        self.restart_due(tick)?;
+        self.inject_kills(tick);
         Ok(())
+    }
+
+    fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
     }
 }

@@ -1,0 +1,70 @@
+//! Why a run, a study or a benchmark could not be done: [`LaunchError`], and which of its causes
+//! are bad input (exit code 2).
+
+use crate::children::Role;
+use crate::record::RecordError;
+use crate::report::ReportError;
+use shared::ids::Domain;
+use shared::ipc::IpcError;
+use shared::scenario::ScenarioError;
+use shared::seconds::SecondsError;
+use std::time::Duration;
+
+/// Why a run could not be done.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Seconds(#[from] SecondsError),
+    #[error("bench: {what}")]
+    Bench { what: String },
+    #[error("`--kill {robot}@{tick}`: {why}")]
+    BadKill { robot: u32, tick: u64, why: String },
+    #[error(transparent)]
+    InvalidDomain(#[from] shared::ids::InvalidDomain),
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    #[error("cannot create the run folder {path}: {source}")]
+    OutDir {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(
+        "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
+    )]
+    MissingBinary { name: String, path: String },
+    #[error("cannot start the {role}: {source}")]
+    Spawn {
+        role: Role,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("a run is live in domain `{domain}`: {node} (pid {pid}); stop it or choose another --domain")]
+    DomainBusy { domain: Domain, node: String, pid: u32 },
+    #[error("the {role} exited before the run started ({status})")]
+    ExitedAtStart { role: Role, status: String },
+    #[error("the processes were not connected within {waited:?}: {missing}")]
+    NotReady { waited: Duration, missing: String },
+    #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
+    PlantExited { tick: u64, status: String, recorded: usize },
+    #[error(
+        "the plant sent no frame for tick {tick} within {waited:?}; the recording holds the {recorded} frames before it"
+    )]
+    PlantSilent { tick: u64, waited: Duration, recorded: usize },
+}
+
+impl LaunchError {
+    /// Bad input (the scenario, a command-line value): the launcher exits with code 2.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
+        )
+    }
+}
