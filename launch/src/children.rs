@@ -97,6 +97,10 @@ pub struct Children {
     list: Vec<(Role, u32)>,
     /// Every child reaped so far, with what it used.
     pub exited: Vec<Exited>,
+    /// The CPU affinity and scheduling every child (restarted agents too) takes on before exec.
+    pub placement: crate::placement::ChildPlacement,
+    /// Each child's CPU list as the kernel reported it right after its start, by pid.
+    pub cpus_of: std::collections::HashMap<u32, String>,
 }
 
 impl Children {
@@ -117,18 +121,21 @@ impl Children {
         let mut cmd = Command::new(program);
         cmd.args(args).process_group(0);
         let parent = std::process::id() as libc::pid_t;
-        // SAFETY: only async-signal-safe calls (prctl, getppid, _exit) between fork and exec.
+        let placement = self.placement;
+        // SAFETY: only async-signal-safe calls (prctl, getppid, _exit, sched_setaffinity,
+        // sched_setscheduler) between fork and exec.
         unsafe {
             cmd.pre_exec(move || {
                 libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
                 if libc::getppid() != parent {
                     libc::_exit(1); // the launcher died before we got here
                 }
-                Ok(())
+                placement.apply_in_child()
             });
         }
         // The std handle is dropped at once (that neither kills nor waits); we reap by pid.
         let pid = cmd.spawn()?.id();
+        self.cpus_of.insert(pid, crate::placement::cpus_of(pid));
         self.list.push((role, pid));
         Ok(pid)
     }

@@ -21,6 +21,14 @@ pub enum LaunchError {
     Bench { what: String },
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
+    #[error("`{field} {value}`: {why}")]
+    BadPlacement { field: String, value: String, why: String },
+    #[error("cannot place the launcher on CPUs {cpus}: {source}")]
+    Affinity {
+        cpus: String,
+        #[source]
+        source: std::io::Error,
+    },
     #[error(transparent)]
     InvalidDomain(#[from] shared::ids::InvalidDomain),
     #[error(transparent)]
@@ -64,7 +72,9 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
+            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. }
+                | LaunchError::BadPlacement { .. }
+                | LaunchError::InvalidDomain(_)
         )
     }
 }

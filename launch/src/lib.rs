@@ -12,6 +12,8 @@ pub mod error;
 pub mod files;
 pub mod link;
 pub mod montecarlo;
+pub mod placement;
+mod placement_report;
 pub mod plan;
 pub mod plots;
 pub mod record;

@@ -60,6 +60,14 @@ struct RunArgs {
     /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
     #[arg(long, value_name = "ID@TICK")]
     kill: Vec<KillArg>,
+    /// CPUs every process of the run may use: `auto` (all on one core, measured fastest for the
+    /// sequential cycle), or a list such as `1` or `0,2-3` (overrides the scenario's `cpus`).
+    #[arg(long, value_name = "LIST|auto")]
+    cpus: Option<shared::placement::Cpus>,
+    /// Run every process under SCHED_FIFO at this priority (1–99) where permitted; a message and
+    /// the normal scheduler where not.
+    #[arg(long, value_name = "N")]
+    rt_priority: Option<u32>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -188,6 +196,8 @@ fn run(a: RunArgs) -> ExitCode {
         max_restarts: a.max_restarts,
         restart_backoff_s: a.restart_backoff,
         kills: a.kill,
+        cpus: a.cpus,
+        rt_priority: a.rt_priority,
     };
     match launch::run(&opts) {
         Ok(outcome) => {

@@ -32,6 +32,11 @@ pub struct RunOptions {
     pub restart_backoff_s: Option<f64>,
     /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
     pub kills: Vec<KillArg>,
+    /// Where the processes run (overrides the scenario's `cpus`); the scheduler's choice when
+    /// neither says.
+    pub cpus: Option<shared::placement::Cpus>,
+    /// SCHED_FIFO priority of every process (1–99), where permitted.
+    pub rt_priority: Option<u32>,
 }
 
 impl Default for RunOptions {
@@ -48,6 +53,8 @@ impl Default for RunOptions {
             max_restarts: None,
             restart_backoff_s: None,
             kills: Vec::new(),
+            cpus: None,
+            rt_priority: None,
         }
     }
 }
@@ -99,6 +106,8 @@ pub struct Plan {
     pub plots: bool,
     pub restart: Restart,
     pub kills: Vec<Kill>,
+    /// Where the processes run, checked against this machine.
+    pub placement: crate::placement::Placement,
 }
 
 impl Plan {
@@ -135,6 +144,10 @@ impl Plan {
             backoff: seconds("restart_backoff_s", scenario.restart_backoff_s)?,
         };
         let last_tick = scenario.last_tick(scenario.duration_s);
+        let placement = match &opts.cpus {
+            Some(c) => crate::placement::Placement::resolve(Some(c), "--cpus", opts.rt_priority)?,
+            None => crate::placement::Placement::resolve(scenario.cpus.as_ref(), "cpus =", opts.rt_priority)?,
+        };
         let kills = opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
         Ok(Self {
             scenario,
@@ -147,6 +160,7 @@ impl Plan {
             plots: opts.plots,
             restart,
             kills,
+            placement,
         })
     }
 

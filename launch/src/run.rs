@@ -90,7 +90,10 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
     let header = header(plan);
 
+    // Placement first: every child inherits it and takes it on again before exec.
+    let placement = plan.placement.apply_to_self()?;
     let mut kids = Children::default();
+    kids.placement = placement.for_children();
     let mut frames = Vec::new();
     let driven = drive(plan, &header, &dir, &bins, &mut kids, &mut frames);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
@@ -110,9 +113,11 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         }
     };
     let processes = processes(&kids);
-    write_resources(&dir, &processes)?;
+    let placed = crate::placement_report::Placed::new(&placement, &kids, &processes);
+    write_resources(&dir, &processes, &placed)?;
     let summary =
         if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, plan.plots)? };
+    placed.add_to_summary(&dir)?;
     Ok(RunOutcome { dir, summary, interrupted, processes })
 }
 
@@ -126,13 +131,20 @@ fn processes(kids: &Children) -> Vec<ProcessUsage> {
 
 /// `resources.json`: CPU time and peak RSS of every process of the run (not in `run.bin`, so
 /// `launch report` leaves it alone).
-fn write_resources(dir: &Path, processes: &[ProcessUsage]) -> Result<(), LaunchError> {
+fn write_resources(
+    dir: &Path,
+    processes: &[ProcessUsage],
+    placed: &crate::placement_report::Placed,
+) -> Result<(), LaunchError> {
     let list: Vec<_> = processes
         .iter()
-        .map(|p| serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib}))
+        .map(|p| {
+            let cpus = placed.cpus_of(p.pid);
+            serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib, "cpus": cpus})
+        })
         .collect();
     // A `Value`'s alternate display is its pretty JSON (and cannot fail).
-    let text = format!("{:#}\n", serde_json::json!({ "processes": list }));
+    let text = format!("{:#}\n", serde_json::json!({ "processes": list, "placement": placed.placement }));
     Ok(report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())?)
 }
 

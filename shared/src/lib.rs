@@ -11,6 +11,7 @@ pub mod ids;
 pub mod ipc;
 pub mod kinematics;
 pub mod messages;
+pub mod placement;
 pub mod rigidity;
 pub mod scenario;
 pub mod seconds;

@@ -70,6 +70,11 @@ pub struct Scenario {
     /// `skip_serializing_if` on these: the recording's bincode is not self-describing.)
     #[serde(default)]
     pub derived_edges: bool,
+    /// Where the processes run (top-level `cpus`: `"auto"`, `"1"`, `"0,2-3"` or `[0, 1]`); the
+    /// scheduler's choice when absent. Not part of the recording's scenario (`run.bin` keeps its
+    /// layout): [`Scenario::from_toml_str`] takes it out of the text before the rest is read.
+    #[serde(skip)]
+    pub cpus: Option<crate::placement::Cpus>,
 }
 
 /// When the launcher restarts an agent that exited.
@@ -252,6 +257,8 @@ pub enum ScenarioError {
     Rigidity(#[from] crate::rigidity::RigidityError),
     #[error(transparent)]
     Seconds(#[from] crate::seconds::SecondsError),
+    #[error("`cpus` = {value}: {why} (use \"auto\", or CPU numbers and ranges such as \"1\", \"0,2-3\" or [0, 1])")]
+    Cpus { value: String, why: String },
     #[error("give either `edges` or `shape`, not both")]
     ShapeAndEdges,
     #[error("`shape` has {points} points, but `robots` lists {robots} robots")]
@@ -285,6 +292,24 @@ fn finite(field: &str, value: f64) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// Takes the top-level `cpus` key out of a scenario's text: its value, and the text with the key
+/// and value blanked (spaces, newlines kept, so that error positions in the rest stay right).
+/// Text that does not parse is handed on untouched for the scenario parser to report.
+fn take_cpus(text: &str) -> Result<(std::borrow::Cow<'_, str>, Option<crate::placement::Cpus>), ScenarioError> {
+    let Ok(doc) = toml::de::DeTable::parse(text) else { return Ok((text.into(), None)) };
+    let Some((key, value)) = doc.get_ref().iter().find(|(k, _)| k.get_ref().as_ref() == "cpus") else {
+        return Ok((text.into(), None));
+    };
+    let (span, value_span) = (key.span().start..value.span().end, value.span());
+    let bad = |why: String| ScenarioError::Cpus { value: text[value_span.clone()].to_string(), why };
+    let parsed: toml::Table = format!("cpus = {}", &text[value_span.clone()]).parse().map_err(|e| bad(format!("{e}")))?;
+    let cpus = crate::placement::from_toml(&parsed["cpus"]).map_err(|e| bad(e.why))?;
+    let mut blanked = text.to_string();
+    let spaces: String = text[span.clone()].chars().map(|c| if c == '\n' { '\n' } else { ' ' }).collect();
+    blanked.replace_range(span, &spaces);
+    Ok((blanked.into(), Some(cpus)))
+}
+
 /// Control points closer than this count as coinciding, m.
 pub const COINCIDENT_TOLERANCE_M: f64 = 1e-6;
 /// |det[p12, p23]| / (‖p12‖ ‖p23‖) below this counts as collinear (the sine of the angle).
@@ -293,8 +318,10 @@ pub const COLLINEAR_TOLERANCE: f64 = 1e-9;
 impl Scenario {
     /// Parses TOML text; `origin` names it in errors (a path, or "default"). Does not validate.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let (text, cpus) = take_cpus(text)?;
         let mut s: Scenario =
-            toml::from_str(text).map_err(|e| ScenarioError::Parse { origin: origin.into(), message: e.to_string() })?;
+            toml::from_str(&text).map_err(|e| ScenarioError::Parse { origin: origin.into(), message: e.to_string() })?;
+        s.cpus = cpus;
         if s.name.is_none() {
             s.name = Some(
                 Path::new(origin)
