@@ -31,12 +31,11 @@ pub trait AgentBus {
     fn launcher_alive(&self) -> bool;
 }
 
-/// The system's transport: the robot's sensing subscriber (with its listener, waited on with a
-/// WaitSet) and a command publisher.
+/// The system's transport: the robot's sensing subscriber (waited on with its own listener: one
+/// source, so no WaitSet) and a command publisher.
 pub struct IoxAgentBus {
     commands: Sender<WheelCommand>,
     sensing: Receiver<Sensing>,
-    waitset: iceoryx2::prelude::WaitSet<Ipc>,
     launcher_pid: u32,
 }
 
@@ -45,19 +44,18 @@ impl IoxAgentBus {
         // The publisher first: once the plant sees our subscriber it expects our commands.
         let commands = ipc::command_channel(node, robot)?.sender()?;
         let sensing = ipc::sensing_channel(node, robot)?.receiver()?;
-        let waitset = ipc::waitset()?;
-        ipc::attach_for_life(&waitset, sensing.listener())?;
-        Ok(Self { commands, sensing, waitset, launcher_pid })
+        shared::listen::catch_termination();
+        Ok(Self { commands, sensing, launcher_pid })
     }
 }
 
 impl AgentBus for IoxAgentBus {
     fn next(&mut self, timeout: Duration) -> Result<Step, AgentError> {
-        if ipc::wait(&self.waitset, timeout)? == Wake::Terminate {
+        if shared::listen::wait_on(self.sensing.listener(), timeout)? == Wake::Terminate {
             return Ok(Step::Terminate);
         }
         let mut latest: Option<(Sensing, u64)> = None;
-        self.sensing.drain(|s| latest = Some((s, monotonic_ns())))?;
+        self.sensing.receive_all(|s| latest = Some((s, monotonic_ns())))?;
         Ok(latest.map_or(Step::Idle, |(s, t)| Step::Sample(s, t)))
     }
 

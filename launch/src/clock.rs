@@ -3,8 +3,7 @@
 //! is a trait so that the pacing is tested with a fake clock (copper-rs' `LoopRateLimiter`).
 
 use crate::record::Mode;
-use iceoryx2::prelude::WaitSet;
-use shared::ipc::{self, Ipc, IpcError, Wake};
+use shared::ipc::{IpcError, Wake};
 use std::time::Duration;
 
 /// How far ahead of a realtime tick the coarse, interruptible sleep ends; the rest is slept on an
@@ -117,15 +116,16 @@ impl<T: TimeSource> Pacer for TickClock<T> {
     }
 }
 
-/// The machine's CLOCK_MONOTONIC; naps on a waitset so that SIGINT/SIGTERM wake it.
-pub struct Monotonic<'w> {
-    waitset: &'w WaitSet<Ipc>,
-}
+/// The machine's CLOCK_MONOTONIC; its naps are `clock_nanosleep`s, which SIGINT/SIGTERM cut
+/// short (iceoryx2 catches both, see [`shared::listen::catch_termination`]).
+#[derive(Debug, Default)]
+pub struct Monotonic;
 
-impl<'w> Monotonic<'w> {
-    /// The system clock napping on `waitset`. For realtime, call [`fine_timer_slack`] once too.
-    pub fn new(waitset: &'w WaitSet<Ipc>) -> Self {
-        Self { waitset }
+impl Monotonic {
+    /// The system clock. For realtime, call [`fine_timer_slack`] once too.
+    pub fn new() -> Self {
+        shared::listen::catch_termination();
+        Self
     }
 }
 
@@ -136,13 +136,16 @@ pub fn fine_timer_slack() {
     unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
 }
 
-impl TimeSource for Monotonic<'_> {
+impl TimeSource for Monotonic {
     fn now_ns(&self) -> u64 {
         shared::clock::monotonic_ns()
     }
 
     fn nap(&mut self, d: Duration) -> Result<Wake, IpcError> {
-        ipc::wait(self.waitset, d)
+        if shared::clock::sleep_until_ns(shared::clock::monotonic_ns() + d.as_nanos() as u64) {
+            return Ok(Wake::Ready);
+        }
+        Ok(shared::listen::interrupted())
     }
 
     fn sleep_until(&mut self, deadline_ns: u64) -> bool {

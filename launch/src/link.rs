@@ -2,9 +2,8 @@
 //! tick. The one wait-for-frame of the run and the benchmark.
 
 use crate::error::LaunchError;
-use iceoryx2::prelude::WaitSet;
 use shared::clock::monotonic_ns;
-use shared::ipc::{self, Ipc, IpcError, Receiver, Sender, Wake};
+use shared::ipc::{IpcError, Receiver, Sender, Wake};
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_launch::Frame;
 use std::time::{Duration, Instant};
@@ -41,30 +40,24 @@ pub trait TickLink {
     ) -> Result<Awaited, LaunchError>;
 }
 
-/// [`TickLink`] over iceoryx2: the tick sender, the frame receiver and a waitset on the frames.
+/// [`TickLink`] over iceoryx2: the tick sender and the frame receiver, waited on with its own
+/// listener (one source: no WaitSet).
 pub struct FrameLink {
     ticks: Sender<Tick>,
     frames: Receiver<Frame>,
-    waitset: WaitSet<Ipc>,
 }
 
 impl FrameLink {
-    /// Takes the tick sender and the frame receiver; makes a waitset on the frames' listener.
+    /// Takes the tick sender and the frame receiver.
     pub fn new(ticks: Sender<Tick>, frames: Receiver<Frame>) -> Result<Self, IpcError> {
-        let waitset = ipc::waitset()?;
-        ipc::attach_for_life(&waitset, frames.listener())?;
-        Ok(Self { ticks, frames, waitset })
-    }
-
-    /// The waitset, woken by frames and by SIGINT/SIGTERM (the realtime clock naps on it).
-    pub fn waitset(&self) -> &WaitSet<Ipc> {
-        &self.waitset
+        shared::listen::catch_termination();
+        Ok(Self { ticks, frames })
     }
 
     /// The frame of tick `k` if one is in; drops the others.
     fn take(&self, k: u64) -> Result<Option<(Frame, u64)>, IpcError> {
         let mut got = None;
-        self.frames.drain(|f| {
+        self.frames.receive_all(|f| {
             if f.tick == k {
                 got = Some((f, monotonic_ns()));
             }
@@ -92,7 +85,7 @@ impl TickLink for FrameLink {
                 return Ok(Awaited::TimedOut);
             }
             let slice = (limit - waited).min(IDLE_SLICE);
-            if ipc::wait(&self.waitset, slice)? == Wake::Terminate {
+            if shared::listen::wait_on(self.frames.listener(), slice)? == Wake::Terminate {
                 return Ok(Awaited::Interrupted);
             }
             if let Some((frame, received_ns)) = self.take(k)? {

@@ -278,7 +278,7 @@ fn drive(
     if plan.mode == Mode::Realtime {
         fine_timer_slack();
     }
-    let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new(link.waitset()));
+    let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
     let end = driver.run();
     *frames = std::mem::take(&mut driver.frames);

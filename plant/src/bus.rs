@@ -4,7 +4,7 @@
 use crate::PlantError;
 use shared::clock::monotonic_ns;
 use shared::ids::{Domain, RobotId};
-use shared::ipc::{self, Channel, Ipc, Receiver, Sender, Wake};
+use shared::ipc::{self, Channel, Ipc, Sender, Wake};
 use shared::messages::agent_to_plant::WheelCommand;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::launch_to_plant::Tick;
@@ -86,14 +86,14 @@ impl Liveness {
     }
 }
 
-/// The system's transport: iceoryx2 publish-subscribe with events, waited on with a WaitSet.
+/// The system's transport: iceoryx2 publish-subscribe with events. Ticks and commands notify one
+/// event service, so the plant waits on that one listener (no WaitSet).
 pub struct IoxBus {
-    ticks: Receiver<Tick>,
+    ticks: ipc::Inbox<Tick>,
     commands: ipc::CommandInbox,
     frames: Sender<Frame>,
     sensing_channels: Vec<Channel<Sensing>>,
     sensing: Vec<Sender<Sensing>>,
-    waitset: iceoryx2::prelude::WaitSet<Ipc>,
     liveness: Liveness,
     launcher_pid: u32,
 }
@@ -104,18 +104,19 @@ impl IoxBus {
         let sensing_channels =
             RobotId::all(n).map(|id| ipc::sensing_channel(node, id)).collect::<Result<Vec<_>, _>>()?;
         let sensing = sensing_channels.iter().map(|c| c.sender()).collect::<Result<Vec<_>, _>>()?;
+        // The command listener (which hears the ticks too) before the tick subscriber: whoever
+        // sees the subscriber may rely on its first tick being heard.
+        let commands = ipc::CommandInbox::new(node, n)?;
+        shared::listen::catch_termination();
         let bus = Self {
-            ticks: ipc::tick_channel(node)?.receiver()?,
-            commands: ipc::CommandInbox::new(node, n)?,
+            ticks: ipc::tick_channel(node)?.inbox()?,
+            commands,
             frames: ipc::frame_channel(node)?.sender()?,
             sensing_channels,
             sensing,
-            waitset: ipc::waitset()?,
             liveness: Liveness::new(domain, n),
             launcher_pid: config.launcher_pid,
         };
-        ipc::attach_for_life(&bus.waitset, bus.ticks.listener())?;
-        ipc::attach_for_life(&bus.waitset, bus.commands.listener())?;
         Ok(bus)
     }
 
@@ -128,7 +129,7 @@ impl IoxBus {
 
 impl PlantBus for IoxBus {
     fn wait(&mut self, timeout: Duration) -> Result<Wake, PlantError> {
-        Ok(ipc::wait(&self.waitset, timeout)?)
+        Ok(shared::listen::wait_on(self.commands.listener(), timeout)?)
     }
 
     fn take_tick(&mut self) -> Result<Option<(Tick, u64)>, PlantError> {
@@ -138,7 +139,7 @@ impl PlantBus for IoxBus {
     }
 
     fn drain_commands(&mut self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), PlantError> {
-        Ok(self.commands.drain(f)?)
+        Ok(self.commands.receive_all(f)?)
     }
 
     fn send_sensing(&mut self, robot: RobotId, s: Sensing) -> Result<(), PlantError> {

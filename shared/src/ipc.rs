@@ -18,7 +18,7 @@ use crate::messages::plant_to_agent::Sensing;
 use crate::messages::plant_to_launch::Frame;
 
 /// The iceoryx2 service type of the whole system: shared memory between processes.
-pub type Ipc = ipc::Service;
+pub type Ipc = crate::semaphore_service::SemaphoreIpc;
 
 /// The domain that runs use unless told otherwise.
 pub const DEFAULT_DOMAIN: &str = "formation";
@@ -180,6 +180,14 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
         Ok(Sender { name: self.name.clone(), publisher, notifier })
     }
 
+    /// A subscriber without a listener, for a process that hears the channel's notifications on
+    /// a listener it already has (the plant: ticks and commands share one event service).
+    pub fn inbox(&self) -> Result<Inbox<T>, IpcError> {
+        let subscriber =
+            self.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", self.name)))?;
+        Ok(Inbox { name: self.name.clone(), subscriber })
+    }
+
     /// A subscriber with its listener. The listener comes first, so that whoever sees the
     /// subscriber connected may rely on the notification of its first sample being heard.
     pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
@@ -190,8 +198,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
     }
 }
 
+/// launch → plant ticks, notified on the command event: the plant waits on one listener for
+/// ticks and commands alike.
 pub fn tick_channel(node: &Node<Ipc>) -> Result<Channel<Tick>, IpcError> {
-    Channel::open(node, names::TICK, TICK_SIZES)
+    Channel::open_with_event(node, names::TICK, names::COMMAND, TICK_SIZES)
 }
 
 pub fn sensing_channel(node: &Node<Ipc>, id: RobotId) -> Result<Channel<Sensing>, IpcError> {
@@ -237,6 +247,12 @@ impl CommandInbox {
     /// service it came on.
     pub fn drain(&self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), IpcError> {
         self.listener.try_wait(|_| ()).map_err(iox("take the command notifications"))?;
+        self.receive_all(f)
+    }
+
+    /// Hands every command to `f` with its robot, leaving the notifications alone (after a wait
+    /// on the listener, which took them in).
+    pub fn receive_all(&self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), IpcError> {
         for (i, s) in self.subscribers.iter().enumerate() {
             while let Some(sample) = s.receive().map_err(iox("receive a command"))? {
                 f(RobotId::from_index(i), *sample);
@@ -248,6 +264,22 @@ impl CommandInbox {
 
 pub fn frame_channel(node: &Node<Ipc>) -> Result<Channel<Frame>, IpcError> {
     Channel::open(node, names::FRAME, FRAME_SIZES)
+}
+
+/// Receives samples whose notifications another listener takes in (see [`Channel::inbox`]).
+pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    subscriber: Subscriber<Ipc, T, ()>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+    /// Hands every buffered sample to `f`, oldest first.
+    pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
+        while let Some(sample) = self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
+            f(*sample);
+        }
+        Ok(())
+    }
 }
 
 /// Publishes samples and wakes the listeners of the channel.
@@ -284,6 +316,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         &self.listener
     }
 
+    /// Hands every buffered sample to `f`, oldest first, leaving the notifications alone (after
+    /// a wait on the listener, which took them in).
+    pub fn receive_all(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
+        while let Some(sample) =
+            self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))?
+        {
+            f(*sample);
+        }
+        Ok(())
+    }
+
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
         self.listener.try_wait(|_| ()).map_err(|e| iox(format!("take the notifications of `{}`", self.name))(e))?;
@@ -306,36 +349,8 @@ pub enum Wake {
     Terminate,
 }
 
-/// Blocks on a waitset until one of its attachments is notified or `timeout` passes.
-pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
-    let result = waitset
-        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-        .map_err(iox("wait on the waitset"))?;
-    Ok(match result {
-        // Only SIGINT and SIGTERM end a process. Any other signal that interrupts the wait
-        // (SIGCONT after a pause: `kill -STOP`/`-CONT`, Ctrl-Z and `fg`, a debugger) is retried
-        // by the caller's loop, which looks for samples and waits again.
-        WaitSetRunResult::TerminationRequest => Wake::Terminate,
-        _ => Wake::Ready,
-    })
-}
-
-pub use iceoryx2::waitset::WaitSetRunResult;
-
-/// Attaches `listener` to `waitset` for as long as both live. The guard iceoryx2 returns would
-/// detach it when dropped, and it borrows both, which ties up whatever struct owns them; the
-/// waitset keeps only the listener's file descriptor, so the guard is leaked instead (one per
-/// attachment, for the life of the process) and the attachment ends when the waitset is dropped.
-pub fn attach_for_life(waitset: &WaitSet<Ipc>, listener: &Listener<Ipc>) -> Result<(), IpcError> {
-    let guard = waitset.attach_notification(listener).map_err(iox("attach a listener to the waitset"))?;
-    std::mem::forget(guard);
-    Ok(())
-}
-
-/// A waitset of this system's service type.
-pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {
-    WaitSetBuilder::new().create::<Ipc>().map_err(iox("create a waitset"))
-}
+// Waiting: one listener's own wait, in `crate::listen` (the events are semaphores, which a
+// WaitSet cannot multiplex).
 
 /// The run's configuration blackboard, as the launcher creates it.
 pub fn create_config_board(

@@ -10,10 +10,12 @@ pub mod control;
 pub mod ids;
 pub mod ipc;
 pub mod kinematics;
+pub mod listen;
 pub mod messages;
 pub mod placement;
 pub mod rigidity;
 pub mod scenario;
+pub mod semaphore_service;
 pub mod seconds;
 
 /// The largest formation the message types are sized for.

@@ -231,14 +231,12 @@ pub fn peer(transport: Transport, domain: &Domain, count: usize) -> Result<(), L
             let acks = s.ack.publisher_builder().create().map_err(iox("ack publisher"))?;
             let notifier = s.ack_event.notifier_builder().create().map_err(iox("ack notifier"))?;
             let subscriber = s.payload.subscriber_builder().create().map_err(iox("payload subscriber"))?;
-            let waitset = ipc::waitset()?;
-            ipc::attach_for_life(&waitset, &listener)?;
+            shared::listen::catch_termination();
             let mut done = 0;
             while done < count {
-                if ipc::wait(&waitset, TIMEOUT)? == Wake::Terminate {
+                if shared::listen::wait_on(&listener, TIMEOUT)? == Wake::Terminate {
                     return Ok(());
                 }
-                listener.try_wait(|_| ()).map_err(iox("listener"))?;
                 while let Some(sample) = subscriber.receive().map_err(iox("receive"))? {
                     let now = monotonic_ns();
                     let sent = stamp(sample.payload());

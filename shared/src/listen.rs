@@ -1,0 +1,34 @@
+//! Lean waits on iceoryx2: a process that waits on one source blocks in that listener's own wait
+//! (one system call per wake-up) instead of a WaitSet (epoll plus its bookkeeping per wake-up).
+//! Only SIGINT and SIGTERM end a wait for good; any other signal that interrupts it (SIGCONT after
+//! a pause, a debugger) comes back as [`Wake::Ready`] and the caller's loop waits again.
+
+use crate::ipc::{Ipc, IpcError, Wake, iox};
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2_bb_posix::signal::SignalHandler;
+use std::time::Duration;
+
+/// Blocks until `listener` is notified or `timeout` passes; takes in every pending
+/// notification.
+pub fn wait_on(listener: &Listener<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
+    match listener.timed_wait(|_| (), timeout) {
+        Ok(_) => Ok(Wake::Ready),
+        Err(ListenerWaitError::InterruptSignal) => Ok(interrupted()),
+        Err(e) => Err(iox("wait on a listener")(e)),
+    }
+}
+
+/// What a wait cut short by a signal means: [`Wake::Terminate`] for SIGINT/SIGTERM, else
+/// [`Wake::Ready`] (look again, then wait again).
+pub fn interrupted() -> Wake {
+    if SignalHandler::termination_requested() { Wake::Terminate } else { Wake::Ready }
+}
+
+/// Makes iceoryx2 catch SIGINT and SIGTERM in this process (instead of the default action, which
+/// ends it at once), so that a wait interrupted by them reports [`Wake::Terminate`]. Call it
+/// before the first wait.
+pub fn catch_termination() {
+    // The first use of the handler installs it; a signal caught before is not lost for the
+    // caller's purpose (nothing waited yet).
+    let _ = SignalHandler::last_signal();
+}
