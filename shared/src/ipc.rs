@@ -17,7 +17,13 @@ use crate::messages::launch_to_plant::Tick;
 use crate::messages::plant_to_agent::Sensing;
 use crate::messages::plant_to_launch::Frame;
 
-/// The iceoryx2 service type of the whole system: shared memory between processes.
+/// The iceoryx2 service type of the whole system: shared memory between processes, events over
+/// unix datagram sockets (iceoryx2's default). With the `semaphore-events` feature, events are
+/// semaphores instead ([`crate::semaphore_service`]; measured slower where it counts, see there).
+#[cfg(not(feature = "semaphore-events"))]
+pub type Ipc = ipc::Service;
+/// The iceoryx2 service type of the whole system, with semaphore events (`semaphore-events`).
+#[cfg(feature = "semaphore-events")]
 pub type Ipc = crate::semaphore_service::SemaphoreIpc;
 
 /// The domain that runs use unless told otherwise.

@@ -4,6 +4,15 @@
 //! only when someone sleeps), a wait a `sem_timedwait`: no socket, no file descriptor, so such
 //! listeners cannot be attached to a WaitSet (the system waits on single listeners,
 //! [`crate::listen`]). Everything else is `iceoryx2::service::ipc::Service`'s.
+//!
+//! **Not the default** (build with `--features shared/semaphore-events` to use it): in 0.10 a
+//! semaphore on CLOCK_MONOTONIC waits with a timeout by polling (`AdaptiveWait`: `try_wait`,
+//! yields, then short sleeps), not in `sem_timedwait`. Lockstep gains from the spinning (one
+//! `launch bench --quick`: iceoryx2 cycle p50 36 µs on one core, 40 µs spread, against 48 and
+//! 127 µs with datagram events), but every process that waits between 20 Hz ticks polls: the
+//! realtime run took about 5,200 µs of CPU per tick per process (10 % of a core each) against the
+//! 250 µs target for all together. Every wait of the system has a timeout (deadlines, liveness),
+//! so the blocking `sem_wait` path is no way out.
 
 use core::fmt::Debug;
 use iceoryx2::service::internal::ServiceInternal;

@@ -24,6 +24,7 @@ const CYCLE_TIMEOUT: Duration = Duration::from_secs(5);
 enum Link {
     Iox(FrameLink),
     Socket(Endpoint),
+    Futex(super::futex::FutexLink),
 }
 
 /// One complete system (plant and agents as processes) on one transport, in its own domain.
@@ -79,6 +80,12 @@ impl System {
                 spawn(&mut kids, Role::Plant)?;
                 Link::Socket(end)
             }
+            Transport::Futex => {
+                // The board exists before the processes that map it.
+                let link = super::futex::FutexLink::create(&domain).map_err(sock)?;
+                spawn(&mut kids, Role::Plant)?;
+                Link::Futex(link)
+            }
             Transport::Baseline => {
                 // The plant listens; connect once it is up.
                 spawn(&mut kids, Role::Plant)?;
@@ -110,6 +117,10 @@ impl System {
             }
             // We are connected to the plant; the agents' connections show in the first cycles.
             Transport::Baseline => true,
+            Transport::Futex => match &self.link {
+                Link::Futex(l) => l.connected(robots as usize),
+                _ => false,
+            },
         })
     }
 
@@ -168,6 +179,14 @@ impl System {
                     Awaited::Interrupted => return Err(LaunchError::Bench { what: "interrupted".into() }),
                 }
             }
+            Link::Futex(link) => {
+                link.send_tick(tick);
+                match link.await_frame(k, CYCLE_TIMEOUT) {
+                    Ok(Some(got)) => got,
+                    Ok(None) => return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}"))),
+                    Err(_) => return Err(LaunchError::Bench { what: "interrupted".into() }),
+                }
+            }
             Link::Socket(end) => {
                 end.send(Peer::Plant, &Wire::Tick(tick)).map_err(|e| fail(e.to_string()))?;
                 loop {
@@ -214,6 +233,9 @@ impl System {
             Link::Socket(end) => {
                 let _ = end.send(Peer::Plant, &Wire::Tick(stop));
             }
+            Link::Futex(link) => {
+                link.send_tick(stop);
+            }
         }
         self.kids.shutdown(Duration::from_secs(2));
         let domain = self.domain.clone();
@@ -221,5 +243,6 @@ impl System {
         let _ = ipc::remove_dead_nodes(&domain);
         let _ = ipc::remove_domain_files(&domain);
         let _ = std::fs::remove_dir_all(socket_dir(&domain));
+        super::futex::remove_board(&domain);
     }
 }

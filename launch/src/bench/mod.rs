@@ -6,17 +6,18 @@
 
 pub mod cycle;
 mod figure;
+pub mod futex;
 pub mod payload;
 pub mod peers;
+pub mod placements;
+mod realtime;
 pub mod sockets;
 pub mod stats;
 
 use crate::children::bin_dir;
-use crate::record::read_recording;
 use crate::report::write_atomic;
 use crate::run::LaunchError;
 use serde::Serialize;
-use shared::messages::plant_to_launch::CommandSource;
 use shared::scenario::Scenario;
 use sockets::Transport;
 use crate::children::{Children, Role};
@@ -77,26 +78,7 @@ pub struct PayloadPoint {
     pub speedup_p50: f64,
 }
 
-/// The realtime run.
-#[derive(Debug, Clone, Serialize)]
-pub struct RealtimeStats {
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    pub ticks: usize,
-    /// Start of each tick (tick sent) against its schedule t_0 + k·dt, µs.
-    pub jitter_p50_us: f64,
-    pub jitter_p99_us: f64,
-    pub jitter_max_us: f64,
-    /// Ticks with a command that missed the plant's deadline, or whose frame came after the next
-    /// tick was due.
-    pub deadline_misses: usize,
-    /// CPU time of all processes together over the run's duration, % of one core.
-    pub cpu_percent: f64,
-    /// The largest peak RSS of one process, KiB.
-    pub peak_rss_kib: u64,
-    /// Each process: name, CPU % of one core, peak RSS KiB.
-    pub processes: Vec<serde_json::Value>,
-}
+pub use realtime::RealtimeStats;
 
 /// Everything `bench.json` holds.
 #[derive(Debug, Clone, Serialize)]
@@ -104,8 +86,12 @@ pub struct BenchReport {
     pub quick: bool,
     pub robots: usize,
     pub machine: BTreeMap<String, String>,
-    /// iceoryx2, baseline, floor.
+    /// iceoryx2, baseline, floor, futex_floor, in the default placement (the scheduler's: the
+    /// same measurement as `placements.spread`).
     pub cycle: BTreeMap<String, CycleStats>,
+    /// The cycle with every process on one core (`one_core`) and spread by the scheduler
+    /// (`spread`), from the same run.
+    pub placements: BTreeMap<String, placements::PlacementStats>,
     /// iceoryx2 against the floor and the baseline, from the same run.
     pub ratios: BTreeMap<String, f64>,
     pub hops: BTreeMap<String, HopStats>,
@@ -115,7 +101,7 @@ pub struct BenchReport {
     pub realtime: RealtimeStats,
 }
 
-const TRANSPORTS: [Transport; 3] = [Transport::Iceoryx2, Transport::Baseline, Transport::Floor];
+const TRANSPORTS: [Transport; 4] = [Transport::Iceoryx2, Transport::Baseline, Transport::Floor, Transport::Futex];
 const PAYLOAD_SIZES: [usize; 5] = [64, 4 * 1024, 64 * 1024, 1024 * 1024, 4 * 1024 * 1024];
 
 fn machine() -> BTreeMap<String, String> {
@@ -164,17 +150,19 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
 /// Removes every file of the bench's domains (each system removes its own when it stops; this
 /// catches what a failure or a slow exit left).
 fn sweep(tag: &str, opts: &BenchOptions) {
-    let mut domains: Vec<String> = ["payload", "rt"].iter().map(|d| format!("{tag}-{d}")).collect();
-    let sizes = std::iter::once(0).chain(opts.robots.iter().copied());
-    for n in sizes {
+    let mut domains: Vec<String> = ["payload", "rt", "rt-short"].iter().map(|d| format!("{tag}-{d}")).collect();
+    let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
+    prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
+    for p in prefixes {
         for t in TRANSPORTS {
-            domains.push(if n == 0 { format!("{tag}-{}", t.as_str()) } else { format!("{tag}-n{n}-{}", t.as_str()) });
+            domains.push(format!("{p}{}", t.as_str()));
         }
     }
     for d in domains.iter().filter_map(|d| Domain::new(d).ok()) {
         let _ = shared::ipc::remove_dead_nodes(&d);
         let _ = shared::ipc::remove_domain_files(&d);
         let _ = std::fs::remove_dir_all(sockets::socket_dir(&d));
+        futex::remove_board(&d);
     }
 }
 
@@ -188,20 +176,10 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
     let bins = bin_dir();
     let (warmup, rounds, block) = if opts.quick { (300, 2, 1500) } else { (1000, 5, 2500) };
 
-    // (1)–(3): the three systems side by side, alternated block by block.
-    eprintln!("bench: cycle, {rounds} rounds of {block} cycles per transport");
-    let (cycle_stats, hop_stats, cycles) = measure_cycles(&scenario, &format!("{tag}-"), warmup, rounds, block, &bins)?;
-    let mut ratios = BTreeMap::new();
-    let (iox, base, floor) =
-        (&cycle_stats["iceoryx2"].latency, &cycle_stats["baseline"].latency, &cycle_stats["floor"].latency);
-    ratios.insert("p50_vs_floor".into(), iox.p50_us / floor.p50_us);
-    ratios.insert("p99_vs_floor".into(), iox.p99_us / floor.p99_us);
-    ratios.insert("p50_vs_baseline".into(), iox.p50_us / base.p50_us);
-    ratios.insert("p99_vs_baseline".into(), iox.p99_us / base.p99_us);
-    ratios.insert(
-        "cycles_per_s_vs_floor".into(),
-        cycle_stats["iceoryx2"].cycles_per_s / cycle_stats["floor"].cycles_per_s,
-    );
+    // (1)–(3): the four systems side by side, alternated block by block, in both placements.
+    let (placements, (cycle_stats, hop_stats, cycles)) =
+        placements::measure(&scenario, tag, (warmup, rounds, block), &bins)?;
+    let ratios = placements::ratios(&cycle_stats);
 
     // Scale: the same cycle for more robots, against the floor at each size.
     let mut scaling = Vec::new();
@@ -233,19 +211,14 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
     // (5): a realtime run of the real launcher, as a user starts it.
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
     eprintln!("bench: realtime {} Hz for {realtime_s} s", scenario.rate_hz);
-    let realtime = realtime_run(
-        &opts.out.join("realtime-run"),
-        opts.scenario.as_deref(),
-        realtime_s,
-        &Domain::new(&format!("{tag}-rt"))?,
-        &bins,
-    )?;
+    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins)?;
 
     let report = BenchReport {
         quick: opts.quick,
         robots: scenario.robots.len(),
         machine: machine(),
         cycle: cycle_stats,
+        placements,
         ratios,
         hops: hop_stats,
         scaling,
@@ -261,12 +234,12 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, LaunchError> {
     Ok(report)
 }
 
-type Measured = (BTreeMap<String, CycleStats>, BTreeMap<String, HopStats>, Vec<Vec<u64>>);
+pub(crate) type Measured = (BTreeMap<String, CycleStats>, BTreeMap<String, HopStats>, Vec<Vec<u64>>);
 
 /// Starts one system per transport for `scenario` and runs `rounds` rounds of `block` cycles on
 /// each in turn (the starting transport rotating), after `warmup` cycles each. The cycle
 /// latencies come back sorted.
-fn measure_cycles(
+pub(crate) fn measure_cycles(
     scenario: &Scenario,
     prefix: &str,
     warmup: usize,
@@ -285,17 +258,18 @@ fn measure_cycles(
         }
     }
     let result = (|| {
-        let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); 3];
-        let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); 3];
-        let mut busy = [Duration::ZERO; 3];
+        let n = TRANSPORTS.len();
+        let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); n];
+        let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); n];
+        let mut busy = vec![Duration::ZERO; n];
         for s in systems.iter_mut() {
             for _ in 0..warmup {
                 s.cycle()?;
             }
         }
         for round in 0..rounds {
-            for j in 0..3 {
-                let i = (round + j) % 3;
+            for j in 0..n {
+                let i = (round + j) % n;
                 let start = Instant::now();
                 for _ in 0..block {
                     let c = systems[i].cycle()?;
@@ -360,71 +334,6 @@ pub fn generated_scenario(n: usize) -> Result<Scenario, LaunchError> {
     Ok(s)
 }
 
-fn realtime_run(
-    dir: &Path,
-    scenario: Option<&Path>,
-    seconds: f64,
-    domain: &Domain,
-    bins: &Path,
-) -> Result<RealtimeStats, LaunchError> {
-    let _ = std::fs::remove_dir_all(dir);
-    let mut cmd = std::process::Command::new(bins.join("launch"));
-    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--duration", &seconds.to_string(), "--domain", domain.as_str()]);
-    cmd.arg("--out").arg(dir);
-    if let Some(s) = scenario {
-        cmd.arg("--scenario").arg(s);
-    }
-    let out = cmd.output().map_err(|e| LaunchError::Bench { what: format!("cannot start launch: {e}") })?;
-    if !out.status.success() {
-        return Err(LaunchError::Bench {
-            what: format!("the realtime run failed: {}", String::from_utf8_lossy(&out.stderr)),
-        });
-    }
-    let rec = read_recording(&dir.join(crate::report::RUN_BIN))?;
-    let rate = rec.header.scenario.rate_hz;
-    let dt_ns = (1e9 / rate) as u64;
-    let mut jitter: Vec<u64> =
-        rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
-    let misses = rec
-        .frames
-        .iter()
-        .filter(|f| {
-            f.robots.iter().any(|r| r.source() != CommandSource::Fresh)
-                || f.timing.frame_received_ns > f.timing.scheduled_ns + dt_ns
-        })
-        .count();
-    let j = Percentiles::of(&mut jitter);
-    let resources: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON))
-            .map_err(|e| LaunchError::Bench { what: e.to_string() })?,
-    )
-    .map_err(|e| LaunchError::Bench { what: e.to_string() })?;
-    let duration = rec.frames.len() as f64 / rate;
-    let mut total_cpu = 0.0;
-    let mut peak = 0;
-    let mut processes = Vec::new();
-    for p in resources["processes"].as_array().into_iter().flatten() {
-        let cpu = p["cpu_s"].as_f64().unwrap_or(0.0);
-        let rss = p["max_rss_kib"].as_u64().unwrap_or(0);
-        total_cpu += cpu;
-        peak = peak.max(rss);
-        processes
-            .push(serde_json::json!({"name": p["name"], "cpu_percent": 100.0 * cpu / duration, "peak_rss_kib": rss}));
-    }
-    Ok(RealtimeStats {
-        rate_hz: rate,
-        duration_s: duration,
-        ticks: rec.frames.len(),
-        jitter_p50_us: j.p50_us,
-        jitter_p99_us: j.p99_us,
-        jitter_max_us: j.max_us,
-        deadline_misses: misses,
-        cpu_percent: 100.0 * total_cpu / duration,
-        peak_rss_kib: peak,
-        processes,
-    })
-}
-
 /// The table `launch bench` prints.
 pub fn table(r: &BenchReport) -> String {
     use std::fmt::Write;
@@ -452,6 +361,7 @@ pub fn table(r: &BenchReport) -> String {
         "  iceoryx2 / floor: p50 {:.2}×, p99 {:.2}×;  iceoryx2 / baseline: p50 {:.2}×, p99 {:.2}×",
         r.ratios["p50_vs_floor"], r.ratios["p99_vs_floor"], r.ratios["p50_vs_baseline"], r.ratios["p99_vs_baseline"]
     );
+    placements_table(&mut s, r);
     let _ = writeln!(s, "hops inside the cycle, µs");
     let _ = writeln!(s, "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}", "", "p50", "p90", "p99", "p99.9", "max");
     for t in TRANSPORTS {
@@ -515,13 +425,48 @@ pub fn table(r: &BenchReport) -> String {
         rt.peak_rss_kib
     );
     for p in &rt.processes {
+        let name = p["name"].as_str().unwrap_or("");
         let _ = writeln!(
             s,
-            "  {:<10} CPU {:.2} %, peak RSS {} KiB",
-            p["name"].as_str().unwrap_or(""),
+            "  {:<10} CPU {:.2} %, {:.1} µs per tick (steady state), peak RSS {} KiB, CPUs {}",
+            name,
             p["cpu_percent"].as_f64().unwrap_or(0.0),
-            p["peak_rss_kib"]
+            rt.cpu_us_per_tick.get(name).copied().unwrap_or(f64::NAN),
+            p["peak_rss_kib"],
+            p["cpus"].as_str().unwrap_or("?")
         );
     }
+    let _ = writeln!(
+        s,
+        "  all processes: {:.1} µs of CPU per tick (steady state: {} ticks minus a run of {})",
+        rt.cpu_us_per_tick.get("total").copied().unwrap_or(f64::NAN),
+        rt.ticks,
+        rt.short_run_ticks
+    );
+    let (pa, ap) = (&rt.hops.plant_to_agent, &rt.hops.agent_to_plant);
+    let _ = writeln!(
+        s,
+        "  hops at {} Hz, µs: plant → agent p50 {:.1}, p99 {:.1}, max {:.1}; agent → plant p50 {:.1}, p99 {:.1}, max {:.1}",
+        rt.rate_hz, pa.p50_us, pa.p99_us, pa.max_us, ap.p50_us, ap.p99_us, ap.max_us
+    );
     s
+}
+
+/// The cycle in each placement, with iceoryx2's ratios against the floors.
+fn placements_table(s: &mut String, r: &BenchReport) {
+    use std::fmt::Write;
+    let _ = writeln!(s, "cycle by placement (p50 / p99 µs, cycles/s)");
+    let _ = write!(s, "  {:<22}", "placement");
+    for t in TRANSPORTS {
+        let _ = write!(s, "{:>24}", t.as_str());
+    }
+    let _ = writeln!(s, "{:>12}{:>12}", "p50/floor", "p50/futex");
+    for (name, p) in &r.placements {
+        let _ = write!(s, "  {:<22}", format!("{name} (CPUs {})", p.cpus));
+        for t in TRANSPORTS {
+            let c = &p.cycle[t.as_str()];
+            let _ = write!(s, "{:>24}", format!("{:.1} / {:.1}, {:.0}", c.latency.p50_us, c.latency.p99_us, c.cycles_per_s));
+        }
+        let _ = writeln!(s, "{:>11.2}×{:>11.2}×", p.ratios["p50_vs_floor"], p.ratios["p50_vs_futex_floor"]);
+    }
 }

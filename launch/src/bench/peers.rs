@@ -27,6 +27,18 @@ pub enum PeerRole {
 /// run's configuration comes from the iceoryx2 blackboard as in the system.
 pub fn run_peer(role: PeerRole, domain: &Domain, transport: Transport) -> Result<(), String> {
     match role {
+        PeerRole::Plant if transport == Transport::Futex => {
+            let (_node, config) = plant::join(domain).map_err(|e| e.to_string())?;
+            let bus = super::futex::FutexPlantBus::new(domain, config.robot_count as usize, config.launcher_pid)
+                .map_err(|e| e.to_string())?;
+            Cycle::new(bus, &config).run().map_err(|e| e.to_string())
+        }
+        PeerRole::Agent(id) if transport == Transport::Futex => {
+            let joined = agents::join(id, domain).map_err(|e| e.to_string())?;
+            let bus = super::futex::FutexAgentBus::new(domain, joined.robot, joined.config.launcher_pid)
+                .map_err(|e| e.to_string())?;
+            serve(joined.robot, &Controller::from_config(&joined.config), bus).map_err(|e| e.to_string())
+        }
         PeerRole::Plant => {
             let (_node, config) = plant::join(domain).map_err(|e| e.to_string())?;
             let bus = SocketPlantBus::new(domain, transport, config.launcher_pid).map_err(|e| e.to_string())?;

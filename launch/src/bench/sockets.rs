@@ -24,6 +24,8 @@ pub enum Transport {
     Baseline,
     /// Unix datagram sockets, raw bytes.
     Floor,
+    /// Raw bytes in shared memory, woken by a futex ([`super::futex`]): the kernel's floor.
+    Futex,
 }
 
 impl Transport {
@@ -32,6 +34,7 @@ impl Transport {
             Self::Iceoryx2 => "iceoryx2",
             Self::Baseline => "baseline",
             Self::Floor => "floor",
+            Self::Futex => "futex_floor",
         }
     }
 }
@@ -43,7 +46,8 @@ impl std::str::FromStr for Transport {
             "iceoryx2" => Ok(Self::Iceoryx2),
             "baseline" => Ok(Self::Baseline),
             "floor" => Ok(Self::Floor),
-            _ => Err(format!("`{s}` is not a transport: use iceoryx2, baseline or floor")),
+            "futex_floor" => Ok(Self::Futex),
+            _ => Err(format!("`{s}` is not a transport: use iceoryx2, baseline, floor or futex_floor")),
         }
     }
 }
@@ -223,7 +227,7 @@ fn wait_fd(fd: RawFd, events: libc::c_short, timeout: Option<Duration>) -> std::
 }
 
 fn not_a_socket() -> std::io::Error {
-    std::io::Error::other("iceoryx2 is not a socket transport")
+    std::io::Error::other("iceoryx2 and futex_floor are not socket transports")
 }
 
 /// One process's end of a socket transport.
@@ -251,7 +255,7 @@ impl Endpoint {
                 l.set_nonblocking(true)?;
                 e.listener = Some(l);
             }
-            Transport::Iceoryx2 => return Err(not_a_socket()),
+            Transport::Iceoryx2 | Transport::Futex => return Err(not_a_socket()),
         }
         Ok(e)
     }
@@ -281,7 +285,7 @@ impl Endpoint {
                 f.send(&Wire::Hello(me.code()))?;
                 e.conns.push(f);
             }
-            Transport::Iceoryx2 => return Err(not_a_socket()),
+            Transport::Iceoryx2 | Transport::Futex => return Err(not_a_socket()),
         }
         Ok(e)
     }
