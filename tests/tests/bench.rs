@@ -4,6 +4,8 @@
 use std::time::Duration;
 use tests::*;
 
+const TRANSPORTS: [&str; 4] = ["iceoryx2", "baseline", "floor", "futex_floor"];
+
 fn ordered(v: &serde_json::Value, what: &str) {
     let keys = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"];
     let vals: Vec<f64> =
@@ -21,9 +23,15 @@ fn quick_bench_writes_complete_consistent_figures() {
     let pid = run.pid();
     let f = run.wait(Duration::from_secs(180));
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
-    for d in ["iceoryx2", "baseline", "floor", "n6-iceoryx2", "n6-baseline", "n6-floor", "payload", "rt"] {
+    let mut domains = vec!["payload".to_string(), "rt".into(), "rt-short".into()];
+    for p in ["1c-", "sp-", "n6-"] {
+        domains.extend(TRANSPORTS.iter().map(|t| format!("{p}{t}")));
+    }
+    for d in domains {
         assert_domain_clean(&format!("bench{pid}-{d}"));
-        assert!(!launch::bench::sockets::socket_dir(&shared::ids::Domain::new(&format!("bench{pid}-{d}")).unwrap()).exists(), "socket folder of {d} left");
+        let domain = shared::ids::Domain::new(&format!("bench{pid}-{d}")).unwrap();
+        assert!(!launch::bench::sockets::socket_dir(&domain).exists(), "socket folder of {d} left");
+        assert!(!launch::bench::futex::board_path(&domain).exists(), "futex board of {d} left");
     }
     for line in ["cycle: lockstep", "iceoryx2 / floor", "payload, one hop", "realtime 20 Hz"] {
         assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);
@@ -32,7 +40,7 @@ fn quick_bench_writes_complete_consistent_figures() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("bench.json")).unwrap()).unwrap();
     assert_eq!(j["robots"], 3);
-    for t in ["iceoryx2", "baseline", "floor"] {
+    for t in TRANSPORTS {
         let c = &j["cycle"][t];
         ordered(c, &format!("cycle {t}"));
         assert_eq!(c["cycles"], 3000, "{t}: 2 rounds of 1500 cycles");
@@ -44,13 +52,31 @@ fn quick_bench_writes_complete_consistent_figures() {
             assert_eq!(h["samples"], 9000, "{t} {hop}: one per robot per cycle");
         }
     }
-    for r in ["p50_vs_floor", "p99_vs_floor", "p50_vs_baseline", "p99_vs_baseline"] {
+    let ratios = ["p50_vs_floor", "p99_vs_floor", "p50_vs_baseline", "p99_vs_baseline", "p50_vs_futex_floor"];
+    for r in ratios {
         assert!(j["ratios"][r].as_f64().unwrap() > 0.0, "{r}");
     }
+    // Both placements, every transport, the same keys as `cycle`; the default is the spread one.
+    for p in ["one_core", "spread"] {
+        let pl = &j["placements"][p];
+        assert!(pl["cpus"].as_str().is_some_and(|c| !c.is_empty()), "{p}: cpus");
+        for t in TRANSPORTS {
+            let c = &pl["cycle"][t];
+            ordered(c, &format!("{p} {t}"));
+            assert_eq!(c["cycles"], 3000, "{p} {t}");
+            let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+            assert_eq!(keys(c), keys(&j["cycle"][t]), "{p} {t}: the keys of `cycle`");
+        }
+        for r in ratios {
+            assert!(pl["ratios"][r].as_f64().unwrap() > 0.0, "{p} {r}");
+        }
+    }
+    assert_eq!(j["placements"]["spread"]["cycle"], j["cycle"], "`cycle` is the spread placement's");
+    assert_eq!(j["placements"]["one_core"]["cpus"].as_str().unwrap().split(',').count(), 1);
     let scaling = j["scaling"].as_array().unwrap();
     assert_eq!(scaling.len(), 1, "--robots 3,6: the 3 is the main section");
     assert_eq!(scaling[0]["robots"], 6);
-    for t in ["iceoryx2", "baseline", "floor"] {
+    for t in TRANSPORTS {
         ordered(&scaling[0]["cycle"][t], &format!("6 robots {t}"));
         assert_eq!(scaling[0]["cycle"][t]["cycles"], 500);
     }
@@ -78,12 +104,24 @@ fn quick_bench_writes_complete_consistent_figures() {
     let names: Vec<&str> = rt["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
     for n in ["launch", "plant", "agent 1", "agent 2", "agent 3"] {
         assert!(names.contains(&n), "{n} missing from {names:?}");
+        assert!(rt["cpu_us_per_tick"][n].as_f64().is_some_and(f64::is_finite), "cpu_us_per_tick lacks {n}");
+    }
+    for p in rt["processes"].as_array().unwrap() {
+        assert!(p["cpus"].as_str().is_some_and(|c| c != "?"), "{p}: where it ran");
+    }
+    let total = rt["cpu_us_per_tick"]["total"].as_f64().unwrap();
+    let sum: f64 = names.iter().map(|n| rt["cpu_us_per_tick"][*n].as_f64().unwrap()).sum();
+    assert!((total - sum).abs() < 1e-6 * sum.abs().max(1.0), "total {total} is the sum {sum}");
+    assert!(rt["short_run_ticks"].as_u64().unwrap() < 61);
+    for hop in ["plant_to_agent", "agent_to_plant"] {
+        ordered(&rt["hops"][hop], &format!("realtime {hop}"));
+        assert!(rt["hops"][hop]["samples"].as_u64().unwrap() <= 3 * 61);
     }
 
     let svg = std::fs::read_to_string(tmp.path().join("bench.svg")).unwrap();
     let doc = roxmltree::Document::parse(&svg).expect("bench.svg is well-formed");
     let texts: Vec<&str> = doc.descendants().filter_map(|n| n.text()).collect();
-    for t in ["iceoryx2", "baseline", "floor"] {
+    for t in TRANSPORTS {
         assert!(texts.iter().any(|x| x.contains(t)), "bench.svg has no series {t}");
     }
 }
