@@ -232,6 +232,7 @@ pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportEr
         return Err(ReportError::Empty { path });
     }
     let summary = write_report(dir, &rec, plots)?;
+    crate::placement_report::add_to_summary(dir)?;
     Ok((summary, rec))
 }
 

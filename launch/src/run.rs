@@ -113,11 +113,11 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         }
     };
     let processes = processes(&kids);
-    let placed = crate::placement_report::Placed::new(&placement, &kids, &processes);
+    let placed = crate::placement_report::Placed::new(&placement, &kids);
     write_resources(&dir, &processes, &placed)?;
     let summary =
         if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, plan.plots)? };
-    placed.add_to_summary(&dir)?;
+    crate::placement_report::add_to_summary(&dir)?;
     Ok(RunOutcome { dir, summary, interrupted, processes })
 }
 
