@@ -38,11 +38,14 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let domain = unique_domain(&format!("kill{mode}"));
     let tmp = tempfile::tempdir().unwrap();
     let kill = format!("2@{kill_tick}");
-    let f = launch(
-        &["--mode", mode, "--duration", duration, "--kill", &kill, "--quiet", "--out", tmp.path().to_str().unwrap()],
-        &domain,
-        WATCHDOG,
-    );
+    let mut args = vec!["--mode", mode, "--duration", duration, "--kill", &kill, "--quiet", "--out", tmp.path().to_str().unwrap()];
+    // Lockstep runs the ticks after the kill in well under the default 0.1 s back-off (the
+    // surviving agents answer in tens of µs): restart at once, so that the restart always falls
+    // inside the run.
+    if mode == "lockstep" {
+        args.extend(["--restart-backoff", "0"]);
+    }
+    let f = launch(&args, &domain, WATCHDOG);
     ok(&f);
     assert_domain_clean(&domain);
     let rec = recording(tmp.path());
