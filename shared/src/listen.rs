@@ -8,10 +8,21 @@ use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::time::Duration;
 
+/// The shortest timeout that blocks; a shorter one only takes in what is pending.
+pub const MIN_BLOCKING_WAIT: Duration = Duration::from_micros(1);
+
 /// Blocks until `listener` is notified or `timeout` passes; takes in every pending
 /// notification.
 pub fn wait_on(listener: &Listener<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
-    match listener.timed_wait(|_| (), timeout) {
+    // A datagram listener's timed wait sets SO_RCVTIMEO, a timeval: a timeout under 1 µs would
+    // become 0, which the kernel reads as "block forever" (a plant near its deadline would then
+    // sleep until the next tick). Under 1 µs, only look.
+    let waited = if timeout < MIN_BLOCKING_WAIT {
+        listener.try_wait(|_| ())
+    } else {
+        listener.timed_wait(|_| (), timeout)
+    };
+    match waited {
         Ok(_) => Ok(Wake::Ready),
         Err(ListenerWaitError::InterruptSignal) => Ok(interrupted()),
         Err(e) => Err(iox("wait on a listener")(e)),

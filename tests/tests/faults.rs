@@ -67,7 +67,7 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     assert!(!gap.is_empty(), "no tick without a command after the kill");
     assert!(gap.iter().take(2).all(|s| **s == CommandSource::Held), "held first: {gap:?}");
     assert!(gap.iter().skip(2).all(|s| **s == CommandSource::Stopped), "then stopped: {gap:?}");
-    assert_eq!(*s2.last().unwrap(), CommandSource::Fresh);
+    assert_eq!(*s2.last().unwrap(), CommandSource::Fresh, "robot 2 drives again by the end: {s2:?}\n{}", f.stderr);
     assert!(sources(&rec, 1).iter().all(|s| *s == CommandSource::Fresh));
     let s = summary(tmp.path());
     assert_eq!(s["restarts"], serde_json::json!([0, 1, 0]));
