@@ -141,3 +141,206 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The loop on a fake clock, an in-memory link and a scripted supervision: no process.
+
+    use super::*;
+    use crate::clock::TickClock;
+    use crate::clock::fake::FakeTime;
+    use crate::record::{FORMAT_VERSION, Header, MAGIC, Mode, read_recording};
+    use shared::messages::plant_to_launch::{EdgeState, RobotState};
+    use shared::{MAX_EDGES, MAX_ROBOTS};
+    use std::cell::RefCell;
+    use std::collections::VecDeque;
+
+    /// What the fake plant answers to one tick.
+    #[derive(Debug, Clone, Copy)]
+    enum Answer {
+        Frame,
+        /// A frame of another tick, then the right one.
+        StaleThenFrame,
+        Silent,
+        Terminate,
+    }
+
+    /// The plant's side in memory: records the ticks, answers from a script (then with frames).
+    #[derive(Default)]
+    struct FakeLink {
+        sent: RefCell<Vec<Tick>>,
+        script: RefCell<VecDeque<Answer>>,
+        /// How often `on_idle` ran.
+        idles: RefCell<u32>,
+    }
+
+    fn frame(tick: u64) -> Frame {
+        let mut robots = [RobotState::default(); MAX_ROBOTS];
+        robots[1].command = CommandSource::Held as u8;
+        let mut edges = [EdgeState::default(); MAX_EDGES];
+        edges[0] = EdgeState { i: 1, j: 2, distance_m: 1.0, error_m: 0.1 * tick as f64 };
+        Frame {
+            tick,
+            time_s: 0.05 * tick as f64,
+            robot_count: 3,
+            edge_count: 1,
+            robots,
+            edges,
+            tick_received_ns: 10 + tick,
+            sent_ns: 20 + tick,
+        }
+    }
+
+    impl TickLink for FakeLink {
+        fn send_tick(&self, tick: Tick) -> Result<(), LaunchError> {
+            self.sent.borrow_mut().push(tick);
+            Ok(())
+        }
+
+        fn await_frame(
+            &self,
+            k: u64,
+            _limit: Duration,
+            mut on_idle: impl FnMut() -> Result<(), LaunchError>,
+        ) -> Result<Awaited, LaunchError> {
+            let answer = self.script.borrow_mut().pop_front().unwrap_or(Answer::Frame);
+            let frame = |f: Frame| Awaited::Frame { frame: f, received_ns: 30 + f.tick };
+            match answer {
+                Answer::Frame => Ok(frame(self::frame(k))),
+                Answer::StaleThenFrame => {
+                    *self.idles.borrow_mut() += 1;
+                    on_idle()?;
+                    Ok(frame(self::frame(k)))
+                }
+                Answer::Silent => {
+                    *self.idles.borrow_mut() += 1;
+                    on_idle()?;
+                    Ok(Awaited::TimedOut)
+                }
+                Answer::Terminate => Ok(Awaited::Interrupted),
+            }
+        }
+    }
+
+    /// Logs what the loop asked of it; an event at tick 2; the plant "dies" at `plant_dies_at`.
+    #[derive(Default)]
+    struct FakeSupervision {
+        log: Vec<String>,
+        pending: Vec<Event>,
+        plant_dies_at: Option<u64>,
+    }
+
+    impl Supervise for FakeSupervision {
+        fn reap(&mut self, tick: u64, recorded: usize) -> Result<(), LaunchError> {
+            self.log.push(format!("reap {tick} {recorded}"));
+            if self.plant_dies_at == Some(tick) {
+                return Err(LaunchError::PlantExited { tick, status: "signal 9 (SIGKILL)".into(), recorded });
+            }
+            Ok(())
+        }
+        fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError> {
+            self.log.push(format!("on_tick {tick}"));
+            if tick == 2 {
+                self.pending.push(Event::AgentKilled { robot: 2, pid: 42 });
+            }
+            Ok(())
+        }
+        fn take_events(&mut self) -> Vec<Event> {
+            std::mem::take(&mut self.pending)
+        }
+    }
+
+    fn header(s: &Scenario) -> Header {
+        Header {
+            magic: MAGIC.into(),
+            format_version: FORMAT_VERSION,
+            program: "launch".into(),
+            program_version: "test".into(),
+            scenario: s.clone(),
+            mode: Mode::Realtime,
+            duration_s: s.duration_s,
+            domain: "test".into(),
+            started_at: String::new(),
+        }
+    }
+
+    /// Runs ticks 0..=last on a realtime fake clock; returns the end, the frames, the ticks sent.
+    fn drive(
+        last: u64,
+        script: &[Answer],
+        sup: FakeSupervision,
+    ) -> (Result<End, LaunchError>, Vec<FrameRecord>, Vec<Tick>, FakeSupervision, u32) {
+        let s = Scenario::default_scenario();
+        let dir = tempfile::tempdir().unwrap();
+        let writer = RecordWriter::create(&dir.path().join("run.bin"), &header(&s)).unwrap();
+        let link = FakeLink { script: RefCell::new(script.iter().copied().collect()), ..FakeLink::default() };
+        let clock = TickClock::new(Mode::Realtime, s.rate_hz, FakeTime::default());
+        let mut d = Driver::new(clock, &link, sup, writer, &s, last, false);
+        let end = d.run();
+        let on_disk = read_recording(&dir.path().join("run.bin")).unwrap();
+        assert_eq!(on_disk.frames, d.frames, "run.bin holds what the loop kept");
+        let idles = *link.idles.borrow();
+        let sent = link.sent.borrow().clone();
+        (end, std::mem::take(&mut d.frames), sent, d.sup, idles)
+    }
+
+    #[test]
+    fn every_tick_is_paced_supervised_sent_awaited_and_recorded_in_order() {
+        let (end, frames, sent, sup, _) = drive(4, &[], FakeSupervision::default());
+        assert_eq!(end.unwrap(), End::Completed);
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+        // Ticks 0..=4, then the stop.
+        assert_eq!(sent.iter().map(|t| t.tick).collect::<Vec<_>>(), [0, 1, 2, 3, 4, 5]);
+        assert!(sent[4].stop == 0 && sent[5].stop == 1);
+        // Realtime on absolute deadlines: 50 ms apart from t0, the deadline half a period later.
+        let t0 = frames[0].timing.scheduled_ns;
+        for (k, (f, t)) in frames.iter().zip(&sent).enumerate() {
+            assert_eq!(f.timing.scheduled_ns, t0 + k as u64 * 50_000_000);
+            assert_eq!(t.command_deadline_ns, f.timing.scheduled_ns + 25_000_000);
+            assert_eq!(f.timing.tick_received_ns, 10 + k as u64);
+            assert_eq!(f.timing.frame_received_ns, 30 + k as u64);
+        }
+        // Supervision comes before the tick is sent, with the frames recorded so far.
+        assert_eq!(sup.log[..4], ["reap 0 0", "on_tick 0", "reap 1 1", "on_tick 1"]);
+        // The event of tick 2 is in the frame of tick 2, and only there.
+        let with_events: Vec<_> = frames.iter().filter(|f| !f.events.is_empty()).map(|f| f.tick).collect();
+        assert_eq!(with_events, [2]);
+        assert_eq!(frames[1].robots[1].command, CommandSource::Held);
+        assert_eq!(frames[3].edges[0].error_m, 0.1 * 3.0);
+    }
+
+    #[test]
+    fn a_silent_plant_ends_the_run_with_the_frames_before_it() {
+        let script = [Answer::Frame, Answer::StaleThenFrame, Answer::Silent];
+        let (end, frames, sent, sup, idles) = drive(10, &script, FakeSupervision::default());
+        match end {
+            Err(LaunchError::PlantSilent { tick: 2, recorded: 2, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(frames.len(), 2);
+        // While waiting, the loop looked whether the plant was alive.
+        assert_eq!(idles, 2);
+        assert!(sup.log.contains(&"reap 2 2".to_string()));
+        // The stop is sent however the run ended.
+        assert!(sent.last().is_some_and(|t| t.stop == 1));
+    }
+
+    #[test]
+    fn a_plant_that_dies_while_awaited_ends_the_run() {
+        let script = [Answer::Frame, Answer::Silent];
+        let sup = FakeSupervision { plant_dies_at: Some(1), ..FakeSupervision::default() };
+        let (end, frames, _, _, _) = drive(10, &script, sup);
+        // It died before tick 1's supervision: the reap at the start of the tick reports it.
+        assert!(matches!(end, Err(LaunchError::PlantExited { tick: 1, recorded: 1, .. })), "{end:?}");
+        assert_eq!(frames.len(), 1);
+    }
+
+    #[test]
+    fn sigterm_while_awaiting_stops_the_run_as_interrupted() {
+        let script = [Answer::Frame, Answer::Frame, Answer::Terminate];
+        let (end, frames, sent, _, _) = drive(10, &script, FakeSupervision::default());
+        assert_eq!(end.unwrap(), End::Interrupted);
+        assert_eq!(frames.len(), 2);
+        assert_eq!(sent.iter().map(|t| t.tick).collect::<Vec<_>>(), [0, 1, 2, 11]);
+    }
+}

@@ -262,3 +262,76 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         dir.display()
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{EdgeRecord, FORMAT_VERSION, Header, MAGIC, Mode, TickTiming};
+    use shared::scenario::Scenario;
+
+    /// A recording whose frame k has the one edge error `errors[k]`, m.
+    fn recording(errors: &[f64]) -> Recording {
+        let scenario = Scenario::default_scenario();
+        let dt = scenario.dt_s();
+        let frames = errors
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| FrameRecord {
+                tick: k as u64,
+                time_s: k as f64 * dt,
+                robots: Vec::new(),
+                edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0 + e, error_m: e }],
+                timing: TickTiming::default(),
+                events: Vec::new(),
+            })
+            .collect();
+        let header = Header {
+            magic: MAGIC.into(),
+            format_version: FORMAT_VERSION,
+            program: "launch".into(),
+            program_version: "test".into(),
+            duration_s: scenario.duration_s,
+            scenario,
+            mode: Mode::Lockstep,
+            domain: "test".into(),
+            started_at: String::new(),
+        };
+        Recording { header, frames, truncated: false }
+    }
+
+    fn settling(errors: &[f64]) -> (bool, Option<f64>) {
+        let s = summarize(&recording(errors));
+        (s.settled, s.settling_time_s)
+    }
+
+    #[test]
+    fn settling_time_at_the_edges() {
+        let tol = Scenario::default_scenario().settle_tolerance;
+        let dt = Scenario::default_scenario().dt_s();
+        let (inside, outside) = (0.5 * tol, 2.0 * tol);
+        // Inside the band from the first tick: settled at t = 0.
+        assert_eq!(settling(&[inside, -inside, inside]), (true, Some(0.0)));
+        // Outside at the last tick: never settled, whatever came before.
+        assert_eq!(settling(&[inside, inside, outside]), (false, None));
+        assert_eq!(settling(&[outside; 4]), (false, None));
+        // Settled, left the band (an error of either sign), came back: the second entry counts.
+        assert_eq!(settling(&[outside, inside, inside, -outside, inside, inside]), (true, Some(4.0 * dt)));
+        // Exactly the tolerance is outside the band.
+        assert_eq!(settling(&[outside, tol, inside]), (true, Some(2.0 * dt)));
+        // Inside only at the last tick: settled from the last tick.
+        assert_eq!(settling(&[outside, outside, inside]), (true, Some(2.0 * dt)));
+        // No frame: nothing settled.
+        assert_eq!(settling(&[]), (false, None));
+    }
+
+    #[test]
+    fn completeness_counts_every_tick_once_in_order() {
+        let s = summarize(&recording(&[0.0; 3]));
+        assert_eq!((s.ticks, s.expected_ticks, s.complete), (3, 401, false));
+        let full = recording(&vec![0.0; 401]);
+        assert!(summarize(&full).complete);
+        let mut swapped = full;
+        swapped.frames.swap(3, 4);
+        assert!(!summarize(&swapped).complete);
+    }
+}
