@@ -141,6 +141,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // `launch … | head`: end quietly when the reader goes away, as a Unix tool does, instead of
+    // panicking in println!.
+    // SAFETY: setting a signal's disposition to its default before any thread is started.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let cli = Cli::parse();
     shared::cli::quiet_iceoryx2();
     match cli.command {

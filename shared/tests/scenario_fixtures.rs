@@ -5,6 +5,8 @@
 use shared::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
+// Fixture helpers: a failed unwrap is a failed test.
+#[allow(clippy::unwrap_used)]
 fn fixtures(kind: &str) -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(kind);
     let mut files: Vec<_> = std::fs::read_dir(&dir)
@@ -17,6 +19,7 @@ fn fixtures(kind: &str) -> Vec<PathBuf> {
 }
 
 /// The `# expect:` lines of a fixture.
+#[allow(clippy::unwrap_used)]
 pub fn expectations(path: &Path) -> Vec<String> {
     std::fs::read_to_string(path)
         .unwrap()

@@ -1,6 +1,8 @@
 //! Helpers for the tests across processes: find the built binaries, give each test its own
 //! iceoryx2 domain (prefix) and temp folder, run `launch` under a watchdog, and check that a run
 //! left no process and no iceoryx2 file behind.
+// Test support: a failed unwrap here is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};

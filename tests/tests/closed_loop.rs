@@ -1,6 +1,8 @@
 //! The closed loop across real processes: one plant, three agents and the launcher over iceoryx2,
 //! each test in its own domain (iceoryx2 prefix) and temp folder, under a watchdog, asserting on
 //! what the run recorded.
+// Tests: a failed unwrap is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::record::{Recording, read_recording};
 use std::path::Path;

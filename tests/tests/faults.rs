@@ -1,6 +1,8 @@
 //! Faults across real processes: agents killed and restarted (by the launcher or by hand), a kill
 //! storm, duplicate and unknown agents, a killed launcher, a killed plant, SIGINT and SIGTERM.
 //! Each test has its own domain and temp folder and a watchdog, and asserts on the recording.
+// Tests: a failed unwrap is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::record::{Event, Recording, read_recording};
 use shared::messages::plant_to_launch::CommandSource;
