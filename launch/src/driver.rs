@@ -130,7 +130,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         status.late_total += record.robots.iter().filter(|r| r.command != CommandSource::Fresh).count() as u64;
         if k == 0 || Instant::now() >= status.next || k == self.last {
             status.next += Duration::from_secs(1);
-            println!(
+            crate::say!(
                 "tick {k:>6}/{}  t = {:7.2} s  max|e_ij| = {:8.4} m  mean speed = {:6.3} m/s  late = {}",
                 self.last,
                 record.time_s,

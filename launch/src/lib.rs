@@ -23,3 +23,13 @@ pub use error::LaunchError;
 pub use plan::{Kill, KillArg, Plan, RunOptions};
 pub use record::Mode;
 pub use run::{RunOutcome, run, run_plan};
+
+/// `println!` that ignores a closed standard output (`launch … | head`): the run goes on and
+/// writes its folder; only what it would have printed is lost.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}

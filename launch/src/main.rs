@@ -141,10 +141,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    // `launch … | head`: end quietly when the reader goes away, as a Unix tool does, instead of
-    // panicking in println!.
-    // SAFETY: setting a signal's disposition to its default before any thread is started.
-    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    // `launch … | head`: a closed standard output must not end the run (its children and shared
+    // memory would be left to the kernel): writes to it fail with EPIPE, which `say!` ignores.
+    // SAFETY: setting a signal's disposition before any thread is started.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
     let cli = Cli::parse();
     shared::cli::quiet_iceoryx2();
     match cli.command {
@@ -196,9 +196,9 @@ fn run(a: RunArgs) -> ExitCode {
     match launch::run(&opts) {
         Ok(outcome) => {
             if outcome.interrupted {
-                println!("interrupted: the run was stopped before its last tick");
+                launch::say!("interrupted: the run was stopped before its last tick");
             }
-            println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
+            launch::say!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
             if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
         }
         Err(e) => {
@@ -212,12 +212,12 @@ fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
     match launch::report::rebuild(dir, plots) {
         Ok((summary, rec)) => {
             if rec.truncated {
-                println!(
+                launch::say!(
                     "note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it",
                     rec.frames.len()
                 );
             }
-            println!("{}", launch::report::summary_text(&summary, dir));
+            launch::say!("{}", launch::report::summary_text(&summary, dir));
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -230,8 +230,8 @@ fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
 fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
     match launch::bench::run_bench(opts) {
         Ok(report) => {
-            print!("{}", launch::bench::table(&report));
-            println!("wrote {} and {}", opts.out.join("bench.json").display(), opts.out.join("bench.svg").display());
+            launch::say!("{}", launch::bench::table(&report).trim_end());
+            launch::say!("wrote {} and {}", opts.out.join("bench.json").display(), opts.out.join("bench.svg").display());
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -244,8 +244,8 @@ fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
 fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {
     match launch::montecarlo::run_montecarlo(opts) {
         Ok(r) => {
-            println!("{}", launch::montecarlo::summary_line(&r));
-            println!("wrote {} and {}", opts.out.join("montecarlo.json").display(), opts.out.join("settling.svg").display());
+            launch::say!("{}", launch::montecarlo::summary_line(&r));
+            launch::say!("wrote {} and {}", opts.out.join("montecarlo.json").display(), opts.out.join("settling.svg").display());
             ExitCode::SUCCESS
         }
         Err(e) => {
