@@ -7,6 +7,7 @@
 pub mod cli;
 pub mod clock;
 pub mod control;
+pub mod dynamics;
 pub mod ids;
 pub mod ipc;
 pub mod kinematics;
