@@ -15,6 +15,7 @@ pub mod messages;
 pub mod rigidity;
 pub mod scenario;
 pub mod seconds;
+pub mod sensor;
 
 /// The largest formation the message types are sized for.
 pub const MAX_ROBOTS: usize = 16;
