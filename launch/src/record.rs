@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// How the launcher paced the ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

@@ -6,12 +6,16 @@
 //! `settle_tolerance = 0.05`, `hold_ticks = 2`, `restart = "on-failure"`, `max_restarts = 10`,
 //! `restart_backoff_s = 0.1`, `robot.axle_track = 0.331` (Pioneer P3-DX),
 //! `robot.lookahead = axle_track / 2`, `robot.max_wheel_speed = 0.7`. `robots` and `edges` are
-//! required.
+//! required. `[plant]` and `[sensing]` ([`models`]) default to today's plant: kinematic robots and
+//! an ideal world-frame sensor.
+
+pub mod models;
 
 use crate::kinematics::{DiffDrive, control_point};
 use crate::messages::Pose;
 use crate::messages::launch_to_all::{EdgeSpec, RunConfig};
 use crate::{MAX_EDGES, MAX_ROBOTS};
+pub use models::{PlantModel, PlantSection, SensingSection};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -56,6 +60,12 @@ pub struct Scenario {
     /// The robot model, shared by all robots.
     #[serde(default)]
     pub robot: RobotModel,
+    /// How the plant moves the robots (`[plant]`).
+    #[serde(default)]
+    pub plant: PlantSection,
+    /// What each robot's sensor reports (`[sensing]`).
+    #[serde(default)]
+    pub sensing: SensingSection,
     /// The robots; ids 1, 2, 3, … in file order.
     pub robots: Vec<RobotStart>,
     /// The formation graph with its desired distances; derived from `shape` when that is given.
@@ -266,6 +276,20 @@ pub enum ScenarioError {
         "`velocity` = [{vx}, {vy}] has |v*| = {norm} m/s, not below `robot.max_wheel_speed` = {max} m/s: no robot can travel that fast and the formation would never settle (ERRATA §4)"
     )]
     VelocityTooFast { vx: f64, vy: f64, norm: f64, max: f64 },
+    #[error("`{field}` must be in {range}, got {value}")]
+    OutOfRange { field: String, value: f64, range: &'static str },
+    #[error("`plant.substep_s` = {substep_s} s is longer than the tick (1 / rate_hz = {dt_s} s)")]
+    SubstepTooLong { substep_s: f64, dt_s: f64 },
+    #[error(
+        "`plant.velocity_gain` = {gain} N·m·s/rad gives the wheel loop a time constant of {time_constant_s} s, shorter than the sub-step of {substep_s} s (the tick cut into ⌈dt / plant.substep_s⌉ steps): the discrete loop would overshoot; lower the gain or `plant.substep_s`"
+    )]
+    LoopTooStiff { gain: f64, time_constant_s: f64, substep_s: f64 },
+    #[error("`sensing.delay_ticks` must be at most {max}, got {value}")]
+    DelayTooLong { value: u32, max: u32 },
+    #[error(
+        "`sensing.heading_noise_std_rad` = {value}: heading noise only acts with `sensing.frame = \"body\"` (in the world frame the agent rotates nothing)"
+    )]
+    HeadingNoiseInWorldFrame { value: f64 },
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
@@ -413,6 +437,8 @@ impl Scenario {
             positive("robot.lookahead", c)?;
         }
         positive("robot.max_wheel_speed", self.robot.max_wheel_speed)?;
+        self.plant.validate(self.dt_s(), self.robot.axle_track)?;
+        self.sensing.validate()?;
 
         let n = self.robots.len();
         if n < 2 {

@@ -5,10 +5,12 @@
 //! depend on how many were drawn before it, on the process, or on the pacing of the run.
 
 use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
 /// The frame the displacements are reported in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum SensorFrame {
     /// p_j − p_i in the world frame (what the plant always reported before `[sensing]`).
     #[default]

@@ -62,6 +62,14 @@ fn defaults_are_the_papers() {
     assert_eq!(s.velocity, [0.25, 0.25 * 3f64.sqrt()]);
     assert_eq!((s.robot.axle_track, s.robot.lookahead_m(), s.robot.max_wheel_speed), (0.331, 0.1655, 0.7));
     assert_eq!(s.name(), "minimal");
+    // Today's plant: kinematic robots, an ideal world-frame sensor; the dynamic keys the P3-DX's.
+    assert_eq!(s.plant, shared::scenario::PlantSection::default());
+    assert_eq!(s.plant.model, shared::scenario::PlantModel::Kinematic);
+    let p = (s.plant.mass_kg, s.plant.wheel_radius_m, s.plant.max_torque_nm, s.plant.substep_s);
+    assert_eq!(p, (9.0, 0.0975, 3.0, 0.005));
+    assert!((s.plant.yaw_inertia() - 9.0 * (0.455f64.powi(2) + 0.381f64.powi(2)) / 12.0).abs() < 1e-15);
+    assert!(s.sensing.params().is_ideal());
+    assert_eq!((s.sensing.heading_noise_std_rad, s.sensing.seed), (0.0, 0));
     // The shipped default is the paper's Section 4.
     let d = Scenario::default_scenario();
     let dist: Vec<_> = d.edges.iter().map(|e| e.distance).collect();
