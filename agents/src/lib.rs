@@ -12,10 +12,11 @@ use shared::control::{LawParams, NeighbourSense, algorithm1};
 use shared::ids::{Domain, RobotId};
 use shared::ipc::{self, AgentLock, Ipc, IpcError, JOIN_TIMEOUT};
 use shared::kinematics::DiffDrive;
-use shared::messages::WheelSpeeds;
 use shared::messages::agent_to_plant::WheelCommand;
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::plant_to_agent::Sensing;
+use shared::messages::{Pose, WheelSpeeds};
+use shared::sensor::{SensorFrame, to_world};
 use std::time::Duration;
 
 pub use bus::{AgentBus, IoxAgentBus, Step};
@@ -65,14 +66,21 @@ impl Controller {
         let mut buf = [NeighbourSense { id: 0, displacement_m: Vector2::zeros(), desired_distance_m: 0.0 };
             shared::MAX_NEIGHBOURS];
         let neighbours = sensing.neighbours();
+        // A body-frame reading is rotated into the world frame with the heading the robot
+        // believes it has, which also steers the transform to wheel speeds ([sensing]).
+        let frame = SensorFrame::from_u8(sensing.frame);
+        let pose = match frame {
+            SensorFrame::Body => Pose { theta_rad: sensing.heading_rad, ..sensing.pose },
+            SensorFrame::World => sensing.pose,
+        };
         for (slot, n) in buf.iter_mut().zip(neighbours) {
             *slot = NeighbourSense {
                 id: n.id,
-                displacement_m: Vector2::from(n.displacement_m),
+                displacement_m: to_world(frame, pose.theta_rad, Vector2::from(n.displacement_m)),
                 desired_distance_m: n.desired_distance_m,
             };
         }
-        algorithm1(&sensing.pose, &buf[..neighbours.len()], &self.law, &self.robot)
+        algorithm1(&pose, &buf[..neighbours.len()], &self.law, &self.robot)
     }
 }
 
@@ -96,8 +104,11 @@ pub fn join(id: u32, domain: &Domain) -> Result<Joined, AgentError> {
         domain: domain.clone(),
         count: e.count,
     })?;
-    let lock = ipc::lock_agent(domain, robot)?
-        .map_err(|pid| AgentError::Duplicate { id: robot, domain: domain.clone(), pid })?;
+    let lock = ipc::lock_agent(domain, robot)?.map_err(|pid| AgentError::Duplicate {
+        id: robot,
+        domain: domain.clone(),
+        pid,
+    })?;
     Ok(Joined { robot, node, config, lock })
 }
 

@@ -58,8 +58,12 @@ pub struct Header {
 pub struct RobotRecord {
     /// q_i(t_k), world frame.
     pub pose: Pose,
-    /// Wheel speeds applied over [t_k, t_k + dt), m/s.
+    /// Wheel speeds applied over [t_k, t_k + dt), m/s (the command).
     pub applied: WheelSpeeds,
+    /// The wheels' actual rim speeds at t_k, m/s (kinematic plant: `applied`).
+    pub wheels: WheelSpeeds,
+    /// The motors' torques at t_k, [left, right], N·m (kinematic plant: 0).
+    pub torque_nm: [f64; 2],
     /// Where `applied` came from: fresh, held, stopped or rejected (stored as its `u8`).
     #[serde(with = "command_source")]
     pub command: CommandSource,
@@ -179,6 +183,8 @@ impl FrameRecord {
                 .map(|r| RobotRecord {
                     pose: r.pose,
                     applied: r.applied,
+                    wheels: r.wheels,
+                    torque_nm: r.torque_nm,
                     command: source_of(r.command),
                     sensing_latency_ns: r.sensing_latency_ns,
                     command_latency_ns: r.command_latency_ns,
@@ -246,8 +252,11 @@ pub struct RecordWriter {
 
 impl RecordWriter {
     pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
-        let file =
-            File::create(path).map_err(|source| RecordError::Io { what: "create", path: path.to_path_buf(), source })?;
+        let file = File::create(path).map_err(|source| RecordError::Io {
+            what: "create",
+            path: path.to_path_buf(),
+            source,
+        })?;
         let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(file) };
         w.write(header)?;
         Ok(w)

@@ -63,6 +63,10 @@ pub struct Summary {
     pub final_speed_mps: f64,
     /// Largest |v_L|, |v_R| applied over the run, m/s.
     pub max_wheel_speed_mps: f64,
+    /// `kinematic` or `dynamic` (`[plant] model`).
+    pub plant: String,
+    /// Largest |τ| of any wheel at any tick, N·m (0 for the kinematic plant).
+    pub max_torque_nm: f64,
     /// Commands missing at their deadline (held or stopped), all robots.
     pub late_commands: u64,
     /// The same per robot, robot i at index i − 1.
@@ -103,6 +107,7 @@ pub fn summarize(rec: &Recording) -> Summary {
     let mut restarts = vec![0u64; n];
     let mut exits = vec![0u64; n];
     let mut max_wheel: f64 = 0.0;
+    let mut max_torque: f64 = 0.0;
     for f in frames {
         for (i, r) in f.robots.iter().enumerate().take(n) {
             match r.source() {
@@ -112,6 +117,7 @@ pub fn summarize(rec: &Recording) -> Summary {
                 CommandSource::Rejected => rejected[i] += 1,
             }
             max_wheel = max_wheel.max(r.applied.max_abs_mps());
+            max_torque = max_torque.max(r.torque_nm[0].abs()).max(r.torque_nm[1].abs());
         }
         for e in &f.events {
             let (counter, robot) = match e {
@@ -141,6 +147,8 @@ pub fn summarize(rec: &Recording) -> Summary {
         final_max_error_m: frames.last().map_or(f64::NAN, FrameRecord::max_abs_error_m),
         final_speed_mps: frames.last().map_or(f64::NAN, FrameRecord::mean_speed_mps),
         max_wheel_speed_mps: max_wheel,
+        plant: s.plant.model.as_str().to_string(),
+        max_torque_nm: max_torque,
         late_commands: late.iter().sum(),
         late_commands_per_robot: late,
         held_ticks_per_robot: held,
@@ -156,14 +164,19 @@ pub fn summarize(rec: &Recording) -> Summary {
     }
 }
 
-/// `poses.csv`: `tick,time_s,robot,x,y,theta,v_left,v_right,command`, one row per robot per tick.
+/// `poses.csv`: `tick,time_s,robot,x,y,theta,v_left,v_right,command,wheel_left,wheel_right,
+/// torque_left,torque_right`, one row per robot per tick: the pose at t_k, the commanded wheel
+/// speeds applied over [t_k, t_k + dt) and their source, the wheels' actual rim speeds (m/s) and
+/// the motors' torques (N·m) at t_k.
 pub fn poses_csv(frames: &[FrameRecord]) -> String {
-    let mut out = String::from("tick,time_s,robot,x,y,theta,v_left,v_right,command\n");
+    let mut out = String::from(
+        "tick,time_s,robot,x,y,theta,v_left,v_right,command,wheel_left,wheel_right,torque_left,torque_right\n",
+    );
     for f in frames {
         for (i, r) in f.robots.iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 f.tick,
                 f.time_s,
                 i + 1,
@@ -172,7 +185,11 @@ pub fn poses_csv(frames: &[FrameRecord]) -> String {
                 r.pose.theta_rad,
                 r.applied.left_mps,
                 r.applied.right_mps,
-                r.source().as_str()
+                r.source().as_str(),
+                r.wheels.left_mps,
+                r.wheels.right_mps,
+                r.torque_nm[0],
+                r.torque_nm[1]
             );
         }
     }
@@ -217,8 +234,9 @@ pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary,
     write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(EDGES_CSV), edges_csv(&rec.header.scenario).as_bytes())?;
-    let json =
-        serde_json::to_string_pretty(&summary).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n";
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })?
+        + "\n";
     write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
     Ok(summary)
 }
@@ -245,7 +263,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         "run {}: {} mode, {} of {} ticks{}\n\
          settled: {settled}\n\
          max |e_ij|: {:.3} m at the start, {:.6} m at the end{}\n\
-         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}\n\
+         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}{}\n\
          run folder: {}",
         s.scenario,
         s.mode,
@@ -259,6 +277,11 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         s.max_wheel_speed_mps,
         s.late_commands,
         s.restarts.iter().sum::<u64>(),
+        if s.plant == "dynamic" {
+            format!("\ndynamic plant: largest |torque| {:.3} N·m", s.max_torque_nm)
+        } else {
+            String::new()
+        },
         dir.display()
     )
 }

@@ -1,11 +1,14 @@
-//! The simulated world: the robots' poses, what each robot senses, and the exact integration of
-//! one tick with the plant's command watchdog. Pure: no I/O, no clock.
+//! The simulated world: the robots' poses, what each robot senses (through the `[sensing]`
+//! model), and one tick of the robots (the exact arcs of the kinematic plant, or the rigid-body
+//! dynamics of the dynamic one) with the plant's command watchdog. Pure: no I/O, no clock.
 
+use shared::dynamics::{self, BodyState, DynamicsParams};
 use shared::kinematics::{self, DiffDrive, control_point};
 use shared::messages::launch_to_all::RunConfig;
 use shared::messages::plant_to_agent::{Neighbour, Sensing};
 use shared::messages::plant_to_launch::{CommandSource, EdgeState, Frame, RobotState};
 use shared::messages::{Pose, WheelSpeeds};
+use shared::sensor::{self, History, SensorFrame, SensorParams};
 use shared::{MAX_EDGES, MAX_NEIGHBOURS, MAX_ROBOTS};
 
 /// The robots and their last applied commands.
@@ -19,6 +22,11 @@ pub struct World {
     missing_streak: Vec<u32>,
     /// For each robot, its neighbours (id, d*).
     neighbours: Vec<Vec<(u32, f64)>>,
+    /// The dynamic plant's parameters and bodies (velocities too); `None`: kinematic.
+    dynamics: Option<(DynamicsParams, Vec<BodyState>)>,
+    sensor: SensorParams,
+    /// The poses of the last `delay_ticks + 1` ticks, for the delayed sensor.
+    history: History<Vec<Pose>>,
 }
 
 impl World {
@@ -37,6 +45,15 @@ impl World {
             last_applied: vec![WheelSpeeds::ZERO; n],
             missing_streak: vec![0; n],
             neighbours,
+            dynamics: config
+                .dynamics()
+                .map(|p| (p, config.initial_poses().iter().map(|q| BodyState::at_rest(*q)).collect())),
+            sensor: config.sensor(),
+            history: {
+                let mut h = History::new(config.sensing.delay_ticks);
+                h.push(config.initial_poses().to_vec());
+                h
+            },
         }
     }
 
@@ -48,25 +65,80 @@ impl World {
         control_point(&self.poses[index], self.robot.lookahead_m)
     }
 
-    /// What robot `id` senses now: its pose and p_j − p_i for each neighbour j.
+    /// What robot `id` senses now: its pose and p_j − p_i for each neighbour j (exactly, or as
+    /// the `[sensing]` model reports it).
     pub fn sensing(&self, id: u32, tick: u64, time_s: f64) -> Sensing {
         let i = id as usize - 1;
-        let p_i = self.point(i);
         let mut neighbours = [Neighbour::default(); MAX_NEIGHBOURS];
-        for (slot, &(j, d)) in neighbours.iter_mut().zip(&self.neighbours[i]) {
-            let disp = self.point(j as usize - 1) - p_i;
-            *slot = Neighbour { id: j, _reserved: 0, displacement_m: [disp.x, disp.y], desired_distance_m: d };
+        let mut count = 0;
+        if self.sensor.is_ideal() {
+            let p_i = self.point(i);
+            for (slot, &(j, d)) in neighbours.iter_mut().zip(&self.neighbours[i]) {
+                let disp = self.point(j as usize - 1) - p_i;
+                *slot = Neighbour { id: j, _reserved: 0, displacement_m: [disp.x, disp.y], desired_distance_m: d };
+                count += 1;
+            }
+        } else {
+            let then = match self.history.delayed() {
+                Some(p) if self.sensor.delay_ticks > 0 => &p[..],
+                _ => &self.poses[..],
+            };
+            let c = self.robot.lookahead_m;
+            let p_i = control_point(&then[i], c);
+            for &(j, d) in self.neighbours[i].iter().take(MAX_NEIGHBOURS) {
+                let world = control_point(&then[j as usize - 1], c) - p_i;
+                if let Some(m) = sensor::measure(&self.sensor, tick, id, j, world, then[i].theta_rad) {
+                    neighbours[count] =
+                        Neighbour { id: j, _reserved: 0, displacement_m: [m.x, m.y], desired_distance_m: d };
+                    count += 1;
+                }
+            }
         }
+        let pose = self.poses[i];
+        let heading_rad = match self.sensor.frame {
+            SensorFrame::World => pose.theta_rad,
+            SensorFrame::Body => sensor::measured_heading(&self.sensor, tick, id, pose.theta_rad),
+        };
         Sensing {
             tick,
             time_s,
             robot_id: id,
-            neighbour_count: self.neighbours[i].len().min(MAX_NEIGHBOURS) as u32,
-            pose: self.poses[i],
+            neighbour_count: count as u32,
+            pose,
             neighbours,
+            heading_rad,
             sent_ns: 0,
             stop: 0,
-            _reserved: [0; 7],
+            frame: self.sensor.frame.as_u8(),
+            _reserved: [0; 6],
+        }
+    }
+
+    /// Moves every robot over one tick with its last applied command: along the exact arc
+    /// (kinematic), or through the dynamics, recording the wheels' rim speeds and the torques at
+    /// t_k in `robots`.
+    fn advance(&mut self, robots: &mut [RobotState]) {
+        let dt = self.config.dt_s();
+        let l = self.robot.axle_track_m;
+        match &mut self.dynamics {
+            None => {
+                for (pose, w) in self.poses.iter_mut().zip(&self.last_applied) {
+                    *pose = kinematics::integrate_arc(pose, *w, l, dt);
+                }
+            }
+            Some((params, bodies)) => {
+                for (((r, body), pose), w) in robots.iter_mut().zip(bodies).zip(&mut self.poses).zip(&self.last_applied)
+                {
+                    r.wheels = body.wheels(l);
+                    let out = dynamics::step(body, *w, params, dt);
+                    r.torque_nm = [out.torques_at_start.left_nm, out.torques_at_start.right_nm];
+                    *body = out.next;
+                    *pose = out.next.pose;
+                }
+            }
+        }
+        if self.sensor.delay_ticks > 0 {
+            self.history.push(self.poses.clone());
         }
     }
 
@@ -74,13 +146,11 @@ impl World {
     /// arrive. A missing command is replaced by the robot's last one for up to `hold_ticks` ticks,
     /// then by zero wheel speeds. Every command passes the motors' per-wheel saturation (eq. 25).
     /// Returns the frame (poses and errors at t_k, the commands applied over [t_k, t_k + dt)) and
-    /// moves the world to t_{k+1} along the exact arcs.
+    /// moves the world to t_{k+1} (along the exact arcs, or through the dynamics).
     pub fn step(&mut self, tick: u64, time_s: f64, commands: &[Option<WheelSpeeds>]) -> Frame {
         let n = self.robot_count();
         let mut robots = [RobotState::default(); MAX_ROBOTS];
-        // `i` indexes four per-robot arrays at once.
-        #[allow(clippy::needless_range_loop)]
-        for i in 0..n {
+        for (i, slot) in robots.iter_mut().enumerate().take(n) {
             let (applied, source) = match commands.get(i).copied().flatten() {
                 Some(w) => {
                     self.missing_streak[i] = 0;
@@ -96,18 +166,20 @@ impl World {
                 }
             };
             self.last_applied[i] = applied;
-            robots[i] = RobotState { pose: self.poses[i], applied, command: source as u8, ..Default::default() };
+            *slot = RobotState {
+                pose: self.poses[i],
+                applied,
+                wheels: applied,
+                command: source as u8,
+                ..Default::default()
+            };
         }
         let mut edges = [EdgeState::default(); MAX_EDGES];
         for (slot, e) in edges.iter_mut().zip(self.config.edges()) {
             let distance = (self.point(e.i as usize - 1) - self.point(e.j as usize - 1)).norm();
             *slot = EdgeState { i: e.i, j: e.j, distance_m: distance, error_m: distance - e.distance_m };
         }
-        let dt = self.config.dt_s();
-        for i in 0..n {
-            self.poses[i] =
-                kinematics::integrate_arc(&self.poses[i], self.last_applied[i], self.robot.axle_track_m, dt);
-        }
+        self.advance(&mut robots[..n]);
         Frame {
             tick,
             time_s,

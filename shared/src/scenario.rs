@@ -13,7 +13,7 @@ pub mod models;
 
 use crate::kinematics::{DiffDrive, control_point};
 use crate::messages::Pose;
-use crate::messages::launch_to_all::{EdgeSpec, RunConfig};
+use crate::messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
 use crate::{MAX_EDGES, MAX_ROBOTS};
 pub use models::{PlantModel, PlantSection, SensingSection};
 use serde::{Deserialize, Serialize};
@@ -595,6 +595,25 @@ impl Scenario {
             launcher_pid,
             initial_poses,
             edges,
+            plant: PlantConfig {
+                model: u8::from(self.plant.model == PlantModel::Dynamic),
+                _reserved: [0; 7],
+                mass_kg: self.plant.mass_kg,
+                yaw_inertia_kgm2: self.plant.yaw_inertia(),
+                wheel_radius_m: self.plant.wheel_radius_m,
+                velocity_gain: self.plant.velocity_gain,
+                max_torque_nm: self.plant.max_torque_nm,
+                substep_s: self.plant.substep_s,
+            },
+            sensing: SensingConfig {
+                noise_std_m: self.sensing.noise_std_m,
+                dropout: self.sensing.dropout,
+                heading_noise_std_rad: self.sensing.heading_noise_std_rad,
+                seed: self.sensing.seed,
+                delay_ticks: self.sensing.delay_ticks,
+                frame: self.sensing.frame.as_u8(),
+                _reserved: [0; 3],
+            },
         }
     }
 }

@@ -76,7 +76,10 @@ fn default_run_settles_and_reaches_the_desired_velocity() {
     // The CSVs hold one row per robot (edge) per tick.
     let poses = std::fs::read_to_string(tmp.path().join("poses.csv")).unwrap();
     let mut lines = poses.lines();
-    assert_eq!(lines.next(), Some("tick,time_s,robot,x,y,theta,v_left,v_right,command"));
+    assert_eq!(
+        lines.next(),
+        Some("tick,time_s,robot,x,y,theta,v_left,v_right,command,wheel_left,wheel_right,torque_left,torque_right")
+    );
     assert_eq!(lines.count(), 3 * 401);
     let errors = std::fs::read_to_string(tmp.path().join("errors.csv")).unwrap();
     let mut lines = errors.lines();

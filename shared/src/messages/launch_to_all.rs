@@ -1,7 +1,9 @@
 //! The run's parameters, which the launcher puts on a blackboard so that the plant and any agent
 //! can join a running system knowing only its domain (and, for an agent, its robot id).
 
+use crate::dynamics::DynamicsParams;
 use crate::messages::Pose;
+use crate::sensor::{SensorFrame, SensorParams};
 use crate::{MAX_EDGES, MAX_ROBOTS};
 use iceoryx2::prelude::*;
 
@@ -46,6 +48,51 @@ pub struct RunConfig {
     pub initial_poses: [Pose; MAX_ROBOTS],
     /// The formation graph.
     pub edges: [EdgeSpec; MAX_EDGES],
+    /// How the plant moves the robots (`[plant]`).
+    pub plant: PlantConfig,
+    /// What each robot's sensor reports (`[sensing]`).
+    pub sensing: SensingConfig,
+}
+
+/// `[plant]` of the scenario: the model and the dynamic model's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("formation::launch_to_all::PlantConfig")]
+#[repr(C)]
+pub struct PlantConfig {
+    /// 0: kinematic (a command is the wheels' speed at once); 1: dynamic ([`crate::dynamics`]).
+    pub model: u8,
+    pub _reserved: [u8; 7],
+    /// m, kg.
+    pub mass_kg: f64,
+    /// I about the axle mid-point, kg·m².
+    pub yaw_inertia_kgm2: f64,
+    /// r, m.
+    pub wheel_radius_m: f64,
+    /// k_v, N·m per rad/s of wheel-speed error.
+    pub velocity_gain: f64,
+    /// τ_max per wheel, N·m.
+    pub max_torque_nm: f64,
+    /// Longest dynamics sub-step, s.
+    pub substep_s: f64,
+}
+
+/// `[sensing]` of the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("formation::launch_to_all::SensingConfig")]
+#[repr(C)]
+pub struct SensingConfig {
+    /// σ per displacement component, m.
+    pub noise_std_m: f64,
+    /// Probability that a neighbour is missing from a sample.
+    pub dropout: f64,
+    /// σ of the heading the agent rotates body-frame readings with, rad.
+    pub heading_noise_std_rad: f64,
+    pub seed: u64,
+    /// Ticks between measurement and report.
+    pub delay_ticks: u32,
+    /// 0: world frame; 1: robot i's frame ([`SensorFrame`]).
+    pub frame: u8,
+    pub _reserved: [u8; 3],
 }
 
 impl RunConfig {
@@ -60,5 +107,31 @@ impl RunConfig {
     /// dt = 1 / rate_hz, s.
     pub fn dt_s(&self) -> f64 {
         1.0 / self.rate_hz
+    }
+
+    /// The dynamic model's parameters; `None` for the kinematic plant.
+    pub fn dynamics(&self) -> Option<DynamicsParams> {
+        let p = &self.plant;
+        (p.model == 1).then_some(DynamicsParams {
+            mass_kg: p.mass_kg,
+            yaw_inertia_kgm2: p.yaw_inertia_kgm2,
+            wheel_radius_m: p.wheel_radius_m,
+            axle_track_m: self.axle_track_m,
+            velocity_gain: p.velocity_gain,
+            max_torque_nm: p.max_torque_nm,
+            substep_s: p.substep_s,
+        })
+    }
+
+    pub fn sensor(&self) -> SensorParams {
+        let s = &self.sensing;
+        SensorParams {
+            noise_std_m: s.noise_std_m,
+            delay_ticks: s.delay_ticks,
+            dropout: s.dropout,
+            frame: SensorFrame::from_u8(s.frame),
+            heading_noise_std_rad: s.heading_noise_std_rad,
+            seed: s.seed,
+        }
     }
 }

@@ -12,7 +12,8 @@ pub struct Neighbour {
     /// Robot id j (1-based).
     pub id: u32,
     pub _reserved: u32,
-    /// p_j − p_i: j's control point relative to i's, m, world frame.
+    /// p_j − p_i: j's control point relative to i's, m, in the frame `Sensing::frame` says
+    /// (world, or robot i's own), as the sensor measured it (noise, delay: `[sensing]`).
     pub displacement_m: [f64; 2],
     /// d*_ij, the desired distance between the control points, m.
     pub desired_distance_m: f64,
@@ -33,14 +34,21 @@ pub struct Sensing {
     pub neighbour_count: u32,
     /// q_i(t_k): robot i's pose, world frame.
     pub pose: Pose,
-    /// The neighbours j ∈ N_i; only the first `neighbour_count` are valid.
+    /// The neighbours j ∈ N_i the sensor saw this tick (a dropped one is left out); only the first
+    /// `neighbour_count` are valid.
     pub neighbours: [Neighbour; MAX_NEIGHBOURS],
+    /// The heading robot i believes it has, rad (with `[sensing] heading_noise_std_rad`): what it
+    /// rotates body-frame displacements into the world frame with. `pose.theta_rad` in the world
+    /// frame.
+    pub heading_rad: f64,
     /// When the plant published this sample, CLOCK_MONOTONIC ns.
     pub sent_ns: u64,
     /// 1: the run is over, the agent exits. 0: compute the command of `tick`.
     pub stop: u8,
+    /// The frame of the displacements: 0 world, 1 robot i's own ([`crate::sensor::SensorFrame`]).
+    pub frame: u8,
     /// Explicit padding: these samples are also sent as raw bytes (the benchmark's floor).
-    pub _reserved: [u8; 7],
+    pub _reserved: [u8; 6],
 }
 
 impl Sensing {

@@ -47,8 +47,13 @@ impl CommandSource {
 pub struct RobotState {
     /// q_i(t_k), world frame.
     pub pose: Pose,
-    /// The wheel speeds applied over [t_k, t_k + dt), m/s.
+    /// The wheel speeds applied over [t_k, t_k + dt), m/s: the command after the motors'
+    /// saturation, or the watchdog's substitute.
     pub applied: WheelSpeeds,
+    /// The wheels' actual rim speeds at t_k, m/s (the kinematic plant: `applied`).
+    pub wheels: WheelSpeeds,
+    /// The motors' torques at t_k, [left, right], N·m (the kinematic plant: 0).
+    pub torque_nm: [f64; 2],
     /// Where `applied` came from: [`CommandSource`] as u8 (fresh, held or stopped).
     pub command: u8,
     pub _reserved: [u8; 7],

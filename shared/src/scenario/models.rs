@@ -117,7 +117,7 @@ impl PlantSection {
         let p = self.dynamics(axle_track_m);
         let h = dt_s / f64::from(p.substeps(dt_s));
         let tc = p.forward_time_constant_s().min(p.turn_time_constant_s());
-        if !(h <= tc) {
+        if h > tc {
             return Err(ScenarioError::LoopTooStiff { gain: self.velocity_gain, time_constant_s: tc, substep_s: h });
         }
         Ok(())
