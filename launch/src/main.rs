@@ -116,6 +116,18 @@ enum Command {
         /// another case), instead of 0..runs.
         #[arg(long, value_delimiter = ',')]
         only: Vec<usize>,
+        /// Sensor noise σ per displacement component, m (`[sensing] noise_std_m`).
+        #[arg(long, allow_hyphen_values = true)]
+        noise: Option<f64>,
+        /// Sensor delay, ticks (`[sensing] delay_ticks`).
+        #[arg(long)]
+        delay: Option<u32>,
+        /// Probability that a neighbour is missing from a sample (`[sensing] dropout`).
+        #[arg(long, allow_hyphen_values = true)]
+        dropout: Option<f64>,
+        /// The plant model: kinematic or dynamic (`[plant] model`).
+        #[arg(long)]
+        plant: Option<shared::scenario::PlantModel>,
     },
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
@@ -153,7 +165,22 @@ fn main() -> ExitCode {
             let robots = robots.into_iter().map(usize::from).collect();
             bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
         }
-        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration, only }) => {
+        Some(Command::Montecarlo {
+            runs,
+            seed,
+            scenario,
+            out,
+            jobs,
+            box_half,
+            rate,
+            max_wheel_speed,
+            duration,
+            only,
+            noise,
+            delay,
+            dropout,
+            plant,
+        }) => {
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             montecarlo(&launch::montecarlo::MonteCarloOptions {
                 runs,
@@ -167,6 +194,10 @@ fn main() -> ExitCode {
                 duration_s: duration,
                 progress: true,
                 only,
+                noise_std_m: noise,
+                delay_ticks: delay,
+                dropout,
+                plant,
             })
         }
         Some(Command::BenchPeer { role, transport, domain, count }) => bench_peer(&role, transport, &domain, count),

@@ -16,7 +16,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use shared::ids::Domain;
 use shared::kinematics::control_point;
-use shared::scenario::Scenario;
+use shared::scenario::{PlantModel, Scenario};
 use shared::seconds::positive_seconds;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -48,6 +48,12 @@ pub struct MonteCarloOptions {
     pub progress: bool,
     /// Run only these indices of the seeded sequence (to reproduce given runs), not 0..runs.
     pub only: Vec<usize>,
+    /// Overrides of `[sensing]`: noise σ (m), delay (ticks), dropout probability.
+    pub noise_std_m: Option<f64>,
+    pub delay_ticks: Option<u32>,
+    pub dropout: Option<f64>,
+    /// Override of `[plant] model`.
+    pub plant: Option<PlantModel>,
 }
 
 /// One run's outcome.
@@ -61,6 +67,10 @@ pub struct RunResult {
     pub det_start_m2: f64,
     pub det_end_m2: f64,
     pub flipped: bool,
+    /// Largest |τ| of the run, N·m (0 on the kinematic plant).
+    pub max_torque_nm: f64,
+    /// The run's `[sensing] seed`.
+    pub sensing_seed: u64,
 }
 
 /// `montecarlo.json`.
@@ -79,6 +89,16 @@ pub struct MonteCarloReport {
     pub min_separation_m: f64,
     /// Draws rejected as nearly collinear or overlapping.
     pub redraws: usize,
+    /// The plant model and the sensor of every run.
+    pub plant: String,
+    pub noise_std_m: f64,
+    pub delay_ticks: u32,
+    pub dropout: f64,
+    /// Median and largest final max |e_ij| over the runs, m.
+    pub final_error_p50_m: Option<f64>,
+    pub final_error_max_m: Option<f64>,
+    /// Largest |τ| of any run, N·m.
+    pub max_torque_nm: f64,
     pub wall_s: f64,
     pub results: Vec<RunResult>,
 }
@@ -148,6 +168,18 @@ fn base_scenario(opts: &MonteCarloOptions) -> Result<Scenario, LaunchError> {
         positive_seconds("--duration", d)?;
         base.duration_s = d;
     }
+    if let Some(x) = opts.noise_std_m {
+        base.sensing.noise_std_m = x;
+    }
+    if let Some(x) = opts.delay_ticks {
+        base.sensing.delay_ticks = x;
+    }
+    if let Some(x) = opts.dropout {
+        base.sensing.dropout = x;
+    }
+    if let Some(x) = opts.plant {
+        base.plant.model = x;
+    }
     base.shape = None;
     base.validate()?;
     Ok(base)
@@ -203,6 +235,8 @@ impl Study<'_> {
         for (r, p) in s.robots.iter_mut().zip(&poses) {
             r.pose = *p;
         }
+        let sensing_seed = run_sensing_seed(self.base.sensing.seed, self.opts.seed, i);
+        s.sensing.seed = sensing_seed;
         let dir = self.work.join(format!("run-{i}"));
         let run_opts = RunOptions {
             mode: Mode::Lockstep,
@@ -237,6 +271,8 @@ impl Study<'_> {
             det_start_m2: ds,
             det_end_m2: de,
             flipped: n == 3 && flipped(ds, de),
+            max_torque_nm: o.summary.max_torque_nm,
+            sensing_seed,
         })
     }
 
@@ -287,6 +323,8 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
         results.iter().filter_map(|r| r.settling_time_s).map(|t| (t * 1e6).round() as u64).collect();
     times.sort_unstable();
     let q = |x: f64| (!times.is_empty()).then(|| quantile(&times, x) as f64 / 1e6);
+    let mut finals: Vec<u64> = results.iter().map(|r| (r.final_max_error_m * 1e9).round() as u64).collect();
+    finals.sort_unstable();
     let report = MonteCarloReport {
         runs: results.len(),
         settled: results.iter().filter(|r| r.settled).count(),
@@ -300,6 +338,13 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
         collinear_threshold_m2: COLLINEAR_THRESHOLD_M2,
         min_separation_m: MIN_SEPARATION_M,
         redraws: study.redraws.load(Ordering::Relaxed),
+        plant: base.plant.model.as_str().to_string(),
+        noise_std_m: base.sensing.noise_std_m,
+        delay_ticks: base.sensing.delay_ticks,
+        dropout: base.sensing.dropout,
+        final_error_p50_m: (!finals.is_empty()).then(|| quantile(&finals, 0.5) as f64 / 1e9),
+        final_error_max_m: finals.last().map(|e| *e as f64 / 1e9),
+        max_torque_nm: results.iter().map(|r| r.max_torque_nm).fold(0.0, f64::max),
         wall_s: started.elapsed().as_secs_f64(),
         results,
     };
@@ -315,8 +360,12 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
 pub fn summary_line(r: &MonteCarloReport) -> String {
     let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2}"));
     format!(
-        "{} runs ({} Hz, v_m = {} m/s, {} s each, starts in ±{} m, {:.0} s): {} settled, {} flips; settling time p50 {} s, p90 {} s, max {} s",
+        "{} runs ({} plant, noise {} m, delay {} ticks, dropout {}; {} Hz, v_m = {} m/s, {} s each, starts in ±{} m, {:.0} s): {} settled, {} flips; settling time p50 {} s, p90 {} s, max {} s; final max |e| p50 {} m; max |torque| {:.3} N·m",
         r.runs,
+        r.plant,
+        r.noise_std_m,
+        r.delay_ticks,
+        r.dropout,
         r.rate_hz,
         r.max_wheel_speed_mps,
         r.duration_s,
@@ -326,8 +375,16 @@ pub fn summary_line(r: &MonteCarloReport) -> String {
         r.flips,
         f(r.settling_time_s.p50),
         f(r.settling_time_s.p90),
-        f(r.settling_time_s.max)
+        f(r.settling_time_s.max),
+        r.final_error_p50_m.map_or("-".to_string(), |v| format!("{v:.4}")),
+        r.max_torque_nm
     )
+}
+
+/// The `[sensing] seed` of run `index`: each run its own sensor noise, reproducible from the
+/// study's seed.
+pub fn run_sensing_seed(base: u64, study_seed: u64, index: usize) -> u64 {
+    base ^ study_seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (index as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9)
 }
 
 fn tempfile_dir(out: &Path) -> Result<PathBuf, LaunchError> {

@@ -236,11 +236,10 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
                     let a = f.robots[i].applied;
                     if side == 0 { a.left_mps } else { a.right_mps }
                 };
-                chart
-                    .draw_series(LineSeries::new(
-                        frames.iter().map(|f| (f.time_s, speed(f))),
-                        colour.mix(0.5).stroke_width(1),
-                    ))?;
+                chart.draw_series(LineSeries::new(
+                    frames.iter().map(|f| (f.time_s, speed(f))),
+                    colour.mix(0.5).stroke_width(1),
+                ))?;
             }
         }
         chart
