@@ -1,0 +1,150 @@
+//! The plant models and the sensor model across real processes: a noisy, late, lossy body-frame
+//! sensor gives the same run bit for bit for the same scenario and seed (lockstep twice, and
+//! realtime against lockstep) and another run for another seed; the dynamic plant settles within
+//! its torque limit; the default scenario is today's kinematic plant with an ideal sensor.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use tests::*;
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+}
+
+/// The paper's scenario with `extra` (TOML tables) appended, written into `dir`.
+fn scenario_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
+    let base = std::fs::read_to_string(scenarios_dir().join("default.toml")).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, format!("{base}\n{extra}\n")).unwrap();
+    path
+}
+
+fn run(mode: &str, scenario: &Path, out: &Path, extra: &[&str]) -> Finished {
+    let domain = unique_domain(mode);
+    let mut args = vec![
+        "--mode",
+        mode,
+        "--quiet",
+        "--no-plots",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let f = launch(&args, &domain, WATCHDOG);
+    assert!(f.status.success(), "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
+    assert_domain_clean(&domain);
+    f
+}
+
+fn poses(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("poses.csv")).unwrap()
+}
+
+/// The rows of poses.csv as fields, without the header.
+fn rows(csv: &str) -> Vec<Vec<String>> {
+    csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
+}
+
+fn f(s: &str) -> f64 {
+    s.parse().unwrap_or_else(|e| panic!("`{s}`: {e}"))
+}
+
+const CAMERA: &str =
+    "[sensing]\nnoise_std_m = 0.03\ndelay_ticks = 2\ndropout = 0.2\nframe = \"body\"\nheading_noise_std_rad = 0.02\n";
+
+#[test]
+fn same_seed_same_run_in_both_modes_another_seed_another_run() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let seeded = scenario_with(tmp.path(), "camera5", &format!("{CAMERA}seed = 5"));
+    let other = scenario_with(tmp.path(), "camera6", &format!("{CAMERA}seed = 6"));
+    let dirs: Vec<_> = ["a", "b", "rt", "ls", "other"].iter().map(|n| tmp.path().join(n)).collect();
+    run("lockstep", &seeded, &dirs[0], &[]);
+    run("lockstep", &seeded, &dirs[1], &[]);
+    assert_eq!(poses(&dirs[0]), poses(&dirs[1]), "lockstep twice");
+    assert_eq!(summary(&dirs[0])["settled"], true, "{}", summary(&dirs[0]));
+
+    run("realtime", &seeded, &dirs[2], &["--duration", "3"]);
+    run("lockstep", &seeded, &dirs[3], &["--duration", "3"]);
+    assert_eq!(summary(&dirs[2])["late_commands"], 0, "a late command makes the runs differ by design");
+    assert_eq!(poses(&dirs[2]), poses(&dirs[3]), "realtime against lockstep");
+
+    run("lockstep", &other, &dirs[4], &[]);
+    assert_ne!(poses(&dirs[0]), poses(&dirs[4]), "another seed");
+    // The runs start alike (tick 0's poses are the scenario's) and part later.
+    assert_eq!(rows(&poses(&dirs[0]))[0][3..6], rows(&poses(&dirs[4]))[0][3..6]);
+}
+
+#[test]
+fn dynamic_plant_settles_within_the_torque_limit() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    run("lockstep", &scenarios_dir().join("dynamic.toml"), tmp.path(), &[]);
+    let s = summary(tmp.path());
+    assert_eq!(s["plant"], "dynamic");
+    assert_eq!(s["settled"], true);
+    let t = s["settling_time_s"].as_f64().unwrap();
+    assert!((5.0..12.0).contains(&t), "settles at {t} s");
+    let rows = rows(&poses(tmp.path()));
+    assert_eq!(rows.len(), 3 * 401);
+    let torques: Vec<f64> = rows.iter().flat_map(|r| [f(&r[11]), f(&r[12])]).collect();
+    let max = torques.iter().map(|t| t.abs()).fold(0.0, f64::max);
+    assert!(max <= 3.0, "largest |torque| {max} N·m");
+    assert_eq!(max, 3.0, "the start's large step reaches the limit");
+    assert_eq!(s["max_torque_nm"].as_f64().unwrap(), max);
+    // The wheels lag their commands: at tick 0 they are at rest.
+    assert!(rows.iter().take(3).all(|r| f(&r[9]) == 0.0 && f(&r[10]) == 0.0));
+    assert!(rows.iter().take(3).any(|r| f(&r[6]) != 0.0));
+    // Once settled they turn at the commanded speed, 0.5 m/s.
+    let last = &rows[rows.len() - 1];
+    assert!((f(&last[9]) - f(&last[6])).abs() < 1e-3 && (f(&last[9]) - 0.5).abs() < 1e-3, "{last:?}");
+}
+
+#[test]
+fn default_scenario_is_the_kinematic_plant_with_an_ideal_sensor() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let explicit = scenario_with(
+        tmp.path(),
+        "explicit",
+        "[plant]\nmodel = \"kinematic\"\n\n[sensing]\nnoise_std_m = 0.0\ndelay_ticks = 0\ndropout = 0.0\nframe = \"world\"\nseed = 99\n",
+    );
+    let (a, b) = (tmp.path().join("default"), tmp.path().join("explicit"));
+    run("lockstep", &scenarios_dir().join("default.toml"), &a, &[]);
+    run("lockstep", &explicit, &b, &[]);
+    assert_eq!(poses(&a), poses(&b));
+    assert_eq!(std::fs::read(a.join("errors.csv")).unwrap(), std::fs::read(b.join("errors.csv")).unwrap());
+    let s = summary(&a);
+    assert_eq!((s["plant"].as_str(), s["max_torque_nm"].as_f64()), (Some("kinematic"), Some(0.0)));
+    assert_eq!(s["settling_time_s"].as_f64(), Some(7.55));
+    // Kinematic: the wheels are the command, the torques 0.
+    for r in rows(&poses(&a)) {
+        assert_eq!((&r[9], &r[10], &r[11], &r[12]), (&r[6], &r[7], &"0".to_string(), &"0".to_string()), "{r:?}");
+    }
+}
+
+#[test]
+fn bad_sensing_flags_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mc");
+    let montecarlo = |extra: &[&str]| {
+        let mut cmd = std::process::Command::new(bin("launch"));
+        cmd.args(["montecarlo", "--runs", "2", "--out"]).arg(&out).args(extra);
+        Watched::spawn(cmd, "launch montecarlo").wait(WATCHDOG)
+    };
+    for (flag, value, expect) in [
+        ("--dropout", "1.5", "`sensing.dropout` must be in [0, 1), got 1.5"),
+        ("--noise", "-0.1", "`sensing.noise_std_m` must not be negative, got -0.1"),
+        ("--delay", "5000", "`sensing.delay_ticks` must be at most 1000, got 5000"),
+        ("--plant", "bullet", "`bullet` is not a plant model"),
+    ] {
+        let f = montecarlo(&[flag, value]);
+        assert_eq!(f.status.code(), Some(2), "{flag} {value}: {}", f.stderr);
+        assert!(f.stderr.contains(expect), "{flag} {value}: {}", f.stderr);
+        assert!(!out.exists(), "{flag} {value}: nothing written");
+    }
+}
