@@ -104,11 +104,8 @@ pub fn join(id: u32, domain: &Domain) -> Result<Joined, AgentError> {
         domain: domain.clone(),
         count: e.count,
     })?;
-    let lock = ipc::lock_agent(domain, robot)?.map_err(|pid| AgentError::Duplicate {
-        id: robot,
-        domain: domain.clone(),
-        pid,
-    })?;
+    let lock = ipc::lock_agent(domain, robot)?
+        .map_err(|pid| AgentError::Duplicate { id: robot, domain: domain.clone(), pid })?;
     Ok(Joined { robot, node, config, lock })
 }
 

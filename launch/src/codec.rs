@@ -9,10 +9,7 @@ fn config() -> impl bincode::config::Config {
 }
 
 /// Appends the encoding of `value` to `out`.
-pub fn encode_into<T: bincode::Encode + ?Sized>(
-    value: &T,
-    out: &mut Vec<u8>,
-) -> Result<usize, bincode::error::EncodeError> {
+pub fn encode_into<T: bincode::Encode + ?Sized>(value: &T, out: &mut Vec<u8>) -> Result<usize, bincode::error::EncodeError> {
     bincode::encode_into_std_write(value, out, config())
 }
 
@@ -22,10 +19,7 @@ pub fn decode<T: bincode::Decode<()>>(bytes: &[u8]) -> Result<(T, usize), bincod
 }
 
 /// Writes a serde value (the recording's header and frames).
-pub fn write_serde<T: serde::Serialize, W: Write>(
-    value: &T,
-    out: &mut W,
-) -> Result<usize, bincode::error::EncodeError> {
+pub fn write_serde<T: serde::Serialize, W: Write>(value: &T, out: &mut W) -> Result<usize, bincode::error::EncodeError> {
     bincode::serde::encode_into_std_write(value, out, config())
 }
 

@@ -2,7 +2,7 @@
 //! report the status. Generic over the clock, the link to the plant and the supervision, so that
 //! it runs in tests on a fake clock and an in-memory link.
 
-use crate::clock::{Paced, Pacer, TickStart};
+use crate::clock::{Pacer, Paced, TickStart};
 use crate::error::LaunchError;
 use crate::link::{Awaited, TickLink};
 use crate::record::{Event, FrameRecord, RecordWriter, TickTiming};
@@ -53,15 +53,7 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
 
 impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     /// A loop over ticks 0..=`last` of `scenario`; `status` prints the live status line.
-    pub fn new(
-        clock: P,
-        link: &'a L,
-        sup: S,
-        writer: RecordWriter,
-        scenario: &'a Scenario,
-        last: u64,
-        status: bool,
-    ) -> Self {
+    pub fn new(clock: P, link: &'a L, sup: S, writer: RecordWriter, scenario: &'a Scenario, last: u64, status: bool) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
         Self { clock, link, sup, writer, frames: Vec::new(), scenario, last, status }
     }

@@ -64,10 +64,7 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_)
-                | LaunchError::Seconds(_)
-                | LaunchError::BadKill { .. }
-                | LaunchError::InvalidDomain(_)
+            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
         )
     }
 }

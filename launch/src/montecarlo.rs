@@ -6,18 +6,18 @@
 
 use crate::error::LaunchError;
 use crate::plan::{Plan, RunOptions};
-use crate::plots::PlotError;
 use crate::record::read_recording;
+use crate::plots::PlotError;
 use crate::report::{ReportError, write_atomic};
 use crate::run::run_plan;
 use crate::{Mode, bench::stats::quantile};
+use shared::ids::Domain;
+use shared::seconds::positive_seconds;
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
-use shared::ids::Domain;
 use shared::kinematics::control_point;
 use shared::scenario::{PlantModel, Scenario};
-use shared::seconds::positive_seconds;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
@@ -242,8 +242,7 @@ impl Study<'_> {
             mode: Mode::Lockstep,
             out: Some(dir.clone()),
             // "mc" and two numbers of at most 10 and 20 digits: always a valid domain.
-            domain: Domain::new(&format!("mc{}-{job}", std::process::id()))
-                .unwrap_or_else(|_| Domain::default_domain()),
+            domain: Domain::new(&format!("mc{}-{job}", std::process::id())).unwrap_or_else(|_| Domain::default_domain()),
             status: false,
             plots: false,
             ..RunOptions::default()

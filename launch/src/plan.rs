@@ -135,8 +135,7 @@ impl Plan {
             backoff: seconds("restart_backoff_s", scenario.restart_backoff_s)?,
         };
         let last_tick = scenario.last_tick(scenario.duration_s);
-        let kills =
-            opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        let kills = opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
         Ok(Self {
             scenario,
             mode: opts.mode,

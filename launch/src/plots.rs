@@ -118,7 +118,8 @@ fn draw_shades<DB: DrawingBackend>(
         chart
             .draw_series(
                 spans.iter().map(|&(a, b)| Rectangle::new([(a, y.0), (b, y.1)], FAULT_SHADE.mix(0.35).filled())),
-            )?
+            )
+            ?
             .label("held or stopped command")
             .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], FAULT_SHADE.mix(0.35).filled()));
     }
@@ -126,7 +127,8 @@ fn draw_shades<DB: DrawingBackend>(
         chart
             .draw_series(
                 restarts.iter().map(|&t| Rectangle::new([(t, y.0), (t + dt, y.1)], RESTART_SHADE.mix(0.5).filled())),
-            )?
+            )
+            ?
             .label("agent exit or restart")
             .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], RESTART_SHADE.mix(0.5).filled()));
     }
@@ -147,7 +149,8 @@ fn finish<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
         .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .draw()?;
+        .draw()
+        ?;
     root.present()
 }
 
@@ -168,8 +171,15 @@ fn time_chart<'a, DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t_end, y.0..y.1)?;
-    chart.configure_mesh().light_line_style(RGBColor(238, 238, 238)).x_desc("time t [s]").y_desc(y_desc).draw()?;
+        .build_cartesian_2d(0.0..t_end, y.0..y.1)
+        ?;
+    chart
+        .configure_mesh()
+        .light_line_style(RGBColor(238, 238, 238))
+        .x_desc("time t [s]")
+        .y_desc(y_desc)
+        .draw()
+        ?;
     draw_shades(&mut chart, &rec.frames, rec.header.scenario.dt_s(), y)?;
     Ok(chart)
 }
@@ -186,10 +196,8 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
         let colour = edge_colour(k);
         let (i, j) = (frames[0].edges[k].i, frames[0].edges[k].j);
         chart
-            .draw_series(LineSeries::new(
-                frames.iter().map(|f| (f.time_s, f.edges[k].error_m)),
-                colour.stroke_width(2),
-            ))?
+            .draw_series(LineSeries::new(frames.iter().map(|f| (f.time_s, f.edges[k].error_m)), colour.stroke_width(2)))
+            ?
             .label(format!("e_{i}{j}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
@@ -216,12 +224,9 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     };
     let mut chart = time_chart(root, rec, title, "wheel speed [m/s]", t_end, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
-        let s = chart.draw_series(DashedLineSeries::new(
-            [(0.0, sign * vm), (t_end, sign * vm)],
-            8,
-            6,
-            BLACK.stroke_width(1),
-        ))?;
+        let s = chart
+            .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
+            ?;
         if sign > 0.0 {
             s.label(format!("{name}, -v_m = ±{vm} m/s"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
@@ -231,6 +236,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     for i in 0..n {
         let colour = robot_colour(i);
         if dynamic {
+            // The commands, thin and pale under the wheels' actual speeds.
             for side in [0, 1] {
                 let speed = |f: &FrameRecord| {
                     let a = f.robots[i].applied;
@@ -246,7 +252,8 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
             .draw_series(LineSeries::new(
                 frames.iter().map(|f| (f.time_s, f.robots[i].wheels.left_mps)),
                 colour.stroke_width(2),
-            ))?
+            ))
+            ?
             .label(format!("robot {} v_L", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
@@ -255,7 +262,8 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
                 6,
                 4,
                 colour.stroke_width(2),
-            ))?
+            ))
+            ?
             .label(format!("robot {} v_R (dashed)", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2)));
     }
@@ -290,7 +298,13 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
     let (hx, hy) = (0.5 * m_per_px * pw as f64, 0.5 * m_per_px * ph as f64);
     root.fill(&WHITE)?;
     let mut chart = build((cx - hx, cx + hx), (cy - hy, cy + hy))?;
-    chart.configure_mesh().light_line_style(RGBColor(238, 238, 238)).x_desc("x [m]").y_desc("y [m]").draw()?;
+    chart
+        .configure_mesh()
+        .light_line_style(RGBColor(238, 238, 238))
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .draw()
+        ?;
 
     let dt = rec.header.scenario.dt_s();
     let every = ((TRIANGLE_EVERY_S / dt).round() as usize).max(1);
@@ -301,26 +315,32 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
             .draw_series(LineSeries::new(
                 frames.iter().map(|f| (f.robots[i].pose.x_m, f.robots[i].pose.y_m)),
                 colour.stroke_width(2),
-            ))?
+            ))
+            ?
             .label(format!("robot {}", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        chart.draw_series(frames.iter().step_by(every).map(|f| {
-            let p = f.robots[i].pose;
-            Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())
-        }))?;
+        chart
+            .draw_series(frames.iter().step_by(every).map(|f| {
+                let p = f.robots[i].pose;
+                Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())
+            }))
+            ?;
     }
     // The formation triangle (robots joined in order) and the centroid, every 3 s.
-    chart.draw_series(frames.iter().step_by(every).map(|f| {
-        let mut pts: Vec<_> = f.robots.iter().map(|r| (r.pose.x_m, r.pose.y_m)).collect();
-        pts.push(pts[0]);
-        PathElement::new(pts, BLACK.mix(0.35).stroke_width(1))
-    }))?;
+    chart
+        .draw_series(frames.iter().step_by(every).map(|f| {
+            let mut pts: Vec<_> = f.robots.iter().map(|r| (r.pose.x_m, r.pose.y_m)).collect();
+            pts.push(pts[0]);
+            PathElement::new(pts, BLACK.mix(0.35).stroke_width(1))
+        }))
+        ?;
     let centroid = |f: &FrameRecord| {
         let k = f.robots.len().max(1) as f64;
         (f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / k, f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / k)
     };
     chart
-        .draw_series(LineSeries::new(frames.iter().map(centroid), BLACK.stroke_width(2)))?
+        .draw_series(LineSeries::new(frames.iter().map(centroid), BLACK.stroke_width(2)))
+        ?
         .label("centroid")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     chart.draw_series(frames.iter().step_by(every).map(|f| Circle::new(centroid(f), 5, BLACK.filled())))?;

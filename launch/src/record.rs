@@ -252,11 +252,8 @@ pub struct RecordWriter {
 
 impl RecordWriter {
     pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Io {
-            what: "create",
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let file =
+            File::create(path).map_err(|source| RecordError::Io { what: "create", path: path.to_path_buf(), source })?;
         let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(file) };
         w.write(header)?;
         Ok(w)

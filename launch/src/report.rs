@@ -234,9 +234,8 @@ pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary,
     write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
     write_atomic(&dir.join(EDGES_CSV), edges_csv(&rec.header.scenario).as_bytes())?;
-    let json = serde_json::to_string_pretty(&summary)
-        .map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })?
-        + "\n";
+    let json =
+        serde_json::to_string_pretty(&summary).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n";
     write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
     Ok(summary)
 }

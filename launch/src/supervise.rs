@@ -70,10 +70,8 @@ impl<'a> Supervisor<'a> {
                 self.due[i] = None;
                 let robot = RobotId::from_index(i);
                 let role = Role::Agent(robot.get());
-                let pid = self
-                    .kids
-                    .spawn(role, self.bins, self.domain)
-                    .map_err(|source| LaunchError::Spawn { role, source })?;
+                let pid =
+                    self.kids.spawn(role, self.bins, self.domain).map_err(|source| LaunchError::Spawn { role, source })?;
                 self.restarts[i] += 1;
                 self.log(tick, Event::AgentRestarted { robot: robot.get(), attempt: self.restarts[i], pid });
             }

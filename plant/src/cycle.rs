@@ -82,16 +82,7 @@ impl std::fmt::Display for Rejection {
 impl<B: PlantBus> Cycle<B> {
     pub fn new(bus: B, config: &RunConfig) -> Self {
         let n = config.robot_count as usize;
-        Self {
-            bus,
-            world: World::new(config),
-            expected: vec![true; n],
-            pending: vec![None; n],
-            latency: vec![(0, 0); n],
-            inbox: Vec::with_capacity(4 * n),
-            rejected: vec![false; n],
-            logged: vec![[false; 2]; n],
-        }
+        Self { bus, world: World::new(config), expected: vec![true; n], pending: vec![None; n], latency: vec![(0, 0); n], inbox: Vec::with_capacity(4 * n), rejected: vec![false; n], logged: vec![[false; 2]; n] }
     }
 
     /// The bus, for tests that look at what was sent.
@@ -224,7 +215,8 @@ impl<B: PlantBus> Cycle<B> {
             } else {
                 expected[i] = true;
             }
-            latency[i] = (c.sensing_received_ns.saturating_sub(c.sensing_sent_ns), now.saturating_sub(c.sent_ns));
+            latency[i] =
+                (c.sensing_received_ns.saturating_sub(c.sensing_sent_ns), now.saturating_sub(c.sent_ns));
         }
         self.inbox = inbox;
         Ok(arrived)
@@ -236,9 +228,7 @@ impl<B: PlantBus> Cycle<B> {
         let logged = &mut self.logged[robot.index()][why.kind()];
         if !*logged {
             *logged = true;
-            eprintln!(
-                "plant: tick {tick}: rejected robot {robot}'s command: {why} (further such are counted, not logged)"
-            );
+            eprintln!("plant: tick {tick}: rejected robot {robot}'s command: {why} (further such are counted, not logged)");
         }
     }
 

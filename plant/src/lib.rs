@@ -9,7 +9,7 @@ pub mod cycle;
 pub mod world;
 
 use shared::ids::Domain;
-use shared::ipc::{self, Ipc, IpcError, JOIN_TIMEOUT};
+use shared::ipc::{self, IpcError, Ipc, JOIN_TIMEOUT};
 use shared::messages::launch_to_all::RunConfig;
 use std::time::Duration;
 

@@ -1,6 +1,8 @@
 //! The world with the `[plant]` and `[sensing]` models, in one process (the math the processes
 //! run): the dynamic plant settles within its torque limit; the sensor's delay, dropout and body
 //! frame reach the agent as specified; the defaults are today's plant.
+// Tests: a failed unwrap is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use plant::world::World;
 use shared::scenario::{PlantModel, Scenario};

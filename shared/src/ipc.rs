@@ -175,18 +175,15 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
 
     /// A publisher with its notifier.
     pub fn sender(&self) -> Result<Sender<T>, IpcError> {
-        let publisher =
-            self.data.publisher_builder().create().map_err(iox(format!("create a publisher on `{}`", self.name)))?;
-        let notifier =
-            self.event.notifier_builder().create().map_err(iox(format!("create a notifier on `{}`", self.name)))?;
+        let publisher = self.data.publisher_builder().create().map_err(iox(format!("create a publisher on `{}`", self.name)))?;
+        let notifier = self.event.notifier_builder().create().map_err(iox(format!("create a notifier on `{}`", self.name)))?;
         Ok(Sender { name: self.name.clone(), publisher, notifier })
     }
 
     /// A subscriber with its listener. The listener comes first, so that whoever sees the
     /// subscriber connected may rely on the notification of its first sample being heard.
     pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
-        let listener =
-            self.event.listener_builder().create().map_err(iox(format!("create a listener on `{}`", self.name)))?;
+        let listener = self.event.listener_builder().create().map_err(iox(format!("create a listener on `{}`", self.name)))?;
         let subscriber =
             self.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", self.name)))?;
         Ok(Receiver { name: self.name.clone(), subscriber, listener })
@@ -290,7 +287,9 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
         self.listener.try_wait(|_| ()).map_err(|e| iox(format!("take the notifications of `{}`", self.name))(e))?;
-        while let Some(sample) = self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
+        while let Some(sample) =
+            self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))?
+        {
             f(*sample);
         }
         Ok(())
@@ -369,8 +368,7 @@ pub fn read_config(
             .open()
         {
             Ok(board) => {
-                let reader =
-                    board.reader_builder().create().map_err(iox("create a reader of the configuration blackboard"))?;
+                let reader = board.reader_builder().create().map_err(iox("create a reader of the configuration blackboard"))?;
                 let entry = reader
                     .entry::<crate::messages::launch_to_all::RunConfig>(&CONFIG_KEY)
                     .map_err(iox("read the configuration entry of the blackboard"))?;

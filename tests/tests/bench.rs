@@ -25,11 +25,7 @@ fn quick_bench_writes_complete_consistent_figures() {
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
     for d in ["iceoryx2", "baseline", "floor", "n6-iceoryx2", "n6-baseline", "n6-floor", "payload", "rt"] {
         assert_domain_clean(&format!("bench{pid}-{d}"));
-        assert!(
-            !launch::bench::sockets::socket_dir(&shared::ids::Domain::new(&format!("bench{pid}-{d}")).unwrap())
-                .exists(),
-            "socket folder of {d} left"
-        );
+        assert!(!launch::bench::sockets::socket_dir(&shared::ids::Domain::new(&format!("bench{pid}-{d}")).unwrap()).exists(), "socket folder of {d} left");
     }
     for line in ["cycle: lockstep", "iceoryx2 / floor", "payload, one hop", "realtime 20 Hz"] {
         assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);

@@ -2,16 +2,16 @@
 //! launcher), over iceoryx2 and over the two socket transports, with the same plant and agent
 //! processes and the same samples.
 
-use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use crate::children::{Children, Role};
 use crate::link::{Awaited, FrameLink, TickLink};
 use crate::run::LaunchError;
 use shared::clock::monotonic_ns;
-use shared::ids::{Domain, RobotId};
 use shared::ipc::{self, Ipc};
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_launch::CommandSource;
+use shared::ids::{Domain, RobotId};
 use shared::scenario::Scenario;
+use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -64,8 +64,7 @@ impl System {
         let sock = |e: std::io::Error| LaunchError::Bench { what: format!("{} transport: {e}", transport.as_str()) };
         let mut kids = Children::default();
         let spawn = |kids: &mut Children, role: Role| {
-            super::spawn_peer(kids, role, bins, &domain, transport)
-                .map_err(|source| LaunchError::Spawn { role, source })
+            super::spawn_peer(kids, role, bins, &domain, transport).map_err(|source| LaunchError::Spawn { role, source })
         };
         let link = match transport {
             Transport::Iceoryx2 => {
@@ -90,17 +89,7 @@ impl System {
         for id in 1..=n {
             spawn(&mut kids, Role::Agent(id))?;
         }
-        let mut sys = Self {
-            transport,
-            domain,
-            link,
-            _board: board,
-            _node: node,
-            kids,
-            tick: 0,
-            time_s: 0.0,
-            dt_s: scenario.dt_s(),
-        };
+        let mut sys = Self { transport, domain, link, _board: board, _node: node, kids, tick: 0, time_s: 0.0, dt_s: scenario.dt_s() };
         sys.wait_ready(n)?;
         Ok(sys)
     }
@@ -113,8 +102,7 @@ impl System {
                 ipc::tick_channel(node)?.subscribers() > 0
                     && ipc::frame_channel(node)?.publishers() > 0
                     && ipc::command_channel(node, RobotId::from_index(0))?.subscribers() > 0
-                    && RobotId::all(robots as usize)
-                        .all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
+                    && RobotId::all(robots as usize).all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
             }
             Transport::Floor => {
                 let dir = socket_dir(&self.domain);

@@ -12,15 +12,15 @@ pub mod sockets;
 pub mod stats;
 
 use crate::children::bin_dir;
-use crate::children::{Children, Role};
 use crate::record::read_recording;
 use crate::report::write_atomic;
 use crate::run::LaunchError;
 use serde::Serialize;
-use shared::ids::Domain;
 use shared::messages::plant_to_launch::CommandSource;
 use shared::scenario::Scenario;
 use sockets::Transport;
+use crate::children::{Children, Role};
+use shared::ids::Domain;
 use stats::Percentiles;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -369,16 +369,7 @@ fn realtime_run(
 ) -> Result<RealtimeStats, LaunchError> {
     let _ = std::fs::remove_dir_all(dir);
     let mut cmd = std::process::Command::new(bins.join("launch"));
-    cmd.args([
-        "--mode",
-        "realtime",
-        "--quiet",
-        "--no-plots",
-        "--duration",
-        &seconds.to_string(),
-        "--domain",
-        domain.as_str(),
-    ]);
+    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--duration", &seconds.to_string(), "--domain", domain.as_str()]);
     cmd.arg("--out").arg(dir);
     if let Some(s) = scenario {
         cmd.arg("--scenario").arg(s);

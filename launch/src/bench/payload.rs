@@ -4,11 +4,11 @@
 //! into its first 8 bytes and sends; the receiving process takes the difference on arrival and
 //! sends it back as the acknowledgement that releases the next message.
 
-use super::sockets::{Transport, socket_dir};
 use crate::run::LaunchError;
 use shared::clock::monotonic_ns;
-use shared::ids::Domain;
 use shared::ipc::{self, Ipc, Wake};
+use super::sockets::{Transport, socket_dir};
+use shared::ids::Domain;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
@@ -258,7 +258,8 @@ pub fn peer(transport: Transport, domain: &Domain, count: usize) -> Result<(), L
                 stream.read_exact(&mut len).map_err(|e| err(e.to_string()))?;
                 rbuf.resize(u32::from_le_bytes(len) as usize, 0);
                 stream.read_exact(&mut rbuf).map_err(|e| err(e.to_string()))?;
-                let (payload, _): (Vec<u8>, usize) = crate::codec::decode(&rbuf).map_err(|e| err(e.to_string()))?;
+                let (payload, _): (Vec<u8>, usize) =
+                    crate::codec::decode(&rbuf).map_err(|e| err(e.to_string()))?;
                 let now = monotonic_ns();
                 let sent = stamp(&payload);
                 stream.write_all(&now.saturating_sub(sent).to_le_bytes()).map_err(|e| err(e.to_string()))?;
