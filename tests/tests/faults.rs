@@ -171,9 +171,9 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
     assert_eq!(s["settled"], true, "{s}");
     let poses = std::fs::read_to_string(tmp.path().join("poses.csv")).unwrap();
     assert!(
-        poses.lines().any(|l| l.starts_with(&format!("{},", first_gap)) && l.contains(",3,") && l.ends_with(",held"))
+        poses.lines().any(|l| l.starts_with(&format!("{},", first_gap)) && l.contains(",3,") && l.contains(",held,"))
     );
-    assert!(poses.lines().any(|l| l.ends_with(",stopped")));
+    assert!(poses.lines().any(|l| l.contains(",stopped,")));
 }
 
 #[test]
