@@ -216,7 +216,13 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
             .flat_map(|f| f.robots.iter().flat_map(|r| [r.applied.left_mps, r.applied.right_mps]))
             .chain([vm, -vm]),
     );
-    let mut chart = time_chart(root, rec, "wheel speeds v_L, v_R", "wheel speed [m/s]", t_end, y)?;
+    let dynamic = rec.header.scenario.plant.model == shared::scenario::PlantModel::Dynamic;
+    let title = if dynamic {
+        "wheel speeds v_L, v_R: actual (thick), commanded (thin)"
+    } else {
+        "wheel speeds v_L, v_R (kinematic plant: actual = commanded)"
+    };
+    let mut chart = time_chart(root, rec, title, "wheel speed [m/s]", t_end, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
         let s = chart
             .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
@@ -229,9 +235,22 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     let n = frames.first().map_or(0, |f| f.robots.len());
     for i in 0..n {
         let colour = robot_colour(i);
+        if dynamic {
+            // The commands, thin and pale under the wheels' actual speeds.
+            for side in [0, 1] {
+                let speed = |f: &FrameRecord| {
+                    let a = f.robots[i].applied;
+                    if side == 0 { a.left_mps } else { a.right_mps }
+                };
+                chart.draw_series(LineSeries::new(
+                    frames.iter().map(|f| (f.time_s, speed(f))),
+                    colour.mix(0.5).stroke_width(1),
+                ))?;
+            }
+        }
         chart
             .draw_series(LineSeries::new(
-                frames.iter().map(|f| (f.time_s, f.robots[i].applied.left_mps)),
+                frames.iter().map(|f| (f.time_s, f.robots[i].wheels.left_mps)),
                 colour.stroke_width(2),
             ))
             ?
@@ -239,7 +258,7 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
             .draw_series(DashedLineSeries::new(
-                frames.iter().map(|f| (f.time_s, f.robots[i].applied.right_mps)),
+                frames.iter().map(|f| (f.time_s, f.robots[i].wheels.right_mps)),
                 6,
                 4,
                 colour.stroke_width(2),
