@@ -102,11 +102,17 @@ pub struct Children {
 impl Children {
     /// Starts `role` in `domain`: `plant --domain D` or `agent --id N --domain D` from `bin_dir`.
     pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &Domain) -> std::io::Result<u32> {
+        self.spawn_with(role, bin_dir, domain, &[])
+    }
+
+    /// [`spawn`](Self::spawn) with `extra` arguments after the usual ones (an agent's `--fault`).
+    pub fn spawn_with(&mut self, role: Role, bin_dir: &Path, domain: &Domain, extra: &[String]) -> std::io::Result<u32> {
         let (program, mut args) = match role {
             Role::Plant => (bin_dir.join("plant"), Vec::new()),
             Role::Agent(id) => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
         };
         args.extend(["--domain".to_string(), domain.to_string()]);
+        args.extend(extra.iter().cloned());
         self.spawn_program(role, &program, &args)
     }
 
@@ -164,6 +170,12 @@ impl Children {
         self.list.iter().find(|(r, _)| *r == role).map(|(_, pid)| *pid)
     }
 
+    /// Whether the running child `role` is stopped (`kill -STOP`, Ctrl-Z, a debugger): state `T`
+    /// or `t` in `/proc/<pid>/stat`. False when it is not running or the file cannot be read.
+    pub fn is_stopped(&self, role: Role) -> bool {
+        self.pid_of(role).is_some_and(process_stopped)
+    }
+
     /// Sends `signal` to the running child `role`; returns its pid, `None` if it is not running.
     pub fn signal(&self, role: Role, signal: libc::c_int) -> Option<u32> {
         let pid = self.pid_of(role)?;
@@ -202,10 +214,47 @@ impl Children {
     }
 }
 
+/// Whether process `pid` is stopped: the state after the command name in `/proc/<pid>/stat` is
+/// `T` (stopped by a signal) or `t` (stopped by a tracer).
+pub fn process_stopped(pid: u32) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return false };
+    // `pid (comm) S …`: the name may hold spaces and parentheses, so look after the last `)`.
+    let state = stat.rfind(')').and_then(|i| stat[i + 1..].split_whitespace().next());
+    matches!(state, Some("T" | "t"))
+}
+
 impl Drop for Children {
     fn drop(&mut self) {
         if !self.list.is_empty() {
             self.shutdown(Duration::from_millis(500));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stopped_child_is_seen_stopped_and_a_continued_one_is_not() {
+        let mut kids = Children::default();
+        let role = Role::Agent(1);
+        kids.spawn_program(role, Path::new("/bin/sleep"), &["30".to_string()]).unwrap();
+        assert!(!kids.is_stopped(role));
+        kids.signal(role, libc::SIGSTOP);
+        let seen = (0..200).any(|_| {
+            std::thread::sleep(Duration::from_millis(5));
+            kids.is_stopped(role)
+        });
+        assert!(seen, "never seen stopped");
+        kids.signal(role, libc::SIGCONT);
+        let resumed = (0..200).any(|_| {
+            std::thread::sleep(Duration::from_millis(5));
+            !kids.is_stopped(role)
+        });
+        assert!(resumed, "never seen running again");
+        kids.shutdown(Duration::ZERO);
+        assert!(kids.is_empty());
+        assert!(!process_stopped(u32::MAX));
     }
 }

@@ -1,6 +1,13 @@
 //! The launcher's tick clock: when each tick starts. Realtime: tick k starts at t0 + k·dt on
 //! absolute deadlines (no drift however late a wake-up was); lockstep: at once. The time source
 //! is a trait so that the pacing is tested with a fake clock (copper-rs' `LoopRateLimiter`).
+//!
+//! A launcher that wakes up late (paused by `kill -STOP`, Ctrl-Z or a debugger, starved, or held
+//! up by a paused plant) keeps its absolute schedule rather than re-anchoring it: the ticks whose
+//! time has passed start at once, one after the other, none skipped (tick k still has
+//! t_k = k·dt), each with its full command window from when it actually starts, until the clock
+//! has caught up. How late each started is in its recorded timing (`tick_sent_ns −
+//! scheduled_ns`); the summary counts the ticks one period or more late as `overruns`.
 
 use crate::record::Mode;
 use iceoryx2::prelude::WaitSet;
@@ -16,7 +23,9 @@ const COARSE_MIN_NS: u64 = 2_000_000;
 const START_DELAY_NS: u64 = 1_000_000;
 /// Lockstep: how long the launcher waits for a frame before it declares the plant stuck.
 pub const LOCKSTEP_FRAME_TIMEOUT: Duration = Duration::from_secs(10);
-/// Realtime: how much longer than one dt the launcher waits for a frame.
+/// Realtime: how much longer than one dt the launcher waits for a frame. Only time in which the
+/// plant was running counts (see [`crate::link::TickLink::await_frame`]): a paused plant is
+/// waited for.
 pub const REALTIME_FRAME_SLACK: Duration = Duration::from_secs(1);
 
 /// What the clock reads and how it sleeps.
@@ -96,7 +105,8 @@ impl<T: TimeSource> TickClock<T> {
                 return Ok(Paced::Interrupted);
             }
         }
-        let deadline_ns = scheduled + (0.5 * self.dt_ns) as u64;
+        // A tick that starts late still gives the agents half a period from its start.
+        let deadline_ns = scheduled.max(self.source.now_ns()) + (0.5 * self.dt_ns) as u64;
         Ok(Paced::Start(TickStart { scheduled_ns: scheduled, deadline_ns }))
     }
 }
@@ -243,12 +253,19 @@ mod tests {
         // … and tick 2 is still at t0 + 2·dt: the nap is shorter by what was lost.
         assert_eq!(start(clock.pace(2).unwrap()).scheduled_ns, t0 + 200_000_000);
         assert_eq!(clock.source.naps.last().copied(), Some(70_000_000 - FINE_SLEEP_NS));
-        // A tick whose time has passed is started at once, with no sleep at all.
+        // A tick whose time has passed is started at once, with no sleep at all, and its
+        // deadline is half a period from when it starts.
         clock.source.now_ns = t0 + 450_000_000;
         let naps = clock.source.naps.len();
-        assert_eq!(start(clock.pace(3).unwrap()).scheduled_ns, t0 + 300_000_000);
+        let late = start(clock.pace(3).unwrap());
+        assert_eq!((late.scheduled_ns, late.deadline_ns), (t0 + 300_000_000, t0 + 500_000_000));
         assert_eq!(clock.source.naps.len(), naps);
         assert_eq!(clock.source.now_ns, t0 + 450_000_000);
+        // The ticks owed run back to back, then the schedule is t0 + k·dt again.
+        assert_eq!(start(clock.pace(4).unwrap()).scheduled_ns, t0 + 400_000_000);
+        assert_eq!(clock.source.now_ns, t0 + 450_000_000);
+        assert_eq!(start(clock.pace(5).unwrap()).scheduled_ns, t0 + 500_000_000);
+        assert_eq!(clock.source.now_ns, t0 + 500_000_000);
     }
 
     #[test]

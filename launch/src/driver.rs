@@ -28,6 +28,13 @@ pub trait Supervise {
     fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError>;
     /// The events since the last call, for the next frame.
     fn take_events(&mut self) -> Vec<Event>;
+    /// A frame was recorded (the supervision watches for hung agents on the frames).
+    fn on_frame(&mut self, _frame: &FrameRecord) {}
+    /// Whether the plant is paused (stopped by a signal): waiting for its frame does not count
+    /// against the frame limit meanwhile.
+    fn plant_paused(&mut self) -> bool {
+        false
+    }
 }
 
 /// The live status line, printed about once a second.
@@ -90,6 +97,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
             frame_received_ns: received_ns,
         };
         let record = self.record(&frame, timing)?;
+        self.sup.on_frame(&record);
         self.report_status(k, &record);
         self.frames.push(record);
         Ok(End::Completed)
@@ -107,12 +115,16 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     }
 
     /// The frame of tick `k` and when it came; `None` on SIGINT/SIGTERM. While none comes, looks
-    /// whether the plant is still alive.
+    /// whether the plant is still alive, and whether it is paused (then the wait does not count).
     fn await_frame(&mut self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
         let limit = self.clock.frame_limit();
         let recorded = self.frames.len();
         let sup = &mut self.sup;
-        match self.link.await_frame(k, limit, || sup.reap(k, recorded))? {
+        let on_idle = || {
+            sup.reap(k, recorded)?;
+            Ok(sup.plant_paused())
+        };
+        match self.link.await_frame(k, limit, on_idle)? {
             Awaited::Frame { frame, received_ns } => Ok(Some((frame, received_ns))),
             Awaited::Interrupted => Ok(None),
             Awaited::TimedOut => Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded }),
@@ -201,7 +213,7 @@ mod tests {
             &self,
             k: u64,
             _limit: Duration,
-            mut on_idle: impl FnMut() -> Result<(), LaunchError>,
+            mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
         ) -> Result<Awaited, LaunchError> {
             let answer = self.script.borrow_mut().pop_front().unwrap_or(Answer::Frame);
             let frame = |f: Frame| Awaited::Frame { frame: f, received_ns: 30 + f.tick };

@@ -21,6 +21,8 @@ pub enum LaunchError {
     Bench { what: String },
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
+    #[error("`--fault {robot}:{kind}@{tick}`: {why}")]
+    BadFault { robot: u32, kind: &'static str, tick: u64, why: String },
     #[error(transparent)]
     InvalidDomain(#[from] shared::ids::InvalidDomain),
     #[error(transparent)]
@@ -64,7 +66,9 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
+            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. }
+                | LaunchError::BadFault { .. }
+                | LaunchError::InvalidDomain(_)
         )
     }
 }

@@ -17,6 +17,8 @@ pub mod plots;
 pub mod record;
 pub mod report;
 pub mod run;
+pub mod tally;
+mod hang;
 mod supervise;
 
 pub use error::LaunchError;

@@ -32,12 +32,15 @@ pub trait TickLink {
     /// Sends `tick` to the plant.
     fn send_tick(&self, tick: Tick) -> Result<(), LaunchError>;
     /// Waits up to `limit` for the frame of tick `k`; frames of other ticks are dropped.
-    /// `on_idle` runs after every [`IDLE_SLICE`] that passed without the frame.
+    /// `on_idle` runs after every [`IDLE_SLICE`] that passed without the frame and says whether
+    /// the plant is paused: a slice in which it was does not count against `limit` (a paused
+    /// plant is waited for however long the pause; one that is running but silent for `limit`
+    /// is not). Nor does time the launcher itself spent paused.
     fn await_frame(
         &self,
         k: u64,
         limit: Duration,
-        on_idle: impl FnMut() -> Result<(), LaunchError>,
+        on_idle: impl FnMut() -> Result<bool, LaunchError>,
     ) -> Result<Awaited, LaunchError>;
 }
 
@@ -82,25 +85,35 @@ impl TickLink for FrameLink {
         &self,
         k: u64,
         limit: Duration,
-        mut on_idle: impl FnMut() -> Result<(), LaunchError>,
+        mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
     ) -> Result<Awaited, LaunchError> {
-        let from = Instant::now();
+        let mut counted = Duration::ZERO;
         // Wait first, then read: a frame already in makes the wait return at once.
         loop {
-            let waited = from.elapsed();
-            if waited >= limit {
+            if counted >= limit {
                 return Ok(Awaited::TimedOut);
             }
-            let slice = (limit - waited).min(IDLE_SLICE);
+            let slice = (limit - counted).min(IDLE_SLICE);
+            let from = Instant::now();
             if ipc::wait(&self.waitset, slice)? == Wake::Terminate {
                 return Ok(Awaited::Interrupted);
             }
             if let Some((frame, received_ns)) = self.take(k)? {
                 return Ok(Awaited::Frame { frame, received_ns });
             }
-            if from.elapsed() >= waited + slice {
-                on_idle()?;
+            let took = from.elapsed();
+            if took < slice {
+                counted += took; // woken early (another tick's frame, a signal)
+            } else if !on_idle()? {
+                counted += slice_counted(took, slice);
             }
         }
     }
+}
+
+/// How much of a wait that took `took` for a `slice` counts against the frame limit: at most
+/// twice the slice. A longer wait means that the launcher itself was paused or starved, which says
+/// nothing about the plant.
+fn slice_counted(took: Duration, slice: Duration) -> Duration {
+    took.min(2 * slice)
 }

@@ -4,7 +4,7 @@
 //! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
-use launch::plan::KillArg;
+use launch::plan::{FaultArg, KillArg};
 use launch::{LaunchError, Mode, RunOptions};
 use shared::scenario::RestartPolicy;
 use std::path::PathBuf;
@@ -60,6 +60,15 @@ struct RunArgs {
     /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
     #[arg(long, value_name = "ID@TICK")]
     kill: Vec<KillArg>,
+    /// Fault injection: agent ID misbehaves from tick TICK on (KIND `nan`: NaN wheel speeds,
+    /// `impostor`: commands stamped with the next robot's id), as in `--fault 2:nan@100`
+    /// (repeatable, one per robot). The plant refuses such commands.
+    #[arg(long, value_name = "ID:KIND@TICK")]
+    fault: Vec<FaultArg>,
+    /// Seconds an agent that is alive may answer nothing before it is killed as hung (SIGKILL)
+    /// and restarted by the restart policy (overrides `hang_timeout_s`, default 2).
+    #[arg(long, allow_hyphen_values = true)]
+    hang_timeout: Option<f64>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -191,7 +200,9 @@ fn run(a: RunArgs) -> ExitCode {
         restart: a.restart,
         max_restarts: a.max_restarts,
         restart_backoff_s: a.restart_backoff,
+        hang_timeout_s: a.hang_timeout,
         kills: a.kill,
+        faults: a.fault,
     };
     match launch::run(&opts) {
         Ok(outcome) => {

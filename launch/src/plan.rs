@@ -1,9 +1,10 @@
 //! Parse once, then only checked types: the command line's raw [`RunOptions`] and the scenario
-//! become one checked [`Plan`] (validated scenario, durations that fit a `Duration`, kills checked
-//! against the robots and the ticks), which the run and the Monte-Carlo study take.
+//! become one checked [`Plan`] (validated scenario, durations that fit a `Duration`, kills and
+//! faults checked against the robots and the ticks), which the run and the Monte-Carlo study take.
 
 use crate::error::LaunchError;
 use crate::record::Mode;
+use agents::FaultKind;
 use shared::ids::{Domain, RobotId};
 use shared::scenario::{RestartPolicy, Scenario};
 use shared::seconds::{positive_seconds, seconds};
@@ -30,8 +31,12 @@ pub struct RunOptions {
     pub restart: Option<RestartPolicy>,
     pub max_restarts: Option<u32>,
     pub restart_backoff_s: Option<f64>,
+    /// Overrides the scenario's `hang_timeout_s`.
+    pub hang_timeout_s: Option<f64>,
     /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
     pub kills: Vec<KillArg>,
+    /// Fault injection: agent `robot` misbehaves from tick `tick` on.
+    pub faults: Vec<FaultArg>,
 }
 
 impl Default for RunOptions {
@@ -47,7 +52,9 @@ impl Default for RunOptions {
             restart: None,
             max_restarts: None,
             restart_backoff_s: None,
+            hang_timeout_s: None,
             kills: Vec::new(),
+            faults: Vec::new(),
         }
     }
 }
@@ -66,6 +73,33 @@ impl std::str::FromStr for KillArg {
         let (id, tick) = s.split_once('@').ok_or_else(err)?;
         Ok(KillArg { robot: id.trim().parse().map_err(|_| err())?, tick: tick.trim().parse().map_err(|_| err())? })
     }
+}
+
+/// `--fault ID:KIND@TICK` as written: agent ID is started with `--fault KIND --fault-from TICK`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FaultArg {
+    pub robot: u32,
+    pub kind: FaultKind,
+    pub tick: u64,
+}
+
+impl std::str::FromStr for FaultArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let err = |why: &str| format!("`{s}` is not ID:KIND@TICK (for example 2:nan@100){why}");
+        let (id, rest) = s.split_once(':').ok_or_else(|| err(""))?;
+        let (kind, tick) = rest.split_once('@').ok_or_else(|| err(""))?;
+        let kind = kind.trim().parse::<FaultKind>().map_err(|e| err(&format!(": {e}")))?;
+        Ok(FaultArg { robot: id.trim().parse().map_err(|_| err(""))?, kind, tick: tick.trim().parse().map_err(|_| err(""))? })
+    }
+}
+
+/// A checked `--fault`: a robot of the run, the fault, and a tick of the run it starts at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlannedFault {
+    pub robot: RobotId,
+    pub kind: FaultKind,
+    pub tick: u64,
 }
 
 /// A checked `--kill`: a robot of the run and a tick of the run.
@@ -98,7 +132,11 @@ pub struct Plan {
     pub status: bool,
     pub plots: bool,
     pub restart: Restart,
+    /// An agent whose process lives but whose robot got no command for this long is killed as hung.
+    pub hang_timeout: Duration,
     pub kills: Vec<Kill>,
+    /// At most one per robot (a robot's agent runs with one fault).
+    pub faults: Vec<PlannedFault>,
 }
 
 impl Plan {
@@ -127,6 +165,10 @@ impl Plan {
         if let Some(b) = opts.restart_backoff_s {
             scenario.restart_backoff_s = b;
         }
+        if let Some(h) = opts.hang_timeout_s {
+            positive_seconds("--hang-timeout", h)?;
+            scenario.hang_timeout_s = h;
+        }
         scenario.validate()?;
         let duration = positive_seconds("duration_s", scenario.duration_s)?;
         let restart = Restart {
@@ -135,7 +177,9 @@ impl Plan {
             backoff: seconds("restart_backoff_s", scenario.restart_backoff_s)?,
         };
         let last_tick = scenario.last_tick(scenario.duration_s);
+        let hang_timeout = positive_seconds("hang_timeout_s", scenario.hang_timeout_s)?;
         let kills = opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        let faults = check_faults(&opts.faults, scenario.robots.len(), last_tick)?;
         Ok(Self {
             scenario,
             mode: opts.mode,
@@ -146,8 +190,15 @@ impl Plan {
             status: opts.status,
             plots: opts.plots,
             restart,
+            hang_timeout,
             kills,
+            faults,
         })
+    }
+
+    /// The fault agent `robot` runs with, if any.
+    pub fn fault_of(&self, robot: RobotId) -> Option<PlannedFault> {
+        self.faults.iter().find(|f| f.robot == robot).copied()
     }
 
     /// The robots of the run, in order.
@@ -168,6 +219,24 @@ fn check_kill(k: KillArg, robots: usize, last: u64) -> Result<Kill, LaunchError>
         return Err(LaunchError::BadKill { robot: k.robot, tick: k.tick, why });
     }
     Ok(Kill { robot, tick: k.tick })
+}
+
+fn check_faults(faults: &[FaultArg], robots: usize, last: u64) -> Result<Vec<PlannedFault>, LaunchError> {
+    let mut checked: Vec<PlannedFault> = Vec::with_capacity(faults.len());
+    for &f in faults {
+        let bad = |why: String| LaunchError::BadFault { robot: f.robot, kind: f.kind.as_str(), tick: f.tick, why };
+        // Formations hold at most MAX_ROBOTS (16) robots: the count fits a u32.
+        let robot = RobotId::new(f.robot, robots as u32)
+            .map_err(|e| bad(format!("the scenario has robots 1 to {}", e.count)))?;
+        if f.tick > last {
+            return Err(bad(format!("the run has ticks 0 to {last}")));
+        }
+        if checked.iter().any(|c| c.robot == robot) {
+            return Err(bad(format!("robot {robot} has a --fault already (one per robot)")));
+        }
+        checked.push(PlannedFault { robot, kind: f.kind, tick: f.tick });
+    }
+    Ok(checked)
 }
 
 #[cfg(test)]
@@ -208,5 +277,28 @@ mod tests {
         assert!(Plan::new(&kill(1, 401)).unwrap_err().to_string().contains("ticks 0 to 400"));
         assert_eq!("2@100".parse(), Ok(KillArg { robot: 2, tick: 100 }));
         assert!("2-100".parse::<KillArg>().is_err());
+    }
+
+    #[test]
+    fn faults_and_the_hang_timeout_are_checked() {
+        let fault = |s: &str| RunOptions { faults: vec![s.parse().unwrap()], ..opts() };
+        let p = Plan::new(&fault("2:impostor@100")).unwrap();
+        let two = RobotId::new(2, 3).unwrap();
+        assert_eq!(p.fault_of(two), Some(PlannedFault { robot: two, kind: FaultKind::Impostor, tick: 100 }));
+        assert_eq!(p.hang_timeout, Duration::from_secs(2));
+        let e = Plan::new(&fault("4:nan@10")).unwrap_err();
+        assert!(e.is_bad_input() && e.to_string().contains("`--fault 4:nan@10`") && e.to_string().contains("robots 1 to 3"), "{e}");
+        assert!(Plan::new(&fault("1:nan@401")).unwrap_err().to_string().contains("ticks 0 to 400"));
+        let twice = RunOptions { faults: vec!["1:nan@1".parse().unwrap(), "1:impostor@2".parse().unwrap()], ..opts() };
+        assert!(Plan::new(&twice).unwrap_err().to_string().contains("one per robot"));
+        assert!("2:nan".parse::<FaultArg>().is_err());
+        assert!("2:bogus@1".parse::<FaultArg>().unwrap_err().contains("nan or impostor"));
+        assert_eq!("2:nan@100".parse(), Ok(FaultArg { robot: 2, kind: FaultKind::Nan, tick: 100 }));
+        for h in [0.0, -1.0, f64::NAN, 1e300] {
+            let e = Plan::new(&RunOptions { hang_timeout_s: Some(h), ..opts() }).unwrap_err();
+            assert!(e.is_bad_input() && e.to_string().contains("`--hang-timeout`"), "{e}");
+        }
+        let p = Plan::new(&RunOptions { hang_timeout_s: Some(0.5), ..opts() }).unwrap();
+        assert_eq!(p.hang_timeout, Duration::from_millis(500));
     }
 }

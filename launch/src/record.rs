@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2; // 2: the scenario's hang_timeout_s, Event::AgentHung
 
 /// How the launcher paced the ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -133,6 +133,9 @@ pub enum Event {
     AgentKilled { robot: u32, pid: u32 },
     /// Agent `robot` exited again after `restarts` restarts, the most the policy allows.
     RestartsExhausted { robot: u32, restarts: u32 },
+    /// Agent `robot` (pid `pid`) was alive but its robot got no command for `silent_ms` ms (at
+    /// least `hang_timeout_s`): the launcher killed it with SIGKILL (see `supervise`).
+    AgentHung { robot: u32, pid: u32, silent_ms: u64 },
 }
 
 impl std::fmt::Display for Event {
@@ -149,6 +152,9 @@ impl std::fmt::Display for Event {
             }
             Event::RestartsExhausted { robot, restarts } => {
                 write!(f, "agent {robot} not restarted: it already was {restarts} times (max_restarts)")
+            }
+            Event::AgentHung { robot, pid, silent_ms } => {
+                write!(f, "agent {robot} (pid {pid}) answered nothing for {:.1} s: killed as hung", *silent_ms as f64 / 1e3)
             }
         }
     }

@@ -73,11 +73,14 @@ pub struct Summary {
     pub stopped_ticks_per_robot: Vec<u64>,
     /// Ticks on which the plant refused a robot's command (not finite, or another robot's id),
     /// per robot; counted in `late_commands` too.
-    pub rejected_ticks_per_robot: Vec<u64>,
+    pub rejected_commands_per_robot: Vec<u64>,
     /// Times the launcher restarted each robot's agent.
     pub restarts: Vec<u64>,
     /// Times each robot's agent exited (killed, crashed or ended).
     pub agent_exits: Vec<u64>,
+    /// `overruns` and `hangs` (see [`crate::tally`]).
+    #[serde(flatten)]
+    pub robustness: crate::tally::Robustness,
     /// With a `shape`: RMS distance, m, of the control points at the last tick to the shape after
     /// the best rotation, translation and reflection. Null without a shape.
     pub shape_error_m: Option<f64>,
@@ -145,9 +148,13 @@ pub fn summarize(rec: &Recording) -> Summary {
         late_commands_per_robot: late,
         held_ticks_per_robot: held,
         stopped_ticks_per_robot: stopped,
-        rejected_ticks_per_robot: rejected,
+        rejected_commands_per_robot: rejected,
         restarts,
         agent_exits: exits,
+        robustness: frames.iter().fold(crate::tally::Robustness::new(n), |mut t, f| {
+            t.add(f, rec.header.mode, s.rate_hz);
+            t
+        }),
         shape_error_m: s.shape_points().zip(frames.last()).map(|(shape, f)| {
             let c = s.robot.lookahead_m();
             let pts: Vec<_> = f.robots.iter().map(|r| shared::kinematics::control_point(&r.pose, c)).collect();

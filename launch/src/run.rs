@@ -231,7 +231,8 @@ impl Ports {
             if start.elapsed() > READY_TIMEOUT {
                 return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
             }
-            if self.node.wait(Duration::from_millis(5)).is_err() {
+            // Only SIGINT/SIGTERM end the wait; an interrupted one (SIGCONT after a pause) goes on.
+            if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = self.node.wait(Duration::from_millis(5)) {
                 return Ok(End::Interrupted);
             }
         }
@@ -239,9 +240,12 @@ impl Ports {
 }
 
 fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
-    let agents = plan.robots().map(|id| Role::Agent(id.get()));
-    for role in std::iter::once(Role::Plant).chain(agents) {
-        kids.spawn(role, bins, &plan.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+    let spawn_err = |role| move |source| LaunchError::Spawn { role, source };
+    kids.spawn(Role::Plant, bins, &plan.domain).map_err(spawn_err(Role::Plant))?;
+    for robot in plan.robots() {
+        let role = Role::Agent(robot.get());
+        let args = crate::supervise::agent_args(&plan.faults, robot);
+        kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
     }
     Ok(())
 }

@@ -1,12 +1,14 @@
 //! The launcher's supervision of a running system: reaping exited children, restarting agents by
-//! the restart policy after the back-off, `--kill` fault injection, and the events they leave in
-//! the recording.
+//! the restart policy after the back-off, killing hung agents, `--kill` and `--fault` injection,
+//! and the events they leave in the recording.
 
 use crate::children::{self, Children, Role};
 use crate::driver::Supervise;
 use crate::error::LaunchError;
-use crate::plan::{Kill, Plan, Restart};
-use crate::record::Event;
+use crate::hang::HangWatch;
+use crate::plan::{Kill, Plan, PlannedFault, Restart};
+use crate::record::{Event, FrameRecord};
+use shared::clock::monotonic_ns;
 use shared::ids::{Domain, RobotId};
 use shared::ipc;
 use std::path::Path;
@@ -23,13 +25,30 @@ pub(crate) struct Supervisor<'a> {
     /// When each robot's agent is due to be started again.
     due: Vec<Option<Instant>>,
     kills: &'a [Kill],
+    faults: &'a [PlannedFault],
+    /// Which agents answer nothing.
+    hangs: HangWatch,
     /// Events since the last recorded frame.
     events: Vec<Event>,
 }
 
+/// The arguments after `--id N --domain D` that agent `robot` is started with: its `--fault`.
+pub(crate) fn agent_args(faults: &[PlannedFault], robot: RobotId) -> Vec<String> {
+    match faults.iter().find(|f| f.robot == robot) {
+        Some(f) => vec!["--fault".into(), f.kind.as_str().into(), "--fault-from".into(), f.tick.to_string()],
+        None => Vec::new(),
+    }
+}
+
 impl<'a> Supervisor<'a> {
+    /// Supervises the agents `kids` runs (started just before); their silence counts from now.
     pub(crate) fn new(plan: &'a Plan, kids: &'a mut Children, bins: &'a Path) -> Self {
         let n = plan.scenario.robots.len();
+        let mut hangs = HangWatch::new(n, u64::try_from(plan.hang_timeout.as_nanos()).unwrap_or(u64::MAX));
+        let now = monotonic_ns();
+        for robot in plan.robots().filter(|r| kids.pid_of(Role::Agent(r.get())).is_some()) {
+            hangs.started(robot, now);
+        }
         Self {
             kids,
             restart: plan.restart,
@@ -38,6 +57,8 @@ impl<'a> Supervisor<'a> {
             restarts: vec![0; n],
             due: vec![None; n],
             kills: &plan.kills,
+            faults: &plan.faults,
+            hangs,
             events: Vec::new(),
         }
     }
@@ -50,6 +71,7 @@ impl<'a> Supervisor<'a> {
     /// Agent `robot` exited with `status`: restart it after the back-off if the policy says so.
     fn agent_exited(&mut self, tick: u64, robot: RobotId, status: std::process::ExitStatus) {
         let clean = status.success();
+        self.hangs.ended(robot);
         self.log(tick, Event::AgentExited { robot: robot.get(), status: children::describe(status), clean });
         if !self.restart.policy.restarts(clean) {
             return;
@@ -70,8 +92,12 @@ impl<'a> Supervisor<'a> {
                 self.due[i] = None;
                 let robot = RobotId::from_index(i);
                 let role = Role::Agent(robot.get());
-                let pid =
-                    self.kids.spawn(role, self.bins, self.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+                let args = agent_args(self.faults, robot);
+                let pid = self
+                    .kids
+                    .spawn_with(role, self.bins, self.domain, &args)
+                    .map_err(|source| LaunchError::Spawn { role, source })?;
+                self.hangs.started(robot, monotonic_ns());
                 self.restarts[i] += 1;
                 self.log(tick, Event::AgentRestarted { robot: robot.get(), attempt: self.restarts[i], pid });
             }
@@ -85,9 +111,22 @@ impl<'a> Supervisor<'a> {
         for k in kills {
             let robot = k.robot.get();
             if let Some(pid) = self.kids.signal(Role::Agent(robot), libc::SIGKILL) {
+                self.hangs.ended(k.robot);
                 self.log(tick, Event::AgentKilled { robot, pid });
             } else {
                 eprintln!("launch: tick {tick}: --kill {robot}@{tick}: agent {robot} is not running");
+            }
+        }
+    }
+
+    /// Kills (SIGKILL: a stopped process cannot catch it) the agents of ours that answered
+    /// nothing for the hang timeout; the reaping then restarts them by the policy.
+    fn kill_hung(&mut self, tick: u64) {
+        for (robot, silent_ns) in self.hangs.hung() {
+            self.hangs.ended(robot);
+            // Only our own children: an agent started by hand is the user's to end.
+            if let Some(pid) = self.kids.signal(Role::Agent(robot.get()), libc::SIGKILL) {
+                self.log(tick, Event::AgentHung { robot: robot.get(), pid, silent_ms: silent_ns / 1_000_000 });
             }
         }
     }
@@ -114,11 +153,20 @@ impl Supervise for Supervisor<'_> {
         Ok(())
     }
 
-    /// At the start of tick `tick`: restarts that are due, then the kills of this tick.
+    /// At the start of tick `tick`: restarts that are due, the kills of this tick, hung agents.
     fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError> {
         self.restart_due(tick)?;
         self.inject_kills(tick);
+        self.kill_hung(tick);
         Ok(())
+    }
+
+    fn on_frame(&mut self, frame: &FrameRecord) {
+        self.hangs.on_frame(frame);
+    }
+
+    fn plant_paused(&mut self) -> bool {
+        self.kids.is_stopped(Role::Plant)
     }
 
     fn take_events(&mut self) -> Vec<Event> {

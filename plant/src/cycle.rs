@@ -99,7 +99,7 @@ impl<B: PlantBus> Cycle<B> {
             let lockstep = tick.command_deadline_ns == 0;
             self.expect_agents(lockstep);
             self.send_sensing(&tick)?;
-            if !self.collect_commands(&tick, lockstep)? {
+            if !self.collect_commands(&tick, received_ns, lockstep)? {
                 return Ok(());
             }
             self.step_and_publish(&tick, received_ns)?;
@@ -155,19 +155,21 @@ impl<B: PlantBus> Cycle<B> {
 
     /// Collects this tick's commands until every expected one is in or the deadline passes.
     /// False: SIGINT/SIGTERM came while waiting.
-    fn collect_commands(&mut self, tick: &Tick, lockstep: bool) -> Result<bool, PlantError> {
+    fn collect_commands(&mut self, tick: &Tick, received_ns: u64, lockstep: bool) -> Result<bool, PlantError> {
         self.pending.iter_mut().for_each(|p| *p = None);
         self.rejected.iter_mut().for_each(|r| *r = false);
         let deadline_ns = if lockstep {
             self.bus.now_ns() + LOCKSTEP_COMMAND_TIMEOUT.as_nanos() as u64
         } else {
-            tick.command_deadline_ns
+            realtime_deadline_ns(tick, received_ns)
         };
         let mut missing = self.expected.iter().filter(|e| **e).count();
         // Wait first, then read: a command already in makes the wait return at once.
         while missing > 0 {
             let now = self.bus.now_ns();
             if now >= deadline_ns {
+                // What is in by now counts, even when the plant only looks now (it was paused).
+                self.take_commands(tick.tick)?;
                 break;
             }
             let left = Duration::from_nanos(deadline_ns - now);
@@ -260,6 +262,16 @@ impl<B: PlantBus> Cycle<B> {
         frame.sent_ns = self.bus.now_ns();
         self.bus.send_frame(&frame)
     }
+}
+
+/// The deadline of a realtime tick's commands: the launcher's, or, for a tick that reached the
+/// plant only after it (the plant was paused), as long a window from its arrival as the launcher
+/// gave from sending it, so that a pause of the plant does not count against the agents.
+pub fn realtime_deadline_ns(tick: &Tick, received_ns: u64) -> u64 {
+    if received_ns < tick.command_deadline_ns {
+        return tick.command_deadline_ns;
+    }
+    received_ns + tick.command_deadline_ns.saturating_sub(tick.sent_ns)
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 //! A missing top-level or `[robot]` key takes the paper's value (Section 4 with ERRATA §4–5):
 //! `rate_hz = 20`, `duration_s = 20`, `gain = 0.15`, `velocity = [0.25, 0.25·√3]`,
 //! `settle_tolerance = 0.05`, `hold_ticks = 2`, `restart = "on-failure"`, `max_restarts = 10`,
-//! `restart_backoff_s = 0.1`, `robot.axle_track = 0.331` (Pioneer P3-DX),
+//! `restart_backoff_s = 0.1`, `hang_timeout_s = 2`, `robot.axle_track = 0.331` (Pioneer P3-DX),
 //! `robot.lookahead = axle_track / 2`, `robot.max_wheel_speed = 0.7`. `robots` and `edges` are
 //! required.
 
@@ -53,6 +53,10 @@ pub struct Scenario {
     /// Wall-clock delay between an agent's exit and its restart, s.
     #[serde(default = "defaults::restart_backoff_s")]
     pub restart_backoff_s: f64,
+    /// Wall-clock time an agent that is alive may answer nothing before the launcher kills it as
+    /// hung (SIGKILL) and the restart policy takes over, s.
+    #[serde(default = "defaults::hang_timeout_s")]
+    pub hang_timeout_s: f64,
     /// The robot model, shared by all robots.
     #[serde(default)]
     pub robot: RobotModel,
@@ -194,6 +198,9 @@ mod defaults {
     }
     pub fn restart_backoff_s() -> f64 {
         0.1
+    }
+    pub fn hang_timeout_s() -> f64 {
+        2.0
     }
     pub fn axle_track() -> f64 {
         0.331
@@ -408,6 +415,7 @@ impl Scenario {
             return Err(ScenarioError::Negative { field: "restart_backoff_s".into(), value: self.restart_backoff_s });
         }
         crate::seconds::seconds("restart_backoff_s", self.restart_backoff_s)?;
+        crate::seconds::positive_seconds("hang_timeout_s", self.hang_timeout_s)?;
         positive("robot.axle_track", self.robot.axle_track)?;
         if let Some(c) = self.robot.lookahead {
             positive("robot.lookahead", c)?;

@@ -7,7 +7,7 @@ use shared::scenario::{DEFAULT_SCENARIO_TOML, Scenario};
 /// Keys and values a mutation splices in.
 const KEYS: &[&str] = &[
     "rate_hz", "duration_s", "gain", "velocity", "settle_tolerance", "hold_ticks", "restart", "max_restarts",
-    "restart_backoff_s", "name", "shape", "robot", "robots", "edges", "between", "distance", "pose", "axle_track",
+    "restart_backoff_s", "hang_timeout_s", "name", "shape", "robot", "robots", "edges", "between", "distance", "pose", "axle_track",
     "lookahead", "max_wheel_speed", "bogus",
 ];
 const VALUES: &[&str] = &[

@@ -162,7 +162,7 @@ impl System {
         let (frame, received_ns) = match &mut self.link {
             Link::Iox(link) => {
                 link.send_tick(tick)?;
-                match link.await_frame(k, CYCLE_TIMEOUT, || Ok(()))? {
+                match link.await_frame(k, CYCLE_TIMEOUT, || Ok(false))? {
                     Awaited::Frame { frame, received_ns } => (frame, received_ns),
                     Awaited::TimedOut => return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}"))),
                     Awaited::Interrupted => return Err(LaunchError::Bench { what: "interrupted".into() }),

@@ -218,3 +218,15 @@ fn nan_and_impostor_commands_are_rejected_and_the_others_drive_on() {
     // Lockstep did not wait out the timeout for the bad answers.
     assert!(cycle.bus.now_ns - 1_000 * MS < 100 * MS);
 }
+
+#[test]
+fn a_tick_that_arrives_after_its_deadline_gets_its_window_from_its_arrival() {
+    let mut t = Tick::new(7, 0.35, 0);
+    t.sent_ns = 1_000 * MS;
+    t.command_deadline_ns = 1_025 * MS;
+    // On time: the launcher's deadline.
+    assert_eq!(realtime_deadline_ns(&t, 1_000 * MS + 20_000), 1_025 * MS);
+    assert_eq!(realtime_deadline_ns(&t, 1_024 * MS), 1_025 * MS);
+    // The plant was paused and takes the tick 1.5 s later: 25 ms from then.
+    assert_eq!(realtime_deadline_ns(&t, 2_500 * MS), 2_525 * MS);
+}
