@@ -72,7 +72,16 @@ mod tests {
     use shared::messages::{Pose, WheelSpeeds};
 
     fn frame(received_ns: u64, sources: [CommandSource; 3]) -> FrameRecord {
-        let robots = sources.iter().map(|s| RobotRecord { pose: Pose::default(), applied: WheelSpeeds::ZERO, command: *s, sensing_latency_ns: 0, command_latency_ns: 0 }).collect();
+        let robots = sources
+            .iter()
+            .map(|s| RobotRecord {
+                pose: Pose::default(),
+                applied: WheelSpeeds::ZERO,
+                command: *s,
+                sensing_latency_ns: 0,
+                command_latency_ns: 0,
+            })
+            .collect();
         let timing = TickTiming { frame_received_ns: received_ns, ..TickTiming::default() };
         FrameRecord { tick: 0, time_s: 0.0, robots, edges: Vec::new(), timing, events: Vec::new() }
     }

@@ -34,7 +34,8 @@ impl Robustness {
         }
         for e in &frame.events {
             if let Event::AgentHung { robot, .. } = e
-                && let Some(c) = RobotId::new(*robot, self.hangs.len() as u32).ok().and_then(|id| self.hangs.get_mut(id.index()))
+                && let Some(c) =
+                    RobotId::new(*robot, self.hangs.len() as u32).ok().and_then(|id| self.hangs.get_mut(id.index()))
             {
                 *c += 1;
             }

@@ -157,7 +157,8 @@ fn a_paused_launcher_runs_the_ticks_it_owes_and_counts_its_overruns() {
         assert!((fr.time_s - k as f64 * 0.05).abs() < 1e-9, "tick {k}");
     }
     // The ticks owed started late, at once after the pause; how late is recorded.
-    let late: Vec<u64> = rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
+    let late: Vec<u64> =
+        rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
     let worst = *late.iter().max().unwrap();
     assert!(worst >= 1_300_000_000, "the latest tick started {worst} ns late");
     let owed = late.iter().filter(|l| **l >= 50_000_000).count() as u64;
@@ -198,9 +199,8 @@ fn an_agent_stopped_for_good_is_killed_as_hung_and_restarted() {
     let last_fresh = s2[..hung.0 as usize].iter().rposition(|s| *s == CommandSource::Fresh).unwrap();
     let silent_ticks = hung.0 as usize - last_fresh;
     assert!((40..=45).contains(&silent_ticks), "killed {silent_ticks} ticks after its last command");
-    assert!(
-        ev.iter().any(|(k, e)| *k >= hung.0 && matches!(e, Event::AgentExited { robot: 2, clean: false, status } if status.contains("SIGKILL")))
-    );
+    assert!(ev.iter().any(|(k, e)| *k >= hung.0
+        && matches!(e, Event::AgentExited { robot: 2, clean: false, status } if status.contains("SIGKILL"))));
     assert!(ev.iter().any(|(k, e)| *k >= hung.0 && matches!(e, Event::AgentRestarted { robot: 2, attempt: 1, .. })));
     assert_eq!(*s2.last().unwrap(), CommandSource::Fresh, "robot 2 drives again");
     let s = summary(tmp.path());
@@ -230,7 +230,9 @@ fn faulty_run(kind: &str, duration: &str, extra: &[&str]) -> (Recording, serde_j
 fn assert_robot_2_refused_from_100(rec: &Recording) {
     assert_complete(rec);
     for f in &rec.frames {
-        assert!(f.robots.iter().all(|r| r.pose.x_m.is_finite() && r.pose.y_m.is_finite() && r.pose.theta_rad.is_finite()));
+        assert!(
+            f.robots.iter().all(|r| r.pose.x_m.is_finite() && r.pose.y_m.is_finite() && r.pose.theta_rad.is_finite())
+        );
     }
     let s2 = sources(rec, 2);
     assert!(s2[..100].iter().all(|s| *s == CommandSource::Fresh));
@@ -249,7 +251,11 @@ fn fault_impostor_is_refused_and_the_others_drive_on() {
     assert_robot_2_refused_from_100(&rec);
     assert!(sources(&rec, 2)[100..].iter().all(|s| *s == CommandSource::Rejected));
     assert_eq!(s["rejected_commands_per_robot"], serde_json::json!([0, 101, 0]));
-    assert!(f.stderr.contains("plant: tick 100: rejected robot 2's command: it is stamped with robot 3's id"), "{}", f.stderr);
+    assert!(
+        f.stderr.contains("plant: tick 100: rejected robot 2's command: it is stamped with robot 3's id"),
+        "{}",
+        f.stderr
+    );
     // A rejected command is an answer: its agent is not hung.
     assert_eq!(s["hangs"], serde_json::json!([0, 0, 0]));
     assert_eq!(s["restarts"], serde_json::json!([0, 0, 0]));
@@ -261,7 +267,11 @@ fn fault_nan_is_refused_and_a_restarted_agent_keeps_its_fault() {
     assert_robot_2_refused_from_100(&rec);
     let s2 = sources(&rec, 2);
     assert!(s2[100..150].iter().all(|s| *s == CommandSource::Rejected));
-    assert!(f.stderr.contains("plant: tick 100: rejected robot 2's command: wheel speeds (NaN, NaN) m/s are not finite"), "{}", f.stderr);
+    assert!(
+        f.stderr.contains("plant: tick 100: rejected robot 2's command: wheel speeds (NaN, NaN) m/s are not finite"),
+        "{}",
+        f.stderr
+    );
     // The agent started again after the kill runs with the same fault: refused again.
     let ev = events(&rec);
     let restart = ev.iter().find(|(_, e)| matches!(e, Event::AgentRestarted { robot: 2, .. })).expect("restarted").0;
