@@ -83,7 +83,7 @@ enum Command {
         #[arg(long, default_value = "bench")]
         out: PathBuf,
         /// Seconds of the realtime run (default 60, or 3 with --quick).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         realtime: Option<f64>,
         /// Scenario whose formation is cycled (default: the paper's).
         #[arg(long)]
@@ -247,7 +247,7 @@ fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
         }
         Err(e) => {
             eprintln!("launch bench: {e}");
-            ExitCode::FAILURE
+            failure(&e)
         }
     }
 }

@@ -155,6 +155,10 @@ pub(crate) fn spawn_peer(
 /// Runs the benchmark, prints the table, writes `bench.json` and `bench.svg` into `opts.out`.
 /// Whatever it ends with, no file of its domains is left behind once its processes have ended.
 pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
+    // Checked before minutes of measuring, not when the realtime run finally starts.
+    if let Some(r) = opts.realtime_s {
+        shared::seconds::positive_seconds("--realtime", r)?;
+    }
     let tag = format!("bench{}", std::process::id());
     let result = bench(opts, &tag);
     sweep(&tag, opts);
