@@ -45,6 +45,8 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
     pub writer: RecordWriter,
     /// Every frame recorded so far.
     pub frames: Vec<FrameRecord>,
+    /// `--live`: each recorded frame is offered to the Foxglove live view (off by default).
+    pub live: crate::viz::live::Live,
     scenario: &'a Scenario,
     last: u64,
     /// `None` when quiet.
@@ -55,7 +57,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     /// A loop over ticks 0..=`last` of `scenario`; `status` prints the live status line.
     pub fn new(clock: P, link: &'a L, sup: S, writer: RecordWriter, scenario: &'a Scenario, last: u64, status: bool) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
-        Self { clock, link, sup, writer, frames: Vec::new(), scenario, last, status }
+        Self { clock, link, sup, writer, frames: Vec::new(), live: Default::default(), scenario, last, status }
     }
 
     /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
@@ -122,6 +124,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     fn record(&mut self, frame: &Frame, timing: TickTiming) -> Result<FrameRecord, LaunchError> {
         let record = FrameRecord::from_frame(frame, timing, self.sup.take_events());
         self.writer.append(&record)?;
+        self.live.offer(&record);
         Ok(record)
     }
 

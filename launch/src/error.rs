@@ -29,6 +29,8 @@ pub enum LaunchError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Report(#[from] ReportError),
+    #[error(transparent)]
+    Live(#[from] crate::viz::live::LiveError),
     #[error("cannot create the run folder {path}: {source}")]
     OutDir {
         path: String,
@@ -64,7 +66,13 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
+            LaunchError::Scenario(_)
+                | LaunchError::Seconds(_)
+                | LaunchError::BadKill { .. }
+                | LaunchError::InvalidDomain(_)
+                | LaunchError::Live(
+                    crate::viz::live::LiveError::Address { .. } | crate::viz::live::LiveError::Bind { .. }
+                )
         )
     }
 }

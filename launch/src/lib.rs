@@ -18,6 +18,7 @@ pub mod record;
 pub mod report;
 pub mod run;
 mod supervise;
+pub mod viz;
 
 pub use error::LaunchError;
 pub use plan::{Kill, KillArg, Plan, RunOptions};

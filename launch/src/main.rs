@@ -60,6 +60,13 @@ struct RunArgs {
     /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
     #[arg(long, value_name = "ID@TICK")]
     kill: Vec<KillArg>,
+    /// Skip run.mcap (the run for Foxglove).
+    #[arg(long)]
+    no_mcap: bool,
+    /// Serve the run live to Foxglove over a WebSocket at ADDR (HOST:PORT, default
+    /// 127.0.0.1:8765; port 0 picks a free one). The address must be free, or the run does not start.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = launch::viz::live::DEFAULT_LIVE_ADDR)]
+    live: Option<String>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -130,13 +137,17 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         count: usize,
     },
-    /// Rebuilds the CSVs, summary.json and the figures of a run folder from its run.bin alone.
+    /// Rebuilds the CSVs, summary.json, the figures and run.mcap of a run folder from its run.bin
+    /// alone.
     Report {
         /// The run folder.
         dir: PathBuf,
         /// Skip the figures.
         #[arg(long)]
         no_plots: bool,
+        /// Skip run.mcap.
+        #[arg(long)]
+        no_mcap: bool,
     },
 }
 
@@ -148,7 +159,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     shared::cli::quiet_iceoryx2();
     match cli.command {
-        Some(Command::Report { dir, no_plots }) => report(&dir, !no_plots),
+        Some(Command::Report { dir, no_plots, no_mcap }) => report(&dir, !no_plots, !no_mcap),
         Some(Command::Bench { quick, out, realtime, scenario, robots }) => {
             let robots = robots.into_iter().map(usize::from).collect();
             bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
@@ -192,6 +203,8 @@ fn run(a: RunArgs) -> ExitCode {
         max_restarts: a.max_restarts,
         restart_backoff_s: a.restart_backoff,
         kills: a.kill,
+        mcap: !a.no_mcap,
+        live: a.live,
     };
     match launch::run(&opts) {
         Ok(outcome) => {
@@ -208,8 +221,8 @@ fn run(a: RunArgs) -> ExitCode {
     }
 }
 
-fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
-    match launch::report::rebuild(dir, plots) {
+fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
+    match launch::report::rebuild(dir, plots, mcap) {
         Ok((summary, rec)) => {
             if rec.truncated {
                 launch::say!(

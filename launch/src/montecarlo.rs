@@ -211,6 +211,7 @@ impl Study<'_> {
             domain: Domain::new(&format!("mc{}-{job}", std::process::id())).unwrap_or_else(|_| Domain::default_domain()),
             status: false,
             plots: false,
+            mcap: false,
             ..RunOptions::default()
         };
         let outcome = Plan::from_scenario(s, &run_opts)

@@ -32,6 +32,10 @@ pub struct RunOptions {
     pub restart_backoff_s: Option<f64>,
     /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
     pub kills: Vec<KillArg>,
+    /// Write `run.mcap` (Foxglove) into the run folder at the end.
+    pub mcap: bool,
+    /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
+    pub live: Option<String>,
 }
 
 impl Default for RunOptions {
@@ -48,6 +52,8 @@ impl Default for RunOptions {
             max_restarts: None,
             restart_backoff_s: None,
             kills: Vec::new(),
+            mcap: true,
+            live: None,
         }
     }
 }
@@ -99,6 +105,8 @@ pub struct Plan {
     pub plots: bool,
     pub restart: Restart,
     pub kills: Vec<Kill>,
+    pub mcap: bool,
+    pub live: Option<String>,
 }
 
 impl Plan {
@@ -147,6 +155,8 @@ impl Plan {
             plots: opts.plots,
             restart,
             kills,
+            mcap: opts.mcap,
+            live: opts.live.clone(),
         })
     }
 

@@ -37,6 +37,8 @@ pub enum ReportError {
     /// The benchmark's figure (`bench/figure.rs`), until it draws with [`PlotError`] too.
     #[error("{path}: cannot draw the figure: {message}")]
     Plot { path: String, message: String },
+    #[error(transparent)]
+    Mcap(#[from] crate::viz::mcap::McapError),
 }
 
 /// `summary.json`.
@@ -207,9 +209,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
     Ok(crate::files::write_atomic(path, bytes)?)
 }
 
-/// Writes the CSVs, the summary and (with `plots`) the figures of `rec` into `dir`; returns the
-/// summary.
-pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary, ReportError> {
+/// Writes the CSVs, the summary, (with `plots`) the figures and (with `mcap`) `run.mcap` of `rec`
+/// into `dir`; returns the summary.
+pub fn write_report(dir: &Path, rec: &Recording, plots: bool, mcap: bool) -> Result<Summary, ReportError> {
     let summary = summarize(rec);
     if plots {
         crate::plots::write_plots(dir, rec)?;
@@ -220,18 +222,21 @@ pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary,
     let json =
         serde_json::to_string_pretty(&summary).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n";
     write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
+    if mcap {
+        crate::viz::mcap::write_mcap(&dir.join(crate::viz::mcap::RUN_MCAP), rec, &json)?;
+    }
     Ok(summary)
 }
 
-/// `launch report DIR`: rebuilds the CSVs, the summary and (with `plots`) the figures from
-/// `DIR/run.bin` alone.
-pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportError> {
+/// `launch report DIR`: rebuilds the CSVs, the summary, (with `plots`) the figures and (with
+/// `mcap`) `run.mcap` from `DIR/run.bin` alone.
+pub fn rebuild(dir: &Path, plots: bool, mcap: bool) -> Result<(Summary, Recording), ReportError> {
     let path: PathBuf = dir.join(RUN_BIN);
     let rec = read_recording(&path)?;
     if rec.frames.is_empty() {
         return Err(ReportError::Empty { path });
     }
-    let summary = write_report(dir, &rec, plots)?;
+    let summary = write_report(dir, &rec, plots, mcap)?;
     Ok((summary, rec))
 }
 

@@ -85,6 +85,8 @@ fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
 pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let bins = children::bin_dir();
     check_binaries(&bins)?;
+    // Before anything of the run exists: a busy --live address fails here.
+    let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
     claim_domain(&plan.domain)?;
     let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
     std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
@@ -92,7 +94,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
 
     let mut kids = Children::default();
     let mut frames = Vec::new();
-    let driven = drive(plan, &header, &dir, &bins, &mut kids, &mut frames);
+    let driven = drive(plan, &header, &dir, &bins, &mut kids, &mut frames, live);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
@@ -104,15 +106,18 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         Ok(end) => end == End::Interrupted,
         Err(e) => {
             if !rec.frames.is_empty() {
-                let _ = report::write_report(&dir, &rec, plan.plots);
+                let _ = report::write_report(&dir, &rec, plan.plots, plan.mcap);
             }
             return Err(e);
         }
     };
     let processes = processes(&kids);
     write_resources(&dir, &processes)?;
-    let summary =
-        if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, plan.plots)? };
+    let summary = if rec.frames.is_empty() {
+        report::summarize(&rec)
+    } else {
+        report::write_report(&dir, &rec, plan.plots, plan.mcap)?
+    };
     Ok(RunOutcome { dir, summary, interrupted, processes })
 }
 
@@ -254,6 +259,7 @@ fn drive(
     bins: &Path,
     kids: &mut Children,
     frames: &mut Vec<FrameRecord>,
+    live: crate::viz::live::Live,
 ) -> Result<End, LaunchError> {
     let ports = Ports::open(plan)?;
     let link = FrameLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
@@ -268,6 +274,7 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new(link.waitset()));
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
+    driver.live = live;
     let end = driver.run();
     *frames = std::mem::take(&mut driver.frames);
     end

@@ -1,0 +1,65 @@
+//! `run.mcap`: the recording for Foxglove, written from the frames alone (so `launch report`
+//! writes it again from `run.bin`), through a temporary file and a rename. Metadata records
+//! `scenario` (the scenario as TOML), `summary` (summary.json) and `run` (the header's facts).
+
+use super::Channels;
+use crate::record::Recording;
+use foxglove::{Context, FoxgloveError, McapWriteOptions};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// The file name in a run folder.
+pub const RUN_MCAP: &str = "run.mcap";
+
+/// Why `run.mcap` could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum McapError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: cannot write the MCAP file: {source}")]
+    Foxglove { path: String, source: FoxgloveError },
+    #[error("{path}: cannot write the scenario as TOML: {source}")]
+    Toml { path: String, source: toml::ser::Error },
+}
+
+/// Writes `rec` as an MCAP file at `path`; `summary_json` is the text of `summary.json`.
+pub fn write_mcap(path: &Path, rec: &Recording, summary_json: &str) -> Result<(), McapError> {
+    let p = path.display().to_string();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let written = write_to(&tmp, &p, rec, summary_json)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|source| McapError::Io { path: p.clone(), source }));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+fn write_to(tmp: &Path, p: &str, rec: &Recording, summary_json: &str) -> Result<(), McapError> {
+    let io = |source| McapError::Io { path: p.to_string(), source };
+    let fox = |source| McapError::Foxglove { path: p.to_string(), source };
+    let file = File::create(tmp).map_err(io)?;
+    // A context of its own: nothing else logs into this file, and it logs nowhere else.
+    let ctx = Context::new();
+    let writer = ctx.mcap_writer_with_options(McapWriteOptions::default()).create(BufWriter::new(file)).map_err(fox)?;
+    let h = &rec.header;
+    let toml = toml::to_string(&h.scenario).map_err(|source| McapError::Toml { path: p.to_string(), source })?;
+    writer.write_metadata("scenario", BTreeMap::from([("toml".to_string(), toml)])).map_err(fox)?;
+    writer.write_metadata("summary", BTreeMap::from([("json".to_string(), summary_json.to_string())])).map_err(fox)?;
+    let run = BTreeMap::from([
+        ("program".to_string(), format!("{} {}", h.program, h.program_version)),
+        ("mode".to_string(), h.mode.as_str().to_string()),
+        ("duration_s".to_string(), h.duration_s.to_string()),
+        ("domain".to_string(), h.domain.clone()),
+        ("started_at".to_string(), h.started_at.clone()),
+        ("truncated".to_string(), rec.truncated.to_string()),
+    ]);
+    writer.write_metadata("run", run).map_err(fox)?;
+    let mut channels = Channels::new(&ctx, &h.scenario).map_err(fox)?;
+    for f in &rec.frames {
+        channels.log(f);
+    }
+    writer.close().map_err(fox)?.flush().map_err(io)
+}

@@ -1,0 +1,126 @@
+//! The run for Foxglove: the same channels in `run.mcap` ([`mcap`], written from the recording)
+//! and on a live WebSocket server ([`live`], `launch --live`). Log times are simulation time,
+//! t_k = k·dt in ns from 0.
+//!
+//! Channels: `/tf` (`foxglove.FrameTransforms`, `world` → `robot_<id>`), `/formation`
+//! (`foxglove.SceneUpdate`), `/errors` and `/wheels` (JSON with a JSON Schema), `/log`
+//! (`foxglove.Log`).
+
+pub mod encode;
+pub mod live;
+pub mod mcap;
+pub mod scene;
+
+use crate::record::FrameRecord;
+use encode::CommandLog;
+use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
+use foxglove::{Channel, Context, FoxgloveError, PartialMetadata, RawChannel, Schema};
+use scene::SceneBuilder;
+use shared::scenario::Scenario;
+use std::sync::Arc;
+
+pub const TF_TOPIC: &str = "/tf";
+pub const FORMATION_TOPIC: &str = "/formation";
+pub const ERRORS_TOPIC: &str = "/errors";
+pub const WHEELS_TOPIC: &str = "/wheels";
+pub const LOG_TOPIC: &str = "/log";
+
+/// The five channels on one Foxglove context, and what turns a frame into their messages.
+pub struct Channels {
+    tf: Channel<FrameTransforms>,
+    scene: Channel<SceneUpdate>,
+    errors: Arc<RawChannel>,
+    wheels: Arc<RawChannel>,
+    log: Channel<Log>,
+    builder: SceneBuilder,
+    commands: CommandLog,
+    rate_hz: f64,
+}
+
+impl Channels {
+    pub fn new(ctx: &Arc<Context>, scenario: &Scenario) -> Result<Self, FoxgloveError> {
+        let json = |topic: &str, name: &str, schema: &'static str| {
+            ctx.channel_builder(topic)
+                .message_encoding("json")
+                .schema(Schema::new(name, "jsonschema", schema.as_bytes()))
+                .build_raw()
+        };
+        Ok(Self {
+            tf: ctx.channel_builder(TF_TOPIC).build(),
+            scene: ctx.channel_builder(FORMATION_TOPIC).build(),
+            errors: json(ERRORS_TOPIC, "formation.Errors", encode::ERRORS_SCHEMA)?,
+            wheels: json(WHEELS_TOPIC, "formation.Wheels", encode::WHEELS_SCHEMA)?,
+            log: ctx.channel_builder(LOG_TOPIC).build(),
+            builder: SceneBuilder::new(scenario),
+            commands: CommandLog::default(),
+            rate_hz: scenario.rate_hz,
+        })
+    }
+
+    /// Logs tick `rec` on every channel at t_k; returns t_k, ns.
+    pub fn log(&mut self, rec: &FrameRecord) -> u64 {
+        let t = encode::log_time_ns(rec.tick, self.rate_hz);
+        self.tf.log_with_time(&encode::transforms(rec, t), t);
+        self.scene.log_with_time(&self.builder.scene(rec, t), t);
+        // Serialising these plain structs (numbers, strings, vectors) cannot fail.
+        if let Ok(bytes) = serde_json::to_vec(&encode::errors(rec)) {
+            self.errors.log_with_meta(&bytes, PartialMetadata::with_log_time(t));
+        }
+        if let Ok(bytes) = serde_json::to_vec(&encode::wheels(rec)) {
+            self.wheels.log_with_meta(&bytes, PartialMetadata::with_log_time(t));
+        }
+        for line in self.commands.lines(rec, t) {
+            self.log.log_with_time(&line, t);
+        }
+        t
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use crate::record::{EdgeRecord, FrameRecord, RobotRecord, TickTiming};
+    use shared::messages::{Pose, WheelSpeeds};
+    use shared::scenario::Scenario;
+
+    /// A made-up frame of `s` at tick k: the robots at their starts moved a little with k, values
+    /// with long mantissas so that a rounding anywhere would show.
+    pub(crate) fn record_of(s: &Scenario, k: u64) -> FrameRecord {
+        let c = s.robot.lookahead_m();
+        let robots: Vec<RobotRecord> = (0..s.robots.len())
+            .map(|i| {
+                let p = s.initial_pose(i);
+                let f = k as f64 / 7.0 + i as f64 / 3.0;
+                RobotRecord {
+                    pose: Pose::new(p.x_m + 0.1 * f, p.y_m - f / 9.0, p.theta_rad + f.sin() / 10.0),
+                    applied: WheelSpeeds { left_mps: 0.1 + f / 17.0, right_mps: 0.3 - f / 13.0 },
+                    command: if i == 1 && (3..5).contains(&k) {
+                        shared::messages::plant_to_launch::CommandSource::Held
+                    } else {
+                        shared::messages::plant_to_launch::CommandSource::Fresh
+                    },
+                    sensing_latency_ns: 0,
+                    command_latency_ns: 0,
+                }
+            })
+            .collect();
+        let edges = s
+            .edges
+            .iter()
+            .map(|e| {
+                let (a, b) = (e.between[0] as usize - 1, e.between[1] as usize - 1);
+                let pa = shared::kinematics::control_point(&robots[a].pose, c);
+                let pb = shared::kinematics::control_point(&robots[b].pose, c);
+                let d = (pa - pb).norm();
+                EdgeRecord { i: e.between[0], j: e.between[1], distance_m: d, error_m: d - e.distance }
+            })
+            .collect();
+        FrameRecord {
+            tick: k,
+            time_s: s.tick_time_s(k),
+            robots,
+            edges,
+            timing: TickTiming::default(),
+            events: Vec::new(),
+        }
+    }
+}
