@@ -136,12 +136,12 @@ fn run_mcap_matches_the_csvs_to_the_last_bit_and_report_writes_it_again() {
     assert!(logs.iter().any(|(_, l)| l.contains("agent 2 exited")), "{logs:?}");
     assert!(logs.iter().any(|(_, l)| l.contains("robot 2: command late")), "{logs:?}");
 
-    let before = m.topics.clone();
+    let before = std::fs::read(tmp.path().join("run.mcap")).unwrap();
     std::fs::remove_file(tmp.path().join("run.mcap")).unwrap();
     let r = report(tmp.path());
     assert!(r.status.success(), "{}", r.stderr);
     check_mcap_against_csvs(tmp.path());
-    assert!(read_mcap(&tmp.path().join("run.mcap")).topics == before, "launch report wrote other messages");
+    assert!(std::fs::read(tmp.path().join("run.mcap")).unwrap() == before, "launch report wrote another run.mcap");
     assert!(std::fs::read_dir(tmp.path()).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp")));
 }
 

@@ -124,3 +124,25 @@ pub(crate) mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod layout_tests {
+    /// `docs/foxglove-layout.json` parses and names only this module's topics and frames.
+    #[test]
+    fn the_layout_names_our_topics() {
+        let text = include_str!("../../../docs/foxglove-layout.json");
+        let v: serde_json::Value = serde_json::from_str(text).unwrap();
+        let panels = v["configById"].as_object().unwrap();
+        assert_eq!(panels["3D!formation"]["followTf"], "robot_1");
+        assert_eq!(panels["3D!formation"]["fixedFrame"], super::encode::WORLD_FRAME);
+        assert!(panels["3D!formation"]["topics"][super::FORMATION_TOPIC]["visible"].as_bool().unwrap());
+        for (panel, topic) in [("Plot!errors", super::ERRORS_TOPIC), ("Plot!wheels", super::WHEELS_TOPIC)] {
+            let paths = panels[panel]["paths"].as_array().unwrap();
+            assert!(!paths.is_empty());
+            for p in paths {
+                assert!(p["value"].as_str().unwrap().starts_with(&format!("{topic}.")), "{p}");
+            }
+        }
+        assert_eq!(panels["RosOut!log"]["topicToRender"], super::LOG_TOPIC);
+    }
+}
