@@ -211,18 +211,10 @@ fn start_with_lines(args: &[&str], domain: &str) -> Running {
     Running { child, lines }
 }
 
-#[test]
-fn a_websocket_client_on_live_receives_tf_in_simulation_time() {
-    let _cpu = shared_cpu();
-    let domain = unique_domain("live");
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().to_str().unwrap();
-    let mut run =
-        start_with_lines(&["--live", "127.0.0.1:0", "--duration", "6", "--quiet", "--no-plots", "--out", out], &domain);
-    let line = run.lines.recv_timeout(Duration::from_secs(20)).expect("the launcher says where it listens");
-    let url = line.split_whitespace().find(|w| w.starts_with("ws://")).unwrap_or_else(|| panic!("{line}")).to_string();
-
-    let mut request = tungstenite::client::IntoClientRequest::into_client_request(url.as_str()).unwrap();
+/// Connects to `url` as a Foxglove client (subprotocol `foxglove.sdk.v1`), subscribes to `/tf`
+/// and returns the first `count` `/tf` messages with their log times, and the server times heard.
+fn receive_tf(url: &str, count: usize) -> (Vec<(u64, FrameTransforms)>, Vec<u64>) {
+    let mut request = tungstenite::client::IntoClientRequest::into_client_request(url).unwrap();
     request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
     let (mut ws, response) = tungstenite::connect(request).unwrap();
     assert_eq!(response.headers()["Sec-WebSocket-Protocol"], "foxglove.sdk.v1");
@@ -231,7 +223,7 @@ fn a_websocket_client_on_live_receives_tf_in_simulation_time() {
     }
     let deadline = Instant::now() + Duration::from_secs(15);
     let (mut subscribed, mut tf, mut times) = (false, Vec::new(), Vec::new());
-    while tf.len() < 10 && Instant::now() < deadline {
+    while tf.len() < count && Instant::now() < deadline {
         let msg = match ws.read() {
             Ok(m) => m,
             Err(tungstenite::Error::Io(e)) if e.kind() == std::io::ErrorKind::WouldBlock => continue,
@@ -261,6 +253,21 @@ fn a_websocket_client_on_live_receives_tf_in_simulation_time() {
         }
     }
     let _ = ws.close(None);
+    (tf, times)
+}
+
+#[test]
+fn a_websocket_client_on_live_receives_tf_in_simulation_time() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("live");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let mut run =
+        start_with_lines(&["--live", "127.0.0.1:0", "--duration", "6", "--quiet", "--no-plots", "--out", out], &domain);
+    let line = run.lines.recv_timeout(Duration::from_secs(20)).expect("the launcher says where it listens");
+    let url = line.split_whitespace().find(|w| w.starts_with("ws://")).unwrap_or_else(|| panic!("{line}")).to_string();
+
+    let (tf, times) = receive_tf(&url, 10);
     assert!(tf.len() >= 10, "received {} /tf messages", tf.len());
     for w in tf.windows(2) {
         assert!(w[1].0 > w[0].0, "log times go forward: {} then {}", w[0].0, w[1].0);

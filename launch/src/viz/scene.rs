@@ -28,6 +28,9 @@ pub struct SceneBuilder {
     tolerance_m: f64,
 }
 
+/// Length of the heading arrow's head, m.
+const ARROW_HEAD_M: f64 = 0.06;
+
 /// |e_ij| at which an edge is fully red, in settle tolerances.
 pub const RED_AT_TOLERANCES: f64 = 10.0;
 
@@ -56,39 +59,8 @@ impl SceneBuilder {
     /// The scene of tick `rec` at log time `t_ns`.
     pub fn scene(&self, rec: &FrameRecord, t_ns: u64) -> SceneUpdate {
         let points: Vec<Vector2<f64>> = rec.robots.iter().map(|r| control_point(&r.pose, self.lookahead_m)).collect();
-        let mut entities: Vec<SceneEntity> = rec
-            .robots
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let pose = |z: f64| pose(r.pose.x_m, r.pose.y_m, z, yaw_quaternion(r.pose.theta_rad));
-                let l = self.axle_track_m;
-                SceneEntity {
-                    cubes: vec![CubePrimitive {
-                        pose: Some(pose(0.05)),
-                        size: Some(Vector3 { x: 1.3 * l, y: l, z: 0.1 }),
-                        color: Some(robot_colour(i, 0.8)),
-                    }],
-                    arrows: vec![ArrowPrimitive {
-                        pose: Some(pose(0.11)),
-                        shaft_length: self.lookahead_m.max(0.05),
-                        shaft_diameter: 0.03,
-                        head_length: 0.08,
-                        head_diameter: 0.08,
-                        color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
-                    }],
-                    texts: vec![TextPrimitive {
-                        pose: Some(pose(0.3)),
-                        billboard: true,
-                        font_size: 14.0,
-                        scale_invariant: true,
-                        color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
-                        text: format!("{}", i + 1),
-                    }],
-                    ..entity(format!("robot_{}", i + 1), t_ns)
-                }
-            })
-            .collect();
+        let mut entities: Vec<SceneEntity> =
+            rec.robots.iter().enumerate().map(|(i, r)| self.robot(i, &r.pose, t_ns)).collect();
         entities.push(SceneEntity {
             spheres: points
                 .iter()
@@ -129,6 +101,37 @@ impl SceneBuilder {
             });
         }
         SceneUpdate { deletions: vec![], entities }
+    }
+
+    /// Robot i (0-based): its body, an arrow from the axle mid-point to the control point, its id.
+    fn robot(&self, i: usize, p: &shared::messages::Pose, t_ns: u64) -> SceneEntity {
+        let pose = |z: f64| pose(p.x_m, p.y_m, z, yaw_quaternion(p.theta_rad));
+        let l = self.axle_track_m;
+        SceneEntity {
+            cubes: vec![CubePrimitive {
+                pose: Some(pose(0.05)),
+                size: Some(Vector3 { x: 1.3 * l, y: l, z: 0.1 }),
+                color: Some(robot_colour(i, 0.8)),
+            }],
+            arrows: vec![ArrowPrimitive {
+                pose: Some(pose(0.11)),
+                // Shaft and head end at the control point, c ahead of the axle mid-point.
+                shaft_length: (self.lookahead_m - ARROW_HEAD_M).max(0.02),
+                shaft_diameter: 0.03,
+                head_length: ARROW_HEAD_M,
+                head_diameter: 0.08,
+                color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
+            }],
+            texts: vec![TextPrimitive {
+                pose: Some(pose(0.3)),
+                billboard: true,
+                font_size: 14.0,
+                scale_invariant: true,
+                color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
+                text: format!("{}", i + 1),
+            }],
+            ..entity(format!("robot_{}", i + 1), t_ns)
+        }
     }
 }
 
