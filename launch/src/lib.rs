@@ -20,6 +20,7 @@ pub mod run;
 pub mod tally;
 mod hang;
 mod supervise;
+pub mod viz;
 
 pub use error::LaunchError;
 pub use plan::{Kill, KillArg, Plan, RunOptions};

@@ -37,6 +37,10 @@ pub struct RunOptions {
     pub kills: Vec<KillArg>,
     /// Fault injection: agent `robot` misbehaves from tick `tick` on.
     pub faults: Vec<FaultArg>,
+    /// Write `run.mcap` (Foxglove) into the run folder at the end.
+    pub mcap: bool,
+    /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
+    pub live: Option<String>,
 }
 
 impl Default for RunOptions {
@@ -55,6 +59,8 @@ impl Default for RunOptions {
             hang_timeout_s: None,
             kills: Vec::new(),
             faults: Vec::new(),
+            mcap: true,
+            live: None,
         }
     }
 }
@@ -137,6 +143,8 @@ pub struct Plan {
     pub kills: Vec<Kill>,
     /// At most one per robot (a robot's agent runs with one fault).
     pub faults: Vec<PlannedFault>,
+    pub mcap: bool,
+    pub live: Option<String>,
 }
 
 impl Plan {
@@ -193,6 +201,8 @@ impl Plan {
             hang_timeout,
             kills,
             faults,
+            mcap: opts.mcap,
+            live: opts.live.clone(),
         })
     }
 
