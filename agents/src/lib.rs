@@ -31,9 +31,9 @@ pub enum AgentError {
     #[error("`--id {id}`: the run in domain `{domain}` has robots 1 to {count}")]
     UnknownId { id: u32, domain: Domain, count: u32 },
     #[error(
-        "agent {id} is already running in domain `{domain}` (pid {pid}); two controllers must never drive one robot"
+        "agent {id} is already running in domain `{domain}` ({holder}); two controllers must never drive one robot"
     )]
-    Duplicate { id: RobotId, domain: Domain, pid: u32 },
+    Duplicate { id: RobotId, domain: Domain, holder: ipc::LockHolder },
     /// A bus other than iceoryx2 failed (the benchmark's transports).
     #[error("{transport} transport: cannot {what}: {source}")]
     Transport {
@@ -97,7 +97,7 @@ pub fn join(id: u32, domain: &Domain) -> Result<Joined, AgentError> {
         count: e.count,
     })?;
     let lock = ipc::lock_agent(domain, robot)?
-        .map_err(|pid| AgentError::Duplicate { id: robot, domain: domain.clone(), pid })?;
+        .map_err(|holder| AgentError::Duplicate { id: robot, domain: domain.clone(), holder })?;
     Ok(Joined { robot, node, config, lock })
 }
 

@@ -12,6 +12,8 @@ use std::time::{Duration, Instant};
 pub enum Role {
     Plant,
     Agent(u32),
+    /// The Zenoh bridge to agents on other hosts (`--remote`).
+    Bridge,
 }
 
 impl std::fmt::Display for Role {
@@ -19,6 +21,7 @@ impl std::fmt::Display for Role {
         match self {
             Role::Plant => write!(f, "plant"),
             Role::Agent(id) => write!(f, "agent {id}"),
+            Role::Bridge => write!(f, "bridge"),
         }
     }
 }
@@ -104,6 +107,7 @@ impl Children {
     pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &Domain) -> std::io::Result<u32> {
         let (program, mut args) = match role {
             Role::Plant => (bin_dir.join("plant"), Vec::new()),
+            Role::Bridge => (bin_dir.join("bridge"), Vec::new()),
             Role::Agent(id) => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
         };
         args.extend(["--domain".to_string(), domain.to_string()]);

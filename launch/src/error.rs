@@ -51,6 +51,14 @@ pub enum LaunchError {
     ExitedAtStart { role: Role, status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
+    #[error("`{flag} {value}`: {why}")]
+    BadRemote { flag: &'static str, value: String, why: String },
+    #[error(
+        "remote {missing} did not join within {waited:?}: start `bridge --connect` and the agent on its host, with the same key file"
+    )]
+    RemoteNotJoined { missing: String, waited: Duration },
+    #[error("the bridge exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
+    BridgeExited { tick: u64, status: String, recorded: usize },
     #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
     PlantExited { tick: u64, status: String, recorded: usize },
     #[error(
@@ -64,7 +72,9 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
+            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. }
+                | LaunchError::BadRemote { .. }
+                | LaunchError::InvalidDomain(_)
         )
     }
 }

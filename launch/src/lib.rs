@@ -15,6 +15,7 @@ pub mod montecarlo;
 pub mod plan;
 pub mod plots;
 pub mod record;
+pub mod remote;
 pub mod report;
 pub mod run;
 mod supervise;

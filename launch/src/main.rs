@@ -60,6 +60,22 @@ struct RunArgs {
     /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
     #[arg(long, value_name = "ID@TICK")]
     kill: Vec<KillArg>,
+    /// Agents on other hosts: these robots' agents join through the Zenoh bridge, for example
+    /// `--remote 2,3` (needs --listen and --key-file).
+    #[arg(long, value_delimiter = ',', requires_all = ["listen", "key_file"])]
+    remote: Vec<u32>,
+    /// With --remote: where the bridge listens for the other hosts, tcp/ADDR:PORT (repeatable).
+    #[arg(long, requires = "remote")]
+    listen: Vec<String>,
+    /// With --remote: the key file every host's bridge holds (one line USER:PASSWORD, mode 600).
+    #[arg(long, requires = "remote")]
+    key_file: Option<PathBuf>,
+    /// With --remote: seconds to wait for the remote agents before tick 0 (default 30).
+    #[arg(long, requires = "remote", allow_hyphen_values = true)]
+    join_timeout: Option<f64>,
+    /// With --remote: the Zenoh link lease, s (default 3): a host silent this long is gone.
+    #[arg(long, requires = "remote", allow_hyphen_values = true)]
+    lease: Option<f64>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -83,6 +99,10 @@ enum Command {
         /// `--robots 3,6,10,16`.
         #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u16).range(2..=16))]
         robots: Vec<u16>,
+        /// Instead: what the Zenoh bridge costs (agents 2 and 3 behind it over loopback TCP, beside
+        /// the local cycle; then a realtime run with them); writes bench-remote.json.
+        #[arg(long, conflicts_with_all = ["scenario", "robots"])]
+        remote: bool,
     },
     /// Many lockstep runs from random initial poses: the share that settles, the settling times,
     /// and (three robots) whether the triangle flipped (Lemma 2). Writes montecarlo.json and
@@ -149,7 +169,10 @@ fn main() -> ExitCode {
     shared::cli::quiet_iceoryx2();
     match cli.command {
         Some(Command::Report { dir, no_plots }) => report(&dir, !no_plots),
-        Some(Command::Bench { quick, out, realtime, scenario, robots }) => {
+        Some(Command::Bench { quick, out, realtime, remote: true, .. }) => {
+            bench_remote(&launch::bench::remote::RemoteBenchOptions { quick, out, realtime_s: realtime })
+        }
+        Some(Command::Bench { quick, out, realtime, scenario, robots, remote: false }) => {
             let robots = robots.into_iter().map(usize::from).collect();
             bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
         }
@@ -192,6 +215,7 @@ fn run(a: RunArgs) -> ExitCode {
         max_restarts: a.max_restarts,
         restart_backoff_s: a.restart_backoff,
         kills: a.kill,
+        remote: remote_options(a.remote, a.listen, a.key_file, a.join_timeout, a.lease),
     };
     match launch::run(&opts) {
         Ok(outcome) => {
@@ -239,6 +263,36 @@ fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn bench_remote(opts: &launch::bench::remote::RemoteBenchOptions) -> ExitCode {
+    match launch::bench::remote::run(opts) {
+        Ok(report) => {
+            launch::say!("{}", launch::bench::remote::table(&report).trim_end());
+            launch::say!("wrote {}", opts.out.join("bench-remote.json").display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch bench --remote: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `--remote` and its companions, as the launcher takes them (checked with the scenario later).
+fn remote_options(
+    robots: Vec<u32>,
+    listen: Vec<String>,
+    key_file: Option<PathBuf>,
+    join_timeout: Option<f64>,
+    lease: Option<f64>,
+) -> Option<launch::remote::RemoteOptions> {
+    if robots.is_empty() {
+        return None;
+    }
+    let join_timeout_s = join_timeout.unwrap_or(launch::remote::DEFAULT_JOIN_TIMEOUT.as_secs_f64());
+    let key_file = key_file.unwrap_or_default();
+    Some(launch::remote::RemoteOptions { robots, listen, key_file, join_timeout_s, lease_s: lease })
 }
 
 fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {

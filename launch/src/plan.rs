@@ -32,6 +32,8 @@ pub struct RunOptions {
     pub restart_backoff_s: Option<f64>,
     /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
     pub kills: Vec<KillArg>,
+    /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
+    pub remote: Option<crate::remote::RemoteOptions>,
 }
 
 impl Default for RunOptions {
@@ -48,6 +50,7 @@ impl Default for RunOptions {
             max_restarts: None,
             restart_backoff_s: None,
             kills: Vec::new(),
+            remote: None,
         }
     }
 }
@@ -99,6 +102,8 @@ pub struct Plan {
     pub plots: bool,
     pub restart: Restart,
     pub kills: Vec<Kill>,
+    /// Agents on other hosts (checked against the robots).
+    pub remote: Option<crate::remote::RemoteOptions>,
 }
 
 impl Plan {
@@ -135,7 +140,15 @@ impl Plan {
             backoff: seconds("restart_backoff_s", scenario.restart_backoff_s)?,
         };
         let last_tick = scenario.last_tick(scenario.duration_s);
-        let kills = opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        let kills: Vec<Kill> =
+            opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        if let Some(r) = &opts.remote {
+            r.validate(scenario.robots.len())?;
+            if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
+                let why = "its agent runs on another host".to_string();
+                return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
+            }
+        }
         Ok(Self {
             scenario,
             mode: opts.mode,
@@ -147,6 +160,7 @@ impl Plan {
             plots: opts.plots,
             restart,
             kills,
+            remote: opts.remote.clone(),
         })
     }
 

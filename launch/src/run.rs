@@ -4,6 +4,7 @@ use crate::children::{self, Children, Role};
 use crate::clock::{Monotonic, TickClock, fine_timer_slack};
 use crate::driver::{Driver, End};
 use crate::link::FrameLink;
+use crate::remote::RemoteOptions;
 use crate::plan::{Plan, RunOptions};
 use crate::record::{FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordWriter, Recording};
 use crate::report::{self, Summary};
@@ -71,11 +72,12 @@ fn header(plan: &Plan) -> Header {
     }
 }
 
-fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
-    for name in ["plant", "agent"] {
+fn check_binaries(bins: &Path, remote: bool) -> Result<(), LaunchError> {
+    let bridge: &[&str] = if remote { &["bridge"] } else { &[] };
+    for name in ["plant", "agent"].iter().chain(bridge) {
         let path = bins.join(name);
         if !path.is_file() {
-            return Err(LaunchError::MissingBinary { name: name.into(), path: path.display().to_string() });
+            return Err(LaunchError::MissingBinary { name: name.to_string(), path: path.display().to_string() });
         }
     }
     Ok(())
@@ -84,7 +86,7 @@ fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
 /// Runs a checked plan: the processes, the ticks, the run folder.
 pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let bins = children::bin_dir();
-    check_binaries(&bins)?;
+    check_binaries(&bins, plan.remote.is_some())?;
     claim_domain(&plan.domain)?;
     let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
     std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
@@ -202,34 +204,41 @@ impl Ports {
         Ok(Self { node, _board, ticks, frames, commands, sensing })
     }
 
-    /// The processes whose ports are not connected yet.
-    fn missing(&self) -> Vec<String> {
-        let mut missing = Vec::new();
+    /// The processes whose ports are not connected yet: local ones by name, remote agents by id.
+    fn missing(&self, remote: Option<&RemoteOptions>) -> (Vec<String>, Vec<u32>) {
+        let (mut missing, mut missing_remote) = (Vec::new(), Vec::new());
         let commands = self.commands.iter().all(|c| c.subscribers() >= 1);
         if self.ticks.subscribers() < 1 || self.frames.publishers() < 1 || !commands {
             missing.push("plant".to_string());
         }
         for (i, c) in self.sensing.iter().enumerate() {
+            let robot = shared::ids::RobotId::from_index(i);
             if c.subscribers() < 1 {
-                missing.push(format!("agent {}", shared::ids::RobotId::from_index(i)));
+                match remote.filter(|r| r.is_remote(robot.get())) {
+                    Some(_) => missing_remote.push(robot.get()),
+                    None => missing.push(format!("agent {robot}")),
+                }
             }
         }
-        missing
+        (missing, missing_remote)
     }
 
     /// Waits until every port of the cycle is connected, so that tick 0 reaches everyone.
-    fn wait_ready(&self, kids: &mut Children) -> Result<End, LaunchError> {
+    fn wait_ready(&self, kids: &mut Children, remote: Option<&RemoteOptions>) -> Result<End, LaunchError> {
         let start = Instant::now();
         loop {
             if let Some((role, status)) = kids.reap().into_iter().next() {
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
             }
-            let missing = self.missing();
-            if missing.is_empty() {
+            let (missing, missing_remote) = self.missing(remote);
+            if missing.is_empty() && missing_remote.is_empty() {
                 return Ok(End::Completed);
             }
-            if start.elapsed() > READY_TIMEOUT {
-                return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
+            let join_timeout = remote.map_or(READY_TIMEOUT, RemoteOptions::join_timeout);
+            if let Some(e) =
+                crate::remote::overdue(missing, missing_remote, start.elapsed(), READY_TIMEOUT, join_timeout)
+            {
+                return Err(e);
             }
             if self.node.wait(Duration::from_millis(5)).is_err() {
                 return Ok(End::Interrupted);
@@ -239,9 +248,16 @@ impl Ports {
 }
 
 fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
-    let agents = plan.robots().map(|id| Role::Agent(id.get()));
-    for role in std::iter::once(Role::Plant).chain(agents) {
+    let remote = plan.remote.as_ref();
+    let local = plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get())));
+    for role in std::iter::once(Role::Plant).chain(local.map(|id| Role::Agent(id.get()))) {
         kids.spawn(role, bins, &plan.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+    }
+    if let Some(r) = remote {
+        r.spawn_bridge(kids, bins, &plan.domain)?;
+        if plan.status {
+            println!("waiting up to {:?} for remote agents {:?} to join", r.join_timeout(), r.robots);
+        }
     }
     Ok(())
 }
@@ -259,7 +275,7 @@ fn drive(
     let link = FrameLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
     let writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
     spawn_all(plan, bins, kids)?;
-    if ports.wait_ready(kids)? == End::Interrupted {
+    if ports.wait_ready(kids, plan.remote.as_ref())? == End::Interrupted {
         return Ok(End::Interrupted);
     }
     let sup = Supervisor::new(plan, kids, bins);

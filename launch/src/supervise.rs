@@ -102,8 +102,14 @@ impl Supervise for Supervisor<'_> {
             return Ok(());
         }
         for (role, status) in exited {
-            let Role::Agent(id) = role else {
-                return Err(LaunchError::PlantExited { tick, status: children::describe(status), recorded });
+            let id = match role {
+                Role::Agent(id) => id,
+                Role::Plant => {
+                    return Err(LaunchError::PlantExited { tick, status: children::describe(status), recorded });
+                }
+                Role::Bridge => {
+                    return Err(LaunchError::BridgeExited { tick, status: children::describe(status), recorded });
+                }
             };
             // Only agents 1..=n are spawned, so every id is a robot of the run.
             let Ok(robot) = RobotId::new(id, self.restarts.len() as u32) else { continue };

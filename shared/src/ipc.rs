@@ -486,14 +486,54 @@ pub fn remove_domain_files(domain: &Domain) -> Result<Vec<std::path::PathBuf>, I
 
 /// Held by the one agent process that drives robot `id` of a domain: an exclusive `flock` on
 /// `<iceoryx2 root>/<prefix>agent-<id>.lock`, released by the kernel when the process ends, however
-/// it ends. The file holds the owner's pid, for the message that refuses a second agent.
+/// it ends. The file holds the owner's pid and host, for the message that refuses a second agent
+/// (a bridge holds the lock of a robot whose agent runs on another host, naming that one).
 #[derive(Debug)]
 pub struct AgentLock {
     _file: std::fs::File,
 }
 
-/// Takes robot `id`'s lock in `domain`; `Ok(Err(pid))` when the agent `pid` holds it already.
-pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, u32>, IpcError> {
+/// Who holds an agent lock: the process and the host it runs on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LockHolder {
+    pub pid: u32,
+    /// Empty when the lock file names no host.
+    pub host: String,
+}
+
+impl std::fmt::Display for LockHolder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "pid {}", self.pid)?;
+        if !self.host.is_empty() {
+            write!(f, " on host {}", self.host)?;
+        }
+        Ok(())
+    }
+}
+
+/// This machine's host name (empty if it cannot be read).
+pub fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: gethostname writes at most buf.len() bytes into our buffer.
+    if unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } != 0 {
+        return String::new();
+    }
+    let end = buf.iter().position(|b| *b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).into_owned()
+}
+
+/// Takes robot `id`'s lock in `domain` for this process on this host; `Ok(Err(holder))` when
+/// someone holds it already.
+pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, LockHolder>, IpcError> {
+    lock_agent_for(domain, id, &LockHolder { pid: std::process::id(), host: host_name() })
+}
+
+/// [`lock_agent`] naming `holder` in the lock file (a bridge, for an agent on another host).
+pub fn lock_agent_for(
+    domain: &Domain,
+    id: RobotId,
+    holder: &LockHolder,
+) -> Result<Result<AgentLock, LockHolder>, IpcError> {
     use std::io::{Read, Seek, Write};
     use std::os::fd::AsRawFd;
     let root = std::path::PathBuf::from(config(domain)?.global.root_path().to_string());
@@ -515,10 +555,12 @@ pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, u32>
     if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
         let mut text = String::new();
         let _ = file.read_to_string(&mut text);
-        return Ok(Err(text.trim().parse().unwrap_or(0)));
+        let mut words = text.split_whitespace();
+        let pid = words.next().and_then(|w| w.parse().ok()).unwrap_or(0);
+        return Ok(Err(LockHolder { pid, host: words.next().unwrap_or("").to_string() }));
     }
     file.set_len(0).map_err(io("write the agent lock file"))?;
     file.rewind().map_err(io("write the agent lock file"))?;
-    write!(file, "{}", std::process::id()).map_err(io("write the agent lock file"))?;
+    write!(file, "{} {}", holder.pid, holder.host).map_err(io("write the agent lock file"))?;
     Ok(Ok(AgentLock { _file: file }))
 }

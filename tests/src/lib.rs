@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
     let dir = exe.parent().and_then(Path::parent).expect("target/<profile>/deps/<test>").to_path_buf();
-    for name in ["launch", "plant", "agent"] {
+    for name in ["launch", "plant", "agent", "bridge"] {
         assert!(
             dir.join(name).is_file(),
             "{} is missing: run the tests with `cargo test --release --workspace`, which builds them",
@@ -131,7 +131,7 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
         let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
         let is_ours = args.first().is_some_and(|a| {
             let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            matches!(name.as_str(), "plant" | "agent" | "launch")
+            matches!(name.as_str(), "plant" | "agent" | "launch" | "bridge")
         });
         let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
         // A zombie has an empty cmdline, so it is not counted: it is no longer running.

@@ -8,6 +8,7 @@ pub mod cycle;
 mod figure;
 pub mod payload;
 pub mod peers;
+pub mod remote;
 pub mod sockets;
 pub mod stats;
 
@@ -147,6 +148,8 @@ pub(crate) fn spawn_peer(
     let who = match role {
         Role::Plant => "plant".to_string(),
         Role::Agent(id) => format!("agent:{id}"),
+        // The bridge has no socket transport: the benchmark starts it only over iceoryx2.
+        Role::Bridge => "bridge".to_string(),
     };
     let args = ["bench-peer", "--role", &who, "--transport", transport.as_str(), "--domain", domain.as_str()];
     kids.spawn_program(role, &bins.join("launch"), &args.map(String::from))

@@ -1,0 +1,71 @@
+//! The Zenoh bridge: carries one run between hosts. On the run's host (`serve`) it listens for
+//! joining bridges, describes the run to them, forwards each remote agent's sensing samples and
+//! publishes its commands into the run's domain, standing in for the agent there (a node
+//! `agent-<id>`, a subscriber on its sensing channel, its lock). On an agents' host (`join`) it
+//! writes the run's configuration into its own domain for the unchanged agents, forwards their
+//! samples both ways and announces them with Zenoh liveliness tokens. iceoryx2 stays zero-copy
+//! inside each host; only the bridge speaks Zenoh.
+
+pub mod domain;
+pub mod join;
+pub mod net;
+pub mod serve;
+pub mod wire;
+
+use shared::ids::InvalidDomain;
+use shared::ipc::IpcError;
+use std::time::Duration;
+
+/// Why a bridge stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error("`--key-file {path}`: {why}")]
+    KeyFile { path: String, why: String },
+    #[error("`{flag} {value}`: {why}")]
+    Endpoint { flag: &'static str, value: String, why: String },
+    #[error("`--lease {value}`: the lease must be {min} to {max} s")]
+    Lease { value: f64, min: f64, max: f64 },
+    #[error("`--host {value}`: use 1 to 64 of the characters A-Z a-z 0-9 _ - .")]
+    Host { value: String },
+    #[error("`--serve {id}`: the run has robots 1 to {count}")]
+    BadServe { id: u32, count: u32 },
+    #[error(transparent)]
+    Domain(#[from] InvalidDomain),
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error("zenoh: {what}: {detail}")]
+    Zenoh { what: String, detail: String },
+    #[error(
+        "the bridge at {endpoint} refused this bridge's key (Zenoh user/password authentication failed): both hosts must use the same --key-file"
+    )]
+    KeyRefused { endpoint: String },
+    #[error("the bridge at {endpoint} did not prove that it holds this key file's key: {why}")]
+    ServerUnproven { endpoint: String, why: String },
+    #[error("no bridge answered at {endpoints} within {waited:?} (is `launch --remote` running there?)")]
+    NotReached { endpoints: String, waited: Duration },
+    #[error("the run's description from {endpoint} is not valid: {source}")]
+    BadRun {
+        endpoint: String,
+        #[source]
+        source: wire::WireError,
+    },
+    #[error("no run is live in domain `{domain}` (waited {waited:?} for its launcher)")]
+    NoRun { domain: String, waited: Duration },
+    #[error("domain `{domain}` is in use: node `{node}` (pid {pid}) is alive there; choose another --domain")]
+    DomainBusy { domain: String, node: String, pid: u32 },
+}
+
+impl BridgeError {
+    /// Bad input (exit 2) rather than a failure (exit 1).
+    pub fn is_usage(&self) -> bool {
+        matches!(
+            self,
+            Self::KeyFile { .. }
+                | Self::Endpoint { .. }
+                | Self::Lease { .. }
+                | Self::Host { .. }
+                | Self::BadServe { .. }
+                | Self::Domain(_)
+        )
+    }
+}

@@ -1,0 +1,101 @@
+//! `bridge`: carries a run between hosts over Zenoh. On an agents' host:
+//! `bridge --domain NAME --connect tcp/ADDR:PORT --key-file FILE`; on the run's host the launcher
+//! starts `bridge --domain RUN --listen tcp/ADDR:PORT --key-file FILE --serve 2,3` itself.
+//!
+//! Exit codes: 0 the run ended (or SIGINT/SIGTERM); 1 a failure (key refused, no run host, the
+//! run's host lost); 2 bad input.
+
+use bridge::BridgeError;
+use bridge::join::{JoinEnd, JoinOptions};
+use bridge::serve::ServeOptions;
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Carries a formation run between hosts over Zenoh (TCP, user/password authentication).
+#[derive(Parser, Debug)]
+#[command(name = "bridge", version, about)]
+#[command(group(clap::ArgGroup::new("side").required(true).args(["listen", "connect"])))]
+struct Args {
+    /// This host's iceoryx2 domain: the run's (with --listen) or the agents' (with --connect).
+    #[arg(long, default_value = shared::ipc::DEFAULT_DOMAIN)]
+    domain: String,
+    /// The run's host: listen for joining bridges here (tcp/ADDR:PORT; repeatable).
+    #[arg(long, requires = "serve")]
+    listen: Vec<String>,
+    /// An agents' host: connect to the run's host there (tcp/ADDR:PORT; repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// The shared key: one line USER:PASSWORD (at least 16 characters), mode 600, the same on
+    /// every host.
+    #[arg(long)]
+    key_file: PathBuf,
+    /// With --listen: the robots whose agents run on other hosts, for example 2,3.
+    #[arg(long, value_delimiter = ',')]
+    serve: Vec<u32>,
+    /// Zenoh link lease, s: a host silent this long is taken for gone.
+    #[arg(long, default_value_t = bridge::net::DEFAULT_LEASE.as_secs_f64())]
+    lease: f64,
+    /// This host's name in liveliness keys and refusals (default: the system's host name).
+    #[arg(long)]
+    host: Option<String>,
+    /// With --connect: seconds to wait for the run's host to answer.
+    #[arg(long, default_value_t = 30.0)]
+    join_timeout: f64,
+    /// With --connect: seconds the agents are kept when the run's host goes silent, before the
+    /// bridge ends them and exits.
+    #[arg(long, default_value_t = 30.0)]
+    rejoin: f64,
+}
+
+fn seconds(flag: &'static str, value: f64) -> Result<std::time::Duration, BridgeError> {
+    if value.is_finite() && value > 0.0 && value <= 3600.0 {
+        Ok(std::time::Duration::from_secs_f64(value))
+    } else {
+        Err(BridgeError::Endpoint { flag, value: value.to_string(), why: "must be 0 to 3600 s".into() })
+    }
+}
+
+fn run(a: Args) -> Result<String, BridgeError> {
+    let lease = bridge::net::check_lease(a.lease)?;
+    let host = a.host.unwrap_or_else(bridge::net::default_host);
+    let domain = shared::ids::Domain::new(&a.domain)?;
+    if !a.listen.is_empty() {
+        let opts =
+            ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host };
+        let why = bridge::serve::run(&opts)?;
+        return Ok(format!("the run ended ({why})"));
+    }
+    let opts = JoinOptions {
+        domain,
+        connect: a.connect,
+        key_file: a.key_file,
+        lease,
+        host,
+        join_timeout: seconds("--join-timeout", a.join_timeout)?,
+        rejoin: seconds("--rejoin", a.rejoin)?,
+    };
+    match bridge::join::run(&opts)? {
+        JoinEnd::Ended(why) => Ok(format!("the run ended ({why})")),
+        JoinEnd::Terminated => Ok("stopped".into()),
+        JoinEnd::Lost(d) => Err(BridgeError::Zenoh {
+            what: "the run's host".into(),
+            detail: format!("silent for {d:?} (--rejoin); the agents here were stopped"),
+        }),
+    }
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    shared::cli::quiet_iceoryx2();
+    match run(args) {
+        Ok(msg) => {
+            eprintln!("bridge: {msg}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("bridge: error: {e}");
+            if e.is_usage() { ExitCode::from(2) } else { ExitCode::FAILURE }
+        }
+    }
+}

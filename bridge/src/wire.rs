@@ -1,0 +1,334 @@
+//! What travels between the hosts, and the checks a sample from the network passes before it is
+//! published into a domain: the run's description, sensing samples and wheel commands.
+
+use shared::messages::Pose;
+use shared::messages::agent_to_plant::WheelCommand;
+use shared::messages::launch_to_all::{EdgeSpec, RunConfig};
+use shared::messages::plant_to_agent::Sensing;
+use shared::{MAX_EDGES, MAX_NEIGHBOURS, MAX_ROBOTS};
+
+/// Why bytes from the network were not accepted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    #[error("cannot decode {what}: {detail}")]
+    Decode { what: &'static str, detail: String },
+    #[error("{what}: {field} = {value} is not finite")]
+    NotFinite { what: &'static str, field: &'static str, value: f64 },
+    #[error("{what}: {field} = {value} is out of range")]
+    OutOfRange { what: &'static str, field: &'static str, value: u64 },
+    #[error("{what} for robot {got} arrived on robot {expected}'s key")]
+    WrongRobot { what: &'static str, expected: u32, got: u32 },
+    #[error("{what} of tick {got}, expected tick {expected}")]
+    WrongTick { what: &'static str, expected: u64, got: u64 },
+}
+
+const BINCODE: bincode::config::Configuration = bincode::config::standard();
+
+fn finite(what: &'static str, field: &'static str, value: f64) -> Result<(), WireError> {
+    if value.is_finite() { Ok(()) } else { Err(WireError::NotFinite { what, field, value }) }
+}
+
+fn decode<T: bincode::Decode<()>>(what: &'static str, bytes: &[u8]) -> Result<T, WireError> {
+    let (v, used) =
+        bincode::decode_from_slice(bytes, BINCODE).map_err(|e| WireError::Decode { what, detail: e.to_string() })?;
+    if used != bytes.len() {
+        return Err(WireError::Decode { what, detail: format!("{} bytes left over", bytes.len() - used) });
+    }
+    Ok(v)
+}
+
+fn encode<T: bincode::Encode>(value: &T) -> Vec<u8> {
+    // Encoding into a Vec cannot fail for these plain structs; an empty payload is refused on the
+    // other side.
+    bincode::encode_to_vec(value, BINCODE).unwrap_or_default()
+}
+
+pub fn encode_sensing(s: &Sensing) -> Vec<u8> {
+    encode(s)
+}
+
+pub fn encode_command(c: &WheelCommand) -> Vec<u8> {
+    encode(c)
+}
+
+/// A sensing sample for robot `id`, checked: right robot, a tick not older than `after` (the
+/// newest one seen), every number finite, a valid neighbour count.
+pub fn decode_sensing(bytes: &[u8], id: u32, after: Option<u64>) -> Result<Sensing, WireError> {
+    const W: &str = "sensing sample";
+    let s: Sensing = decode(W, bytes)?;
+    if s.robot_id != id {
+        return Err(WireError::WrongRobot { what: W, expected: id, got: s.robot_id });
+    }
+    if let Some(last) = after
+        && s.tick <= last
+    {
+        return Err(WireError::WrongTick { what: W, expected: last + 1, got: s.tick });
+    }
+    if s.neighbour_count as usize > MAX_NEIGHBOURS {
+        return Err(WireError::OutOfRange { what: W, field: "neighbour_count", value: s.neighbour_count.into() });
+    }
+    finite(W, "time_s", s.time_s)?;
+    check_pose(W, &s.pose)?;
+    for n in s.neighbours() {
+        finite(W, "neighbours.displacement_m", n.displacement_m[0])?;
+        finite(W, "neighbours.displacement_m", n.displacement_m[1])?;
+        finite(W, "neighbours.desired_distance_m", n.desired_distance_m)?;
+    }
+    Ok(s)
+}
+
+/// A wheel command of robot `id` answering the sensing sample of tick `tick`, checked.
+pub fn decode_command(bytes: &[u8], id: u32, tick: Option<u64>) -> Result<WheelCommand, WireError> {
+    const W: &str = "wheel command";
+    let c: WheelCommand = decode(W, bytes)?;
+    if c.robot_id != id {
+        return Err(WireError::WrongRobot { what: W, expected: id, got: c.robot_id });
+    }
+    if let Some(t) = tick
+        && c.tick != t
+    {
+        return Err(WireError::WrongTick { what: W, expected: t, got: c.tick });
+    }
+    finite(W, "wheels.left_mps", c.wheels.left_mps)?;
+    finite(W, "wheels.right_mps", c.wheels.right_mps)?;
+    Ok(c)
+}
+
+fn check_pose(what: &'static str, p: &Pose) -> Result<(), WireError> {
+    finite(what, "pose.x_m", p.x_m)?;
+    finite(what, "pose.y_m", p.y_m)?;
+    finite(what, "pose.theta_rad", p.theta_rad)
+}
+
+/// The run as the serving bridge describes it to the joining ones.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunInfo {
+    /// The serving host's name, as in its liveliness keys.
+    pub host: String,
+    /// The run's domain on the serving host.
+    pub domain: String,
+    /// The robots whose agents are expected on other hosts.
+    pub remote: Vec<u32>,
+    /// The run's configuration (its `launcher_pid` is the serving host's launcher).
+    pub config: RunConfig,
+}
+
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn f(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u(&mut self, v: u32) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn s(&mut self, v: &str) {
+        self.u(v.len() as u32);
+        self.0.extend_from_slice(v.as_bytes());
+    }
+}
+
+struct Reader<'a>(&'a [u8]);
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], WireError> {
+        if self.0.len() < n {
+            return Err(WireError::Decode { what: "run description", detail: "it ends early".into() });
+        }
+        let (head, tail) = self.0.split_at(n);
+        self.0 = tail;
+        Ok(head)
+    }
+    fn f(&mut self, field: &'static str) -> Result<f64, WireError> {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(self.take(8)?);
+        let v = f64::from_le_bytes(b);
+        finite("run description", field, v)?;
+        Ok(v)
+    }
+    fn u(&mut self) -> Result<u32, WireError> {
+        let mut b = [0u8; 4];
+        b.copy_from_slice(self.take(4)?);
+        Ok(u32::from_le_bytes(b))
+    }
+    fn s(&mut self) -> Result<String, WireError> {
+        let n = self.u()? as usize;
+        let bytes = self.take(n)?.to_vec();
+        String::from_utf8(bytes).map_err(|e| WireError::Decode { what: "run description", detail: e.to_string() })
+    }
+}
+
+fn range(field: &'static str, value: u32, max: usize) -> Result<usize, WireError> {
+    if value as usize > max {
+        return Err(WireError::OutOfRange { what: "run description", field, value: value.into() });
+    }
+    Ok(value as usize)
+}
+
+impl RunInfo {
+    pub fn encode(&self) -> Vec<u8> {
+        let c = &self.config;
+        let mut w = Writer(Vec::with_capacity(4096));
+        w.s(&self.host);
+        w.s(&self.domain);
+        w.u(self.remote.len() as u32);
+        self.remote.iter().for_each(|id| w.u(*id));
+        for v in [c.rate_hz, c.gain, c.velocity_mps[0], c.velocity_mps[1], c.axle_track_m, c.lookahead_m] {
+            w.f(v);
+        }
+        w.f(c.max_wheel_speed_mps);
+        for v in [c.hold_ticks, c.robot_count, c.edge_count, c.launcher_pid] {
+            w.u(v);
+        }
+        for p in c.initial_poses() {
+            [p.x_m, p.y_m, p.theta_rad].into_iter().for_each(|v| w.f(v));
+        }
+        for e in c.edges() {
+            w.u(e.i);
+            w.u(e.j);
+            w.f(e.distance_m);
+        }
+        w.0
+    }
+
+    /// Decodes and checks a run description: finite numbers, counts within the limits, robot ids
+    /// of the robots.
+    pub fn decode(bytes: &[u8]) -> Result<Self, WireError> {
+        let mut r = Reader(bytes);
+        let host = r.s()?;
+        let domain = r.s()?;
+        let remote_count = range("remote", r.u()?, MAX_ROBOTS)?;
+        let remote = (0..remote_count).map(|_| r.u()).collect::<Result<Vec<_>, _>>()?;
+        let rate_hz = r.f("rate_hz")?;
+        let gain = r.f("gain")?;
+        let velocity_mps = [r.f("velocity_mps")?, r.f("velocity_mps")?];
+        let axle_track_m = r.f("axle_track_m")?;
+        let lookahead_m = r.f("lookahead_m")?;
+        let max_wheel_speed_mps = r.f("max_wheel_speed_mps")?;
+        let hold_ticks = r.u()?;
+        let robot_count = r.u()?;
+        let n = range("robot_count", robot_count, MAX_ROBOTS)?;
+        let edge_count = r.u()?;
+        let m = range("edge_count", edge_count, MAX_EDGES)?;
+        let launcher_pid = r.u()?;
+        let mut initial_poses = [Pose::default(); MAX_ROBOTS];
+        for p in initial_poses.iter_mut().take(n) {
+            *p = Pose::new(r.f("initial_poses")?, r.f("initial_poses")?, r.f("initial_poses")?);
+        }
+        let mut edges = [EdgeSpec::default(); MAX_EDGES];
+        for e in edges.iter_mut().take(m) {
+            let (i, j) = (r.u()?, r.u()?);
+            for id in [i, j] {
+                if id == 0 || id > robot_count {
+                    return Err(WireError::OutOfRange { what: "run description", field: "edges", value: id.into() });
+                }
+            }
+            *e = EdgeSpec { i, j, distance_m: r.f("edges.distance_m")? };
+        }
+        if let Some(bad) = remote.iter().find(|id| **id == 0 || **id > robot_count) {
+            return Err(WireError::OutOfRange { what: "run description", field: "remote", value: (*bad).into() });
+        }
+        if !r.0.is_empty() {
+            return Err(WireError::Decode {
+                what: "run description",
+                detail: format!("{} bytes left over", r.0.len()),
+            });
+        }
+        if rate_hz <= 0.0 {
+            return Err(WireError::NotFinite { what: "run description", field: "rate_hz", value: rate_hz });
+        }
+        let config = RunConfig {
+            rate_hz,
+            gain,
+            velocity_mps,
+            axle_track_m,
+            lookahead_m,
+            max_wheel_speed_mps,
+            hold_ticks,
+            robot_count,
+            edge_count,
+            launcher_pid,
+            initial_poses,
+            edges,
+        };
+        Ok(Self { host, domain, remote, config })
+    }
+}
+
+#[cfg(test)]
+// Tests: a failed unwrap is a failed test, with its message.
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use shared::messages::WheelSpeeds;
+
+    fn info() -> RunInfo {
+        let config = shared::scenario::Scenario::default_scenario().run_config(4242);
+        RunInfo { host: "a".into(), domain: "run".into(), remote: vec![2, 3], config }
+    }
+
+    #[test]
+    fn a_run_description_comes_back_as_it_went() {
+        let i = info();
+        assert_eq!(RunInfo::decode(&i.encode()).unwrap(), i);
+    }
+
+    #[test]
+    fn a_cut_or_bad_run_description_is_refused() {
+        let bytes = info().encode();
+        assert!(RunInfo::decode(&bytes[..bytes.len() - 1]).is_err());
+        let mut bad = info();
+        bad.config.gain = f64::NAN;
+        let e = RunInfo::decode(&bad.encode()).unwrap_err();
+        assert!(matches!(e, WireError::NotFinite { field: "gain", .. }), "{e}");
+        let mut bad = info();
+        bad.remote = vec![9];
+        assert!(matches!(RunInfo::decode(&bad.encode()), Err(WireError::OutOfRange { field: "remote", .. })));
+    }
+
+    fn command(robot_id: u32, tick: u64, left: f64) -> WheelCommand {
+        WheelCommand {
+            tick,
+            robot_id,
+            _reserved: 0,
+            wheels: WheelSpeeds::new(left, 0.1),
+            sensing_sent_ns: 1,
+            sensing_received_ns: 2,
+            sent_ns: 3,
+        }
+    }
+
+    #[test]
+    fn commands_are_checked_for_robot_tick_and_finite_speeds() {
+        let c = command(2, 7, 0.2);
+        assert_eq!(decode_command(&encode_command(&c), 2, Some(7)).unwrap(), c);
+        assert!(matches!(decode_command(&encode_command(&c), 3, Some(7)), Err(WireError::WrongRobot { .. })));
+        assert!(matches!(decode_command(&encode_command(&c), 2, Some(8)), Err(WireError::WrongTick { .. })));
+        let nan = command(2, 7, f64::INFINITY);
+        assert!(matches!(decode_command(&encode_command(&nan), 2, Some(7)), Err(WireError::NotFinite { .. })));
+        assert!(decode_command(&[1, 2, 3], 2, None).is_err());
+    }
+
+    #[test]
+    fn sensing_samples_are_checked_for_robot_order_and_finite_numbers() {
+        let mut s = Sensing {
+            tick: 5,
+            time_s: 0.25,
+            robot_id: 1,
+            neighbour_count: 0,
+            pose: Pose::new(1.0, 2.0, 0.5),
+            neighbours: [Default::default(); MAX_NEIGHBOURS],
+            sent_ns: 9,
+            stop: 0,
+            _reserved: [0; 7],
+        };
+        assert_eq!(decode_sensing(&encode_sensing(&s), 1, Some(4)).unwrap(), s);
+        assert!(matches!(decode_sensing(&encode_sensing(&s), 1, Some(5)), Err(WireError::WrongTick { .. })));
+        assert!(matches!(decode_sensing(&encode_sensing(&s), 2, None), Err(WireError::WrongRobot { .. })));
+        s.pose.x_m = f64::NAN;
+        assert!(matches!(decode_sensing(&encode_sensing(&s), 1, None), Err(WireError::NotFinite { .. })));
+        s.pose.x_m = 0.0;
+        s.neighbour_count = 99;
+        assert!(matches!(decode_sensing(&encode_sensing(&s), 1, None), Err(WireError::OutOfRange { .. })));
+    }
+}

@@ -1,0 +1,491 @@
+//! Agents on other hosts, across real processes: two iceoryx2 domains on this machine stand for
+//! two hosts, joined by the Zenoh bridge over loopback TCP (and, where permitted, over a veth pair
+//! between two network namespaces the test creates). Each test has its own domains, ports and temp
+//! folder, a watchdog, and asserts on the recording.
+// Tests: a failed unwrap is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use shared::messages::plant_to_launch::CommandSource;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+use tests::*;
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// A key file of mode 600 in `dir`.
+fn key_file(dir: &Path, name: &str, password: &str) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let p = dir.join(name);
+    std::fs::write(&p, format!("formation:{password}\n")).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+    p
+}
+
+/// A loopback TCP port nobody listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// `bridge --domain DOMAIN --connect ENDPOINT --key-file KEY --host HOST`, as a user types it on
+/// the agents' host (prefixed by `prefix`, for example `ip netns exec NS`).
+fn start_bridge(prefix: &[&str], domain: &str, endpoint: &str, key: &Path, host: &str, extra: &[&str]) -> Watched {
+    let bridge = bin("bridge");
+    let mut argv: Vec<String> = prefix.iter().map(|s| s.to_string()).collect();
+    argv.push(bridge.display().to_string());
+    argv.extend(["--domain", domain, "--connect", endpoint, "--key-file"].map(String::from));
+    argv.push(key.display().to_string());
+    argv.extend(["--host", host, "--join-timeout", "20"].map(String::from));
+    argv.extend(extra.iter().map(|s| s.to_string()));
+    let mut cmd = Command::new(&argv[0]);
+    cmd.args(&argv[1..]);
+    Watched::spawn(cmd, &format!("bridge --domain {domain}"))
+}
+
+fn start_agent_in(prefix: &[&str], id: u32, domain: &str) -> Watched {
+    if prefix.is_empty() {
+        return start_agent(id, domain);
+    }
+    let mut cmd = Command::new(prefix[0]);
+    cmd.args(&prefix[1..]).arg(bin("agent")).arg("--id").arg(id.to_string()).arg("--domain").arg(domain);
+    Watched::spawn(cmd, &format!("agent --id {id}"))
+}
+
+/// The launcher's arguments for a run whose agents `remote` join through a bridge on `endpoint`.
+fn remote_args<'a>(
+    mode: &'a str,
+    duration: &'a str,
+    remote: &'a str,
+    endpoint: &'a str,
+    key: &'a Path,
+    out: &'a Path,
+) -> Vec<String> {
+    [
+        "--mode",
+        mode,
+        "--duration",
+        duration,
+        "--quiet",
+        "--no-plots",
+        "--remote",
+        remote,
+        "--listen",
+        endpoint,
+        "--key-file",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([key.display().to_string(), "--join-timeout".into(), "20".into(), "--out".into(), out.display().to_string()])
+    .collect()
+}
+
+/// Waits until the run's host stands in for remote agents `ids` (they joined through the bridge).
+fn wait_joined(domain: &str, ids: &[u32]) {
+    let joined = || {
+        let nodes = shared::ipc::list_nodes(&shared::ids::Domain::new(domain).unwrap()).unwrap_or_default();
+        ids.iter().all(|id| nodes.iter().any(|n| n.alive && n.name == format!("agent-{id}")))
+    };
+    assert!(wait_until(Duration::from_secs(30), joined), "agents {ids:?} did not join the run in {domain}");
+    std::thread::sleep(Duration::from_millis(300));
+}
+
+fn ok(f: &Finished, what: &str) {
+    assert!(f.status.success(), "{what} failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
+}
+
+/// The ticks whose command was not fresh.
+fn not_fresh(s: &[CommandSource]) -> Vec<(usize, CommandSource)> {
+    s.iter().enumerate().filter(|(_, s)| **s != CommandSource::Fresh).map(|(k, s)| (k, *s)).collect()
+}
+
+fn sources(dir: &Path, robot: usize) -> Vec<CommandSource> {
+    let rec = launch::record::read_recording(&dir.join("run.bin")).expect("run.bin reads");
+    rec.frames.iter().map(|f| f.robots[robot - 1].source()).collect()
+}
+
+/// A local lockstep run, for comparison.
+fn local_lockstep(out: &Path, duration: &str) {
+    let domain = unique_domain("local");
+    let args = ["--mode", "lockstep", "--duration", duration, "--quiet", "--no-plots", "--out", out.to_str().unwrap()];
+    ok(&launch(&args, &domain, WATCHDOG), "local run");
+    assert_domain_clean(&domain);
+}
+
+/// A run with agents 2 and 3 behind a bridge in domain B; returns the launcher's and the bridge's
+/// output.
+fn remote_run(mode: &str, duration: &str, out: &Path, key: &Path) -> (Finished, Finished) {
+    let (a, b) = (unique_domain("hostA"), unique_domain("hostB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let args = remote_args(mode, duration, "2,3", &endpoint, key, out);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge = start_bridge(&[], &b, &endpoint, key, "hostb", &[]);
+    let agents = [start_agent(2, &b), start_agent(3, &b)];
+    let launched = run.wait(WATCHDOG);
+    let bridged = bridge.wait(Duration::from_secs(30));
+    for a in agents {
+        ok(&a.wait(Duration::from_secs(30)), "remote agent");
+    }
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+    (launched, bridged)
+}
+
+#[test]
+fn remote_agents_give_the_local_lockstep_trajectory_bit_for_bit() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-same");
+    let local = tmp.path().join("local");
+    local_lockstep(&local, "10");
+    let expected = std::fs::read(local.join("poses.csv")).unwrap();
+    for mode in ["lockstep", "realtime"] {
+        let out = tmp.path().join(mode);
+        let (launched, bridged) = remote_run(mode, "10", &out, &key);
+        ok(&launched, "remote run");
+        ok(&bridged, "bridge");
+        assert!(bridged.stderr.contains("the run ended (stop)"), "{}", bridged.stderr);
+        let s = summary(&out);
+        assert_eq!(s["complete"], true);
+        let late = s["late_commands"].as_u64().unwrap();
+        if mode == "lockstep" || late == 0 {
+            let got = std::fs::read(out.join("poses.csv")).unwrap();
+            assert!(got == expected, "{mode}: poses.csv differs from the local lockstep run's");
+        } else {
+            println!("realtime: {late} late commands on this machine, so the trajectory may differ; not compared");
+        }
+    }
+}
+
+#[test]
+fn a_remote_agent_that_never_joins_is_named_and_the_run_exits_1() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-none");
+    let domain = unique_domain("nojoin");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut args = remote_args("lockstep", "5", "3", &endpoint, &key, tmp.path());
+    let t = args.iter().position(|a| a == "--join-timeout").unwrap();
+    args[t + 1] = "2".into();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let f = launch(&args, &domain, WATCHDOG);
+    assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
+    assert!(f.stderr.contains("remote agent 3 did not join within 2s"), "{}", f.stderr);
+    assert!(!f.stderr.contains("agent 1") && !f.stderr.contains("agent 2"), "{}", f.stderr);
+    assert_domain_clean(&domain);
+    // Bad remote flags are bad input.
+    let bad = launch(&["--remote", "4", "--listen", &endpoint, "--key-file", key.to_str().unwrap()], &domain, WATCHDOG);
+    assert_eq!(bad.status.code(), Some(2), "{}", bad.stderr);
+    assert!(bad.stderr.contains("`--remote 4`") && bad.stderr.contains("robots 1 to 3"), "{}", bad.stderr);
+    assert_domain_clean(&domain);
+}
+
+#[test]
+fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-right");
+    let wrong = key_file(tmp.path(), "wrong", "0123456789abcdef-wrong");
+    let (a, b) = (unique_domain("keyA"), unique_domain("keyB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut args = remote_args("lockstep", "5", "2", &endpoint, &key, tmp.path());
+    let t = args.iter().position(|a| a == "--join-timeout").unwrap();
+    args[t + 1] = "6".into();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    std::thread::sleep(Duration::from_millis(500));
+    let refused = start_bridge(&[], &b, &endpoint, &wrong, "hostb", &[]).wait(Duration::from_secs(30));
+    assert_eq!(refused.status.code(), Some(1), "{}", refused.stderr);
+    assert!(refused.stderr.contains("refused this bridge's key"), "{}", refused.stderr);
+    // With no bridge there is no run in domain B: the agent finds nothing to drive.
+    let f = run.wait(WATCHDOG);
+    assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
+    assert!(f.stderr.contains("remote agent 2 did not join"), "{}", f.stderr);
+    assert!(!tmp.path().join("run.bin").exists() || sources(tmp.path(), 2).is_empty());
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+    // A key file others can read is bad input.
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&wrong, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let open = start_bridge(&[], &b, &endpoint, &wrong, "hostb", &[]).wait(Duration::from_secs(30));
+    assert_eq!(open.status.code(), Some(2), "{}", open.stderr);
+    assert!(open.stderr.contains("--key-file") && open.stderr.contains("chmod 600"), "{}", open.stderr);
+    assert_domain_clean(&b);
+}
+
+/// Robot 2's commands around the fault: its longest stretch without a command is held, then
+/// stopped by the watchdog; after it robot 2 drives to the end. (Single late commands elsewhere
+/// are possible on a loaded machine, so they are counted, not failed.)
+fn assert_held_stopped_then_driving(dir: &Path) {
+    let s2 = sources(dir, 2);
+    let mut gaps: Vec<(usize, usize)> = Vec::new(); // (start, length)
+    for (k, s) in s2.iter().enumerate() {
+        match (gaps.last_mut(), *s != CommandSource::Fresh) {
+            (Some((start, len)), true) if *start + *len == k => *len += 1,
+            (_, true) => gaps.push((k, 1)),
+            _ => {}
+        }
+    }
+    let &(start, len) = gaps.iter().max_by_key(|g| g.1).expect("a tick without robot 2's command");
+    let gap = &s2[start..start + len];
+    assert!(gap.iter().take(2).all(|s| *s == CommandSource::Held), "held first: {gap:?}");
+    assert!(gap.iter().skip(2).all(|s| *s == CommandSource::Stopped) && len > 2, "then stopped: {gap:?}");
+    assert!(start + len < s2.len(), "robot 2 never drove again");
+    assert!(!s2[start + len..].contains(&CommandSource::Stopped), "robot 2 stopped again after the fault");
+    assert_eq!(s2.last(), Some(&CommandSource::Fresh));
+    let s1 = sources(dir, 1);
+    assert!(!s1.contains(&CommandSource::Stopped), "local robot 1 stopped: {:?}", not_fresh(&s1));
+    let s = summary(dir);
+    assert_eq!(s["complete"], true);
+    assert_eq!(s["settled"], true, "{s}");
+    println!("robot 2: no command for ticks {start}..{}; other late ticks: {}", start + len, gaps.len() - 1);
+}
+
+#[test]
+fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-kill");
+    let (a, b) = (unique_domain("killA"), unique_domain("killB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let args = remote_args("realtime", "16", "2,3", &endpoint, &key, tmp.path());
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
+    let agents = [start_agent(2, &b), start_agent(3, &b)];
+    wait_joined(&a, &[2, 3]);
+    std::thread::sleep(Duration::from_secs(3));
+    signal(bridge.pid(), libc::SIGKILL);
+    // Reaped at once (a zombie would still look alive to its agents).
+    let killed = bridge.wait(Duration::from_secs(10));
+    assert!(!killed.status.success());
+    // Its agents see their bridge gone and leave by themselves.
+    for a in agents {
+        let f = a.wait(Duration::from_secs(10));
+        ok(&f, "agent of the killed bridge");
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
+    let agents = [start_agent(2, &b), start_agent(3, &b)];
+    ok(&run.wait(WATCHDOG), "launch");
+    ok(&bridge.wait(Duration::from_secs(30)), "restarted bridge");
+    for a in agents {
+        ok(&a.wait(Duration::from_secs(30)), "restarted agent");
+    }
+    assert_held_stopped_then_driving(tmp.path());
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+}
+
+#[test]
+fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-dup");
+    let (a, b, c) = (unique_domain("dupA"), unique_domain("dupB"), unique_domain("dupC"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let args = remote_args("realtime", "8", "2,3", &endpoint, &key, tmp.path());
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge_b = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
+    let agents = [start_agent(2, &b), start_agent(3, &b)];
+    wait_joined(&a, &[2, 3]);
+    let pid2 = pid_of(&b, "agent", Some(2)).expect("agent 2 on host B");
+    // A third host: its bridge holds robot 2's lock for host B.
+    let bridge_c = start_bridge(&[], &c, &endpoint, &key, "hostc", &[]);
+    std::thread::sleep(Duration::from_millis(500));
+    let dup = start_agent(2, &c).wait(Duration::from_secs(30));
+    assert_eq!(dup.status.code(), Some(1), "{}", dup.stderr);
+    assert!(dup.stderr.contains("agent 2 is already running"), "{}", dup.stderr);
+    assert!(dup.stderr.contains(&format!("pid {pid2} on host hostb")), "{}", dup.stderr);
+    // And on the run's host, where the bridge stands in for it.
+    let dup_a = start_agent(2, &a).wait(Duration::from_secs(30));
+    assert_eq!(dup_a.status.code(), Some(1), "{}", dup_a.stderr);
+    assert!(dup_a.stderr.contains(&format!("pid {pid2} on host hostb")), "{}", dup_a.stderr);
+    ok(&run.wait(WATCHDOG), "launch");
+    ok(&bridge_b.wait(Duration::from_secs(30)), "bridge B");
+    ok(&bridge_c.wait(Duration::from_secs(30)), "bridge C");
+    for a in agents {
+        ok(&a.wait(Duration::from_secs(30)), "agent");
+    }
+    // Robot 2 was never cut off (a single late command is possible on a loaded machine).
+    let s2 = sources(tmp.path(), 2);
+    assert!(!s2.contains(&CommandSource::Stopped), "robot 2 disturbed: {:?}", not_fresh(&s2));
+    for d in [&a, &b, &c] {
+        assert_domain_clean(d);
+    }
+}
+
+/// Two network namespaces joined by a veth pair; removed when dropped.
+struct Netns {
+    names: [String; 2],
+}
+
+impl Netns {
+    const ADDRS: [&'static str; 2] = ["10.213.7.1", "10.213.7.2"];
+
+    fn ip(args: &[&str]) -> Result<(), String> {
+        let out = Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
+        if out.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&out.stderr).trim().to_string()) }
+    }
+
+    /// `None` where `ip netns` is not permitted (not root, no iproute2).
+    fn create(tag: &str) -> Option<Self> {
+        let names = [format!("fa{tag}"), format!("fb{tag}")];
+        if let Err(e) = Self::ip(&["netns", "add", &names[0]]) {
+            println!("skipped: `ip netns add` is not permitted here ({e})");
+            return None;
+        }
+        let me = Self { names };
+        let [na, nb] = &me.names;
+        let (va, vb) = (format!("va{tag}"), format!("vb{tag}"));
+        let steps: Vec<Vec<String>> = vec![
+            vec!["netns".into(), "add".into(), nb.clone()],
+            vec![
+                "link".into(),
+                "add".into(),
+                va.clone(),
+                "type".into(),
+                "veth".into(),
+                "peer".into(),
+                "name".into(),
+                vb.clone(),
+            ],
+            vec!["link".into(), "set".into(), va.clone(), "netns".into(), na.clone()],
+            vec!["link".into(), "set".into(), vb.clone(), "netns".into(), nb.clone()],
+        ];
+        for s in steps {
+            let s: Vec<&str> = s.iter().map(String::as_str).collect();
+            Self::ip(&s).expect("set up the veth pair");
+        }
+        for (ns, (v, addr)) in [na, nb].into_iter().zip([(&va, Self::ADDRS[0]), (&vb, Self::ADDRS[1])]) {
+            let cidr = format!("{addr}/30");
+            Self::ip(&["-n", ns, "addr", "add", &cidr, "dev", v]).expect("address");
+            Self::ip(&["-n", ns, "link", "set", v, "up"]).expect("link up");
+            Self::ip(&["-n", ns, "link", "set", "lo", "up"]).expect("lo up");
+        }
+        Some(me)
+    }
+
+    fn prefix(&self, i: usize) -> [&str; 4] {
+        ["ip", "netns", "exec", self.names[i].as_str()]
+    }
+
+    /// Sets host A's end of the link down or up.
+    fn link(&self, tag: &str, up: bool) {
+        let v = format!("va{tag}");
+        Self::ip(&["-n", &self.names[0], "link", "set", &v, if up { "up" } else { "down" }]).expect("link state");
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        for n in &self.names {
+            let _ = Self::ip(&["netns", "del", n]);
+        }
+    }
+}
+
+#[test]
+fn a_lost_network_stops_the_remote_robots_within_the_lease_and_they_drive_again_when_it_returns() {
+    let _cpu = exclusive();
+    let tag = format!("{}", std::process::id() % 100_000);
+    let Some(ns) = Netns::create(&tag) else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-netns");
+    let (a, b) = (unique_domain("nsA"), unique_domain("nsB"));
+    let endpoint = format!("tcp/{}:{}", Netns::ADDRS[0], 17447);
+    let mut args: Vec<String> = ns.prefix(0).iter().map(|s| s.to_string()).collect();
+    args.push(bin("launch").display().to_string());
+    args.extend(remote_args("realtime", "20", "2,3", &endpoint, &key, tmp.path()));
+    args.extend(["--lease".into(), "1".into(), "--domain".into(), a.clone()]);
+    let mut cmd = Command::new(&args[0]);
+    cmd.args(&args[1..]);
+    let run = Watched::spawn(cmd, "launch in namespace A");
+    let bridge = start_bridge(&ns.prefix(1), &b, &endpoint, &key, "hostb", &["--lease", "1"]);
+    let agents = [start_agent_in(&ns.prefix(1), 2, &b), start_agent_in(&ns.prefix(1), 3, &b)];
+    wait_joined(&a, &[2, 3]);
+    std::thread::sleep(Duration::from_secs(4));
+    ns.link(&tag, false);
+    std::thread::sleep(Duration::from_secs(3));
+    ns.link(&tag, true);
+    ok(&run.wait(WATCHDOG), "launch");
+    let bridged = bridge.wait(Duration::from_secs(30));
+    ok(&bridged, "bridge");
+    assert!(bridged.stderr.contains("lost the run's host"), "{}", bridged.stderr);
+    for a in agents {
+        ok(&a.wait(Duration::from_secs(30)), "agent");
+    }
+    assert_held_stopped_then_driving(tmp.path());
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+}
+
+#[test]
+fn bench_remote_quick_reports_the_bridge_beside_the_local_cycle() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cmd = Command::new(bin("launch"));
+    cmd.args(["bench", "--remote", "--quick", "--out"]).arg(tmp.path());
+    let f = Watched::spawn(cmd, "launch bench --remote --quick").wait(WATCHDOG);
+    ok(&f, "bench --remote");
+    println!("{}", f.stdout);
+    for row in ["local", "remote (2 bridges)", "plant → agent", "agent → plant", "late commands: remote"] {
+        assert!(f.stdout.contains(row), "no `{row}` in\n{}", f.stdout);
+    }
+    let text = std::fs::read_to_string(tmp.path().join("bench-remote.json")).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(j["cycle_remote"]["samples"], 600, "{j}");
+    assert!(j["cycle_remote"]["p50_us"].as_f64().unwrap() > 0.0);
+    assert!(j["realtime_ticks"].as_u64().unwrap() > 0);
+    assert!(!tmp.path().join("bench-key").exists(), "the bench's key file was left behind");
+    // The bench's domains are `rbench<its pid>-…`; only this test runs it.
+    let left: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("iox2_rbench"))
+        .map(|e| e.path())
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn a_killed_launcher_takes_the_bridges_and_the_remote_agents_along() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-gone");
+    let (a, b) = (unique_domain("goneA"), unique_domain("goneB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = tmp.path().join("run");
+    let mut args = remote_args("realtime", "30", "2,3", &endpoint, &key, &out);
+    args.extend(["--lease".into(), "1".into()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &["--lease", "1"]);
+    let agents = [start_agent(2, &b), start_agent(3, &b)];
+    wait_joined(&a, &[2, 3]);
+    signal(run.pid(), libc::SIGKILL);
+    assert!(run.wait(Duration::from_secs(10)).status.code().is_none());
+    // Within the lease and 2 s: the serving bridge (told by the kernel) ends the run for the
+    // joining one, which stops its agents and leaves.
+    let gone = wait_until(Duration::from_secs(3), || processes_of(&a).is_empty() && processes_of(&b).is_empty());
+    assert!(gone, "left running: A {:?}, B {:?}", processes_of(&a), processes_of(&b));
+    let bridged = bridge.wait(Duration::from_secs(10));
+    ok(&bridged, "bridge");
+    assert!(bridged.stderr.contains("the run ended (terminated)"), "{}", bridged.stderr);
+    for ag in agents {
+        ok(&ag.wait(Duration::from_secs(10)), "agent");
+    }
+    assert_domain_clean(&b);
+    // The run's domain is usable again: the next launch cleans up what the dead one left.
+    let next = tmp.path().join("next");
+    let f = launch(
+        &["--mode", "lockstep", "--duration", "2", "--quiet", "--no-plots", "--out", next.to_str().unwrap()],
+        &a,
+        WATCHDOG,
+    );
+    ok(&f, "next run");
+    assert_domain_clean(&a);
+}
