@@ -303,7 +303,11 @@ impl State<'_> {
                 if self.remote.contains_key(&id) || self.local.keys().any(|(i, _)| *i == id) {
                     return;
                 }
-                match ipc::lock_agent_for(&self.opts.domain, RobotId::from_index(id as usize - 1), &LockHolder { pid, host: host.clone() }) {
+                match ipc::lock_agent_for(
+                    &self.opts.domain,
+                    RobotId::from_index(id as usize - 1),
+                    &LockHolder { pid, host: host.clone() },
+                ) {
                     Ok(Ok(lock)) => {
                         self.remote.insert(id, (host, pid, lock));
                     }

@@ -61,8 +61,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
     let host = a.host.unwrap_or_else(bridge::net::default_host);
     let domain = shared::ids::Domain::new(&a.domain)?;
     if !a.listen.is_empty() {
-        let opts =
-            ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host };
+        let opts = ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host };
         let why = bridge::serve::run(&opts)?;
         return Ok(format!("the run ended ({why})"));
     }

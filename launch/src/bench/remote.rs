@@ -4,19 +4,19 @@
 //! agents: late commands, and the extra latency of each hop against the local agent's.
 
 use super::cycle::{Cycle, System};
+use super::sockets::Transport;
 use super::stats::Percentiles;
 use crate::children::{Children, Role, bin_dir};
+use crate::error::LaunchError;
 use crate::record::read_recording;
 use crate::report::write_atomic;
-use crate::error::LaunchError;
-use shared::ids::{Domain, RobotId};
 use serde::Serialize;
 use shared::clock::monotonic_ns;
+use shared::ids::{Domain, RobotId};
 use shared::ipc::{self, Ipc, Receiver, Sender, Wake};
 use shared::messages::launch_to_plant::Tick;
 use shared::messages::plant_to_launch::{CommandSource, Frame};
 use shared::scenario::Scenario;
-use super::sockets::Transport;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -105,7 +105,13 @@ fn start_agents_host(
 }
 
 /// `bridge ARGS --key-file KEY --domain DOMAIN` as a child.
-fn spawn_bridge(kids: &mut Children, bins: &Path, domain: &Domain, args: &[&str], key: &Path) -> Result<(), LaunchError> {
+fn spawn_bridge(
+    kids: &mut Children,
+    bins: &Path,
+    domain: &Domain,
+    args: &[&str],
+    key: &Path,
+) -> Result<(), LaunchError> {
     let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
     args.extend(["--key-file".into(), key.display().to_string(), "--domain".into(), domain.to_string()]);
     kids.spawn_program(Role::Bridge, &bins.join("bridge"), &args)
