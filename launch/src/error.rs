@@ -55,6 +55,14 @@ pub enum LaunchError {
     ExitedAtStart { role: Role, status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
+    #[error("`{flag} {value}`: {why}")]
+    BadRemote { flag: &'static str, value: String, why: String },
+    #[error(
+        "remote {missing} did not join within {waited:?}: start `bridge --connect` and the agent on its host, with the same key file"
+    )]
+    RemoteNotJoined { missing: String, waited: Duration },
+    #[error("the bridge exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
+    BridgeExited { tick: u64, status: String, recorded: usize },
     #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
     PlantExited { tick: u64, status: String, recorded: usize },
     #[error(
@@ -72,6 +80,7 @@ impl LaunchError {
                 | LaunchError::Seconds(_)
                 | LaunchError::BadKill { .. }
                 | LaunchError::BadFault { .. }
+                | LaunchError::BadRemote { .. }
                 | LaunchError::InvalidDomain(_)
                 | LaunchError::Live(
                     crate::viz::live::LiveError::Address { .. } | crate::viz::live::LiveError::Bind { .. }

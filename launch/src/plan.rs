@@ -41,6 +41,8 @@ pub struct RunOptions {
     pub mcap: bool,
     /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
     pub live: Option<String>,
+    /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
+    pub remote: Option<crate::remote::RemoteOptions>,
 }
 
 impl Default for RunOptions {
@@ -61,6 +63,7 @@ impl Default for RunOptions {
             faults: Vec::new(),
             mcap: true,
             live: None,
+            remote: None,
         }
     }
 }
@@ -145,6 +148,8 @@ pub struct Plan {
     pub faults: Vec<PlannedFault>,
     pub mcap: bool,
     pub live: Option<String>,
+    /// Agents on other hosts (checked against the robots).
+    pub remote: Option<crate::remote::RemoteOptions>,
 }
 
 impl Plan {
@@ -186,8 +191,16 @@ impl Plan {
         };
         let last_tick = scenario.last_tick(scenario.duration_s);
         let hang_timeout = positive_seconds("hang_timeout_s", scenario.hang_timeout_s)?;
-        let kills = opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
         let faults = check_faults(&opts.faults, scenario.robots.len(), last_tick)?;
+        let kills: Vec<Kill> =
+            opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        if let Some(r) = &opts.remote {
+            r.validate(scenario.robots.len())?;
+            if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
+                let why = "its agent runs on another host".to_string();
+                return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
+            }
+        }
         Ok(Self {
             scenario,
             mode: opts.mode,
@@ -203,6 +216,7 @@ impl Plan {
             faults,
             mcap: opts.mcap,
             live: opts.live.clone(),
+            remote: opts.remote.clone(),
         })
     }
 

@@ -4,6 +4,7 @@ use crate::children::{self, Children, Role};
 use crate::clock::{Monotonic, TickClock, fine_timer_slack};
 use crate::driver::{Driver, End};
 use crate::link::FrameLink;
+use crate::remote::RemoteOptions;
 use crate::plan::{Plan, RunOptions};
 use crate::record::{FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordWriter, Recording};
 use crate::report::{self, Summary};
@@ -71,11 +72,12 @@ fn header(plan: &Plan) -> Header {
     }
 }
 
-fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
-    for name in ["plant", "agent"] {
+fn check_binaries(bins: &Path, remote: bool) -> Result<(), LaunchError> {
+    let bridge: &[&str] = if remote { &["bridge"] } else { &[] };
+    for name in ["plant", "agent"].iter().chain(bridge) {
         let path = bins.join(name);
         if !path.is_file() {
-            return Err(LaunchError::MissingBinary { name: name.into(), path: path.display().to_string() });
+            return Err(LaunchError::MissingBinary { name: name.to_string(), path: path.display().to_string() });
         }
     }
     Ok(())
@@ -84,7 +86,7 @@ fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
 /// Runs a checked plan: the processes, the ticks, the run folder.
 pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let bins = children::bin_dir();
-    check_binaries(&bins)?;
+    check_binaries(&bins, plan.remote.is_some())?;
     // Before anything of the run exists: a busy --live address fails here.
     let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
     claim_domain(&plan.domain)?;
@@ -207,34 +209,41 @@ impl Ports {
         Ok(Self { node, _board, ticks, frames, commands, sensing })
     }
 
-    /// The processes whose ports are not connected yet.
-    fn missing(&self) -> Vec<String> {
-        let mut missing = Vec::new();
+    /// The processes whose ports are not connected yet: local ones by name, remote agents by id.
+    fn missing(&self, remote: Option<&RemoteOptions>) -> (Vec<String>, Vec<u32>) {
+        let (mut missing, mut missing_remote) = (Vec::new(), Vec::new());
         let commands = self.commands.iter().all(|c| c.subscribers() >= 1);
         if self.ticks.subscribers() < 1 || self.frames.publishers() < 1 || !commands {
             missing.push("plant".to_string());
         }
         for (i, c) in self.sensing.iter().enumerate() {
+            let robot = shared::ids::RobotId::from_index(i);
             if c.subscribers() < 1 {
-                missing.push(format!("agent {}", shared::ids::RobotId::from_index(i)));
+                match remote.filter(|r| r.is_remote(robot.get())) {
+                    Some(_) => missing_remote.push(robot.get()),
+                    None => missing.push(format!("agent {robot}")),
+                }
             }
         }
-        missing
+        (missing, missing_remote)
     }
 
     /// Waits until every port of the cycle is connected, so that tick 0 reaches everyone.
-    fn wait_ready(&self, kids: &mut Children) -> Result<End, LaunchError> {
+    fn wait_ready(&self, kids: &mut Children, remote: Option<&RemoteOptions>) -> Result<End, LaunchError> {
         let start = Instant::now();
         loop {
             if let Some((role, status)) = kids.reap().into_iter().next() {
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
             }
-            let missing = self.missing();
-            if missing.is_empty() {
+            let (missing, missing_remote) = self.missing(remote);
+            if missing.is_empty() && missing_remote.is_empty() {
                 return Ok(End::Completed);
             }
-            if start.elapsed() > READY_TIMEOUT {
-                return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
+            let join_timeout = remote.map_or(READY_TIMEOUT, RemoteOptions::join_timeout);
+            if let Some(e) =
+                crate::remote::overdue(missing, missing_remote, start.elapsed(), READY_TIMEOUT, join_timeout)
+            {
+                return Err(e);
             }
             // Only SIGINT/SIGTERM end the wait; an interrupted one (SIGCONT after a pause) goes on.
             if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = self.node.wait(Duration::from_millis(5)) {
@@ -247,10 +256,17 @@ impl Ports {
 fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
     let spawn_err = |role| move |source| LaunchError::Spawn { role, source };
     kids.spawn(Role::Plant, bins, &plan.domain).map_err(spawn_err(Role::Plant))?;
-    for robot in plan.robots() {
+    let remote = plan.remote.as_ref();
+    for robot in plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get()))) {
         let role = Role::Agent(robot.get());
         let args = crate::supervise::agent_args(&plan.faults, robot);
         kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
+    }
+    if let Some(r) = remote {
+        r.spawn_bridge(kids, bins, &plan.domain)?;
+        if plan.status {
+            crate::say!("waiting up to {:?} for remote agents {:?} to join", r.join_timeout(), r.robots);
+        }
     }
     Ok(())
 }
@@ -269,7 +285,7 @@ fn drive(
     let link = FrameLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
     let writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
     spawn_all(plan, bins, kids)?;
-    if ports.wait_ready(kids)? == End::Interrupted {
+    if ports.wait_ready(kids, plan.remote.as_ref())? == End::Interrupted {
         return Ok(End::Interrupted);
     }
     let sup = Supervisor::new(plan, kids, bins);
