@@ -43,8 +43,8 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
     pub link: &'a L,
     pub sup: S,
     pub writer: RecordWriter,
-    /// Every frame recorded so far.
-    pub frames: Vec<FrameRecord>,
+    /// Frames recorded so far (in `run.bin`; the loop keeps none in memory).
+    pub recorded: usize,
     scenario: &'a Scenario,
     last: u64,
     /// `None` when quiet.
@@ -55,7 +55,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     /// A loop over ticks 0..=`last` of `scenario`; `status` prints the live status line.
     pub fn new(clock: P, link: &'a L, sup: S, writer: RecordWriter, scenario: &'a Scenario, last: u64, status: bool) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
-        Self { clock, link, sup, writer, frames: Vec::new(), scenario, last, status }
+        Self { clock, link, sup, writer, recorded: 0, scenario, last, status }
     }
 
     /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
@@ -91,12 +91,12 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         };
         let record = self.record(&frame, timing)?;
         self.report_status(k, &record);
-        self.frames.push(record);
+        self.recorded += 1;
         Ok(End::Completed)
     }
 
     fn supervise(&mut self, k: u64) -> Result<(), LaunchError> {
-        self.sup.reap(k, self.frames.len())?;
+        self.sup.reap(k, self.recorded)?;
         self.sup.on_tick(k)
     }
 
@@ -110,7 +110,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     /// whether the plant is still alive.
     fn await_frame(&mut self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
         let limit = self.clock.frame_limit();
-        let recorded = self.frames.len();
+        let recorded = self.recorded;
         let sup = &mut self.sup;
         match self.link.await_frame(k, limit, || sup.reap(k, recorded))? {
             Awaited::Frame { frame, received_ns } => Ok(Some((frame, received_ns))),
@@ -278,10 +278,10 @@ mod tests {
         let mut d = Driver::new(clock, &link, sup, writer, &s, last, false);
         let end = d.run();
         let on_disk = read_recording(&dir.path().join("run.bin")).unwrap();
-        assert_eq!(on_disk.frames, d.frames, "run.bin holds what the loop kept");
+        assert_eq!(on_disk.frames.len(), d.recorded, "run.bin holds every frame the loop counted");
         let idles = *link.idles.borrow();
         let sent = link.sent.borrow().clone();
-        (end, std::mem::take(&mut d.frames), sent, d.sup, idles)
+        (end, on_disk.frames, sent, d.sup, idles)
     }
 
     #[test]

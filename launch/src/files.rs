@@ -1,28 +1,144 @@
 //! Writing the files of a run folder whole: through a temporary file in the same folder and a
-//! rename, so that a reader never sees half a file.
+//! rename, so that a reader never sees half a file; and the words for why a file could not be
+//! written ("no space left on device").
 
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// A file that could not be written.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot write {}: {source}", path.display())]
+#[error("cannot write {}: {}", path.display(), words(source))]
 pub struct WriteError {
     pub path: PathBuf,
     #[source]
     pub source: std::io::Error,
 }
 
+/// An I/O error in words, as a sentence ends: the system's message with a small first letter and
+/// without its number ("no space left on device", not "No space left on device (os error 28)").
+pub fn words(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    let text = match (e.raw_os_error(), text.rfind(" (os error ")) {
+        (Some(_), Some(at)) => &text[..at],
+        _ => &text[..],
+    };
+    let mut chars = text.chars();
+    match chars.next() {
+        Some(c) => c.to_lowercase().chain(chars).collect(),
+        None => String::new(),
+    }
+}
+
+/// A bincode encoding error in words: the I/O error inside it when there is one.
+pub fn encode_words(e: &bincode::error::EncodeError) -> String {
+    match e {
+        bincode::error::EncodeError::Io { inner, .. } => words(inner),
+        other => other.to_string(),
+    }
+}
+
+/// The temporary name of `path` while it is written: hidden, in the same folder.
+pub fn temporary(path: &Path, extension: Option<&str>) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tail = extension.map_or(String::new(), |e| format!(".{e}"));
+    path.with_file_name(format!(".{name}.tmp-{}{tail}", std::process::id()))
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    let io = |source| WriteError { path: path.to_path_buf(), source };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    if let Err(e) = std::fs::write(&tmp, bytes) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
+    let mut file = AtomicFile::create(path)?;
+    file.write_all(bytes);
+    file.commit()
+}
+
+/// A file written piece by piece into a temporary file and renamed into place by
+/// [`AtomicFile::commit`]; the first error is kept (later writes are dropped) and reported by
+/// `commit`, which then removes the temporary file. Dropped uncommitted, it removes it too.
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: Option<BufWriter<File>>,
+    error: Option<std::io::Error>,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<Self, WriteError> {
+        let tmp = temporary(path, None);
+        let file = File::create(&tmp).map_err(|source| WriteError { path: path.to_path_buf(), source })?;
+        Ok(Self { path: path.to_path_buf(), tmp, out: Some(BufWriter::new(file)), error: None })
     }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io(e)
-    })
+
+    /// Appends `bytes`, unless an earlier write failed.
+    pub fn write_all(&mut self, bytes: &[u8]) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Some(Err(e)) = self.out.as_mut().map(|out| out.write_all(bytes)) {
+            self.error = Some(e);
+        }
+    }
+
+    /// True once a write failed: what follows is dropped.
+    pub fn failed(&self) -> bool {
+        self.error.is_some()
+    }
+
+    /// Flushes and renames the temporary file into place; or reports the first error.
+    pub fn commit(mut self) -> Result<(), WriteError> {
+        let result = self.finish();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        result.map_err(|source| WriteError { path: self.path.clone(), source })
+    }
+
+    fn finish(&mut self) -> Result<(), std::io::Error> {
+        if let Some(e) = self.error.take() {
+            self.out = None;
+            return Err(e);
+        }
+        if let Some(mut out) = self.out.take() {
+            out.flush()?;
+        }
+        std::fs::rename(&self.tmp, &self.path)
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.out.is_some() {
+            self.out = None;
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn os_errors_read_as_words() {
+        let e = std::io::Error::from_raw_os_error(libc::ENOSPC);
+        assert_eq!(words(&e), "no space left on device");
+        let e = std::io::Error::other("Custom thing (os error 3)");
+        assert_eq!(words(&e), "custom thing (os error 3)", "only the system's own number is cut");
+    }
+
+    #[test]
+    fn an_atomic_file_appears_whole_or_not_at_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.csv");
+        let mut f = AtomicFile::create(&path).unwrap();
+        f.write_all(b"x,y\n");
+        f.write_all(b"1,2\n");
+        assert!(!path.exists(), "not before the commit");
+        f.commit().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"x,y\n1,2\n");
+        let dropped = AtomicFile::create(&dir.path().join("b.csv")).unwrap();
+        drop(dropped);
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["a.csv"], "no temporary file left");
+    }
 }

@@ -12,11 +12,14 @@ pub mod error;
 pub mod files;
 pub mod link;
 pub mod montecarlo;
+pub mod outputs;
 pub mod plan;
 pub mod plots;
 pub mod record;
 pub mod report;
 pub mod run;
+pub mod series;
+pub mod summary;
 mod supervise;
 
 pub use error::LaunchError;

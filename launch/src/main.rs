@@ -199,7 +199,15 @@ fn run(a: RunArgs) -> ExitCode {
                 launch::say!("interrupted: the run was stopped before its last tick");
             }
             launch::say!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
-            if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+            // A file of the run folder that could not be written: said, exit 1 (`launch report` makes it later).
+            outcome.unwritten.iter().for_each(|u| eprintln!("launch: error: {u}"));
+            if !outcome.unwritten.is_empty() {
+                ExitCode::FAILURE
+            } else if outcome.interrupted {
+                ExitCode::from(130)
+            } else {
+                ExitCode::SUCCESS
+            }
         }
         Err(e) => {
             eprintln!("launch: error: {e}");
@@ -209,16 +217,17 @@ fn run(a: RunArgs) -> ExitCode {
 }
 
 fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
-    match launch::report::rebuild(dir, plots) {
-        Ok((summary, rec)) => {
-            if rec.truncated {
+    match launch::outputs::rebuild(dir, plots) {
+        Ok(out) => {
+            if out.truncated {
                 launch::say!(
                     "note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it",
-                    rec.frames.len()
+                    out.frames
                 );
             }
-            launch::say!("{}", launch::report::summary_text(&summary, dir));
-            ExitCode::SUCCESS
+            launch::say!("{}", launch::report::summary_text(&out.summary, dir));
+            out.unwritten.iter().for_each(|u| eprintln!("launch report: {u}"));
+            if out.unwritten.is_empty() { ExitCode::SUCCESS } else { ExitCode::FAILURE }
         }
         Err(e) => {
             eprintln!("launch report: {e}");

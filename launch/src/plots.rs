@@ -1,19 +1,20 @@
 //! The paper's Figure 3 from a recording: `errors.svg` (e_ij(t), Fig. 3a), `trajectories.svg`
 //! (paths, robot triangles every 3 s and the centroid, Fig. 3b) and `wheels.svg` (v_L, v_R with
 //! the ±v_m limits, Fig. 3c), each also as PNG. Ticks with held or stopped commands show as shaded
-//! spans, agent exits and restarts as darker ones.
+//! spans, agent exits and restarts as darker ones. Drawn from a [`FigureData`]: bounded series, so
+//! that a figure of a long run costs what one of a short run does.
 
 use crate::files::{WriteError, write_atomic};
-use crate::record::{Event, FrameRecord, Recording};
+use crate::series::FigureData;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use shared::messages::plant_to_launch::CommandSource;
+use plotters_backend::DrawingErrorKind;
+use plotters_bitmap::BitMapBackendError;
+use shared::messages::Pose;
 use std::path::{Path, PathBuf};
 
 const SIZE: (u32, u32) = (1000, 640);
 const TRAJECTORY_SIZE: (u32, u32) = (900, 900);
-/// Seconds between the robot triangles of the trajectory plot (as in the paper's Fig. 3b).
-const TRIANGLE_EVERY_S: f64 = 3.0;
 
 /// Colour of robot `i` (0-based): red, green, blue as in the paper, then a palette.
 pub fn robot_colour(i: usize) -> RGBColor {
@@ -68,31 +69,41 @@ impl PlotError {
     pub fn draw<E: std::error::Error + Send + Sync + 'static>(path: &Path, source: DrawingAreaErrorKind<E>) -> Self {
         Self::Draw { path: path.to_path_buf(), source: Box::new(source) }
     }
+
+    /// The bitmap backend's error while drawing or saving the PNG at `path`: a file that could
+    /// not be written names its I/O error, anything else says what failed in words.
+    pub fn png(path: &Path, source: DrawingAreaErrorKind<BitMapBackendError>) -> Self {
+        let path = path.to_path_buf();
+        let backend = match source {
+            DrawingAreaErrorKind::BackendError(DrawingErrorKind::DrawingError(e)) => e,
+            other => return Self::Draw { path, source: Box::new(other) },
+        };
+        match backend {
+            BitMapBackendError::IOError(source) | BitMapBackendError::ImageError(image::ImageError::IoError(source)) => {
+                Self::Write(WriteError { path, source })
+            }
+            BitMapBackendError::ImageError(e) => Self::Draw { path, source: Box::new(BitmapError::Encode(e)) },
+            BitMapBackendError::InvalidBuffer => Self::Draw { path, source: Box::new(BitmapError::InvalidBuffer) },
+            other => Self::Draw { path, source: Box::new(BitmapError::Other(format!("{other}"))) },
+        }
+    }
+}
+
+/// What the bitmap backend failed at, in words (its own `Display` is its `Debug`).
+#[derive(Debug, thiserror::Error)]
+pub enum BitmapError {
+    #[error("the pixel buffer does not fit the figure's size")]
+    InvalidBuffer,
+    #[error("cannot encode the PNG: {0}")]
+    Encode(#[source] image::ImageError),
+    /// A kind this program does not draw (the GIF encoder), as the backend describes it.
+    #[error("bitmap backend: {0}")]
+    Other(String),
 }
 
 /// What drawing on the backend `DB` fails with.
 type DrawError<DB> = DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>;
 type DrawResult<DB> = Result<(), DrawError<DB>>;
-
-/// Time spans [t_a, t_b) in which some robot's command was held or stopped, and the ticks at which
-/// agents exited or restarted.
-fn fault_spans(frames: &[FrameRecord], dt: f64) -> (Vec<(f64, f64)>, Vec<f64>) {
-    let mut spans: Vec<(f64, f64)> = Vec::new();
-    for f in frames {
-        if f.robots.iter().any(|r| r.source() != CommandSource::Fresh) {
-            match spans.last_mut() {
-                Some(last) if (last.1 - f.time_s).abs() < dt * 0.5 => last.1 = f.time_s + dt,
-                _ => spans.push((f.time_s, f.time_s + dt)),
-            }
-        }
-    }
-    let restarts = frames
-        .iter()
-        .filter(|f| f.events.iter().any(|e| matches!(e, Event::AgentRestarted { .. } | Event::AgentExited { .. })))
-        .map(|f| f.time_s)
-        .collect();
-    (spans, restarts)
-}
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
@@ -109,11 +120,10 @@ fn draw_shades<DB: DrawingBackend>(
         DB,
         Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
     >,
-    frames: &[FrameRecord],
-    dt: f64,
+    data: &FigureData,
     y: (f64, f64),
 ) -> DrawResult<DB> {
-    let (spans, restarts) = fault_spans(frames, dt);
+    let (spans, restarts, width) = (&data.fault_spans, &data.restarts, data.restart_width_s);
     if !spans.is_empty() {
         chart
             .draw_series(
@@ -126,7 +136,7 @@ fn draw_shades<DB: DrawingBackend>(
     if !restarts.is_empty() {
         chart
             .draw_series(
-                restarts.iter().map(|&t| Rectangle::new([(t, y.0), (t + dt, y.1)], RESTART_SHADE.mix(0.5).filled())),
+                restarts.iter().map(|&t| Rectangle::new([(t, y.0), (t + width, y.1)], RESTART_SHADE.mix(0.5).filled())),
             )
             ?
             .label("agent exit or restart")
@@ -135,8 +145,8 @@ fn draw_shades<DB: DrawingBackend>(
     Ok(())
 }
 
-fn title(rec: &Recording, what: &str) -> String {
-    format!("{}: {what} ({} mode)", rec.header.scenario.name(), rec.header.mode.as_str())
+fn title(data: &FigureData, what: &str) -> String {
+    format!("{}: {what} ({} mode)", data.name, data.mode)
 }
 
 /// Draws the legend (upper right) and writes the figure out.
@@ -160,14 +170,14 @@ type TimeChart<'a, DB> =
 /// A chart over the run's time with its title, axes and the shaded fault spans.
 fn time_chart<'a, DB: DrawingBackend>(
     root: &'a DrawingArea<DB, Shift>,
-    rec: &Recording,
+    data: &FigureData,
     what: &str,
     y_desc: &str,
     t_end: f64,
     y: (f64, f64),
 ) -> Result<TimeChart<'a, DB>, DrawError<DB>> {
     let mut chart = ChartBuilder::on(root)
-        .caption(title(rec, what), ("sans-serif", 22))
+        .caption(title(data, what), ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -180,23 +190,24 @@ fn time_chart<'a, DB: DrawingBackend>(
         .y_desc(y_desc)
         .draw()
         ?;
-    draw_shades(&mut chart, &rec.frames, rec.header.scenario.dt_s(), y)?;
+    draw_shades(&mut chart, data, y)?;
     Ok(chart)
 }
 
-fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
+/// The y values of lines.
+fn ys(lines: &[Vec<(f64, f64)>]) -> impl Iterator<Item = f64> + '_ {
+    lines.iter().flatten().map(|p| p.1)
+}
+
+fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult<DB> {
     root.fill(&WHITE)?;
-    let frames = &rec.frames;
-    let dt = rec.header.scenario.dt_s();
-    let t_end = frames.last().map_or(1.0, |f| f.time_s + dt);
-    let y = range(frames.iter().flat_map(|f| f.edges.iter().map(|e| e.error_m)).chain([0.0]));
-    let mut chart = time_chart(root, rec, "formation separation errors e_ij(t)", "separation error [m]", t_end, y)?;
-    let edges = frames.first().map_or(0, |f| f.edges.len());
-    for k in 0..edges {
+    let t_end = data.t_end_s;
+    let y = range(ys(&data.errors).chain([0.0]));
+    let mut chart = time_chart(root, data, "formation separation errors e_ij(t)", "separation error [m]", t_end, y)?;
+    for (k, (&(i, j), line)) in data.edges.iter().zip(&data.errors).enumerate() {
         let colour = edge_colour(k);
-        let (i, j) = (frames[0].edges[k].i, frames[0].edges[k].j);
         chart
-            .draw_series(LineSeries::new(frames.iter().map(|f| (f.time_s, f.edges[k].error_m)), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(line.iter().copied(), colour.stroke_width(2)))
             ?
             .label(format!("e_{i}{j}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
@@ -204,19 +215,12 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
     finish(&mut chart, root)
 }
 
-fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
+fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult<DB> {
     root.fill(&WHITE)?;
-    let frames = &rec.frames;
-    let dt = rec.header.scenario.dt_s();
-    let vm = rec.header.scenario.robot.max_wheel_speed;
-    let t_end = frames.last().map_or(1.0, |f| f.time_s + dt);
-    let y = range(
-        frames
-            .iter()
-            .flat_map(|f| f.robots.iter().flat_map(|r| [r.applied.left_mps, r.applied.right_mps]))
-            .chain([vm, -vm]),
-    );
-    let mut chart = time_chart(root, rec, "wheel speeds v_L, v_R", "wheel speed [m/s]", t_end, y)?;
+    let vm = data.max_wheel_speed_mps;
+    let t_end = data.t_end_s;
+    let y = range(ys(&data.left).chain(ys(&data.right)).chain([vm, -vm]));
+    let mut chart = time_chart(root, data, "wheel speeds v_L, v_R", "wheel speed [m/s]", t_end, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
         let s = chart
             .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
@@ -226,24 +230,15 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recordin
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
         }
     }
-    let n = frames.first().map_or(0, |f| f.robots.len());
-    for i in 0..n {
+    for (i, (left, right)) in data.left.iter().zip(&data.right).enumerate() {
         let colour = robot_colour(i);
         chart
-            .draw_series(LineSeries::new(
-                frames.iter().map(|f| (f.time_s, f.robots[i].applied.left_mps)),
-                colour.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(left.iter().copied(), colour.stroke_width(2)))
             ?
             .label(format!("robot {} v_L", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
-            .draw_series(DashedLineSeries::new(
-                frames.iter().map(|f| (f.time_s, f.robots[i].applied.right_mps)),
-                6,
-                4,
-                colour.stroke_width(2),
-            ))
+            .draw_series(DashedLineSeries::new(right.iter().copied(), 6, 4, colour.stroke_width(2)))
             ?
             .label(format!("robot {} v_R (dashed)", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2)));
@@ -258,14 +253,18 @@ fn robot_triangle(x: f64, y: f64, theta: f64, size: f64) -> Vec<(f64, f64)> {
     vec![p(size, 0.0), p(-0.6 * size, 0.55 * size), p(-0.6 * size, -0.55 * size)]
 }
 
-fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
-    let frames = &rec.frames;
-    let n = frames.first().map_or(0, |f| f.robots.len());
-    let xs = range(frames.iter().flat_map(|f| f.robots.iter().map(|r| r.pose.x_m)));
-    let ys = range(frames.iter().flat_map(|f| f.robots.iter().map(|r| r.pose.y_m)));
+/// The centroid of the robots' axle mid-points, m.
+fn centroid(poses: &[Pose]) -> (f64, f64) {
+    let k = poses.len().max(1) as f64;
+    (poses.iter().map(|p| p.x_m).sum::<f64>() / k, poses.iter().map(|p| p.y_m).sum::<f64>() / k)
+}
+
+fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult<DB> {
+    let xs = range(data.paths.iter().flatten().map(|p| p.0));
+    let ys = range(data.paths.iter().flatten().map(|p| p.1));
     let build = |xr: (f64, f64), yr: (f64, f64)| {
         ChartBuilder::on(root)
-            .caption(title(rec, "trajectories"), ("sans-serif", 22))
+            .caption(title(data, "trajectories"), ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(70)
@@ -287,44 +286,34 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rec: &Re
         .draw()
         ?;
 
-    let dt = rec.header.scenario.dt_s();
-    let every = ((TRIANGLE_EVERY_S / dt).round() as usize).max(1);
-    let size = 0.25 * rec.header.scenario.robot.axle_track / 0.331;
-    for i in 0..n {
+    let size = 0.25 * data.axle_track_m / 0.331;
+    for (i, path) in data.paths.iter().enumerate() {
         let colour = robot_colour(i);
         chart
-            .draw_series(LineSeries::new(
-                frames.iter().map(|f| (f.robots[i].pose.x_m, f.robots[i].pose.y_m)),
-                colour.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(path.iter().copied(), colour.stroke_width(2)))
             ?
             .label(format!("robot {}", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
-            .draw_series(frames.iter().step_by(every).map(|f| {
-                let p = f.robots[i].pose;
+            .draw_series(data.markers.iter().filter_map(|m| m.get(i)).map(|p| {
                 Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())
             }))
             ?;
     }
     // The formation triangle (robots joined in order) and the centroid, every 3 s.
     chart
-        .draw_series(frames.iter().step_by(every).map(|f| {
-            let mut pts: Vec<_> = f.robots.iter().map(|r| (r.pose.x_m, r.pose.y_m)).collect();
+        .draw_series(data.markers.iter().filter(|m| !m.is_empty()).map(|m| {
+            let mut pts: Vec<_> = m.iter().map(|p| (p.x_m, p.y_m)).collect();
             pts.push(pts[0]);
             PathElement::new(pts, BLACK.mix(0.35).stroke_width(1))
         }))
         ?;
-    let centroid = |f: &FrameRecord| {
-        let k = f.robots.len().max(1) as f64;
-        (f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / k, f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / k)
-    };
     chart
-        .draw_series(LineSeries::new(frames.iter().map(centroid), BLACK.stroke_width(2)))
+        .draw_series(LineSeries::new(data.centroid.iter().copied(), BLACK.stroke_width(2)))
         ?
         .label("centroid")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart.draw_series(frames.iter().step_by(every).map(|f| Circle::new(centroid(f), 5, BLACK.filled())))?;
+    chart.draw_series(data.markers.iter().map(|m| Circle::new(centroid(m), 5, BLACK.filled())))?;
     finish(&mut chart, root)
 }
 
@@ -351,35 +340,37 @@ impl Figure {
         }
     }
 
-    fn draw<DB: DrawingBackend>(self, root: &DrawingArea<DB, Shift>, rec: &Recording) -> DrawResult<DB> {
+    fn draw<DB: DrawingBackend>(self, root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult<DB> {
         match self {
-            Figure::Errors => draw_errors(root, rec),
-            Figure::Trajectories => draw_trajectories(root, rec),
-            Figure::Wheels => draw_wheels(root, rec),
+            Figure::Errors => draw_errors(root, data),
+            Figure::Trajectories => draw_trajectories(root, data),
+            Figure::Wheels => draw_wheels(root, data),
         }
     }
 }
 
-/// Draws `fig` as SVG (into a string, written atomically) and as PNG (into a temporary file,
-/// renamed into place).
-fn render(dir: &Path, fig: Figure, rec: &Recording) -> Result<(), PlotError> {
-    let name = fig.name();
-    let svg_path = dir.join(format!("{name}.svg"));
+/// Draws `fig` as SVG, into a string written atomically.
+fn render_svg(dir: &Path, fig: Figure, data: &FigureData) -> Result<(), PlotError> {
+    let path = dir.join(format!("{}.svg", fig.name()));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, fig.size()).into_drawing_area();
-        fig.draw(&root, rec).map_err(|e| PlotError::draw(&svg_path, e))?;
+        fig.draw(&root, data).map_err(|e| PlotError::draw(&path, e))?;
     }
-    write_atomic(&svg_path, svg.as_bytes())?;
-    let png = dir.join(format!("{name}.png"));
-    let tmp = dir.join(format!(".{name}.tmp-{}.png", std::process::id()));
+    Ok(write_atomic(&path, svg.as_bytes())?)
+}
+
+/// Draws `fig` as PNG, into a temporary file renamed into place.
+fn render_png(dir: &Path, fig: Figure, data: &FigureData) -> Result<(), PlotError> {
+    let png = dir.join(format!("{}.png", fig.name()));
+    let tmp = crate::files::temporary(&png, Some("png"));
     let drawn = {
         let root = BitMapBackend::new(&tmp, fig.size()).into_drawing_area();
-        fig.draw(&root, rec)
+        fig.draw(&root, data)
     };
     if let Err(e) = drawn {
         let _ = std::fs::remove_file(&tmp);
-        return Err(PlotError::draw(&png, e));
+        return Err(PlotError::png(&png, e));
     }
     std::fs::rename(&tmp, &png).map_err(|source| {
         let _ = std::fs::remove_file(&tmp);
@@ -387,13 +378,16 @@ fn render(dir: &Path, fig: Figure, rec: &Recording) -> Result<(), PlotError> {
     })
 }
 
-/// Writes the three figures (SVG and PNG) of `rec` into `dir`.
-pub fn write_plots(dir: &Path, rec: &Recording) -> Result<(), PlotError> {
-    if rec.frames.is_empty() {
-        return Ok(());
+/// Writes the three figures, SVG then PNG each, into `dir`: every one is tried; the ones that
+/// could not be made are returned, in order.
+pub fn write_plots(dir: &Path, data: &FigureData) -> Vec<PlotError> {
+    let mut failed = Vec::new();
+    if data.frames == 0 {
+        return failed;
     }
     for fig in [Figure::Errors, Figure::Trajectories, Figure::Wheels] {
-        render(dir, fig, rec)?;
+        failed.extend(render_svg(dir, fig, data).err());
+        failed.extend(render_png(dir, fig, data).err());
     }
-    Ok(())
+    failed
 }

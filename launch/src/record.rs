@@ -211,14 +211,14 @@ impl FrameRecord {
 /// Why a recording could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("cannot {what} the recording {}: {source}", path.display())]
+    #[error("cannot {what} {}: {}", path.display(), crate::files::words(source))]
     Io {
         what: &'static str,
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error("cannot write the recording {}: {source}", path.display())]
+    #[error("cannot write {}: {}", path.display(), crate::files::encode_words(source))]
     Encode {
         path: PathBuf,
         #[source]
@@ -282,33 +282,83 @@ fn is_cut_off(e: &bincode::error::DecodeError) -> bool {
     }
 }
 
-/// Reads `run.bin`. A recording cut off inside a frame gives the frames before the cut.
-pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
-    let io = |source| RecordError::Io { what: "read", path: path.to_path_buf(), source };
-    let file = File::open(path).map_err(io)?;
-    let len = file.metadata().map_err(io)?.len();
-    let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
-    let decode = |part: String| move |source| RecordError::Decode { path: path.to_path_buf(), part, source };
-    let header: Header = codec::read_serde(&mut reader).map_err(decode("header".into()))?;
-    if header.magic != MAGIC {
-        return Err(RecordError::NotARecording { path: path.to_path_buf(), found: header.magic });
+/// Reads `run.bin` one frame at a time: the header on opening, then [`RecordReader::next_frame`]
+/// until `None`, so that a recording of any length is read in constant memory.
+pub struct RecordReader {
+    path: PathBuf,
+    reader: CountingReader<BufReader<File>>,
+    len: u64,
+    header: Header,
+    frames: u64,
+    truncated: bool,
+}
+
+impl RecordReader {
+    /// Opens `path` and reads its header.
+    pub fn open(path: &Path) -> Result<Self, RecordError> {
+        let io = |source| RecordError::Io { what: "read", path: path.to_path_buf(), source };
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
+        let header: Header = codec::read_serde(&mut reader).map_err(|source| RecordError::Decode {
+            path: path.to_path_buf(),
+            part: "header".into(),
+            source,
+        })?;
+        if header.magic != MAGIC {
+            return Err(RecordError::NotARecording { path: path.to_path_buf(), found: header.magic });
+        }
+        if header.format_version != FORMAT_VERSION {
+            return Err(RecordError::Version { path: path.to_path_buf(), found: header.format_version });
+        }
+        Ok(Self { path: path.to_path_buf(), reader, len, header, frames: 0, truncated: false })
     }
-    if header.format_version != FORMAT_VERSION {
-        return Err(RecordError::Version { path: path.to_path_buf(), found: header.format_version });
+
+    pub fn header(&self) -> &Header {
+        &self.header
     }
-    let mut frames = Vec::new();
-    let mut truncated = false;
-    while reader.read < len {
-        match codec::read_serde::<FrameRecord, _>(&mut reader) {
-            Ok(f) => frames.push(f),
-            Err(e) if is_cut_off(&e) => {
-                truncated = true;
-                break;
+
+    /// The next frame; `None` at the end of the file or where it ends inside a frame (then
+    /// [`RecordReader::truncated`] says so).
+    pub fn next_frame(&mut self) -> Result<Option<FrameRecord>, RecordError> {
+        if self.truncated || self.reader.read >= self.len {
+            return Ok(None);
+        }
+        match codec::read_serde::<FrameRecord, _>(&mut self.reader) {
+            Ok(f) => {
+                self.frames += 1;
+                Ok(Some(f))
             }
-            Err(e) => return Err(decode(format!("frame {}", frames.len()))(e)),
+            Err(e) if is_cut_off(&e) => {
+                self.truncated = true;
+                Ok(None)
+            }
+            Err(source) => {
+                Err(RecordError::Decode { path: self.path.clone(), part: format!("frame {}", self.frames), source })
+            }
         }
     }
-    Ok(Recording { header, frames, truncated })
+
+    /// Frames read so far.
+    pub fn frames_read(&self) -> u64 {
+        self.frames
+    }
+
+    /// True once the reader met the end of the file inside a frame (a killed launcher).
+    pub fn truncated(&self) -> bool {
+        self.truncated
+    }
+}
+
+/// Reads `run.bin` whole. A recording cut off inside a frame gives the frames before the cut.
+/// For tests and short recordings: the run and `launch report` read with [`RecordReader`].
+pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    let mut reader = RecordReader::open(path)?;
+    let mut frames = Vec::new();
+    while let Some(f) = reader.next_frame()? {
+        frames.push(f);
+    }
+    Ok(Recording { header: reader.header.clone(), frames, truncated: reader.truncated })
 }
 
 struct CountingReader<R> {

@@ -1,14 +1,14 @@
-//! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv` and `summary.json`, computed from
-//! the frames alone, so that `launch report DIR` rebuilds exactly what the run wrote.
+//! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv`, `edges.csv` and `summary.json`,
+//! computed from the frames alone (see [`crate::outputs`] for the order they are written in), so
+//! that `launch report DIR` rebuilds exactly what the run wrote.
 
 use crate::files::WriteError;
 use crate::plots::PlotError;
-use crate::record::{Event, FrameRecord, RecordError, Recording, read_recording};
-use serde::{Deserialize, Serialize};
-use shared::ids::RobotId;
-use shared::messages::plant_to_launch::CommandSource;
+use crate::record::{FrameRecord, RecordError, Recording};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+pub use crate::summary::{Summary, Tally};
 
 /// The file names of a run folder.
 pub const RUN_BIN: &str = "run.bin";
@@ -17,7 +17,7 @@ pub const ERRORS_CSV: &str = "errors.csv";
 pub const SUMMARY_JSON: &str = "summary.json";
 pub const EDGES_CSV: &str = "edges.csv";
 
-/// Why a report could not be made.
+/// Why a report, or one file of it, could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     #[error(transparent)]
@@ -34,161 +34,54 @@ pub enum ReportError {
         #[source]
         source: serde_json::Error,
     },
-    /// The benchmark's figure (`bench/figure.rs`), until it draws with [`PlotError`] too.
-    #[error("{path}: cannot draw the figure: {message}")]
-    Plot { path: String, message: String },
 }
 
-/// `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    pub scenario: String,
-    pub program_version: String,
-    pub mode: String,
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    /// Frames recorded.
-    pub ticks: u64,
-    /// Frames a complete run records: duration·rate + 1.
-    pub expected_ticks: u64,
-    /// Every tick 0..=N recorded exactly once, in order.
-    pub complete: bool,
-    pub settle_tolerance_m: f64,
-    pub settled: bool,
-    /// The first t from which every |e_ij| stays below the tolerance to the end; null if never.
-    pub settling_time_s: Option<f64>,
-    pub initial_max_error_m: f64,
-    pub final_max_error_m: f64,
-    /// Mean forward speed (v_L + v_R)/2 of the robots at the last tick, m/s.
-    pub final_speed_mps: f64,
-    /// Largest |v_L|, |v_R| applied over the run, m/s.
-    pub max_wheel_speed_mps: f64,
-    /// Commands missing at their deadline (held or stopped), all robots.
-    pub late_commands: u64,
-    /// The same per robot, robot i at index i − 1.
-    pub late_commands_per_robot: Vec<u64>,
-    /// Ticks on which the plant held a robot's last command, per robot.
-    pub held_ticks_per_robot: Vec<u64>,
-    /// Ticks on which the plant's watchdog stopped a robot, per robot.
-    pub stopped_ticks_per_robot: Vec<u64>,
-    /// Ticks on which the plant refused a robot's command (not finite, or another robot's id),
-    /// per robot; counted in `late_commands` too.
-    pub rejected_ticks_per_robot: Vec<u64>,
-    /// Times the launcher restarted each robot's agent.
-    pub restarts: Vec<u64>,
-    /// Times each robot's agent exited (killed, crashed or ended).
-    pub agent_exits: Vec<u64>,
-    /// With a `shape`: RMS distance, m, of the control points at the last tick to the shape after
-    /// the best rotation, translation and reflection. Null without a shape.
-    pub shape_error_m: Option<f64>,
-}
-
-/// Computes the summary of a recording.
+/// Computes the summary of a recording read whole.
 pub fn summarize(rec: &Recording) -> Summary {
-    let s = &rec.header.scenario;
-    let frames = &rec.frames;
-    let tol = s.settle_tolerance;
-    let expected = s.last_tick(rec.header.duration_s) + 1;
-    let complete = frames.len() as u64 == expected && frames.iter().enumerate().all(|(k, f)| f.tick == k as u64);
-    let settling_index = match frames.iter().rposition(|f| f.max_abs_error_m() >= tol) {
-        None if !frames.is_empty() => Some(0),
-        None => None,
-        Some(last) if last + 1 < frames.len() => Some(last + 1),
-        Some(_) => None,
-    };
-    let n = frames.first().map_or(0, |f| f.robots.len());
-    let mut held = vec![0u64; n];
-    let mut stopped = vec![0u64; n];
-    let mut rejected = vec![0u64; n];
-    let mut restarts = vec![0u64; n];
-    let mut exits = vec![0u64; n];
-    let mut max_wheel: f64 = 0.0;
-    for f in frames {
-        for (i, r) in f.robots.iter().enumerate().take(n) {
-            match r.source() {
-                CommandSource::Fresh => {}
-                CommandSource::Held => held[i] += 1,
-                CommandSource::Stopped => stopped[i] += 1,
-                CommandSource::Rejected => rejected[i] += 1,
-            }
-            max_wheel = max_wheel.max(r.applied.max_abs_mps());
-        }
-        for e in &f.events {
-            let (counter, robot) = match e {
-                Event::AgentRestarted { robot, .. } => (&mut restarts, *robot),
-                Event::AgentExited { robot, .. } => (&mut exits, *robot),
-                _ => continue,
-            };
-            if let Some(c) = RobotId::new(robot, n as u32).ok().and_then(|id| counter.get_mut(id.index())) {
-                *c += 1;
-            }
-        }
+    let mut tally = Tally::new(&rec.header);
+    for f in &rec.frames {
+        tally.push(f);
     }
-    let late: Vec<u64> = (0..n).map(|i| held[i] + stopped[i] + rejected[i]).collect();
-    Summary {
-        scenario: s.name().to_string(),
-        program_version: rec.header.program_version.clone(),
-        mode: rec.header.mode.as_str().to_string(),
-        rate_hz: s.rate_hz,
-        duration_s: rec.header.duration_s,
-        ticks: frames.len() as u64,
-        expected_ticks: expected,
-        complete,
-        settle_tolerance_m: tol,
-        settled: settling_index.is_some(),
-        settling_time_s: settling_index.map(|k| frames[k].time_s),
-        initial_max_error_m: frames.first().map_or(f64::NAN, FrameRecord::max_abs_error_m),
-        final_max_error_m: frames.last().map_or(f64::NAN, FrameRecord::max_abs_error_m),
-        final_speed_mps: frames.last().map_or(f64::NAN, FrameRecord::mean_speed_mps),
-        max_wheel_speed_mps: max_wheel,
-        late_commands: late.iter().sum(),
-        late_commands_per_robot: late,
-        held_ticks_per_robot: held,
-        stopped_ticks_per_robot: stopped,
-        rejected_ticks_per_robot: rejected,
-        restarts,
-        agent_exits: exits,
-        shape_error_m: s.shape_points().zip(frames.last()).map(|(shape, f)| {
-            let c = s.robot.lookahead_m();
-            let pts: Vec<_> = f.robots.iter().map(|r| shared::kinematics::control_point(&r.pose, c)).collect();
-            shared::rigidity::shape_error(&pts, &shape)
-        }),
+    tally.finish(&rec.header)
+}
+
+/// `summary.json`'s text.
+pub fn summary_json(s: &Summary) -> Result<String, ReportError> {
+    Ok(serde_json::to_string_pretty(s).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n")
+}
+
+/// The header line of `poses.csv`.
+pub const POSES_HEADER: &str = "tick,time_s,robot,x,y,theta,v_left,v_right,command\n";
+/// The header line of `errors.csv`.
+pub const ERRORS_HEADER: &str = "tick,time_s,i,j,distance,error\n";
+
+/// The rows of frame `f` in `poses.csv` (`tick,time_s,robot,x,y,theta,v_left,v_right,command`,
+/// one per robot), appended to `out`.
+pub fn poses_rows(f: &FrameRecord, out: &mut String) {
+    for (i, r) in f.robots.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{}",
+            f.tick,
+            f.time_s,
+            i + 1,
+            r.pose.x_m,
+            r.pose.y_m,
+            r.pose.theta_rad,
+            r.applied.left_mps,
+            r.applied.right_mps,
+            r.source().as_str()
+        );
     }
 }
 
-/// `poses.csv`: `tick,time_s,robot,x,y,theta,v_left,v_right,command`, one row per robot per tick.
-pub fn poses_csv(frames: &[FrameRecord]) -> String {
-    let mut out = String::from("tick,time_s,robot,x,y,theta,v_left,v_right,command\n");
-    for f in frames {
-        for (i, r) in f.robots.iter().enumerate() {
-            let _ = writeln!(
-                out,
-                "{},{},{},{},{},{},{},{},{}",
-                f.tick,
-                f.time_s,
-                i + 1,
-                r.pose.x_m,
-                r.pose.y_m,
-                r.pose.theta_rad,
-                r.applied.left_mps,
-                r.applied.right_mps,
-                r.source().as_str()
-            );
-        }
+/// The rows of frame `f` in `errors.csv` (`tick,time_s,i,j,distance,error`, one per edge;
+/// `distance` is ‖p_i − p_j‖ and `error` = distance − d*_ij, on the control points, m), appended
+/// to `out`.
+pub fn errors_rows(f: &FrameRecord, out: &mut String) {
+    for e in &f.edges {
+        let _ = writeln!(out, "{},{},{},{},{},{}", f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m);
     }
-    out
-}
-
-/// `errors.csv`: `tick,time_s,i,j,distance,error`, one row per edge per tick; `distance` is
-/// ‖p_i − p_j‖ and `error` = distance − d*_ij, on the control points, m.
-pub fn errors_csv(frames: &[FrameRecord]) -> String {
-    let mut out = String::from("tick,time_s,i,j,distance,error\n");
-    for f in frames {
-        for e in &f.edges {
-            let _ = writeln!(out, "{},{},{},{},{},{}", f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m);
-        }
-    }
-    out
 }
 
 /// `edges.csv`: `i,j,distance,source`, the formation graph the run used; `source` is `shape`
@@ -205,34 +98,6 @@ pub fn edges_csv(s: &shared::scenario::Scenario) -> String {
 /// [`crate::files::write_atomic`] for the code that writes through the report.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
     Ok(crate::files::write_atomic(path, bytes)?)
-}
-
-/// Writes the CSVs, the summary and (with `plots`) the figures of `rec` into `dir`; returns the
-/// summary.
-pub fn write_report(dir: &Path, rec: &Recording, plots: bool) -> Result<Summary, ReportError> {
-    let summary = summarize(rec);
-    if plots {
-        crate::plots::write_plots(dir, rec)?;
-    }
-    write_atomic(&dir.join(POSES_CSV), poses_csv(&rec.frames).as_bytes())?;
-    write_atomic(&dir.join(ERRORS_CSV), errors_csv(&rec.frames).as_bytes())?;
-    write_atomic(&dir.join(EDGES_CSV), edges_csv(&rec.header.scenario).as_bytes())?;
-    let json =
-        serde_json::to_string_pretty(&summary).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n";
-    write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes())?;
-    Ok(summary)
-}
-
-/// `launch report DIR`: rebuilds the CSVs, the summary and (with `plots`) the figures from
-/// `DIR/run.bin` alone.
-pub fn rebuild(dir: &Path, plots: bool) -> Result<(Summary, Recording), ReportError> {
-    let path: PathBuf = dir.join(RUN_BIN);
-    let rec = read_recording(&path)?;
-    if rec.frames.is_empty() {
-        return Err(ReportError::Empty { path });
-    }
-    let summary = write_report(dir, &rec, plots)?;
-    Ok((summary, rec))
 }
 
 /// The lines printed at the end of a run or a report.

@@ -5,8 +5,9 @@ use crate::clock::{Monotonic, TickClock, fine_timer_slack};
 use crate::driver::{Driver, End};
 use crate::link::FrameLink;
 use crate::plan::{Plan, RunOptions};
-use crate::record::{FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordWriter, Recording};
-use crate::report::{self, Summary};
+use crate::outputs;
+use crate::record::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWriter};
+use crate::report::{self, ReportError, Summary};
 use crate::supervise::Supervisor;
 use iceoryx2::prelude::Node;
 use shared::ids::Domain;
@@ -22,7 +23,7 @@ use std::time::{Duration, Instant};
 pub use crate::error::LaunchError;
 
 /// How a run ended that produced a recording.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct RunOutcome {
     pub dir: PathBuf,
     pub summary: Summary,
@@ -31,6 +32,10 @@ pub struct RunOutcome {
     /// CPU time and peak RSS of every process of the run: the launcher, then each child as it
     /// exited (an agent that was restarted appears once per process).
     pub processes: Vec<ProcessUsage>,
+    /// The files of the run folder that could not be written, each with why, in the order they
+    /// were tried (`summary.json`, `resources.json`, the CSVs, the figures); `launch report`
+    /// rebuilds all but `resources.json`.
+    pub unwritten: Vec<ReportError>,
 }
 
 /// What one process of the run used.
@@ -91,29 +96,29 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let header = header(plan);
 
     let mut kids = Children::default();
-    let mut frames = Vec::new();
-    let driven = drive(plan, &header, &dir, &bins, &mut kids, &mut frames);
+    let driven = drive(plan, &header, &dir, &bins, &mut kids);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
     kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
     release_domain(&plan.domain);
 
-    let rec = Recording { header, frames, truncated: false };
     let interrupted = match driven {
         Ok(end) => end == End::Interrupted,
         Err(e) => {
-            if !rec.frames.is_empty() {
-                let _ = report::write_report(&dir, &rec, plan.plots);
+            // What the recording holds so far is still worth its summary; the run's error is
+            // what the launcher ends with, the files it could not write are said before it.
+            if let Ok(out) = outputs::write_outputs(&dir, plan.plots, || Ok(())) {
+                for u in out.unwritten {
+                    eprintln!("launch: error: {u}");
+                }
             }
             return Err(e);
         }
     };
     let processes = processes(&kids);
-    write_resources(&dir, &processes)?;
-    let summary =
-        if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, plan.plots)? };
-    Ok(RunOutcome { dir, summary, interrupted, processes })
+    let out = outputs::write_outputs(&dir, plan.plots, || write_resources(&dir, &processes))?;
+    Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }
 
 /// The launcher's usage, then every child's as it exited.
@@ -126,14 +131,14 @@ fn processes(kids: &Children) -> Vec<ProcessUsage> {
 
 /// `resources.json`: CPU time and peak RSS of every process of the run (not in `run.bin`, so
 /// `launch report` leaves it alone).
-fn write_resources(dir: &Path, processes: &[ProcessUsage]) -> Result<(), LaunchError> {
+fn write_resources(dir: &Path, processes: &[ProcessUsage]) -> Result<(), ReportError> {
     let list: Vec<_> = processes
         .iter()
         .map(|p| serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib}))
         .collect();
     // A `Value`'s alternate display is its pretty JSON (and cannot fail).
     let text = format!("{:#}\n", serde_json::json!({ "processes": list }));
-    Ok(report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())?)
+    report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())
 }
 
 /// The file name of the run's resource usage.
@@ -253,7 +258,6 @@ fn drive(
     dir: &Path,
     bins: &Path,
     kids: &mut Children,
-    frames: &mut Vec<FrameRecord>,
 ) -> Result<End, LaunchError> {
     let ports = Ports::open(plan)?;
     let link = FrameLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
@@ -268,7 +272,5 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new(link.waitset()));
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
-    let end = driver.run();
-    *frames = std::mem::take(&mut driver.frames);
-    end
+    driver.run()
 }

@@ -2,6 +2,7 @@
 //! medians (right).
 
 use super::BenchReport;
+use crate::plots::PlotError;
 use crate::report::{ReportError, write_atomic};
 use plotters::prelude::*;
 use std::path::Path;
@@ -14,13 +15,12 @@ fn colour(t: &str) -> RGBColor {
     }
 }
 
-fn e<E: std::fmt::Debug>(err: E) -> String {
-    format!("{err:?}")
-}
+/// What drawing on the SVG backend fails with.
+type DrawError = DrawingAreaErrorKind<std::io::Error>;
 
-fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<(), String> {
+fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<(), DrawError> {
     let root = SVGBackend::with_string(svg, (1300, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
+    root.fill(&WHITE)?;
     let (left, right) = root.split_horizontally(680);
 
     let all = cycles.iter().flat_map(|(_, v)| v.iter().copied());
@@ -32,14 +32,14 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d((lo..hi).log_scale(), 0.0..100.0)
-        .map_err(e)?;
+        ?;
     chart
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("cycle latency [µs] (log)")
         .y_desc("cycles at or below [%]")
         .draw()
-        .map_err(e)?;
+        ?;
     for (name, sorted) in cycles {
         let n = sorted.len().max(1);
         let step = (n / 600).max(1);
@@ -49,7 +49,7 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         let p50 = r.cycle[*name].latency.p50_us;
         chart
             .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-            .map_err(e)?
+            ?
             .label(format!("{name} (p50 {p50:.1} µs)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
@@ -59,7 +59,7 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .border_style(BLACK)
         .background_style(WHITE)
         .draw()
-        .map_err(e)?;
+        ?;
 
     let bytes: Vec<f64> = r.payload.iter().map(|p| p.bytes as f64).collect();
     let lat =
@@ -72,14 +72,14 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d((xlo..xhi).log_scale(), ((ylo.max(0.1)) * 0.7..yhi * 1.4).log_scale())
-        .map_err(e)?;
+        ?;
     chart
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("payload [bytes] (log)")
         .y_desc("latency [µs] (log)")
         .draw()
-        .map_err(e)?;
+        ?;
     for name in ["iceoryx2", "baseline"] {
         let c = colour(name);
         let pick = |p: &super::PayloadPoint, q99: bool| {
@@ -88,13 +88,13 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         };
         chart
             .draw_series(LineSeries::new(r.payload.iter().map(|p| pick(p, false)), c.stroke_width(2)))
-            .map_err(e)?
+            ?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         chart
             .draw_series(DashedLineSeries::new(r.payload.iter().map(|p| pick(p, true)), 6, 4, c.stroke_width(1)))
-            .map_err(e)?;
-        chart.draw_series(r.payload.iter().map(|p| Circle::new(pick(p, false), 4, c.filled()))).map_err(e)?;
+            ?;
+        chart.draw_series(r.payload.iter().map(|p| Circle::new(pick(p, false), 4, c.filled())))?;
     }
     chart
         .configure_series_labels()
@@ -102,13 +102,13 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .border_style(BLACK)
         .background_style(WHITE)
         .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+        ?;
+    root.present()
 }
 
 /// Writes the figure; `cycles` are the sorted cycle latencies of each transport, ns.
 pub fn write(path: &Path, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<(), ReportError> {
     let mut svg = String::new();
-    draw(&mut svg, r, cycles).map_err(|message| ReportError::Plot { path: path.display().to_string(), message })?;
+    draw(&mut svg, r, cycles).map_err(|e| PlotError::draw(path, e))?;
     write_atomic(path, svg.as_bytes())
 }

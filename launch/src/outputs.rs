@@ -1,0 +1,112 @@
+//! The files of a run folder made from `run.bin`, read as a stream (never all frames at once), in
+//! the order of their worth: `summary.json` first (one pass over the frames), then the CSVs (a
+//! second pass, which also gathers the figures' bounded series), the figures last. A file that
+//! cannot be written is reported and the next one is tried, so that on a full disk what fits of
+//! the most valuable is kept; `launch report DIR` later makes the rest.
+
+use crate::files::{AtomicFile, write_atomic};
+use crate::record::{Header, RecordReader};
+use crate::report::{self, ERRORS_CSV, EDGES_CSV, POSES_CSV, RUN_BIN, ReportError, SUMMARY_JSON, Summary, Tally};
+use crate::series::FigureSeries;
+use std::path::Path;
+
+/// What [`write_outputs`] made.
+#[derive(Debug)]
+pub struct Outputs {
+    pub summary: Summary,
+    /// Frames in `run.bin`.
+    pub frames: u64,
+    /// `run.bin` ends inside a frame (a killed launcher); the frames before it were used.
+    pub truncated: bool,
+    /// The files that could not be written, each with why, in the order they were tried.
+    pub unwritten: Vec<ReportError>,
+}
+
+/// The summary of `dir/run.bin`, read frame by frame.
+fn tally(bin: &Path) -> Result<(Header, Tally, bool), ReportError> {
+    let mut reader = RecordReader::open(bin)?;
+    let mut tally = Tally::new(reader.header());
+    while let Some(f) = reader.next_frame()? {
+        tally.push(&f);
+    }
+    Ok((reader.header().clone(), tally, reader.truncated()))
+}
+
+/// Writes `summary.json`, then runs `after_summary` (the run's `resources.json`), then the CSVs
+/// and (with `plots`) the figures, all from `dir/run.bin`. Fails only when `run.bin` cannot be
+/// read; with no frame in it, nothing is written but what `after_summary` writes.
+pub fn write_outputs(
+    dir: &Path,
+    plots: bool,
+    after_summary: impl FnOnce() -> Result<(), ReportError>,
+) -> Result<Outputs, ReportError> {
+    let bin = dir.join(RUN_BIN);
+    let (header, tally, truncated) = tally(&bin)?;
+    let summary = tally.finish(&header);
+    let mut out = Outputs { summary, frames: tally.frames(), truncated, unwritten: Vec::new() };
+    if out.frames > 0 {
+        let written = report::summary_json(&out.summary).and_then(|json| report::write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes()));
+        out.unwritten.extend(written.err());
+    }
+    out.unwritten.extend(after_summary().err());
+    if out.frames > 0 {
+        out.unwritten.extend(write_rest(dir, &bin, &header, out.frames, plots));
+    }
+    Ok(out)
+}
+
+/// The CSVs, then the figures; returns what could not be written.
+fn write_rest(dir: &Path, bin: &Path, header: &Header, frames: u64, plots: bool) -> Vec<ReportError> {
+    let mut failed = Vec::new();
+    let open = |name: &str| AtomicFile::create(&dir.join(name)).map_err(ReportError::from);
+    let (mut poses, mut errors) = (open(POSES_CSV), open(ERRORS_CSV));
+    let mut series = plots.then(|| FigureSeries::new(header, frames));
+    let mut rows = String::new();
+    let write = |file: &mut Result<AtomicFile, ReportError>, text: &str| {
+        if let Ok(f) = file {
+            f.write_all(text.as_bytes());
+        }
+    };
+    write(&mut poses, report::POSES_HEADER);
+    write(&mut errors, report::ERRORS_HEADER);
+    let read = RecordReader::open(bin).and_then(|mut reader| {
+        while let Some(f) = reader.next_frame()? {
+            rows.clear();
+            report::poses_rows(&f, &mut rows);
+            write(&mut poses, &rows);
+            rows.clear();
+            report::errors_rows(&f, &mut rows);
+            write(&mut errors, &rows);
+            if let Some(s) = &mut series {
+                s.push(&f);
+            }
+        }
+        Ok(())
+    });
+    // A read error now (the file changed under us) leaves the CSVs unwritten rather than short.
+    if let Err(e) = read {
+        failed.push(ReportError::from(e));
+        return failed;
+    }
+    for file in [poses, errors] {
+        failed.extend(file.and_then(|f| Ok(f.commit()?)).err());
+    }
+    let edges = report::edges_csv(&header.scenario);
+    failed.extend(write_atomic(&dir.join(EDGES_CSV), edges.as_bytes()).err().map(ReportError::from));
+    if let Some(s) = series {
+        let data = s.finish();
+        failed.extend(crate::plots::write_plots(dir, &data).into_iter().map(ReportError::from));
+    }
+    failed
+}
+
+/// `launch report DIR`: rebuilds the CSVs, the summary and (with `plots`) the figures from
+/// `DIR/run.bin` alone. Fails when `run.bin` cannot be read or holds no frame; the files that
+/// could not be written are in [`Outputs::unwritten`].
+pub fn rebuild(dir: &Path, plots: bool) -> Result<Outputs, ReportError> {
+    let out = write_outputs(dir, plots, || Ok(()))?;
+    if out.frames == 0 {
+        return Err(ReportError::Empty { path: dir.join(RUN_BIN) });
+    }
+    Ok(out)
+}
