@@ -16,11 +16,12 @@ pub struct WriteError {
 }
 
 /// An I/O error in words, as a sentence ends: the system's message with a small first letter and
-/// without its number ("no space left on device", not "No space left on device (os error 28)").
+/// without its number ("no space left on device", not "No space left on device (os error 28)"),
+/// also when a library wrapped the system's error in its own.
 pub fn words(e: &std::io::Error) -> String {
     let text = e.to_string();
-    let text = match (e.raw_os_error(), text.rfind(" (os error ")) {
-        (Some(_), Some(at)) => &text[..at],
+    let text = match text.rfind(" (os error ") {
+        Some(at) if is_os_number(&text[at + " (os error ".len()..]) => &text[..at],
         _ => &text[..],
     };
     let mut chars = text.chars();
@@ -28,6 +29,11 @@ pub fn words(e: &std::io::Error) -> String {
         Some(c) => c.to_lowercase().chain(chars).collect(),
         None => String::new(),
     }
+}
+
+/// `28)`: the rest of the standard library's " (os error 28)".
+fn is_os_number(tail: &str) -> bool {
+    tail.strip_suffix(')').is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// A bincode encoding error in words: the I/O error inside it when there is one.
@@ -122,8 +128,11 @@ mod tests {
     fn os_errors_read_as_words() {
         let e = std::io::Error::from_raw_os_error(libc::ENOSPC);
         assert_eq!(words(&e), "no space left on device");
-        let e = std::io::Error::other("Custom thing (os error 3)");
-        assert_eq!(words(&e), "custom thing (os error 3)", "only the system's own number is cut");
+        // Wrapped by a library (the PNG encoder does): still words.
+        let e = std::io::Error::other(std::io::Error::from_raw_os_error(libc::ENOSPC));
+        assert_eq!(words(&e), "no space left on device");
+        let e = std::io::Error::other("Custom (os error x) thing");
+        assert_eq!(words(&e), "custom (os error x) thing", "only the standard library's number is cut");
     }
 
     #[test]
