@@ -6,7 +6,7 @@
 
 use crate::files::{AtomicFile, write_atomic};
 use crate::record::{Header, RecordReader};
-use crate::report::{self, ERRORS_CSV, EDGES_CSV, POSES_CSV, RUN_BIN, ReportError, SUMMARY_JSON, Summary, Tally};
+use crate::report::{self, EDGES_CSV, ERRORS_CSV, POSES_CSV, RUN_BIN, ReportError, SUMMARY_JSON, Summary, Tally};
 use crate::series::FigureSeries;
 use std::path::Path;
 
@@ -45,7 +45,8 @@ pub fn write_outputs(
     let summary = tally.finish(&header);
     let mut out = Outputs { summary, frames: tally.frames(), truncated, unwritten: Vec::new() };
     if out.frames > 0 {
-        let written = report::summary_json(&out.summary).and_then(|json| report::write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes()));
+        let written = report::summary_json(&out.summary)
+            .and_then(|json| report::write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes()));
         out.unwritten.extend(written.err());
     }
     out.unwritten.extend(after_summary().err());

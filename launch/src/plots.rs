@@ -79,7 +79,8 @@ impl PlotError {
             other => return Self::Draw { path, source: Box::new(other) },
         };
         match backend {
-            BitMapBackendError::IOError(source) | BitMapBackendError::ImageError(image::ImageError::IoError(source)) => {
+            BitMapBackendError::IOError(source)
+            | BitMapBackendError::ImageError(image::ImageError::IoError(source)) => {
                 Self::Write(WriteError { path, source })
             }
             BitMapBackendError::ImageError(e) => Self::Draw { path, source: Box::new(BitmapError::Encode(e)) },
@@ -128,8 +129,7 @@ fn draw_shades<DB: DrawingBackend>(
         chart
             .draw_series(
                 spans.iter().map(|&(a, b)| Rectangle::new([(a, y.0), (b, y.1)], FAULT_SHADE.mix(0.35).filled())),
-            )
-            ?
+            )?
             .label("held or stopped command")
             .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], FAULT_SHADE.mix(0.35).filled()));
     }
@@ -137,8 +137,7 @@ fn draw_shades<DB: DrawingBackend>(
         chart
             .draw_series(
                 restarts.iter().map(|&t| Rectangle::new([(t, y.0), (t + width, y.1)], RESTART_SHADE.mix(0.5).filled())),
-            )
-            ?
+            )?
             .label("agent exit or restart")
             .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], RESTART_SHADE.mix(0.5).filled()));
     }
@@ -159,8 +158,7 @@ fn finish<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
         .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .draw()
-        ?;
+        .draw()?;
     root.present()
 }
 
@@ -181,15 +179,8 @@ fn time_chart<'a, DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t_end, y.0..y.1)
-        ?;
-    chart
-        .configure_mesh()
-        .light_line_style(RGBColor(238, 238, 238))
-        .x_desc("time t [s]")
-        .y_desc(y_desc)
-        .draw()
-        ?;
+        .build_cartesian_2d(0.0..t_end, y.0..y.1)?;
+    chart.configure_mesh().light_line_style(RGBColor(238, 238, 238)).x_desc("time t [s]").y_desc(y_desc).draw()?;
     draw_shades(&mut chart, data, y)?;
     Ok(chart)
 }
@@ -207,8 +198,7 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureD
     for (k, (&(i, j), line)) in data.edges.iter().zip(&data.errors).enumerate() {
         let colour = edge_colour(k);
         chart
-            .draw_series(LineSeries::new(line.iter().copied(), colour.stroke_width(2)))
-            ?
+            .draw_series(LineSeries::new(line.iter().copied(), colour.stroke_width(2)))?
             .label(format!("e_{i}{j}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
@@ -222,9 +212,12 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureD
     let y = range(ys(&data.left).chain(ys(&data.right)).chain([vm, -vm]));
     let mut chart = time_chart(root, data, "wheel speeds v_L, v_R", "wheel speed [m/s]", t_end, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
-        let s = chart
-            .draw_series(DashedLineSeries::new([(0.0, sign * vm), (t_end, sign * vm)], 8, 6, BLACK.stroke_width(1)))
-            ?;
+        let s = chart.draw_series(DashedLineSeries::new(
+            [(0.0, sign * vm), (t_end, sign * vm)],
+            8,
+            6,
+            BLACK.stroke_width(1),
+        ))?;
         if sign > 0.0 {
             s.label(format!("{name}, -v_m = ±{vm} m/s"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
@@ -233,13 +226,11 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureD
     for (i, (left, right)) in data.left.iter().zip(&data.right).enumerate() {
         let colour = robot_colour(i);
         chart
-            .draw_series(LineSeries::new(left.iter().copied(), colour.stroke_width(2)))
-            ?
+            .draw_series(LineSeries::new(left.iter().copied(), colour.stroke_width(2)))?
             .label(format!("robot {} v_L", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
-            .draw_series(DashedLineSeries::new(right.iter().copied(), 6, 4, colour.stroke_width(2)))
-            ?
+            .draw_series(DashedLineSeries::new(right.iter().copied(), 6, 4, colour.stroke_width(2)))?
             .label(format!("robot {} v_R (dashed)", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2)));
     }
@@ -278,39 +269,30 @@ fn draw_trajectories<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &F
     let (hx, hy) = (0.5 * m_per_px * pw as f64, 0.5 * m_per_px * ph as f64);
     root.fill(&WHITE)?;
     let mut chart = build((cx - hx, cx + hx), (cy - hy, cy + hy))?;
-    chart
-        .configure_mesh()
-        .light_line_style(RGBColor(238, 238, 238))
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .draw()
-        ?;
+    chart.configure_mesh().light_line_style(RGBColor(238, 238, 238)).x_desc("x [m]").y_desc("y [m]").draw()?;
 
     let size = 0.25 * data.axle_track_m / 0.331;
     for (i, path) in data.paths.iter().enumerate() {
         let colour = robot_colour(i);
         chart
-            .draw_series(LineSeries::new(path.iter().copied(), colour.stroke_width(2)))
-            ?
+            .draw_series(LineSeries::new(path.iter().copied(), colour.stroke_width(2)))?
             .label(format!("robot {}", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        chart
-            .draw_series(data.markers.iter().filter_map(|m| m.get(i)).map(|p| {
-                Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())
-            }))
-            ?;
+        chart.draw_series(
+            data.markers
+                .iter()
+                .filter_map(|m| m.get(i))
+                .map(|p| Polygon::new(robot_triangle(p.x_m, p.y_m, p.theta_rad, size), colour.mix(0.8).filled())),
+        )?;
     }
     // The formation triangle (robots joined in order) and the centroid, every 3 s.
+    chart.draw_series(data.markers.iter().filter(|m| !m.is_empty()).map(|m| {
+        let mut pts: Vec<_> = m.iter().map(|p| (p.x_m, p.y_m)).collect();
+        pts.push(pts[0]);
+        PathElement::new(pts, BLACK.mix(0.35).stroke_width(1))
+    }))?;
     chart
-        .draw_series(data.markers.iter().filter(|m| !m.is_empty()).map(|m| {
-            let mut pts: Vec<_> = m.iter().map(|p| (p.x_m, p.y_m)).collect();
-            pts.push(pts[0]);
-            PathElement::new(pts, BLACK.mix(0.35).stroke_width(1))
-        }))
-        ?;
-    chart
-        .draw_series(LineSeries::new(data.centroid.iter().copied(), BLACK.stroke_width(2)))
-        ?
+        .draw_series(LineSeries::new(data.centroid.iter().copied(), BLACK.stroke_width(2)))?
         .label("centroid")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     chart.draw_series(data.markers.iter().map(|m| Circle::new(centroid(m), 5, BLACK.filled())))?;

@@ -195,10 +195,12 @@ impl FigureSeries {
             self.paths[i].push(k, (r.pose.x_m, r.pose.y_m));
         }
         let n = f.robots.len().max(1) as f64;
-        let centroid =
-            (f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / n, f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / n);
+        let centroid = (
+            f.robots.iter().map(|r| r.pose.x_m).sum::<f64>() / n,
+            f.robots.iter().map(|r| r.pose.y_m).sum::<f64>() / n,
+        );
         self.centroid.push(k, centroid);
-        if k % self.marker_every == 0 {
+        if k.is_multiple_of(self.marker_every) {
             self.data.markers.push(f.robots.iter().map(|r| r.pose).collect());
         }
         self.mark_faults(k, f);

@@ -92,7 +92,11 @@ fn run_on_full_disk(size: &str, tag: &str) -> Option<(Vec<String>, String)> {
     let _cpu = shared_cpu();
     let domain = unique_domain(tag);
     let out: PathBuf = disk.path().join("run");
-    let r = launch(&["--mode", "lockstep", "--duration", "2", "--quiet", "--out", out.to_str().unwrap()], &domain, WATCHDOG);
+    let r = launch(
+        &["--mode", "lockstep", "--duration", "2", "--quiet", "--out", out.to_str().unwrap()],
+        &domain,
+        WATCHDOG,
+    );
     assert_domain_clean(&domain);
     assert_eq!(r.status.code(), Some(1), "a file not written is exit 1\nstdout:\n{}\nstderr:\n{}", r.stdout, r.stderr);
     let kept = names(&out);
@@ -188,7 +192,9 @@ fn a_long_run_does_not_grow_the_launcher() {
     // `held` KiB more than for 401.
     let long = run("2000", "rsslong");
     let held = frames_in_memory_kib(40_001 - 401, 3, 3);
-    println!("launcher peak RSS: {short} KiB for 401 ticks, {long} KiB for 40,001; all frames held would add >= {held} KiB");
+    println!(
+        "launcher peak RSS: {short} KiB for 401 ticks, {long} KiB for 40,001; all frames held would add >= {held} KiB"
+    );
     assert!(held > 8 * 1024, "the bound is meaningful: {held} KiB");
     assert!(long < short + held / 4, "the launcher grew by {} KiB over 39,600 ticks", long.saturating_sub(short));
 }

@@ -31,15 +31,13 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d((lo..hi).log_scale(), 0.0..100.0)
-        ?;
+        .build_cartesian_2d((lo..hi).log_scale(), 0.0..100.0)?;
     chart
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("cycle latency [µs] (log)")
         .y_desc("cycles at or below [%]")
-        .draw()
-        ?;
+        .draw()?;
     for (name, sorted) in cycles {
         let n = sorted.len().max(1);
         let step = (n / 600).max(1);
@@ -48,8 +46,7 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         let c = colour(name);
         let p50 = r.cycle[*name].latency.p50_us;
         chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-            ?
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
             .label(format!("{name} (p50 {p50:.1} µs)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
@@ -58,8 +55,7 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .position(SeriesLabelPosition::LowerRight)
         .border_style(BLACK)
         .background_style(WHITE)
-        .draw()
-        ?;
+        .draw()?;
 
     let bytes: Vec<f64> = r.payload.iter().map(|p| p.bytes as f64).collect();
     let lat =
@@ -71,15 +67,13 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d((xlo..xhi).log_scale(), ((ylo.max(0.1)) * 0.7..yhi * 1.4).log_scale())
-        ?;
+        .build_cartesian_2d((xlo..xhi).log_scale(), ((ylo.max(0.1)) * 0.7..yhi * 1.4).log_scale())?;
     chart
         .configure_mesh()
         .light_line_style(RGBColor(238, 238, 238))
         .x_desc("payload [bytes] (log)")
         .y_desc("latency [µs] (log)")
-        .draw()
-        ?;
+        .draw()?;
     for name in ["iceoryx2", "baseline"] {
         let c = colour(name);
         let pick = |p: &super::PayloadPoint, q99: bool| {
@@ -87,13 +81,10 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
             (p.bytes as f64, if q99 { s.p99_us } else { s.p50_us })
         };
         chart
-            .draw_series(LineSeries::new(r.payload.iter().map(|p| pick(p, false)), c.stroke_width(2)))
-            ?
+            .draw_series(LineSeries::new(r.payload.iter().map(|p| pick(p, false)), c.stroke_width(2)))?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        chart
-            .draw_series(DashedLineSeries::new(r.payload.iter().map(|p| pick(p, true)), 6, 4, c.stroke_width(1)))
-            ?;
+        chart.draw_series(DashedLineSeries::new(r.payload.iter().map(|p| pick(p, true)), 6, 4, c.stroke_width(1)))?;
         chart.draw_series(r.payload.iter().map(|p| Circle::new(pick(p, false), 4, c.filled())))?;
     }
     chart
@@ -101,8 +92,7 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .position(SeriesLabelPosition::UpperLeft)
         .border_style(BLACK)
         .background_style(WHITE)
-        .draw()
-        ?;
+        .draw()?;
     root.present()
 }
 
