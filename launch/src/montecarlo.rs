@@ -6,18 +6,18 @@
 
 use crate::error::LaunchError;
 use crate::plan::{Plan, RunOptions};
-use crate::record::read_recording;
 use crate::plots::PlotError;
+use crate::record::{FrameRecord, RecordError, RecordReader};
 use crate::report::{ReportError, write_atomic};
 use crate::run::run_plan;
 use crate::{Mode, bench::stats::quantile};
-use shared::ids::Domain;
-use shared::seconds::positive_seconds;
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
+use shared::ids::Domain;
 use shared::kinematics::control_point;
 use shared::scenario::Scenario;
+use shared::seconds::positive_seconds;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
@@ -208,20 +208,21 @@ impl Study<'_> {
             mode: Mode::Lockstep,
             out: Some(dir.clone()),
             // "mc" and two numbers of at most 10 and 20 digits: always a valid domain.
-            domain: Domain::new(&format!("mc{}-{job}", std::process::id())).unwrap_or_else(|_| Domain::default_domain()),
+            domain: Domain::new(&format!("mc{}-{job}", std::process::id()))
+                .unwrap_or_else(|_| Domain::default_domain()),
             status: false,
             plots: false,
             ..RunOptions::default()
         };
         let outcome = Plan::from_scenario(s, &run_opts)
             .and_then(|plan| run_plan(&plan))
-            .and_then(|o| Ok((o, read_recording(&dir.join(crate::report::RUN_BIN))?)));
+            .and_then(|o| Ok((o, first_and_last(&dir.join(crate::report::RUN_BIN))?)));
         let _ = std::fs::remove_dir_all(&dir);
         let (o, rec) = outcome?;
         let ends = |f: Option<&crate::record::FrameRecord>| -> Vec<_> {
             f.map(|f| f.robots.iter().map(|r| r.pose).collect()).unwrap_or_default()
         };
-        let (first, last) = (ends(rec.frames.first()), ends(rec.frames.last()));
+        let (first, last) = (ends(rec.0.as_ref()), ends(rec.1.as_ref()));
         let (ds, de) = if n == 3 {
             (orientation(&control_points(&first, c)), orientation(&control_points(&last, c)))
         } else {
@@ -247,6 +248,19 @@ impl Study<'_> {
             eprint!("\r[{}{}] {d}/{} runs", "#".repeat(filled), " ".repeat(width - filled), self.total);
         }
     }
+}
+
+/// The first and the last frame of a recording, read as a stream.
+fn first_and_last(bin: &Path) -> Result<(Option<FrameRecord>, Option<FrameRecord>), RecordError> {
+    let mut reader = RecordReader::open(bin)?;
+    let first = reader.next_frame()?;
+    let mut last = None;
+    while let Some(f) = reader.next_frame()? {
+        last = Some(f);
+    }
+    // One frame: it is the first and the last.
+    let last = last.or_else(|| first.clone());
+    Ok((first, last))
 }
 
 /// Runs the study; writes `montecarlo.json` and `settling.svg` into `opts.out`.

@@ -111,3 +111,71 @@ pub fn rebuild(dir: &Path, plots: bool) -> Result<Outputs, ReportError> {
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{
+        EdgeRecord, FORMAT_VERSION, FrameRecord, MAGIC, Mode, RecordWriter, TickTiming, read_recording,
+    };
+    use shared::scenario::Scenario;
+
+    fn write_run(dir: &Path, frames: u64) {
+        let scenario = Scenario::default_scenario();
+        let header = Header {
+            magic: MAGIC.into(),
+            format_version: FORMAT_VERSION,
+            program: "launch".into(),
+            program_version: "test".into(),
+            duration_s: scenario.duration_s,
+            scenario,
+            mode: Mode::Lockstep,
+            domain: "test".into(),
+            started_at: String::new(),
+        };
+        let mut w = RecordWriter::create(&dir.join(RUN_BIN), &header).unwrap();
+        for k in 0..frames {
+            let e = 1.0 / (1.0 + k as f64);
+            w.append(&FrameRecord {
+                tick: k,
+                time_s: k as f64 * 0.05,
+                robots: Vec::new(),
+                edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0 + e, error_m: e }],
+                timing: TickTiming::default(),
+                events: Vec::new(),
+            })
+            .unwrap();
+        }
+    }
+
+    #[test]
+    fn the_summary_is_written_before_anything_else_and_matches_the_recording() {
+        let dir = tempfile::tempdir().unwrap();
+        write_run(dir.path(), 50);
+        let before = |name: &str| dir.path().join(name).exists();
+        let mut seen = None;
+        let out = write_outputs(dir.path(), false, || {
+            seen = Some((before(SUMMARY_JSON), before(POSES_CSV), before(ERRORS_CSV)));
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(seen, Some((true, false, false)), "summary.json first, the CSVs after");
+        assert!(out.unwritten.is_empty() && !out.truncated && out.frames == 50);
+        let rec = read_recording(&dir.path().join(RUN_BIN)).unwrap();
+        assert_eq!(out.summary, report::summarize(&rec));
+        let text = std::fs::read_to_string(dir.path().join(ERRORS_CSV)).unwrap();
+        assert_eq!(text.lines().count(), 51);
+        assert!(text.starts_with(report::ERRORS_HEADER));
+    }
+
+    #[test]
+    fn a_recording_without_frames_writes_nothing_and_report_refuses_it() {
+        let dir = tempfile::tempdir().unwrap();
+        write_run(dir.path(), 0);
+        let out = write_outputs(dir.path(), true, || Ok(())).unwrap();
+        assert_eq!((out.frames, out.summary.ticks), (0, 0));
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, [RUN_BIN]);
+        assert!(matches!(rebuild(dir.path(), true), Err(ReportError::Empty { .. })));
+    }
+}

@@ -250,6 +250,77 @@ impl FigureSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::{EdgeRecord, FORMAT_VERSION, MAGIC, Mode, RobotRecord, TickTiming};
+    use shared::messages::WheelSpeeds;
+    use shared::scenario::Scenario;
+
+    fn header() -> Header {
+        let scenario = Scenario::default_scenario();
+        Header {
+            magic: MAGIC.into(),
+            format_version: FORMAT_VERSION,
+            program: "launch".into(),
+            program_version: "test".into(),
+            duration_s: scenario.duration_s,
+            scenario,
+            mode: Mode::Lockstep,
+            domain: "test".into(),
+            started_at: String::new(),
+        }
+    }
+
+    /// Frame k of a flapping run: robot 1 held on odd ticks, an agent restart every 1000 ticks.
+    fn frame(k: u64) -> FrameRecord {
+        let robot = |i: u64| RobotRecord {
+            pose: Pose { x_m: k as f64 * 0.01 + i as f64, y_m: (k as f64 * 0.001).sin(), theta_rad: 0.0 },
+            applied: WheelSpeeds { left_mps: 0.5, right_mps: if k == 123_457 { -0.7 } else { 0.5 } },
+            command: if i == 0 && !k.is_multiple_of(2) { CommandSource::Held } else { CommandSource::Fresh },
+            sensing_latency_ns: 0,
+            command_latency_ns: 0,
+        };
+        let restart = Event::AgentRestarted { robot: 1, attempt: 1, pid: 1 };
+        FrameRecord {
+            tick: k,
+            time_s: k as f64 * 0.05,
+            robots: (0..3).map(robot).collect(),
+            edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0, error_m: 0.0 }],
+            timing: TickTiming::default(),
+            events: if k.is_multiple_of(1000) { vec![restart] } else { Vec::new() },
+        }
+    }
+
+    fn gather(frames: u64) -> FigureData {
+        let mut s = FigureSeries::new(&header(), frames);
+        (0..frames).for_each(|k| s.push(&frame(k)));
+        s.finish()
+    }
+
+    #[test]
+    fn a_long_run_is_drawn_from_bounded_series_that_keep_its_spikes() {
+        let d = gather(200_001);
+        for line in d.errors.iter().chain(&d.left).chain(&d.right) {
+            assert!(line.len() as u64 <= 4 * BUCKETS, "{} points", line.len());
+        }
+        for path in d.paths.iter().chain([&d.centroid]) {
+            assert!(path.len() as u64 <= 6 * BUCKETS, "{} points", path.len());
+        }
+        assert!(d.right[0].contains(&(123_457.0 * 0.05, -0.7)), "the one-tick spike is kept");
+        assert!(d.markers.len() as u64 <= MAX_MARKERS && d.markers.len() > 100, "{} markers", d.markers.len());
+        assert!(d.fault_spans.len() as u64 <= BUCKETS, "{} spans", d.fault_spans.len());
+        assert!(d.restarts.len() as u64 <= BUCKETS, "{} restarts", d.restarts.len());
+        assert!((d.t_end_s - 200_001.0 * 0.05).abs() < 1e-9, "{}", d.t_end_s);
+    }
+
+    #[test]
+    fn a_short_run_keeps_every_point_marker_and_span() {
+        let d = gather(401);
+        assert!(d.left.iter().chain(&d.errors).all(|l| l.len() == 401));
+        assert_eq!(d.markers.len(), 7, "every 3 s of 20 s");
+        assert_eq!(d.fault_spans.len(), 200, "each odd tick its own span");
+        assert_eq!(d.fault_spans[0], (0.05, 0.1));
+        assert_eq!(d.restarts, [0.0], "the restart at tick 0");
+        assert_eq!(d.restart_width_s, 0.05);
+    }
 
     fn line(every: u64, values: &[f64]) -> Vec<(f64, f64)> {
         let mut d = Decimated::new(every, 1);
