@@ -29,7 +29,7 @@ pub enum LaunchError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Report(#[from] ReportError),
-    #[error("cannot create the run folder {path}: {source}")]
+    #[error("cannot create the run folder {path}: {}", crate::files::words(source))]
     OutDir {
         path: String,
         #[source]
@@ -39,7 +39,7 @@ pub enum LaunchError {
         "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
     )]
     MissingBinary { name: String, path: String },
-    #[error("cannot start the {role}: {source}")]
+    #[error("cannot start the {role}: {}", crate::files::words(source))]
     Spawn {
         role: Role,
         #[source]
