@@ -373,3 +373,27 @@ pub fn write_plots(dir: &Path, data: &FigureData) -> Vec<PlotError> {
     }
     failed
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn backend(e: BitMapBackendError) -> DrawingAreaErrorKind<BitMapBackendError> {
+        DrawingAreaErrorKind::BackendError(DrawingErrorKind::DrawingError(e))
+    }
+
+    #[test]
+    fn png_errors_read_as_sentences_naming_the_file() {
+        let path = Path::new("/run/errors.png");
+        let full = || std::io::Error::from_raw_os_error(libc::ENOSPC);
+        let direct = PlotError::png(path, backend(BitMapBackendError::IOError(full())));
+        assert_eq!(direct.to_string(), "cannot write /run/errors.png: no space left on device");
+        let saved = PlotError::png(path, backend(BitMapBackendError::ImageError(image::ImageError::IoError(full()))));
+        assert_eq!(saved.to_string(), "cannot write /run/errors.png: no space left on device");
+        let odd = PlotError::png(path, backend(BitMapBackendError::InvalidBuffer));
+        assert_eq!(
+            odd.to_string(),
+            "cannot draw the figure /run/errors.png: the pixel buffer does not fit the figure's size"
+        );
+    }
+}
