@@ -28,6 +28,13 @@ pub trait Supervise {
     fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError>;
     /// The events since the last call, for the next frame.
     fn take_events(&mut self) -> Vec<Event>;
+    /// A frame was recorded (the supervision watches for hung agents on the frames).
+    fn on_frame(&mut self, _frame: &FrameRecord) {}
+    /// Whether the plant is paused (stopped by a signal): waiting for its frame does not count
+    /// against the frame limit meanwhile.
+    fn plant_paused(&mut self) -> bool {
+        false
+    }
 }
 
 /// The live status line, printed about once a second.
@@ -45,6 +52,8 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
     pub writer: RecordWriter,
     /// Frames recorded so far (in `run.bin`; the loop keeps none in memory).
     pub recorded: usize,
+    /// `--live`: each recorded frame is offered to the Foxglove live view (off by default).
+    pub live: crate::viz::live::Live,
     scenario: &'a Scenario,
     last: u64,
     /// `None` when quiet.
@@ -55,7 +64,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     /// A loop over ticks 0..=`last` of `scenario`; `status` prints the live status line.
     pub fn new(clock: P, link: &'a L, sup: S, writer: RecordWriter, scenario: &'a Scenario, last: u64, status: bool) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
-        Self { clock, link, sup, writer, recorded: 0, scenario, last, status }
+        Self { clock, link, sup, writer, recorded: 0, live: Default::default(), scenario, last, status }
     }
 
     /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
@@ -90,6 +99,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
             frame_received_ns: received_ns,
         };
         let record = self.record(&frame, timing)?;
+        self.sup.on_frame(&record);
         self.report_status(k, &record);
         self.recorded += 1;
         Ok(End::Completed)
@@ -107,12 +117,16 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     }
 
     /// The frame of tick `k` and when it came; `None` on SIGINT/SIGTERM. While none comes, looks
-    /// whether the plant is still alive.
+    /// whether the plant is still alive, and whether it is paused (then the wait does not count).
     fn await_frame(&mut self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
         let limit = self.clock.frame_limit();
         let recorded = self.recorded;
         let sup = &mut self.sup;
-        match self.link.await_frame(k, limit, || sup.reap(k, recorded))? {
+        let on_idle = || {
+            sup.reap(k, recorded)?;
+            Ok(sup.plant_paused())
+        };
+        match self.link.await_frame(k, limit, on_idle)? {
             Awaited::Frame { frame, received_ns } => Ok(Some((frame, received_ns))),
             Awaited::Interrupted => Ok(None),
             Awaited::TimedOut => Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded }),
@@ -122,6 +136,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     fn record(&mut self, frame: &Frame, timing: TickTiming) -> Result<FrameRecord, LaunchError> {
         let record = FrameRecord::from_frame(frame, timing, self.sup.take_events());
         self.writer.append(&record)?;
+        self.live.offer(&record);
         Ok(record)
     }
 
@@ -201,7 +216,7 @@ mod tests {
             &self,
             k: u64,
             _limit: Duration,
-            mut on_idle: impl FnMut() -> Result<(), LaunchError>,
+            mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
         ) -> Result<Awaited, LaunchError> {
             let answer = self.script.borrow_mut().pop_front().unwrap_or(Answer::Frame);
             let frame = |f: Frame| Awaited::Frame { frame: f, received_ns: 30 + f.tick };

@@ -21,6 +21,8 @@ pub enum LaunchError {
     Bench { what: String },
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
+    #[error("`--fault {robot}:{kind}@{tick}`: {why}")]
+    BadFault { robot: u32, kind: &'static str, tick: u64, why: String },
     #[error(transparent)]
     InvalidDomain(#[from] shared::ids::InvalidDomain),
     #[error(transparent)]
@@ -29,6 +31,8 @@ pub enum LaunchError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Report(#[from] ReportError),
+    #[error(transparent)]
+    Live(#[from] crate::viz::live::LiveError),
     #[error("cannot create the run folder {path}: {}", crate::files::words(source))]
     OutDir {
         path: String,
@@ -64,7 +68,14 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. } | LaunchError::InvalidDomain(_)
+            LaunchError::Scenario(_)
+                | LaunchError::Seconds(_)
+                | LaunchError::BadKill { .. }
+                | LaunchError::BadFault { .. }
+                | LaunchError::InvalidDomain(_)
+                | LaunchError::Live(
+                    crate::viz::live::LiveError::Address { .. } | crate::viz::live::LiveError::Bind { .. }
+                )
         )
     }
 }

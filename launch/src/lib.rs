@@ -20,7 +20,10 @@ pub mod report;
 pub mod run;
 pub mod series;
 pub mod summary;
+pub mod tally;
+mod hang;
 mod supervise;
+pub mod viz;
 
 pub use error::LaunchError;
 pub use plan::{Kill, KillArg, Plan, RunOptions};

@@ -4,7 +4,7 @@
 //! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
-use launch::plan::KillArg;
+use launch::plan::{FaultArg, KillArg};
 use launch::{LaunchError, Mode, RunOptions};
 use shared::scenario::RestartPolicy;
 use std::path::PathBuf;
@@ -60,6 +60,22 @@ struct RunArgs {
     /// Fault injection: SIGKILL agent ID when tick TICK starts, as in `--kill 2@100` (repeatable).
     #[arg(long, value_name = "ID@TICK")]
     kill: Vec<KillArg>,
+    /// Fault injection: agent ID misbehaves from tick TICK on (KIND `nan`: NaN wheel speeds,
+    /// `impostor`: commands stamped with the next robot's id), as in `--fault 2:nan@100`
+    /// (repeatable, one per robot). The plant refuses such commands.
+    #[arg(long, value_name = "ID:KIND@TICK")]
+    fault: Vec<FaultArg>,
+    /// Seconds an agent that is alive may answer nothing before it is killed as hung (SIGKILL)
+    /// and restarted by the restart policy (overrides `hang_timeout_s`, default 2).
+    #[arg(long, allow_hyphen_values = true)]
+    hang_timeout: Option<f64>,
+    /// Skip run.mcap (the run for Foxglove).
+    #[arg(long)]
+    no_mcap: bool,
+    /// Serve the run live to Foxglove over a WebSocket at ADDR (HOST:PORT, default
+    /// 127.0.0.1:8765; port 0 picks a free one). The address must be free, or the run does not start.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = launch::viz::live::DEFAULT_LIVE_ADDR)]
+    live: Option<String>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -74,7 +90,7 @@ enum Command {
         #[arg(long, default_value = "bench")]
         out: PathBuf,
         /// Seconds of the realtime run (default 60, or 3 with --quick).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         realtime: Option<f64>,
         /// Scenario whose formation is cycled (default: the paper's).
         #[arg(long)]
@@ -116,6 +132,18 @@ enum Command {
         /// another case), instead of 0..runs.
         #[arg(long, value_delimiter = ',')]
         only: Vec<usize>,
+        /// Sensor noise σ per displacement component, m (`[sensing] noise_std_m`).
+        #[arg(long, allow_hyphen_values = true)]
+        noise: Option<f64>,
+        /// Sensor delay, ticks (`[sensing] delay_ticks`).
+        #[arg(long)]
+        delay: Option<u32>,
+        /// Probability that a neighbour is missing from a sample (`[sensing] dropout`).
+        #[arg(long, allow_hyphen_values = true)]
+        dropout: Option<f64>,
+        /// The plant model: kinematic or dynamic (`[plant] model`).
+        #[arg(long)]
+        plant: Option<shared::scenario::PlantModel>,
     },
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
@@ -130,13 +158,17 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         count: usize,
     },
-    /// Rebuilds the CSVs, summary.json and the figures of a run folder from its run.bin alone.
+    /// Rebuilds the CSVs, summary.json, the figures and run.mcap of a run folder from its run.bin
+    /// alone.
     Report {
         /// The run folder.
         dir: PathBuf,
         /// Skip the figures.
         #[arg(long)]
         no_plots: bool,
+        /// Skip run.mcap.
+        #[arg(long)]
+        no_mcap: bool,
     },
 }
 
@@ -148,12 +180,27 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     shared::cli::quiet_iceoryx2();
     match cli.command {
-        Some(Command::Report { dir, no_plots }) => report(&dir, !no_plots),
+        Some(Command::Report { dir, no_plots, no_mcap }) => report(&dir, !no_plots, !no_mcap),
         Some(Command::Bench { quick, out, realtime, scenario, robots }) => {
             let robots = robots.into_iter().map(usize::from).collect();
             bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
         }
-        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration, only }) => {
+        Some(Command::Montecarlo {
+            runs,
+            seed,
+            scenario,
+            out,
+            jobs,
+            box_half,
+            rate,
+            max_wheel_speed,
+            duration,
+            only,
+            noise,
+            delay,
+            dropout,
+            plant,
+        }) => {
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             montecarlo(&launch::montecarlo::MonteCarloOptions {
                 runs,
@@ -167,6 +214,10 @@ fn main() -> ExitCode {
                 duration_s: duration,
                 progress: true,
                 only,
+                noise_std_m: noise,
+                delay_ticks: delay,
+                dropout,
+                plant,
             })
         }
         Some(Command::BenchPeer { role, transport, domain, count }) => bench_peer(&role, transport, &domain, count),
@@ -191,7 +242,11 @@ fn run(a: RunArgs) -> ExitCode {
         restart: a.restart,
         max_restarts: a.max_restarts,
         restart_backoff_s: a.restart_backoff,
+        hang_timeout_s: a.hang_timeout,
         kills: a.kill,
+        faults: a.fault,
+        mcap: !a.no_mcap,
+        live: a.live,
     };
     match launch::run(&opts) {
         Ok(outcome) => {
@@ -216,8 +271,8 @@ fn run(a: RunArgs) -> ExitCode {
     }
 }
 
-fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
-    match launch::outputs::rebuild(dir, plots) {
+fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
+    match launch::outputs::rebuild(dir, plots, mcap) {
         Ok(out) => {
             if out.truncated {
                 launch::say!(
@@ -245,7 +300,7 @@ fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
         }
         Err(e) => {
             eprintln!("launch bench: {e}");
-            ExitCode::FAILURE
+            failure(&e)
         }
     }
 }

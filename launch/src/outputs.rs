@@ -1,6 +1,7 @@
 //! The files of a run folder made from `run.bin`, read as a stream (never all frames at once), in
 //! the order of their worth: `summary.json` first (one pass over the frames), then the CSVs (a
-//! second pass, which also gathers the figures' bounded series), the figures last. A file that
+//! second pass, which also gathers the figures' bounded series), then `run.mcap` for Foxglove (a
+//! third pass), the figures last. A file that
 //! cannot be written is reported and the next one is tried, so that on a full disk what fits of
 //! the most valuable is kept; `launch report DIR` later makes the rest.
 
@@ -32,32 +33,58 @@ fn tally(bin: &Path) -> Result<(Header, Tally, bool), ReportError> {
     Ok((reader.header().clone(), tally, reader.truncated()))
 }
 
-/// Writes `summary.json`, then runs `after_summary` (the run's `resources.json`), then the CSVs
-/// and (with `plots`) the figures, all from `dir/run.bin`. Fails only when `run.bin` cannot be
-/// read; with no frame in it, nothing is written but what `after_summary` writes.
+/// Writes `summary.json`, then runs `after_summary` (the run's `resources.json`), then the CSVs,
+/// (with `mcap`) `run.mcap` and (with `plots`) the figures, all from `dir/run.bin`. Fails only
+/// when `run.bin` cannot be read; with no frame in it, nothing is written but what
+/// `after_summary` writes.
 pub fn write_outputs(
     dir: &Path,
     plots: bool,
+    mcap: bool,
     after_summary: impl FnOnce() -> Result<(), ReportError>,
 ) -> Result<Outputs, ReportError> {
     let bin = dir.join(RUN_BIN);
     let (header, tally, truncated) = tally(&bin)?;
     let summary = tally.finish(&header);
     let mut out = Outputs { summary, frames: tally.frames(), truncated, unwritten: Vec::new() };
+    let mut json = None;
     if out.frames > 0 {
-        let written = report::summary_json(&out.summary)
-            .and_then(|json| report::write_atomic(&dir.join(SUMMARY_JSON), json.as_bytes()));
-        out.unwritten.extend(written.err());
+        let written = report::summary_json(&out.summary).and_then(|text| {
+            report::write_atomic(&dir.join(SUMMARY_JSON), text.as_bytes())?;
+            Ok(text)
+        });
+        match written {
+            Ok(text) => json = Some(text),
+            Err(e) => out.unwritten.push(e),
+        }
     }
     out.unwritten.extend(after_summary().err());
     if out.frames > 0 {
-        out.unwritten.extend(write_rest(dir, &bin, &header, out.frames, plots));
+        let (failed, series) = write_csvs(dir, &bin, &header, out.frames, plots);
+        out.unwritten.extend(failed);
+        if mcap {
+            // The summary's text as the run would have written it, even when summary.json was not.
+            let text = json.map_or_else(|| report::summary_json(&out.summary), Ok);
+            let mcap_path = dir.join(crate::viz::mcap::RUN_MCAP);
+            let written = text.and_then(|t| Ok(crate::viz::mcap::write_mcap(&mcap_path, &bin, truncated, &t)?));
+            out.unwritten.extend(written.err());
+        }
+        if let Some(s) = series {
+            out.unwritten.extend(crate::plots::write_plots(dir, &s.finish()).into_iter().map(ReportError::from));
+        }
     }
     Ok(out)
 }
 
-/// The CSVs, then the figures; returns what could not be written.
-fn write_rest(dir: &Path, bin: &Path, header: &Header, frames: u64, plots: bool) -> Vec<ReportError> {
+/// The CSVs; returns what could not be written and (with `plots`, when `run.bin` could be read
+/// again) the figures' series.
+fn write_csvs(
+    dir: &Path,
+    bin: &Path,
+    header: &Header,
+    frames: u64,
+    plots: bool,
+) -> (Vec<ReportError>, Option<FigureSeries>) {
     let mut failed = Vec::new();
     let open = |name: &str| AtomicFile::create(&dir.join(name)).map_err(ReportError::from);
     let (mut poses, mut errors) = (open(POSES_CSV), open(ERRORS_CSV));
@@ -87,25 +114,22 @@ fn write_rest(dir: &Path, bin: &Path, header: &Header, frames: u64, plots: bool)
     // A read error now (the file changed under us) leaves the CSVs unwritten rather than short.
     if let Err(e) = read {
         failed.push(ReportError::from(e));
-        return failed;
+        return (failed, None);
     }
     for file in [poses, errors] {
         failed.extend(file.and_then(|f| Ok(f.commit()?)).err());
     }
     let edges = report::edges_csv(&header.scenario);
     failed.extend(write_atomic(&dir.join(EDGES_CSV), edges.as_bytes()).err().map(ReportError::from));
-    if let Some(s) = series {
-        let data = s.finish();
-        failed.extend(crate::plots::write_plots(dir, &data).into_iter().map(ReportError::from));
-    }
-    failed
+    (failed, series)
 }
 
-/// `launch report DIR`: rebuilds the CSVs, the summary and (with `plots`) the figures from
+/// `launch report DIR`: rebuilds the CSVs, the summary, (with `mcap`) `run.mcap` and (with
+/// `plots`) the figures from
 /// `DIR/run.bin` alone. Fails when `run.bin` cannot be read or holds no frame; the files that
 /// could not be written are in [`Outputs::unwritten`].
-pub fn rebuild(dir: &Path, plots: bool) -> Result<Outputs, ReportError> {
-    let out = write_outputs(dir, plots, || Ok(()))?;
+pub fn rebuild(dir: &Path, plots: bool, mcap: bool) -> Result<Outputs, ReportError> {
+    let out = write_outputs(dir, plots, mcap, || Ok(()))?;
     if out.frames == 0 {
         return Err(ReportError::Empty { path: dir.join(RUN_BIN) });
     }
@@ -154,7 +178,7 @@ mod tests {
         write_run(dir.path(), 50);
         let before = |name: &str| dir.path().join(name).exists();
         let mut seen = None;
-        let out = write_outputs(dir.path(), false, || {
+        let out = write_outputs(dir.path(), false, false, || {
             seen = Some((before(SUMMARY_JSON), before(POSES_CSV), before(ERRORS_CSV)));
             Ok(())
         })
@@ -172,10 +196,10 @@ mod tests {
     fn a_recording_without_frames_writes_nothing_and_report_refuses_it() {
         let dir = tempfile::tempdir().unwrap();
         write_run(dir.path(), 0);
-        let out = write_outputs(dir.path(), true, || Ok(())).unwrap();
+        let out = write_outputs(dir.path(), true, true, || Ok(())).unwrap();
         assert_eq!((out.frames, out.summary.ticks), (0, 0));
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, [RUN_BIN]);
-        assert!(matches!(rebuild(dir.path(), true), Err(ReportError::Empty { .. })));
+        assert!(matches!(rebuild(dir.path(), true, true), Err(ReportError::Empty { .. })));
     }
 }

@@ -209,8 +209,15 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureD
     root.fill(&WHITE)?;
     let vm = data.max_wheel_speed_mps;
     let t_end = data.t_end_s;
-    let y = range(ys(&data.left).chain(ys(&data.right)).chain([vm, -vm]));
-    let mut chart = time_chart(root, data, "wheel speeds v_L, v_R", "wheel speed [m/s]", t_end, y)?;
+    let y = range(
+        ys(&data.left).chain(ys(&data.right)).chain(ys(&data.command_left)).chain(ys(&data.command_right)).chain([vm, -vm]),
+    );
+    let title = if data.dynamic {
+        "wheel speeds v_L, v_R: actual (thick), commanded (thin)"
+    } else {
+        "wheel speeds v_L, v_R (kinematic plant: actual = commanded)"
+    };
+    let mut chart = time_chart(root, data, title, "wheel speed [m/s]", t_end, y)?;
     for (sign, name) in [(1.0, "+v_m"), (-1.0, "-v_m")] {
         let s = chart.draw_series(DashedLineSeries::new(
             [(0.0, sign * vm), (t_end, sign * vm)],
@@ -225,6 +232,12 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureD
     }
     for (i, (left, right)) in data.left.iter().zip(&data.right).enumerate() {
         let colour = robot_colour(i);
+        if data.dynamic {
+            // The commands, thin and pale under the wheels' actual speeds.
+            for line in [&data.command_left[i], &data.command_right[i]] {
+                chart.draw_series(LineSeries::new(line.iter().copied(), colour.mix(0.5).stroke_width(1)))?;
+            }
+        }
         chart
             .draw_series(LineSeries::new(left.iter().copied(), colour.stroke_width(2)))?
             .label(format!("robot {} v_L", i + 1))

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 3; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung
 
 /// How the launcher paced the ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -58,8 +58,12 @@ pub struct Header {
 pub struct RobotRecord {
     /// q_i(t_k), world frame.
     pub pose: Pose,
-    /// Wheel speeds applied over [t_k, t_k + dt), m/s.
+    /// Wheel speeds applied over [t_k, t_k + dt), m/s (the command).
     pub applied: WheelSpeeds,
+    /// The wheels' actual rim speeds at t_k, m/s (kinematic plant: `applied`).
+    pub wheels: WheelSpeeds,
+    /// The motors' torques at t_k, [left, right], N·m (kinematic plant: 0).
+    pub torque_nm: [f64; 2],
     /// Where `applied` came from: fresh, held, stopped or rejected (stored as its `u8`).
     #[serde(with = "command_source")]
     pub command: CommandSource,
@@ -133,6 +137,9 @@ pub enum Event {
     AgentKilled { robot: u32, pid: u32 },
     /// Agent `robot` exited again after `restarts` restarts, the most the policy allows.
     RestartsExhausted { robot: u32, restarts: u32 },
+    /// Agent `robot` (pid `pid`) was alive but its robot got no command for `silent_ms` ms (at
+    /// least `hang_timeout_s`): the launcher killed it with SIGKILL (see `supervise`).
+    AgentHung { robot: u32, pid: u32, silent_ms: u64 },
 }
 
 impl std::fmt::Display for Event {
@@ -149,6 +156,9 @@ impl std::fmt::Display for Event {
             }
             Event::RestartsExhausted { robot, restarts } => {
                 write!(f, "agent {robot} not restarted: it already was {restarts} times (max_restarts)")
+            }
+            Event::AgentHung { robot, pid, silent_ms } => {
+                write!(f, "agent {robot} (pid {pid}) answered nothing for {:.1} s: killed as hung", *silent_ms as f64 / 1e3)
             }
         }
     }
@@ -179,6 +189,8 @@ impl FrameRecord {
                 .map(|r| RobotRecord {
                     pose: r.pose,
                     applied: r.applied,
+                    wheels: r.wheels,
+                    torque_nm: r.torque_nm,
                     command: source_of(r.command),
                     sensing_latency_ns: r.sensing_latency_ns,
                     command_latency_ns: r.command_latency_ns,

@@ -34,6 +34,8 @@ pub enum ReportError {
         #[source]
         source: serde_json::Error,
     },
+    #[error(transparent)]
+    Mcap(#[from] crate::viz::mcap::McapError),
 }
 
 /// Computes the summary of a recording read whole.
@@ -51,17 +53,20 @@ pub fn summary_json(s: &Summary) -> Result<String, ReportError> {
 }
 
 /// The header line of `poses.csv`.
-pub const POSES_HEADER: &str = "tick,time_s,robot,x,y,theta,v_left,v_right,command\n";
+pub const POSES_HEADER: &str =
+    "tick,time_s,robot,x,y,theta,v_left,v_right,command,wheel_left,wheel_right,torque_left,torque_right\n";
 /// The header line of `errors.csv`.
 pub const ERRORS_HEADER: &str = "tick,time_s,i,j,distance,error\n";
 
-/// The rows of frame `f` in `poses.csv` (`tick,time_s,robot,x,y,theta,v_left,v_right,command`,
-/// one per robot), appended to `out`.
+/// The rows of frame `f` in `poses.csv` (`tick,time_s,robot,x,y,theta,v_left,v_right,command,
+/// wheel_left,wheel_right,torque_left,torque_right`, one per robot: the pose at t_k, the commanded
+/// wheel speeds applied over [t_k, t_k + dt) and their source, the wheels' actual rim speeds (m/s)
+/// and the motors' torques (N·m) at t_k), appended to `out`.
 pub fn poses_rows(f: &FrameRecord, out: &mut String) {
     for (i, r) in f.robots.iter().enumerate() {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             f.tick,
             f.time_s,
             i + 1,
@@ -70,7 +75,11 @@ pub fn poses_rows(f: &FrameRecord, out: &mut String) {
             r.pose.theta_rad,
             r.applied.left_mps,
             r.applied.right_mps,
-            r.source().as_str()
+            r.source().as_str(),
+            r.wheels.left_mps,
+            r.wheels.right_mps,
+            r.torque_nm[0],
+            r.torque_nm[1]
         );
     }
 }
@@ -110,7 +119,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         "run {}: {} mode, {} of {} ticks{}\n\
          settled: {settled}\n\
          max |e_ij|: {:.3} m at the start, {:.6} m at the end{}\n\
-         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}\n\
+         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}{}\n\
          run folder: {}",
         s.scenario,
         s.mode,
@@ -124,6 +133,11 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         s.max_wheel_speed_mps,
         s.late_commands,
         s.restarts.iter().sum::<u64>(),
+        if s.plant == "dynamic" {
+            format!("\ndynamic plant: largest |torque| {:.3} N·m", s.max_torque_nm)
+        } else {
+            String::new()
+        },
         dir.display()
     )
 }

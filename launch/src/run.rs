@@ -90,13 +90,15 @@ fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
 pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let bins = children::bin_dir();
     check_binaries(&bins)?;
+    // Before anything of the run exists: a busy --live address fails here.
+    let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
     claim_domain(&plan.domain)?;
     let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
     std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
     let header = header(plan);
 
     let mut kids = Children::default();
-    let driven = drive(plan, &header, &dir, &bins, &mut kids);
+    let driven = drive(plan, &header, &dir, &bins, &mut kids, live);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
@@ -108,7 +110,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         Err(e) => {
             // What the recording holds so far is still worth its summary; the run's error is
             // what the launcher ends with, the files it could not write are said before it.
-            if let Ok(out) = outputs::write_outputs(&dir, plan.plots, || Ok(())) {
+            if let Ok(out) = outputs::write_outputs(&dir, plan.plots, plan.mcap, || Ok(())) {
                 for u in out.unwritten {
                     eprintln!("launch: error: {u}");
                 }
@@ -117,7 +119,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         }
     };
     let processes = processes(&kids);
-    let out = outputs::write_outputs(&dir, plan.plots, || write_resources(&dir, &processes))?;
+    let out = outputs::write_outputs(&dir, plan.plots, plan.mcap, || write_resources(&dir, &processes))?;
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }
 
@@ -236,7 +238,8 @@ impl Ports {
             if start.elapsed() > READY_TIMEOUT {
                 return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
             }
-            if self.node.wait(Duration::from_millis(5)).is_err() {
+            // Only SIGINT/SIGTERM end the wait; an interrupted one (SIGCONT after a pause) goes on.
+            if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = self.node.wait(Duration::from_millis(5)) {
                 return Ok(End::Interrupted);
             }
         }
@@ -244,9 +247,12 @@ impl Ports {
 }
 
 fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
-    let agents = plan.robots().map(|id| Role::Agent(id.get()));
-    for role in std::iter::once(Role::Plant).chain(agents) {
-        kids.spawn(role, bins, &plan.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+    let spawn_err = |role| move |source| LaunchError::Spawn { role, source };
+    kids.spawn(Role::Plant, bins, &plan.domain).map_err(spawn_err(Role::Plant))?;
+    for robot in plan.robots() {
+        let role = Role::Agent(robot.get());
+        let args = crate::supervise::agent_args(&plan.faults, robot);
+        kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
     }
     Ok(())
 }
@@ -258,6 +264,7 @@ fn drive(
     dir: &Path,
     bins: &Path,
     kids: &mut Children,
+    live: crate::viz::live::Live,
 ) -> Result<End, LaunchError> {
     let ports = Ports::open(plan)?;
     let link = FrameLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
@@ -272,5 +279,6 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new(link.waitset()));
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
+    driver.live = live;
     driver.run()
 }

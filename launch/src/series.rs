@@ -104,9 +104,15 @@ pub struct FigureData {
     pub edges: Vec<(u32, u32)>,
     /// e_ij(t) per edge, (s, m).
     pub errors: Vec<Vec<(f64, f64)>>,
-    /// v_L(t), v_R(t) per robot, (s, m/s).
+    /// The wheels' actual rim speeds v_L(t), v_R(t) per robot, (s, m/s).
     pub left: Vec<Vec<(f64, f64)>>,
     pub right: Vec<Vec<(f64, f64)>>,
+    /// The dynamic plant (`[plant] model`): the commands differ from the actual speeds.
+    pub dynamic: bool,
+    /// The commanded v_L(t), v_R(t) per robot, (s, m/s); gathered for the dynamic plant only
+    /// (empty lines otherwise).
+    pub command_left: Vec<Vec<(f64, f64)>>,
+    pub command_right: Vec<Vec<(f64, f64)>>,
     /// (x, y) per robot, m.
     pub paths: Vec<Vec<(f64, f64)>>,
     pub centroid: Vec<(f64, f64)>,
@@ -128,6 +134,8 @@ pub struct FigureSeries {
     errors: Vec<Decimated>,
     left: Vec<Decimated>,
     right: Vec<Decimated>,
+    command_left: Vec<Decimated>,
+    command_right: Vec<Decimated>,
     paths: Vec<Decimated>,
     centroid: Decimated,
     index: u64,
@@ -154,6 +162,9 @@ impl FigureSeries {
             errors: Vec::new(),
             left: Vec::new(),
             right: Vec::new(),
+            dynamic: s.plant.model == shared::scenario::PlantModel::Dynamic,
+            command_left: Vec::new(),
+            command_right: Vec::new(),
             paths: Vec::new(),
             centroid: Vec::new(),
             markers: Vec::new(),
@@ -168,6 +179,8 @@ impl FigureSeries {
             errors: Vec::new(),
             left: Vec::new(),
             right: Vec::new(),
+            command_left: Vec::new(),
+            command_right: Vec::new(),
             paths: Vec::new(),
             centroid: Decimated::new(every, 2),
             index: 0,
@@ -183,6 +196,8 @@ impl FigureSeries {
             self.errors = vec![Decimated::new(self.every, 1); m];
             self.left = vec![Decimated::new(self.every, 1); n];
             self.right = vec![Decimated::new(self.every, 1); n];
+            self.command_left = vec![Decimated::new(self.every, 1); n];
+            self.command_right = vec![Decimated::new(self.every, 1); n];
             self.paths = vec![Decimated::new(self.every, 2); n];
         }
         let t = f.time_s;
@@ -190,8 +205,12 @@ impl FigureSeries {
             line.push(k, (t, e.error_m));
         }
         for (i, r) in f.robots.iter().enumerate().take(self.paths.len()) {
-            self.left[i].push(k, (t, r.applied.left_mps));
-            self.right[i].push(k, (t, r.applied.right_mps));
+            self.left[i].push(k, (t, r.wheels.left_mps));
+            self.right[i].push(k, (t, r.wheels.right_mps));
+            if self.data.dynamic {
+                self.command_left[i].push(k, (t, r.applied.left_mps));
+                self.command_right[i].push(k, (t, r.applied.right_mps));
+            }
             self.paths[i].push(k, (r.pose.x_m, r.pose.y_m));
         }
         let n = f.robots.len().max(1) as f64;
@@ -240,6 +259,8 @@ impl FigureSeries {
             errors: done(self.errors),
             left: done(self.left),
             right: done(self.right),
+            command_left: done(self.command_left),
+            command_right: done(self.command_right),
             paths: done(self.paths),
             centroid: self.centroid.finish(),
             ..self.data
@@ -271,9 +292,12 @@ mod tests {
 
     /// Frame k of a flapping run: robot 1 held on odd ticks, an agent restart every 1000 ticks.
     fn frame(k: u64) -> FrameRecord {
+        let speeds = WheelSpeeds { left_mps: 0.5, right_mps: if k == 123_457 { -0.7 } else { 0.5 } };
         let robot = |i: u64| RobotRecord {
             pose: Pose { x_m: k as f64 * 0.01 + i as f64, y_m: (k as f64 * 0.001).sin(), theta_rad: 0.0 },
-            applied: WheelSpeeds { left_mps: 0.5, right_mps: if k == 123_457 { -0.7 } else { 0.5 } },
+            applied: speeds,
+            wheels: speeds,
+            torque_nm: [0.0; 2],
             command: if i == 0 && !k.is_multiple_of(2) { CommandSource::Held } else { CommandSource::Fresh },
             sensing_latency_ns: 0,
             command_latency_ns: 0,

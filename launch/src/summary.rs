@@ -1,7 +1,8 @@
 //! `summary.json`: the [`Summary`] of a recording, computed frame by frame by a [`Tally`] in
 //! constant memory, so that a run of any length is summarized from a stream of frames.
 
-use crate::record::{Event, FrameRecord, Header};
+use crate::record::{Event, FrameRecord, Header, Mode};
+use crate::tally::Robustness;
 use serde::{Deserialize, Serialize};
 use shared::ids::RobotId;
 use shared::messages::plant_to_launch::CommandSource;
@@ -30,6 +31,10 @@ pub struct Summary {
     pub final_speed_mps: f64,
     /// Largest |v_L|, |v_R| applied over the run, m/s.
     pub max_wheel_speed_mps: f64,
+    /// `kinematic` or `dynamic` (`[plant] model`).
+    pub plant: String,
+    /// Largest |τ| of any wheel at any tick, N·m (0 for the kinematic plant).
+    pub max_torque_nm: f64,
     /// Commands missing at their deadline (held or stopped), all robots.
     pub late_commands: u64,
     /// The same per robot, robot i at index i − 1.
@@ -40,11 +45,14 @@ pub struct Summary {
     pub stopped_ticks_per_robot: Vec<u64>,
     /// Ticks on which the plant refused a robot's command (not finite, or another robot's id),
     /// per robot; counted in `late_commands` too.
-    pub rejected_ticks_per_robot: Vec<u64>,
+    pub rejected_commands_per_robot: Vec<u64>,
     /// Times the launcher restarted each robot's agent.
     pub restarts: Vec<u64>,
     /// Times each robot's agent exited (killed, crashed or ended).
     pub agent_exits: Vec<u64>,
+    /// `overruns` and `hangs` (see [`crate::tally`]).
+    #[serde(flatten)]
+    pub robustness: crate::tally::Robustness,
     /// With a `shape`: RMS distance, m, of the control points at the last tick to the shape after
     /// the best rotation, translation and reflection. Null without a shape.
     pub shape_error_m: Option<f64>,
@@ -61,7 +69,7 @@ struct Counts {
 }
 
 /// The summary so far: fed one frame at a time with [`Tally::push`], read with [`Tally::finish`].
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Tally {
     frames: u64,
     /// Every frame so far had its index as its tick.
@@ -70,6 +78,11 @@ pub struct Tally {
     robots: usize,
     counts: Counts,
     max_wheel_mps: f64,
+    max_torque_nm: f64,
+    /// Overruns and hangs, fed frame by frame too.
+    robustness: Robustness,
+    mode: Mode,
+    rate_hz: f64,
     initial_max_error_m: Option<f64>,
     /// The frame after the last one with some |e_ij| ≥ tolerance: `Some(time)` while every frame
     /// since stayed inside, `None` after a frame outside (or before the first frame).
@@ -82,7 +95,21 @@ pub struct Tally {
 impl Tally {
     /// An empty tally for a recording with this header.
     pub fn new(header: &Header) -> Self {
-        Self { in_order: true, tolerance_m: header.scenario.settle_tolerance, ..Self::default() }
+        Self {
+            frames: 0,
+            in_order: true,
+            robots: 0,
+            counts: Counts::default(),
+            max_wheel_mps: 0.0,
+            max_torque_nm: 0.0,
+            robustness: Robustness::default(),
+            mode: header.mode,
+            rate_hz: header.scenario.rate_hz,
+            initial_max_error_m: None,
+            inside_since_s: None,
+            last: None,
+            tolerance_m: header.scenario.settle_tolerance,
+        }
     }
 
     /// Counts frame `f`, the next of the recording.
@@ -98,6 +125,7 @@ impl Tally {
                 exits: zeros,
             };
             self.initial_max_error_m = Some(f.max_abs_error_m());
+            self.robustness = Robustness::new(self.robots);
         }
         self.in_order &= f.tick == self.frames;
         let n = self.robots;
@@ -109,6 +137,7 @@ impl Tally {
                 CommandSource::Rejected => self.counts.rejected[i] += 1,
             }
             self.max_wheel_mps = self.max_wheel_mps.max(r.applied.max_abs_mps());
+            self.max_torque_nm = self.max_torque_nm.max(r.torque_nm[0].abs()).max(r.torque_nm[1].abs());
         }
         for e in &f.events {
             let (counter, robot) = match e {
@@ -120,6 +149,7 @@ impl Tally {
                 *c += 1;
             }
         }
+        self.robustness.add(f, self.mode, self.rate_hz);
         // Settled from the first frame after the last one outside the band.
         if f.max_abs_error_m() >= self.tolerance_m {
             self.inside_since_s = None;
@@ -158,13 +188,16 @@ impl Tally {
             final_max_error_m: last.map_or(f64::NAN, FrameRecord::max_abs_error_m),
             final_speed_mps: last.map_or(f64::NAN, FrameRecord::mean_speed_mps),
             max_wheel_speed_mps: self.max_wheel_mps,
+            plant: s.plant.model.as_str().to_string(),
+            max_torque_nm: self.max_torque_nm,
             late_commands: late.iter().sum(),
             late_commands_per_robot: late,
             held_ticks_per_robot: c.held.clone(),
             stopped_ticks_per_robot: c.stopped.clone(),
-            rejected_ticks_per_robot: c.rejected.clone(),
+            rejected_commands_per_robot: c.rejected.clone(),
             restarts: c.restarts.clone(),
             agent_exits: c.exits.clone(),
+            robustness: self.robustness.clone(),
             shape_error_m: s.shape_points().zip(last).map(|(shape, f)| {
                 let c = s.robot.lookahead_m();
                 let pts: Vec<_> = f.robots.iter().map(|r| shared::kinematics::control_point(&r.pose, c)).collect();

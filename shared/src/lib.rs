@@ -7,6 +7,7 @@
 pub mod cli;
 pub mod clock;
 pub mod control;
+pub mod dynamics;
 pub mod ids;
 pub mod ipc;
 pub mod kinematics;
@@ -14,6 +15,7 @@ pub mod messages;
 pub mod rigidity;
 pub mod scenario;
 pub mod seconds;
+pub mod sensor;
 
 /// The largest formation the message types are sized for.
 pub const MAX_ROBOTS: usize = 16;

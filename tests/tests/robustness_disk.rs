@@ -14,13 +14,14 @@ use tests::*;
 const WATCHDOG: Duration = Duration::from_secs(120);
 
 /// Every file a complete run folder has.
-const ALL: [&str; 12] = [
+const ALL: [&str; 13] = [
     "run.bin",
     "summary.json",
     "resources.json",
     "poses.csv",
     "errors.csv",
     "edges.csv",
+    "run.mcap",
     "errors.svg",
     "errors.png",
     "trajectories.svg",
