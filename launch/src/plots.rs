@@ -210,7 +210,11 @@ fn draw_wheels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureD
     let vm = data.max_wheel_speed_mps;
     let t_end = data.t_end_s;
     let y = range(
-        ys(&data.left).chain(ys(&data.right)).chain(ys(&data.command_left)).chain(ys(&data.command_right)).chain([vm, -vm]),
+        ys(&data.left)
+            .chain(ys(&data.right))
+            .chain(ys(&data.command_left))
+            .chain(ys(&data.command_right))
+            .chain([vm, -vm]),
     );
     let title = if data.dynamic {
         "wheel speeds v_L, v_R: actual (thick), commanded (thin)"

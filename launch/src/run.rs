@@ -4,8 +4,8 @@ use crate::children::{self, Children, Role};
 use crate::clock::{Monotonic, TickClock, fine_timer_slack};
 use crate::driver::{Driver, End};
 use crate::link::FrameLink;
-use crate::plan::{Plan, RunOptions};
 use crate::outputs;
+use crate::plan::{Plan, RunOptions};
 use crate::record::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWriter};
 use crate::report::{self, ReportError, Summary};
 use crate::supervise::Supervisor;
@@ -33,7 +33,7 @@ pub struct RunOutcome {
     /// exited (an agent that was restarted appears once per process).
     pub processes: Vec<ProcessUsage>,
     /// The files of the run folder that could not be written, each with why, in the order they
-    /// were tried (`summary.json`, `resources.json`, the CSVs, the figures); `launch report`
+    /// were tried (`summary.json`, `resources.json`, the CSVs, `run.mcap`, the figures); `launch report`
     /// rebuilds all but `resources.json`.
     pub unwritten: Vec<ReportError>,
 }
