@@ -33,7 +33,7 @@ pub enum LaunchError {
     Report(#[from] ReportError),
     #[error(transparent)]
     Live(#[from] crate::viz::live::LiveError),
-    #[error("cannot create the run folder {path}: {source}")]
+    #[error("cannot create the run folder {path}: {}", crate::files::words(source))]
     OutDir {
         path: String,
         #[source]
@@ -43,7 +43,7 @@ pub enum LaunchError {
         "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
     )]
     MissingBinary { name: String, path: String },
-    #[error("cannot start the {role}: {source}")]
+    #[error("cannot start the {role}: {}", crate::files::words(source))]
     Spawn {
         role: Role,
         #[source]
