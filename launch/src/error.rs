@@ -29,6 +29,8 @@ pub enum LaunchError {
         #[source]
         source: std::io::Error,
     },
+    #[error("`--fault {robot}:{kind}@{tick}`: {why}")]
+    BadFault { robot: u32, kind: &'static str, tick: u64, why: String },
     #[error(transparent)]
     InvalidDomain(#[from] shared::ids::InvalidDomain),
     #[error(transparent)]
@@ -37,7 +39,9 @@ pub enum LaunchError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Report(#[from] ReportError),
-    #[error("cannot create the run folder {path}: {source}")]
+    #[error(transparent)]
+    Live(#[from] crate::viz::live::LiveError),
+    #[error("cannot create the run folder {path}: {}", crate::files::words(source))]
     OutDir {
         path: String,
         #[source]
@@ -47,7 +51,7 @@ pub enum LaunchError {
         "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
     )]
     MissingBinary { name: String, path: String },
-    #[error("cannot start the {role}: {source}")]
+    #[error("cannot start the {role}: {}", crate::files::words(source))]
     Spawn {
         role: Role,
         #[source]
@@ -59,6 +63,14 @@ pub enum LaunchError {
     ExitedAtStart { role: Role, status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
+    #[error("`{flag} {value}`: {why}")]
+    BadRemote { flag: &'static str, value: String, why: String },
+    #[error(
+        "remote {missing} did not join within {waited:?}: start `bridge --connect` and the agent on its host, with the same key file"
+    )]
+    RemoteNotJoined { missing: String, waited: Duration },
+    #[error("the bridge exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
+    BridgeExited { tick: u64, status: String, recorded: usize },
     #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
     PlantExited { tick: u64, status: String, recorded: usize },
     #[error(
@@ -72,9 +84,16 @@ impl LaunchError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            LaunchError::Scenario(_) | LaunchError::Seconds(_) | LaunchError::BadKill { .. }
+            LaunchError::Scenario(_)
+                | LaunchError::Seconds(_)
+                | LaunchError::BadKill { .. }
+                | LaunchError::BadFault { .. }
+                | LaunchError::BadRemote { .. }
                 | LaunchError::BadPlacement { .. }
                 | LaunchError::InvalidDomain(_)
+                | LaunchError::Live(
+                    crate::viz::live::LiveError::Address { .. } | crate::viz::live::LiveError::Bind { .. }
+                )
         )
     }
 }

@@ -4,7 +4,7 @@
 //! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
-use launch::plan::KillArg;
+use launch::plan::{FaultArg, KillArg};
 use launch::{LaunchError, Mode, RunOptions};
 use shared::scenario::RestartPolicy;
 use std::path::PathBuf;
@@ -68,6 +68,38 @@ struct RunArgs {
     /// the normal scheduler where not.
     #[arg(long, value_name = "N")]
     rt_priority: Option<u32>,
+    /// Fault injection: agent ID misbehaves from tick TICK on (KIND `nan`: NaN wheel speeds,
+    /// `impostor`: commands stamped with the next robot's id), as in `--fault 2:nan@100`
+    /// (repeatable, one per robot). The plant refuses such commands.
+    #[arg(long, value_name = "ID:KIND@TICK")]
+    fault: Vec<FaultArg>,
+    /// Seconds an agent that is alive may answer nothing before it is killed as hung (SIGKILL)
+    /// and restarted by the restart policy (overrides `hang_timeout_s`, default 2).
+    #[arg(long, allow_hyphen_values = true)]
+    hang_timeout: Option<f64>,
+    /// Skip run.mcap (the run for Foxglove).
+    #[arg(long)]
+    no_mcap: bool,
+    /// Serve the run live to Foxglove over a WebSocket at ADDR (HOST:PORT, default
+    /// 127.0.0.1:8765; port 0 picks a free one). The address must be free, or the run does not start.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = launch::viz::live::DEFAULT_LIVE_ADDR)]
+    live: Option<String>,
+    /// Agents on other hosts: these robots' agents join through the Zenoh bridge, for example
+    /// `--remote 2,3` (needs --listen and --key-file).
+    #[arg(long, value_delimiter = ',', requires_all = ["listen", "key_file"])]
+    remote: Vec<u32>,
+    /// With --remote: where the bridge listens for the other hosts, tcp/ADDR:PORT (repeatable).
+    #[arg(long, requires = "remote")]
+    listen: Vec<String>,
+    /// With --remote: the key file every host's bridge holds (one line USER:PASSWORD, mode 600).
+    #[arg(long, requires = "remote")]
+    key_file: Option<PathBuf>,
+    /// With --remote: seconds to wait for the remote agents before tick 0 (default 30).
+    #[arg(long, requires = "remote", allow_hyphen_values = true)]
+    join_timeout: Option<f64>,
+    /// With --remote: the Zenoh link lease, s (default 3): a host silent this long is gone.
+    #[arg(long, requires = "remote", allow_hyphen_values = true)]
+    lease: Option<f64>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -82,7 +114,7 @@ enum Command {
         #[arg(long, default_value = "bench")]
         out: PathBuf,
         /// Seconds of the realtime run (default 60, or 3 with --quick).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         realtime: Option<f64>,
         /// Scenario whose formation is cycled (default: the paper's).
         #[arg(long)]
@@ -91,6 +123,10 @@ enum Command {
         /// `--robots 3,6,10,16`.
         #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u16).range(2..=16))]
         robots: Vec<u16>,
+        /// Instead: what the Zenoh bridge costs (agents 2 and 3 behind it over loopback TCP, beside
+        /// the local cycle; then a realtime run with them); writes bench-remote.json.
+        #[arg(long, conflicts_with_all = ["scenario", "robots"])]
+        remote: bool,
     },
     /// Many lockstep runs from random initial poses: the share that settles, the settling times,
     /// and (three robots) whether the triangle flipped (Lemma 2). Writes montecarlo.json and
@@ -124,6 +160,18 @@ enum Command {
         /// another case), instead of 0..runs.
         #[arg(long, value_delimiter = ',')]
         only: Vec<usize>,
+        /// Sensor noise σ per displacement component, m (`[sensing] noise_std_m`).
+        #[arg(long, allow_hyphen_values = true)]
+        noise: Option<f64>,
+        /// Sensor delay, ticks (`[sensing] delay_ticks`).
+        #[arg(long)]
+        delay: Option<u32>,
+        /// Probability that a neighbour is missing from a sample (`[sensing] dropout`).
+        #[arg(long, allow_hyphen_values = true)]
+        dropout: Option<f64>,
+        /// The plant model: kinematic or dynamic (`[plant] model`).
+        #[arg(long)]
+        plant: Option<shared::scenario::PlantModel>,
     },
     /// The receiving process of the payload sweep (started by `launch bench`).
     #[command(hide = true)]
@@ -138,26 +186,52 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         count: usize,
     },
-    /// Rebuilds the CSVs, summary.json and the figures of a run folder from its run.bin alone.
+    /// Rebuilds the CSVs, summary.json, the figures and run.mcap of a run folder from its run.bin
+    /// alone.
     Report {
         /// The run folder.
         dir: PathBuf,
         /// Skip the figures.
         #[arg(long)]
         no_plots: bool,
+        /// Skip run.mcap.
+        #[arg(long)]
+        no_mcap: bool,
     },
 }
 
 fn main() -> ExitCode {
+    // `launch … | head`: a closed standard output must not end the run (its children and shared
+    // memory would be left to the kernel): writes to it fail with EPIPE, which `say!` ignores.
+    // SAFETY: setting a signal's disposition before any thread is started.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
     let cli = Cli::parse();
     shared::cli::quiet_iceoryx2();
     match cli.command {
-        Some(Command::Report { dir, no_plots }) => report(&dir, !no_plots),
-        Some(Command::Bench { quick, out, realtime, scenario, robots }) => {
+        Some(Command::Report { dir, no_plots, no_mcap }) => report(&dir, !no_plots, !no_mcap),
+        Some(Command::Bench { quick, out, realtime, remote: true, .. }) => {
+            bench_remote(&launch::bench::remote::RemoteBenchOptions { quick, out, realtime_s: realtime })
+        }
+        Some(Command::Bench { quick, out, realtime, scenario, robots, remote: false }) => {
             let robots = robots.into_iter().map(usize::from).collect();
             bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
         }
-        Some(Command::Montecarlo { runs, seed, scenario, out, jobs, box_half, rate, max_wheel_speed, duration, only }) => {
+        Some(Command::Montecarlo {
+            runs,
+            seed,
+            scenario,
+            out,
+            jobs,
+            box_half,
+            rate,
+            max_wheel_speed,
+            duration,
+            only,
+            noise,
+            delay,
+            dropout,
+            plant,
+        }) => {
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             montecarlo(&launch::montecarlo::MonteCarloOptions {
                 runs,
@@ -171,6 +245,10 @@ fn main() -> ExitCode {
                 duration_s: duration,
                 progress: true,
                 only,
+                noise_std_m: noise,
+                delay_ticks: delay,
+                dropout,
+                plant,
             })
         }
         Some(Command::BenchPeer { role, transport, domain, count }) => bench_peer(&role, transport, &domain, count),
@@ -195,17 +273,30 @@ fn run(a: RunArgs) -> ExitCode {
         restart: a.restart,
         max_restarts: a.max_restarts,
         restart_backoff_s: a.restart_backoff,
+        hang_timeout_s: a.hang_timeout,
         kills: a.kill,
         cpus: a.cpus,
         rt_priority: a.rt_priority,
+        faults: a.fault,
+        mcap: !a.no_mcap,
+        live: a.live,
+        remote: remote_options(a.remote, a.listen, a.key_file, a.join_timeout, a.lease),
     };
     match launch::run(&opts) {
         Ok(outcome) => {
             if outcome.interrupted {
-                println!("interrupted: the run was stopped before its last tick");
+                launch::say!("interrupted: the run was stopped before its last tick");
             }
-            println!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
-            if outcome.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+            launch::say!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
+            // A file of the run folder that could not be written: said, exit 1 (`launch report` makes it later).
+            outcome.unwritten.iter().for_each(|u| eprintln!("launch: error: {u}"));
+            if !outcome.unwritten.is_empty() {
+                ExitCode::FAILURE
+            } else if outcome.interrupted {
+                ExitCode::from(130)
+            } else {
+                ExitCode::SUCCESS
+            }
         }
         Err(e) => {
             eprintln!("launch: error: {e}");
@@ -214,17 +305,18 @@ fn run(a: RunArgs) -> ExitCode {
     }
 }
 
-fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
-    match launch::report::rebuild(dir, plots) {
-        Ok((summary, rec)) => {
-            if rec.truncated {
-                println!(
+fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
+    match launch::outputs::rebuild(dir, plots, mcap) {
+        Ok(out) => {
+            if out.truncated {
+                launch::say!(
                     "note: run.bin ends inside a frame (the launcher was killed); read the {} frames before it",
-                    rec.frames.len()
+                    out.frames
                 );
             }
-            println!("{}", launch::report::summary_text(&summary, dir));
-            ExitCode::SUCCESS
+            launch::say!("{}", launch::report::summary_text(&out.summary, dir));
+            out.unwritten.iter().for_each(|u| eprintln!("launch report: {u}"));
+            if out.unwritten.is_empty() { ExitCode::SUCCESS } else { ExitCode::FAILURE }
         }
         Err(e) => {
             eprintln!("launch report: {e}");
@@ -236,22 +328,52 @@ fn report(dir: &std::path::Path, plots: bool) -> ExitCode {
 fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
     match launch::bench::run_bench(opts) {
         Ok(report) => {
-            print!("{}", launch::bench::table(&report));
-            println!("wrote {} and {}", opts.out.join("bench.json").display(), opts.out.join("bench.svg").display());
+            launch::say!("{}", launch::bench::table(&report).trim_end());
+            launch::say!("wrote {} and {}", opts.out.join("bench.json").display(), opts.out.join("bench.svg").display());
             ExitCode::SUCCESS
         }
         Err(e) => {
             eprintln!("launch bench: {e}");
+            failure(&e)
+        }
+    }
+}
+
+fn bench_remote(opts: &launch::bench::remote::RemoteBenchOptions) -> ExitCode {
+    match launch::bench::remote::run(opts) {
+        Ok(report) => {
+            launch::say!("{}", launch::bench::remote::table(&report).trim_end());
+            launch::say!("wrote {}", opts.out.join("bench-remote.json").display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch bench --remote: {e}");
             ExitCode::FAILURE
         }
     }
 }
 
+/// `--remote` and its companions, as the launcher takes them (checked with the scenario later).
+fn remote_options(
+    robots: Vec<u32>,
+    listen: Vec<String>,
+    key_file: Option<PathBuf>,
+    join_timeout: Option<f64>,
+    lease: Option<f64>,
+) -> Option<launch::remote::RemoteOptions> {
+    if robots.is_empty() {
+        return None;
+    }
+    let join_timeout_s = join_timeout.unwrap_or(launch::remote::DEFAULT_JOIN_TIMEOUT.as_secs_f64());
+    let key_file = key_file.unwrap_or_default();
+    Some(launch::remote::RemoteOptions { robots, listen, key_file, join_timeout_s, lease_s: lease })
+}
+
 fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {
     match launch::montecarlo::run_montecarlo(opts) {
         Ok(r) => {
-            println!("{}", launch::montecarlo::summary_line(&r));
-            println!("wrote {} and {}", opts.out.join("montecarlo.json").display(), opts.out.join("settling.svg").display());
+            launch::say!("{}", launch::montecarlo::summary_line(&r));
+            launch::say!("wrote {} and {}", opts.out.join("montecarlo.json").display(), opts.out.join("settling.svg").display());
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -4,9 +4,11 @@ use crate::children::{self, Children, Role};
 use crate::clock::{Monotonic, TickClock, fine_timer_slack};
 use crate::driver::{Driver, End};
 use crate::link::FrameLink;
+use crate::remote::RemoteOptions;
+use crate::outputs;
 use crate::plan::{Plan, RunOptions};
-use crate::record::{FORMAT_VERSION, FrameRecord, Header, MAGIC, Mode, RecordWriter, Recording};
-use crate::report::{self, Summary};
+use crate::record::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWriter};
+use crate::report::{self, ReportError, Summary};
 use crate::supervise::Supervisor;
 use iceoryx2::prelude::Node;
 use shared::ids::Domain;
@@ -22,7 +24,7 @@ use std::time::{Duration, Instant};
 pub use crate::error::LaunchError;
 
 /// How a run ended that produced a recording.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct RunOutcome {
     pub dir: PathBuf,
     pub summary: Summary,
@@ -31,6 +33,10 @@ pub struct RunOutcome {
     /// CPU time and peak RSS of every process of the run: the launcher, then each child as it
     /// exited (an agent that was restarted appears once per process).
     pub processes: Vec<ProcessUsage>,
+    /// The files of the run folder that could not be written, each with why, in the order they
+    /// were tried (`summary.json`, `resources.json`, the CSVs, `run.mcap`, the figures); `launch report`
+    /// rebuilds all but `resources.json`.
+    pub unwritten: Vec<ReportError>,
 }
 
 /// What one process of the run used.
@@ -71,11 +77,12 @@ fn header(plan: &Plan) -> Header {
     }
 }
 
-fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
-    for name in ["plant", "agent"] {
+fn check_binaries(bins: &Path, remote: bool) -> Result<(), LaunchError> {
+    let bridge: &[&str] = if remote { &["bridge"] } else { &[] };
+    for name in ["plant", "agent"].iter().chain(bridge) {
         let path = bins.join(name);
         if !path.is_file() {
-            return Err(LaunchError::MissingBinary { name: name.into(), path: path.display().to_string() });
+            return Err(LaunchError::MissingBinary { name: name.to_string(), path: path.display().to_string() });
         }
     }
     Ok(())
@@ -84,7 +91,9 @@ fn check_binaries(bins: &Path) -> Result<(), LaunchError> {
 /// Runs a checked plan: the processes, the ticks, the run folder.
 pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let bins = children::bin_dir();
-    check_binaries(&bins)?;
+    check_binaries(&bins, plan.remote.is_some())?;
+    // Before anything of the run exists: a busy --live address fails here.
+    let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
     claim_domain(&plan.domain)?;
     let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
     std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
@@ -94,31 +103,32 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let placement = plan.placement.apply_to_self()?;
     let mut kids = Children::default();
     kids.placement = placement.for_children();
-    let mut frames = Vec::new();
-    let driven = drive(plan, &header, &dir, &bins, &mut kids, &mut frames);
+    let driven = drive(plan, &header, &dir, &bins, &mut kids, live);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
     kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
     release_domain(&plan.domain);
 
-    let rec = Recording { header, frames, truncated: false };
     let interrupted = match driven {
         Ok(end) => end == End::Interrupted,
         Err(e) => {
-            if !rec.frames.is_empty() {
-                let _ = report::write_report(&dir, &rec, plan.plots);
+            // What the recording holds so far is still worth its summary; the run's error is
+            // what the launcher ends with, the files it could not write are said before it.
+            if let Ok(out) = outputs::write_outputs(&dir, plan.plots, plan.mcap, || Ok(())) {
+                for u in out.unwritten {
+                    eprintln!("launch: error: {u}");
+                }
             }
             return Err(e);
         }
     };
     let processes = processes(&kids);
     let placed = crate::placement_report::Placed::new(&placement, &kids);
-    write_resources(&dir, &processes, &placed)?;
-    let summary =
-        if rec.frames.is_empty() { report::summarize(&rec) } else { report::write_report(&dir, &rec, plan.plots)? };
+    let out = outputs::write_outputs(&dir, plan.plots, plan.mcap, || write_resources(&dir, &processes, &placed))?;
+    // Where each process ran is in resources.json, not run.bin: added to summary.json after both.
     crate::placement_report::add_to_summary(&dir)?;
-    Ok(RunOutcome { dir, summary, interrupted, processes })
+    Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }
 
 /// The launcher's usage, then every child's as it exited.
@@ -135,7 +145,7 @@ fn write_resources(
     dir: &Path,
     processes: &[ProcessUsage],
     placed: &crate::placement_report::Placed,
-) -> Result<(), LaunchError> {
+) -> Result<(), ReportError> {
     let list: Vec<_> = processes
         .iter()
         .map(|p| {
@@ -145,7 +155,7 @@ fn write_resources(
         .collect();
     // A `Value`'s alternate display is its pretty JSON (and cannot fail).
     let text = format!("{:#}\n", serde_json::json!({ "processes": list, "placement": placed.placement }));
-    Ok(report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())?)
+    report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())
 }
 
 /// The file name of the run's resource usage.
@@ -214,36 +224,44 @@ impl Ports {
         Ok(Self { node, _board, ticks, frames, commands, sensing })
     }
 
-    /// The processes whose ports are not connected yet.
-    fn missing(&self) -> Vec<String> {
-        let mut missing = Vec::new();
+    /// The processes whose ports are not connected yet: local ones by name, remote agents by id.
+    fn missing(&self, remote: Option<&RemoteOptions>) -> (Vec<String>, Vec<u32>) {
+        let (mut missing, mut missing_remote) = (Vec::new(), Vec::new());
         let commands = self.commands.iter().all(|c| c.subscribers() >= 1);
         if self.ticks.subscribers() < 1 || self.frames.publishers() < 1 || !commands {
             missing.push("plant".to_string());
         }
         for (i, c) in self.sensing.iter().enumerate() {
+            let robot = shared::ids::RobotId::from_index(i);
             if c.subscribers() < 1 {
-                missing.push(format!("agent {}", shared::ids::RobotId::from_index(i)));
+                match remote.filter(|r| r.is_remote(robot.get())) {
+                    Some(_) => missing_remote.push(robot.get()),
+                    None => missing.push(format!("agent {robot}")),
+                }
             }
         }
-        missing
+        (missing, missing_remote)
     }
 
     /// Waits until every port of the cycle is connected, so that tick 0 reaches everyone.
-    fn wait_ready(&self, kids: &mut Children) -> Result<End, LaunchError> {
+    fn wait_ready(&self, kids: &mut Children, remote: Option<&RemoteOptions>) -> Result<End, LaunchError> {
         let start = Instant::now();
         loop {
             if let Some((role, status)) = kids.reap().into_iter().next() {
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
             }
-            let missing = self.missing();
-            if missing.is_empty() {
+            let (missing, missing_remote) = self.missing(remote);
+            if missing.is_empty() && missing_remote.is_empty() {
                 return Ok(End::Completed);
             }
-            if start.elapsed() > READY_TIMEOUT {
-                return Err(LaunchError::NotReady { waited: READY_TIMEOUT, missing: missing.join(", ") });
+            let join_timeout = remote.map_or(READY_TIMEOUT, RemoteOptions::join_timeout);
+            if let Some(e) =
+                crate::remote::overdue(missing, missing_remote, start.elapsed(), READY_TIMEOUT, join_timeout)
+            {
+                return Err(e);
             }
-            if self.node.wait(Duration::from_millis(5)).is_err() {
+            // Only SIGINT/SIGTERM end the wait; an interrupted one (SIGCONT after a pause) goes on.
+            if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = self.node.wait(Duration::from_millis(5)) {
                 return Ok(End::Interrupted);
             }
         }
@@ -251,9 +269,19 @@ impl Ports {
 }
 
 fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
-    let agents = plan.robots().map(|id| Role::Agent(id.get()));
-    for role in std::iter::once(Role::Plant).chain(agents) {
-        kids.spawn(role, bins, &plan.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+    let spawn_err = |role| move |source| LaunchError::Spawn { role, source };
+    kids.spawn(Role::Plant, bins, &plan.domain).map_err(spawn_err(Role::Plant))?;
+    let remote = plan.remote.as_ref();
+    for robot in plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get()))) {
+        let role = Role::Agent(robot.get());
+        let args = crate::supervise::agent_args(&plan.faults, robot);
+        kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
+    }
+    if let Some(r) = remote {
+        r.spawn_bridge(kids, bins, &plan.domain)?;
+        if plan.status {
+            crate::say!("waiting up to {:?} for remote agents {:?} to join", r.join_timeout(), r.robots);
+        }
     }
     Ok(())
 }
@@ -265,13 +293,13 @@ fn drive(
     dir: &Path,
     bins: &Path,
     kids: &mut Children,
-    frames: &mut Vec<FrameRecord>,
+    live: crate::viz::live::Live,
 ) -> Result<End, LaunchError> {
     let ports = Ports::open(plan)?;
     let link = FrameLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
     let writer = RecordWriter::create(&dir.join(report::RUN_BIN), header)?;
     spawn_all(plan, bins, kids)?;
-    if ports.wait_ready(kids)? == End::Interrupted {
+    if ports.wait_ready(kids, plan.remote.as_ref())? == End::Interrupted {
         return Ok(End::Interrupted);
     }
     let sup = Supervisor::new(plan, kids, bins);
@@ -280,7 +308,6 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
-    let end = driver.run();
-    *frames = std::mem::take(&mut driver.frames);
-    end
+    driver.live = live;
+    driver.run()
 }

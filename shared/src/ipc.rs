@@ -507,14 +507,54 @@ pub fn remove_domain_files(domain: &Domain) -> Result<Vec<std::path::PathBuf>, I
 
 /// Held by the one agent process that drives robot `id` of a domain: an exclusive `flock` on
 /// `<iceoryx2 root>/<prefix>agent-<id>.lock`, released by the kernel when the process ends, however
-/// it ends. The file holds the owner's pid, for the message that refuses a second agent.
+/// it ends. The file holds the owner's pid and host, for the message that refuses a second agent
+/// (a bridge holds the lock of a robot whose agent runs on another host, naming that one).
 #[derive(Debug)]
 pub struct AgentLock {
     _file: std::fs::File,
 }
 
-/// Takes robot `id`'s lock in `domain`; `Ok(Err(pid))` when the agent `pid` holds it already.
-pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, u32>, IpcError> {
+/// Who holds an agent lock: the process and the host it runs on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LockHolder {
+    pub pid: u32,
+    /// Empty when the lock file names no host.
+    pub host: String,
+}
+
+impl std::fmt::Display for LockHolder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "pid {}", self.pid)?;
+        if !self.host.is_empty() {
+            write!(f, " on host {}", self.host)?;
+        }
+        Ok(())
+    }
+}
+
+/// This machine's host name (empty if it cannot be read).
+pub fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: gethostname writes at most buf.len() bytes into our buffer.
+    if unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } != 0 {
+        return String::new();
+    }
+    let end = buf.iter().position(|b| *b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).into_owned()
+}
+
+/// Takes robot `id`'s lock in `domain` for this process on this host; `Ok(Err(holder))` when
+/// someone holds it already.
+pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, LockHolder>, IpcError> {
+    lock_agent_for(domain, id, &LockHolder { pid: std::process::id(), host: host_name() })
+}
+
+/// [`lock_agent`] naming `holder` in the lock file (a bridge, for an agent on another host).
+pub fn lock_agent_for(
+    domain: &Domain,
+    id: RobotId,
+    holder: &LockHolder,
+) -> Result<Result<AgentLock, LockHolder>, IpcError> {
     use std::io::{Read, Seek, Write};
     use std::os::fd::AsRawFd;
     let root = std::path::PathBuf::from(config(domain)?.global.root_path().to_string());
@@ -536,10 +576,43 @@ pub fn lock_agent(domain: &Domain, id: RobotId) -> Result<Result<AgentLock, u32>
     if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
         let mut text = String::new();
         let _ = file.read_to_string(&mut text);
-        return Ok(Err(text.trim().parse().unwrap_or(0)));
+        let mut words = text.split_whitespace();
+        let pid = words.next().and_then(|w| w.parse().ok()).unwrap_or(0);
+        return Ok(Err(LockHolder { pid, host: words.next().unwrap_or("").to_string() }));
     }
     file.set_len(0).map_err(io("write the agent lock file"))?;
     file.rewind().map_err(io("write the agent lock file"))?;
-    write!(file, "{}", std::process::id()).map_err(io("write the agent lock file"))?;
+    write!(file, "{} {}", holder.pid, holder.host).map_err(io("write the agent lock file"))?;
     Ok(Ok(AgentLock { _file: file }))
+}
+
+/// Blocks on a waitset until one of its attachments is notified or `timeout` passes: for a process
+/// that waits on several sources at once (the bridge); one source waits in its listener
+/// ([`crate::listen::wait_on`]).
+pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
+    let result = waitset
+        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+        .map_err(iox("wait on the waitset"))?;
+    Ok(match result {
+        // Only SIGINT and SIGTERM end a process; any other interrupting signal (SIGCONT after a
+        // pause) is retried by the caller's loop.
+        iceoryx2::waitset::WaitSetRunResult::TerminationRequest => Wake::Terminate,
+        iceoryx2::waitset::WaitSetRunResult::Interrupt => crate::listen::interrupted(),
+        _ => Wake::Ready,
+    })
+}
+
+/// Attaches `listener` to `waitset` for as long as both live. The guard iceoryx2 returns would
+/// detach it when dropped, and it borrows both, which ties up whatever struct owns them; the
+/// waitset keeps only the listener's file descriptor, so the guard is leaked instead (one per
+/// attachment, for the life of the process) and the attachment ends when the waitset is dropped.
+pub fn attach_for_life(waitset: &WaitSet<Ipc>, listener: &Listener<Ipc>) -> Result<(), IpcError> {
+    let guard = waitset.attach_notification(listener).map_err(iox("attach a listener to the waitset"))?;
+    std::mem::forget(guard);
+    Ok(())
+}
+
+/// A waitset of this system's service type.
+pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {
+    WaitSetBuilder::new().create::<Ipc>().map_err(iox("create a waitset"))
 }

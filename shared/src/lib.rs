@@ -7,6 +7,7 @@
 pub mod cli;
 pub mod clock;
 pub mod control;
+pub mod dynamics;
 pub mod ids;
 pub mod ipc;
 pub mod kinematics;
@@ -17,6 +18,7 @@ pub mod rigidity;
 pub mod scenario;
 pub mod semaphore_service;
 pub mod seconds;
+pub mod sensor;
 
 /// The largest formation the message types are sized for.
 pub const MAX_ROBOTS: usize = 16;

@@ -4,14 +4,18 @@
 //! A missing top-level or `[robot]` key takes the paper's value (Section 4 with ERRATA §4–5):
 //! `rate_hz = 20`, `duration_s = 20`, `gain = 0.15`, `velocity = [0.25, 0.25·√3]`,
 //! `settle_tolerance = 0.05`, `hold_ticks = 2`, `restart = "on-failure"`, `max_restarts = 10`,
-//! `restart_backoff_s = 0.1`, `robot.axle_track = 0.331` (Pioneer P3-DX),
+//! `restart_backoff_s = 0.1`, `hang_timeout_s = 2`, `robot.axle_track = 0.331` (Pioneer P3-DX),
 //! `robot.lookahead = axle_track / 2`, `robot.max_wheel_speed = 0.7`. `robots` and `edges` are
-//! required.
+//! required. `[plant]` and `[sensing]` ([`models`]) default to today's plant: kinematic robots and
+//! an ideal world-frame sensor.
+
+pub mod models;
 
 use crate::kinematics::{DiffDrive, control_point};
 use crate::messages::Pose;
-use crate::messages::launch_to_all::{EdgeSpec, RunConfig};
+use crate::messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
 use crate::{MAX_EDGES, MAX_ROBOTS};
+pub use models::{PlantModel, PlantSection, SensingSection};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -53,9 +57,19 @@ pub struct Scenario {
     /// Wall-clock delay between an agent's exit and its restart, s.
     #[serde(default = "defaults::restart_backoff_s")]
     pub restart_backoff_s: f64,
+    /// Wall-clock time an agent that is alive may answer nothing before the launcher kills it as
+    /// hung (SIGKILL) and the restart policy takes over, s.
+    #[serde(default = "defaults::hang_timeout_s")]
+    pub hang_timeout_s: f64,
     /// The robot model, shared by all robots.
     #[serde(default)]
     pub robot: RobotModel,
+    /// How the plant moves the robots (`[plant]`).
+    #[serde(default)]
+    pub plant: PlantSection,
+    /// What each robot's sensor reports (`[sensing]`).
+    #[serde(default)]
+    pub sensing: SensingSection,
     /// The robots; ids 1, 2, 3, … in file order.
     pub robots: Vec<RobotStart>,
     /// The formation graph with its desired distances; derived from `shape` when that is given.
@@ -200,6 +214,9 @@ mod defaults {
     pub fn restart_backoff_s() -> f64 {
         0.1
     }
+    pub fn hang_timeout_s() -> f64 {
+        2.0
+    }
     pub fn axle_track() -> f64 {
         0.331
     }
@@ -273,6 +290,20 @@ pub enum ScenarioError {
         "`velocity` = [{vx}, {vy}] has |v*| = {norm} m/s, not below `robot.max_wheel_speed` = {max} m/s: no robot can travel that fast and the formation would never settle (ERRATA §4)"
     )]
     VelocityTooFast { vx: f64, vy: f64, norm: f64, max: f64 },
+    #[error("`{field}` must be in {range}, got {value}")]
+    OutOfRange { field: String, value: f64, range: &'static str },
+    #[error("`plant.substep_s` = {substep_s} s is longer than the tick (1 / rate_hz = {dt_s} s)")]
+    SubstepTooLong { substep_s: f64, dt_s: f64 },
+    #[error(
+        "`plant.velocity_gain` = {gain} N·m·s/rad gives the wheel loop a time constant of {time_constant_s} s, shorter than the sub-step of {substep_s} s (the tick cut into ⌈dt / plant.substep_s⌉ steps): the discrete loop would overshoot; lower the gain or `plant.substep_s`"
+    )]
+    LoopTooStiff { gain: f64, time_constant_s: f64, substep_s: f64 },
+    #[error("`sensing.delay_ticks` must be at most {max}, got {value}")]
+    DelayTooLong { value: u32, max: u32 },
+    #[error(
+        "`sensing.heading_noise_std_rad` = {value}: heading noise only acts with `sensing.frame = \"body\"` (in the world frame the agent rotates nothing)"
+    )]
+    HeadingNoiseInWorldFrame { value: f64 },
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
@@ -435,11 +466,14 @@ impl Scenario {
             return Err(ScenarioError::Negative { field: "restart_backoff_s".into(), value: self.restart_backoff_s });
         }
         crate::seconds::seconds("restart_backoff_s", self.restart_backoff_s)?;
+        crate::seconds::positive_seconds("hang_timeout_s", self.hang_timeout_s)?;
         positive("robot.axle_track", self.robot.axle_track)?;
         if let Some(c) = self.robot.lookahead {
             positive("robot.lookahead", c)?;
         }
         positive("robot.max_wheel_speed", self.robot.max_wheel_speed)?;
+        self.plant.validate(self.dt_s(), self.robot.axle_track)?;
+        self.sensing.validate()?;
 
         let n = self.robots.len();
         if n < 2 {
@@ -596,6 +630,25 @@ impl Scenario {
             launcher_pid,
             initial_poses,
             edges,
+            plant: PlantConfig {
+                model: u8::from(self.plant.model == PlantModel::Dynamic),
+                _reserved: [0; 7],
+                mass_kg: self.plant.mass_kg,
+                yaw_inertia_kgm2: self.plant.yaw_inertia(),
+                wheel_radius_m: self.plant.wheel_radius_m,
+                velocity_gain: self.plant.velocity_gain,
+                max_torque_nm: self.plant.max_torque_nm,
+                substep_s: self.plant.substep_s,
+            },
+            sensing: SensingConfig {
+                noise_std_m: self.sensing.noise_std_m,
+                dropout: self.sensing.dropout,
+                heading_noise_std_rad: self.sensing.heading_noise_std_rad,
+                seed: self.sensing.seed,
+                delay_ticks: self.sensing.delay_ticks,
+                frame: self.sensing.frame.as_u8(),
+                _reserved: [0; 3],
+            },
         }
     }
 }

@@ -1,6 +1,8 @@
 //! Faults across real processes: agents killed and restarted (by the launcher or by hand), a kill
 //! storm, duplicate and unknown agents, a killed launcher, a killed plant, SIGINT and SIGTERM.
 //! Each test has its own domain and temp folder and a watchdog, and asserts on the recording.
+// Tests: a failed unwrap is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::record::{Event, Recording, read_recording};
 use shared::messages::plant_to_launch::CommandSource;
@@ -172,9 +174,9 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
     assert_eq!(s["settled"], true, "{s}");
     let poses = std::fs::read_to_string(tmp.path().join("poses.csv")).unwrap();
     assert!(
-        poses.lines().any(|l| l.starts_with(&format!("{},", first_gap)) && l.contains(",3,") && l.ends_with(",held"))
+        poses.lines().any(|l| l.starts_with(&format!("{},", first_gap)) && l.contains(",3,") && l.contains(",held,"))
     );
-    assert!(poses.lines().any(|l| l.ends_with(",stopped")));
+    assert!(poses.lines().any(|l| l.contains(",stopped,")));
 }
 
 #[test]

@@ -11,6 +11,7 @@ pub mod payload;
 pub mod peers;
 pub mod placements;
 mod realtime;
+pub mod remote;
 pub mod sockets;
 pub mod stats;
 
@@ -133,6 +134,8 @@ pub(crate) fn spawn_peer(
     let who = match role {
         Role::Plant => "plant".to_string(),
         Role::Agent(id) => format!("agent:{id}"),
+        // The bridge has no socket transport: the benchmark starts it only over iceoryx2.
+        Role::Bridge => "bridge".to_string(),
     };
     let args = ["bench-peer", "--role", &who, "--transport", transport.as_str(), "--domain", domain.as_str()];
     kids.spawn_program(role, &bins.join("launch"), &args.map(String::from))
@@ -141,6 +144,10 @@ pub(crate) fn spawn_peer(
 /// Runs the benchmark, prints the table, writes `bench.json` and `bench.svg` into `opts.out`.
 /// Whatever it ends with, no file of its domains is left behind once its processes have ended.
 pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, LaunchError> {
+    // Checked before minutes of measuring, not when the realtime run finally starts.
+    if let Some(r) = opts.realtime_s {
+        shared::seconds::positive_seconds("--realtime", r)?;
+    }
     let tag = format!("bench{}", std::process::id());
     let result = bench(opts, &tag);
     sweep(&tag, opts);
