@@ -41,6 +41,7 @@ pub fn write_outputs(
     dir: &Path,
     plots: bool,
     mcap: bool,
+    placement: Option<&serde_json::Value>,
     after_summary: impl FnOnce() -> Result<(), ReportError>,
 ) -> Result<Outputs, ReportError> {
     let bin = dir.join(RUN_BIN);
@@ -50,6 +51,7 @@ pub fn write_outputs(
     let mut json = None;
     if out.frames > 0 {
         let written = report::summary_json(&out.summary).and_then(|text| {
+            let text = crate::placement_report::with_placement(text, placement);
             report::write_atomic(&dir.join(SUMMARY_JSON), text.as_bytes())?;
             Ok(text)
         });
@@ -64,7 +66,10 @@ pub fn write_outputs(
         out.unwritten.extend(failed);
         if mcap {
             // The summary's text as the run would have written it, even when summary.json was not.
-            let text = json.map_or_else(|| report::summary_json(&out.summary), Ok);
+            let text = json.map_or_else(
+                || report::summary_json(&out.summary).map(|t| crate::placement_report::with_placement(t, placement)),
+                Ok,
+            );
             let mcap_path = dir.join(crate::viz::mcap::RUN_MCAP);
             let written = text.and_then(|t| Ok(crate::viz::mcap::write_mcap(&mcap_path, &bin, truncated, &t)?));
             out.unwritten.extend(written.err());
@@ -129,7 +134,9 @@ fn write_csvs(
 /// `DIR/run.bin` alone. Fails when `run.bin` cannot be read or holds no frame; the files that
 /// could not be written are in [`Outputs::unwritten`].
 pub fn rebuild(dir: &Path, plots: bool, mcap: bool) -> Result<Outputs, ReportError> {
-    let out = write_outputs(dir, plots, mcap, || Ok(()))?;
+    // Where each process ran is not in run.bin: taken from resources.json, as the run had it.
+    let placement = crate::placement_report::placement_of_folder(dir);
+    let out = write_outputs(dir, plots, mcap, placement.as_ref(), || Ok(()))?;
     if out.frames == 0 {
         return Err(ReportError::Empty { path: dir.join(RUN_BIN) });
     }
@@ -178,7 +185,7 @@ mod tests {
         write_run(dir.path(), 50);
         let before = |name: &str| dir.path().join(name).exists();
         let mut seen = None;
-        let out = write_outputs(dir.path(), false, false, || {
+        let out = write_outputs(dir.path(), false, false, None, || {
             seen = Some((before(SUMMARY_JSON), before(POSES_CSV), before(ERRORS_CSV)));
             Ok(())
         })
@@ -196,7 +203,7 @@ mod tests {
     fn a_recording_without_frames_writes_nothing_and_report_refuses_it() {
         let dir = tempfile::tempdir().unwrap();
         write_run(dir.path(), 0);
-        let out = write_outputs(dir.path(), true, true, || Ok(())).unwrap();
+        let out = write_outputs(dir.path(), true, true, None, || Ok(())).unwrap();
         assert_eq!((out.frames, out.summary.ticks), (0, 0));
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, [RUN_BIN]);

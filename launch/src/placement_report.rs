@@ -27,18 +27,11 @@ impl Placed {
     }
 }
 
-/// Adds `placement` (what was asked and where each process ran, from the run folder's
-/// `resources.json`) to its `summary.json`: the run does it when it ends, and `launch report`
-/// again after rebuilding the summary from `run.bin` (which does not hold it), so that both write
-/// the same bytes. A folder without `resources.json` (or one from before placements) is left alone.
-pub fn add_to_summary(dir: &Path) -> Result<(), crate::report::ReportError> {
-    let path = dir.join(crate::report::SUMMARY_JSON);
-    let res = std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    let (Some(res), Ok(text)) = (res, std::fs::read_to_string(&path)) else { return Ok(()) };
-    let Some(mut placement) = res.get("placement").cloned() else { return Ok(()) };
-    let processes: Vec<serde_json::Value> = res["processes"]
+/// The `placement` entry of `summary.json` (what was asked and where each process ran) from the
+/// run's `resources.json` value; `None` for a folder from before placements.
+pub fn summary_placement(resources: &serde_json::Value) -> Option<serde_json::Value> {
+    let mut placement = resources.get("placement").cloned()?;
+    let processes: Vec<serde_json::Value> = resources["processes"]
         .as_array()
         .into_iter()
         .flatten()
@@ -47,10 +40,21 @@ pub fn add_to_summary(dir: &Path) -> Result<(), crate::report::ReportError> {
     if let Some(po) = placement.as_object_mut() {
         po.insert("processes".into(), serde_json::Value::Array(processes));
     }
-    // Appended as the last key, the rest of the summary left as the report wrote it.
-    let (Some(end), false) = (text.rfind('}'), text.contains("\n  \"placement\": ")) else { return Ok(()) };
+    Some(placement)
+}
+
+/// [`summary_placement`] from a run folder's `resources.json` (`launch report`, which rebuilds
+/// `summary.json` from `run.bin`, which does not hold it).
+pub fn placement_of_folder(dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON)).ok()?;
+    summary_placement(&serde_json::from_str(&text).ok()?)
+}
+
+/// The summary's JSON text with `placement` appended as its last key (unchanged without one).
+pub fn with_placement(text: String, placement: Option<&serde_json::Value>) -> String {
+    let Some(placement) = placement else { return text };
+    let Some(end) = text.rfind('}') else { return text };
     let nested = format!("{placement:#}").replace('\n', "\n  ");
     let head = text[..end].trim_end();
-    let out = format!("{head},\n  \"placement\": {nested}\n}}\n");
-    crate::report::write_atomic(&path, out.as_bytes())
+    format!("{head},\n  \"placement\": {nested}\n}}\n")
 }

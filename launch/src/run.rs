@@ -115,7 +115,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         Err(e) => {
             // What the recording holds so far is still worth its summary; the run's error is
             // what the launcher ends with, the files it could not write are said before it.
-            if let Ok(out) = outputs::write_outputs(&dir, plan.plots, plan.mcap, || Ok(())) {
+            if let Ok(out) = outputs::write_outputs(&dir, plan.plots, plan.mcap, None, || Ok(())) {
                 for u in out.unwritten {
                     eprintln!("launch: error: {u}");
                 }
@@ -125,9 +125,12 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     };
     let processes = processes(&kids);
     let placed = crate::placement_report::Placed::new(&placement, &kids);
-    let out = outputs::write_outputs(&dir, plan.plots, plan.mcap, || write_resources(&dir, &processes, &placed))?;
-    // Where each process ran is in resources.json, not run.bin: added to summary.json after both.
-    crate::placement_report::add_to_summary(&dir)?;
+    let resources = resources_json(&processes, &placed);
+    let placement = crate::placement_report::summary_placement(&resources);
+    let out = outputs::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), || {
+        // A `Value`'s alternate display is its pretty JSON (and cannot fail).
+        report::write_atomic(&dir.join(RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
+    })?;
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }
 
@@ -141,11 +144,7 @@ fn processes(kids: &Children) -> Vec<ProcessUsage> {
 
 /// `resources.json`: CPU time and peak RSS of every process of the run (not in `run.bin`, so
 /// `launch report` leaves it alone).
-fn write_resources(
-    dir: &Path,
-    processes: &[ProcessUsage],
-    placed: &crate::placement_report::Placed,
-) -> Result<(), ReportError> {
+fn resources_json(processes: &[ProcessUsage], placed: &crate::placement_report::Placed) -> serde_json::Value {
     let list: Vec<_> = processes
         .iter()
         .map(|p| {
@@ -153,9 +152,7 @@ fn write_resources(
             serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib, "cpus": cpus})
         })
         .collect();
-    // A `Value`'s alternate display is its pretty JSON (and cannot fail).
-    let text = format!("{:#}\n", serde_json::json!({ "processes": list, "placement": placed.placement }));
-    report::write_atomic(&dir.join(RESOURCES_JSON), text.as_bytes())
+    serde_json::json!({ "processes": list, "placement": placed.placement })
 }
 
 /// The file name of the run's resource usage.
