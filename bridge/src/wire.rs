@@ -166,6 +166,30 @@ fn range(field: &'static str, value: u32, max: usize) -> Result<usize, WireError
     Ok(value as usize)
 }
 
+/// The `[plant]` and `[sensing]` parts of a run description.
+fn decode_models(r: &mut Reader<'_>) -> Result<(PlantConfig, SensingConfig), WireError> {
+    let plant = PlantConfig {
+        model: range("plant.model", r.u()?, 1)? as u8,
+        _reserved: [0; 7],
+        mass_kg: r.f("plant.mass_kg")?,
+        yaw_inertia_kgm2: r.f("plant.yaw_inertia_kgm2")?,
+        wheel_radius_m: r.f("plant.wheel_radius_m")?,
+        velocity_gain: r.f("plant.velocity_gain")?,
+        max_torque_nm: r.f("plant.max_torque_nm")?,
+        substep_s: r.f("plant.substep_s")?,
+    };
+    let sensing = SensingConfig {
+        noise_std_m: r.f("sensing.noise_std_m")?,
+        dropout: r.f("sensing.dropout")?,
+        heading_noise_std_rad: r.f("sensing.heading_noise_std_rad")?,
+        seed: u64::from(r.u()?) | (u64::from(r.u()?) << 32),
+        delay_ticks: r.u()?,
+        frame: range("sensing.frame", r.u()?, 1)? as u8,
+        _reserved: [0; 3],
+    };
+    Ok((plant, sensing))
+}
+
 impl RunInfo {
     pub fn encode(&self) -> Vec<u8> {
         let c = &self.config;
@@ -238,25 +262,7 @@ impl RunInfo {
             }
             *e = EdgeSpec { i, j, distance_m: r.f("edges.distance_m")? };
         }
-        let plant = PlantConfig {
-            model: range("plant.model", r.u()?, 1)? as u8,
-            _reserved: [0; 7],
-            mass_kg: r.f("plant.mass_kg")?,
-            yaw_inertia_kgm2: r.f("plant.yaw_inertia_kgm2")?,
-            wheel_radius_m: r.f("plant.wheel_radius_m")?,
-            velocity_gain: r.f("plant.velocity_gain")?,
-            max_torque_nm: r.f("plant.max_torque_nm")?,
-            substep_s: r.f("plant.substep_s")?,
-        };
-        let sensing = SensingConfig {
-            noise_std_m: r.f("sensing.noise_std_m")?,
-            dropout: r.f("sensing.dropout")?,
-            heading_noise_std_rad: r.f("sensing.heading_noise_std_rad")?,
-            seed: u64::from(r.u()?) | (u64::from(r.u()?) << 32),
-            delay_ticks: r.u()?,
-            frame: range("sensing.frame", r.u()?, 1)? as u8,
-            _reserved: [0; 3],
-        };
+        let (plant, sensing) = decode_models(&mut r)?;
         if let Some(bad) = remote.iter().find(|id| **id == 0 || **id > robot_count) {
             return Err(WireError::OutOfRange { what: "run description", field: "remote", value: (*bad).into() });
         }

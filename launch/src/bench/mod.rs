@@ -343,15 +343,25 @@ pub fn generated_scenario(n: usize) -> Result<Scenario, LaunchError> {
 
 /// The table `launch bench` prints.
 pub fn table(r: &BenchReport) -> String {
-    use std::fmt::Write;
     let mut s = String::new();
-    let row = |s: &mut String, name: &str, p: &Percentiles| {
-        let _ = write!(
-            s,
-            "  {name:<16}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}",
-            p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us
-        );
-    };
+    cycle_table(&mut s, r);
+    placements_table(&mut s, r);
+    hops_table(&mut s, r);
+    payload_table(&mut s, r);
+    scaling_table(&mut s, r);
+    realtime_table(&mut s, r);
+    s
+}
+
+/// One row of percentiles, µs.
+fn row(s: &mut String, name: &str, p: &Percentiles) {
+    use std::fmt::Write;
+    let _ = write!(s, "  {name:<16}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}", p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us);
+}
+
+/// The lockstep cycle on each transport, with the ratios.
+fn cycle_table(s: &mut String, r: &BenchReport) {
+    use std::fmt::Write;
     let _ = writeln!(s, "cycle: lockstep, {} robots (launch → plant → agents → plant → launch), µs", r.robots);
     let _ = writeln!(
         s,
@@ -360,7 +370,7 @@ pub fn table(r: &BenchReport) -> String {
     );
     for t in TRANSPORTS {
         let c = &r.cycle[t.as_str()];
-        row(&mut s, t.as_str(), &c.latency);
+        row(s, t.as_str(), &c.latency);
         let _ = writeln!(s, "{:>9}{:>11.0}", c.cycles, c.cycles_per_s);
     }
     let _ = writeln!(
@@ -368,16 +378,25 @@ pub fn table(r: &BenchReport) -> String {
         "  iceoryx2 / floor: p50 {:.2}×, p99 {:.2}×;  iceoryx2 / baseline: p50 {:.2}×, p99 {:.2}×",
         r.ratios["p50_vs_floor"], r.ratios["p99_vs_floor"], r.ratios["p50_vs_baseline"], r.ratios["p99_vs_baseline"]
     );
-    placements_table(&mut s, r);
+}
+
+/// The hops inside the cycle.
+fn hops_table(s: &mut String, r: &BenchReport) {
+    use std::fmt::Write;
     let _ = writeln!(s, "hops inside the cycle, µs");
     let _ = writeln!(s, "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}", "", "p50", "p90", "p99", "p99.9", "max");
     for t in TRANSPORTS {
         let h = &r.hops[t.as_str()];
-        row(&mut s, &format!("{} p→a", t.as_str()), &h.plant_to_agent);
+        row(s, &format!("{} p→a", t.as_str()), &h.plant_to_agent);
         s.push('\n');
-        row(&mut s, &format!("{} a→p", t.as_str()), &h.agent_to_plant);
+        row(s, &format!("{} a→p", t.as_str()), &h.agent_to_plant);
         s.push('\n');
     }
+}
+
+/// The payload sweep.
+fn payload_table(s: &mut String, r: &BenchReport) {
+    use std::fmt::Write;
     let _ = writeln!(s, "payload, one hop, µs");
     let _ = writeln!(
         s,
@@ -391,6 +410,11 @@ pub fn table(r: &BenchReport) -> String {
             p.bytes, p.iceoryx2.p50_us, p.iceoryx2.p99_us, p.baseline.p50_us, p.baseline.p99_us, p.speedup_p50
         );
     }
+}
+
+/// The cycle by formation size.
+fn scaling_table(s: &mut String, r: &BenchReport) {
+    use std::fmt::Write;
     if !r.scaling.is_empty() {
         let _ = writeln!(s, "cycle by formation size (p50 / p99 µs, cycles/s)");
         let _ =
@@ -417,6 +441,11 @@ pub fn table(r: &BenchReport) -> String {
             );
         }
     }
+}
+
+/// The realtime run.
+fn realtime_table(s: &mut String, r: &BenchReport) {
+    use std::fmt::Write;
     let rt = &r.realtime;
     let _ = writeln!(
         s,
@@ -456,7 +485,6 @@ pub fn table(r: &BenchReport) -> String {
         "  hops at {} Hz, µs: plant → agent p50 {:.1}, p99 {:.1}, max {:.1}; agent → plant p50 {:.1}, p99 {:.1}, max {:.1}",
         rt.rate_hz, pa.p50_us, pa.p99_us, pa.max_us, ap.p50_us, ap.p99_us, ap.max_us
     );
-    s
 }
 
 /// The cycle in each placement, with iceoryx2's ratios against the floors.

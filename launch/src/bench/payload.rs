@@ -131,91 +131,116 @@ fn sweep(
     spawn: impl Fn() -> Result<std::process::Child, LaunchError>,
 ) -> Result<(), LaunchError> {
     match transport {
-        Transport::Iceoryx2 => {
-            let node = ipc::node(domain, "bench-sender")?;
-            let s = iox_services(&node)?;
-            let publisher = s
-                .payload
-                .publisher_builder()
-                .initial_max_slice_len(buf.len())
-                .create()
-                .map_err(iox("payload publisher"))?;
-            let notifier = s.payload_event.notifier_builder().create().map_err(iox("payload notifier"))?;
-            let acks = s.ack.subscriber_builder().create().map_err(iox("ack subscriber"))?;
-            let listener = s.ack_event.listener_builder().create().map_err(iox("ack listener"))?;
-            let mut peer = spawn()?;
-            // Wait for the peer's subscriber.
-            let start = std::time::Instant::now();
-            while iceoryx2::service::port_factory::PortFactory::dynamic_config(&s.payload).number_of_subscribers() == 0
-            {
-                if start.elapsed() > TIMEOUT {
-                    let _ = peer.kill();
-                    let _ = peer.wait();
-                    return Err(err("the iceoryx2 bench peer did not subscribe"));
-                }
-                std::thread::sleep(Duration::from_millis(2));
-            }
-            for i in 0..total {
-                let sample = publisher.loan_slice_uninit(buf.len()).map_err(iox("loan"))?;
-                let mut sample = if i < warmup {
-                    sample.write_from_slice(buf)
-                } else {
-                    // Measured messages carry the payload the warm-up wrote into the pool and
-                    // write only their stamp, as the baseline sender re-sends its filled buffer:
-                    // both measure moving N bytes, not producing them (a producer that fills
-                    // 4 MB first evicts the caches the receiver's wake-up then misses; see
-                    // BENCHMARKS.md).
-                    // SAFETY: the sample lives in shared memory that the kernel zero-filled and
-                    // the warm-up wrote: every byte is initialised; the stamp is written below.
-                    unsafe { sample.assume_init() }
-                };
-                sample.payload_mut()[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
-                sample.send().map_err(iox("send"))?;
-                notifier.notify().map_err(iox("notify"))?;
-                let latency = loop {
-                    if let Some(a) = acks.receive().map_err(iox("receive ack"))? {
-                        break *a;
-                    }
-                    if listener.timed_wait(|_| (), TIMEOUT).map_err(iox("wait for ack"))? == 0 {
-                        let _ = peer.kill();
-                        let _ = peer.wait();
-                        return Err(err(format!("iceoryx2 payload {bytes} B: no acknowledgement")));
-                    }
-                };
-                if i >= warmup {
-                    out.push(latency);
-                }
-            }
+        Transport::Iceoryx2 => sweep_iceoryx2(bytes, warmup, total, domain, buf, out, spawn),
+        _ => sweep_baseline(bytes, warmup, total, domain, buf, out, spawn),
+    }
+}
+
+/// The payload sweep over iceoryx2: loaned slices, an ack per message.
+#[allow(clippy::too_many_arguments)]
+fn sweep_iceoryx2(
+    bytes: usize,
+    warmup: usize,
+    total: usize,
+    domain: &Domain,
+    buf: &mut [u8],
+    out: &mut Vec<u64>,
+    spawn: impl Fn() -> Result<std::process::Child, LaunchError>,
+) -> Result<(), LaunchError> {
+    let node = ipc::node(domain, "bench-sender")?;
+    let s = iox_services(&node)?;
+    let publisher = s
+        .payload
+        .publisher_builder()
+        .initial_max_slice_len(buf.len())
+        .create()
+        .map_err(iox("payload publisher"))?;
+    let notifier = s.payload_event.notifier_builder().create().map_err(iox("payload notifier"))?;
+    let acks = s.ack.subscriber_builder().create().map_err(iox("ack subscriber"))?;
+    let listener = s.ack_event.listener_builder().create().map_err(iox("ack listener"))?;
+    let mut peer = spawn()?;
+    // Wait for the peer's subscriber.
+    let start = std::time::Instant::now();
+    while iceoryx2::service::port_factory::PortFactory::dynamic_config(&s.payload).number_of_subscribers() == 0
+    {
+        if start.elapsed() > TIMEOUT {
+            let _ = peer.kill();
             let _ = peer.wait();
+            return Err(err("the iceoryx2 bench peer did not subscribe"));
         }
-        _ => {
-            let path = payload_socket(domain);
-            if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    for i in 0..total {
+        let sample = publisher.loan_slice_uninit(buf.len()).map_err(iox("loan"))?;
+        let mut sample = if i < warmup {
+            sample.write_from_slice(buf)
+        } else {
+            // Measured messages carry the payload the warm-up wrote into the pool and
+            // write only their stamp, as the baseline sender re-sends its filled buffer:
+            // both measure moving N bytes, not producing them (a producer that fills
+            // 4 MB first evicts the caches the receiver's wake-up then misses; see
+            // BENCHMARKS.md).
+            // SAFETY: the sample lives in shared memory that the kernel zero-filled and
+            // the warm-up wrote: every byte is initialised; the stamp is written below.
+            unsafe { sample.assume_init() }
+        };
+        sample.payload_mut()[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
+        sample.send().map_err(iox("send"))?;
+        notifier.notify().map_err(iox("notify"))?;
+        let latency = loop {
+            if let Some(a) = acks.receive().map_err(iox("receive ack"))? {
+                break *a;
             }
-            let _ = std::fs::remove_file(&path);
-            let listener = UnixListener::bind(&path).map_err(|e| err(format!("{}: {e}", path.display())))?;
-            let mut peer = spawn()?;
-            let (mut stream, _) = listener.accept().map_err(|e| err(e.to_string()))?;
-            let mut wbuf = Vec::with_capacity(buf.len() + 16);
-            for i in 0..total {
-                buf[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
-                wbuf.clear();
-                wbuf.extend_from_slice(&[0; 4]);
-                crate::codec::encode_into(&*buf, &mut wbuf).map_err(|e| err(e.to_string()))?;
-                let len = (wbuf.len() - 4) as u32;
-                wbuf[..4].copy_from_slice(&len.to_le_bytes());
-                stream.write_all(&wbuf).map_err(|e| err(e.to_string()))?;
-                let mut ack = [0u8; 8];
-                stream.read_exact(&mut ack).map_err(|e| err(format!("baseline payload {bytes} B: {e}")))?;
-                if i >= warmup {
-                    out.push(u64::from_le_bytes(ack));
-                }
+            if listener.timed_wait(|_| (), TIMEOUT).map_err(iox("wait for ack"))? == 0 {
+                let _ = peer.kill();
+                let _ = peer.wait();
+                return Err(err(format!("iceoryx2 payload {bytes} B: no acknowledgement")));
             }
-            let _ = peer.wait();
-            let _ = std::fs::remove_file(&path);
+        };
+        if i >= warmup {
+            out.push(latency);
         }
     }
+    let _ = peer.wait();
+    Ok(())
+}
+
+/// The payload sweep over the baseline: length-prefixed bincode on a Unix stream.
+#[allow(clippy::too_many_arguments)]
+fn sweep_baseline(
+    bytes: usize,
+    warmup: usize,
+    total: usize,
+    domain: &Domain,
+    buf: &mut [u8],
+    out: &mut Vec<u64>,
+    spawn: impl Fn() -> Result<std::process::Child, LaunchError>,
+) -> Result<(), LaunchError> {
+    let path = payload_socket(domain);
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
+    }
+    let _ = std::fs::remove_file(&path);
+    let listener = UnixListener::bind(&path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+    let mut peer = spawn()?;
+    let (mut stream, _) = listener.accept().map_err(|e| err(e.to_string()))?;
+    let mut wbuf = Vec::with_capacity(buf.len() + 16);
+    for i in 0..total {
+        buf[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
+        wbuf.clear();
+        wbuf.extend_from_slice(&[0; 4]);
+        crate::codec::encode_into(&*buf, &mut wbuf).map_err(|e| err(e.to_string()))?;
+        let len = (wbuf.len() - 4) as u32;
+        wbuf[..4].copy_from_slice(&len.to_le_bytes());
+        stream.write_all(&wbuf).map_err(|e| err(e.to_string()))?;
+        let mut ack = [0u8; 8];
+        stream.read_exact(&mut ack).map_err(|e| err(format!("baseline payload {bytes} B: {e}")))?;
+        if i >= warmup {
+            out.push(u64::from_le_bytes(ack));
+        }
+    }
+    let _ = peer.wait();
+    let _ = std::fs::remove_file(&path);
     Ok(())
 }
 
