@@ -147,23 +147,11 @@ pub fn rebuild(dir: &Path, plots: bool, mcap: bool) -> Result<Outputs, ReportErr
 mod tests {
     use super::*;
     use crate::record::{
-        EdgeRecord, FORMAT_VERSION, FrameRecord, MAGIC, Mode, RecordWriter, TickTiming, read_recording,
+        EdgeRecord, FrameRecord, RecordWriter, TickTiming, read_recording,
     };
-    use shared::scenario::Scenario;
 
     fn write_run(dir: &Path, frames: u64) {
-        let scenario = Scenario::default_scenario();
-        let header = Header {
-            magic: MAGIC.into(),
-            format_version: FORMAT_VERSION,
-            program: "launch".into(),
-            program_version: "test".into(),
-            duration_s: scenario.duration_s,
-            scenario,
-            mode: Mode::Lockstep,
-            domain: "test".into(),
-            started_at: String::new(),
-        };
+        let header = crate::record::test_header();
         let mut w = RecordWriter::create(&dir.join(RUN_BIN), &header).unwrap();
         for k in 0..frames {
             let e = 1.0 / (1.0 + k as f64);

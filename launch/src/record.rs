@@ -16,6 +16,23 @@ pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
 pub const FORMAT_VERSION: u32 = 3; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung
 
+/// A header for tests: the default scenario, lockstep, domain `test`.
+#[cfg(test)]
+pub(crate) fn test_header() -> Header {
+    let scenario = shared::scenario::Scenario::default_scenario();
+    Header {
+        magic: MAGIC.into(),
+        format_version: FORMAT_VERSION,
+        program: "launch".into(),
+        program_version: "test".into(),
+        duration_s: scenario.duration_s,
+        scenario,
+        mode: Mode::Lockstep,
+        domain: "test".into(),
+        started_at: String::new(),
+    }
+}
+
 /// How the launcher paced the ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]

@@ -145,7 +145,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{EdgeRecord, FORMAT_VERSION, Header, MAGIC, Mode, TickTiming};
+    use crate::record::{EdgeRecord, TickTiming};
     use shared::scenario::Scenario;
 
     /// A recording whose frame k has the one edge error `errors[k]`, m.
@@ -164,17 +164,7 @@ mod tests {
                 events: Vec::new(),
             })
             .collect();
-        let header = Header {
-            magic: MAGIC.into(),
-            format_version: FORMAT_VERSION,
-            program: "launch".into(),
-            program_version: "test".into(),
-            duration_s: scenario.duration_s,
-            scenario,
-            mode: Mode::Lockstep,
-            domain: "test".into(),
-            started_at: String::new(),
-        };
+        let header = crate::record::test_header();
         Recording { header, frames, truncated: false }
     }
 

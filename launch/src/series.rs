@@ -271,23 +271,11 @@ impl FigureSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{EdgeRecord, FORMAT_VERSION, MAGIC, Mode, RobotRecord, TickTiming};
+    use crate::record::{EdgeRecord, RobotRecord, TickTiming};
     use shared::messages::WheelSpeeds;
-    use shared::scenario::Scenario;
 
     fn header() -> Header {
-        let scenario = Scenario::default_scenario();
-        Header {
-            magic: MAGIC.into(),
-            format_version: FORMAT_VERSION,
-            program: "launch".into(),
-            program_version: "test".into(),
-            duration_s: scenario.duration_s,
-            scenario,
-            mode: Mode::Lockstep,
-            domain: "test".into(),
-            started_at: String::new(),
-        }
+        crate::record::test_header()
     }
 
     /// Frame k of a flapping run: robot 1 held on odd ticks, an agent restart every 1000 ticks.

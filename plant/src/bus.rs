@@ -25,11 +25,16 @@ pub trait PlantBus {
     fn send_sensing(&mut self, robot: RobotId, s: Sensing) -> Result<(), PlantError>;
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError>;
     /// Which agents are there to answer a sample sent now (`present[i]` for robot i + 1), as far
-    /// as the bus knows cheaply. Lockstep waits only for these.
-    fn agents_present(&mut self, present: &mut [bool]);
+    /// as the bus knows cheaply. Lockstep waits only for these. By default every agent is (a bus
+    /// whose agents are all started before its first tick: the benchmark's).
+    fn agents_present(&mut self, present: &mut [bool]) {
+        present.iter_mut().for_each(|p| *p = true);
+    }
     /// As [`agents_present`](Self::agents_present), but looking again (a missing command: has its
     /// agent died?).
-    fn recheck_agents(&mut self, present: &mut [bool]);
+    fn recheck_agents(&mut self, present: &mut [bool]) {
+        self.agents_present(present);
+    }
     /// Whether the launcher of the run is still there.
     fn launcher_alive(&self) -> bool;
     /// CLOCK_MONOTONIC now, ns (the deadlines of the cycle are on this clock).

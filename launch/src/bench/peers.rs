@@ -127,15 +127,6 @@ impl PlantBus for SocketPlantBus {
         self.end.send(Peer::Launch, &Wire::Frame(Box::new(*f))).map_err(plant_err(self.transport, "send a frame"))
     }
 
-    /// The benchmark's agents are all started before the cycles it measures.
-    fn agents_present(&mut self, present: &mut [bool]) {
-        present.iter_mut().for_each(|p| *p = true);
-    }
-
-    fn recheck_agents(&mut self, present: &mut [bool]) {
-        self.agents_present(present);
-    }
-
     fn launcher_alive(&self) -> bool {
         ipc::process_alive(self.launcher_pid)
     }

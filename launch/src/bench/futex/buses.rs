@@ -73,15 +73,6 @@ impl PlantBus for FutexPlantBus {
         Ok(())
     }
 
-    /// The benchmark's agents are all started before the cycles it measures.
-    fn agents_present(&mut self, present: &mut [bool]) {
-        present.iter_mut().for_each(|p| *p = true);
-    }
-
-    fn recheck_agents(&mut self, present: &mut [bool]) {
-        self.agents_present(present);
-    }
-
     fn launcher_alive(&self) -> bool {
         ipc::process_alive(self.launcher_pid)
     }
