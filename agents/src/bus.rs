@@ -2,11 +2,11 @@
 //! ([`IoxAgentBus`]).
 
 use crate::AgentError;
-use shared::clock::monotonic_ns;
-use shared::ids::RobotId;
-use shared::ipc::{self, Ipc, Receiver, Sender, Wake};
-use shared::messages::agent_to_plant::WheelCommand;
-use shared::messages::plant_to_agent::Sensing;
+use ipc::monotonic_ns;
+use ipc::{self, Ipc, Receiver, Sender, Wake};
+use messages::RobotId;
+use messages::agent_to_plant::WheelCommand;
+use messages::plant_to_agent::Sensing;
 use std::time::Duration;
 
 /// What one wait of the agent brought.
@@ -44,14 +44,14 @@ impl IoxAgentBus {
         // The publisher first: once the plant sees our subscriber it expects our commands.
         let commands = ipc::command_channel(node, robot)?.sender()?;
         let sensing = ipc::sensing_channel(node, robot)?.receiver()?;
-        shared::listen::catch_termination();
+        ipc::catch_termination();
         Ok(Self { commands, sensing, launcher_pid })
     }
 }
 
 impl AgentBus for IoxAgentBus {
     fn next(&mut self, timeout: Duration) -> Result<Step, AgentError> {
-        if shared::listen::wait_on(self.sensing.listener(), timeout)? == Wake::Terminate {
+        if ipc::wait_on(self.sensing.listener(), timeout)? == Wake::Terminate {
             return Ok(Step::Terminate);
         }
         let mut latest: Option<(Sensing, u64)> = None;

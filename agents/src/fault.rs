@@ -2,37 +2,10 @@
 //! speeds of NaN (`nan`) or stamps its commands with the next robot's id (`impostor`). The plant
 //! must refuse both and drive the other robots on.
 
-use shared::messages::WheelSpeeds;
-use shared::messages::agent_to_plant::WheelCommand;
+use messages::WheelSpeeds;
+use messages::agent_to_plant::WheelCommand;
 
-/// What a faulty agent does wrong.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum FaultKind {
-    /// Wheel speeds NaN.
-    Nan,
-    /// Commands stamped with the next robot's id (robot N's for the last robot: robot 1's).
-    Impostor,
-}
-
-impl FaultKind {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Nan => "nan",
-            Self::Impostor => "impostor",
-        }
-    }
-}
-
-impl std::str::FromStr for FaultKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "nan" => Ok(Self::Nan),
-            "impostor" => Ok(Self::Impostor),
-            _ => Err(format!("`{s}` is not a fault: use nan or impostor")),
-        }
-    }
-}
+pub use ipc::cli::FaultKind;
 
 /// A fault and the first tick it applies to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

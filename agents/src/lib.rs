@@ -1,26 +1,51 @@
-//! The agent: robot i's controller. It joins a running system knowing only its robot id and the
-//! domain, takes the run's parameters from the launcher's blackboard, and answers every sensing
-//! sample of its robot with a wheel command (Algorithm 1 of the paper). [`serve`] is that loop
-//! over any [`bus::AgentBus`]; [`run`] runs it over iceoryx2.
+//! The agent: robot i's controller as its own process, for any control law. A law implements
+//! [`Controller`] (a pure struct: one sensing sample and the run's parameters in, wheel speeds
+//! out); [`run`] gives it the agent's whole life over iceoryx2 (join, lock, blackboard, stop,
+//! pauses, fault flags), and [`main`] is a user's `main` with our command line. The `agent`
+//! binary is the paper's law, [`PaperLaw`], over it. [`serve`] is the loop over any [`AgentBus`].
+//!
+//! A law of one's own, start to finish (`examples/rust-agent/` is a whole one):
+//!
+//! ```no_run
+//! use agents::Controller;
+//! use messages::WheelSpeeds;
+//! use messages::launch_to_all::RunConfig;
+//! use messages::plant_to_agent::Sensing;
+//!
+//! struct Creep;
+//! impl Controller for Creep {
+//!     fn command(&mut self, _s: &Sensing, config: &RunConfig) -> WheelSpeeds {
+//!         WheelSpeeds::new(0.1 * config.max_wheel_speed_mps, 0.1 * config.max_wheel_speed_mps)
+//!     }
+//! }
+//!
+//! fn main() -> std::process::ExitCode {
+//!     agents::main(|_config| Creep)
+//! }
+//! ```
 
 pub mod bus;
 pub mod fault;
-
-use nalgebra::Vector2;
-use shared::clock::monotonic_ns;
-use shared::control::{LawParams, NeighbourSense, algorithm1};
-use shared::ids::{Domain, RobotId};
-use shared::ipc::{self, AgentLock, Ipc, IpcError, JOIN_TIMEOUT};
-use shared::kinematics::DiffDrive;
-use shared::messages::agent_to_plant::WheelCommand;
-use shared::messages::launch_to_all::RunConfig;
-use shared::messages::plant_to_agent::Sensing;
-use shared::messages::{Pose, WheelSpeeds};
-use shared::sensor::{SensorFrame, to_world};
-use std::time::Duration;
+mod life;
+pub mod paper;
 
 pub use bus::{AgentBus, IoxAgentBus, Step};
 pub use fault::{Fault, FaultKind};
+pub use life::{Joined, join, run, serve};
+pub use paper::PaperLaw;
+
+use ipc::{Domain, IpcError, LockHolder};
+use messages::launch_to_all::RunConfig;
+use messages::plant_to_agent::Sensing;
+use messages::{RobotId, WheelSpeeds};
+use std::time::Duration;
+
+/// A control law: what one robot does with what it senses.
+pub trait Controller {
+    /// The wheel rim speeds (m/s) for one sensing sample; called once per tick. A non-finite
+    /// value is sent as is, and the plant refuses it (the robot is held, then stopped).
+    fn command(&mut self, sensing: &Sensing, config: &RunConfig) -> WheelSpeeds;
+}
 
 /// Why an agent stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -34,10 +59,10 @@ pub enum AgentError {
     #[error(
         "agent {id} is already running in domain `{domain}` ({holder}); two controllers must never drive one robot"
     )]
-    Duplicate { id: RobotId, domain: Domain, holder: ipc::LockHolder },
-    /// A bus other than iceoryx2 failed (the benchmark's transports).
+    Duplicate { id: RobotId, domain: Domain, holder: LockHolder },
+    /// A transport other than iceoryx2 (another implementation of [`AgentBus`]) failed.
     #[error("{transport} transport: cannot {what}: {source}")]
-    Transport {
+    Bus {
         transport: &'static str,
         what: &'static str,
         #[source]
@@ -45,130 +70,37 @@ pub enum AgentError {
     },
 }
 
-/// The controller's parameters, from the run's configuration.
-#[derive(Debug, Clone, Copy)]
-pub struct Controller {
-    pub law: LawParams,
-    pub robot: DiffDrive,
+/// `agent --id N [--domain NAME] [--fault KIND --fault-from TICK]`, the command line the
+/// launcher gives every agent it starts.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = "agent", version, about = "Robot N's controller: joins the run live in DOMAIN and drives robot N.")]
+pub struct AgentArgs {
+    /// Robot id (1-based, as in the scenario's `[[robots]]` order).
+    #[arg(long)]
+    pub id: u32,
+    #[command(flatten)]
+    pub join: ipc::cli::JoinArgs,
+    /// Fault injection: misbehave from tick --fault-from on: `nan` sends NaN wheel speeds,
+    /// `impostor` stamps the commands with the next robot's id. The plant refuses both.
+    #[arg(long, value_enum)]
+    pub fault: Option<FaultKind>,
+    /// The first tick of --fault.
+    #[arg(long, default_value_t = 0, requires = "fault")]
+    pub fault_from: u64,
 }
 
-impl Controller {
-    pub fn from_config(config: &RunConfig) -> Self {
-        Self {
-            law: LawParams { gain: config.gain, velocity_mps: Vector2::from(config.velocity_mps) },
-            robot: DiffDrive::from_config(config),
+/// A whole agent program: parses [`AgentArgs`] from the command line, runs the controller that
+/// `make` builds, and says why on stderr when it fails (exit 1; a bad command line exits 2).
+pub fn main<C: Controller>(make: impl FnOnce(&RunConfig) -> C) -> std::process::ExitCode {
+    use clap::Parser;
+    let args = AgentArgs::parse();
+    ipc::cli::quiet_iceoryx2();
+    let fault = args.fault.map(|kind| Fault { kind, from_tick: args.fault_from });
+    match run(args.id, &args.join.domain, fault, make) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("agent {}: error: {e}", args.id);
+            std::process::ExitCode::FAILURE
         }
-    }
-
-    /// The wheel command for one sensing sample. Outside the law's domain (a neighbour's control
-    /// point on top of this robot's, or a non-finite reading) the robot stops.
-    pub fn command(&self, sensing: &Sensing) -> Result<WheelSpeeds, shared::control::ControlError> {
-        let mut buf = [NeighbourSense { id: 0, displacement_m: Vector2::zeros(), desired_distance_m: 0.0 };
-            shared::MAX_NEIGHBOURS];
-        let neighbours = sensing.neighbours();
-        // A body-frame reading is rotated into the world frame with the heading the robot
-        // believes it has, which also steers the transform to wheel speeds ([sensing]).
-        let frame = SensorFrame::from_u8(sensing.frame);
-        let pose = match frame {
-            SensorFrame::Body => Pose { theta_rad: sensing.heading_rad, ..sensing.pose },
-            SensorFrame::World => sensing.pose,
-        };
-        for (slot, n) in buf.iter_mut().zip(neighbours) {
-            *slot = NeighbourSense {
-                id: n.id,
-                displacement_m: to_world(frame, pose.theta_rad, Vector2::from(n.displacement_m)),
-                desired_distance_m: n.desired_distance_m,
-            };
-        }
-        algorithm1(&pose, &buf[..neighbours.len()], &self.law, &self.robot)
-    }
-}
-
-/// An agent that has joined its run: its node, the run's configuration and its robot's lock.
-pub struct Joined {
-    pub robot: RobotId,
-    pub node: iceoryx2::prelude::Node<Ipc>,
-    pub config: RunConfig,
-    /// Held for the life of the agent: no second controller drives this robot.
-    pub lock: AgentLock,
-}
-
-/// Joins the run in `domain` as agent `id`: reads the run's configuration (waiting up to
-/// [`JOIN_TIMEOUT`]), checks the id, and takes the robot's lock.
-pub fn join(id: u32, domain: &Domain) -> Result<Joined, AgentError> {
-    let node = ipc::node(domain, &format!("agent-{id}"))?;
-    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
-        .ok_or_else(|| AgentError::NoRun { domain: domain.clone(), waited: JOIN_TIMEOUT })?;
-    let robot = RobotId::new(id, config.robot_count).map_err(|e| AgentError::UnknownId {
-        id,
-        domain: domain.clone(),
-        count: e.count,
-    })?;
-    let lock = ipc::lock_agent(domain, robot)?
-        .map_err(|holder| AgentError::Duplicate { id: robot, domain: domain.clone(), holder })?;
-    Ok(Joined { robot, node, config, lock })
-}
-
-/// Runs agent `id` in `domain` until the run ends, the launcher disappears, or SIGINT/SIGTERM;
-/// with `fault`, misbehaves from its tick on (fault injection).
-pub fn run(id: u32, domain: &Domain, fault: Option<Fault>) -> Result<(), AgentError> {
-    let joined = join(id, domain)?;
-    let bus = IoxAgentBus::new(&joined.node, joined.robot, joined.config.launcher_pid)?;
-    let controller = Controller::from_config(&joined.config);
-    match fault {
-        None => serve(joined.robot, &controller, bus),
-        Some(f) => serve(joined.robot, &controller, Faulty { bus, fault: f, robots: joined.config.robot_count }),
-    }
-}
-
-/// A bus whose commands go out through a [`Fault`].
-struct Faulty<B> {
-    bus: B,
-    fault: Fault,
-    robots: u32,
-}
-
-impl<B: AgentBus> AgentBus for Faulty<B> {
-    fn next(&mut self, timeout: Duration) -> Result<Step, AgentError> {
-        self.bus.next(timeout)
-    }
-
-    fn send(&mut self, command: WheelCommand) -> Result<(), AgentError> {
-        self.bus.send(self.fault.apply(command, self.robots))
-    }
-
-    fn launcher_alive(&self) -> bool {
-        self.bus.launcher_alive()
-    }
-}
-
-/// How long the agent waits for a sample before it checks that its launcher is still there.
-const IDLE_CHECK: Duration = Duration::from_millis(500);
-
-/// The agent's loop over any bus: answer every newest sample with a command.
-pub fn serve<B: AgentBus>(robot: RobotId, controller: &Controller, mut bus: B) -> Result<(), AgentError> {
-    loop {
-        let (sample, received_ns) = match bus.next(IDLE_CHECK)? {
-            Step::Terminate => return Ok(()),
-            Step::Idle if bus.launcher_alive() => continue,
-            Step::Idle => return Ok(()),
-            Step::Sample(s, t) => (s, t),
-        };
-        if sample.stop != 0 {
-            return Ok(());
-        }
-        let wheels = controller.command(&sample).unwrap_or_else(|e| {
-            eprintln!("agent {robot}: tick {}: {e}; stopping the robot", sample.tick);
-            WheelSpeeds::ZERO
-        });
-        bus.send(WheelCommand {
-            tick: sample.tick,
-            robot_id: robot.get(),
-            _reserved: 0,
-            wheels,
-            sensing_sent_ns: sample.sent_ns,
-            sensing_received_ns: received_ns,
-            sent_ns: monotonic_ns(),
-        })?;
     }
 }

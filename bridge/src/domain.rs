@@ -2,8 +2,8 @@
 //! at the end, as the launcher does with a run's domain.
 
 use crate::BridgeError;
-use shared::ids::Domain;
-use shared::ipc;
+use ipc;
+use ipc::Domain;
 use std::time::{Duration, Instant};
 
 /// How long leftover processes of the domain get to leave (agents of a killed bridge leave within

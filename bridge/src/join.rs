@@ -6,10 +6,11 @@
 
 use crate::net::{self, KeyFile, Side, keys};
 use crate::{BridgeError, domain, wire};
-use shared::ids::{Domain, RobotId};
-use shared::ipc::{self, AgentLock, Channel, LockHolder, Wake};
-use shared::messages::plant_to_agent::{Neighbour, Sensing};
-use shared::{MAX_NEIGHBOURS, MAX_ROBOTS};
+use ipc::Domain;
+use ipc::{self, AgentLock, Channel, LockHolder, Wake};
+use messages::RobotId;
+use messages::plant_to_agent::{Neighbour, Sensing};
+use messages::{MAX_NEIGHBOURS, MAX_ROBOTS};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -119,7 +120,7 @@ fn serve_agents(
     for _ in 0..threads.len() {
         let _ = ready_rx.recv_timeout(Duration::from_secs(5));
     }
-    let config = shared::messages::launch_to_all::RunConfig { launcher_pid: std::process::id(), ..info.config };
+    let config = messages::launch_to_all::RunConfig { launcher_pid: std::process::id(), ..info.config };
     let board = ipc::create_config_board(node, config);
     let sensing = RobotId::all(n as usize).map(|r| ipc::sensing_channel(node, r)).collect::<Result<Vec<_>, _>>();
     let end = match (board, sensing) {
@@ -221,7 +222,7 @@ fn nonce() -> [u8; 16] {
     // SAFETY: getrandom writes at most buf.len() bytes into our buffer.
     let got = unsafe { libc::getrandom(buf.as_mut_ptr().cast(), buf.len(), 0) };
     if got != buf.len() as isize {
-        buf[..8].copy_from_slice(&shared::clock::monotonic_ns().to_le_bytes());
+        buf[..8].copy_from_slice(&ipc::monotonic_ns().to_le_bytes());
         buf[8..12].copy_from_slice(&std::process::id().to_le_bytes());
     }
     buf
@@ -424,7 +425,7 @@ fn stop_sample(robot_id: u32, tick: u64) -> Sensing {
         pose: Default::default(),
         neighbours: [Neighbour::default(); MAX_NEIGHBOURS],
         heading_rad: 0.0,
-        sent_ns: shared::clock::monotonic_ns(),
+        sent_ns: ipc::monotonic_ns(),
         stop: 1,
         frame: 0,
         _reserved: [0; 6],

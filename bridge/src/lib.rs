@@ -12,8 +12,8 @@ pub mod net;
 pub mod serve;
 pub mod wire;
 
-use shared::ids::InvalidDomain;
-use shared::ipc::IpcError;
+use ipc::InvalidDomain;
+use ipc::IpcError;
 use std::time::Duration;
 
 /// Why a bridge stopped with an error.

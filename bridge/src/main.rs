@@ -18,7 +18,7 @@ use std::process::ExitCode;
 #[command(group(clap::ArgGroup::new("side").required(true).args(["listen", "connect"])))]
 struct Args {
     /// This host's iceoryx2 domain: the run's (with --listen) or the agents' (with --connect).
-    #[arg(long, default_value = shared::ipc::DEFAULT_DOMAIN)]
+    #[arg(long, default_value = ipc::DEFAULT_DOMAIN)]
     domain: String,
     /// The run's host: listen for joining bridges here (tcp/ADDR:PORT; repeatable).
     #[arg(long, requires = "serve")]
@@ -59,7 +59,7 @@ fn seconds(flag: &'static str, value: f64) -> Result<std::time::Duration, Bridge
 fn run(a: Args) -> Result<String, BridgeError> {
     let lease = bridge::net::check_lease(a.lease)?;
     let host = a.host.unwrap_or_else(bridge::net::default_host);
-    let domain = shared::ids::Domain::new(&a.domain)?;
+    let domain = ipc::Domain::new(&a.domain)?;
     if !a.listen.is_empty() {
         let opts = ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host };
         let why = bridge::serve::run(&opts)?;
@@ -86,7 +86,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    shared::cli::quiet_iceoryx2();
+    ipc::cli::quiet_iceoryx2();
     match run(args) {
         Ok(msg) => {
             eprintln!("bridge: {msg}");

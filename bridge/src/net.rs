@@ -96,7 +96,7 @@ pub fn check_host(value: &str) -> Result<(), BridgeError> {
 
 /// This host's name as the bridge uses it: the system's, with unusable characters replaced.
 pub fn default_host() -> String {
-    let h: String = shared::ipc::host_name()
+    let h: String = ipc::host_name()
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' })
         .take(64)

@@ -6,9 +6,10 @@
 
 use crate::net::{self, KeyFile, Side, keys};
 use crate::{BridgeError, wire};
-use shared::ids::{Domain, RobotId};
-use shared::ipc::{self, AgentLock, Ipc, LockHolder, Receiver, Wake};
-use shared::messages::plant_to_agent::Sensing;
+use ipc::Domain;
+use ipc::{self, AgentLock, Ipc, LockHolder, Receiver, Wake};
+use messages::RobotId;
+use messages::plant_to_agent::Sensing;
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -158,7 +159,7 @@ impl Cycle<'_> {
     /// Forwards until the run ends; returns why it ended.
     fn run(
         &mut self,
-        ticks: &Receiver<shared::messages::launch_to_plant::Tick>,
+        ticks: &Receiver<messages::launch_to_plant::Tick>,
         tokens: &Tokens,
         publishers: &HashMap<u32, zenoh::pubsub::Publisher<'_>>,
         launcher_pid: u32,

@@ -1,11 +1,11 @@
 //! What travels between the hosts, and the checks a sample from the network passes before it is
 //! published into a domain: the run's description, sensing samples and wheel commands.
 
-use shared::messages::Pose;
-use shared::messages::agent_to_plant::WheelCommand;
-use shared::messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
-use shared::messages::plant_to_agent::Sensing;
-use shared::{MAX_EDGES, MAX_NEIGHBOURS, MAX_ROBOTS};
+use messages::Pose;
+use messages::agent_to_plant::WheelCommand;
+use messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
+use messages::plant_to_agent::Sensing;
+use messages::{MAX_EDGES, MAX_NEIGHBOURS, MAX_ROBOTS};
 
 /// Why bytes from the network were not accepted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -300,10 +300,10 @@ impl RunInfo {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use shared::messages::WheelSpeeds;
+    use messages::WheelSpeeds;
 
     fn info() -> RunInfo {
-        let config = shared::scenario::Scenario::default_scenario().run_config(4242);
+        let config = scenario::Scenario::default_scenario().run_config(4242);
         RunInfo { host: "a".into(), domain: "run".into(), remote: vec![2, 3], config }
     }
 

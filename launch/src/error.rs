@@ -1,13 +1,13 @@
-//! Why a run, a study or a benchmark could not be done: [`LaunchError`], and which of its causes
+//! Why a run or a study could not be done: [`LaunchError`], and which of its causes
 //! are bad input (exit code 2).
 
-use crate::children::Role;
-use crate::record::RecordError;
-use crate::report::ReportError;
-use shared::ids::Domain;
-use shared::ipc::IpcError;
-use shared::scenario::ScenarioError;
-use shared::seconds::SecondsError;
+use crate::run_folder::recording::RecordError;
+use crate::run_folder::tables::ReportError;
+use crate::supervision::role::Role;
+use ipc::Domain;
+use ipc::IpcError;
+use scenario::ScenarioError;
+use scenario::seconds::SecondsError;
 use std::time::Duration;
 
 /// Why a run could not be done.
@@ -17,8 +17,6 @@ pub enum LaunchError {
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Seconds(#[from] SecondsError),
-    #[error("bench: {what}")]
-    Bench { what: String },
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
     #[error("`{field} {value}`: {why}")]
@@ -32,7 +30,7 @@ pub enum LaunchError {
     #[error("`--fault {robot}:{kind}@{tick}`: {why}")]
     BadFault { robot: u32, kind: &'static str, tick: u64, why: String },
     #[error(transparent)]
-    InvalidDomain(#[from] shared::ids::InvalidDomain),
+    InvalidDomain(#[from] ipc::InvalidDomain),
     #[error(transparent)]
     Ipc(#[from] IpcError),
     #[error(transparent)]
@@ -41,7 +39,7 @@ pub enum LaunchError {
     Report(#[from] ReportError),
     #[error(transparent)]
     Live(#[from] crate::viz::live::LiveError),
-    #[error("cannot create the run folder {path}: {}", crate::files::words(source))]
+    #[error("cannot create the run folder {path}: {}", crate::run_folder::atomic::words(source))]
     OutDir {
         path: String,
         #[source]
@@ -51,7 +49,7 @@ pub enum LaunchError {
         "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
     )]
     MissingBinary { name: String, path: String },
-    #[error("cannot start the {role}: {}", crate::files::words(source))]
+    #[error("cannot start the {role}: {}", crate::run_folder::atomic::words(source))]
     Spawn {
         role: Role,
         #[source]

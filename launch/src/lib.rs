@@ -1,37 +1,21 @@
 //! The launcher: validates the scenario, spawns the plant and one agent per robot as their own OS
 //! processes, owns the clock (realtime: one tick per dt on absolute deadlines; lockstep: as fast as
 //! the processes allow), records every frame, and leaves a run folder that `launch report`
-//! rebuilds from `run.bin` alone.
+//! rebuilds from `run.bin` alone. Its modules by role: [`run`], [`supervision`], [`run_folder`],
+//! [`viz`] (Foxglove), [`remote`] (agents on other hosts through the bridge), [`montecarlo`].
 
-pub mod bench;
-pub mod children;
-pub mod clock;
-pub mod codec;
-pub mod driver;
 pub mod error;
-pub mod files;
-pub mod link;
 pub mod montecarlo;
-pub mod placement;
-mod placement_report;
-pub mod outputs;
-pub mod plan;
-pub mod plots;
-pub mod record;
 pub mod remote;
-pub mod report;
 pub mod run;
-pub mod series;
-pub mod summary;
-pub mod tally;
-mod hang;
-mod supervise;
+pub mod run_folder;
+pub mod supervision;
 pub mod viz;
 
 pub use error::LaunchError;
-pub use plan::{Kill, KillArg, Plan, RunOptions};
-pub use record::Mode;
+pub use run::plan::{Kill, KillArg, Plan, RunOptions};
 pub use run::{RunOutcome, run, run_plan};
+pub use run_folder::recording::Mode;
 
 /// `println!` that ignores a closed standard output (`launch … | head`): the run goes on and
 /// writes its folder; only what it would have printed is lost.

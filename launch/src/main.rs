@@ -4,9 +4,9 @@
 //! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
-use launch::plan::{FaultArg, KillArg};
+use launch::run::plan::{FaultArg, KillArg};
 use launch::{LaunchError, Mode, RunOptions};
-use shared::scenario::RestartPolicy;
+use scenario::RestartPolicy;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -39,8 +39,8 @@ struct RunArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Names the run's iceoryx2 prefix; runs in different domains never meet.
-    #[arg(long, default_value = shared::ipc::DEFAULT_DOMAIN)]
-    domain: shared::ids::Domain,
+    #[arg(long, default_value = ipc::DEFAULT_DOMAIN)]
+    domain: ipc::Domain,
     /// No live status line.
     #[arg(long)]
     quiet: bool,
@@ -63,7 +63,7 @@ struct RunArgs {
     /// CPUs every process of the run may use: `auto` (all on one core, measured fastest for the
     /// sequential cycle), or a list such as `1` or `0,2-3` (overrides the scenario's `cpus`).
     #[arg(long, value_name = "LIST|auto")]
-    cpus: Option<shared::placement::Cpus>,
+    cpus: Option<scenario::cpus::Cpus>,
     /// Run every process under SCHED_FIFO at this priority (1–99) where permitted; a message and
     /// the normal scheduler where not.
     #[arg(long, value_name = "N")]
@@ -105,28 +105,12 @@ struct RunArgs {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Measures the cycle (iceoryx2 against Unix-socket baseline and floor), its hops, a payload
-    /// sweep and a realtime run; prints a table, writes bench.json and bench.svg.
+    /// sweep and a realtime run; prints a table, writes bench.json and bench.svg. Runs the
+    /// `bench` binary beside `launch` with these arguments (`launch bench --help` lists them).
+    #[command(disable_help_flag = true)]
     Bench {
-        /// Small counts, under 30 s (checks that everything runs; figures are rough).
-        #[arg(long)]
-        quick: bool,
-        /// Folder for bench.json, bench.svg and the realtime run.
-        #[arg(long, default_value = "bench")]
-        out: PathBuf,
-        /// Seconds of the realtime run (default 60, or 3 with --quick).
-        #[arg(long, allow_hyphen_values = true)]
-        realtime: Option<f64>,
-        /// Scenario whose formation is cycled (default: the paper's).
-        #[arg(long)]
-        scenario: Option<PathBuf>,
-        /// Also measure the cycle for these formation sizes (robots on a circle), for example
-        /// `--robots 3,6,10,16`.
-        #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u16).range(2..=16))]
-        robots: Vec<u16>,
-        /// Instead: what the Zenoh bridge costs (agents 2 and 3 behind it over loopback TCP, beside
-        /// the local cycle; then a realtime run with them); writes bench-remote.json.
-        #[arg(long, conflicts_with_all = ["scenario", "robots"])]
-        remote: bool,
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
     },
     /// Many lockstep runs from random initial poses: the share that settles, the settling times,
     /// and (three robots) whether the triangle flipped (Lemma 2). Writes montecarlo.json and
@@ -171,20 +155,7 @@ enum Command {
         dropout: Option<f64>,
         /// The plant model: kinematic or dynamic (`[plant] model`).
         #[arg(long)]
-        plant: Option<shared::scenario::PlantModel>,
-    },
-    /// The receiving process of the payload sweep (started by `launch bench`).
-    #[command(hide = true)]
-    BenchPeer {
-        /// `receiver` (the payload sweep), `plant` or `agent:N` (the cycle on a socket transport).
-        #[arg(long, default_value = "receiver")]
-        role: String,
-        #[arg(long, value_parser = clap::value_parser!(launch::bench::sockets::Transport))]
-        transport: launch::bench::sockets::Transport,
-        #[arg(long)]
-        domain: shared::ids::Domain,
-        #[arg(long, default_value_t = 0)]
-        count: usize,
+        plant: Option<scenario::PlantModel>,
     },
     /// Rebuilds the CSVs, summary.json, the figures and run.mcap of a run folder from its run.bin
     /// alone.
@@ -206,16 +177,10 @@ fn main() -> ExitCode {
     // SAFETY: setting a signal's disposition before any thread is started.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
     let cli = Cli::parse();
-    shared::cli::quiet_iceoryx2();
+    ipc::cli::quiet_iceoryx2();
     match cli.command {
         Some(Command::Report { dir, no_plots, no_mcap }) => report(&dir, !no_plots, !no_mcap),
-        Some(Command::Bench { quick, out, realtime, remote: true, .. }) => {
-            bench_remote(&launch::bench::remote::RemoteBenchOptions { quick, out, realtime_s: realtime })
-        }
-        Some(Command::Bench { quick, out, realtime, scenario, robots, remote: false }) => {
-            let robots = robots.into_iter().map(usize::from).collect();
-            bench(&launch::bench::BenchOptions { quick, out, realtime_s: realtime, scenario, robots })
-        }
+        Some(Command::Bench { args }) => bench(&args),
         Some(Command::Montecarlo {
             runs,
             seed,
@@ -251,7 +216,6 @@ fn main() -> ExitCode {
                 plant,
             })
         }
-        Some(Command::BenchPeer { role, transport, domain, count }) => bench_peer(&role, transport, &domain, count),
         None => run(cli.run),
     }
 }
@@ -287,7 +251,7 @@ fn run(a: RunArgs) -> ExitCode {
             if outcome.interrupted {
                 launch::say!("interrupted: the run was stopped before its last tick");
             }
-            launch::say!("{}", launch::report::summary_text(&outcome.summary, &outcome.dir));
+            launch::say!("{}", launch::run_folder::tables::summary_text(&outcome.summary, &outcome.dir));
             // A file of the run folder that could not be written: said, exit 1 (`launch report` makes it later).
             outcome.unwritten.iter().for_each(|u| eprintln!("launch: error: {u}"));
             if !outcome.unwritten.is_empty() {
@@ -306,7 +270,7 @@ fn run(a: RunArgs) -> ExitCode {
 }
 
 fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
-    match launch::outputs::rebuild(dir, plots, mcap) {
+    match launch::run_folder::rebuild::rebuild(dir, plots, mcap) {
         Ok(out) => {
             if out.truncated {
                 launch::say!(
@@ -314,7 +278,7 @@ fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
                     out.frames
                 );
             }
-            launch::say!("{}", launch::report::summary_text(&out.summary, dir));
+            launch::say!("{}", launch::run_folder::tables::summary_text(&out.summary, dir));
             out.unwritten.iter().for_each(|u| eprintln!("launch report: {u}"));
             if out.unwritten.is_empty() { ExitCode::SUCCESS } else { ExitCode::FAILURE }
         }
@@ -325,32 +289,13 @@ fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
     }
 }
 
-fn bench(opts: &launch::bench::BenchOptions) -> ExitCode {
-    match launch::bench::run_bench(opts) {
-        Ok(report) => {
-            launch::say!("{}", launch::bench::table(&report).trim_end());
-            launch::say!("wrote {} and {}", opts.out.join("bench.json").display(), opts.out.join("bench.svg").display());
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("launch bench: {e}");
-            failure(&e)
-        }
-    }
-}
-
-fn bench_remote(opts: &launch::bench::remote::RemoteBenchOptions) -> ExitCode {
-    match launch::bench::remote::run(opts) {
-        Ok(report) => {
-            launch::say!("{}", launch::bench::remote::table(&report).trim_end());
-            launch::say!("wrote {}", opts.out.join("bench-remote.json").display());
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("launch bench --remote: {e}");
-            ExitCode::FAILURE
-        }
-    }
+/// `launch bench ARGS`: the benchmark is its own binary, `bench`, beside this one.
+fn bench(args: &[std::ffi::OsString]) -> ExitCode {
+    use std::os::unix::process::CommandExt;
+    let path = launch::supervision::children::bin_dir().join("bench");
+    let e = std::process::Command::new(&path).args(args).exec();
+    eprintln!("launch bench: cannot run {}: {e} (build the workspace first: `cargo build --release`)", path.display());
+    ExitCode::FAILURE
 }
 
 /// `--remote` and its companions, as the launcher takes them (checked with the scenario later).
@@ -373,36 +318,16 @@ fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {
     match launch::montecarlo::run_montecarlo(opts) {
         Ok(r) => {
             launch::say!("{}", launch::montecarlo::summary_line(&r));
-            launch::say!("wrote {} and {}", opts.out.join("montecarlo.json").display(), opts.out.join("settling.svg").display());
+            launch::say!(
+                "wrote {} and {}",
+                opts.out.join("montecarlo.json").display(),
+                opts.out.join("settling.svg").display()
+            );
             ExitCode::SUCCESS
         }
         Err(e) => {
             eprintln!("launch montecarlo: {e}");
             failure(&e)
-        }
-    }
-}
-
-fn bench_peer(
-    role: &str,
-    transport: launch::bench::sockets::Transport,
-    domain: &shared::ids::Domain,
-    count: usize,
-) -> ExitCode {
-    use launch::bench::peers::{PeerRole, run_peer};
-    let result = match role {
-        "receiver" => launch::bench::payload::peer(transport, domain, count).map_err(|e| e.to_string()),
-        "plant" => run_peer(PeerRole::Plant, domain, transport),
-        r => match r.strip_prefix("agent:").map(str::parse::<u32>) {
-            Some(Ok(id)) => run_peer(PeerRole::Agent(id), domain, transport),
-            _ => Err(format!("`--role {r}`: use receiver, plant or agent:N")),
-        },
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("launch bench-peer: {e}");
-            ExitCode::FAILURE
         }
     }
 }

@@ -4,20 +4,21 @@
 //! runs (unicycles through the look-ahead transform, sampled, with saturated wheels), which its
 //! proofs (single integrators, continuous time) do not cover.
 
+use crate::Mode;
 use crate::error::LaunchError;
-use crate::plan::{Plan, RunOptions};
-use crate::plots::PlotError;
-use crate::record::{FrameRecord, RecordError, RecordReader};
-use crate::report::{ReportError, write_atomic};
+use crate::run::plan::{Plan, RunOptions};
 use crate::run::run_plan;
-use crate::{Mode, bench::stats::quantile};
+use crate::run_folder::figures::PlotError;
+use crate::run_folder::recording::{FrameRecord, RecordError, RecordReader};
+use crate::run_folder::tables::{ReportError, write_atomic};
+use ipc::Domain;
+use math::kinematics::control_point;
+use math::stats::quantile;
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
+use scenario::seconds::positive_seconds;
+use scenario::{PlantModel, Scenario};
 use serde::Serialize;
-use shared::ids::Domain;
-use shared::kinematics::control_point;
-use shared::scenario::{PlantModel, Scenario};
-use shared::seconds::positive_seconds;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
@@ -136,8 +137,7 @@ pub fn draw_poses(seed: u64, index: usize, n: usize, half: f64, lookahead: f64) 
                 ]
             })
             .collect();
-        let pts: Vec<_> =
-            poses.iter().map(|p| control_point(&shared::messages::Pose::new(p[0], p[1], p[2]), lookahead)).collect();
+        let pts: Vec<_> = poses.iter().map(|p| control_point(&math::Pose::new(p[0], p[1], p[2]), lookahead)).collect();
         let overlapping = (0..n).any(|a| (a + 1..n).any(|b| (pts[a] - pts[b]).norm() < MIN_SEPARATION_M));
         let collinear = n == 3 && orientation(&pts).abs() < COLLINEAR_THRESHOLD_M2;
         if !overlapping && !collinear {
@@ -147,8 +147,8 @@ pub fn draw_poses(seed: u64, index: usize, n: usize, half: f64, lookahead: f64) 
     }
 }
 
-fn control_points(poses: &[shared::messages::Pose], c: f64) -> Vec<Vector2<f64>> {
-    poses.iter().map(|p| control_point(p, c)).collect()
+fn control_points(poses: &[messages::Pose], c: f64) -> Vec<Vector2<f64>> {
+    poses.iter().map(|p| control_point(&(*p).into(), c)).collect()
 }
 
 /// The base scenario of the study: the options' scenario with their overrides, no shape (the
@@ -251,10 +251,10 @@ impl Study<'_> {
         };
         let outcome = Plan::from_scenario(s, &run_opts)
             .and_then(|plan| run_plan(&plan))
-            .and_then(|o| Ok((o, first_and_last(&dir.join(crate::report::RUN_BIN))?)));
+            .and_then(|o| Ok((o, first_and_last(&dir.join(crate::run_folder::tables::RUN_BIN))?)));
         let _ = std::fs::remove_dir_all(&dir);
         let (o, rec) = outcome?;
-        let ends = |f: Option<&crate::record::FrameRecord>| -> Vec<_> {
+        let ends = |f: Option<&crate::run_folder::recording::FrameRecord>| -> Vec<_> {
             f.map(|f| f.robots.iter().map(|r| r.pose).collect()).unwrap_or_default()
         };
         let (first, last) = (ends(rec.0.as_ref()), ends(rec.1.as_ref()));
@@ -478,8 +478,7 @@ mod tests {
         assert_ne!(a, draw_poses(7, 4, 3, 4.0, 0.1655).0);
         for i in 0..200 {
             let (p, _) = draw_poses(1, i, 3, 4.0, 0.1655);
-            let pts: Vec<_> =
-                p.iter().map(|q| control_point(&shared::messages::Pose::new(q[0], q[1], q[2]), 0.1655)).collect();
+            let pts: Vec<_> = p.iter().map(|q| control_point(&math::Pose::new(q[0], q[1], q[2]), 0.1655)).collect();
             assert!(orientation(&pts).abs() >= COLLINEAR_THRESHOLD_M2);
             assert!(p.iter().all(|q| q[0].abs() <= 4.0 && q[1].abs() <= 4.0));
         }

@@ -2,9 +2,9 @@
 //! launcher starts the serving `bridge` in the run's domain instead of agents 2 and 3, and waits
 //! up to `--join-timeout` for those to join through it before tick 0.
 
-use crate::children::{Children, Role};
 use crate::error::LaunchError;
-use shared::ids::Domain;
+use crate::supervision::children::{Children, Role};
+use ipc::Domain;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 

@@ -1,15 +1,16 @@
 //! What the plant's cycle needs of a transport ([`PlantBus`]), and the system's own: iceoryx2
-//! ([`IoxBus`]), which also answers which agents are alive from the domain's node registry.
+//! ([`IoxPlantBus`]), which also answers which agents are alive from the domain's node registry.
 
 use crate::PlantError;
-use shared::clock::monotonic_ns;
-use shared::ids::{Domain, RobotId};
-use shared::ipc::{self, Channel, Ipc, Sender, Wake};
-use shared::messages::agent_to_plant::WheelCommand;
-use shared::messages::launch_to_all::RunConfig;
-use shared::messages::launch_to_plant::Tick;
-use shared::messages::plant_to_agent::Sensing;
-use shared::messages::plant_to_launch::Frame;
+use ipc::Domain;
+use ipc::monotonic_ns;
+use ipc::{self, Channel, Ipc, Sender, Wake};
+use messages::RobotId;
+use messages::agent_to_plant::WheelCommand;
+use messages::launch_to_all::RunConfig;
+use messages::launch_to_plant::Tick;
+use messages::plant_to_agent::Sensing;
+use messages::plant_to_launch::Frame;
 use std::time::{Duration, Instant};
 
 /// The plant's side of the cycle.
@@ -93,7 +94,7 @@ impl Liveness {
 
 /// The system's transport: iceoryx2 publish-subscribe with events. Ticks and commands notify one
 /// event service, so the plant waits on that one listener (no WaitSet).
-pub struct IoxBus {
+pub struct IoxPlantBus {
     ticks: ipc::Inbox<Tick>,
     commands: ipc::CommandInbox,
     frames: Sender<Frame>,
@@ -103,7 +104,7 @@ pub struct IoxBus {
     launcher_pid: u32,
 }
 
-impl IoxBus {
+impl IoxPlantBus {
     pub fn new(node: &iceoryx2::prelude::Node<Ipc>, domain: &Domain, config: &RunConfig) -> Result<Self, PlantError> {
         let n = config.robot_count as usize;
         let sensing_channels =
@@ -112,7 +113,7 @@ impl IoxBus {
         // The command listener (which hears the ticks too) before the tick subscriber: whoever
         // sees the subscriber may rely on its first tick being heard.
         let commands = ipc::CommandInbox::new(node, n)?;
-        shared::listen::catch_termination();
+        ipc::catch_termination();
         let bus = Self {
             ticks: ipc::tick_channel(node)?.inbox()?,
             commands,
@@ -132,9 +133,9 @@ impl IoxBus {
     }
 }
 
-impl PlantBus for IoxBus {
+impl PlantBus for IoxPlantBus {
     fn wait(&mut self, timeout: Duration) -> Result<Wake, PlantError> {
-        Ok(shared::listen::wait_on(self.commands.listener(), timeout)?)
+        Ok(ipc::wait_on(self.commands.listener(), timeout)?)
     }
 
     fn take_tick(&mut self) -> Result<Option<(Tick, u64)>, PlantError> {

@@ -4,14 +4,14 @@
 use crate::PlantError;
 use crate::bus::PlantBus;
 use crate::world::World;
-use shared::ids::RobotId;
-use shared::ipc::Wake;
-use shared::messages::WheelSpeeds;
-use shared::messages::agent_to_plant::WheelCommand;
-use shared::messages::launch_to_all::RunConfig;
-use shared::messages::launch_to_plant::Tick;
-use shared::messages::plant_to_agent::Sensing;
-use shared::messages::plant_to_launch::CommandSource;
+use ipc::Wake;
+use messages::RobotId;
+use messages::WheelSpeeds;
+use messages::agent_to_plant::WheelCommand;
+use messages::launch_to_all::RunConfig;
+use messages::launch_to_plant::Tick;
+use messages::plant_to_agent::Sensing;
+use messages::plant_to_launch::CommandSource;
 use std::time::Duration;
 
 /// Lockstep mode: the longest the plant waits for a command before it counts it missing.
@@ -80,9 +80,18 @@ impl std::fmt::Display for Rejection {
 }
 
 impl<B: PlantBus> Cycle<B> {
-    pub fn new(bus: B, config: &RunConfig) -> Self {
+    pub fn new(bus: B, config: &RunConfig) -> Result<Self, PlantError> {
         let n = config.robot_count as usize;
-        Self { bus, world: World::new(config), expected: vec![true; n], pending: vec![None; n], latency: vec![(0, 0); n], inbox: Vec::with_capacity(4 * n), rejected: vec![false; n], logged: vec![[false; 2]; n] }
+        Ok(Self {
+            bus,
+            world: World::new(config)?,
+            expected: vec![true; n],
+            pending: vec![None; n],
+            latency: vec![(0, 0); n],
+            inbox: Vec::with_capacity(4 * n),
+            rejected: vec![false; n],
+            logged: vec![[false; 2]; n],
+        })
     }
 
     /// The bus, for tests that look at what was sent.
@@ -217,8 +226,7 @@ impl<B: PlantBus> Cycle<B> {
             } else {
                 expected[i] = true;
             }
-            latency[i] =
-                (c.sensing_received_ns.saturating_sub(c.sensing_sent_ns), now.saturating_sub(c.sent_ns));
+            latency[i] = (c.sensing_received_ns.saturating_sub(c.sensing_sent_ns), now.saturating_sub(c.sent_ns));
         }
         self.inbox = inbox;
         Ok(arrived)
@@ -230,7 +238,9 @@ impl<B: PlantBus> Cycle<B> {
         let logged = &mut self.logged[robot.index()][why.kind()];
         if !*logged {
             *logged = true;
-            eprintln!("plant: tick {tick}: rejected robot {robot}'s command: {why} (further such are counted, not logged)");
+            eprintln!(
+                "plant: tick {tick}: rejected robot {robot}'s command: {why} (further such are counted, not logged)"
+            );
         }
     }
 

@@ -6,11 +6,12 @@
 
 pub mod bus;
 pub mod cycle;
+pub mod models;
+pub mod sensors;
 pub mod world;
 
-use shared::ids::Domain;
-use shared::ipc::{self, IpcError, Ipc, JOIN_TIMEOUT};
-use shared::messages::launch_to_all::RunConfig;
+use ipc::{self, Domain, Ipc, IpcError, JOIN_TIMEOUT};
+use messages::launch_to_all::RunConfig;
 use std::time::Duration;
 
 /// Why the plant stopped with an error.
@@ -20,9 +21,12 @@ pub enum PlantError {
     Ipc(#[from] IpcError),
     #[error("no run is live in domain `{domain}` (waited {waited:?} for its launcher)")]
     NoRun { domain: Domain, waited: Duration },
-    /// A bus other than iceoryx2 failed (the benchmark's transports).
+    /// The run asks for a plant model this build does not have.
+    #[error(transparent)]
+    Model(#[from] messages::convert::UnknownPlantModel),
+    /// A transport other than iceoryx2 (another implementation of [`PlantBus`]) failed.
     #[error("{transport} transport: cannot {what}: {source}")]
-    Transport {
+    Bus {
         transport: &'static str,
         what: &'static str,
         #[source]
@@ -42,6 +46,6 @@ pub fn join(domain: &Domain) -> Result<(iceoryx2::prelude::Node<Ipc>, RunConfig)
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
 pub fn run(domain: &Domain) -> Result<(), PlantError> {
     let (node, config) = join(domain)?;
-    let bus = bus::IoxBus::new(&node, domain, &config)?;
-    cycle::Cycle::new(bus, &config).run()
+    let bus = bus::IoxPlantBus::new(&node, domain, &config)?;
+    cycle::Cycle::new(bus, &config)?.run()
 }

@@ -7,12 +7,12 @@ use clap::Parser;
 #[command(name = "plant", version, about)]
 struct Args {
     #[command(flatten)]
-    join: shared::cli::JoinArgs,
+    join: ipc::cli::JoinArgs,
 }
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    shared::cli::quiet_iceoryx2();
+    ipc::cli::quiet_iceoryx2();
     match plant::run(&args.join.domain) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {

@@ -1,15 +1,16 @@
-//! The simulated world: the robots' poses, what each robot senses (through the `[sensing]`
-//! model), and one tick of the robots (the exact arcs of the kinematic plant, or the rigid-body
-//! dynamics of the dynamic one) with the plant's command watchdog. Pure: no I/O, no clock.
+//! The simulated world: the robots' poses, what each robot senses (through a [`Sensor`] model),
+//! and one tick of the robots (through a plant [`Model`]) with the plant's command watchdog.
+//! Pure: no I/O, no clock. The wire types meet the math's here and only here.
 
-use shared::dynamics::{self, BodyState, DynamicsParams};
-use shared::kinematics::{self, DiffDrive, control_point};
-use shared::messages::launch_to_all::RunConfig;
-use shared::messages::plant_to_agent::{Neighbour, Sensing};
-use shared::messages::plant_to_launch::{CommandSource, EdgeState, Frame, RobotState};
-use shared::messages::{Pose, WheelSpeeds};
-use shared::sensor::{self, History, SensorFrame, SensorParams};
-use shared::{MAX_EDGES, MAX_NEIGHBOURS, MAX_ROBOTS};
+use crate::models::Model;
+use crate::sensors::{Scene, Sensor};
+use math::kinematics::{self, DiffDrive, control_point};
+use math::{Pose, WheelSpeeds};
+use messages::convert::{UnknownPlantModel, frame_code};
+use messages::launch_to_all::RunConfig;
+use messages::plant_to_agent::Sensing;
+use messages::plant_to_launch::{CommandSource, EdgeState, Frame, RobotState};
+use messages::{MAX_EDGES, MAX_ROBOTS};
 
 /// The robots and their last applied commands.
 #[derive(Debug, Clone)]
@@ -22,39 +23,31 @@ pub struct World {
     missing_streak: Vec<u32>,
     /// For each robot, its neighbours (id, d*).
     neighbours: Vec<Vec<(u32, f64)>>,
-    /// The dynamic plant's parameters and bodies (velocities too); `None`: kinematic.
-    dynamics: Option<(DynamicsParams, Vec<BodyState>)>,
-    sensor: SensorParams,
-    /// The poses of the last `delay_ticks + 1` ticks, for the delayed sensor.
-    history: History<Vec<Pose>>,
+    model: Model,
+    sensor: Sensor,
 }
 
 impl World {
-    /// The world at t = 0, as the configuration places it.
-    pub fn new(config: &RunConfig) -> Self {
+    /// The world at t = 0, as the configuration places it; refused when the configuration names
+    /// a plant model this build does not have.
+    pub fn new(config: &RunConfig) -> Result<Self, UnknownPlantModel> {
         let n = config.robot_count as usize;
         let mut neighbours = vec![Vec::new(); n];
         for e in config.edges() {
             neighbours[e.i as usize - 1].push((e.j, e.distance_m));
             neighbours[e.j as usize - 1].push((e.i, e.distance_m));
         }
-        Self {
+        let poses: Vec<Pose> = config.initial_poses().iter().map(|p| Pose::from(*p)).collect();
+        Ok(Self {
             config: *config,
-            robot: DiffDrive::from_config(config),
-            poses: config.initial_poses().to_vec(),
+            robot: config.robot(),
+            model: Model::new(&config.plant_params()?, config.axle_track_m, &poses),
+            sensor: Sensor::new(config.sensor(), &poses),
+            poses,
             last_applied: vec![WheelSpeeds::ZERO; n],
             missing_streak: vec![0; n],
             neighbours,
-            dynamics: config
-                .dynamics()
-                .map(|p| (p, config.initial_poses().iter().map(|q| BodyState::at_rest(*q)).collect())),
-            sensor: config.sensor(),
-            history: {
-                let mut h = History::new(config.sensing.delay_ticks);
-                h.push(config.initial_poses().to_vec());
-                h
-            },
-        }
+        })
     }
 
     pub fn robot_count(&self) -> usize {
@@ -68,77 +61,21 @@ impl World {
     /// What robot `id` senses now: its pose and p_j − p_i for each neighbour j (exactly, or as
     /// the `[sensing]` model reports it).
     pub fn sensing(&self, id: u32, tick: u64, time_s: f64) -> Sensing {
-        let i = id as usize - 1;
-        let mut neighbours = [Neighbour::default(); MAX_NEIGHBOURS];
-        let mut count = 0;
-        if self.sensor.is_ideal() {
-            let p_i = self.point(i);
-            for (slot, &(j, d)) in neighbours.iter_mut().zip(&self.neighbours[i]) {
-                let disp = self.point(j as usize - 1) - p_i;
-                *slot = Neighbour { id: j, _reserved: 0, displacement_m: [disp.x, disp.y], desired_distance_m: d };
-                count += 1;
-            }
-        } else {
-            let then = match self.history.delayed() {
-                Some(p) if self.sensor.delay_ticks > 0 => &p[..],
-                _ => &self.poses[..],
-            };
-            let c = self.robot.lookahead_m;
-            let p_i = control_point(&then[i], c);
-            for &(j, d) in self.neighbours[i].iter().take(MAX_NEIGHBOURS) {
-                let world = control_point(&then[j as usize - 1], c) - p_i;
-                if let Some(m) = sensor::measure(&self.sensor, tick, id, j, world, then[i].theta_rad) {
-                    neighbours[count] =
-                        Neighbour { id: j, _reserved: 0, displacement_m: [m.x, m.y], desired_distance_m: d };
-                    count += 1;
-                }
-            }
-        }
-        let pose = self.poses[i];
-        let heading_rad = match self.sensor.frame {
-            SensorFrame::World => pose.theta_rad,
-            SensorFrame::Body => sensor::measured_heading(&self.sensor, tick, id, pose.theta_rad),
-        };
+        let scene = Scene { poses: &self.poses, neighbours: &self.neighbours, lookahead_m: self.robot.lookahead_m };
+        let sense = self.sensor.sense();
+        let reading = sense.read(&scene, id, tick);
         Sensing {
             tick,
             time_s,
             robot_id: id,
-            neighbour_count: count as u32,
-            pose,
-            neighbours,
-            heading_rad,
+            neighbour_count: reading.count as u32,
+            pose: self.poses[id as usize - 1].into(),
+            neighbours: reading.neighbours,
+            heading_rad: reading.heading_rad,
             sent_ns: 0,
             stop: 0,
-            frame: self.sensor.frame.as_u8(),
+            frame: frame_code(sense.frame()),
             _reserved: [0; 6],
-        }
-    }
-
-    /// Moves every robot over one tick with its last applied command: along the exact arc
-    /// (kinematic), or through the dynamics, recording the wheels' rim speeds and the torques at
-    /// t_k in `robots`.
-    fn advance(&mut self, robots: &mut [RobotState]) {
-        let dt = self.config.dt_s();
-        let l = self.robot.axle_track_m;
-        match &mut self.dynamics {
-            None => {
-                for (pose, w) in self.poses.iter_mut().zip(&self.last_applied) {
-                    *pose = kinematics::integrate_arc(pose, *w, l, dt);
-                }
-            }
-            Some((params, bodies)) => {
-                for (((r, body), pose), w) in robots.iter_mut().zip(bodies).zip(&mut self.poses).zip(&self.last_applied)
-                {
-                    r.wheels = body.wheels(l);
-                    let out = dynamics::step(body, *w, params, dt);
-                    r.torque_nm = [out.torques_at_start.left_nm, out.torques_at_start.right_nm];
-                    *body = out.next;
-                    *pose = out.next.pose;
-                }
-            }
-        }
-        if self.sensor.delay_ticks > 0 {
-            self.history.push(self.poses.clone());
         }
     }
 
@@ -146,15 +83,15 @@ impl World {
     /// arrive. A missing command is replaced by the robot's last one for up to `hold_ticks` ticks,
     /// then by zero wheel speeds. Every command passes the motors' per-wheel saturation (eq. 25).
     /// Returns the frame (poses and errors at t_k, the commands applied over [t_k, t_k + dt)) and
-    /// moves the world to t_{k+1} (along the exact arcs, or through the dynamics).
-    pub fn step(&mut self, tick: u64, time_s: f64, commands: &[Option<WheelSpeeds>]) -> Frame {
+    /// moves the world to t_{k+1} through the plant model.
+    pub fn step(&mut self, tick: u64, time_s: f64, commands: &[Option<messages::WheelSpeeds>]) -> Frame {
         let n = self.robot_count();
         let mut robots = [RobotState::default(); MAX_ROBOTS];
         for (i, slot) in robots.iter_mut().enumerate().take(n) {
             let (applied, source) = match commands.get(i).copied().flatten() {
                 Some(w) => {
                     self.missing_streak[i] = 0;
-                    (kinematics::saturate_each(w, self.robot.max_wheel_speed_mps), CommandSource::Fresh)
+                    (kinematics::saturate_each(w.into(), self.robot.max_wheel_speed_mps), CommandSource::Fresh)
                 }
                 None => {
                     self.missing_streak[i] += 1;
@@ -167,9 +104,9 @@ impl World {
             };
             self.last_applied[i] = applied;
             *slot = RobotState {
-                pose: self.poses[i],
-                applied,
-                wheels: applied,
+                pose: self.poses[i].into(),
+                applied: applied.into(),
+                wheels: applied.into(),
                 command: source as u8,
                 ..Default::default()
             };
@@ -179,7 +116,8 @@ impl World {
             let distance = (self.point(e.i as usize - 1) - self.point(e.j as usize - 1)).norm();
             *slot = EdgeState { i: e.i, j: e.j, distance_m: distance, error_m: distance - e.distance_m };
         }
-        self.advance(&mut robots[..n]);
+        self.model.motion().advance(&mut self.poses, &self.last_applied, self.config.dt_s(), &mut robots[..n]);
+        self.sensor.sense_mut().record(&self.poses);
         Frame {
             tick,
             time_s,
@@ -196,14 +134,15 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::scenario::Scenario;
+    use messages::WheelSpeeds;
+    use scenario::Scenario;
 
     /// Runs the closed loop in one process (the same math the processes run), returning the
     /// largest |e_ij| and the mean forward speed of every tick.
     fn simulate(s: &Scenario) -> Vec<(f64, f64, f64)> {
         let config = s.run_config(0);
-        let controller = agents::Controller::from_config(&config);
-        let mut world = World::new(&config);
+        let controller = agents::PaperLaw::from_config(&config);
+        let mut world = World::new(&config).unwrap();
         let mut out = Vec::new();
         for k in 0..=s.last_tick(s.duration_s) {
             let t = s.tick_time_s(k);
@@ -238,7 +177,7 @@ mod tests {
     fn a_missing_command_is_held_then_stopped() {
         let s = Scenario::default_scenario();
         let config = s.run_config(0);
-        let mut world = World::new(&config);
+        let mut world = World::new(&config).unwrap();
         let w = WheelSpeeds::new(0.3, 0.2);
         let f = world.step(0, 0.0, &[Some(w), Some(w), Some(w)]);
         assert_eq!(f.robots[1].command, CommandSource::Fresh as u8);
@@ -260,7 +199,7 @@ mod tests {
     fn sensing_reports_neighbour_displacements_of_the_control_points() {
         let s = Scenario::default_scenario();
         let config = s.run_config(0);
-        let world = World::new(&config);
+        let world = World::new(&config).unwrap();
         let sense = world.sensing(1, 0, 0.0);
         let c = config.lookahead_m;
         // Robot 1 at (0,0) heading +x: p_1 = (c, 0). Robot 2 at (5,0) heading +y: p_2 = (5, c).

@@ -4,9 +4,9 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use math::sensor::SensorFrame;
 use plant::world::World;
-use shared::scenario::{PlantModel, Scenario};
-use shared::sensor::SensorFrame;
+use scenario::{PlantModel, Scenario};
 
 struct Trace {
     max_errors: Vec<f64>,
@@ -16,8 +16,8 @@ struct Trace {
 
 fn simulate(s: &Scenario) -> Trace {
     let config = s.run_config(0);
-    let controller = agents::Controller::from_config(&config);
-    let mut world = World::new(&config);
+    let controller = agents::PaperLaw::from_config(&config);
+    let mut world = World::new(&config).unwrap();
     let mut t = Trace { max_errors: Vec::new(), max_torque: 0.0, robot1_wheels: Vec::new() };
     for k in 0..=s.last_tick(s.duration_s) {
         let time = s.tick_time_s(k);
@@ -76,8 +76,8 @@ fn delayed_sensor_reports_the_displacements_of_delay_ticks_ago() {
     late.sensing.delay_ticks = 3;
     late.validate().unwrap();
     let (ci, cl) = (ideal.run_config(0), late.run_config(0));
-    let (mut wi, mut wl) = (World::new(&ci), World::new(&cl));
-    let w = shared::messages::WheelSpeeds::new(0.3, 0.5);
+    let (mut wi, mut wl) = (World::new(&ci).unwrap(), World::new(&cl).unwrap());
+    let w = messages::WheelSpeeds::new(0.3, 0.5);
     let mut ideal_readings = Vec::new();
     for k in 0..10u64 {
         let (a, b) = (wi.sensing(2, k, 0.0), wl.sensing(2, k, 0.0));
@@ -97,8 +97,8 @@ fn dropout_leaves_neighbours_out_and_the_law_uses_the_rest() {
     s.sensing.seed = 9;
     s.validate().unwrap();
     let config = s.run_config(0);
-    let world = World::new(&config);
-    let controller = agents::Controller::from_config(&config);
+    let world = World::new(&config).unwrap();
+    let controller = agents::PaperLaw::from_config(&config);
     let counts: Vec<u32> = (0..400).map(|k| world.sensing(1, k, 0.0).neighbour_count).collect();
     let missing = counts.iter().map(|c| 2 - c).sum::<u32>() as f64 / 800.0;
     assert!((missing - 0.5).abs() < 0.08, "{missing}");
@@ -107,9 +107,9 @@ fn dropout_leaves_neighbours_out_and_the_law_uses_the_rest() {
     let sample = world.sensing(1, k, 0.0);
     assert_eq!(sample.neighbours().len(), 0);
     let only_vstar = controller.command(&sample).unwrap();
-    let v = shared::kinematics::wheel_speeds_for_velocity(0.0, nalgebra::Vector2::from(s.velocity), &controller.robot);
-    let v = shared::kinematics::scale_to_limit(v, 0.7);
-    assert_eq!(only_vstar, v);
+    let v = math::kinematics::wheel_speeds_for_velocity(0.0, nalgebra::Vector2::from(s.velocity), &controller.robot);
+    let v = math::kinematics::scale_to_limit(v, 0.7);
+    assert_eq!(only_vstar, v.into());
 }
 
 #[test]
@@ -119,8 +119,8 @@ fn body_frame_with_the_true_heading_gives_the_world_frame_command() {
     body.sensing.frame = SensorFrame::Body;
     body.validate().unwrap();
     let (cw, cb) = (world_frame.run_config(0), body.run_config(0));
-    let (ww, wb) = (World::new(&cw), World::new(&cb));
-    let controller = agents::Controller::from_config(&cw);
+    let (ww, wb) = (World::new(&cw).unwrap(), World::new(&cb).unwrap());
+    let controller = agents::PaperLaw::from_config(&cw);
     for id in 1..=3 {
         let (a, b) = (ww.sensing(id, 0, 0.0), wb.sensing(id, 0, 0.0));
         assert_eq!(b.frame, 1);

@@ -144,11 +144,11 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
 
 /// The iceoryx2 files of `domain` still in /dev/shm or the iceoryx2 root folder.
 pub fn files_of(domain: &str) -> Vec<PathBuf> {
-    let domain = shared::ids::Domain::new(domain).unwrap();
+    let domain = ipc::Domain::new(domain).unwrap();
     let prefix = domain.prefix();
     let mut found = Vec::new();
     let mut stack: Vec<PathBuf> = vec!["/dev/shm".into()];
-    stack.extend(shared::ipc::resource_dirs(&domain).unwrap().into_iter().skip(1).take(1));
+    stack.extend(ipc::resource_dirs(&domain).unwrap().into_iter().skip(1).take(1));
     while let Some(dir) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
@@ -190,7 +190,7 @@ pub fn summary(dir: &Path) -> serde_json::Value {
 
 /// The bad scenario fixtures, with their `# expect:` lines.
 pub fn bad_fixtures() -> Vec<(PathBuf, Vec<String>)> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tests/fixtures/bad");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenario/tests/fixtures/bad");
     let mut out: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())

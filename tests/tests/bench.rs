@@ -31,9 +31,9 @@ fn quick_bench_writes_complete_consistent_figures() {
     }
     for d in domains {
         assert_domain_clean(&format!("bench{pid}-{d}"));
-        let domain = shared::ids::Domain::new(&format!("bench{pid}-{d}")).unwrap();
-        assert!(!launch::bench::sockets::socket_dir(&domain).exists(), "socket folder of {d} left");
-        assert!(!launch::bench::futex::board_path(&domain).exists(), "futex board of {d} left");
+        let domain = ipc::Domain::new(&format!("bench{pid}-{d}")).unwrap();
+        assert!(!bench::sockets::socket_dir(&domain).exists(), "socket folder of {d} left");
+        assert!(!bench::futex::board_path(&domain).exists(), "futex board of {d} left");
     }
     for line in ["cycle: lockstep", "iceoryx2 / floor", "payload, one hop", "realtime 20 Hz"] {
         assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);

@@ -4,7 +4,7 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use launch::record::{Recording, read_recording};
+use launch::run_folder::recording::{Recording, read_recording};
 use std::path::Path;
 use std::time::Duration;
 use tests::*;

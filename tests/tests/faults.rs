@@ -4,8 +4,8 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use launch::record::{Event, Recording, read_recording};
-use shared::messages::plant_to_launch::CommandSource;
+use launch::run_folder::recording::{Event, Recording, read_recording};
+use messages::plant_to_launch::CommandSource;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use tests::*;
@@ -40,7 +40,8 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let domain = unique_domain(&format!("kill{mode}"));
     let tmp = tempfile::tempdir().unwrap();
     let kill = format!("2@{kill_tick}");
-    let mut args = vec!["--mode", mode, "--duration", duration, "--kill", &kill, "--quiet", "--out", tmp.path().to_str().unwrap()];
+    let mut args =
+        vec!["--mode", mode, "--duration", duration, "--kill", &kill, "--quiet", "--out", tmp.path().to_str().unwrap()];
     // Lockstep runs the ticks after the kill in well under the default 0.1 s back-off (the
     // surviving agents answer in tens of µs): restart at once, so that the restart always falls
     // inside the run.
@@ -144,7 +145,7 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
     signal(pid3, libc::SIGKILL);
     assert!(wait_until(Duration::from_secs(5), || pid_of(&domain, "agent", Some(3)).is_none()));
     std::thread::sleep(Duration::from_millis(1000));
-    let started_ns = shared::clock::monotonic_ns();
+    let started_ns = ipc::monotonic_ns();
     let agent = start_agent(3, &domain);
     let f = run.wait(WATCHDOG);
     ok(&f);

@@ -3,8 +3,8 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use launch::plots::{edge_colour, robot_colour};
-use launch::record::read_recording;
+use launch::run_folder::figures::{edge_colour, robot_colour};
+use launch::run_folder::recording::read_recording;
 use std::path::Path;
 use std::time::Duration;
 use tests::*;

@@ -55,7 +55,7 @@ fn f(s: &str) -> f64 {
 
 /// Every check of run.mcap against the run folder's CSVs, summary and recording.
 fn check_mcap_against_csvs(dir: &Path) {
-    let rec = launch::record::read_recording(&dir.join("run.bin")).unwrap();
+    let rec = launch::run_folder::recording::read_recording(&dir.join("run.bin")).unwrap();
     let m = read_mcap(&dir.join("run.mcap"));
     let n = rec.frames.len();
     let rate = rec.header.scenario.rate_hz;
@@ -111,7 +111,7 @@ fn check_mcap_against_csvs(dir: &Path) {
     }
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     assert_eq!(m.metadata["summary"]["json"], summary);
-    let scenario: shared::scenario::Scenario = toml::from_str(&m.metadata["scenario"]["toml"]).unwrap();
+    let scenario: scenario::Scenario = toml::from_str(&m.metadata["scenario"]["toml"]).unwrap();
     assert_eq!(scenario, rec.header.scenario);
 }
 

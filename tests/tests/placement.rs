@@ -21,8 +21,8 @@ fn cpus_auto_places_every_process_on_one_cpu_and_says_so() {
     let out = tmp.path().to_str().unwrap();
     let f = launch(&["--mode", "lockstep", "--quiet", "--no-plots", "--cpus", "auto", "--out", out], &domain, WATCHDOG);
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
-    let allowed = launch::placement::allowed_cpus();
-    let auto = shared::placement::format_list(&launch::placement::auto_cpus(&allowed));
+    let allowed = launch::supervision::cpu_placement::allowed_cpus();
+    let auto = scenario::cpus::format_list(&launch::supervision::cpu_placement::auto_cpus(&allowed));
     let res = json(&tmp.path().join("resources.json"));
     assert_eq!(res["placement"]["cpus"], auto.as_str());
     let procs = res["processes"].as_array().unwrap();

@@ -5,7 +5,7 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use shared::messages::plant_to_launch::CommandSource;
+use messages::plant_to_launch::CommandSource;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -82,7 +82,7 @@ fn remote_args<'a>(
 /// Waits until the run's host stands in for remote agents `ids` (they joined through the bridge).
 fn wait_joined(domain: &str, ids: &[u32]) {
     let joined = || {
-        let nodes = shared::ipc::list_nodes(&shared::ids::Domain::new(domain).unwrap()).unwrap_or_default();
+        let nodes = ipc::list_nodes(&ipc::Domain::new(domain).unwrap()).unwrap_or_default();
         ids.iter().all(|id| nodes.iter().any(|n| n.alive && n.name == format!("agent-{id}")))
     };
     assert!(wait_until(Duration::from_secs(30), joined), "agents {ids:?} did not join the run in {domain}");
@@ -99,7 +99,7 @@ fn not_fresh(s: &[CommandSource]) -> Vec<(usize, CommandSource)> {
 }
 
 fn sources(dir: &Path, robot: usize) -> Vec<CommandSource> {
-    let rec = launch::record::read_recording(&dir.join("run.bin")).expect("run.bin reads");
+    let rec = launch::run_folder::recording::read_recording(&dir.join("run.bin")).expect("run.bin reads");
     rec.frames.iter().map(|f| f.robots[robot - 1].source()).collect()
 }
 

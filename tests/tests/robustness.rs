@@ -6,9 +6,9 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use launch::record::{Event, Recording, read_recording};
-use shared::clock::monotonic_ns;
-use shared::messages::plant_to_launch::CommandSource;
+use ipc::monotonic_ns;
+use launch::run_folder::recording::{Event, Recording, read_recording};
+use messages::plant_to_launch::CommandSource;
 use std::path::Path;
 use std::time::Duration;
 use tests::*;
@@ -50,7 +50,10 @@ struct Stopped<'a> {
 impl<'a> Stopped<'a> {
     fn new(pid: u32, domain: &'a str) -> Self {
         signal(pid, libc::SIGSTOP);
-        assert!(wait_until(Duration::from_secs(5), || launch::children::process_stopped(pid)), "{pid} never stopped");
+        assert!(
+            wait_until(Duration::from_secs(5), || launch::supervision::children::process_stopped(pid)),
+            "{pid} never stopped"
+        );
         Self { pid, domain }
     }
 }
@@ -238,8 +241,8 @@ fn assert_robot_2_refused_from_100(rec: &Recording) {
     assert!(s2[..100].iter().all(|s| *s == CommandSource::Fresh));
     let wheels = |k: usize| rec.frames[k].robots[1].applied;
     assert_eq!((wheels(100), wheels(101)), (wheels(99), wheels(99)), "held at 100 and 101");
-    assert_ne!(wheels(99), shared::messages::WheelSpeeds::ZERO);
-    assert!((102..rec.frames.len()).all(|k| wheels(k) == shared::messages::WheelSpeeds::ZERO), "stopped from 102");
+    assert_ne!(wheels(99), messages::WheelSpeeds::ZERO);
+    assert!((102..rec.frames.len()).all(|k| wheels(k) == messages::WheelSpeeds::ZERO), "stopped from 102");
     for r in [1, 3] {
         assert!(sources(rec, r).iter().all(|s| *s == CommandSource::Fresh), "robot {r}");
     }

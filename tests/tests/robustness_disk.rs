@@ -5,7 +5,7 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use launch::record::{EdgeRecord, FrameRecord, RobotRecord};
+use launch::run_folder::recording::{EdgeRecord, FrameRecord, RobotRecord};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;

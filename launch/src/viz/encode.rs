@@ -2,11 +2,11 @@
 //! messages out): `/tf` transforms, the `/errors` and `/wheels` JSON documents, and `/log` lines
 //! for supervision events and for commands that were not fresh.
 
-use crate::record::{Event, FrameRecord};
+use crate::run_folder::recording::{Event, FrameRecord};
 use foxglove::messages::{FrameTransform, FrameTransforms, Log, Quaternion, Timestamp, Vector3, log::Level};
+use messages::plant_to_launch::CommandSource;
+use scenario::Scenario;
 use serde::Serialize;
-use shared::messages::plant_to_launch::CommandSource;
-use shared::scenario::Scenario;
 
 /// The frame every pose is given in.
 pub const WORLD_FRAME: &str = "world";
@@ -150,9 +150,7 @@ impl CommandLog {
 fn event_level(e: &Event) -> Level {
     match e {
         Event::AgentExited { clean: true, .. } | Event::AgentRestarted { .. } => Level::Info,
-        Event::AgentExited { clean: false, .. } | Event::AgentKilled { .. } | Event::AgentHung { .. } => {
-            Level::Warning
-        }
+        Event::AgentExited { clean: false, .. } | Event::AgentKilled { .. } | Event::AgentHung { .. } => Level::Warning,
         Event::RestartsExhausted { .. } => Level::Error,
     }
 }
@@ -176,8 +174,8 @@ pub fn edge_names(s: &Scenario) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{RobotRecord, TickTiming};
-    use shared::messages::{Pose, WheelSpeeds};
+    use crate::run_folder::recording::{RobotRecord, TickTiming};
+    use messages::{Pose, WheelSpeeds};
 
     fn frame(tick: u64, commands: &[u8], events: Vec<Event>) -> FrameRecord {
         let source = |c: u8| CommandSource::from_u8(c).unwrap();

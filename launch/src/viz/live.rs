@@ -8,10 +8,10 @@
 //! client a bounded backlog that drops its oldest messages, so a slow client only loses messages.
 
 use super::Channels;
-use crate::record::FrameRecord;
+use crate::run_folder::recording::FrameRecord;
 use foxglove::websocket::Capability;
 use foxglove::{Context, FoxgloveError, WebSocketServerHandle};
-use shared::scenario::Scenario;
+use scenario::Scenario;
 use std::cell::Cell;
 use std::sync::Arc;
 use std::thread::JoinHandle;

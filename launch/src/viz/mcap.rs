@@ -3,7 +3,7 @@
 //! `scenario` (the scenario as TOML), `summary` (summary.json) and `run` (the header's facts).
 
 use super::Channels;
-use crate::record::{RecordError, RecordReader};
+use crate::run_folder::recording::{RecordError, RecordReader};
 use foxglove::{Context, FoxgloveError, McapWriteOptions};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -16,7 +16,7 @@ pub const RUN_MCAP: &str = "run.mcap";
 /// Why `run.mcap` could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum McapError {
-    #[error("{path}: {}", crate::files::words(source))]
+    #[error("{path}: {}", crate::run_folder::atomic::words(source))]
     Io {
         path: String,
         #[source]
@@ -43,13 +43,13 @@ pub enum McapError {
     },
 }
 
-/// A Foxglove error in words: an I/O error under it (a full disk) as [`crate::files::words`] says
+/// A Foxglove error in words: an I/O error under it (a full disk) as [`crate::run_folder::atomic::words`] says
 /// it, anything else as the SDK says it.
 fn foxglove_words(e: &FoxgloveError) -> String {
     let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(e);
     while let Some(c) = cause {
         if let Some(io) = c.downcast_ref::<std::io::Error>() {
-            return crate::files::words(io);
+            return crate::run_folder::atomic::words(io);
         }
         cause = c.source();
     }

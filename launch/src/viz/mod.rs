@@ -11,12 +11,12 @@ pub mod live;
 pub mod mcap;
 pub mod scene;
 
-use crate::record::FrameRecord;
+use crate::run_folder::recording::FrameRecord;
 use encode::CommandLog;
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
 use foxglove::{Channel, Context, FoxgloveError, PartialMetadata, RawChannel, Schema};
+use scenario::Scenario;
 use scene::SceneBuilder;
-use shared::scenario::Scenario;
 use std::sync::Arc;
 
 pub const TF_TOPIC: &str = "/tf";
@@ -78,9 +78,9 @@ impl Channels {
 
 #[cfg(test)]
 pub(crate) mod tests {
-    use crate::record::{EdgeRecord, FrameRecord, RobotRecord, TickTiming};
-    use shared::messages::{Pose, WheelSpeeds};
-    use shared::scenario::Scenario;
+    use crate::run_folder::recording::{EdgeRecord, FrameRecord, RobotRecord, TickTiming};
+    use messages::{Pose, WheelSpeeds};
+    use scenario::Scenario;
 
     /// A made-up frame of `s` at tick k: the robots at their starts moved a little with k, values
     /// with long mantissas so that a rounding anywhere would show.
@@ -96,9 +96,9 @@ pub(crate) mod tests {
                     wheels: WheelSpeeds { left_mps: 0.1 + f / 17.0, right_mps: 0.3 - f / 13.0 },
                     torque_nm: [0.0; 2],
                     command: if i == 1 && (3..5).contains(&k) {
-                        shared::messages::plant_to_launch::CommandSource::Held
+                        messages::plant_to_launch::CommandSource::Held
                     } else {
-                        shared::messages::plant_to_launch::CommandSource::Fresh
+                        messages::plant_to_launch::CommandSource::Fresh
                     },
                     sensing_latency_ns: 0,
                     command_latency_ns: 0,
@@ -110,8 +110,8 @@ pub(crate) mod tests {
             .iter()
             .map(|e| {
                 let (a, b) = (e.between[0] as usize - 1, e.between[1] as usize - 1);
-                let pa = shared::kinematics::control_point(&robots[a].pose, c);
-                let pb = shared::kinematics::control_point(&robots[b].pose, c);
+                let pa = math::kinematics::control_point(&robots[a].pose.into(), c);
+                let pb = math::kinematics::control_point(&robots[b].pose.into(), c);
                 let d = (pa - pb).norm();
                 EdgeRecord { i: e.between[0], j: e.between[1], distance_m: d, error_m: d - e.distance }
             })

@@ -4,15 +4,15 @@
 //! rotation.
 
 use super::encode::{WORLD_FRAME, timestamp, yaw_quaternion};
-use crate::record::FrameRecord;
+use crate::run_folder::recording::FrameRecord;
 use foxglove::messages::{
     ArrowPrimitive, Color, CubePrimitive, LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneUpdate,
     SpherePrimitive, TextPrimitive, Vector3, line_primitive,
 };
+use math::kinematics::control_point;
+use math::rigidity;
 use nalgebra::Vector2;
-use shared::kinematics::control_point;
-use shared::rigidity;
-use shared::scenario::Scenario;
+use scenario::Scenario;
 
 /// What the scene needs of the scenario, computed once.
 #[derive(Debug, Clone)]
@@ -58,7 +58,8 @@ impl SceneBuilder {
 
     /// The scene of tick `rec` at log time `t_ns`.
     pub fn scene(&self, rec: &FrameRecord, t_ns: u64) -> SceneUpdate {
-        let points: Vec<Vector2<f64>> = rec.robots.iter().map(|r| control_point(&r.pose, self.lookahead_m)).collect();
+        let points: Vec<Vector2<f64>> =
+            rec.robots.iter().map(|r| control_point(&r.pose.into(), self.lookahead_m)).collect();
         let mut entities: Vec<SceneEntity> =
             rec.robots.iter().enumerate().map(|(i, r)| self.robot(i, &r.pose, t_ns)).collect();
         entities.push(SceneEntity {
@@ -104,7 +105,7 @@ impl SceneBuilder {
     }
 
     /// Robot i (0-based): its body, an arrow from the axle mid-point to the control point, its id.
-    fn robot(&self, i: usize, p: &shared::messages::Pose, t_ns: u64) -> SceneEntity {
+    fn robot(&self, i: usize, p: &messages::Pose, t_ns: u64) -> SceneEntity {
         let pose = |z: f64| pose(p.x_m, p.y_m, z, yaw_quaternion(p.theta_rad));
         let l = self.axle_track_m;
         SceneEntity {

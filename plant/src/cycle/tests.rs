@@ -2,8 +2,8 @@
 //! commands, and lockstep waiting only for live agents.
 
 use super::*;
-use shared::messages::plant_to_launch::{CommandSource, Frame};
-use shared::scenario::Scenario;
+use messages::plant_to_launch::{CommandSource, Frame};
+use scenario::Scenario;
 use std::collections::VecDeque;
 
 const MS: u64 = 1_000_000;
@@ -132,7 +132,7 @@ fn realtime(bus: MemBus, ticks: u64) -> MemBus {
 }
 
 fn lockstep_ticks(n: u64) -> Vec<Tick> {
-    (0..n).map(|k| Tick { sent_ns: 0, ..Tick::new(k, k as f64 * 0.05, 0) }).collect()
+    (0..n).map(|k| Tick { sent_ns: 0, ..Tick::new(k, k as f64 * 0.05, 0, 0) }).collect()
 }
 
 fn sources(frames: &[Frame], robot: usize) -> Vec<CommandSource> {
@@ -145,7 +145,7 @@ const W: WheelSpeeds = WheelSpeeds { left_mps: 0.3, right_mps: 0.4 };
 fn a_silent_agent_is_held_for_hold_ticks_then_stopped() {
     // Robot 2 answers only tick 0; realtime, deadlines 25 ms after each tick.
     let respond: Responder = Box::new(|r, s| (r.get() != 2 || s.tick == 0).then_some((W, MS)));
-    let mut cycle = Cycle::new(realtime(MemBus::new([], vec![true; 3], respond), 5), &config());
+    let mut cycle = Cycle::new(realtime(MemBus::new([], vec![true; 3], respond), 5), &config()).unwrap();
     cycle.run().unwrap();
     let frames = &cycle.bus.frames;
     assert_eq!(frames.len(), 5);
@@ -160,7 +160,7 @@ fn a_silent_agent_is_held_for_hold_ticks_then_stopped() {
 fn a_command_after_the_deadline_is_dropped() {
     // Robot 3 answers 30 ms after its sample, the deadline is 25 ms after the tick.
     let respond: Responder = Box::new(|r, _| Some((W, if r.get() == 3 { 30 * MS } else { MS })));
-    let mut cycle = Cycle::new(realtime(MemBus::new([], vec![true; 3], respond), 3), &config());
+    let mut cycle = Cycle::new(realtime(MemBus::new([], vec![true; 3], respond), 3), &config()).unwrap();
     cycle.run().unwrap();
     use CommandSource::*;
     // Tick 0 holds the robot's start command (zero wheels); the late answers never count.
@@ -172,7 +172,7 @@ fn a_command_after_the_deadline_is_dropped() {
 fn lockstep_waits_only_for_live_agents() {
     // Robot 2's agent is not there: the plant must not wait the 2 s lockstep timeout for it.
     let respond: Responder = Box::new(|r, _| (r.get() != 2).then_some((W, MS)));
-    let mut cycle = Cycle::new(MemBus::new(lockstep_ticks(4), vec![true, false, true], respond), &config());
+    let mut cycle = Cycle::new(MemBus::new(lockstep_ticks(4), vec![true, false, true], respond), &config()).unwrap();
     let start = cycle.bus.now_ns;
     cycle.run().unwrap();
     let frames = &cycle.bus.frames;
@@ -187,12 +187,12 @@ fn lockstep_waits_only_for_live_agents() {
 fn lockstep_waits_for_a_live_agent_up_to_the_timeout() {
     // Robot 1 is alive but answers 100 ms late: lockstep waits for it (the command is fresh).
     let respond: Responder = Box::new(|r, _| Some((W, if r.get() == 1 { 100 * MS } else { MS })));
-    let mut cycle = Cycle::new(MemBus::new(lockstep_ticks(2), vec![true; 3], respond), &config());
+    let mut cycle = Cycle::new(MemBus::new(lockstep_ticks(2), vec![true; 3], respond), &config()).unwrap();
     cycle.run().unwrap();
     use CommandSource::*;
     assert_eq!(sources(&cycle.bus.frames, 0), [Fresh, Fresh]);
     let applied = cycle.bus.frames[1].robots()[0].applied;
-    assert_eq!(applied, shared::kinematics::saturate_each(W, 0.7));
+    assert_eq!(applied, messages::WheelSpeeds::from(math::kinematics::saturate_each(W.into(), 0.7)));
 }
 
 #[test]
@@ -204,7 +204,7 @@ fn nan_and_impostor_commands_are_rejected_and_the_others_drive_on() {
     });
     let mut bus = MemBus::new(lockstep_ticks(6), vec![true; 3], respond);
     bus.impostor_from = Some((RobotId::from_index(1), 4));
-    let mut cycle = Cycle::new(bus, &config());
+    let mut cycle = Cycle::new(bus, &config()).unwrap();
     cycle.run().unwrap();
     let frames = &cycle.bus.frames;
     use CommandSource::*;
@@ -221,7 +221,7 @@ fn nan_and_impostor_commands_are_rejected_and_the_others_drive_on() {
 
 #[test]
 fn a_tick_that_arrives_after_its_deadline_gets_its_window_from_its_arrival() {
-    let mut t = Tick::new(7, 0.35, 0);
+    let mut t = Tick::new(7, 0.35, 0, 0);
     t.sent_ns = 1_000 * MS;
     t.command_deadline_ns = 1_025 * MS;
     // On time: the launcher's deadline.

@@ -1,0 +1,263 @@
+//! The lockstep cycle of the real system (launcher tick → plant → agents → plant → frame at the
+//! launcher), over iceoryx2 and over the two socket transports, with the same plant and agent
+//! processes and the same samples.
+
+use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
+use crate::BenchError;
+use ipc::Domain;
+use ipc::monotonic_ns;
+use ipc::{self, Ipc};
+use launch::LaunchError;
+use launch::run::tick_link::{Awaited, IoxTickLink, TickLink};
+use launch::supervision::children::{Children, Role};
+use messages::RobotId;
+use messages::launch_to_plant::Tick;
+use messages::plant_to_launch::CommandSource;
+use scenario::Scenario;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// How long a cycle may take before the benchmark gives up on a transport.
+const CYCLE_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// The launcher's end of one transport.
+// One per system, built once.
+#[allow(clippy::large_enum_variant)]
+enum Link {
+    Iox(IoxTickLink),
+    Socket(Endpoint),
+    Futex(super::futex::FutexLink),
+}
+
+/// One complete system (plant and agents as processes) on one transport, in its own domain.
+pub struct System {
+    pub transport: Transport,
+    domain: Domain,
+    link: Link,
+    // Kept alive for the run's configuration blackboard; dropped after the link.
+    _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
+    _node: iceoryx2::prelude::Node<Ipc>,
+    kids: Children,
+    tick: u64,
+    time_s: f64,
+    /// The scenario's period, s.
+    dt_s: f64,
+}
+
+/// One measured cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct Cycle {
+    /// Launcher tick sent → frame received, ns.
+    pub cycle_ns: u64,
+    /// Plant → agent and agent → plant hops of each robot, ns.
+    pub hops: [(u64, u64); messages::MAX_ROBOTS],
+    pub robots: usize,
+    /// Every command of the cycle arrived (none held or stopped).
+    pub all_fresh: bool,
+}
+
+impl System {
+    /// Starts the plant and one agent per robot of `scenario` on `transport`.
+    pub fn start(scenario: &Scenario, transport: Transport, domain: Domain, bins: &Path) -> Result<Self, BenchError> {
+        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_domain_files(&domain);
+        let node = ipc::node(&domain, "launch")?;
+        let board = ipc::create_config_board(&node, scenario.run_config(std::process::id()))?;
+        let n = scenario.robots.len() as u32;
+        let sock = |e: std::io::Error| BenchError::Failed { what: format!("{} transport: {e}", transport.as_str()) };
+        let mut kids = Children::default();
+        let spawn = |kids: &mut Children, role: Role| {
+            super::spawn_peer(kids, role, bins, &domain, transport)
+                .map_err(|source| LaunchError::Spawn { role, source })
+        };
+        let link = match transport {
+            Transport::Iceoryx2 => {
+                let link =
+                    IoxTickLink::new(ipc::tick_channel(&node)?.sender()?, ipc::frame_channel(&node)?.receiver()?)?;
+                spawn(&mut kids, Role::Plant)?;
+                Link::Iox(link)
+            }
+            Transport::Floor => {
+                // Bind our socket before the plant sends its first frame.
+                let end =
+                    Endpoint::client(&socket_dir(&domain), transport, Peer::Launch, Duration::ZERO).map_err(sock)?;
+                spawn(&mut kids, Role::Plant)?;
+                Link::Socket(end)
+            }
+            Transport::Futex => {
+                // The board exists before the processes that map it.
+                let link = super::futex::FutexLink::create(&domain).map_err(sock)?;
+                spawn(&mut kids, Role::Plant)?;
+                Link::Futex(link)
+            }
+            Transport::Baseline => {
+                // The plant listens; connect once it is up.
+                spawn(&mut kids, Role::Plant)?;
+                let timeout = Duration::from_secs(10);
+                Link::Socket(Endpoint::client(&socket_dir(&domain), transport, Peer::Launch, timeout).map_err(sock)?)
+            }
+        };
+        for id in 1..=n {
+            spawn(&mut kids, Role::Agent(id))?;
+        }
+        let mut sys = Self {
+            transport,
+            domain,
+            link,
+            _board: board,
+            _node: node,
+            kids,
+            tick: 0,
+            time_s: 0.0,
+            dt_s: scenario.dt_s(),
+        };
+        sys.wait_ready(n)?;
+        Ok(sys)
+    }
+
+    /// Whether every process is up and connected, as far as this end can see.
+    fn connected(&self, robots: u32) -> Result<bool, BenchError> {
+        Ok(match self.transport {
+            Transport::Iceoryx2 => {
+                let node = &self._node;
+                ipc::tick_channel(node)?.subscribers() > 0
+                    && ipc::frame_channel(node)?.publishers() > 0
+                    && ipc::command_channel(node, RobotId::from_index(0))?.subscribers() > 0
+                    && RobotId::all(robots as usize)
+                        .all(|id| ipc::sensing_channel(node, id).is_ok_and(|c| c.subscribers() > 0))
+            }
+            Transport::Floor => {
+                let dir = socket_dir(&self.domain);
+                dir.join("plant.sock").exists() && (1..=robots).all(|id| dir.join(format!("agent-{id}.sock")).exists())
+            }
+            // We are connected to the plant; the agents' connections show in the first cycles.
+            Transport::Baseline => true,
+            Transport::Futex => match &self.link {
+                Link::Futex(l) => l.connected(robots as usize),
+                _ => false,
+            },
+        })
+    }
+
+    /// Waits until the processes are connected, then runs cycles until 20 in a row have every
+    /// command fresh.
+    fn wait_ready(&mut self, robots: u32) -> Result<(), BenchError> {
+        let start = Instant::now();
+        while !self.connected(robots)? {
+            if start.elapsed() > Duration::from_secs(20) {
+                return Err(BenchError::Failed {
+                    what: format!("{}: the processes did not connect within 20 s", self.transport.as_str()),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let mut fresh_in_a_row = 0;
+        while fresh_in_a_row < 20 {
+            if start.elapsed() > Duration::from_secs(20) {
+                return Err(BenchError::Failed {
+                    what: format!("{}: the {robots} agents did not all answer within 20 s", self.transport.as_str()),
+                });
+            }
+            if let Some(exited) = self.kids.reap().first() {
+                return Err(BenchError::Failed {
+                    what: format!(
+                        "{}: the {} exited ({})",
+                        self.transport.as_str(),
+                        exited.0,
+                        launch::supervision::children::describe(exited.1)
+                    ),
+                });
+            }
+            // Give stream agents a moment to connect before the first samples go out.
+            std::thread::sleep(Duration::from_millis(if fresh_in_a_row == 0 { 10 } else { 0 }));
+            let c = self.cycle()?;
+            fresh_in_a_row = if c.all_fresh { fresh_in_a_row + 1 } else { 0 };
+        }
+        Ok(())
+    }
+
+    /// One lockstep cycle.
+    pub fn cycle(&mut self) -> Result<Cycle, BenchError> {
+        let k = self.tick;
+        self.tick += 1;
+        self.time_s = k as f64 * self.dt_s;
+        let tick = Tick::new(k, self.time_s, 0, ipc::monotonic_ns());
+        let deadline = Instant::now() + CYCLE_TIMEOUT;
+        let transport = self.transport;
+        let fail = move |what: String| BenchError::Failed { what: format!("{}: {what}", transport.as_str()) };
+        let (frame, received_ns) = match &mut self.link {
+            Link::Iox(link) => {
+                link.send_tick(tick)?;
+                match link.await_frame(k, CYCLE_TIMEOUT, || Ok(false))? {
+                    Awaited::Frame { frame, received_ns } => (frame, received_ns),
+                    Awaited::TimedOut => return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}"))),
+                    Awaited::Interrupted => return Err(BenchError::Failed { what: "interrupted".into() }),
+                }
+            }
+            Link::Futex(link) => {
+                link.send_tick(tick);
+                match link.await_frame(k, CYCLE_TIMEOUT) {
+                    Ok(Some(got)) => got,
+                    Ok(None) => return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}"))),
+                    Err(_) => return Err(BenchError::Failed { what: "interrupted".into() }),
+                }
+            }
+            Link::Socket(end) => {
+                end.send(Peer::Plant, &Wire::Tick(tick)).map_err(|e| fail(e.to_string()))?;
+                loop {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return Err(fail(format!("no frame for tick {k} within {CYCLE_TIMEOUT:?}")));
+                    }
+                    end.wait(left).map_err(|e| fail(e.to_string()))?;
+                    let mut got = None;
+                    end.drain(|m| {
+                        if let Wire::Frame(f) = m
+                            && f.tick == k
+                        {
+                            got = Some((*f, monotonic_ns()));
+                        }
+                    })
+                    .map_err(|e| fail(e.to_string()))?;
+                    if let Some(g) = got {
+                        break g;
+                    }
+                }
+            }
+        };
+        let robots = frame.robots();
+        let mut hops = [(0, 0); messages::MAX_ROBOTS];
+        for (h, r) in hops.iter_mut().zip(robots) {
+            *h = (r.sensing_latency_ns, r.command_latency_ns);
+        }
+        Ok(Cycle {
+            cycle_ns: received_ns.saturating_sub(tick.sent_ns),
+            hops,
+            robots: robots.len(),
+            all_fresh: robots.iter().all(|r| r.command == CommandSource::Fresh as u8),
+        })
+    }
+
+    /// Stops the processes and removes the domain's files.
+    pub fn stop(mut self) {
+        let stop = Tick::stop(self.tick, self.time_s);
+        match &mut self.link {
+            Link::Iox(link) => {
+                let _ = link.send_tick(stop);
+            }
+            Link::Socket(end) => {
+                let _ = end.send(Peer::Plant, &Wire::Tick(stop));
+            }
+            Link::Futex(link) => {
+                link.send_tick(stop);
+            }
+        }
+        self.kids.shutdown(Duration::from_secs(2));
+        let domain = self.domain.clone();
+        drop(self);
+        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_domain_files(&domain);
+        let _ = std::fs::remove_dir_all(socket_dir(&domain));
+        super::futex::remove_board(&domain);
+    }
+}

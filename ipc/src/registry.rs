@@ -1,0 +1,105 @@
+//! The nodes of a domain as iceoryx2's registry lists them, the removal of what dead ones left
+//! behind, and the files of a domain.
+
+use crate::{Domain, Ipc, IpcError, config, iox};
+use iceoryx2::prelude::*;
+
+/// A node of a domain, as iceoryx2's node registry lists it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    /// The node's name (`launch`, `plant`, `agent-2`, …); empty if its details are unreadable.
+    pub name: String,
+    pub pid: u32,
+    /// False: the process is gone and left its resources behind.
+    pub alive: bool,
+}
+
+/// The nodes registered in `domain`, alive and dead.
+pub fn list_nodes(domain: &Domain) -> Result<Vec<NodeInfo>, IpcError> {
+    use iceoryx2::node::NodeView;
+    let cfg = config(domain)?;
+    let mut out = Vec::new();
+    Node::<Ipc>::list(&cfg, |state| {
+        let (view_details, alive) = match &state {
+            NodeState::Alive(v) => (v.details().clone(), true),
+            NodeState::Dead(v) => (v.details().clone(), false),
+            _ => return CallbackProgression::Continue,
+        };
+        let (name, pid) = match view_details {
+            Some(d) => (d.name().to_string(), d.process_id().value() as u32),
+            None => (String::new(), 0),
+        };
+        out.push(NodeInfo { name, pid, alive });
+        CallbackProgression::Continue
+    })
+    .map_err(iox(format!("list the nodes of domain `{domain}`")))?;
+    Ok(out)
+}
+
+/// Removes what dead nodes of `domain` left behind (their ports, connections, and the services
+/// only they held). Returns how many dead nodes were cleaned up.
+pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, IpcError> {
+    let cfg = config(domain)?;
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(&cfg, |state| {
+        if let NodeState::Dead(v) = state {
+            dead.push(v);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox(format!("list the nodes of domain `{domain}`")))?;
+    let mut cleaned = 0;
+    for v in dead {
+        if v.try_remove_stale_resources().is_ok() {
+            cleaned += 1;
+        }
+    }
+    Ok(cleaned)
+}
+
+/// The folders where iceoryx2 keeps the files of a domain: shared memory and its root folder.
+pub fn resource_dirs(domain: &Domain) -> Result<Vec<std::path::PathBuf>, IpcError> {
+    let cfg = config(domain)?;
+    let root = std::path::PathBuf::from(cfg.global.root_path().to_string());
+    Ok(vec!["/dev/shm".into(), root.clone(), root.join("services"), root.join("nodes")])
+}
+
+/// Deletes every file of `domain` that iceoryx2 left in /dev/shm and in its root folder (node
+/// folders that end up empty go too). Call it only once every process of the domain has ended:
+/// iceoryx2 keeps a small `…global_mgmt` file per prefix even after a clean exit.
+/// Returns the paths removed.
+pub fn remove_domain_files(domain: &Domain) -> Result<Vec<std::path::PathBuf>, IpcError> {
+    let pre = domain.prefix();
+    let mut removed = Vec::new();
+    let dirs = resource_dirs(domain)?;
+    let visit = |dir: &std::path::Path, removed: &mut Vec<std::path::PathBuf>| {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            let is_file = e.file_type().map(|t| t.is_file()).unwrap_or(false);
+            if is_file && e.file_name().to_string_lossy().starts_with(&pre) && std::fs::remove_file(&path).is_ok() {
+                removed.push(path);
+            }
+        }
+    };
+    for d in &dirs {
+        visit(d, &mut removed);
+    }
+    // Node folders (named by node id) hold prefixed files of their node.
+    if let Some(nodes) = dirs.last()
+        && let Ok(entries) = std::fs::read_dir(nodes)
+    {
+        for e in entries.flatten() {
+            if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                let before = removed.len();
+                visit(&e.path(), &mut removed);
+                if removed.len() > before {
+                    let _ = std::fs::remove_dir(e.path()); // only succeeds when empty
+                }
+            }
+        }
+    }
+    Ok(removed)
+}

@@ -1,0 +1,369 @@
+//! The launcher's tick loop as its steps: pace, supervise, send the tick, await the frame, record,
+//! report the status. Generic over the clock, the link to the plant and the supervision, so that
+//! it runs in tests on a fake clock and an in-memory link.
+
+use crate::error::LaunchError;
+use crate::run::pacer::{Paced, Pacer, TickStart};
+use crate::run::tick_link::{Awaited, TickLink};
+use crate::run_folder::recording::{Event, FrameRecord, RecordWriter, TickTiming};
+use messages::launch_to_plant::Tick;
+use messages::plant_to_launch::{CommandSource, Frame};
+use scenario::Scenario;
+use std::time::{Duration, Instant};
+
+/// How a run that did not fail ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum End {
+    /// Every tick was run.
+    Completed,
+    /// SIGINT or SIGTERM stopped it first.
+    Interrupted,
+}
+
+/// What the loop asks of the supervision of the processes.
+pub trait Supervise {
+    /// Reaps exited children; a dead plant is an error. `recorded` frames are in so far.
+    fn reap(&mut self, tick: u64, recorded: usize) -> Result<(), LaunchError>;
+    /// At the start of tick `tick`: due restarts and `--kill`s.
+    fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError>;
+    /// The events since the last call, for the next frame.
+    fn take_events(&mut self) -> Vec<Event>;
+    /// A frame was recorded (the supervision watches for hung agents on the frames).
+    fn on_frame(&mut self, _frame: &FrameRecord) {}
+    /// Whether the plant is paused (stopped by a signal): waiting for its frame does not count
+    /// against the frame limit meanwhile.
+    fn plant_paused(&mut self) -> bool {
+        false
+    }
+}
+
+/// The live status line, printed about once a second.
+struct Status {
+    next: Instant,
+    /// Commands missing at their deadline so far.
+    late_total: u64,
+}
+
+/// Runs ticks 0..=last: one [`Driver::tick`] after the other.
+pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
+    pub clock: P,
+    pub link: &'a L,
+    pub sup: S,
+    pub writer: RecordWriter,
+    /// Frames recorded so far (in `run.bin`; the loop keeps none in memory).
+    pub recorded: usize,
+    /// `--live`: each recorded frame is offered to the Foxglove live view (off by default).
+    pub live: crate::viz::live::Live,
+    scenario: &'a Scenario,
+    last: u64,
+    /// `None` when quiet.
+    status: Option<Status>,
+}
+
+impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
+    /// A loop over ticks 0..=`last` of `scenario`; `status` prints the live status line.
+    pub fn new(
+        clock: P,
+        link: &'a L,
+        sup: S,
+        writer: RecordWriter,
+        scenario: &'a Scenario,
+        last: u64,
+        status: bool,
+    ) -> Self {
+        let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
+        Self { clock, link, sup, writer, recorded: 0, live: Default::default(), scenario, last, status }
+    }
+
+    /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
+    /// however it ended.
+    pub fn run(&mut self) -> Result<End, LaunchError> {
+        let end = self.ticks();
+        let stop = self.last + 1;
+        let _ = self.link.send_tick(Tick::stop(stop, self.scenario.tick_time_s(stop)));
+        end
+    }
+
+    fn ticks(&mut self) -> Result<End, LaunchError> {
+        for k in 0..=self.last {
+            if self.tick(k)? == End::Interrupted {
+                return Ok(End::Interrupted);
+            }
+        }
+        Ok(End::Completed)
+    }
+
+    /// One tick: its named steps.
+    fn tick(&mut self, k: u64) -> Result<End, LaunchError> {
+        let Paced::Start(start) = self.clock.pace(k)? else { return Ok(End::Interrupted) };
+        self.supervise(k)?;
+        let tick = self.send_tick(k, start)?;
+        let Some((frame, received_ns)) = self.await_frame(k)? else { return Ok(End::Interrupted) };
+        let timing = TickTiming {
+            scheduled_ns: start.scheduled_ns,
+            tick_sent_ns: tick.sent_ns,
+            tick_received_ns: frame.tick_received_ns,
+            frame_sent_ns: frame.sent_ns,
+            frame_received_ns: received_ns,
+        };
+        let record = self.record(&frame, timing)?;
+        self.sup.on_frame(&record);
+        self.report_status(k, &record);
+        self.recorded += 1;
+        Ok(End::Completed)
+    }
+
+    fn supervise(&mut self, k: u64) -> Result<(), LaunchError> {
+        self.sup.reap(k, self.recorded)?;
+        self.sup.on_tick(k)
+    }
+
+    fn send_tick(&mut self, k: u64, start: TickStart) -> Result<Tick, LaunchError> {
+        let tick = Tick::new(k, self.scenario.tick_time_s(k), start.deadline_ns, ipc::monotonic_ns());
+        self.link.send_tick(tick)?;
+        Ok(tick)
+    }
+
+    /// The frame of tick `k` and when it came; `None` on SIGINT/SIGTERM. While none comes, looks
+    /// whether the plant is still alive, and whether it is paused (then the wait does not count).
+    fn await_frame(&mut self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
+        let limit = self.clock.frame_limit();
+        let recorded = self.recorded;
+        let sup = &mut self.sup;
+        let on_idle = || {
+            sup.reap(k, recorded)?;
+            Ok(sup.plant_paused())
+        };
+        match self.link.await_frame(k, limit, on_idle)? {
+            Awaited::Frame { frame, received_ns } => Ok(Some((frame, received_ns))),
+            Awaited::Interrupted => Ok(None),
+            Awaited::TimedOut => Err(LaunchError::PlantSilent { tick: k, waited: limit, recorded }),
+        }
+    }
+
+    fn record(&mut self, frame: &Frame, timing: TickTiming) -> Result<FrameRecord, LaunchError> {
+        let record = FrameRecord::from_frame(frame, timing, self.sup.take_events());
+        self.writer.append(&record)?;
+        self.live.offer(&record);
+        Ok(record)
+    }
+
+    fn report_status(&mut self, k: u64, record: &FrameRecord) {
+        let Some(status) = &mut self.status else { return };
+        status.late_total += record.robots.iter().filter(|r| r.command != CommandSource::Fresh).count() as u64;
+        if k == 0 || Instant::now() >= status.next || k == self.last {
+            status.next += Duration::from_secs(1);
+            crate::say!(
+                "tick {k:>6}/{}  t = {:7.2} s  max|e_ij| = {:8.4} m  mean speed = {:6.3} m/s  late = {}",
+                self.last,
+                record.time_s,
+                record.max_abs_error_m(),
+                record.mean_speed_mps(),
+                status.late_total
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The loop on a fake clock, an in-memory link and a scripted supervision: no process.
+
+    use super::*;
+    use crate::run::pacer::TickClock;
+    use crate::run::pacer::fake::FakeTime;
+    use crate::run_folder::recording::{FORMAT_VERSION, Header, MAGIC, Mode, read_recording};
+    use messages::plant_to_launch::{EdgeState, RobotState};
+    use messages::{MAX_EDGES, MAX_ROBOTS};
+    use std::cell::RefCell;
+    use std::collections::VecDeque;
+
+    /// What the fake plant answers to one tick.
+    #[derive(Debug, Clone, Copy)]
+    enum Answer {
+        Frame,
+        /// A frame of another tick, then the right one.
+        StaleThenFrame,
+        Silent,
+        Terminate,
+    }
+
+    /// The plant's side in memory: records the ticks, answers from a script (then with frames).
+    #[derive(Default)]
+    struct FakeLink {
+        sent: RefCell<Vec<Tick>>,
+        script: RefCell<VecDeque<Answer>>,
+        /// How often `on_idle` ran.
+        idles: RefCell<u32>,
+    }
+
+    fn frame(tick: u64) -> Frame {
+        let mut robots = [RobotState::default(); MAX_ROBOTS];
+        robots[1].command = CommandSource::Held as u8;
+        let mut edges = [EdgeState::default(); MAX_EDGES];
+        edges[0] = EdgeState { i: 1, j: 2, distance_m: 1.0, error_m: 0.1 * tick as f64 };
+        Frame {
+            tick,
+            time_s: 0.05 * tick as f64,
+            robot_count: 3,
+            edge_count: 1,
+            robots,
+            edges,
+            tick_received_ns: 10 + tick,
+            sent_ns: 20 + tick,
+        }
+    }
+
+    impl TickLink for FakeLink {
+        fn send_tick(&self, tick: Tick) -> Result<(), LaunchError> {
+            self.sent.borrow_mut().push(tick);
+            Ok(())
+        }
+
+        fn await_frame(
+            &self,
+            k: u64,
+            _limit: Duration,
+            mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
+        ) -> Result<Awaited, LaunchError> {
+            let answer = self.script.borrow_mut().pop_front().unwrap_or(Answer::Frame);
+            let frame = |f: Frame| Awaited::Frame { frame: f, received_ns: 30 + f.tick };
+            match answer {
+                Answer::Frame => Ok(frame(self::frame(k))),
+                Answer::StaleThenFrame => {
+                    *self.idles.borrow_mut() += 1;
+                    on_idle()?;
+                    Ok(frame(self::frame(k)))
+                }
+                Answer::Silent => {
+                    *self.idles.borrow_mut() += 1;
+                    on_idle()?;
+                    Ok(Awaited::TimedOut)
+                }
+                Answer::Terminate => Ok(Awaited::Interrupted),
+            }
+        }
+    }
+
+    /// Logs what the loop asked of it; an event at tick 2; the plant "dies" at `plant_dies_at`.
+    #[derive(Default)]
+    struct FakeSupervision {
+        log: Vec<String>,
+        pending: Vec<Event>,
+        plant_dies_at: Option<u64>,
+    }
+
+    impl Supervise for FakeSupervision {
+        fn reap(&mut self, tick: u64, recorded: usize) -> Result<(), LaunchError> {
+            self.log.push(format!("reap {tick} {recorded}"));
+            if self.plant_dies_at == Some(tick) {
+                return Err(LaunchError::PlantExited { tick, status: "signal 9 (SIGKILL)".into(), recorded });
+            }
+            Ok(())
+        }
+        fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError> {
+            self.log.push(format!("on_tick {tick}"));
+            if tick == 2 {
+                self.pending.push(Event::AgentKilled { robot: 2, pid: 42 });
+            }
+            Ok(())
+        }
+        fn take_events(&mut self) -> Vec<Event> {
+            std::mem::take(&mut self.pending)
+        }
+    }
+
+    fn header(s: &Scenario) -> Header {
+        Header {
+            magic: MAGIC.into(),
+            format_version: FORMAT_VERSION,
+            program: "launch".into(),
+            program_version: "test".into(),
+            scenario: s.clone(),
+            mode: Mode::Realtime,
+            duration_s: s.duration_s,
+            domain: "test".into(),
+            started_at: String::new(),
+        }
+    }
+
+    /// Runs ticks 0..=last on a realtime fake clock; returns the end, the frames, the ticks sent.
+    fn drive(
+        last: u64,
+        script: &[Answer],
+        sup: FakeSupervision,
+    ) -> (Result<End, LaunchError>, Vec<FrameRecord>, Vec<Tick>, FakeSupervision, u32) {
+        let s = Scenario::default_scenario();
+        let dir = tempfile::tempdir().unwrap();
+        let writer = RecordWriter::create(&dir.path().join("run.bin"), &header(&s)).unwrap();
+        let link = FakeLink { script: RefCell::new(script.iter().copied().collect()), ..FakeLink::default() };
+        let clock = TickClock::new(Mode::Realtime, s.rate_hz, FakeTime::default());
+        let mut d = Driver::new(clock, &link, sup, writer, &s, last, false);
+        let end = d.run();
+        let on_disk = read_recording(&dir.path().join("run.bin")).unwrap();
+        assert_eq!(on_disk.frames.len(), d.recorded, "run.bin holds every frame the loop counted");
+        let idles = *link.idles.borrow();
+        let sent = link.sent.borrow().clone();
+        (end, on_disk.frames, sent, d.sup, idles)
+    }
+
+    #[test]
+    fn every_tick_is_paced_supervised_sent_awaited_and_recorded_in_order() {
+        let (end, frames, sent, sup, _) = drive(4, &[], FakeSupervision::default());
+        assert_eq!(end.unwrap(), End::Completed);
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+        // Ticks 0..=4, then the stop.
+        assert_eq!(sent.iter().map(|t| t.tick).collect::<Vec<_>>(), [0, 1, 2, 3, 4, 5]);
+        assert!(sent[4].stop == 0 && sent[5].stop == 1);
+        // Realtime on absolute deadlines: 50 ms apart from t0, the deadline half a period later.
+        let t0 = frames[0].timing.scheduled_ns;
+        for (k, (f, t)) in frames.iter().zip(&sent).enumerate() {
+            assert_eq!(f.timing.scheduled_ns, t0 + k as u64 * 50_000_000);
+            assert_eq!(t.command_deadline_ns, f.timing.scheduled_ns + 25_000_000);
+            assert_eq!(f.timing.tick_received_ns, 10 + k as u64);
+            assert_eq!(f.timing.frame_received_ns, 30 + k as u64);
+        }
+        // Supervision comes before the tick is sent, with the frames recorded so far.
+        assert_eq!(sup.log[..4], ["reap 0 0", "on_tick 0", "reap 1 1", "on_tick 1"]);
+        // The event of tick 2 is in the frame of tick 2, and only there.
+        let with_events: Vec<_> = frames.iter().filter(|f| !f.events.is_empty()).map(|f| f.tick).collect();
+        assert_eq!(with_events, [2]);
+        assert_eq!(frames[1].robots[1].command, CommandSource::Held);
+        assert_eq!(frames[3].edges[0].error_m, 0.1 * 3.0);
+    }
+
+    #[test]
+    fn a_silent_plant_ends_the_run_with_the_frames_before_it() {
+        let script = [Answer::Frame, Answer::StaleThenFrame, Answer::Silent];
+        let (end, frames, sent, sup, idles) = drive(10, &script, FakeSupervision::default());
+        match end {
+            Err(LaunchError::PlantSilent { tick: 2, recorded: 2, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(frames.len(), 2);
+        // While waiting, the loop looked whether the plant was alive.
+        assert_eq!(idles, 2);
+        assert!(sup.log.contains(&"reap 2 2".to_string()));
+        // The stop is sent however the run ended.
+        assert!(sent.last().is_some_and(|t| t.stop == 1));
+    }
+
+    #[test]
+    fn a_plant_that_dies_while_awaited_ends_the_run() {
+        let script = [Answer::Frame, Answer::Silent];
+        let sup = FakeSupervision { plant_dies_at: Some(1), ..FakeSupervision::default() };
+        let (end, frames, _, _, _) = drive(10, &script, sup);
+        // It died before tick 1's supervision: the reap at the start of the tick reports it.
+        assert!(matches!(end, Err(LaunchError::PlantExited { tick: 1, recorded: 1, .. })), "{end:?}");
+        assert_eq!(frames.len(), 1);
+    }
+
+    #[test]
+    fn sigterm_while_awaiting_stops_the_run_as_interrupted() {
+        let script = [Answer::Frame, Answer::Frame, Answer::Terminate];
+        let (end, frames, sent, _, _) = drive(10, &script, FakeSupervision::default());
+        assert_eq!(end.unwrap(), End::Interrupted);
+        assert_eq!(frames.len(), 2);
+        assert_eq!(sent.iter().map(|t| t.tick).collect::<Vec<_>>(), [0, 1, 2, 11]);
+    }
+}

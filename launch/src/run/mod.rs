@@ -1,0 +1,319 @@
+//! The run: the checked [`plan::Plan`] (scenario and command line, parsed once), the tick clock
+//! ([`pacer`]: realtime absolute deadlines or lockstep), the launcher's iceoryx2 end of the cycle
+//! ([`tick_link`]: send a tick, await its frame), and the [`driver::Driver`] that paces,
+//! supervises, sends, awaits, records and reports each tick. This module starts the processes,
+//! drives the run, shuts down and cleans up.
+
+pub mod driver;
+pub mod pacer;
+pub mod plan;
+pub mod tick_link;
+
+use crate::remote::RemoteOptions;
+use crate::run::driver::{Driver, End};
+use crate::run::pacer::{Monotonic, TickClock, fine_timer_slack};
+use crate::run::plan::{Plan, RunOptions};
+use crate::run::tick_link::IoxTickLink;
+use crate::run_folder::rebuild;
+use crate::run_folder::recording::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWriter};
+use crate::run_folder::tables::{self, ReportError, Summary};
+use crate::supervision::children::{self, Children, Role};
+use crate::supervision::restarts::Supervisor;
+use iceoryx2::prelude::Node;
+use ipc::Domain;
+use ipc::{self, Channel, Ipc};
+use messages::agent_to_plant::WheelCommand;
+use messages::launch_to_plant::Tick;
+use messages::plant_to_agent::Sensing;
+use messages::plant_to_launch::Frame;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Kept here too for the code that names it `run::LaunchError`.
+pub use crate::error::LaunchError;
+
+/// How a run ended that produced a recording.
+#[derive(Debug)]
+pub struct RunOutcome {
+    pub dir: PathBuf,
+    pub summary: Summary,
+    /// SIGINT or SIGTERM stopped the run before its last tick.
+    pub interrupted: bool,
+    /// CPU time and peak RSS of every process of the run: the launcher, then each child as it
+    /// exited (an agent that was restarted appears once per process).
+    pub processes: Vec<ProcessUsage>,
+    /// The files of the run folder that could not be written, each with why, in the order they
+    /// were tried (`summary.json`, `resources.json`, the CSVs, `run.mcap`, the figures); `launch report`
+    /// rebuilds all but `resources.json`.
+    pub unwritten: Vec<ReportError>,
+}
+
+/// What one process of the run used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessUsage {
+    /// `launch`, `plant` or `agent N`.
+    pub name: String,
+    pub pid: u32,
+    pub usage: children::Usage,
+}
+
+/// How long the children may take to connect.
+const READY_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the children get to exit by themselves at the end.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
+
+fn default_out(plan: &Plan) -> PathBuf {
+    let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
+    PathBuf::from("runs").join(format!("{}-{stamp}", plan.scenario.name()))
+}
+
+/// Runs a scenario to its end (or to SIGINT/SIGTERM) and writes the run folder.
+pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
+    run_plan(&Plan::new(opts)?)
+}
+
+fn header(plan: &Plan) -> Header {
+    Header {
+        magic: MAGIC.into(),
+        format_version: FORMAT_VERSION,
+        program: "launch".into(),
+        program_version: env!("CARGO_PKG_VERSION").into(),
+        scenario: plan.scenario.clone(),
+        mode: plan.mode,
+        duration_s: plan.scenario.duration_s,
+        domain: plan.domain.to_string(),
+        started_at: chrono::Local::now().to_rfc3339(),
+    }
+}
+
+fn check_binaries(bins: &Path, remote: bool) -> Result<(), LaunchError> {
+    let bridge: &[&str] = if remote { &["bridge"] } else { &[] };
+    for name in ["plant", "agent"].iter().chain(bridge) {
+        let path = bins.join(name);
+        if !path.is_file() {
+            return Err(LaunchError::MissingBinary { name: name.to_string(), path: path.display().to_string() });
+        }
+    }
+    Ok(())
+}
+
+/// Runs a checked plan: the processes, the ticks, the run folder.
+pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
+    let bins = children::bin_dir();
+    check_binaries(&bins, plan.remote.is_some())?;
+    // Before anything of the run exists: a busy --live address fails here.
+    let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
+    claim_domain(&plan.domain)?;
+    let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
+    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
+    let header = header(plan);
+
+    // Placement first: every child inherits it and takes it on again before exec.
+    let placement = plan.placement.apply_to_self()?;
+    let mut kids = Children::default();
+    kids.placement = placement.for_children();
+    let driven = drive(plan, &header, &dir, &bins, &mut kids, live);
+    // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
+    // After a clean end the children got the stop and leave by themselves; after a failure (the
+    // plant died, so the agents hear nothing) they are told with SIGTERM at once.
+    kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
+    release_domain(&plan.domain);
+
+    let interrupted = match driven {
+        Ok(end) => end == End::Interrupted,
+        Err(e) => {
+            // What the recording holds so far is still worth its summary; the run's error is
+            // what the launcher ends with, the files it could not write are said before it.
+            if let Ok(out) = rebuild::write_outputs(&dir, plan.plots, plan.mcap, None, || Ok(())) {
+                for u in out.unwritten {
+                    eprintln!("launch: error: {u}");
+                }
+            }
+            return Err(e);
+        }
+    };
+    let processes = processes(&kids);
+    let placed = crate::run_folder::resources::Placed::new(&placement, &kids);
+    let resources = resources_json(&processes, &placed);
+    let placement = crate::run_folder::resources::summary_placement(&resources);
+    let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), || {
+        // A `Value`'s alternate display is its pretty JSON (and cannot fail).
+        tables::write_atomic(&dir.join(RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
+    })?;
+    Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
+}
+
+/// The launcher's usage, then every child's as it exited.
+fn processes(kids: &Children) -> Vec<ProcessUsage> {
+    let me = ProcessUsage { name: "launch".into(), pid: std::process::id(), usage: children::Usage::of_self() };
+    std::iter::once(me)
+        .chain(kids.exited.iter().map(|e| ProcessUsage { name: e.role.to_string(), pid: e.pid, usage: e.usage }))
+        .collect()
+}
+
+/// `resources.json`: CPU time and peak RSS of every process of the run (not in `run.bin`, so
+/// `launch report` leaves it alone).
+fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resources::Placed) -> serde_json::Value {
+    let list: Vec<_> = processes
+        .iter()
+        .map(|p| {
+            let cpus = placed.cpus_of(p.pid);
+            serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib, "cpus": cpus})
+        })
+        .collect();
+    serde_json::json!({ "processes": list, "placement": placed.placement })
+}
+
+/// The file name of the run's resource usage.
+pub const RESOURCES_JSON: &str = "resources.json";
+
+/// After the run: waits for agents started by hand to leave (the plant told them the run is
+/// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
+/// left alone, with a warning.
+fn release_domain(domain: &Domain) {
+    let start = Instant::now();
+    loop {
+        let alive: Vec<_> = ipc::list_nodes(domain).unwrap_or_default().into_iter().filter(|n| n.alive).collect();
+        if alive.is_empty() {
+            break;
+        }
+        if start.elapsed() > SHUTDOWN_GRACE {
+            for n in alive {
+                eprintln!(
+                    "launch: node `{}` (pid {}) is still alive in domain `{domain}`; its iceoryx2 files stay",
+                    n.name, n.pid
+                );
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = ipc::remove_dead_nodes(domain);
+    let _ = ipc::remove_domain_files(domain);
+}
+
+/// Refuses a domain in which a run is live; removes what a dead run left there.
+fn claim_domain(domain: &Domain) -> Result<(), LaunchError> {
+    let nodes = ipc::list_nodes(domain)?;
+    let live = nodes.iter().find(|n| n.alive && n.name == "launch").or_else(|| nodes.iter().find(|n| n.alive));
+    if let Some(live) = live {
+        let node = if live.name == "launch" { "its launcher".to_string() } else { format!("node `{}`", live.name) };
+        return Err(LaunchError::DomainBusy { domain: domain.clone(), node, pid: live.pid });
+    }
+    if !nodes.is_empty() {
+        ipc::remove_dead_nodes(domain)?;
+    }
+    // No process of the domain is alive: whatever files are left are stale.
+    ipc::remove_domain_files(domain)?;
+    Ok(())
+}
+
+/// The launcher's iceoryx2 node and the services of the cycle; they live as long as the run.
+struct Ports {
+    node: Node<Ipc>,
+    _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
+    ticks: Channel<Tick>,
+    frames: Channel<Frame>,
+    /// Each robot's commands (the plant subscribes to every one).
+    commands: Vec<Channel<WheelCommand>>,
+    sensing: Vec<Channel<Sensing>>,
+}
+
+impl Ports {
+    fn open(plan: &Plan) -> Result<Self, LaunchError> {
+        let node = ipc::node(&plan.domain, "launch")?;
+        let _board = ipc::create_config_board(&node, plan.scenario.run_config(std::process::id()))?;
+        let ticks = ipc::tick_channel(&node)?;
+        let frames = ipc::frame_channel(&node)?;
+        let commands = plan.robots().map(|id| ipc::command_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
+        let sensing = plan.robots().map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
+        Ok(Self { node, _board, ticks, frames, commands, sensing })
+    }
+
+    /// The processes whose ports are not connected yet: local ones by name, remote agents by id.
+    fn missing(&self, remote: Option<&RemoteOptions>) -> (Vec<String>, Vec<u32>) {
+        let (mut missing, mut missing_remote) = (Vec::new(), Vec::new());
+        let commands = self.commands.iter().all(|c| c.subscribers() >= 1);
+        if self.ticks.subscribers() < 1 || self.frames.publishers() < 1 || !commands {
+            missing.push("plant".to_string());
+        }
+        for (i, c) in self.sensing.iter().enumerate() {
+            let robot = messages::RobotId::from_index(i);
+            if c.subscribers() < 1 {
+                match remote.filter(|r| r.is_remote(robot.get())) {
+                    Some(_) => missing_remote.push(robot.get()),
+                    None => missing.push(format!("agent {robot}")),
+                }
+            }
+        }
+        (missing, missing_remote)
+    }
+
+    /// Waits until every port of the cycle is connected, so that tick 0 reaches everyone.
+    fn wait_ready(&self, kids: &mut Children, remote: Option<&RemoteOptions>) -> Result<End, LaunchError> {
+        let start = Instant::now();
+        loop {
+            if let Some((role, status)) = kids.reap().into_iter().next() {
+                return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
+            }
+            let (missing, missing_remote) = self.missing(remote);
+            if missing.is_empty() && missing_remote.is_empty() {
+                return Ok(End::Completed);
+            }
+            let join_timeout = remote.map_or(READY_TIMEOUT, RemoteOptions::join_timeout);
+            if let Some(e) =
+                crate::remote::overdue(missing, missing_remote, start.elapsed(), READY_TIMEOUT, join_timeout)
+            {
+                return Err(e);
+            }
+            // Only SIGINT/SIGTERM end the wait; an interrupted one (SIGCONT after a pause) goes on.
+            if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = self.node.wait(Duration::from_millis(5)) {
+                return Ok(End::Interrupted);
+            }
+        }
+    }
+}
+
+fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
+    let spawn_err = |role| move |source| LaunchError::Spawn { role, source };
+    kids.spawn(Role::Plant, bins, &plan.domain).map_err(spawn_err(Role::Plant))?;
+    let remote = plan.remote.as_ref();
+    for robot in plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get()))) {
+        let role = Role::Agent(robot.get());
+        let args = crate::supervision::restarts::agent_args(&plan.faults, robot);
+        kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
+    }
+    if let Some(r) = remote {
+        r.spawn_bridge(kids, bins, &plan.domain)?;
+        if plan.status {
+            crate::say!("waiting up to {:?} for remote agents {:?} to join", r.join_timeout(), r.robots);
+        }
+    }
+    Ok(())
+}
+
+/// Opens the ports, starts the processes, waits for them, then runs the ticks.
+fn drive(
+    plan: &Plan,
+    header: &Header,
+    dir: &Path,
+    bins: &Path,
+    kids: &mut Children,
+    live: crate::viz::live::Live,
+) -> Result<End, LaunchError> {
+    let ports = Ports::open(plan)?;
+    let link = IoxTickLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
+    let writer = RecordWriter::create(&dir.join(tables::RUN_BIN), header)?;
+    spawn_all(plan, bins, kids)?;
+    if ports.wait_ready(kids, plan.remote.as_ref())? == End::Interrupted {
+        return Ok(End::Interrupted);
+    }
+    let sup = Supervisor::new(plan, kids, bins);
+    if plan.mode == Mode::Realtime {
+        fine_timer_slack();
+    }
+    let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
+    let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
+    driver.live = live;
+    driver.run()
+}

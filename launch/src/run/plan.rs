@@ -1,0 +1,354 @@
+//! Parse once, then only checked types: the command line's raw [`RunOptions`] and the scenario
+//! become one checked [`Plan`] (validated scenario, durations that fit a `Duration`, kills and
+//! faults checked against the robots and the ticks), which the run and the Monte-Carlo study take.
+
+use crate::error::LaunchError;
+use crate::run_folder::recording::Mode;
+use ipc::Domain;
+use ipc::cli::FaultKind;
+use messages::RobotId;
+use scenario::seconds::{positive_seconds, seconds};
+use scenario::{RestartPolicy, Scenario};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// What to run, as given: not yet checked.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The scenario file; the built-in default (the paper's Section 4) when `None`.
+    pub scenario: Option<PathBuf>,
+    pub mode: Mode,
+    /// Overrides the scenario's `duration_s`.
+    pub duration_s: Option<f64>,
+    /// The run folder; `runs/<scenario>-<local time>` when `None`.
+    pub out: Option<PathBuf>,
+    /// Names the run's iceoryx2 prefix: runs in different domains never meet.
+    pub domain: Domain,
+    /// Print the live status line about once a second.
+    pub status: bool,
+    /// Draw the figures (errors, trajectories, wheels) into the run folder at the end.
+    pub plots: bool,
+    /// Overrides the scenario's `restart`, `max_restarts`, `restart_backoff_s`.
+    pub restart: Option<RestartPolicy>,
+    pub max_restarts: Option<u32>,
+    pub restart_backoff_s: Option<f64>,
+    /// Overrides the scenario's `hang_timeout_s`.
+    pub hang_timeout_s: Option<f64>,
+    /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
+    pub kills: Vec<KillArg>,
+    /// Where the processes run (overrides the scenario's `cpus`); the scheduler's choice when
+    /// neither says.
+    pub cpus: Option<scenario::cpus::Cpus>,
+    /// SCHED_FIFO priority of every process (1–99), where permitted.
+    pub rt_priority: Option<u32>,
+    /// Fault injection: agent `robot` misbehaves from tick `tick` on.
+    pub faults: Vec<FaultArg>,
+    /// Write `run.mcap` (Foxglove) into the run folder at the end.
+    pub mcap: bool,
+    /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
+    pub live: Option<String>,
+    /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
+    pub remote: Option<crate::remote::RemoteOptions>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            scenario: None,
+            mode: Mode::Realtime,
+            duration_s: None,
+            out: None,
+            domain: Domain::default_domain(),
+            status: true,
+            plots: true,
+            restart: None,
+            max_restarts: None,
+            restart_backoff_s: None,
+            hang_timeout_s: None,
+            kills: Vec::new(),
+            cpus: None,
+            rt_priority: None,
+            faults: Vec::new(),
+            mcap: true,
+            live: None,
+            remote: None,
+        }
+    }
+}
+
+/// `--kill ID@TICK` as written: the launcher sends SIGKILL to agent ID when tick TICK starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KillArg {
+    pub robot: u32,
+    pub tick: u64,
+}
+
+impl std::str::FromStr for KillArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let err = || format!("`{s}` is not ID@TICK (for example 2@100)");
+        let (id, tick) = s.split_once('@').ok_or_else(err)?;
+        Ok(KillArg { robot: id.trim().parse().map_err(|_| err())?, tick: tick.trim().parse().map_err(|_| err())? })
+    }
+}
+
+/// `--fault ID:KIND@TICK` as written: agent ID is started with `--fault KIND --fault-from TICK`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FaultArg {
+    pub robot: u32,
+    pub kind: FaultKind,
+    pub tick: u64,
+}
+
+impl std::str::FromStr for FaultArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let err = |why: &str| format!("`{s}` is not ID:KIND@TICK (for example 2:nan@100){why}");
+        let (id, rest) = s.split_once(':').ok_or_else(|| err(""))?;
+        let (kind, tick) = rest.split_once('@').ok_or_else(|| err(""))?;
+        let kind = kind.trim().parse::<FaultKind>().map_err(|e| err(&format!(": {e}")))?;
+        Ok(FaultArg {
+            robot: id.trim().parse().map_err(|_| err(""))?,
+            kind,
+            tick: tick.trim().parse().map_err(|_| err(""))?,
+        })
+    }
+}
+
+/// A checked `--fault`: a robot of the run, the fault, and a tick of the run it starts at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlannedFault {
+    pub robot: RobotId,
+    pub kind: FaultKind,
+    pub tick: u64,
+}
+
+/// A checked `--kill`: a robot of the run and a tick of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kill {
+    pub robot: RobotId,
+    pub tick: u64,
+}
+
+/// When and how often a dead agent is started again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Restart {
+    pub policy: RestartPolicy,
+    pub max_restarts: u32,
+    pub backoff: Duration,
+}
+
+/// A run, checked: everything the launcher needs, nothing left to validate.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The scenario as run (command-line overrides applied), validated.
+    pub scenario: Scenario,
+    pub mode: Mode,
+    /// Simulated time of the run.
+    pub duration: Duration,
+    /// The last tick N: ticks 0..=N are run.
+    pub last_tick: u64,
+    pub out: Option<PathBuf>,
+    pub domain: Domain,
+    pub status: bool,
+    pub plots: bool,
+    pub restart: Restart,
+    /// An agent whose process lives but whose robot got no command for this long is killed as hung.
+    pub hang_timeout: Duration,
+    pub kills: Vec<Kill>,
+    /// Where the processes run, checked against this machine.
+    pub placement: crate::supervision::cpu_placement::Placement,
+    /// At most one per robot (a robot's agent runs with one fault).
+    pub faults: Vec<PlannedFault>,
+    pub mcap: bool,
+    pub live: Option<String>,
+    /// Agents on other hosts (checked against the robots).
+    pub remote: Option<crate::remote::RemoteOptions>,
+}
+
+impl Plan {
+    /// Loads the scenario of `opts` (or the built-in one) and checks it with the overrides.
+    pub fn new(opts: &RunOptions) -> Result<Self, LaunchError> {
+        let scenario = match &opts.scenario {
+            Some(p) => Scenario::load(p)?,
+            None => Scenario::default_scenario(),
+        };
+        Self::from_scenario(scenario, opts)
+    }
+
+    /// Applies the overrides of `opts` to `scenario` (`opts.scenario` is not looked at) and
+    /// checks everything: the Monte-Carlo study draws its scenarios this way.
+    pub fn from_scenario(mut scenario: Scenario, opts: &RunOptions) -> Result<Self, LaunchError> {
+        if let Some(d) = opts.duration_s {
+            positive_seconds("--duration", d)?;
+            scenario.duration_s = d;
+        }
+        if let Some(p) = opts.restart {
+            scenario.restart = p;
+        }
+        if let Some(m) = opts.max_restarts {
+            scenario.max_restarts = m;
+        }
+        if let Some(b) = opts.restart_backoff_s {
+            scenario.restart_backoff_s = b;
+        }
+        if let Some(h) = opts.hang_timeout_s {
+            positive_seconds("--hang-timeout", h)?;
+            scenario.hang_timeout_s = h;
+        }
+        scenario.validate()?;
+        let duration = positive_seconds("duration_s", scenario.duration_s)?;
+        let restart = Restart {
+            policy: scenario.restart,
+            max_restarts: scenario.max_restarts,
+            backoff: seconds("restart_backoff_s", scenario.restart_backoff_s)?,
+        };
+        let last_tick = scenario.last_tick(scenario.duration_s);
+        let placement = match &opts.cpus {
+            Some(c) => crate::supervision::cpu_placement::Placement::resolve(Some(c), "--cpus", opts.rt_priority)?,
+            None => crate::supervision::cpu_placement::Placement::resolve(
+                scenario.cpus.as_ref(),
+                "cpus =",
+                opts.rt_priority,
+            )?,
+        };
+        let hang_timeout = positive_seconds("hang_timeout_s", scenario.hang_timeout_s)?;
+        let faults = check_faults(&opts.faults, scenario.robots.len(), last_tick)?;
+        let kills: Vec<Kill> =
+            opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        if let Some(r) = &opts.remote {
+            r.validate(scenario.robots.len())?;
+            if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
+                let why = "its agent runs on another host".to_string();
+                return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
+            }
+        }
+        Ok(Self {
+            scenario,
+            mode: opts.mode,
+            duration,
+            last_tick,
+            out: opts.out.clone(),
+            domain: opts.domain.clone(),
+            status: opts.status,
+            plots: opts.plots,
+            restart,
+            hang_timeout,
+            kills,
+            placement,
+            faults,
+            mcap: opts.mcap,
+            live: opts.live.clone(),
+            remote: opts.remote.clone(),
+        })
+    }
+
+    /// The fault agent `robot` runs with, if any.
+    pub fn fault_of(&self, robot: RobotId) -> Option<PlannedFault> {
+        self.faults.iter().find(|f| f.robot == robot).copied()
+    }
+
+    /// The robots of the run, in order.
+    pub fn robots(&self) -> impl Iterator<Item = RobotId> {
+        RobotId::all(self.scenario.robots.len())
+    }
+}
+
+fn check_kill(k: KillArg, robots: usize, last: u64) -> Result<Kill, LaunchError> {
+    // Formations hold at most MAX_ROBOTS (16) robots: the count fits a u32.
+    let robot = RobotId::new(k.robot, robots as u32).map_err(|e| LaunchError::BadKill {
+        robot: k.robot,
+        tick: k.tick,
+        why: format!("the scenario has robots 1 to {}", e.count),
+    })?;
+    if k.tick > last {
+        let why = format!("the run has ticks 0 to {last}");
+        return Err(LaunchError::BadKill { robot: k.robot, tick: k.tick, why });
+    }
+    Ok(Kill { robot, tick: k.tick })
+}
+
+fn check_faults(faults: &[FaultArg], robots: usize, last: u64) -> Result<Vec<PlannedFault>, LaunchError> {
+    let mut checked: Vec<PlannedFault> = Vec::with_capacity(faults.len());
+    for &f in faults {
+        let bad = |why: String| LaunchError::BadFault { robot: f.robot, kind: f.kind.as_str(), tick: f.tick, why };
+        // Formations hold at most MAX_ROBOTS (16) robots: the count fits a u32.
+        let robot = RobotId::new(f.robot, robots as u32)
+            .map_err(|e| bad(format!("the scenario has robots 1 to {}", e.count)))?;
+        if f.tick > last {
+            return Err(bad(format!("the run has ticks 0 to {last}")));
+        }
+        if checked.iter().any(|c| c.robot == robot) {
+            return Err(bad(format!("robot {robot} has a --fault already (one per robot)")));
+        }
+        checked.push(PlannedFault { robot, kind: f.kind, tick: f.tick });
+    }
+    Ok(checked)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> RunOptions {
+        RunOptions { mode: Mode::Lockstep, ..RunOptions::default() }
+    }
+
+    #[test]
+    fn overrides_are_checked_and_name_the_field() {
+        let p = Plan::new(&RunOptions { duration_s: Some(2.0), restart_backoff_s: Some(0.5), ..opts() }).unwrap();
+        assert_eq!((p.duration, p.last_tick), (Duration::from_secs(2), 40));
+        assert_eq!(p.restart.backoff, Duration::from_millis(500));
+        for (o, field) in [
+            (RunOptions { restart_backoff_s: Some(1e300), ..opts() }, "`restart_backoff_s`"),
+            (RunOptions { duration_s: Some(-3.0), ..opts() }, "`--duration`"),
+            (RunOptions { duration_s: Some(f64::NAN), ..opts() }, "`--duration`"),
+        ] {
+            let e = Plan::new(&o).unwrap_err();
+            assert!(e.is_bad_input() && e.to_string().contains(field), "{e}");
+        }
+        let mut s = Scenario::default_scenario();
+        s.restart_backoff_s = 1e300;
+        let e = Plan::from_scenario(s, &opts()).unwrap_err();
+        assert!(e.is_bad_input() && e.to_string().contains("`restart_backoff_s`"), "{e}");
+    }
+
+    #[test]
+    fn kills_are_checked_against_robots_and_ticks() {
+        let kill = |robot, tick| RunOptions { kills: vec![KillArg { robot, tick }], ..opts() };
+        let p = Plan::new(&kill(2, 400)).unwrap();
+        assert_eq!(p.kills, [Kill { robot: RobotId::new(2, 3).unwrap(), tick: 400 }]);
+        let e = Plan::new(&kill(4, 10)).unwrap_err().to_string();
+        assert!(e.contains("`--kill 4@10`") && e.contains("robots 1 to 3"), "{e}");
+        assert!(Plan::new(&kill(0, 10)).is_err());
+        assert!(Plan::new(&kill(1, 401)).unwrap_err().to_string().contains("ticks 0 to 400"));
+        assert_eq!("2@100".parse(), Ok(KillArg { robot: 2, tick: 100 }));
+        assert!("2-100".parse::<KillArg>().is_err());
+    }
+
+    #[test]
+    fn faults_and_the_hang_timeout_are_checked() {
+        let fault = |s: &str| RunOptions { faults: vec![s.parse().unwrap()], ..opts() };
+        let p = Plan::new(&fault("2:impostor@100")).unwrap();
+        let two = RobotId::new(2, 3).unwrap();
+        assert_eq!(p.fault_of(two), Some(PlannedFault { robot: two, kind: FaultKind::Impostor, tick: 100 }));
+        assert_eq!(p.hang_timeout, Duration::from_secs(2));
+        let e = Plan::new(&fault("4:nan@10")).unwrap_err();
+        assert!(
+            e.is_bad_input() && e.to_string().contains("`--fault 4:nan@10`") && e.to_string().contains("robots 1 to 3"),
+            "{e}"
+        );
+        assert!(Plan::new(&fault("1:nan@401")).unwrap_err().to_string().contains("ticks 0 to 400"));
+        let twice = RunOptions { faults: vec!["1:nan@1".parse().unwrap(), "1:impostor@2".parse().unwrap()], ..opts() };
+        assert!(Plan::new(&twice).unwrap_err().to_string().contains("one per robot"));
+        assert!("2:nan".parse::<FaultArg>().is_err());
+        assert!("2:bogus@1".parse::<FaultArg>().unwrap_err().contains("nan or impostor"));
+        assert_eq!("2:nan@100".parse(), Ok(FaultArg { robot: 2, kind: FaultKind::Nan, tick: 100 }));
+        for h in [0.0, -1.0, f64::NAN, 1e300] {
+            let e = Plan::new(&RunOptions { hang_timeout_s: Some(h), ..opts() }).unwrap_err();
+            assert!(e.is_bad_input() && e.to_string().contains("`--hang-timeout`"), "{e}");
+        }
+        let p = Plan::new(&RunOptions { hang_timeout_s: Some(0.5), ..opts() }).unwrap();
+        assert_eq!(p.hang_timeout, Duration::from_millis(500));
+    }
+}

@@ -1,0 +1,16 @@
+//! The run folder: the recording (`run.bin`, through the one bincode codec), the files made from
+//! it in the order of their worth (`summary.json` with its counts, the CSV tables, `run.mcap`, the
+//! figures from bounded series), each written whole through a temporary file and a rename, and
+//! `resources.json` (where each process ran). `launch report DIR` rebuilds every file from
+//! `run.bin` alone.
+
+pub mod atomic;
+pub mod codec;
+pub mod counts;
+pub mod figures;
+pub mod rebuild;
+pub mod recording;
+pub mod resources;
+pub mod series;
+pub mod summary;
+pub mod tables;

@@ -1,0 +1,411 @@
+//! The recording, `run.bin`: a bincode header (scenario, program version, mode) then one frame per
+//! tick, each appended and flushed as the run goes, so that a killed launcher leaves a readable
+//! prefix.
+
+use crate::run_folder::codec;
+use messages::plant_to_launch::{CommandSource, Frame};
+use messages::{Pose, WheelSpeeds};
+use scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Written first in every recording, so that a reader can tell what it is reading.
+pub const MAGIC: &str = "formation-run";
+/// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
+pub const FORMAT_VERSION: u32 = 3; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung
+
+/// A header for tests: the default scenario, lockstep, domain `test`.
+#[cfg(test)]
+pub(crate) fn test_header() -> Header {
+    let scenario = scenario::Scenario::default_scenario();
+    Header {
+        magic: MAGIC.into(),
+        format_version: FORMAT_VERSION,
+        program: "launch".into(),
+        program_version: "test".into(),
+        duration_s: scenario.duration_s,
+        scenario,
+        mode: Mode::Lockstep,
+        domain: "test".into(),
+        started_at: String::new(),
+    }
+}
+
+/// How the launcher paced the ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// One tick every dt of wall time, on absolute deadlines.
+    Realtime,
+    /// The next tick as soon as the frame of the last one is in.
+    Lockstep,
+}
+
+impl Mode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// The head of a recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub magic: String,
+    pub format_version: u32,
+    /// `launch` and its version.
+    pub program: String,
+    pub program_version: String,
+    /// The scenario as run (after command-line overrides).
+    pub scenario: Scenario,
+    pub mode: Mode,
+    /// Simulated time of the run, s; ticks 0..=duration·rate.
+    pub duration_s: f64,
+    pub domain: String,
+    /// Wall-clock start, RFC 3339.
+    pub started_at: String,
+}
+
+/// Robot i at tick k.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotRecord {
+    /// q_i(t_k), world frame.
+    pub pose: Pose,
+    /// Wheel speeds applied over [t_k, t_k + dt), m/s (the command).
+    pub applied: WheelSpeeds,
+    /// The wheels' actual rim speeds at t_k, m/s (kinematic plant: `applied`).
+    pub wheels: WheelSpeeds,
+    /// The motors' torques at t_k, [left, right], N·m (kinematic plant: 0).
+    pub torque_nm: [f64; 2],
+    /// Where `applied` came from: fresh, held, stopped or rejected (stored as its `u8`).
+    #[serde(with = "command_source")]
+    pub command: CommandSource,
+    /// Plant → agent and agent → plant latency of this tick's samples, ns (0 when not fresh).
+    pub sensing_latency_ns: u64,
+    pub command_latency_ns: u64,
+}
+
+impl RobotRecord {
+    pub fn source(&self) -> CommandSource {
+        self.command
+    }
+}
+
+/// [`CommandSource`] in `run.bin`: its `u8` (0 fresh, 1 held, 2 stopped, 3 rejected), as in the frame on the
+/// wire, so that the format is the one of version 1.
+mod command_source {
+    use messages::plant_to_launch::CommandSource;
+    use serde::{Deserialize, Deserializer, Serializer, de::Error as _};
+
+    pub fn serialize<S: Serializer>(c: &CommandSource, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(*c as u8)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<CommandSource, D::Error> {
+        let v = u8::deserialize(d)?;
+        CommandSource::from_u8(v).ok_or_else(|| D::Error::custom(format!("command source {v} is not 0 to 3")))
+    }
+}
+
+/// The plant's `u8` command source as its enum; a value the plant never sends reads as stopped
+/// (the wheels the plant reported are what was applied either way).
+fn source_of(command: u8) -> CommandSource {
+    CommandSource::from_u8(command).unwrap_or(CommandSource::Stopped)
+}
+
+/// Edge (i, j) at tick k, on the control points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EdgeRecord {
+    pub i: u32,
+    pub j: u32,
+    /// ‖p_i − p_j‖, m.
+    pub distance_m: f64,
+    /// e_ij = ‖p_i − p_j‖ − d*_ij, m.
+    pub error_m: f64,
+}
+
+/// Wall-clock facts of tick k (CLOCK_MONOTONIC ns); not part of the trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TickTiming {
+    /// When the tick should have started (realtime), or did (lockstep).
+    pub scheduled_ns: u64,
+    /// When the launcher sent the tick.
+    pub tick_sent_ns: u64,
+    /// When the plant received it.
+    pub tick_received_ns: u64,
+    /// When the plant sent the frame.
+    pub frame_sent_ns: u64,
+    /// When the launcher received the frame.
+    pub frame_received_ns: u64,
+}
+
+/// What the launcher's supervision did; recorded in the frame of the first tick after it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Event {
+    /// Agent `robot` exited; `status` is "exit code N" or "signal N (NAME)".
+    AgentExited { robot: u32, status: String, clean: bool },
+    /// The launcher started agent `robot` again (`attempt` counts from 1).
+    AgentRestarted { robot: u32, attempt: u32, pid: u32 },
+    /// `--kill` fault injection: the launcher sent SIGKILL to agent `robot`.
+    AgentKilled { robot: u32, pid: u32 },
+    /// Agent `robot` exited again after `restarts` restarts, the most the policy allows.
+    RestartsExhausted { robot: u32, restarts: u32 },
+    /// Agent `robot` (pid `pid`) was alive but its robot got no command for `silent_ms` ms (at
+    /// least `hang_timeout_s`): the launcher killed it with SIGKILL (see `supervise`).
+    AgentHung { robot: u32, pid: u32, silent_ms: u64 },
+}
+
+impl std::fmt::Display for Event {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Event::AgentExited { robot, status, .. } => {
+                write!(f, "agent {robot} exited ({status})")
+            }
+            Event::AgentRestarted { robot, attempt, pid } => {
+                write!(f, "agent {robot} restarted (restart {attempt}, pid {pid})")
+            }
+            Event::AgentKilled { robot, pid } => {
+                write!(f, "agent {robot} killed with SIGKILL (--kill, pid {pid})")
+            }
+            Event::RestartsExhausted { robot, restarts } => {
+                write!(f, "agent {robot} not restarted: it already was {restarts} times (max_restarts)")
+            }
+            Event::AgentHung { robot, pid, silent_ms } => {
+                write!(
+                    f,
+                    "agent {robot} (pid {pid}) answered nothing for {:.1} s: killed as hung",
+                    *silent_ms as f64 / 1e3
+                )
+            }
+        }
+    }
+}
+
+/// One tick of the recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    pub tick: u64,
+    pub time_s: f64,
+    /// Robot i at index i − 1.
+    pub robots: Vec<RobotRecord>,
+    /// In scenario order.
+    pub edges: Vec<EdgeRecord>,
+    pub timing: TickTiming,
+    /// Supervision events since the previous frame.
+    pub events: Vec<Event>,
+}
+
+impl FrameRecord {
+    pub fn from_frame(frame: &Frame, timing: TickTiming, events: Vec<Event>) -> Self {
+        Self {
+            tick: frame.tick,
+            time_s: frame.time_s,
+            robots: frame
+                .robots()
+                .iter()
+                .map(|r| RobotRecord {
+                    pose: r.pose,
+                    applied: r.applied,
+                    wheels: r.wheels,
+                    torque_nm: r.torque_nm,
+                    command: source_of(r.command),
+                    sensing_latency_ns: r.sensing_latency_ns,
+                    command_latency_ns: r.command_latency_ns,
+                })
+                .collect(),
+            edges: frame
+                .edges()
+                .iter()
+                .map(|e| EdgeRecord { i: e.i, j: e.j, distance_m: e.distance_m, error_m: e.error_m })
+                .collect(),
+            timing,
+            events,
+        }
+    }
+
+    /// The largest |e_ij|, m.
+    pub fn max_abs_error_m(&self) -> f64 {
+        self.edges.iter().map(|e| e.error_m.abs()).fold(0.0, f64::max)
+    }
+
+    /// The mean forward speed (v_L + v_R)/2 over the robots, m/s.
+    pub fn mean_speed_mps(&self) -> f64 {
+        if self.robots.is_empty() {
+            return 0.0;
+        }
+        self.robots.iter().map(|r| r.applied.forward_mps()).sum::<f64>() / self.robots.len() as f64
+    }
+}
+
+/// Why a recording could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("cannot {what} {}: {}", path.display(), crate::run_folder::atomic::words(source))]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot write {}: {}", path.display(), crate::run_folder::atomic::encode_words(source))]
+    Encode {
+        path: PathBuf,
+        #[source]
+        source: bincode::error::EncodeError,
+    },
+    #[error("{} is not a readable recording ({part}): {source}", path.display())]
+    Decode {
+        path: PathBuf,
+        /// `header` or `frame N`.
+        part: String,
+        #[source]
+        source: bincode::error::DecodeError,
+    },
+    #[error("{} is not a recording: it starts with `{found}`, not `{MAGIC}`", path.display())]
+    NotARecording { path: PathBuf, found: String },
+    #[error("{}: format version {found}, this program reads version {FORMAT_VERSION}", path.display())]
+    Version { path: PathBuf, found: u32 },
+}
+
+/// Appends frames to `run.bin`, flushing each so that the file is a readable prefix at any time.
+pub struct RecordWriter {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl RecordWriter {
+    pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
+        let file = File::create(path).map_err(|source| RecordError::Io {
+            what: "create",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(file) };
+        w.write(header)?;
+        Ok(w)
+    }
+
+    fn write<T: Serialize>(&mut self, value: &T) -> Result<(), RecordError> {
+        codec::write_serde(value, &mut self.out)
+            .map_err(|source| RecordError::Encode { path: self.path.clone(), source })?;
+        self.out.flush().map_err(|source| RecordError::Io { what: "write", path: self.path.clone(), source })
+    }
+
+    pub fn append(&mut self, frame: &FrameRecord) -> Result<(), RecordError> {
+        self.write(frame)
+    }
+}
+
+/// A recording read back.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub header: Header,
+    pub frames: Vec<FrameRecord>,
+    /// True when the file ended inside a frame (a killed launcher): the frames before it are kept.
+    pub truncated: bool,
+}
+
+/// The end of the file inside a value: a recording cut off there.
+fn is_cut_off(e: &bincode::error::DecodeError) -> bool {
+    match e {
+        bincode::error::DecodeError::UnexpectedEnd { .. } => true,
+        bincode::error::DecodeError::Io { inner, .. } => inner.kind() == std::io::ErrorKind::UnexpectedEof,
+        _ => false,
+    }
+}
+
+/// Reads `run.bin` one frame at a time: the header on opening, then [`RecordReader::next_frame`]
+/// until `None`, so that a recording of any length is read in constant memory.
+pub struct RecordReader {
+    path: PathBuf,
+    reader: CountingReader<BufReader<File>>,
+    len: u64,
+    header: Header,
+    frames: u64,
+    truncated: bool,
+}
+
+impl RecordReader {
+    /// Opens `path` and reads its header.
+    pub fn open(path: &Path) -> Result<Self, RecordError> {
+        let io = |source| RecordError::Io { what: "read", path: path.to_path_buf(), source };
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
+        let header: Header = codec::read_serde(&mut reader).map_err(|source| RecordError::Decode {
+            path: path.to_path_buf(),
+            part: "header".into(),
+            source,
+        })?;
+        if header.magic != MAGIC {
+            return Err(RecordError::NotARecording { path: path.to_path_buf(), found: header.magic });
+        }
+        if header.format_version != FORMAT_VERSION {
+            return Err(RecordError::Version { path: path.to_path_buf(), found: header.format_version });
+        }
+        Ok(Self { path: path.to_path_buf(), reader, len, header, frames: 0, truncated: false })
+    }
+
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// The next frame; `None` at the end of the file or where it ends inside a frame (then
+    /// [`RecordReader::truncated`] says so).
+    pub fn next_frame(&mut self) -> Result<Option<FrameRecord>, RecordError> {
+        if self.truncated || self.reader.read >= self.len {
+            return Ok(None);
+        }
+        match codec::read_serde::<FrameRecord, _>(&mut self.reader) {
+            Ok(f) => {
+                self.frames += 1;
+                Ok(Some(f))
+            }
+            Err(e) if is_cut_off(&e) => {
+                self.truncated = true;
+                Ok(None)
+            }
+            Err(source) => {
+                Err(RecordError::Decode { path: self.path.clone(), part: format!("frame {}", self.frames), source })
+            }
+        }
+    }
+
+    /// Frames read so far.
+    pub fn frames_read(&self) -> u64 {
+        self.frames
+    }
+
+    /// True once the reader met the end of the file inside a frame (a killed launcher).
+    pub fn truncated(&self) -> bool {
+        self.truncated
+    }
+}
+
+/// Reads `run.bin` whole. A recording cut off inside a frame gives the frames before the cut.
+/// For tests and short recordings: the run and `launch report` read with [`RecordReader`].
+pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    let mut reader = RecordReader::open(path)?;
+    let mut frames = Vec::new();
+    while let Some(f) = reader.next_frame()? {
+        frames.push(f);
+    }
+    Ok(Recording { header: reader.header.clone(), frames, truncated: reader.truncated })
+}
+
+struct CountingReader<R> {
+    inner: R,
+    read: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for CountingReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read += n as u64;
+        Ok(n)
+    }
+}

@@ -1,0 +1,206 @@
+//! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv`, `edges.csv` and `summary.json`,
+//! computed from the frames alone (see [`crate::run_folder::rebuild`] for the order they are written in), so
+//! that `launch report DIR` rebuilds exactly what the run wrote.
+
+use crate::run_folder::atomic::WriteError;
+use crate::run_folder::figures::PlotError;
+use crate::run_folder::recording::{FrameRecord, RecordError, Recording};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+pub use crate::run_folder::summary::{Summary, Tally};
+
+/// The file names of a run folder.
+pub const RUN_BIN: &str = "run.bin";
+pub const POSES_CSV: &str = "poses.csv";
+pub const ERRORS_CSV: &str = "errors.csv";
+pub const SUMMARY_JSON: &str = "summary.json";
+pub const EDGES_CSV: &str = "edges.csv";
+
+/// Why a report, or one file of it, could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("{}: the recording holds no frame", path.display())]
+    Empty { path: PathBuf },
+    #[error(transparent)]
+    Figure(#[from] PlotError),
+    #[error("cannot encode {what}: {source}")]
+    Json {
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error(transparent)]
+    Mcap(#[from] crate::viz::mcap::McapError),
+}
+
+/// Computes the summary of a recording read whole.
+pub fn summarize(rec: &Recording) -> Summary {
+    let mut tally = Tally::new(&rec.header);
+    for f in &rec.frames {
+        tally.push(f);
+    }
+    tally.finish(&rec.header)
+}
+
+/// `summary.json`'s text.
+pub fn summary_json(s: &Summary) -> Result<String, ReportError> {
+    Ok(serde_json::to_string_pretty(s).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n")
+}
+
+/// The header line of `poses.csv`.
+pub const POSES_HEADER: &str =
+    "tick,time_s,robot,x,y,theta,v_left,v_right,command,wheel_left,wheel_right,torque_left,torque_right\n";
+/// The header line of `errors.csv`.
+pub const ERRORS_HEADER: &str = "tick,time_s,i,j,distance,error\n";
+
+/// The rows of frame `f` in `poses.csv` (`tick,time_s,robot,x,y,theta,v_left,v_right,command,
+/// wheel_left,wheel_right,torque_left,torque_right`, one per robot: the pose at t_k, the commanded
+/// wheel speeds applied over [t_k, t_k + dt) and their source, the wheels' actual rim speeds (m/s)
+/// and the motors' torques (N·m) at t_k), appended to `out`.
+pub fn poses_rows(f: &FrameRecord, out: &mut String) {
+    for (i, r) in f.robots.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            f.tick,
+            f.time_s,
+            i + 1,
+            r.pose.x_m,
+            r.pose.y_m,
+            r.pose.theta_rad,
+            r.applied.left_mps,
+            r.applied.right_mps,
+            r.source().as_str(),
+            r.wheels.left_mps,
+            r.wheels.right_mps,
+            r.torque_nm[0],
+            r.torque_nm[1]
+        );
+    }
+}
+
+/// The rows of frame `f` in `errors.csv` (`tick,time_s,i,j,distance,error`, one per edge;
+/// `distance` is ‖p_i − p_j‖ and `error` = distance − d*_ij, on the control points, m), appended
+/// to `out`.
+pub fn errors_rows(f: &FrameRecord, out: &mut String) {
+    for e in &f.edges {
+        let _ = writeln!(out, "{},{},{},{},{},{}", f.tick, f.time_s, e.i, e.j, e.distance_m, e.error_m);
+    }
+}
+
+/// `edges.csv`: `i,j,distance,source`, the formation graph the run used; `source` is `shape`
+/// when the launcher derived the edges from the scenario's shape, `scenario` when it listed them.
+pub fn edges_csv(s: &scenario::Scenario) -> String {
+    let source = if s.derived_edges { "shape" } else { "scenario" };
+    let mut out = String::from("i,j,distance,source\n");
+    for e in &s.edges {
+        let _ = writeln!(out, "{},{},{},{source}", e.between[0], e.between[1], e.distance);
+    }
+    out
+}
+
+/// [`crate::run_folder::atomic::write_atomic`] for the code that writes through the report.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    Ok(crate::run_folder::atomic::write_atomic(path, bytes)?)
+}
+
+/// The lines printed at the end of a run or a report.
+pub fn summary_text(s: &Summary, dir: &Path) -> String {
+    let settled = match s.settling_time_s {
+        Some(t) => format!("yes, from t = {t:.2} s (every |e_ij| < {} m to the end)", s.settle_tolerance_m),
+        None => format!("no (|e_ij| < {} m not held to the end)", s.settle_tolerance_m),
+    };
+    format!(
+        "run {}: {} mode, {} of {} ticks{}\n\
+         settled: {settled}\n\
+         max |e_ij|: {:.3} m at the start, {:.6} m at the end{}\n\
+         final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}{}\n\
+         run folder: {}",
+        s.scenario,
+        s.mode,
+        s.ticks,
+        s.expected_ticks,
+        if s.complete { "" } else { " (incomplete)" },
+        s.initial_max_error_m,
+        s.final_max_error_m,
+        s.shape_error_m.map_or(String::new(), |e| format!("; shape error {e:.4} m")),
+        s.final_speed_mps,
+        s.max_wheel_speed_mps,
+        s.late_commands,
+        s.restarts.iter().sum::<u64>(),
+        if s.plant == "dynamic" {
+            format!("\ndynamic plant: largest |torque| {:.3} N·m", s.max_torque_nm)
+        } else {
+            String::new()
+        },
+        dir.display()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run_folder::recording::{EdgeRecord, TickTiming};
+    use scenario::Scenario;
+
+    /// A recording whose frame k has the one edge error `errors[k]`, m.
+    fn recording(errors: &[f64]) -> Recording {
+        let scenario = Scenario::default_scenario();
+        let dt = scenario.dt_s();
+        let frames = errors
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| FrameRecord {
+                tick: k as u64,
+                time_s: k as f64 * dt,
+                robots: Vec::new(),
+                edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0 + e, error_m: e }],
+                timing: TickTiming::default(),
+                events: Vec::new(),
+            })
+            .collect();
+        let header = crate::run_folder::recording::test_header();
+        Recording { header, frames, truncated: false }
+    }
+
+    fn settling(errors: &[f64]) -> (bool, Option<f64>) {
+        let s = summarize(&recording(errors));
+        (s.settled, s.settling_time_s)
+    }
+
+    #[test]
+    fn settling_time_at_the_edges() {
+        let tol = Scenario::default_scenario().settle_tolerance;
+        let dt = Scenario::default_scenario().dt_s();
+        let (inside, outside) = (0.5 * tol, 2.0 * tol);
+        // Inside the band from the first tick: settled at t = 0.
+        assert_eq!(settling(&[inside, -inside, inside]), (true, Some(0.0)));
+        // Outside at the last tick: never settled, whatever came before.
+        assert_eq!(settling(&[inside, inside, outside]), (false, None));
+        assert_eq!(settling(&[outside; 4]), (false, None));
+        // Settled, left the band (an error of either sign), came back: the second entry counts.
+        assert_eq!(settling(&[outside, inside, inside, -outside, inside, inside]), (true, Some(4.0 * dt)));
+        // Exactly the tolerance is outside the band.
+        assert_eq!(settling(&[outside, tol, inside]), (true, Some(2.0 * dt)));
+        // Inside only at the last tick: settled from the last tick.
+        assert_eq!(settling(&[outside, outside, inside]), (true, Some(2.0 * dt)));
+        // No frame: nothing settled.
+        assert_eq!(settling(&[]), (false, None));
+    }
+
+    #[test]
+    fn completeness_counts_every_tick_once_in_order() {
+        let s = summarize(&recording(&[0.0; 3]));
+        assert_eq!((s.ticks, s.expected_ticks, s.complete), (3, 401, false));
+        let full = recording(&vec![0.0; 401]);
+        assert!(summarize(&full).complete);
+        let mut swapped = full;
+        swapped.frames.swap(3, 4);
+        assert!(!summarize(&swapped).complete);
+    }
+}

@@ -1,0 +1,260 @@
+//! The launcher's children: spawning the plant and the agents as their own OS processes, reaping
+//! them, and ending them (only the ones it started, by pid).
+
+use ipc::Domain;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus};
+use std::time::{Duration, Instant};
+
+pub use super::role::Role;
+
+/// Where the `plant` and `agent` binaries are: `$FORMATION_BIN_DIR` if set, else the folder of
+/// the running `launch` binary (cargo puts all three in the same `target/<profile>/`).
+pub fn bin_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("FORMATION_BIN_DIR") {
+        return dir.into();
+    }
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// Describes an exit status: "exit code 1" or "signal 9 (SIGKILL)".
+pub fn describe(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    if let Some(code) = status.code() {
+        return format!("exit code {code}");
+    }
+    match status.signal() {
+        Some(sig) => {
+            let name = match sig {
+                libc::SIGKILL => " (SIGKILL)",
+                libc::SIGTERM => " (SIGTERM)",
+                libc::SIGINT => " (SIGINT)",
+                libc::SIGSEGV => " (SIGSEGV)",
+                libc::SIGABRT => " (SIGABRT)",
+                _ => "",
+            };
+            format!("signal {sig}{name}")
+        }
+        None => format!("{status}"),
+    }
+}
+
+/// How long a child gets to exit after SIGTERM before SIGKILL.
+pub const TERM_GRACE: Duration = Duration::from_secs(1);
+
+/// What an exited child used, from `wait4`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Usage {
+    /// User plus system CPU time, s.
+    pub cpu_s: f64,
+    /// Peak resident set size, KiB.
+    pub max_rss_kib: u64,
+}
+
+impl Usage {
+    fn from_rusage(r: &libc::rusage) -> Self {
+        let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+        Self { cpu_s: t(r.ru_utime) + t(r.ru_stime), max_rss_kib: r.ru_maxrss.max(0) as u64 }
+    }
+
+    /// This process's own usage so far (`getrusage(RUSAGE_SELF)`).
+    pub fn of_self() -> Self {
+        // SAFETY: an all-zero rusage is valid, and getrusage fills it.
+        let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+        unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut r) };
+        Self::from_rusage(&r)
+    }
+}
+
+/// A child that exited.
+#[derive(Debug, Clone, Copy)]
+pub struct Exited {
+    pub role: Role,
+    pub pid: u32,
+    pub status: ExitStatus,
+    pub usage: Usage,
+}
+
+/// The processes this launcher started, by pid. Dropping it ends and reaps every one still
+/// running.
+#[derive(Default)]
+pub struct Children {
+    list: Vec<(Role, u32)>,
+    /// Every child reaped so far, with what it used.
+    pub exited: Vec<Exited>,
+    /// The CPU affinity and scheduling every child (restarted agents too) takes on before exec.
+    pub placement: crate::supervision::cpu_placement::ChildPlacement,
+    /// Each child's CPU list as the kernel reported it right after its start, by pid.
+    pub cpus_of: std::collections::HashMap<u32, String>,
+}
+
+impl Children {
+    /// Starts `role` in `domain`: `plant --domain D` or `agent --id N --domain D` from `bin_dir`.
+    pub fn spawn(&mut self, role: Role, bin_dir: &Path, domain: &Domain) -> std::io::Result<u32> {
+        self.spawn_with(role, bin_dir, domain, &[])
+    }
+
+    /// [`spawn`](Self::spawn) with `extra` arguments after the usual ones (an agent's `--fault`).
+    pub fn spawn_with(
+        &mut self,
+        role: Role,
+        bin_dir: &Path,
+        domain: &Domain,
+        extra: &[String],
+    ) -> std::io::Result<u32> {
+        let (program, mut args) = match role {
+            Role::Plant => (bin_dir.join("plant"), Vec::new()),
+            Role::Bridge => (bin_dir.join("bridge"), Vec::new()),
+            Role::Agent(id) => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
+        };
+        args.extend(["--domain".to_string(), domain.to_string()]);
+        args.extend(extra.iter().cloned());
+        self.spawn_program(role, &program, &args)
+    }
+
+    /// Starts `program` with `args` as the child `role`. The child gets its own process group (a
+    /// Ctrl-C at the terminal reaches only the launcher, which then stops the run in order) and
+    /// SIGTERM when the launcher dies (Linux parent-death signal).
+    pub fn spawn_program(&mut self, role: Role, program: &Path, args: &[String]) -> std::io::Result<u32> {
+        let mut cmd = Command::new(program);
+        cmd.args(args).process_group(0);
+        let parent = std::process::id() as libc::pid_t;
+        let placement = self.placement;
+        // SAFETY: only async-signal-safe calls (prctl, getppid, _exit, sched_setaffinity,
+        // sched_setscheduler) between fork and exec.
+        unsafe {
+            cmd.pre_exec(move || {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() != parent {
+                    libc::_exit(1); // the launcher died before we got here
+                }
+                placement.apply_in_child()
+            });
+        }
+        // The std handle is dropped at once (that neither kills nor waits); we reap by pid.
+        let pid = cmd.spawn()?.id();
+        self.cpus_of.insert(pid, crate::supervision::cpu_placement::cpus_of(pid));
+        self.list.push((role, pid));
+        Ok(pid)
+    }
+
+    /// Reaps children that have exited (`wait4`, without blocking); returns them.
+    pub fn reap(&mut self) -> Vec<(Role, ExitStatus)> {
+        use std::os::unix::process::ExitStatusExt;
+        let mut exited = Vec::new();
+        self.list.retain(|&(role, pid)| {
+            let mut status = 0;
+            // SAFETY: an all-zero rusage is valid; wait4 on our own child's pid.
+            let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+            let got = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut r) };
+            if got == pid as libc::pid_t {
+                let status = ExitStatus::from_raw(status);
+                exited.push(Exited { role, pid, status, usage: Usage::from_rusage(&r) });
+                false
+            } else {
+                // 0: still running; -1 (ECHILD): not ours to wait for any more.
+                got == 0
+            }
+        });
+        let out = exited.iter().map(|e| (e.role, e.status)).collect();
+        self.exited.extend(exited);
+        out
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    pub fn pid_of(&self, role: Role) -> Option<u32> {
+        self.list.iter().find(|(r, _)| *r == role).map(|(_, pid)| *pid)
+    }
+
+    /// Whether the running child `role` is stopped (`kill -STOP`, Ctrl-Z, a debugger): state `T`
+    /// or `t` in `/proc/<pid>/stat`. False when it is not running or the file cannot be read.
+    pub fn is_stopped(&self, role: Role) -> bool {
+        self.pid_of(role).is_some_and(process_stopped)
+    }
+
+    /// Sends `signal` to the running child `role`; returns its pid, `None` if it is not running.
+    pub fn signal(&self, role: Role, signal: libc::c_int) -> Option<u32> {
+        let pid = self.pid_of(role)?;
+        // SAFETY: the pid is our own unreaped child, so it cannot have been reused.
+        unsafe { libc::kill(pid as libc::pid_t, signal) };
+        Some(pid)
+    }
+
+    /// Waits up to `grace` for every child to exit by itself, then sends SIGTERM, waits up to
+    /// [`TERM_GRACE`] again, then SIGKILL. Returns the children that had to be signalled.
+    pub fn shutdown(&mut self, grace: Duration) -> Vec<Role> {
+        let mut signalled = Vec::new();
+        for (signal, grace) in [(None, grace), (Some(libc::SIGTERM), TERM_GRACE), (Some(libc::SIGKILL), TERM_GRACE)] {
+            if let Some(sig) = signal {
+                for &(role, pid) in &self.list {
+                    // SAFETY: the pid is our own unreaped child, so it cannot have been reused.
+                    unsafe { libc::kill(pid as libc::pid_t, sig) };
+                    if !signalled.contains(&role) {
+                        signalled.push(role);
+                    }
+                }
+            }
+            let start = Instant::now();
+            while !self.list.is_empty() && start.elapsed() < grace {
+                self.reap();
+                if !self.list.is_empty() {
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+            }
+            self.reap();
+            if self.list.is_empty() {
+                break;
+            }
+        }
+        signalled
+    }
+}
+
+/// Whether process `pid` is stopped: the state after the command name in `/proc/<pid>/stat` is
+/// `T` (stopped by a signal) or `t` (stopped by a tracer).
+pub fn process_stopped(pid: u32) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return false };
+    // `pid (comm) S …`: the name may hold spaces and parentheses, so look after the last `)`.
+    let state = stat.rfind(')').and_then(|i| stat[i + 1..].split_whitespace().next());
+    matches!(state, Some("T" | "t"))
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        if !self.list.is_empty() {
+            self.shutdown(Duration::from_millis(500));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stopped_child_is_seen_stopped_and_a_continued_one_is_not() {
+        let mut kids = Children::default();
+        let role = Role::Agent(1);
+        kids.spawn_program(role, Path::new("/bin/sleep"), &["30".to_string()]).unwrap();
+        assert!(!kids.is_stopped(role));
+        kids.signal(role, libc::SIGSTOP);
+        let seen = (0..200).any(|_| {
+            std::thread::sleep(Duration::from_millis(5));
+            kids.is_stopped(role)
+        });
+        assert!(seen, "never seen stopped");
+        kids.signal(role, libc::SIGCONT);
+        let resumed = (0..200).any(|_| {
+            std::thread::sleep(Duration::from_millis(5));
+            !kids.is_stopped(role)
+        });
+        assert!(resumed, "never seen running again");
+        kids.shutdown(Duration::ZERO);
+        assert!(kids.is_empty());
+        assert!(!process_stopped(u32::MAX));
+    }
+}

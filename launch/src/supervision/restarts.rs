@@ -1,0 +1,182 @@
+//! The launcher's supervision of a running system: reaping exited children, restarting agents by
+//! the restart policy after the back-off, killing hung agents, `--kill` and `--fault` injection,
+//! and the events they leave in the recording.
+
+use crate::error::LaunchError;
+use crate::run::driver::Supervise;
+use crate::run::plan::{Kill, Plan, PlannedFault, Restart};
+use crate::run_folder::recording::{Event, FrameRecord};
+use crate::supervision::children::{self, Children, Role};
+use crate::supervision::hangs::HangWatch;
+use ipc;
+use ipc::Domain;
+use ipc::monotonic_ns;
+use messages::RobotId;
+use std::path::Path;
+use std::time::Instant;
+
+/// Restarts agents by the scenario's policy, injects `--kill`s, and collects what it did.
+pub(crate) struct Supervisor<'a> {
+    kids: &'a mut Children,
+    restart: Restart,
+    bins: &'a Path,
+    domain: &'a Domain,
+    /// Restarts so far, robot i at index i − 1.
+    restarts: Vec<u32>,
+    /// When each robot's agent is due to be started again.
+    due: Vec<Option<Instant>>,
+    kills: &'a [Kill],
+    faults: &'a [PlannedFault],
+    /// Which agents answer nothing.
+    hangs: HangWatch,
+    /// Events since the last recorded frame.
+    events: Vec<Event>,
+}
+
+/// The arguments after `--id N --domain D` that agent `robot` is started with: its `--fault`.
+pub(crate) fn agent_args(faults: &[PlannedFault], robot: RobotId) -> Vec<String> {
+    match faults.iter().find(|f| f.robot == robot) {
+        Some(f) => vec!["--fault".into(), f.kind.as_str().into(), "--fault-from".into(), f.tick.to_string()],
+        None => Vec::new(),
+    }
+}
+
+impl<'a> Supervisor<'a> {
+    /// Supervises the agents `kids` runs (started just before); their silence counts from now.
+    pub(crate) fn new(plan: &'a Plan, kids: &'a mut Children, bins: &'a Path) -> Self {
+        let n = plan.scenario.robots.len();
+        let mut hangs = HangWatch::new(n, u64::try_from(plan.hang_timeout.as_nanos()).unwrap_or(u64::MAX));
+        let now = monotonic_ns();
+        for robot in plan.robots().filter(|r| kids.pid_of(Role::Agent(r.get())).is_some()) {
+            hangs.started(robot, now);
+        }
+        Self {
+            kids,
+            restart: plan.restart,
+            bins,
+            domain: &plan.domain,
+            restarts: vec![0; n],
+            due: vec![None; n],
+            kills: &plan.kills,
+            faults: &plan.faults,
+            hangs,
+            events: Vec::new(),
+        }
+    }
+
+    fn log(&mut self, tick: u64, event: Event) {
+        eprintln!("launch: tick {tick}: {event}");
+        self.events.push(event);
+    }
+
+    /// Agent `robot` exited with `status`: restart it after the back-off if the policy says so.
+    fn agent_exited(&mut self, tick: u64, robot: RobotId, status: std::process::ExitStatus) {
+        let clean = status.success();
+        self.hangs.ended(robot);
+        self.log(tick, Event::AgentExited { robot: robot.get(), status: children::describe(status), clean });
+        if !self.restart.policy.restarts(clean) {
+            return;
+        }
+        let i = robot.index();
+        if self.restarts[i] < self.restart.max_restarts {
+            self.due[i] = Some(Instant::now() + self.restart.backoff);
+        } else {
+            self.log(tick, Event::RestartsExhausted { robot: robot.get(), restarts: self.restarts[i] });
+        }
+    }
+
+    /// Starts the agents whose back-off is over.
+    fn restart_due(&mut self, tick: u64) -> Result<(), LaunchError> {
+        let now = Instant::now();
+        for i in 0..self.due.len() {
+            if self.due[i].is_some_and(|t| t <= now) {
+                self.due[i] = None;
+                let robot = RobotId::from_index(i);
+                let role = Role::Agent(robot.get());
+                let args = agent_args(self.faults, robot);
+                let pid = self
+                    .kids
+                    .spawn_with(role, self.bins, self.domain, &args)
+                    .map_err(|source| LaunchError::Spawn { role, source })?;
+                self.hangs.started(robot, monotonic_ns());
+                self.restarts[i] += 1;
+                self.log(tick, Event::AgentRestarted { robot: robot.get(), attempt: self.restarts[i], pid });
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends SIGKILL to the agents `--kill` names for this tick.
+    fn inject_kills(&mut self, tick: u64) {
+        let kills: Vec<Kill> = self.kills.iter().filter(|k| k.tick == tick).copied().collect();
+        for k in kills {
+            let robot = k.robot.get();
+            if let Some(pid) = self.kids.signal(Role::Agent(robot), libc::SIGKILL) {
+                self.hangs.ended(k.robot);
+                self.log(tick, Event::AgentKilled { robot, pid });
+            } else {
+                eprintln!("launch: tick {tick}: --kill {robot}@{tick}: agent {robot} is not running");
+            }
+        }
+    }
+
+    /// Kills (SIGKILL: a stopped process cannot catch it) the agents of ours that answered
+    /// nothing for the hang timeout; the reaping then restarts them by the policy.
+    fn kill_hung(&mut self, tick: u64) {
+        for (robot, silent_ns) in self.hangs.hung() {
+            self.hangs.ended(robot);
+            // Only our own children: an agent started by hand is the user's to end.
+            if let Some(pid) = self.kids.signal(Role::Agent(robot.get()), libc::SIGKILL) {
+                self.log(tick, Event::AgentHung { robot: robot.get(), pid, silent_ms: silent_ns / 1_000_000 });
+            }
+        }
+    }
+}
+
+impl Supervise for Supervisor<'_> {
+    /// Reaps exited children: a dead plant ends the run; a dead agent is restarted (after the
+    /// back-off) if the policy says so.
+    fn reap(&mut self, tick: u64, recorded: usize) -> Result<(), LaunchError> {
+        let exited = self.kids.reap();
+        if exited.is_empty() {
+            return Ok(());
+        }
+        for (role, status) in exited {
+            let id = match role {
+                Role::Agent(id) => id,
+                Role::Plant => {
+                    return Err(LaunchError::PlantExited { tick, status: children::describe(status), recorded });
+                }
+                Role::Bridge => {
+                    return Err(LaunchError::BridgeExited { tick, status: children::describe(status), recorded });
+                }
+            };
+            // Only agents 1..=n are spawned, so every id is a robot of the run.
+            let Ok(robot) = RobotId::new(id, self.restarts.len() as u32) else { continue };
+            self.agent_exited(tick, robot, status);
+        }
+        // Free the dead agents' ports now, so that the plant sees them gone.
+        let _ = ipc::remove_dead_nodes(self.domain);
+        Ok(())
+    }
+
+    /// At the start of tick `tick`: restarts that are due, the kills of this tick, hung agents.
+    fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError> {
+        self.restart_due(tick)?;
+        self.inject_kills(tick);
+        self.kill_hung(tick);
+        Ok(())
+    }
+
+    fn on_frame(&mut self, frame: &FrameRecord) {
+        self.hangs.on_frame(frame);
+    }
+
+    fn plant_paused(&mut self) -> bool {
+        self.kids.is_stopped(Role::Plant)
+    }
+
+    fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+}

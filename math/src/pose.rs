@@ -1,0 +1,61 @@
+//! The two values the math works on: a robot's pose and a pair of wheel speeds. The wire types of
+//! the same names (`messages::Pose`, `messages::WheelSpeeds`) convert to and from these.
+
+use serde::{Deserialize, Serialize};
+
+/// A robot's pose: the mid-point of its wheel axle and its heading, world frame.
+///
+/// ```
+/// use math::Pose;
+/// let p = Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+/// assert_eq!((p.x_m, p.y_m), (1.0, 2.0));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose {
+    /// x of the axle mid-point, m, world frame.
+    pub x_m: f64,
+    /// y of the axle mid-point, m, world frame.
+    pub y_m: f64,
+    /// Heading, rad, counter-clockwise from the world x axis, in (−π, π].
+    pub theta_rad: f64,
+}
+
+impl Pose {
+    pub fn new(x_m: f64, y_m: f64, theta_rad: f64) -> Self {
+        Self { x_m, y_m, theta_rad }
+    }
+}
+
+/// Linear speeds of the two driving wheels, m/s (positive drives the robot forwards).
+///
+/// ```
+/// use math::WheelSpeeds;
+/// let w = WheelSpeeds::new(0.2, 0.4);
+/// assert!((w.forward_mps() - 0.3).abs() < 1e-15);
+/// assert_eq!(w.max_abs_mps(), 0.4);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct WheelSpeeds {
+    /// Left wheel, m/s.
+    pub left_mps: f64,
+    /// Right wheel, m/s.
+    pub right_mps: f64,
+}
+
+impl WheelSpeeds {
+    pub const ZERO: Self = Self { left_mps: 0.0, right_mps: 0.0 };
+
+    pub fn new(left_mps: f64, right_mps: f64) -> Self {
+        Self { left_mps, right_mps }
+    }
+
+    /// Forward speed of the axle mid-point, m/s: (v_L + v_R) / 2.
+    pub fn forward_mps(&self) -> f64 {
+        0.5 * (self.left_mps + self.right_mps)
+    }
+
+    /// The larger of |v_L| and |v_R|, m/s.
+    pub fn max_abs_mps(&self) -> f64 {
+        self.left_mps.abs().max(self.right_mps.abs())
+    }
+}

@@ -1,0 +1,215 @@
+//! The one place where wire values become the math's values and back: poses and wheel speeds,
+//! the sensor frame's code, and the run's configuration as the parameters of the law, the robot,
+//! the plant model and the sensor model.
+
+use crate::launch_to_all::{PlantConfig, RunConfig, SensingConfig};
+use crate::{Pose, WheelSpeeds};
+use math::control::LawParams;
+use math::dynamics::DynamicsParams;
+use math::kinematics::DiffDrive;
+use math::sensor::{SensorFrame, SensorParams};
+
+impl From<Pose> for math::Pose {
+    fn from(p: Pose) -> Self {
+        Self { x_m: p.x_m, y_m: p.y_m, theta_rad: p.theta_rad }
+    }
+}
+
+impl From<math::Pose> for Pose {
+    fn from(p: math::Pose) -> Self {
+        Self { x_m: p.x_m, y_m: p.y_m, theta_rad: p.theta_rad }
+    }
+}
+
+impl From<WheelSpeeds> for math::WheelSpeeds {
+    fn from(w: WheelSpeeds) -> Self {
+        Self { left_mps: w.left_mps, right_mps: w.right_mps }
+    }
+}
+
+impl From<math::WheelSpeeds> for WheelSpeeds {
+    fn from(w: math::WheelSpeeds) -> Self {
+        Self { left_mps: w.left_mps, right_mps: w.right_mps }
+    }
+}
+
+/// The wire code of a sensor frame (`Sensing::frame`, `SensingConfig::frame`).
+///
+/// ```
+/// use math::sensor::SensorFrame;
+/// use messages::convert::{frame_code, frame_of_code};
+/// assert_eq!(frame_of_code(frame_code(SensorFrame::Body)), SensorFrame::Body);
+/// assert_eq!(frame_of_code(7), SensorFrame::World);
+/// ```
+pub fn frame_code(frame: SensorFrame) -> u8 {
+    match frame {
+        SensorFrame::World => SensingConfig::WORLD,
+        SensorFrame::Body => SensingConfig::BODY,
+    }
+}
+
+/// The sensor frame of a wire code; anything but [`SensingConfig::BODY`] is the world frame.
+pub fn frame_of_code(code: u8) -> SensorFrame {
+    if code == SensingConfig::BODY { SensorFrame::Body } else { SensorFrame::World }
+}
+
+/// How the plant moves the robots, as the run's configuration says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlantParams {
+    /// A command is the wheels' speed at once; the robots follow exact arcs.
+    Kinematic,
+    /// Rigid bodies with torque-limited wheel motors (`math::dynamics`).
+    Dynamic(DynamicsParams),
+}
+
+/// A plant model code this build does not know (a launcher newer than the plant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("`plant.model` = {code} is not a plant model this build knows (0 kinematic, 1 dynamic)")]
+pub struct UnknownPlantModel {
+    pub code: u8,
+}
+
+impl RunConfig {
+    /// The control law's parameters: K and v*.
+    pub fn law(&self) -> LawParams {
+        LawParams { gain: self.gain, velocity_mps: nalgebra::Vector2::from(self.velocity_mps) }
+    }
+
+    /// The robot's geometry and wheel-speed limit.
+    pub fn robot(&self) -> DiffDrive {
+        DiffDrive {
+            axle_track_m: self.axle_track_m,
+            lookahead_m: self.lookahead_m,
+            max_wheel_speed_mps: self.max_wheel_speed_mps,
+        }
+    }
+
+    /// The plant model and its parameters.
+    pub fn plant_params(&self) -> Result<PlantParams, UnknownPlantModel> {
+        let p = &self.plant;
+        match p.model {
+            PlantConfig::KINEMATIC => Ok(PlantParams::Kinematic),
+            PlantConfig::DYNAMIC => Ok(PlantParams::Dynamic(DynamicsParams {
+                mass_kg: p.mass_kg,
+                yaw_inertia_kgm2: p.yaw_inertia_kgm2,
+                wheel_radius_m: p.wheel_radius_m,
+                axle_track_m: self.axle_track_m,
+                velocity_gain: p.velocity_gain,
+                max_torque_nm: p.max_torque_nm,
+                substep_s: p.substep_s,
+            })),
+            code => Err(UnknownPlantModel { code }),
+        }
+    }
+
+    /// The sensor model's parameters.
+    pub fn sensor(&self) -> SensorParams {
+        let s = &self.sensing;
+        SensorParams {
+            noise_std_m: s.noise_std_m,
+            delay_ticks: s.delay_ticks,
+            dropout: s.dropout,
+            frame: frame_of_code(s.frame),
+            heading_noise_std_rad: s.heading_noise_std_rad,
+            seed: s.seed,
+        }
+    }
+}
+
+impl PlantConfig {
+    /// The wire form of a plant model (the dynamic one's parameters but the axle track, which
+    /// [`RunConfig`] carries).
+    pub fn from_params(params: &PlantParams) -> Self {
+        match params {
+            PlantParams::Kinematic => Self { model: Self::KINEMATIC, ..Self::default() },
+            PlantParams::Dynamic(d) => Self {
+                model: Self::DYNAMIC,
+                _reserved: [0; 7],
+                mass_kg: d.mass_kg,
+                yaw_inertia_kgm2: d.yaw_inertia_kgm2,
+                wheel_radius_m: d.wheel_radius_m,
+                velocity_gain: d.velocity_gain,
+                max_torque_nm: d.max_torque_nm,
+                substep_s: d.substep_s,
+            },
+        }
+    }
+}
+
+impl SensingConfig {
+    /// The wire form of the sensor model's parameters.
+    pub fn from_params(s: &SensorParams) -> Self {
+        Self {
+            noise_std_m: s.noise_std_m,
+            dropout: s.dropout,
+            heading_noise_std_rad: s.heading_noise_std_rad,
+            seed: s.seed,
+            delay_ticks: s.delay_ticks,
+            frame: frame_code(s.frame),
+            _reserved: [0; 3],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::launch_to_all::EdgeSpec;
+    use crate::{MAX_EDGES, MAX_ROBOTS};
+
+    fn config() -> RunConfig {
+        RunConfig {
+            rate_hz: 20.0,
+            gain: 1.0,
+            velocity_mps: [0.0, 0.5],
+            axle_track_m: 0.331,
+            lookahead_m: 0.1,
+            max_wheel_speed_mps: 0.7,
+            hold_ticks: 2,
+            robot_count: 3,
+            edge_count: 3,
+            launcher_pid: 0,
+            initial_poses: [Pose::default(); MAX_ROBOTS],
+            edges: [EdgeSpec::default(); MAX_EDGES],
+            plant: PlantConfig::default(),
+            sensing: SensingConfig::default(),
+        }
+    }
+
+    #[test]
+    fn plant_params_round_trip_and_unknown_codes_are_refused() {
+        let d = DynamicsParams { axle_track_m: 0.5, ..DynamicsParams::p3dx() };
+        for params in [PlantParams::Kinematic, PlantParams::Dynamic(d)] {
+            let mut c = config();
+            c.axle_track_m = 0.5;
+            c.plant = PlantConfig::from_params(&params);
+            assert_eq!(c.plant_params(), Ok(params));
+        }
+        let mut c = config();
+        c.plant.model = 9;
+        assert_eq!(c.plant_params(), Err(UnknownPlantModel { code: 9 }));
+    }
+
+    #[test]
+    fn sensor_params_round_trip() {
+        let s = SensorParams {
+            noise_std_m: 0.01,
+            delay_ticks: 2,
+            dropout: 0.1,
+            frame: SensorFrame::Body,
+            heading_noise_std_rad: 0.02,
+            seed: 7,
+        };
+        let mut c = config();
+        c.sensing = SensingConfig::from_params(&s);
+        assert_eq!(c.sensor(), s);
+    }
+
+    #[test]
+    fn poses_convert_both_ways_exactly() {
+        let p = Pose::new(1.5, -2.25, 0.125);
+        assert_eq!(Pose::from(math::Pose::from(p)), p);
+        let w = WheelSpeeds::new(0.1, -0.7);
+        assert_eq!(WheelSpeeds::from(math::WheelSpeeds::from(w)), w);
+    }
+}

@@ -1,0 +1,209 @@
+//! The scenario's `[plant]` (kinematic or dynamic robots) and `[sensing]` (the sensor model)
+//! sections, their defaults and their checks. The defaults give the plant as it was before
+//! these sections: kinematic robots and an ideal world-frame sensor.
+
+use super::{ScenarioError, finite, positive};
+use math::dynamics::{self, DynamicsParams};
+use math::sensor::{SensorFrame, SensorParams};
+use serde::{Deserialize, Serialize};
+
+/// The most ticks a sensor may lag (the plant keeps that many past states).
+pub const MAX_DELAY_TICKS: u32 = 1000;
+
+/// How the plant moves the robots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantModel {
+    /// A wheel command is the wheel's speed at once (eq. 25, integrated exactly).
+    #[default]
+    Kinematic,
+    /// Rigid bodies with torque-limited velocity-controlled wheel motors ([`math::dynamics`]).
+    Dynamic,
+}
+
+impl PlantModel {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Kinematic => "kinematic",
+            Self::Dynamic => "dynamic",
+        }
+    }
+}
+
+impl std::str::FromStr for PlantModel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "kinematic" => Ok(Self::Kinematic),
+            "dynamic" => Ok(Self::Dynamic),
+            _ => Err(format!("`{s}` is not a plant model: use kinematic or dynamic")),
+        }
+    }
+}
+
+/// `[plant]`. The dynamic model's keys are checked whichever model is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    #[serde(default)]
+    pub model: PlantModel,
+    /// m, kg.
+    #[serde(default = "defaults::mass_kg")]
+    pub mass_kg: f64,
+    /// I about the axle mid-point, kg·m²; when not given, a uniform box of the P3-DX's footprint
+    /// (0.455 m × 0.381 m) and `mass_kg`.
+    #[serde(default)]
+    pub yaw_inertia_kgm2: Option<f64>,
+    /// r, m.
+    #[serde(default = "defaults::wheel_radius_m")]
+    pub wheel_radius_m: f64,
+    /// k_v of the wheel loop, N·m per rad/s of wheel-speed error.
+    #[serde(default = "defaults::velocity_gain")]
+    pub velocity_gain: f64,
+    /// τ_max per wheel, N·m.
+    #[serde(default = "defaults::max_torque_nm")]
+    pub max_torque_nm: f64,
+    /// Longest dynamics sub-step, s; a tick is cut into ⌈dt / substep_s⌉ equal sub-steps.
+    #[serde(default = "defaults::substep_s")]
+    pub substep_s: f64,
+}
+
+impl Default for PlantSection {
+    fn default() -> Self {
+        Self {
+            model: PlantModel::default(),
+            mass_kg: defaults::mass_kg(),
+            yaw_inertia_kgm2: None,
+            wheel_radius_m: defaults::wheel_radius_m(),
+            velocity_gain: defaults::velocity_gain(),
+            max_torque_nm: defaults::max_torque_nm(),
+            substep_s: defaults::substep_s(),
+        }
+    }
+}
+
+impl PlantSection {
+    pub fn yaw_inertia(&self) -> f64 {
+        self.yaw_inertia_kgm2.unwrap_or_else(|| {
+            dynamics::box_yaw_inertia(self.mass_kg, dynamics::P3DX_BODY_LENGTH_M, dynamics::P3DX_BODY_WIDTH_M)
+        })
+    }
+
+    pub fn dynamics(&self, axle_track_m: f64) -> DynamicsParams {
+        DynamicsParams {
+            mass_kg: self.mass_kg,
+            yaw_inertia_kgm2: self.yaw_inertia(),
+            wheel_radius_m: self.wheel_radius_m,
+            axle_track_m,
+            velocity_gain: self.velocity_gain,
+            max_torque_nm: self.max_torque_nm,
+            substep_s: self.substep_s,
+        }
+    }
+
+    /// Checks every key; `dt_s` is the tick, `axle_track_m` the robot's.
+    pub fn validate(&self, dt_s: f64, axle_track_m: f64) -> Result<(), ScenarioError> {
+        positive("plant.mass_kg", self.mass_kg)?;
+        if let Some(i) = self.yaw_inertia_kgm2 {
+            positive("plant.yaw_inertia_kgm2", i)?;
+        }
+        positive("plant.wheel_radius_m", self.wheel_radius_m)?;
+        positive("plant.velocity_gain", self.velocity_gain)?;
+        positive("plant.max_torque_nm", self.max_torque_nm)?;
+        positive("plant.substep_s", self.substep_s)?;
+        if self.substep_s > dt_s {
+            return Err(ScenarioError::SubstepTooLong { substep_s: self.substep_s, dt_s });
+        }
+        let p = self.dynamics(axle_track_m);
+        let h = dt_s / f64::from(p.substeps(dt_s));
+        let tc = p.forward_time_constant_s().min(p.turn_time_constant_s());
+        if h > tc {
+            return Err(ScenarioError::LoopTooStiff { gain: self.velocity_gain, time_constant_s: tc, substep_s: h });
+        }
+        Ok(())
+    }
+}
+
+/// `[sensing]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensingSection {
+    /// σ of the Gaussian noise on each displacement component, m.
+    #[serde(default)]
+    pub noise_std_m: f64,
+    /// Ticks between a displacement's measurement and its report.
+    #[serde(default)]
+    pub delay_ticks: u32,
+    /// Probability that a neighbour is missing from a sample, in [0, 1).
+    #[serde(default)]
+    pub dropout: f64,
+    /// `world` or `body` (robot i's own frame).
+    #[serde(default)]
+    pub frame: SensorFrame,
+    /// σ of the noise on the heading the agent rotates body-frame readings with, rad.
+    #[serde(default)]
+    pub heading_noise_std_rad: f64,
+    /// The sensor's random seed.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl SensingSection {
+    pub fn params(&self) -> SensorParams {
+        SensorParams {
+            noise_std_m: self.noise_std_m,
+            delay_ticks: self.delay_ticks,
+            dropout: self.dropout,
+            frame: self.frame,
+            heading_noise_std_rad: self.heading_noise_std_rad,
+            seed: self.seed,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        non_negative("sensing.noise_std_m", self.noise_std_m)?;
+        non_negative("sensing.heading_noise_std_rad", self.heading_noise_std_rad)?;
+        finite("sensing.dropout", self.dropout)?;
+        if !(0.0..1.0).contains(&self.dropout) {
+            return Err(ScenarioError::OutOfRange {
+                field: "sensing.dropout".into(),
+                value: self.dropout,
+                range: "[0, 1)",
+            });
+        }
+        if self.delay_ticks > MAX_DELAY_TICKS {
+            return Err(ScenarioError::DelayTooLong { value: self.delay_ticks, max: MAX_DELAY_TICKS });
+        }
+        if self.heading_noise_std_rad > 0.0 && self.frame == SensorFrame::World {
+            return Err(ScenarioError::HeadingNoiseInWorldFrame { value: self.heading_noise_std_rad });
+        }
+        Ok(())
+    }
+}
+
+fn non_negative(field: &str, value: f64) -> Result<(), ScenarioError> {
+    finite(field, value)?;
+    if value < 0.0 {
+        return Err(ScenarioError::Negative { field: field.into(), value });
+    }
+    Ok(())
+}
+
+mod defaults {
+    use math::dynamics;
+    pub fn mass_kg() -> f64 {
+        dynamics::P3DX_MASS_KG
+    }
+    pub fn wheel_radius_m() -> f64 {
+        dynamics::P3DX_WHEEL_RADIUS_M
+    }
+    pub fn velocity_gain() -> f64 {
+        dynamics::DEFAULT_VELOCITY_GAIN
+    }
+    pub fn max_torque_nm() -> f64 {
+        dynamics::P3DX_MAX_TORQUE_NM
+    }
+    pub fn substep_s() -> f64 {
+        dynamics::DEFAULT_SUBSTEP_S
+    }
+}

@@ -1,0 +1,78 @@
+//! The scenario fixtures: every file under `fixtures/good` loads and validates; every file under
+//! `fixtures/bad` is refused with a message that contains each of its `# expect:` lines (the field
+//! and the value).
+
+use scenario::Scenario;
+use std::path::{Path, PathBuf};
+
+// Fixture helpers: a failed unwrap is a failed test.
+#[allow(clippy::unwrap_used)]
+fn fixtures(kind: &str) -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(kind);
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// The `# expect:` lines of a fixture.
+#[allow(clippy::unwrap_used)]
+pub fn expectations(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("# expect: ").map(str::to_string))
+        .collect()
+}
+
+#[test]
+fn good_fixtures_validate() {
+    let files = fixtures("good");
+    assert!(files.len() >= 3);
+    for f in files {
+        let s = Scenario::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert!(s.robots.len() >= 3, "{}", f.display());
+    }
+}
+
+#[test]
+fn bad_fixtures_are_refused_naming_field_and_value() {
+    let files = fixtures("bad");
+    assert!(files.len() >= 20, "{} bad fixtures", files.len());
+    for f in files {
+        let expect = expectations(&f);
+        assert!(!expect.is_empty(), "{} has no `# expect:` line", f.display());
+        let err = match Scenario::load(&f) {
+            Ok(_) => panic!("{} was accepted", f.display()),
+            Err(e) => e.to_string(),
+        };
+        for e in &expect {
+            assert!(err.contains(e.as_str()), "{}: message `{err}` lacks `{e}`", f.display());
+        }
+    }
+}
+
+#[test]
+fn defaults_are_the_papers() {
+    let s = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good/minimal.toml")).unwrap();
+    assert_eq!((s.rate_hz, s.duration_s, s.gain, s.settle_tolerance, s.hold_ticks), (20.0, 20.0, 0.15, 0.05, 2));
+    assert_eq!(s.velocity, [0.25, 0.25 * 3f64.sqrt()]);
+    assert_eq!((s.robot.axle_track, s.robot.lookahead_m(), s.robot.max_wheel_speed), (0.331, 0.1655, 0.7));
+    assert_eq!(s.name(), "minimal");
+    // Today's plant: kinematic robots, an ideal world-frame sensor; the dynamic keys the P3-DX's.
+    assert_eq!(s.plant, scenario::PlantSection::default());
+    assert_eq!(s.plant.model, scenario::PlantModel::Kinematic);
+    let p = (s.plant.mass_kg, s.plant.wheel_radius_m, s.plant.max_torque_nm, s.plant.substep_s);
+    assert_eq!(p, (9.0, 0.0975, 3.0, 0.005));
+    assert!((s.plant.yaw_inertia() - 9.0 * (0.455f64.powi(2) + 0.381f64.powi(2)) / 12.0).abs() < 1e-15);
+    assert!(s.sensing.params().is_ideal());
+    assert_eq!((s.sensing.heading_noise_std_rad, s.sensing.seed), (0.0, 0));
+    // The shipped default is the paper's Section 4.
+    let d = Scenario::default_scenario();
+    let dist: Vec<_> = d.edges.iter().map(|e| e.distance).collect();
+    assert_eq!(dist, vec![1.0, 2.0, 3f64.sqrt()]);
+    assert_eq!(d.robot.max_wheel_speed, 0.7);
+}
