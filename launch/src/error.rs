@@ -27,6 +27,8 @@ pub enum LaunchError {
         #[source]
         source: std::io::Error,
     },
+    #[error("`--agent {robot}=…`: {why}")]
+    BadAgent { robot: u32, why: String },
     #[error("`--fault {robot}:{kind}@{tick}`: {why}")]
     BadFault { robot: u32, kind: &'static str, tick: u64, why: String },
     #[error(transparent)]
@@ -86,6 +88,7 @@ impl LaunchError {
                 | LaunchError::Seconds(_)
                 | LaunchError::BadKill { .. }
                 | LaunchError::BadFault { .. }
+                | LaunchError::BadAgent { .. }
                 | LaunchError::BadRemote { .. }
                 | LaunchError::BadPlacement { .. }
                 | LaunchError::InvalidDomain(_)

@@ -73,6 +73,11 @@ struct RunArgs {
     /// (repeatable, one per robot). The plant refuses such commands.
     #[arg(long, value_name = "ID:KIND@TICK")]
     fault: Vec<FaultArg>,
+    /// Robot ID is driven by PROGRAM instead of our agent, as in
+    /// `--agent '2=python3 examples/python/paper_agent.py'` (repeatable; split like shell words;
+    /// the launcher appends `--id ID --domain D`; overrides the scenario's `agent` key).
+    #[arg(long, value_name = "ID=PROGRAM")]
+    agent: Vec<launch::run::plan::AgentArg>,
     /// Seconds an agent that is alive may answer nothing before it is killed as hung (SIGKILL)
     /// and restarted by the restart policy (overrides `hang_timeout_s`, default 2).
     #[arg(long, allow_hyphen_values = true)]
@@ -242,6 +247,7 @@ fn run(a: RunArgs) -> ExitCode {
         cpus: a.cpus,
         rt_priority: a.rt_priority,
         faults: a.fault,
+        agents: a.agent,
         mcap: !a.no_mcap,
         live: a.live,
         remote: remote_options(a.remote, a.listen, a.key_file, a.join_timeout, a.lease),

@@ -174,11 +174,38 @@ impl RobotModel {
 }
 
 /// One `[[robots]]` entry.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotStart {
     /// [x m, y m, θ rad] of the axle mid-point, world frame.
     pub pose: [f64; 3],
+    /// The program that drives this robot instead of our `agent`, as argv (`["python3",
+    /// "examples/python/paper_agent.py"]`); the launcher appends `--id N --domain D`. A program
+    /// without a `/` is looked up in `PATH`; a relative path, and every relative argument, is taken
+    /// from the folder the launcher runs in (the program starts there).
+    #[serde(default)]
+    pub agent: Option<Vec<String>>,
+}
+
+/// The most arguments of a robot's `agent` program, and the longest one, bytes.
+pub const MAX_AGENT_ARGS: usize = 64;
+pub const MAX_AGENT_ARG_LEN: usize = 4096;
+
+/// Why a robot's `agent` program cannot be run as given; `None` when it can.
+pub fn agent_program_problem(argv: &[String]) -> Option<String> {
+    if argv.is_empty() || argv[0].is_empty() {
+        return Some("the program is empty: give its argv, such as [\"python3\", \"my_agent.py\"]".into());
+    }
+    if argv.len() > MAX_AGENT_ARGS {
+        return Some(format!("{} arguments; at most {MAX_AGENT_ARGS}", argv.len()));
+    }
+    if let Some(a) = argv.iter().find(|a| a.len() > MAX_AGENT_ARG_LEN) {
+        return Some(format!("an argument of {} bytes; at most {MAX_AGENT_ARG_LEN}", a.len()));
+    }
+    if argv.iter().any(|a| a.contains('\0')) {
+        return Some("an argument holds a NUL character".into());
+    }
+    None
 }
 
 /// One `[[edges]]` entry.
@@ -236,6 +263,8 @@ pub enum ScenarioError {
     Parse { origin: String, message: String },
     #[error("`{field}` must be a finite number, got {value}")]
     NotFinite { field: String, value: f64 },
+    #[error("`robots[{index}].agent` = {argv:?}: {why}")]
+    BadAgent { index: usize, argv: Vec<String>, why: String },
     #[error("`{field}` must be positive, got {value}")]
     NotPositive { field: String, value: f64 },
     #[error("`{field}` must not be negative, got {value}")]
@@ -488,6 +517,11 @@ impl Scenario {
         for (index, r) in self.robots.iter().enumerate() {
             for (k, v) in r.pose.iter().enumerate() {
                 finite(&format!("robots[{index}].pose[{k}]"), *v)?;
+            }
+            if let Some(argv) = &r.agent
+                && let Some(why) = agent_program_problem(argv)
+            {
+                return Err(ScenarioError::BadAgent { index, argv: argv.clone(), why });
             }
         }
         self.validate_edges()?;

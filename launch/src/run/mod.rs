@@ -112,6 +112,13 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let placement = plan.placement.apply_to_self()?;
     let mut kids = Children::default();
     kids.placement = placement.for_children();
+    kids.programs = plan
+        .scenario
+        .robots
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.agent.clone().map(|argv| (i as u32 + 1, argv)))
+        .collect();
     let driven = drive(plan, &header, &dir, &bins, &mut kids, live);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the

@@ -49,6 +49,8 @@ pub struct RunOptions {
     pub live: Option<String>,
     /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
     pub remote: Option<crate::remote::RemoteOptions>,
+    /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
+    pub agents: Vec<AgentArg>,
 }
 
 impl Default for RunOptions {
@@ -72,6 +74,7 @@ impl Default for RunOptions {
             mcap: true,
             live: None,
             remote: None,
+            agents: Vec::new(),
         }
     }
 }
@@ -112,6 +115,25 @@ impl std::str::FromStr for FaultArg {
             kind,
             tick: tick.trim().parse().map_err(|_| err(""))?,
         })
+    }
+}
+
+/// `--agent ID=PROGRAM` as written: robot ID is driven by PROGRAM (split like a shell word list:
+/// `--agent '2=python3 examples/python/paper_agent.py'`) instead of our `agent`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AgentArg {
+    pub robot: u32,
+    pub argv: Vec<String>,
+}
+
+impl std::str::FromStr for AgentArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let err = |why: &str| format!("`{s}` is not ID=PROGRAM (for example '2=python3 my_agent.py'){why}");
+        let (id, program) = s.split_once('=').ok_or_else(|| err(""))?;
+        let robot = id.trim().parse().map_err(|_| err(": the id is not a number"))?;
+        let argv = shlex::split(program).ok_or_else(|| err(": unbalanced quotes in PROGRAM"))?;
+        Ok(AgentArg { robot, argv })
     }
 }
 
@@ -196,6 +218,7 @@ impl Plan {
             positive_seconds("--hang-timeout", h)?;
             scenario.hang_timeout_s = h;
         }
+        apply_agents(&mut scenario, &opts.agents)?;
         scenario.validate()?;
         let duration = positive_seconds("duration_s", scenario.duration_s)?;
         let restart = Restart {
@@ -214,10 +237,18 @@ impl Plan {
         };
         let hang_timeout = positive_seconds("hang_timeout_s", scenario.hang_timeout_s)?;
         let faults = check_faults(&opts.faults, scenario.robots.len(), last_tick)?;
+        if let Some(f) = faults.iter().find(|f| scenario.robots[f.robot.index()].agent.is_some()) {
+            let why = format!("robot {} is driven by its own program; --fault is a feature of our agent", f.robot);
+            return Err(LaunchError::BadFault { robot: f.robot.get(), kind: f.kind.as_str(), tick: f.tick, why });
+        }
         let kills: Vec<Kill> =
             opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
         if let Some(r) = &opts.remote {
             r.validate(scenario.robots.len())?;
+            if let Some(i) = scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1)) {
+                let why = format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
+                return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
+            }
             if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
                 let why = "its agent runs on another host".to_string();
                 return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
@@ -252,6 +283,19 @@ impl Plan {
     pub fn robots(&self) -> impl Iterator<Item = RobotId> {
         RobotId::all(self.scenario.robots.len())
     }
+}
+
+/// Puts each `--agent` into its robot's `agent` key (a later `--agent` for a robot wins).
+fn apply_agents(scenario: &mut Scenario, agents: &[AgentArg]) -> Result<(), LaunchError> {
+    for a in agents {
+        let robot = RobotId::new(a.robot, scenario.robots.len() as u32)
+            .map_err(|e| LaunchError::BadAgent { robot: a.robot, why: format!("the scenario has robots 1 to {}", e.count) })?;
+        if let Some(why) = scenario::agent_program_problem(&a.argv) {
+            return Err(LaunchError::BadAgent { robot: a.robot, why });
+        }
+        scenario.robots[robot.index()].agent = Some(a.argv.clone());
+    }
+    Ok(())
 }
 
 fn check_kill(k: KillArg, robots: usize, last: u64) -> Result<Kill, LaunchError> {

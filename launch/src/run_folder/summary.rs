@@ -56,6 +56,9 @@ pub struct Summary {
     /// With a `shape`: RMS distance, m, of the control points at the last tick to the shape after
     /// the best rotation, translation and reflection. Null without a shape.
     pub shape_error_m: Option<f64>,
+    /// What drove each robot, robot 1 first: `agent` (ours), or the argv of the user's program
+    /// joined with spaces.
+    pub agents: Vec<String>,
 }
 
 /// Per-robot counts, robot i at index i − 1.
@@ -203,6 +206,7 @@ impl Tally {
                 let pts: Vec<_> = f.robots.iter().map(|r| math::kinematics::control_point(&r.pose.into(), c)).collect();
                 math::rigidity::shape_error(&pts, &shape)
             }),
+            agents: s.robots.iter().map(|r| r.agent.as_ref().map_or_else(|| "agent".to_string(), |a| a.join(" "))).collect(),
         }
     }
 }

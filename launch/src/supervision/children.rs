@@ -87,6 +87,8 @@ pub struct Children {
     pub placement: crate::supervision::cpu_placement::ChildPlacement,
     /// Each child's CPU list as the kernel reported it right after its start, by pid.
     pub cpus_of: std::collections::HashMap<u32, String>,
+    /// The robots driven by a program of the user's instead of our `agent`: its argv, by robot id.
+    pub programs: std::collections::HashMap<u32, Vec<String>>,
 }
 
 impl Children {
@@ -106,7 +108,16 @@ impl Children {
         let (program, mut args) = match role {
             Role::Plant => (bin_dir.join("plant"), Vec::new()),
             Role::Bridge => (bin_dir.join("bridge"), Vec::new()),
-            Role::Agent(id) => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
+            Role::Agent(id) => match self.programs.get(&id) {
+                // A program of the user's: argv[0] as given (PATH lookup without a `/`), its
+                // arguments, then ours.
+                Some(argv) => {
+                    let mut args: Vec<String> = argv[1..].to_vec();
+                    args.extend(["--id".to_string(), id.to_string()]);
+                    (PathBuf::from(&argv[0]), args)
+                }
+                None => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
+            },
         };
         args.extend(["--domain".to_string(), domain.to_string()]);
         args.extend(extra.iter().cloned());
