@@ -131,7 +131,8 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
         let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
         let is_ours = args.first().is_some_and(|a| {
             let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            matches!(name.as_str(), "plant" | "agent" | "launch" | "bridge")
+            matches!(name.as_str(), "plant" | "agent" | "launch" | "bridge" | "rust-agent")
+                || name.starts_with("python")
         });
         let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
         // A zombie has an empty cmdline, so it is not counted: it is no longer running.
@@ -279,4 +280,34 @@ pub fn exclusive() -> std::sync::RwLockWriteGuard<'static, ()> {
 /// Held by every other test that starts processes: these may run together.
 pub fn shared_cpu() -> std::sync::RwLockReadGuard<'static, ()> {
     CPU.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The Python of the test virtual environment (`target/py-venv`, made by `python/setup-venv.sh`
+/// on first use: `iceoryx2==0.10.0` from the package registry, pytest and the `formation`
+/// package), so that `cargo test` needs nothing set up by hand.
+pub fn venv_python() -> PathBuf {
+    static PY: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PY.get_or_init(|| {
+        let root = repo_root();
+        let venv = root.join("target/py-venv");
+        let out = Command::new("bash")
+            .arg(root.join("python/setup-venv.sh"))
+            .arg(&venv)
+            .output()
+            .expect("run python/setup-venv.sh");
+        assert!(
+            out.status.success(),
+            "python/setup-venv.sh failed ({}):\n{}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        venv.join("bin/python")
+    })
+    .clone()
+}
+
+/// The repository's root folder.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ is in the repository").to_path_buf()
 }

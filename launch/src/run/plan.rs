@@ -245,8 +245,11 @@ impl Plan {
             opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
         if let Some(r) = &opts.remote {
             r.validate(scenario.robots.len())?;
-            if let Some(i) = scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1)) {
-                let why = format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
+            if let Some(i) =
+                scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1))
+            {
+                let why =
+                    format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
                 return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
             }
             if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
@@ -288,8 +291,10 @@ impl Plan {
 /// Puts each `--agent` into its robot's `agent` key (a later `--agent` for a robot wins).
 fn apply_agents(scenario: &mut Scenario, agents: &[AgentArg]) -> Result<(), LaunchError> {
     for a in agents {
-        let robot = RobotId::new(a.robot, scenario.robots.len() as u32)
-            .map_err(|e| LaunchError::BadAgent { robot: a.robot, why: format!("the scenario has robots 1 to {}", e.count) })?;
+        let robot = RobotId::new(a.robot, scenario.robots.len() as u32).map_err(|e| LaunchError::BadAgent {
+            robot: a.robot,
+            why: format!("the scenario has robots 1 to {}", e.count),
+        })?;
         if let Some(why) = scenario::agent_program_problem(&a.argv) {
             return Err(LaunchError::BadAgent { robot: a.robot, why });
         }

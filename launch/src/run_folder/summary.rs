@@ -206,7 +206,11 @@ impl Tally {
                 let pts: Vec<_> = f.robots.iter().map(|r| math::kinematics::control_point(&r.pose.into(), c)).collect();
                 math::rigidity::shape_error(&pts, &shape)
             }),
-            agents: s.robots.iter().map(|r| r.agent.as_ref().map_or_else(|| "agent".to_string(), |a| a.join(" "))).collect(),
+            agents: s
+                .robots
+                .iter()
+                .map(|r| r.agent.as_ref().map_or_else(|| "agent".to_string(), |a| a.join(" ")))
+                .collect(),
         }
     }
 }
