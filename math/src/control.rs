@@ -38,12 +38,27 @@ pub enum ControlError {
 
 /// ρ_ij = K (β_ij² − d_ij⁴) / β_ij², eq. (12), with β_ij = ‖p_i − p_j‖² in m².
 /// Below K always; zero at β_ij = d_ij²; → −∞ as β_ij → 0 (repulsion).
+///
+/// ```
+/// use math::control::rho;
+/// assert_eq!(rho(0.5, 4.0, 2.0), 0.0); // at the desired distance: β = d²
+/// assert!(rho(0.5, 1.0, 2.0) < 0.0); // too close: repulsion
+/// ```
 pub fn rho(gain: f64, beta_m2: f64, desired_distance_m: f64) -> f64 {
     let d2 = desired_distance_m * desired_distance_m;
     gain * (beta_m2 * beta_m2 - d2 * d2) / (beta_m2 * beta_m2)
 }
 
 /// The gradient law (13): v_i = v* − Σ_{j ∈ N_i} ρ_ij (p_i − p_j), m/s, world frame.
+///
+/// ```
+/// use math::control::{LawParams, NeighbourSense, gradient_law};
+/// use nalgebra::Vector2;
+/// let law = LawParams { gain: 0.15, velocity_mps: Vector2::new(0.25, 0.0) };
+/// // A neighbour at exactly its desired distance adds nothing: v = v*.
+/// let n = NeighbourSense { id: 2, displacement_m: Vector2::new(1.0, 0.0), desired_distance_m: 1.0 };
+/// assert_eq!(gradient_law(&law, &[n]), Ok(Vector2::new(0.25, 0.0)));
+/// ```
 pub fn gradient_law(params: &LawParams, neighbours: &[NeighbourSense]) -> Result<Vector2<f64>, ControlError> {
     let mut v = params.velocity_mps;
     for n in neighbours {

@@ -17,6 +17,12 @@ pub struct DiffDrive {
 }
 
 /// p_i = (x + c cos θ, y + c sin θ), eq. (26), m, world frame.
+///
+/// ```
+/// use math::{Pose, kinematics::control_point};
+/// let p = control_point(&Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2), 0.5);
+/// assert!((p.x - 1.0).abs() < 1e-12 && (p.y - 2.5).abs() < 1e-12);
+/// ```
 pub fn control_point(pose: &Pose, lookahead_m: f64) -> Vector2<f64> {
     Vector2::new(pose.x_m + lookahead_m * pose.theta_rad.cos(), pose.y_m + lookahead_m * pose.theta_rad.sin())
 }
@@ -24,6 +30,15 @@ pub fn control_point(pose: &Pose, lookahead_m: f64) -> Vector2<f64> {
 /// The wheel speeds that move the control point with velocity `v` (m/s, world frame) at
 /// heading `theta_rad`, ERRATA §2: v = cos θ v_x + sin θ v_y, ω = (−sin θ v_x + cos θ v_y) / c,
 /// v_L = v − ω l / 2, v_R = v + ω l / 2.
+///
+/// ```
+/// use math::kinematics::{DiffDrive, wheel_speeds_for_velocity};
+/// use nalgebra::Vector2;
+/// let robot = DiffDrive { axle_track_m: 0.4, lookahead_m: 0.2, max_wheel_speed_mps: 1.0 };
+/// // Straight ahead along the heading: both wheels at the speed.
+/// let w = wheel_speeds_for_velocity(0.0, Vector2::new(0.3, 0.0), &robot);
+/// assert!((w.left_mps - 0.3).abs() < 1e-12 && (w.right_mps - 0.3).abs() < 1e-12);
+/// ```
 pub fn wheel_speeds_for_velocity(theta_rad: f64, v: Vector2<f64>, robot: &DiffDrive) -> WheelSpeeds {
     let (s, c) = theta_rad.sin_cos();
     let forward = c * v.x + s * v.y;
@@ -35,6 +50,13 @@ pub fn wheel_speeds_for_velocity(theta_rad: f64, v: Vector2<f64>, robot: &DiffDr
 /// ERRATA §3 (the corrected eq. 29): both wheels scaled by s = min{1, v_m / max(|v'_L|, |v'_R|)}.
 /// The ratio v_L : v_R, hence the curvature and the path, is kept; a command within the limit is
 /// returned untouched.
+///
+/// ```
+/// use math::{WheelSpeeds, kinematics::scale_to_limit};
+/// // Both wheels scaled by 0.7 / 1.4: the ratio (the curvature) stays.
+/// let w = scale_to_limit(WheelSpeeds::new(1.4, 0.7), 0.7);
+/// assert_eq!((w.left_mps, w.right_mps), (0.7, 0.35));
+/// ```
 pub fn scale_to_limit(w: WheelSpeeds, max_wheel_speed_mps: f64) -> WheelSpeeds {
     let largest = w.max_abs_mps();
     if largest <= max_wheel_speed_mps {
@@ -45,12 +67,25 @@ pub fn scale_to_limit(w: WheelSpeeds, max_wheel_speed_mps: f64) -> WheelSpeeds {
 }
 
 /// sat_{v_m} of eq. (25), wheel by wheel: what the motors can do whatever they are told.
+///
+/// ```
+/// use math::{WheelSpeeds, kinematics::saturate_each};
+/// let w = saturate_each(WheelSpeeds::new(1.4, -0.2), 0.7);
+/// assert_eq!((w.left_mps, w.right_mps), (0.7, -0.2));
+/// ```
 pub fn saturate_each(w: WheelSpeeds, max_wheel_speed_mps: f64) -> WheelSpeeds {
     let sat = |v: f64| v.clamp(-max_wheel_speed_mps, max_wheel_speed_mps);
     WheelSpeeds::new(sat(w.left_mps), sat(w.right_mps))
 }
 
 /// Wraps an angle to (−π, π].
+///
+/// ```
+/// use math::kinematics::wrap_angle;
+/// use std::f64::consts::PI;
+/// assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+/// assert!((wrap_angle(-0.5 * PI) + 0.5 * PI).abs() < 1e-12);
+/// ```
 pub fn wrap_angle(theta_rad: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
     let mut a = theta_rad.rem_euclid(two_pi); // [0, 2π)
@@ -73,6 +108,13 @@ fn sinc(x: f64) -> f64 {
 /// The exact solution of eq. (25) with the wheel speeds `w` held over `dt_s`: an arc of constant
 /// curvature (a straight segment when v_L = v_R). With v = (v_L + v_R)/2, ω = (v_R − v_L)/l and
 /// φ = ω dt, the chord is v dt · sinc(φ/2) long at heading θ + φ/2.
+///
+/// ```
+/// use math::{Pose, WheelSpeeds, kinematics::integrate_arc};
+/// // Equal wheels: a straight line, 0.5 m/s for 2 s.
+/// let q = integrate_arc(&Pose::new(0.0, 0.0, 0.0), WheelSpeeds::new(0.5, 0.5), 0.331, 2.0);
+/// assert!((q.x_m - 1.0).abs() < 1e-12 && q.y_m.abs() < 1e-12);
+/// ```
 pub fn integrate_arc(pose: &Pose, w: WheelSpeeds, axle_track_m: f64, dt_s: f64) -> Pose {
     let v = w.forward_mps();
     let omega = (w.right_mps - w.left_mps) / axle_track_m;

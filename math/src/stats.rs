@@ -15,6 +15,13 @@ pub struct Percentiles {
 }
 
 /// The value at quantile `q` of sorted `v` (nearest rank).
+///
+/// ```
+/// use math::stats::quantile;
+/// let sorted = [10, 20, 30, 40, 50];
+/// assert_eq!(quantile(&sorted, 0.5), 30);
+/// assert_eq!(quantile(&sorted, 1.0), 50);
+/// ```
 pub fn quantile(sorted: &[u64], q: f64) -> u64 {
     if sorted.is_empty() {
         return 0;

@@ -19,6 +19,13 @@ pub struct UnknownRobot {
 
 impl RobotId {
     /// Robot `id` of a run of `count` robots.
+    ///
+    /// ```
+    /// use messages::RobotId;
+    /// let r = RobotId::new(2, 3).unwrap();
+    /// assert_eq!((r.get(), r.index()), (2, 1));
+    /// assert!(RobotId::new(4, 3).is_err());
+    /// ```
     pub fn new(id: u32, count: u32) -> Result<Self, UnknownRobot> {
         if id >= 1 && id <= count { Ok(Self(id)) } else { Err(UnknownRobot { id, count }) }
     }
