@@ -138,7 +138,7 @@ fn run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &Domain, bins:
         return Err(bench_err(format!("the realtime run failed: {}", String::from_utf8_lossy(&out.stderr))));
     }
     let rec = read_recording(&dir.join(launch::run_folder::tables::RUN_BIN))?;
-    let text = std::fs::read_to_string(dir.join(launch::run::RESOURCES_JSON)).map_err(bench_err)?;
+    let text = std::fs::read_to_string(dir.join(launch::run_folder::tables::RESOURCES_JSON)).map_err(bench_err)?;
     let resources: serde_json::Value = serde_json::from_str(&text).map_err(bench_err)?;
     let processes = resources["processes"]
         .as_array()

@@ -145,7 +145,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let placement = crate::run_folder::resources::summary_placement(&resources);
     let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), || {
         // A `Value`'s alternate display is its pretty JSON (and cannot fail).
-        tables::write_atomic(&dir.join(RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
+        tables::write_atomic(&dir.join(tables::RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
     })?;
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }
@@ -172,7 +172,7 @@ fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resour
 }
 
 /// The file name of the run's resource usage.
-pub const RESOURCES_JSON: &str = "resources.json";
+
 
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
 /// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are

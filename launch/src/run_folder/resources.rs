@@ -46,7 +46,7 @@ pub fn summary_placement(resources: &serde_json::Value) -> Option<serde_json::Va
 /// [`summary_placement`] from a run folder's `resources.json` (`launch report`, which rebuilds
 /// `summary.json` from `run.bin`, which does not hold it).
 pub fn placement_of_folder(dir: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON)).ok()?;
+    let text = std::fs::read_to_string(dir.join(crate::run_folder::tables::RESOURCES_JSON)).ok()?;
     summary_placement(&serde_json::from_str(&text).ok()?)
 }
 
