@@ -99,12 +99,10 @@ fn check_mcap_against_csvs(dir: &Path) {
         assert_eq!((e.tick, e.errors_m.len()), (k as u64, edges.len()));
         for (j, edge) in edges.iter().enumerate() {
             let row = &errors[k * edges.len() + j];
-            // Named as errors.csv names it; edges.csv lists the same pair in the same place.
+            // One naming, i < j: errors.csv, edges.csv (same place) and /errors alike.
             assert_eq!(e.edges[j], format!("{}-{}", row[2], row[3]));
-            let (mut a, mut b) = ([&row[2], &row[3]], [&edge[0], &edge[1]]);
-            a.sort();
-            b.sort();
-            assert_eq!(a, b, "edge {j}");
+            assert_eq!([&row[2], &row[3]], [&edge[0], &edge[1]], "edge {j}");
+            assert!(f(&row[2]) < f(&row[3]), "edge {j}: {}-{}", row[2], row[3]);
             assert_eq!(e.distances_m[j].to_bits(), f(&row[4]).to_bits());
             assert_eq!(e.errors_m[j].to_bits(), f(&row[5]).to_bits(), "tick {k} edge {}", e.edges[j]);
         }

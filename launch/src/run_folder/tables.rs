@@ -93,15 +93,24 @@ pub fn errors_rows(f: &FrameRecord, out: &mut String) {
     }
 }
 
-/// `edges.csv`: `i,j,distance,source`, the formation graph the run used; `source` is `shape`
-/// when the launcher derived the edges from the scenario's shape, `scenario` when it listed them.
+/// `edges.csv`: `i,j,distance,source`, the formation graph the run used, in scenario order, each
+/// edge named with i < j as `errors.csv` and `/errors` name it (`between = [3, 1]` is `1,3`);
+/// `source` is `shape` when the launcher derived the edges from the scenario's shape, `scenario`
+/// when it listed them.
 pub fn edges_csv(s: &scenario::Scenario) -> String {
     let source = if s.derived_edges { "shape" } else { "scenario" };
     let mut out = String::from("i,j,distance,source\n");
     for e in &s.edges {
-        let _ = writeln!(out, "{},{},{},{source}", e.between[0], e.between[1], e.distance);
+        let (i, j) = edge_pair(e.between);
+        let _ = writeln!(out, "{i},{j},{},{source}", e.distance);
     }
     out
+}
+
+/// An edge's robots with the smaller id first: the one naming of an edge in every file and on
+/// every channel (the plant reports its edges so too).
+pub fn edge_pair(between: [u32; 2]) -> (u32, u32) {
+    (between[0].min(between[1]), between[0].max(between[1]))
 }
 
 /// [`crate::run_folder::atomic::write_atomic`] for the code that writes through the report.
@@ -191,6 +200,16 @@ mod tests {
         assert_eq!(settling(&[outside, outside, inside]), (true, Some(2.0 * dt)));
         // No frame: nothing settled.
         assert_eq!(settling(&[]), (false, None));
+    }
+
+    #[test]
+    fn edges_csv_names_each_edge_with_the_smaller_id_first() {
+        let s = Scenario::default_scenario();
+        assert_eq!(s.edges[2].between, [3, 1], "the default scenario lists the third edge as [3, 1]");
+        let text = edges_csv(&s);
+        let pairs: Vec<_> = text.lines().skip(1).map(|l| l.split(',').take(2).collect::<Vec<_>>().join("-")).collect();
+        assert_eq!(pairs, ["1-2", "2-3", "1-3"]);
+        assert_eq!(crate::viz::encode::edge_names(&s), pairs);
     }
 
     #[test]

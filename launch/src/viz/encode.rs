@@ -166,9 +166,15 @@ fn log(t_ns: u64, level: Level, name: &str, message: String) -> Log {
     }
 }
 
-/// `edges.csv`'s edge names for the scenario, `i-j`.
+/// `edges.csv`'s edge names for the scenario, `i-j` with i < j (as `/errors.edges` has them).
 pub fn edge_names(s: &Scenario) -> Vec<String> {
-    s.edges.iter().map(|e| format!("{}-{}", e.between[0], e.between[1])).collect()
+    s.edges
+        .iter()
+        .map(|e| {
+            let (i, j) = crate::run_folder::tables::edge_pair(e.between);
+            format!("{i}-{j}")
+        })
+        .collect()
 }
 
 #[cfg(test)]
