@@ -147,4 +147,26 @@ mod layout_tests {
         }
         assert_eq!(panels["RosOut!log"]["topicToRender"], super::LOG_TOPIC);
     }
+
+    /// The layout uses the app's current names, and labels the error series with the edge names
+    /// the run's files use (`1-2`, `2-3`, `1-3` for the default scenario).
+    #[test]
+    fn the_layout_uses_current_keys_and_the_edge_names() {
+        let text = include_str!("../../../docs/foxglove-layout.json");
+        let v: serde_json::Value = serde_json::from_str(text).unwrap();
+        let panels = v["configById"].as_object().unwrap();
+        let tf = &panels["3D!formation"]["scene"]["transforms"];
+        assert!(tf["axisScale"].is_number() && tf.get("axisSize").is_none(), "{tf}");
+        for panel in ["Plot!errors", "Plot!wheels"] {
+            assert!(panels[panel]["foxglovePanelTitle"].is_string(), "{panel}");
+            assert!(panels[panel].get("title").is_none(), "{panel}: `title` is deprecated");
+        }
+        let labels: Vec<_> =
+            panels["Plot!errors"]["paths"].as_array().unwrap().iter().map(|p| p["label"].as_str().unwrap()).collect();
+        let names = super::encode::edge_names(&scenario::Scenario::default_scenario());
+        assert_eq!(labels, names);
+        for (k, p) in panels["Plot!errors"]["paths"].as_array().unwrap().iter().enumerate() {
+            assert_eq!(p["value"], format!("{}.errors_m[{k}]", super::ERRORS_TOPIC));
+        }
+    }
 }
