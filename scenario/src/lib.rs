@@ -10,7 +10,10 @@
 //! an ideal world-frame sensor.
 
 pub mod cpus;
+mod exact;
+pub mod limits;
 pub mod models;
+pub mod name;
 pub mod seconds;
 
 use math::Pose;
@@ -41,7 +44,7 @@ pub struct Scenario {
     #[serde(default = "defaults::gain")]
     pub gain: f64,
     /// v*, m/s, world frame.
-    #[serde(default = "defaults::velocity")]
+    #[serde(default = "defaults::velocity", deserialize_with = "exact::velocity")]
     pub velocity: [f64; 2],
     /// m: the formation has settled once every |e_ij| stays below this.
     #[serde(default = "defaults::settle_tolerance")]
@@ -80,7 +83,7 @@ pub struct Scenario {
     /// A target shape instead of `edges`: one [x m, y m] point per robot. The launcher derives a
     /// triangulated, minimally rigid edge set (each robot after the first two joins the two
     /// nearest earlier ones) and its distances.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::shape")]
     pub shape: Option<Vec<[f64; 2]>>,
     /// True when `edges` were derived from `shape` (set by [`Scenario::resolve`]). (No
     /// `skip_serializing_if` on these: the recording's bincode is not self-describing.)
@@ -178,6 +181,7 @@ impl RobotModel {
 #[serde(deny_unknown_fields)]
 pub struct RobotStart {
     /// [x m, y m, θ rad] of the axle mid-point, world frame.
+    #[serde(deserialize_with = "exact::pose")]
     pub pose: [f64; 3],
 }
 
@@ -186,6 +190,7 @@ pub struct RobotStart {
 #[serde(deny_unknown_fields)]
 pub struct EdgeDef {
     /// The two robot ids.
+    #[serde(deserialize_with = "exact::between")]
     pub between: [u32; 2],
     /// d*_ij, m.
     pub distance: f64,
@@ -232,6 +237,10 @@ mod defaults {
 pub enum ScenarioError {
     #[error("cannot read scenario file {path}: {message}")]
     Read { path: String, message: String },
+    #[error("scenario file {path} is larger than the limit of {max} bytes (1 MiB)")]
+    TooLarge { path: String, max: u64 },
+    #[error("scenario file {path} is not a regular file (it is {kind})")]
+    NotAFile { path: String, kind: &'static str },
     #[error("scenario {origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("`{field}` must be a finite number, got {value}")]
@@ -292,10 +301,20 @@ pub enum ScenarioError {
         "`velocity` = [{vx}, {vy}] has |v*| = {norm} m/s, not below `robot.max_wheel_speed` = {max} m/s: no robot can travel that fast and the formation would never settle (ERRATA §4)"
     )]
     VelocityTooFast { vx: f64, vy: f64, norm: f64, max: f64 },
-    #[error("`{field}` must be in {range}, got {value}")]
-    OutOfRange { field: String, value: f64, range: &'static str },
+    #[error("`{field}` must be in {range}, got {}", limits::shown(*.value))]
+    OutOfRange { field: String, value: f64, range: String },
     #[error("`plant.substep_s` = {substep_s} s is longer than the tick (1 / rate_hz = {dt_s} s)")]
     SubstepTooLong { substep_s: f64, dt_s: f64 },
+    #[error(
+        "`plant.substep_s` = {} s cuts the tick (1 / rate_hz = {dt_s} s) into {} sub-steps; at most {max} are allowed",
+        limits::shown(*.substep_s), limits::shown(*.substeps)
+    )]
+    TooManySubsteps { substep_s: f64, dt_s: f64, substeps: f64, max: u32 },
+    #[error(
+        "`{field}` = {} s is shorter than two ticks (2 / rate_hz = {min} s): every agent would be killed as hung before it could answer",
+        limits::shown(*.value)
+    )]
+    HangTimeoutTooShort { field: String, value: f64, min: f64 },
     #[error(
         "`plant.velocity_gain` = {gain} N·m·s/rad gives the wheel loop a time constant of {time_constant_s} s, shorter than the sub-step of {substep_s} s (the tick cut into ⌈dt / plant.substep_s⌉ steps): the discrete loop would overshoot; lower the gain or `plant.substep_s`"
     )]
@@ -344,6 +363,27 @@ fn take_cpus(text: &str) -> Result<(std::borrow::Cow<'_, str>, Option<crate::cpu
     Ok((blanked.into(), Some(cpus)))
 }
 
+/// The restart back-off, from the scenario or `--restart-backoff` (`field` names which): a time of
+/// at most [`limits::MAX_BACKOFF_S`].
+pub fn check_backoff(field: &str, value: f64) -> Result<(), ScenarioError> {
+    crate::seconds::seconds(field, value)?;
+    if value > limits::MAX_BACKOFF_S {
+        return Err(limits::out_of_range(field, value, format!("[0, {}] s", limits::MAX_BACKOFF_S)));
+    }
+    Ok(())
+}
+
+/// The hang timeout, from the scenario or `--hang-timeout` (`field` names which): a time of at
+/// least two ticks of `rate_hz`.
+pub fn check_hang_timeout(field: &str, value: f64, rate_hz: f64) -> Result<(), ScenarioError> {
+    crate::seconds::positive_seconds(field, value)?;
+    let min = limits::MIN_HANG_TIMEOUT_TICKS / rate_hz;
+    if value < min {
+        return Err(ScenarioError::HangTimeoutTooShort { field: field.into(), value, min });
+    }
+    Ok(())
+}
+
 /// Control points closer than this count as coinciding, m.
 pub const COINCIDENT_TOLERANCE_M: f64 = 1e-6;
 /// |det[p12, p23]| / (‖p12‖ ‖p23‖) below this counts as collinear (the sine of the angle).
@@ -367,10 +407,10 @@ impl Scenario {
         Ok(s)
     }
 
-    /// Reads, parses, resolves and validates a scenario file.
+    /// Reads (at most [`limits::MAX_SCENARIO_BYTES`] of a regular file), parses, resolves and
+    /// validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::Read { path: path.display().to_string(), message: e.to_string() })?;
+        let text = read_capped(path)?;
         let mut s = Self::from_toml_str(&text, &path.display().to_string())?;
         s.resolve()?;
         s.validate()?;
@@ -391,8 +431,8 @@ impl Scenario {
             return Err(ScenarioError::ShapeLength { points: shape.len(), robots: self.robots.len() });
         }
         for (k, p) in shape.iter().enumerate() {
-            finite(&format!("shape[{k}][0]"), p[0])?;
-            finite(&format!("shape[{k}][1]"), p[1])?;
+            limits::within(&format!("shape[{k}][0]"), p[0], limits::MAX_LENGTH_M)?;
+            limits::within(&format!("shape[{k}][1]"), p[1], limits::MAX_LENGTH_M)?;
         }
         let pts = self.shape_points().unwrap_or_default();
         for a in 0..pts.len() {
@@ -451,7 +491,8 @@ impl Scenario {
 
     /// Checks every value; the first problem found is returned.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        positive("rate_hz", self.rate_hz)?;
+        use limits::*;
+        positive_at_most("rate_hz", self.rate_hz, MAX_RATE_HZ)?;
         positive("duration_s", self.duration_s)?;
         crate::seconds::seconds("duration_s", self.duration_s)?;
         if self.duration_s * self.rate_hz < 1.0 {
@@ -460,21 +501,19 @@ impl Scenario {
                 value: self.duration_s * self.rate_hz,
             });
         }
-        positive("gain", self.gain)?;
-        finite("velocity[0]", self.velocity[0])?;
-        finite("velocity[1]", self.velocity[1])?;
-        positive("settle_tolerance", self.settle_tolerance)?;
-        finite("restart_backoff_s", self.restart_backoff_s)?;
-        if self.restart_backoff_s < 0.0 {
-            return Err(ScenarioError::Negative { field: "restart_backoff_s".into(), value: self.restart_backoff_s });
-        }
-        crate::seconds::seconds("restart_backoff_s", self.restart_backoff_s)?;
-        crate::seconds::positive_seconds("hang_timeout_s", self.hang_timeout_s)?;
-        positive("robot.axle_track", self.robot.axle_track)?;
+        positive_at_most("gain", self.gain, MAX_GAIN)?;
+        within("velocity[0]", self.velocity[0], MAX_SPEED_MPS)?;
+        within("velocity[1]", self.velocity[1], MAX_SPEED_MPS)?;
+        positive_at_most("settle_tolerance", self.settle_tolerance, MAX_LENGTH_M)?;
+        count_at_most("hold_ticks", self.hold_ticks, MAX_HOLD_TICKS)?;
+        count_at_most("max_restarts", self.max_restarts, MAX_RESTARTS)?;
+        check_backoff("restart_backoff_s", self.restart_backoff_s)?;
+        check_hang_timeout("hang_timeout_s", self.hang_timeout_s, self.rate_hz)?;
+        positive_at_most("robot.axle_track", self.robot.axle_track, MAX_ROBOT_SIZE_M)?;
         if let Some(c) = self.robot.lookahead {
-            positive("robot.lookahead", c)?;
+            positive_at_most("robot.lookahead", c, MAX_ROBOT_SIZE_M)?;
         }
-        positive("robot.max_wheel_speed", self.robot.max_wheel_speed)?;
+        positive_at_most("robot.max_wheel_speed", self.robot.max_wheel_speed, MAX_SPEED_MPS)?;
         self.plant.validate(self.dt_s(), self.robot.axle_track)?;
         self.sensing.validate()?;
 
@@ -487,7 +526,8 @@ impl Scenario {
         }
         for (index, r) in self.robots.iter().enumerate() {
             for (k, v) in r.pose.iter().enumerate() {
-                finite(&format!("robots[{index}].pose[{k}]"), *v)?;
+                let max = if k == 2 { MAX_HEADING_RAD } else { MAX_LENGTH_M };
+                within(&format!("robots[{index}].pose[{k}]"), *v, max)?;
             }
         }
         self.validate_edges()?;
@@ -526,7 +566,7 @@ impl Scenario {
             if let Some(first) = self.edges[..index].iter().position(|f| same_pair(f.between, e.between)) {
                 return Err(ScenarioError::DuplicateEdge { index, a, b, first });
             }
-            positive(&format!("edges[{index}].distance"), e.distance)?;
+            limits::positive_at_most(&format!("edges[{index}].distance"), e.distance, limits::MAX_LENGTH_M)?;
         }
         // Connected: a flood fill from robot 1.
         let mut reached = vec![false; n];
@@ -658,6 +698,41 @@ impl Scenario {
             },
         }
     }
+}
+
+/// The text of the scenario file at `path`: a regular file of at most
+/// [`limits::MAX_SCENARIO_BYTES`], read without blocking on a FIFO and without reading a device
+/// (`/dev/zero` would never end).
+fn read_capped(path: &Path) -> Result<String, ScenarioError> {
+    use std::io::Read;
+    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    let shown = || path.display().to_string();
+    let read_err = |e: std::io::Error| ScenarioError::Read { path: shown(), message: e.to_string() };
+    let file = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(path).map_err(read_err)?;
+    let kind = file.metadata().map_err(read_err)?.file_type();
+    if !kind.is_file() {
+        let kind = if kind.is_dir() {
+            "a directory"
+        } else if kind.is_fifo() {
+            "a FIFO"
+        } else if kind.is_char_device() {
+            "a character device"
+        } else if kind.is_block_device() {
+            "a block device"
+        } else if kind.is_socket() {
+            "a socket"
+        } else {
+            "not a file"
+        };
+        return Err(ScenarioError::NotAFile { path: shown(), kind });
+    }
+    let mut bytes = Vec::new();
+    file.take(limits::MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes).map_err(read_err)?;
+    if bytes.len() as u64 > limits::MAX_SCENARIO_BYTES {
+        return Err(ScenarioError::TooLarge { path: shown(), max: limits::MAX_SCENARIO_BYTES });
+    }
+    String::from_utf8(bytes)
+        .map_err(|e| ScenarioError::Read { path: shown(), message: format!("it is not UTF-8 text ({e})") })
 }
 
 fn same_pair(a: [u32; 2], b: [u32; 2]) -> bool {

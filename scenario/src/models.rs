@@ -2,7 +2,8 @@
 //! sections, their defaults and their checks. The defaults give the plant as it was before
 //! these sections: kinematic robots and an ideal world-frame sensor.
 
-use super::{ScenarioError, finite, positive};
+use super::ScenarioError;
+use crate::limits::{self, non_negative_at_most, positive_at_most};
 use math::dynamics::{self, DynamicsParams};
 use math::sensor::{SensorFrame, SensorParams};
 use serde::{Deserialize, Serialize};
@@ -41,7 +42,9 @@ impl std::str::FromStr for PlantModel {
     }
 }
 
-/// `[plant]`. The dynamic model's keys are checked whichever model is chosen.
+/// `[plant]`. The dynamic model's keys are checked against their ranges whichever model is
+/// chosen; how `substep_s` and `velocity_gain` fit the tick only for the dynamic model (the
+/// kinematic one integrates each tick exactly, in one step).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSection {
@@ -103,16 +106,25 @@ impl PlantSection {
 
     /// Checks every key; `dt_s` is the tick, `axle_track_m` the robot's.
     pub fn validate(&self, dt_s: f64, axle_track_m: f64) -> Result<(), ScenarioError> {
-        positive("plant.mass_kg", self.mass_kg)?;
+        positive_at_most("plant.mass_kg", self.mass_kg, limits::MAX_MASS_KG)?;
         if let Some(i) = self.yaw_inertia_kgm2 {
-            positive("plant.yaw_inertia_kgm2", i)?;
+            positive_at_most("plant.yaw_inertia_kgm2", i, limits::MAX_YAW_INERTIA_KGM2)?;
         }
-        positive("plant.wheel_radius_m", self.wheel_radius_m)?;
-        positive("plant.velocity_gain", self.velocity_gain)?;
-        positive("plant.max_torque_nm", self.max_torque_nm)?;
-        positive("plant.substep_s", self.substep_s)?;
+        positive_at_most("plant.wheel_radius_m", self.wheel_radius_m, limits::MAX_WHEEL_RADIUS_M)?;
+        positive_at_most("plant.velocity_gain", self.velocity_gain, limits::MAX_VELOCITY_GAIN)?;
+        positive_at_most("plant.max_torque_nm", self.max_torque_nm, limits::MAX_TORQUE_NM)?;
+        positive_at_most("plant.substep_s", self.substep_s, limits::MAX_SUBSTEP_S)?;
+        if self.model != PlantModel::Dynamic {
+            return Ok(());
+        }
         if self.substep_s > dt_s {
             return Err(ScenarioError::SubstepTooLong { substep_s: self.substep_s, dt_s });
+        }
+        // ⌈dt / substep_s⌉ as the plant computes it, in f64: a tiny sub-step overflows a u32.
+        let substeps = ((dt_s / self.substep_s) - 1e-9).ceil().max(1.0);
+        if substeps > f64::from(limits::MAX_SUBSTEPS) {
+            let max = limits::MAX_SUBSTEPS;
+            return Err(ScenarioError::TooManySubsteps { substep_s: self.substep_s, dt_s, substeps, max });
         }
         let p = self.dynamics(axle_track_m);
         let h = dt_s / f64::from(p.substeps(dt_s));
@@ -161,15 +173,11 @@ impl SensingSection {
     }
 
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        non_negative("sensing.noise_std_m", self.noise_std_m)?;
-        non_negative("sensing.heading_noise_std_rad", self.heading_noise_std_rad)?;
-        finite("sensing.dropout", self.dropout)?;
+        non_negative_at_most("sensing.noise_std_m", self.noise_std_m, limits::MAX_LENGTH_M)?;
+        non_negative_at_most("sensing.heading_noise_std_rad", self.heading_noise_std_rad, limits::MAX_HEADING_NOISE_RAD)?;
+        crate::finite("sensing.dropout", self.dropout)?;
         if !(0.0..1.0).contains(&self.dropout) {
-            return Err(ScenarioError::OutOfRange {
-                field: "sensing.dropout".into(),
-                value: self.dropout,
-                range: "[0, 1)",
-            });
+            return Err(limits::out_of_range("sensing.dropout", self.dropout, "[0, 1)".into()));
         }
         if self.delay_ticks > MAX_DELAY_TICKS {
             return Err(ScenarioError::DelayTooLong { value: self.delay_ticks, max: MAX_DELAY_TICKS });
@@ -179,14 +187,6 @@ impl SensingSection {
         }
         Ok(())
     }
-}
-
-fn non_negative(field: &str, value: f64) -> Result<(), ScenarioError> {
-    finite(field, value)?;
-    if value < 0.0 {
-        return Err(ScenarioError::Negative { field: field.into(), value });
-    }
-    Ok(())
 }
 
 mod defaults {

@@ -76,3 +76,38 @@ fn defaults_are_the_papers() {
     assert_eq!(dist, vec![1.0, 2.0, 3f64.sqrt()]);
     assert_eq!(d.robot.max_wheel_speed, 0.7);
 }
+
+#[test]
+#[allow(clippy::unwrap_used)]
+fn only_a_regular_file_of_at_most_1_mib_is_read() {
+    let max = scenario::limits::MAX_SCENARIO_BYTES;
+    let dir = tempfile::tempdir().unwrap();
+    // A device that never ends is not read (it would grow to gigabytes), nor is a folder or a FIFO
+    // (opening a FIFO without a writer would block forever).
+    let fifo = dir.path().join("fifo.toml");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    for (path, kind) in [
+        (Path::new("/dev/zero"), "a character device"),
+        (dir.path(), "a directory"),
+        (fifo.as_path(), "a FIFO"),
+    ] {
+        let e = Scenario::load(path).unwrap_err().to_string();
+        assert!(e.contains(&path.display().to_string()) && e.contains(kind), "{e}");
+    }
+    // One byte over the limit: refused naming it; at the limit, read (and then parsed).
+    let big = dir.path().join("big.toml");
+    let default = DEFAULT.as_bytes();
+    let mut text = default.to_vec();
+    text.resize(max as usize + 1, b'\n');
+    std::fs::write(&big, &text).unwrap();
+    let e = Scenario::load(&big).unwrap_err();
+    assert!(matches!(e, scenario::ScenarioError::TooLarge { .. }), "{e}");
+    assert!(e.to_string().contains("larger than the limit of 1048576 bytes (1 MiB)"), "{e}");
+    text.pop();
+    std::fs::write(&big, &text).unwrap();
+    assert_eq!(Scenario::load(&big).unwrap().robots.len(), 3);
+}
+
+const DEFAULT: &str = scenario::DEFAULT_SCENARIO_TOML;

@@ -64,7 +64,8 @@ const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
 
 fn default_out(plan: &Plan) -> PathBuf {
     let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
-    PathBuf::from("runs").join(format!("{}-{stamp}", plan.scenario.name()))
+    // The name is the file's text: one safe path component of it (no `..`, `/`, NUL).
+    PathBuf::from("runs").join(format!("{}-{stamp}", scenario::name::folder_name(plan.scenario.name())))
 }
 
 /// Runs a scenario to its end (or to SIGINT/SIGTERM) and writes the run folder.

@@ -186,14 +186,17 @@ impl Plan {
         if let Some(p) = opts.restart {
             scenario.restart = p;
         }
+        // Each override is checked naming its flag, before the scenario's checks would name its key.
         if let Some(m) = opts.max_restarts {
+            scenario::limits::count_at_most("--max-restarts", m, scenario::limits::MAX_RESTARTS)?;
             scenario.max_restarts = m;
         }
         if let Some(b) = opts.restart_backoff_s {
+            scenario::check_backoff("--restart-backoff", b)?;
             scenario.restart_backoff_s = b;
         }
         if let Some(h) = opts.hang_timeout_s {
-            positive_seconds("--hang-timeout", h)?;
+            scenario::check_hang_timeout("--hang-timeout", h, scenario.rate_hz)?;
             scenario.hang_timeout_s = h;
         }
         scenario.validate()?;
@@ -214,8 +217,7 @@ impl Plan {
         };
         let hang_timeout = positive_seconds("hang_timeout_s", scenario.hang_timeout_s)?;
         let faults = check_faults(&opts.faults, scenario.robots.len(), last_tick)?;
-        let kills: Vec<Kill> =
-            opts.kills.iter().map(|k| check_kill(*k, scenario.robots.len(), last_tick)).collect::<Result<_, _>>()?;
+        let kills = check_kills(&opts.kills, scenario.robots.len(), last_tick)?;
         if let Some(r) = &opts.remote {
             r.validate(scenario.robots.len())?;
             if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
@@ -268,6 +270,19 @@ fn check_kill(k: KillArg, robots: usize, last: u64) -> Result<Kill, LaunchError>
     Ok(Kill { robot, tick: k.tick })
 }
 
+fn check_kills(kills: &[KillArg], robots: usize, last: u64) -> Result<Vec<Kill>, LaunchError> {
+    let mut checked: Vec<Kill> = Vec::with_capacity(kills.len());
+    for &k in kills {
+        let kill = check_kill(k, robots, last)?;
+        if checked.contains(&kill) {
+            let why = "given twice (one kill per robot and tick)".to_string();
+            return Err(LaunchError::BadKill { robot: k.robot, tick: k.tick, why });
+        }
+        checked.push(kill);
+    }
+    Ok(checked)
+}
+
 fn check_faults(faults: &[FaultArg], robots: usize, last: u64) -> Result<Vec<PlannedFault>, LaunchError> {
     let mut checked: Vec<PlannedFault> = Vec::with_capacity(faults.len());
     for &f in faults {
@@ -300,7 +315,10 @@ mod tests {
         assert_eq!((p.duration, p.last_tick), (Duration::from_secs(2), 40));
         assert_eq!(p.restart.backoff, Duration::from_millis(500));
         for (o, field) in [
-            (RunOptions { restart_backoff_s: Some(1e300), ..opts() }, "`restart_backoff_s`"),
+            (RunOptions { restart_backoff_s: Some(1e300), ..opts() }, "`--restart-backoff`"),
+            (RunOptions { restart_backoff_s: Some(f64::NAN), ..opts() }, "`--restart-backoff`"),
+            (RunOptions { restart_backoff_s: Some(7200.0), ..opts() }, "`--restart-backoff`"),
+            (RunOptions { max_restarts: Some(u32::MAX), ..opts() }, "`--max-restarts`"),
             (RunOptions { duration_s: Some(-3.0), ..opts() }, "`--duration`"),
             (RunOptions { duration_s: Some(f64::NAN), ..opts() }, "`--duration`"),
         ] {
@@ -322,6 +340,11 @@ mod tests {
         assert!(e.contains("`--kill 4@10`") && e.contains("robots 1 to 3"), "{e}");
         assert!(Plan::new(&kill(0, 10)).is_err());
         assert!(Plan::new(&kill(1, 401)).unwrap_err().to_string().contains("ticks 0 to 400"));
+        let twice = RunOptions { kills: vec![KillArg { robot: 2, tick: 10 }; 2], ..opts() };
+        let e = Plan::new(&twice).unwrap_err();
+        assert!(e.is_bad_input() && e.to_string().contains("`--kill 2@10`: given twice"), "{e}");
+        let two = RunOptions { kills: vec![KillArg { robot: 2, tick: 10 }, KillArg { robot: 2, tick: 11 }], ..opts() };
+        assert_eq!(Plan::new(&two).unwrap().kills.len(), 2);
         assert_eq!("2@100".parse(), Ok(KillArg { robot: 2, tick: 100 }));
         assert!("2-100".parse::<KillArg>().is_err());
     }
@@ -344,7 +367,7 @@ mod tests {
         assert!("2:nan".parse::<FaultArg>().is_err());
         assert!("2:bogus@1".parse::<FaultArg>().unwrap_err().contains("nan or impostor"));
         assert_eq!("2:nan@100".parse(), Ok(FaultArg { robot: 2, kind: FaultKind::Nan, tick: 100 }));
-        for h in [0.0, -1.0, f64::NAN, 1e300] {
+        for h in [0.0, -1.0, f64::NAN, 1e300, 1e-300, 0.099] {
             let e = Plan::new(&RunOptions { hang_timeout_s: Some(h), ..opts() }).unwrap_err();
             assert!(e.is_bad_input() && e.to_string().contains("`--hang-timeout`"), "{e}");
         }

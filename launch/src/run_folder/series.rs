@@ -152,7 +152,7 @@ impl FigureSeries {
         let marker_every = triangle_every * marks.div_ceil(MAX_MARKERS).max(1);
         let data = FigureData {
             frames: 0,
-            name: s.name().to_string(),
+            name: scenario::name::printable(s.name()),
             mode: header.mode.as_str(),
             dt_s: dt,
             max_wheel_speed_mps: s.robot.max_wheel_speed,

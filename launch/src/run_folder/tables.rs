@@ -121,7 +121,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
          max |e_ij|: {:.3} m at the start, {:.6} m at the end{}\n\
          final mean speed: {:.4} m/s; largest wheel speed: {:.4} m/s; late commands: {}; restarts: {}{}\n\
          run folder: {}",
-        s.scenario,
+        scenario::name::printable(&s.scenario),
         s.mode,
         s.ticks,
         s.expected_ticks,
@@ -138,7 +138,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         } else {
             String::new()
         },
-        dir.display()
+        scenario::name::printable(&dir.display().to_string())
     )
 }
 
