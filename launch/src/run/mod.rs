@@ -172,9 +172,6 @@ fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resour
     serde_json::json!({ "processes": list, "placement": placed.placement })
 }
 
-/// The file name of the run's resource usage.
-
-
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
 /// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
 /// left alone, with a warning.
