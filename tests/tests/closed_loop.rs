@@ -201,7 +201,7 @@ fn bad_command_line_values_are_refused() {
     assert!(f.stderr.contains("ticks 0 to 400"), "{}", f.stderr);
     let f = launch(&["--restart-backoff", "-1", "--mode", "lockstep"], &domain, Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
-    assert!(f.stderr.contains("`restart_backoff_s`") && f.stderr.contains("-1"), "{}", f.stderr);
+    assert!(f.stderr.contains("`--restart-backoff`") && f.stderr.contains("-1"), "{}", f.stderr);
     assert_domain_clean(&domain);
     let f = launch(&["--mode", "lockstep"], "no/slashes", Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
