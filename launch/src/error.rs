@@ -39,6 +39,8 @@ pub enum LaunchError {
     Report(#[from] ReportError),
     #[error(transparent)]
     Live(#[from] crate::viz::live::LiveError),
+    #[error(transparent)]
+    Folder(#[from] crate::run_folder::folder::FolderError),
     #[error("cannot create the run folder {path}: {}", crate::run_folder::atomic::words(source))]
     OutDir {
         path: String,
@@ -92,6 +94,6 @@ impl LaunchError {
                 | LaunchError::Live(
                     crate::viz::live::LiveError::Address { .. } | crate::viz::live::LiveError::Bind { .. }
                 )
-        )
+        ) || matches!(self, LaunchError::Folder(f) if f.is_bad_input())
     }
 }

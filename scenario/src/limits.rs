@@ -90,7 +90,7 @@ pub fn shown(value: f64) -> String {
     let a = value.abs();
     if value.fract() == 0.0 && a < 1e16 {
         format!("{value}")
-    } else if a != 0.0 && (a >= 1e7 || a < 1e-4) {
+    } else if a != 0.0 && !(1e-4..1e7).contains(&a) {
         format!("{value:e}")
     } else {
         format!("{value}")

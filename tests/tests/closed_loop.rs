@@ -199,9 +199,30 @@ fn bad_command_line_values_are_refused() {
     let f = launch(&["--kill", "2@9999", "--mode", "lockstep"], &domain, Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("ticks 0 to 400"), "{}", f.stderr);
-    let f = launch(&["--restart-backoff", "-1", "--mode", "lockstep"], &domain, Duration::from_secs(30));
-    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
-    assert!(f.stderr.contains("`restart_backoff_s`") && f.stderr.contains("-1"), "{}", f.stderr);
+    // An override names its flag, not the scenario's key it overrides.
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--restart-backoff", "-1"], &["`--restart-backoff`", "-1"]),
+        (&["--restart-backoff", "nan"], &["`--restart-backoff`", "NaN"]),
+        (&["--max-restarts", "4000000000"], &["`--max-restarts`", "4000000000"]),
+        // Shorter than two ticks: every agent would be killed as hung at tick 0.
+        (&["--hang-timeout", "1e-300"], &["`--hang-timeout` = 1e-300 s", "shorter than two ticks"]),
+        (&["--kill", "2@10", "--kill", "2@10"], &["`--kill 2@10`: given twice"]),
+        // Files that are no scenario are not read: a device would grow to gigabytes, a FIFO block.
+        (&["--scenario", "/dev/zero"], &["/dev/zero is not a regular file (it is a character device)"]),
+        (&["--scenario", "/"], &["is not a regular file (it is a directory)"]),
+    ];
+    for (args, expect) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("run");
+        let mut all = vec!["--mode", "lockstep", "--out", out.to_str().unwrap()];
+        all.extend(*args);
+        let f = launch(&all, &domain, Duration::from_secs(30));
+        assert_eq!(f.status.code(), Some(2), "{args:?}: {}", f.stderr);
+        for e in *expect {
+            assert!(f.stderr.contains(e), "{args:?}: `{e}` not in: {}", f.stderr);
+        }
+        assert!(!out.exists(), "{args:?}: a run folder was made");
+    }
     assert_domain_clean(&domain);
     let f = launch(&["--mode", "lockstep"], "no/slashes", Duration::from_secs(30));
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);

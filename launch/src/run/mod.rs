@@ -105,8 +105,8 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // Before anything of the run exists: a busy --live address fails here.
     let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
     claim_domain(&plan.domain)?;
-    let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
-    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
+    // Held to the end of the run: no other run or report writes this folder meanwhile.
+    let (dir, _folder) = crate::run_folder::folder::claim(plan.out.as_deref(), default_out(plan))?;
     let header = header(plan);
 
     // Placement first: every child inherits it and takes it on again before exec.

@@ -1,6 +1,9 @@
 //! Writing the files of a run folder whole: through a temporary file in the same folder and a
 //! rename, so that a reader never sees half a file; and the words for why a file could not be
-//! written ("no space left on device").
+//! written ("no space left on device"). A temporary file is always a new one
+//! ([`create_new_file`]: `O_EXCL | O_NOFOLLOW`), so that a symbolic link or a file planted at its
+//! name is never written through, and the rename replaces whatever is at the final name (a link
+//! included) without following it.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -51,6 +54,36 @@ pub fn temporary(path: &Path, extension: Option<&str>) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp-{}{tail}", std::process::id()))
 }
 
+/// Creates `path` as a new file for writing, never opening what is there: a file or a symbolic
+/// link of that name (a temporary file a killed process left, or one planted) is removed first
+/// (`unlink` removes a link, not what it points to), then the file is created with `O_EXCL` and
+/// `O_NOFOLLOW`, which fail rather than follow a link that appeared meanwhile.
+pub fn create_new_file(path: &Path) -> std::io::Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let open = || {
+        std::fs::OpenOptions::new().write(true).create_new(true).custom_flags(libc::O_NOFOLLOW).open(path)
+    };
+    match open() {
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            std::fs::remove_file(path)?;
+            open()
+        }
+        other => other,
+    }
+}
+
+/// Opens `path` for reading without following a symbolic link (`O_NOFOLLOW`): a run folder's
+/// files are its own, never somewhere else.
+pub fn open_no_follow(path: &Path) -> std::io::Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    match std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW).open(path) {
+        Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
+            Err(std::io::Error::other("it is a symbolic link, and a run folder's files are never followed"))
+        }
+        other => other,
+    }
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let mut file = AtomicFile::create(path)?;
@@ -71,7 +104,7 @@ pub struct AtomicFile {
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<Self, WriteError> {
         let tmp = temporary(path, None);
-        let file = File::create(&tmp).map_err(|source| WriteError { path: path.to_path_buf(), source })?;
+        let file = create_new_file(&tmp).map_err(|source| WriteError { path: path.to_path_buf(), source })?;
         Ok(Self { path: path.to_path_buf(), tmp, out: Some(BufWriter::new(file)), error: None })
     }
 
@@ -133,6 +166,23 @@ mod tests {
         assert_eq!(words(&e), "no space left on device");
         let e = std::io::Error::other("Custom (os error x) thing");
         assert_eq!(words(&e), "custom (os error x) thing", "only the standard library's number is cut");
+    }
+
+    #[test]
+    fn a_link_at_a_temporary_or_final_name_is_replaced_not_written_through() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("target");
+        std::fs::write(&target, b"precious").unwrap();
+        let path = dir.path().join("poses.csv");
+        std::os::unix::fs::symlink(&target, &path).unwrap();
+        std::os::unix::fs::symlink(&target, temporary(&path, None)).unwrap();
+        write_atomic(&path, b"new").unwrap();
+        assert_eq!(std::fs::read(&target).unwrap(), b"precious");
+        assert!(!std::fs::symlink_metadata(&path).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        std::os::unix::fs::symlink(&target, dir.path().join("run.bin")).unwrap();
+        let e = open_no_follow(&dir.path().join("run.bin")).unwrap_err();
+        assert!(words(&e).contains("symbolic link"), "{e}");
     }
 
     #[test]

@@ -29,7 +29,28 @@ pub fn write_serde<T: serde::Serialize, W: Write>(
     bincode::serde::encode_into_std_write(value, out, config())
 }
 
-/// Reads a serde value written by [`write_serde`].
+/// The most bytes one value read by [`read_serde`] may claim for its texts and lists (a header
+/// or a frame of `run.bin` takes a few KiB): a damaged or crafted length (2⁶²) is an error, not an
+/// allocation that aborts the process.
+pub const READ_LIMIT: usize = 16 << 20;
+
+/// Reads a serde value written by [`write_serde`], claiming at most [`READ_LIMIT`] bytes.
 pub fn read_serde<T: serde::de::DeserializeOwned, R: Read>(input: &mut R) -> Result<T, bincode::error::DecodeError> {
-    bincode::serde::decode_from_std_read(input, config())
+    bincode::serde::decode_from_std_read(input, bincode::config::standard().with_limit::<READ_LIMIT>())
+}
+
+/// A decoding error in words, as a sentence ends.
+pub fn decode_words(e: &bincode::error::DecodeError) -> String {
+    use bincode::error::DecodeError as E;
+    match e {
+        E::LimitExceeded => format!(
+            "a length in it claims more than the {} MiB one value may hold (a damaged or crafted file)",
+            READ_LIMIT >> 20
+        ),
+        E::UnexpectedEnd { .. } => "it ends inside a value".into(),
+        E::Utf8 { .. } => "a text in it is not UTF-8".into(),
+        E::Io { inner, .. } => crate::run_folder::atomic::words(inner),
+        E::OtherString(s) => s.clone(),
+        other => format!("{other:?}"),
+    }
 }

@@ -359,22 +359,27 @@ fn render_svg(dir: &Path, fig: Figure, data: &FigureData) -> Result<(), PlotErro
     Ok(write_atomic(&path, svg.as_bytes())?)
 }
 
-/// Draws `fig` as PNG, into a temporary file renamed into place.
+/// Draws `fig` as PNG: into a pixel buffer, encoded in memory and written atomically (never by
+/// the image library straight to a path, which would follow a link planted there).
 fn render_png(dir: &Path, fig: Figure, data: &FigureData) -> Result<(), PlotError> {
     let png = dir.join(format!("{}.png", fig.name()));
-    let tmp = crate::run_folder::atomic::temporary(&png, Some("png"));
-    let drawn = {
-        let root = BitMapBackend::new(&tmp, fig.size()).into_drawing_area();
-        fig.draw(&root, data)
-    };
-    if let Err(e) = drawn {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(PlotError::png(&png, e));
+    let (w, h) = fig.size();
+    let mut pixels = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+        fig.draw(&root, data).map_err(|e| PlotError::png(&png, e))?;
+        root.present().map_err(|e| PlotError::png(&png, e))?;
     }
-    std::fs::rename(&tmp, &png).map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        PlotError::Write(WriteError { path: png.clone(), source })
-    })
+    let mut bytes = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut bytes),
+        &pixels,
+        w,
+        h,
+        image::ColorType::Rgb8,
+    )
+    .map_err(|e| PlotError::Draw { path: png.clone(), source: Box::new(BitmapError::Encode(e)) })?;
+    Ok(write_atomic(&png, &bytes)?)
 }
 
 /// Writes the three figures, SVG then PNG each, into `dir`: every one is tried; the ones that

@@ -8,6 +8,7 @@ pub mod atomic;
 pub mod codec;
 pub mod counts;
 pub mod figures;
+pub mod folder;
 pub mod rebuild;
 pub mod recording;
 pub mod resources;

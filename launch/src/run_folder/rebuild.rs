@@ -140,6 +140,9 @@ fn write_csvs(
 /// `DIR/run.bin` alone. Fails when `run.bin` cannot be read or holds no frame; the files that
 /// could not be written are in [`Outputs::unwritten`].
 pub fn rebuild(dir: &Path, plots: bool, mcap: bool) -> Result<Outputs, ReportError> {
+    // One writer at a time; what a killed earlier report or run left half-written goes first.
+    let _folder = crate::run_folder::folder::lock(dir)?;
+    crate::run_folder::folder::remove_stale_temporaries(dir)?;
     // Where each process ran is not in run.bin: taken from resources.json, as the run had it.
     let placement = crate::run_folder::resources::placement_of_folder(dir);
     let out = write_outputs(dir, plots, mcap, placement.as_ref(), || Ok(()))?;

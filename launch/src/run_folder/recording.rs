@@ -257,7 +257,7 @@ pub enum RecordError {
         #[source]
         source: bincode::error::EncodeError,
     },
-    #[error("{} is not a readable recording ({part}): {source}", path.display())]
+    #[error("{} is not a readable recording ({part}): {}", path.display(), codec::decode_words(source))]
     Decode {
         path: PathBuf,
         /// `header` or `frame N`.
@@ -269,6 +269,12 @@ pub enum RecordError {
     NotARecording { path: PathBuf, found: String },
     #[error("{}: format version {found}, this program reads version {FORMAT_VERSION}", path.display())]
     Version { path: PathBuf, found: u32 },
+    #[error("{} is not a readable recording: the scenario in its header is not valid: {source}", path.display())]
+    BadScenario {
+        path: PathBuf,
+        #[source]
+        source: scenario::ScenarioError,
+    },
 }
 
 /// Appends frames to `run.bin`, flushing each so that the file is a readable prefix at any time.
@@ -278,12 +284,11 @@ pub struct RecordWriter {
 }
 
 impl RecordWriter {
+    /// Creates `path` new (never through a link; whatever was there is replaced) and writes
+    /// `header`.
     pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Io {
-            what: "create",
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let io = |source| RecordError::Io { what: "create", path: path.to_path_buf(), source };
+        let file = crate::run_folder::atomic::create_new_file(path).map_err(io)?;
         let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(file) };
         w.write(header)?;
         Ok(w)
@@ -333,7 +338,7 @@ impl RecordReader {
     /// Opens `path` and reads its header.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
         let io = |source| RecordError::Io { what: "read", path: path.to_path_buf(), source };
-        let file = File::open(path).map_err(io)?;
+        let file = crate::run_folder::atomic::open_no_follow(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
         let mut reader = CountingReader { inner: BufReader::new(file), read: 0 };
         let header: Header = codec::read_serde(&mut reader).map_err(|source| RecordError::Decode {
@@ -347,6 +352,8 @@ impl RecordReader {
         if header.format_version != FORMAT_VERSION {
             return Err(RecordError::Version { path: path.to_path_buf(), found: header.format_version });
         }
+        // What the report computes and draws assumes a valid scenario (robots, rate, edges).
+        header.scenario.validate().map_err(|source| RecordError::BadScenario { path: path.to_path_buf(), source })?;
         Ok(Self { path: path.to_path_buf(), reader, len, header, frames: 0, truncated: false })
     }
 

@@ -36,6 +36,8 @@ pub enum ReportError {
     },
     #[error(transparent)]
     Mcap(#[from] crate::viz::mcap::McapError),
+    #[error(transparent)]
+    Folder(#[from] crate::run_folder::folder::FolderError),
 }
 
 /// Computes the summary of a recording read whole.

@@ -6,7 +6,6 @@ use super::Channels;
 use crate::run_folder::recording::{RecordError, RecordReader};
 use foxglove::{Context, FoxgloveError, McapWriteOptions};
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
@@ -75,7 +74,7 @@ fn write_to(tmp: &Path, p: &str, bin: &Path, truncated: bool, summary_json: &str
     let fox = |source| McapError::Foxglove { path: p.to_string(), source };
     let record = |source| McapError::Record { path: p.to_string(), source };
     let mut reader = RecordReader::open(bin).map_err(record)?;
-    let file = File::create(tmp).map_err(io)?;
+    let file = crate::run_folder::atomic::create_new_file(tmp).map_err(io)?;
     // A context of its own: nothing else logs into this file, and it logs nowhere else.
     let ctx = Context::new();
     let writer = ctx.mcap_writer_with_options(McapWriteOptions::default()).create(BufWriter::new(file)).map_err(fox)?;
