@@ -94,6 +94,7 @@ pub struct AgentArgs {
 pub fn main<C: Controller>(make: impl FnOnce(&RunConfig) -> C) -> std::process::ExitCode {
     use clap::Parser;
     let args = AgentArgs::parse();
+    ipc::catch_termination_and_hangup();
     ipc::cli::quiet_iceoryx2();
     let fault = args.fault.map(|kind| Fault { kind, from_tick: args.fault_from });
     match run(args.id, &args.join.domain, fault, make) {

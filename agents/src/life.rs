@@ -48,6 +48,18 @@ pub fn run<C: Controller>(
     fault: Option<Fault>,
     make: impl FnOnce(&RunConfig) -> C,
 ) -> Result<(), AgentError> {
+    let ran = drive(id, domain, fault, make);
+    // Every iceoryx2 object of ours is gone: an agent alone in its domain leaves nothing behind.
+    ipc::release_domain_if_unused(domain);
+    ran
+}
+
+fn drive<C: Controller>(
+    id: u32,
+    domain: &Domain,
+    fault: Option<Fault>,
+    make: impl FnOnce(&RunConfig) -> C,
+) -> Result<(), AgentError> {
     let joined = join(id, domain)?;
     let bus = IoxAgentBus::new(&joined.node, joined.robot, joined.config.launcher_pid)?;
     let mut controller = make(&joined.config);

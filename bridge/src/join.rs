@@ -59,6 +59,7 @@ pub fn run(opts: &JoinOptions) -> Result<JoinEnd, BridgeError> {
     opts.connect.iter().try_for_each(|e| net::check_endpoint("--connect", e))?;
     net::check_host(&opts.host)?;
     let key = KeyFile::load(&opts.key_file)?;
+    let _lock = crate::lock_bridge(&opts.domain)?;
     domain::claim(&opts.domain)?;
     let result = {
         let node = ipc::node(&opts.domain, "bridge")?;

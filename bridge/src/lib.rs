@@ -53,6 +53,14 @@ pub enum BridgeError {
     NoRun { domain: String, waited: Duration },
     #[error("domain `{domain}` is in use: node `{node}` (pid {pid}) is alive there; choose another --domain")]
     DomainBusy { domain: String, node: String, pid: u32 },
+    #[error("a bridge is already running in domain `{domain}` ({holder}); one domain has one bridge")]
+    Duplicate { domain: String, holder: ipc::LockHolder },
+}
+
+/// Takes the domain's bridge lock (one bridge per domain), or says who holds it.
+pub fn lock_bridge(domain: &ipc::Domain) -> Result<ipc::RoleLock, BridgeError> {
+    ipc::lock_role(domain, ipc::UniqueRole::Bridge)?
+        .map_err(|holder| BridgeError::Duplicate { domain: domain.to_string(), holder })
 }
 
 impl BridgeError {

@@ -86,6 +86,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    ipc::catch_termination_and_hangup();
     ipc::cli::quiet_iceoryx2();
     match run(args) {
         Ok(msg) => {

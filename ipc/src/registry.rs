@@ -57,6 +57,20 @@ pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, IpcError> {
     Ok(cleaned)
 }
 
+/// Called by a plant or an agent as it ends, once its own iceoryx2 objects are gone: when no
+/// process of `domain` is alive any more (it found no run, or outlived a launcher that was
+/// killed), it removes what is left of the domain, iceoryx2's `…global_mgmt` among it, as the
+/// launcher does at the end of a run. With any node alive it leaves everything alone. Returns
+/// whether it removed anything.
+pub fn release_domain_if_unused(domain: &Domain) -> bool {
+    let Ok(nodes) = list_nodes(domain) else { return false };
+    if nodes.iter().any(|n| n.alive) {
+        return false;
+    }
+    let _ = remove_dead_nodes(domain);
+    remove_domain_files(domain).is_ok_and(|removed| !removed.is_empty())
+}
+
 /// The folders where iceoryx2 keeps the files of a domain: shared memory and its root folder.
 pub fn resource_dirs(domain: &Domain) -> Result<Vec<std::path::PathBuf>, IpcError> {
     let cfg = config(domain)?;

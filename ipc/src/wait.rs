@@ -43,6 +43,14 @@ pub fn catch_termination() {
     let _ = SignalHandler::last_signal();
 }
 
+/// [`catch_termination`], and SIGHUP (the terminal closed, `kill -HUP`) taken as SIGTERM: the
+/// process ends in order, its files written and its shared memory released, instead of at once
+/// (exit 129) with everything left behind. Call it first thing in `main`.
+pub fn catch_termination_and_hangup() {
+    catch_termination();
+    crate::sys::hangup_raises_termination();
+}
+
 /// What a wait ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {

@@ -1,7 +1,8 @@
 //! `launch`: runs the formation (default), or `launch report DIR` rebuilds a run folder.
 //!
-//! Exit codes: 0 the run completed; 1 it failed (a process died, I/O); 2 bad input (scenario,
-//! command line); 130 stopped by SIGINT or SIGTERM (the recording and summary are written).
+//! Exit codes: 0 the run completed; 1 it failed (a process died, I/O, or an agent was given up
+//! after `max_restarts`, its robot left standing); 2 bad input (scenario, command line); 130
+//! stopped by SIGINT, SIGTERM or SIGHUP (the recording and summary are written).
 
 use clap::{Parser, Subcommand};
 use launch::run::plan::{FaultArg, KillArg};
@@ -176,6 +177,7 @@ fn main() -> ExitCode {
     // memory would be left to the kernel): writes to it fail with EPIPE, which `say!` ignores.
     // SAFETY: setting a signal's disposition before any thread is started.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
+    ipc::catch_termination_and_hangup();
     let cli = Cli::parse();
     ipc::cli::quiet_iceoryx2();
     match cli.command {
@@ -258,6 +260,11 @@ fn run(a: RunArgs) -> ExitCode {
                 ExitCode::FAILURE
             } else if outcome.interrupted {
                 ExitCode::from(130)
+            } else if let Some(robots) = given_up(&outcome.summary) {
+                eprintln!(
+                    "launch: error: gave up agent {robots} after max_restarts restarts: its robot stood still from then on (the run folder is complete)"
+                );
+                ExitCode::FAILURE
             } else {
                 ExitCode::SUCCESS
             }
@@ -267,6 +274,13 @@ fn run(a: RunArgs) -> ExitCode {
             failure(&e)
         }
     }
+}
+
+/// The robots whose agent the launcher gave up ("2" or "2, 3"), if any.
+fn given_up(s: &launch::run_folder::tables::Summary) -> Option<String> {
+    let robots: Vec<String> =
+        s.given_up.iter().enumerate().filter(|(_, g)| **g > 0).map(|(i, _)| (i + 1).to_string()).collect();
+    (!robots.is_empty()).then(|| robots.join(", "))
 }
 
 fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {

@@ -21,6 +21,8 @@ pub enum PlantError {
     Ipc(#[from] IpcError),
     #[error("no run is live in domain `{domain}` (waited {waited:?} for its launcher)")]
     NoRun { domain: Domain, waited: Duration },
+    #[error("a plant is already running in domain `{domain}` ({holder}); two plants must never answer one run's ticks")]
+    Duplicate { domain: Domain, holder: ipc::LockHolder },
     /// The run asks for a plant model this build does not have.
     #[error(transparent)]
     Model(#[from] messages::convert::UnknownPlantModel),
@@ -44,7 +46,18 @@ pub fn join(domain: &Domain) -> Result<(iceoryx2::prelude::Node<Ipc>, RunConfig)
 }
 
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
+/// A second plant in the domain is refused at once, before it opens anything of the run.
 pub fn run(domain: &Domain) -> Result<(), PlantError> {
+    let lock = ipc::lock_role(domain, ipc::UniqueRole::Plant)?
+        .map_err(|holder| PlantError::Duplicate { domain: domain.clone(), holder })?;
+    let ran = serve(domain);
+    // Every iceoryx2 object of ours is gone: a plant alone in its domain leaves nothing behind.
+    ipc::release_domain_if_unused(domain);
+    drop(lock);
+    ran
+}
+
+fn serve(domain: &Domain) -> Result<(), PlantError> {
     let (node, config) = join(domain)?;
     let bus = bus::IoxPlantBus::new(&node, domain, &config)?;
     cycle::Cycle::new(bus, &config)?.run()

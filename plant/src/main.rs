@@ -12,6 +12,7 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
+    ipc::catch_termination_and_hangup();
     ipc::cli::quiet_iceoryx2();
     match plant::run(&args.join.domain) {
         Ok(()) => std::process::ExitCode::SUCCESS,

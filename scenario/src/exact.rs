@@ -3,8 +3,8 @@
 //! ignore the rest (the TOML reader does not check a tuple's end). Read as tuples, as serde reads
 //! arrays, so that the recording's bincode (`run.bin`) is the same as before.
 
-use serde::de::{self, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::Deserialize;
+use serde::de::{self, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use std::marker::PhantomData;
 
 /// Reads exactly `N` values, `expected` naming the field in the error.

@@ -174,7 +174,11 @@ impl SensingSection {
 
     pub fn validate(&self) -> Result<(), ScenarioError> {
         non_negative_at_most("sensing.noise_std_m", self.noise_std_m, limits::MAX_LENGTH_M)?;
-        non_negative_at_most("sensing.heading_noise_std_rad", self.heading_noise_std_rad, limits::MAX_HEADING_NOISE_RAD)?;
+        non_negative_at_most(
+            "sensing.heading_noise_std_rad",
+            self.heading_noise_std_rad,
+            limits::MAX_HEADING_NOISE_RAD,
+        )?;
         crate::finite("sensing.dropout", self.dropout)?;
         if !(0.0..1.0).contains(&self.dropout) {
             return Err(limits::out_of_range("sensing.dropout", self.dropout, "[0, 1)".into()));

@@ -88,11 +88,9 @@ fn only_a_regular_file_of_at_most_1_mib_is_read() {
     let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
     // SAFETY: a valid NUL-terminated path.
     assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
-    for (path, kind) in [
-        (Path::new("/dev/zero"), "a character device"),
-        (dir.path(), "a directory"),
-        (fifo.as_path(), "a FIFO"),
-    ] {
+    for (path, kind) in
+        [(Path::new("/dev/zero"), "a character device"), (dir.path(), "a directory"), (fifo.as_path(), "a FIFO")]
+    {
         let e = Scenario::load(path).unwrap_err().to_string();
         assert!(e.contains(&path.display().to_string()) && e.contains(kind), "{e}");
     }

@@ -1,5 +1,6 @@
 //! Faults across real processes: agents killed and restarted (by the launcher or by hand), a kill
-//! storm, duplicate and unknown agents, a killed launcher, a killed plant, SIGINT and SIGTERM.
+//! storm, kills on consecutive ticks, an agent given up, duplicate and unknown agents, a second
+//! plant, a lone agent or plant, a killed launcher, a killed plant, SIGINT, SIGTERM and SIGHUP.
 //! Each test has its own domain and temp folder and a watchdog, and asserts on the recording.
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -270,9 +271,11 @@ fn a_killed_plant_ends_the_run_with_an_error_and_a_readable_recording() {
 }
 
 #[test]
-fn sigint_and_sigterm_stop_the_run_and_write_the_summary() {
+fn sigint_sigterm_and_sighup_stop_the_run_and_write_the_summary() {
     let _cpu = shared_cpu();
-    for sig in [libc::SIGINT, libc::SIGTERM] {
+    // SIGHUP (the terminal closed) as SIGTERM: not the default action, which ends the launcher at
+    // once (exit 129) and leaves its children's files and shared memory behind.
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
         let domain = unique_domain("signal");
         let tmp = tempfile::tempdir().unwrap();
         let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
@@ -288,5 +291,162 @@ fn sigint_and_sigterm_stop_the_run_and_write_the_summary() {
         assert_eq!(s["complete"], false);
         assert_eq!(s["ticks"], recording(tmp.path()).frames.len() as u64);
         assert!(s["ticks"].as_u64().unwrap() >= 5);
+    }
+}
+
+#[test]
+fn kills_on_consecutive_ticks_each_hit_a_live_agent_and_the_summary_counts_what_run_bin_records() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("killrace");
+    let tmp = tempfile::tempdir().unwrap();
+    // Agent 2 killed at 20 consecutive ticks (each kill hits the agent restarted at the tick
+    // before, which lockstep reaches within microseconds of the SIGKILL), agent 3 every other tick.
+    let mut kills: Vec<String> = (100..120).map(|k| format!("2@{k}")).collect();
+    kills.extend((300..310).step_by(2).map(|k| format!("3@{k}")));
+    let mut args = vec!["--mode", "lockstep", "--duration", "40", "--restart-backoff", "0", "--max-restarts", "100"];
+    args.extend(["--quiet", "--no-plots", "--no-mcap", "--out", tmp.path().to_str().unwrap()]);
+    for k in &kills {
+        args.extend(["--kill", k.as_str()]);
+    }
+    let f = launch(&args, &domain, WATCHDOG);
+    ok(&f);
+    assert_domain_clean(&domain);
+    assert!(!f.stderr.contains("is not running"), "a kill missed its agent:\n{}", f.stderr);
+    let rec = recording(tmp.path());
+    assert_every_tick_once(&rec);
+    let ev = events(&rec);
+    let count = |robot: u32, what: fn(&Event) -> Option<u32>| ev.iter().filter(|(_, e)| what(e) == Some(robot)).count();
+    let killed = |e: &Event| if let Event::AgentKilled { robot, .. } = e { Some(*robot) } else { None };
+    let exited = |e: &Event| if let Event::AgentExited { robot, .. } = e { Some(*robot) } else { None };
+    let restarted = |e: &Event| if let Event::AgentRestarted { robot, .. } = e { Some(*robot) } else { None };
+    assert_eq!((count(2, killed), count(3, killed)), (20, 5), "{ev:?}");
+    // Each kill hit another process, which exited once, with SIGKILL, in the frame of its kill.
+    let mut pids: Vec<u32> = ev
+        .iter()
+        .filter_map(|(_, e)| match e {
+            Event::AgentKilled { pid, .. } => Some(*pid),
+            _ => None,
+        })
+        .collect();
+    pids.sort();
+    pids.dedup();
+    assert_eq!(pids.len(), 25, "a process was killed twice: {ev:?}");
+    for (k, e) in &ev {
+        if let Event::AgentKilled { robot, .. } = e {
+            let exit = ev.iter().filter(|(t, x)| t == k && exited(x) == Some(*robot)).count();
+            assert_eq!(exit, 1, "tick {k}: agent {robot}'s exit: {ev:?}");
+        }
+    }
+    assert!(ev.iter().all(|(_, e)| !matches!(e, Event::AgentExited { status, .. } if !status.contains("SIGKILL"))));
+    // summary.json counts exactly what run.bin records.
+    let s = summary(tmp.path());
+    let per_robot =
+        |what: fn(&Event) -> Option<u32>| -> serde_json::Value { (1..=3).map(|r| count(r, what) as u64).collect() };
+    assert_eq!(s["agent_exits"], per_robot(exited));
+    assert_eq!(s["restarts"], per_robot(restarted));
+    assert_eq!(s["agent_exits"], serde_json::json!([0, 20, 5]));
+    assert_eq!(s["restarts"], serde_json::json!([0, 20, 5]));
+    assert_eq!(s["given_up"], serde_json::json!([0, 0, 0]));
+    let r = report(tmp.path());
+    assert!(r.status.success(), "{}", r.stderr);
+    assert_eq!(summary(tmp.path()), s, "the report counts the same");
+}
+
+#[test]
+fn an_agent_given_up_after_max_restarts_ends_the_run_with_exit_1() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("givenup");
+    let tmp = tempfile::tempdir().unwrap();
+    let args = ["--mode", "lockstep", "--duration", "20", "--restart-backoff", "0", "--max-restarts", "1"];
+    let mut args = args.to_vec();
+    args.extend(["--kill", "2@100", "--kill", "2@200", "--quiet", "--no-plots", "--out", tmp.path().to_str().unwrap()]);
+    let f = launch(&args, &domain, WATCHDOG);
+    assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
+    assert!(f.stderr.contains("gave up agent 2 after max_restarts restarts"), "{}", f.stderr);
+    assert_domain_clean(&domain);
+    let rec = recording(tmp.path());
+    assert_every_tick_once(&rec);
+    assert!(
+        events(&rec).iter().any(|(k, e)| *k == 200 && matches!(e, Event::RestartsExhausted { robot: 2, restarts: 1 }))
+    );
+    let s = summary(tmp.path());
+    assert_eq!(s["given_up"], serde_json::json!([0, 1, 0]));
+    assert_eq!(s["restarts"], serde_json::json!([0, 1, 0]));
+    assert_eq!(s["complete"], true, "the run folder is complete");
+    // Robot 2 stands still from then on.
+    assert!(sources(&rec, 2)[203..].iter().all(|c| *c == CommandSource::Stopped));
+}
+
+/// Waits until `pid` runs with its iceoryx2 node in `domain`.
+fn wait_for_node(domain: &str, pid: u32) {
+    let d = ipc::Domain::new(domain).unwrap();
+    let up = wait_until(Duration::from_secs(20), || {
+        ipc::list_nodes(&d).unwrap_or_default().iter().any(|n| n.alive && n.pid == pid)
+    });
+    assert!(up, "{pid} never showed up in {domain}");
+}
+
+#[test]
+fn a_second_plant_is_refused_at_once_naming_the_first_and_the_run_is_untouched() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("plant2");
+    let (clean, tmp) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    // 10,001 lockstep ticks: long enough to be caught live.
+    let args = |out: &Path| {
+        ["--mode", "lockstep", "--duration", "500", "--quiet", "--no-plots", "--no-mcap", "--out"]
+            .iter()
+            .map(|s| s.to_string())
+            .chain([out.display().to_string()])
+            .collect::<Vec<_>>()
+    };
+    let clean_args = args(clean.path());
+    ok(&launch(&clean_args.iter().map(String::as_str).collect::<Vec<_>>(), &domain, WATCHDOG));
+    assert_domain_clean(&domain);
+
+    let run_args = args(tmp.path());
+    let run = start_launch(&run_args.iter().map(String::as_str).collect::<Vec<_>>(), &domain);
+    assert!(wait_until(Duration::from_secs(20), || pid_of(&domain, "plant", None).is_some()));
+    let plant = pid_of(&domain, "plant", None).unwrap();
+    // The run holds still meanwhile, so that it is surely live when the second plant comes.
+    signal(run.pid(), libc::SIGSTOP);
+    let started = Instant::now();
+    let mut cmd = std::process::Command::new(bin("plant"));
+    cmd.arg("--domain").arg(&domain);
+    let second = Watched::spawn(cmd, "a second plant").wait(Duration::from_secs(30));
+    let took = started.elapsed();
+    signal(run.pid(), libc::SIGCONT);
+    assert_eq!(second.status.code(), Some(1), "{}", second.stderr);
+    let said = format!("a plant is already running in domain `{domain}` (pid {plant} on host ");
+    assert!(second.stderr.contains(&said), "{}", second.stderr);
+    assert!(took < Duration::from_secs(5), "refused after {took:?}, not at once");
+    let f = run.wait(WATCHDOG);
+    ok(&f);
+    assert_domain_clean(&domain);
+    // Exactly the clean run's trajectory: no frame of the second plant in it.
+    assert_every_tick_once(&recording(tmp.path()));
+    let poses = |d: &Path| std::fs::read(d.join("poses.csv")).unwrap();
+    assert!(poses(tmp.path()) == poses(clean.path()), "poses.csv differs from the clean run's");
+    assert_eq!(summary(tmp.path())["late_commands"], 0);
+}
+
+#[test]
+fn a_lone_agent_or_plant_in_a_domain_without_a_run_leaves_nothing_behind() {
+    let _cpu = shared_cpu();
+    for (binary, sig) in [("agent", libc::SIGTERM), ("plant", libc::SIGHUP)] {
+        let domain = unique_domain(&format!("lone{binary}"));
+        let mut cmd = std::process::Command::new(bin(binary));
+        if binary == "agent" {
+            cmd.args(["--id", "1"]);
+        }
+        cmd.arg("--domain").arg(&domain);
+        let lone = Watched::spawn(cmd, binary);
+        wait_for_node(&domain, lone.pid());
+        assert!(!files_of(&domain).is_empty(), "{binary}: its node has files");
+        signal(lone.pid(), sig);
+        let f = lone.wait(Duration::from_secs(30));
+        assert_eq!(f.status.code(), Some(1), "{binary}: {}", f.stderr);
+        assert!(f.stderr.contains("no run is live"), "{binary}: {}", f.stderr);
+        // Not even iceoryx2's `…global_mgmt`, nor the lock file.
+        assert_domain_clean(&domain);
     }
 }

@@ -13,7 +13,8 @@ use tests::*;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
 
-/// A key file of mode 600 in `dir`.
+/// A key file of mode 600 in `dir` (so a test's run folder is `dir/run`: `--out` takes no folder
+/// that holds other files).
 fn key_file(dir: &Path, name: &str, password: &str) -> PathBuf {
     use std::os::unix::fs::PermissionsExt;
     let p = dir.join(name);
@@ -164,7 +165,7 @@ fn a_remote_agent_that_never_joins_is_named_and_the_run_exits_1() {
     let key = key_file(tmp.path(), "key", "0123456789abcdef-none");
     let domain = unique_domain("nojoin");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let mut args = remote_args("lockstep", "5", "3", &endpoint, &key, tmp.path());
+    let mut args = remote_args("lockstep", "5", "3", &endpoint, &key, &tmp.path().join("run"));
     let t = args.iter().position(|a| a == "--join-timeout").unwrap();
     args[t + 1] = "2".into();
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -188,7 +189,7 @@ fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
     let wrong = key_file(tmp.path(), "wrong", "0123456789abcdef-wrong");
     let (a, b) = (unique_domain("keyA"), unique_domain("keyB"));
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let mut args = remote_args("lockstep", "5", "2", &endpoint, &key, tmp.path());
+    let mut args = remote_args("lockstep", "5", "2", &endpoint, &key, &tmp.path().join("run"));
     let t = args.iter().position(|a| a == "--join-timeout").unwrap();
     args[t + 1] = "6".into();
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -201,7 +202,7 @@ fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
     let f = run.wait(WATCHDOG);
     assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
     assert!(f.stderr.contains("remote agent 2 did not join"), "{}", f.stderr);
-    assert!(!tmp.path().join("run.bin").exists() || sources(tmp.path(), 2).is_empty());
+    assert!(!tmp.path().join("run/run.bin").exists() || sources(&tmp.path().join("run"), 2).is_empty());
     assert_domain_clean(&a);
     assert_domain_clean(&b);
     // A key file others can read is bad input.
@@ -248,7 +249,7 @@ fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
     let key = key_file(tmp.path(), "key", "0123456789abcdef-kill");
     let (a, b) = (unique_domain("killA"), unique_domain("killB"));
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let args = remote_args("realtime", "16", "2,3", &endpoint, &key, tmp.path());
+    let args = remote_args("realtime", "16", "2,3", &endpoint, &key, &tmp.path().join("run"));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let run = start_launch(&args, &a);
     let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
@@ -272,7 +273,7 @@ fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
     for a in agents {
         ok(&a.wait(Duration::from_secs(30)), "restarted agent");
     }
-    assert_held_stopped_then_driving(tmp.path());
+    assert_held_stopped_then_driving(&tmp.path().join("run"));
     assert_domain_clean(&a);
     assert_domain_clean(&b);
 }
@@ -284,7 +285,7 @@ fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
     let key = key_file(tmp.path(), "key", "0123456789abcdef-dup");
     let (a, b, c) = (unique_domain("dupA"), unique_domain("dupB"), unique_domain("dupC"));
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let args = remote_args("realtime", "8", "2,3", &endpoint, &key, tmp.path());
+    let args = remote_args("realtime", "8", "2,3", &endpoint, &key, &tmp.path().join("run"));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let run = start_launch(&args, &a);
     let bridge_b = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
@@ -309,7 +310,7 @@ fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
         ok(&a.wait(Duration::from_secs(30)), "agent");
     }
     // Robot 2 was never cut off (a single late command is possible on a loaded machine).
-    let s2 = sources(tmp.path(), 2);
+    let s2 = sources(&tmp.path().join("run"), 2);
     assert!(!s2.contains(&CommandSource::Stopped), "robot 2 disturbed: {:?}", not_fresh(&s2));
     for d in [&a, &b, &c] {
         assert_domain_clean(d);
@@ -399,7 +400,7 @@ fn a_lost_network_stops_the_remote_robots_within_the_lease_and_they_drive_again_
     let endpoint = format!("tcp/{}:{}", Netns::ADDRS[0], 17447);
     let mut args: Vec<String> = ns.prefix(0).iter().map(|s| s.to_string()).collect();
     args.push(bin("launch").display().to_string());
-    args.extend(remote_args("realtime", "20", "2,3", &endpoint, &key, tmp.path()));
+    args.extend(remote_args("realtime", "20", "2,3", &endpoint, &key, &tmp.path().join("run")));
     args.extend(["--lease".into(), "1".into(), "--domain".into(), a.clone()]);
     let mut cmd = Command::new(&args[0]);
     cmd.args(&args[1..]);
@@ -418,7 +419,7 @@ fn a_lost_network_stops_the_remote_robots_within_the_lease_and_they_drive_again_
     for a in agents {
         ok(&a.wait(Duration::from_secs(30)), "agent");
     }
-    assert_held_stopped_then_driving(tmp.path());
+    assert_held_stopped_then_driving(&tmp.path().join("run"));
     assert_domain_clean(&a);
     assert_domain_clean(&b);
 }

@@ -60,9 +60,7 @@ pub fn temporary(path: &Path, extension: Option<&str>) -> PathBuf {
 /// `O_NOFOLLOW`, which fail rather than follow a link that appeared meanwhile.
 pub fn create_new_file(path: &Path) -> std::io::Result<File> {
     use std::os::unix::fs::OpenOptionsExt;
-    let open = || {
-        std::fs::OpenOptions::new().write(true).create_new(true).custom_flags(libc::O_NOFOLLOW).open(path)
-    };
+    let open = || std::fs::OpenOptions::new().write(true).create_new(true).custom_flags(libc::O_NOFOLLOW).open(path);
     match open() {
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
             std::fs::remove_file(path)?;

@@ -122,8 +122,11 @@ pub fn claim(out: Option<&Path>, default: PathBuf) -> Result<(PathBuf, FolderLoc
     // An earlier run: its files go now, so that none of them is taken for the new run's.
     for name in names.iter().filter(|n| RUN_FILES.contains(&n.as_str()) || is_temporary(n)) {
         let path = out.join(name);
-        std::fs::remove_file(&path)
-            .map_err(|source| FolderError::Io { what: "remove the earlier run's file", path, source })?;
+        std::fs::remove_file(&path).map_err(|source| FolderError::Io {
+            what: "remove the earlier run's file",
+            path,
+            source,
+        })?;
     }
     Ok((out.to_path_buf(), lock))
 }

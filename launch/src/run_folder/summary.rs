@@ -50,6 +50,9 @@ pub struct Summary {
     pub restarts: Vec<u64>,
     /// Times each robot's agent exited (killed, crashed or ended).
     pub agent_exits: Vec<u64>,
+    /// Per robot, 1 when the launcher gave its agent up: it exited again after `max_restarts`
+    /// restarts, so the robot stood still from then on (the run then exits 1).
+    pub given_up: Vec<u64>,
     /// `overruns` and `hangs` (see [`crate::run_folder::counts`]).
     #[serde(flatten)]
     pub robustness: crate::run_folder::counts::Robustness,
@@ -66,6 +69,7 @@ struct Counts {
     rejected: Vec<u64>,
     restarts: Vec<u64>,
     exits: Vec<u64>,
+    given_up: Vec<u64>,
 }
 
 /// The summary so far: fed one frame at a time with [`Tally::push`], read with [`Tally::finish`].
@@ -122,7 +126,8 @@ impl Tally {
                 stopped: zeros.clone(),
                 rejected: zeros.clone(),
                 restarts: zeros.clone(),
-                exits: zeros,
+                exits: zeros.clone(),
+                given_up: zeros,
             };
             self.initial_max_error_m = Some(f.max_abs_error_m());
             self.robustness = Robustness::new(self.robots);
@@ -143,6 +148,7 @@ impl Tally {
             let (counter, robot) = match e {
                 Event::AgentRestarted { robot, .. } => (&mut self.counts.restarts, *robot),
                 Event::AgentExited { robot, .. } => (&mut self.counts.exits, *robot),
+                Event::RestartsExhausted { robot, .. } => (&mut self.counts.given_up, *robot),
                 _ => continue,
             };
             if let Some(c) = RobotId::new(robot, n as u32).ok().and_then(|id| counter.get_mut(id.index())) {
@@ -197,6 +203,7 @@ impl Tally {
             rejected_commands_per_robot: c.rejected.clone(),
             restarts: c.restarts.clone(),
             agent_exits: c.exits.clone(),
+            given_up: c.given_up.clone(),
             robustness: self.robustness.clone(),
             shape_error_m: s.shape_points().zip(last).map(|(shape, f)| {
                 let c = s.robot.lookahead_m();

@@ -88,6 +88,32 @@ pub struct Children {
     pub placement: crate::supervision::cpu_placement::ChildPlacement,
     /// Each child's CPU list as the kernel reported it right after its start, by pid.
     pub cpus_of: std::collections::HashMap<u32, String>,
+    /// Children sent SIGKILL and not reaped yet: dying, no longer running their role.
+    killed: Vec<u32>,
+}
+
+/// What a non-blocking `wait4` on a child found.
+enum Waited {
+    Exited(ExitStatus, Usage),
+    Running,
+    /// Not ours to wait for any more (ECHILD).
+    Gone,
+}
+
+fn try_wait(pid: u32) -> Waited {
+    use std::os::unix::process::ExitStatusExt;
+    let mut status = 0;
+    // SAFETY: an all-zero rusage is valid.
+    let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: wait4 on our own child's pid, writing into our valid status and rusage.
+    let got = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut r) };
+    if got == pid as libc::pid_t {
+        Waited::Exited(ExitStatus::from_raw(status), Usage::from_rusage(&r))
+    } else if got == 0 {
+        Waited::Running
+    } else {
+        Waited::Gone
+    }
 }
 
 impl Children {
@@ -142,34 +168,58 @@ impl Children {
 
     /// Reaps children that have exited (`wait4`, without blocking); returns them.
     pub fn reap(&mut self) -> Vec<(Role, ExitStatus)> {
-        use std::os::unix::process::ExitStatusExt;
         let mut exited = Vec::new();
-        self.list.retain(|&(role, pid)| {
-            let mut status = 0;
-            // SAFETY: an all-zero rusage is valid; wait4 on our own child's pid.
-            let mut r: libc::rusage = unsafe { std::mem::zeroed() };
-            // SAFETY: wait4 on our own child's pid, writing into our valid status and rusage.
-            let got = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut r) };
-            if got == pid as libc::pid_t {
-                let status = ExitStatus::from_raw(status);
-                exited.push(Exited { role, pid, status, usage: Usage::from_rusage(&r) });
+        self.list.retain(|&(role, pid)| match try_wait(pid) {
+            Waited::Exited(status, usage) => {
+                exited.push(Exited { role, pid, status, usage });
                 false
-            } else {
-                // 0: still running; -1 (ECHILD): not ours to wait for any more.
-                got == 0
             }
+            Waited::Running => true,
+            Waited::Gone => false,
         });
+        self.killed.retain(|pid| self.list.iter().any(|(_, p)| p == pid));
         let out = exited.iter().map(|e| (e.role, e.status)).collect();
         self.exited.extend(exited);
         out
+    }
+
+    /// Sends SIGKILL to the running child `role` and reaps it (a SIGKILL is delivered at once,
+    /// even to a stopped process, but its exit takes a moment): so that the next tick's
+    /// supervision finds it gone, never killed a second time while its exit is still on its way.
+    /// Returns its pid and, once reaped within `timeout`, its exit status; `None` if `role` is not
+    /// running (or was killed already and is still dying).
+    pub fn kill_and_reap(&mut self, role: Role, timeout: Duration) -> Option<(u32, Option<ExitStatus>)> {
+        let pid = self.pid_of(role)?;
+        // SAFETY: the pid is our own unreaped child, so it cannot have been reused.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+        self.killed.push(pid);
+        let start = Instant::now();
+        loop {
+            match try_wait(pid) {
+                Waited::Exited(status, usage) => {
+                    self.list.retain(|(_, p)| *p != pid);
+                    self.killed.retain(|p| *p != pid);
+                    self.exited.push(Exited { role, pid, status, usage });
+                    return Some((pid, Some(status)));
+                }
+                Waited::Gone => {
+                    self.list.retain(|(_, p)| *p != pid);
+                    self.killed.retain(|p| *p != pid);
+                    return Some((pid, None));
+                }
+                Waited::Running if start.elapsed() >= timeout => return Some((pid, None)),
+                Waited::Running => std::thread::sleep(Duration::from_micros(200)),
+            }
+        }
     }
 
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
     }
 
+    /// The pid of the running child `role` (not one already sent SIGKILL and dying).
     pub fn pid_of(&self, role: Role) -> Option<u32> {
-        self.list.iter().find(|(r, _)| *r == role).map(|(_, pid)| *pid)
+        self.list.iter().find(|(r, pid)| *r == role && !self.killed.contains(pid)).map(|(_, pid)| *pid)
     }
 
     /// Whether the running child `role` is stopped (`kill -STOP`, Ctrl-Z, a debugger): state `T`

@@ -15,6 +15,9 @@ use messages::RobotId;
 use std::path::Path;
 use std::time::Instant;
 
+/// How long the supervision waits for an agent it sent SIGKILL to be reaped.
+const KILL_REAP: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// Restarts agents by the scenario's policy, injects `--kill`s, and collects what it did.
 pub(crate) struct Supervisor<'a> {
     kids: &'a mut Children,
@@ -106,14 +109,15 @@ impl<'a> Supervisor<'a> {
         Ok(())
     }
 
-    /// Sends SIGKILL to the agents `--kill` names for this tick.
+    /// Sends SIGKILL to the agents `--kill` names for this tick, and reaps them.
     fn inject_kills(&mut self, tick: u64) {
         let kills: Vec<Kill> = self.kills.iter().filter(|k| k.tick == tick).copied().collect();
         for k in kills {
             let robot = k.robot.get();
-            if let Some(pid) = self.kids.signal(Role::Agent(robot), libc::SIGKILL) {
+            if let Some((pid, exit)) = self.kids.kill_and_reap(Role::Agent(robot), KILL_REAP) {
                 self.hangs.ended(k.robot);
                 self.log(tick, Event::AgentKilled { robot, pid });
+                self.killed_exit(tick, k.robot, exit);
             } else {
                 eprintln!("launch: tick {tick}: --kill {robot}@{tick}: agent {robot} is not running");
             }
@@ -121,14 +125,25 @@ impl<'a> Supervisor<'a> {
     }
 
     /// Kills (SIGKILL: a stopped process cannot catch it) the agents of ours that answered
-    /// nothing for the hang timeout; the reaping then restarts them by the policy.
+    /// nothing for the hang timeout, and reaps them; the policy then restarts them.
     fn kill_hung(&mut self, tick: u64) {
         for (robot, silent_ns) in self.hangs.hung() {
             self.hangs.ended(robot);
             // Only our own children: an agent started by hand is the user's to end.
-            if let Some(pid) = self.kids.signal(Role::Agent(robot.get()), libc::SIGKILL) {
+            if let Some((pid, exit)) = self.kids.kill_and_reap(Role::Agent(robot.get()), KILL_REAP) {
                 self.log(tick, Event::AgentHung { robot: robot.get(), pid, silent_ms: silent_ns / 1_000_000 });
+                self.killed_exit(tick, robot, exit);
             }
+        }
+    }
+
+    /// The exit of an agent this tick killed, reaped at once: its event and restart now, in the
+    /// frame of the kill, and its ports freed so that the plant sees it gone. (One that takes
+    /// longer than [`KILL_REAP`] to die is reaped by a later tick's supervision.)
+    fn killed_exit(&mut self, tick: u64, robot: RobotId, exit: Option<std::process::ExitStatus>) {
+        if let Some(status) = exit {
+            self.agent_exited(tick, robot, status);
+            let _ = ipc::remove_dead_nodes(self.domain);
         }
     }
 }
