@@ -60,7 +60,15 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     opts.listen.iter().try_for_each(|e| net::check_endpoint("--listen", e))?;
     net::check_host(&opts.host)?;
     let key = KeyFile::load(&opts.key_file)?;
-    let _lock = crate::lock_bridge(&opts.domain)?;
+    let lock = crate::lock_bridge(&opts.domain)?;
+    let ran = serve(opts, key);
+    // A serving bridge that ends alone in its domain (no run came) leaves nothing behind.
+    ipc::release_domain_if_unused(&opts.domain);
+    drop(lock);
+    ran
+}
+
+fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
     let node = ipc::node(&opts.domain, "bridge")?;
     let config = ipc::read_config(&node, ipc::JOIN_TIMEOUT)?
         .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;

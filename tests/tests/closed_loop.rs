@@ -255,3 +255,180 @@ fn six_and_ten_robot_shapes_settle() {
         assert!(rows.iter().all(|r| r.ends_with(",shape")));
     }
 }
+
+#[test]
+fn report_on_a_crafted_recording_fails_naming_the_file_and_the_cause() {
+    use launch::run_folder::recording::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWriter};
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = tmp.path().join("run.bin");
+    let huge = |out: &mut Vec<u8>| {
+        // A bincode varint of 2^62: what a text's or a list's length claims.
+        out.push(0xfd);
+        out.extend((1u64 << 62).to_le_bytes());
+        out.extend([b'x'; 64]);
+    };
+    // The header's first text (the magic) claims 2^62 bytes: an error, not an aborting allocation.
+    let mut bytes = Vec::new();
+    huge(&mut bytes);
+    std::fs::write(&bin, &bytes).unwrap();
+    let r = report(tmp.path());
+    assert_eq!(r.status.code(), Some(1), "{}", r.stderr);
+    let said =
+        format!("{} is not a readable recording (header): a length in it claims more than the 16 MiB", bin.display());
+    assert!(r.stderr.contains(&said), "{}", r.stderr);
+    // A good header, then a frame whose event's text claims 2^62 bytes.
+    let scenario = scenario::Scenario::default_scenario();
+    let header = Header {
+        magic: MAGIC.into(),
+        format_version: FORMAT_VERSION,
+        program: "launch".into(),
+        program_version: "test".into(),
+        duration_s: scenario.duration_s,
+        scenario,
+        mode: Mode::Lockstep,
+        domain: "test".into(),
+        started_at: String::new(),
+    };
+    std::fs::remove_file(&bin).unwrap();
+    drop(RecordWriter::create(&bin, &header).unwrap());
+    let mut frame = vec![0u8]; // tick 0
+    frame.extend(0f64.to_le_bytes()); // time_s
+    frame.extend([0, 0]); // no robots, no edges
+    frame.extend([0; 5]); // timing
+    frame.extend([1, 0, 2]); // one event: AgentExited { robot: 2, status: … }
+    huge(&mut frame);
+    let mut bytes = std::fs::read(&bin).unwrap();
+    bytes.extend(frame);
+    std::fs::write(&bin, &bytes).unwrap();
+    let r = report(tmp.path());
+    assert_eq!(r.status.code(), Some(1), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("is not a readable recording (frame 0): a length in it claims more than"),
+        "{}",
+        r.stderr
+    );
+    // Nothing was written from it.
+    let names: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["run.bin"]);
+}
+
+#[test]
+fn out_takes_a_new_or_empty_folder_or_an_earlier_run_and_never_writes_through_a_link() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("outdir");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    run_lockstep(&domain, &out, &["--duration", "1"]);
+    assert!(out.join("errors.svg").is_file() && out.join("run.mcap").is_file());
+    // A link planted where the next run writes poses.csv, and a killed report's temporary file.
+    let precious = tmp.path().join("precious");
+    std::fs::write(&precious, b"keep").unwrap();
+    std::fs::remove_file(out.join("poses.csv")).unwrap();
+    std::os::unix::fs::symlink(&precious, out.join("poses.csv")).unwrap();
+    std::os::unix::fs::symlink(&precious, out.join(".summary.json.tmp-4194301")).unwrap();
+    // Onto the earlier run, without figures or run.mcap: none of the earlier ones stays.
+    run_lockstep(&domain, &out, &["--duration", "1", "--no-plots", "--no-mcap"]);
+    assert_domain_clean(&domain);
+    let mut left: Vec<String> =
+        std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    left.sort();
+    let expect = ["edges.csv", "errors.csv", "poses.csv", "resources.json", "run.bin", "summary.json"];
+    assert_eq!(left, expect);
+    assert_eq!(std::fs::read(&precious).unwrap(), b"keep", "written through a link");
+    assert!(std::fs::symlink_metadata(out.join("poses.csv")).unwrap().file_type().is_file());
+    assert_eq!(summary(&out)["ticks"], 21);
+    let refused = |dir: &Path, expect: &str| {
+        let f = launch(&["--mode", "lockstep", "--quiet", "--out", dir.to_str().unwrap()], &domain, WATCHDOG);
+        assert_eq!(f.status.code(), Some(2), "{}: {}", dir.display(), f.stderr);
+        assert!(f.stderr.contains(expect), "{}: `{expect}` not in {}", dir.display(), f.stderr);
+    };
+    // A folder that holds something else is no run folder: refused, and left as it was.
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), b"mine").unwrap();
+    refused(&other, "holds files but no run (`notes.txt` among them)");
+    let names: Vec<_> = std::fs::read_dir(&other).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["notes.txt"]);
+    // A linked run.bin is no run: the run it points to is not written through.
+    let linked = tmp.path().join("linked");
+    std::fs::create_dir(&linked).unwrap();
+    std::os::unix::fs::symlink(out.join("run.bin"), linked.join("run.bin")).unwrap();
+    let before = std::fs::read(out.join("run.bin")).unwrap();
+    refused(&linked, "holds files but no run (`run.bin` among them)");
+    assert_eq!(std::fs::read(out.join("run.bin")).unwrap(), before);
+    // A file is no folder.
+    refused(&precious, "it exists and is not a folder");
+    assert_eq!(std::fs::read(&precious).unwrap(), b"keep");
+    // `launch report` reads no linked run.bin either.
+    let r = report(&linked);
+    assert_eq!(r.status.code(), Some(1), "{}", r.stderr);
+    assert!(r.stderr.contains("symbolic link"), "{}", r.stderr);
+    assert_domain_clean(&domain);
+}
+
+#[test]
+fn report_removes_what_a_killed_report_left_and_waits_for_no_other_writer() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("stale");
+    let tmp = tempfile::tempdir().unwrap();
+    run_lockstep(&domain, tmp.path(), &["--duration", "1", "--no-plots", "--no-mcap"]);
+    assert_domain_clean(&domain);
+    // What a report killed while it wrote leaves: hidden temporary files of the run's files.
+    for stale in [".poses.csv.tmp-4194301", ".errors.png.tmp-4194302.png", ".summary.json.tmp-1"] {
+        std::fs::write(tmp.path().join(stale), b"half").unwrap();
+    }
+    std::fs::write(tmp.path().join(".notes.tmp-1"), b"not ours").unwrap();
+    let r = report(tmp.path());
+    assert!(r.status.success(), "{}", r.stderr);
+    let hidden: Vec<String> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert_eq!(hidden, [".notes.tmp-1"]);
+    // A folder another process writes (here: holds the lock of) is not written.
+    let held = launch::run_folder::folder::lock(tmp.path()).unwrap();
+    let r = report(tmp.path());
+    assert_eq!(r.status.code(), Some(1), "{}", r.stderr);
+    let said = format!("is being written by another run or report (pid {})", std::process::id());
+    assert!(r.stderr.contains(&said), "{}", r.stderr);
+    drop(held);
+}
+
+#[test]
+fn a_scenario_name_makes_one_safe_folder_and_prints_escaped() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("name");
+    let tmp = tempfile::tempdir().unwrap();
+    let base =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/default.toml")).unwrap();
+    let body = base.lines().filter(|l| !l.starts_with("name")).collect::<Vec<_>>().join("\n");
+    let scenario = tmp.path().join("hostile.toml");
+    std::fs::write(&scenario, format!("name = \"../../escape\\u001b[2J/a/b\\u0000\"\n{body}\n")).unwrap();
+    let work = tmp.path().join("work");
+    std::fs::create_dir(&work).unwrap();
+    let mut cmd = std::process::Command::new(bin("launch"));
+    cmd.current_dir(&work).args(["--mode", "lockstep", "--duration", "1", "--no-plots", "--no-mcap", "--scenario"]);
+    cmd.arg(&scenario).arg("--domain").arg(&domain);
+    let f = Watched::spawn(cmd, "launch with a hostile name").wait(WATCHDOG);
+    assert!(f.status.success(), "{}", f.stderr);
+    assert_domain_clean(&domain);
+    // One folder, inside runs/, of the safe characters only.
+    let names = |d: &Path| -> Vec<String> {
+        std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()
+    };
+    let mut top = names(tmp.path());
+    top.sort();
+    assert_eq!(top, ["hostile.toml", "work"], "written outside the working folder");
+    assert_eq!(names(&work), ["runs"]);
+    let runs = names(&work.join("runs"));
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    let folder = &runs[0];
+    assert!(folder.starts_with("_._.._escape__2J_a_b_-"), "{folder}");
+    assert!(folder.bytes().all(|b| b.is_ascii_alphanumeric() || b"._-".contains(&b)), "{folder}");
+    assert!(work.join("runs").join(folder).join("run.bin").is_file());
+    // The name reaches the terminal with its control characters escaped, and summary.json whole.
+    assert!(!f.stdout.contains('\u{1b}') && !f.stdout.contains('\0'), "{:?}", f.stdout);
+    assert!(f.stdout.contains("run ../../escape\\u{1b}[2J/a/b\\u{0}: lockstep mode"), "{}", f.stdout);
+    assert_eq!(summary(&work.join("runs").join(folder))["scenario"], "../../escape\u{1b}[2J/a/b\u{0}");
+}

@@ -42,3 +42,23 @@ fn a_few_dozen_random_starts_all_settle() {
     let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left.len(), 2, "{left:?}");
 }
+
+#[test]
+fn a_kinematic_study_above_200_hz_runs() {
+    // The dynamic plant's sub-step (5 ms by default) is no concern of the kinematic plant: a run at
+    // 1 kHz, whose tick is shorter than the sub-step, is not refused.
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mc");
+    let mut cmd = std::process::Command::new(bin("launch"));
+    cmd.args(["montecarlo", "--runs", "1", "--seed", "1", "--rate", "1000", "--duration", "2", "--out"]).arg(&out);
+    let run = Watched::spawn(cmd, "launch montecarlo --rate 1000");
+    let pid = run.pid();
+    let f = run.wait(Duration::from_secs(300));
+    assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
+    assert_domain_clean(&format!("mc{pid}-0"));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("montecarlo.json")).unwrap()).unwrap();
+    assert_eq!((j["runs"].as_u64(), j["rate_hz"].as_f64()), (Some(1), Some(1000.0)), "{j}");
+    assert_eq!(j["results"].as_array().unwrap().len(), 1);
+}

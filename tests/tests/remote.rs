@@ -490,3 +490,35 @@ fn a_killed_launcher_takes_the_bridges_and_the_remote_agents_along() {
     ok(&f, "next run");
     assert_domain_clean(&a);
 }
+
+#[test]
+fn a_second_bridge_in_a_domain_is_refused_at_once_naming_the_first() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-twice");
+    let domain = unique_domain("bridge2");
+    let serve = |port: u16| {
+        let mut cmd = Command::new(bin("bridge"));
+        cmd.args(["--domain", &domain, "--listen", &format!("tcp/127.0.0.1:{port}"), "--key-file"]);
+        cmd.arg(&key).args(["--serve", "2"]);
+        Watched::spawn(cmd, "bridge --serve")
+    };
+    // The first waits for a run in the domain, holding the domain's bridge lock.
+    let first = serve(free_port());
+    let d = ipc::Domain::new(&domain).unwrap();
+    let up = wait_until(Duration::from_secs(20), || {
+        ipc::list_nodes(&d).unwrap_or_default().iter().any(|n| n.alive && n.pid == first.pid())
+    });
+    assert!(up, "the first bridge never showed up");
+    let started = std::time::Instant::now();
+    let second = serve(free_port()).wait(Duration::from_secs(30));
+    assert!(started.elapsed() < Duration::from_secs(5), "refused after {:?}", started.elapsed());
+    assert_eq!(second.status.code(), Some(1), "{}", second.stderr);
+    let said = format!("a bridge is already running in domain `{domain}` (pid {} on host ", first.pid());
+    assert!(second.stderr.contains(&said), "{}", second.stderr);
+    signal(first.pid(), libc::SIGTERM);
+    let f = first.wait(Duration::from_secs(30));
+    assert!(f.stderr.contains("no run is live"), "{}", f.stderr);
+    // Alone in its domain, it leaves nothing behind.
+    assert_domain_clean(&domain);
+}
