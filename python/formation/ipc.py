@@ -263,7 +263,8 @@ def lock_agent(domain: str, robot_id: int, pid: int = None, host: str = None):
     except OSError as e:
         raise IpcError(f"cannot create the folder of {path}: {e}") from e
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        # Owner only, like iceoryx2's own files (and the Rust agent's), never through a link.
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o600)
     except OSError as e:
         raise IpcError(f"cannot open the agent lock file {path}: {e}") from e
     try:
@@ -277,6 +278,7 @@ def lock_agent(domain: str, robot_id: int, pid: int = None, host: str = None):
         held_by = int(words[0]) if words and words[0].isdigit() and int(words[0]) < 2**32 else 0
         return LockHolder(held_by, words[1] if len(words) > 1 else "")
     try:
+        os.fchmod(fd, 0o600)
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, f"{pid} {host}".encode())

@@ -394,7 +394,8 @@ impl Scenario {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         let (text, cpus) = take_cpus(text)?;
         let mut s: Scenario = toml::from_str(&text)
-            .map_err(|e| ScenarioError::Parse { origin: origin.into(), message: e.to_string() })?;
+            // The message quotes the file: its control characters are escaped before it is printed.
+            .map_err(|e| ScenarioError::Parse { origin: origin.into(), message: name::printable_lines(&e.to_string()) })?;
         s.cpus = cpus;
         if s.name.is_none() {
             s.name = Some(

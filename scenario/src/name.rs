@@ -28,6 +28,12 @@ pub fn printable(name: &str) -> String {
     name.chars().map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() }).collect()
 }
 
+/// Text of several lines (a parse error quoting the file) with every control character but the
+/// line break escaped, as [`printable`] does.
+pub fn printable_lines(text: &str) -> String {
+    text.split('\n').map(printable).collect::<Vec<_>>().join("\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,5 +51,6 @@ mod tests {
         assert_eq!(folder_name(&"x".repeat(300)).len(), MAX_FOLDER_NAME);
         assert_eq!(printable("\u{1b}[2Jgone\0\n"), "\\u{1b}[2Jgone\\u{0}\\n");
         assert_eq!(printable("héllo"), "héllo");
+        assert_eq!(printable_lines("1 | name = \"\u{1b}[2J\"\n  |   ^"), "1 | name = \"\\u{1b}[2J\"\n  |   ^");
     }
 }
