@@ -154,6 +154,7 @@ fn control_points(poses: &[messages::Pose], c: f64) -> Vec<Vector2<f64>> {
 /// The base scenario of the study: the options' scenario with their overrides, no shape (the
 /// formation is the edge set; initial poses are drawn), validated.
 fn base_scenario(opts: &MonteCarloOptions) -> Result<Scenario, LaunchError> {
+    check_flags(opts)?;
     let mut base = match &opts.scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default_scenario(),
@@ -183,6 +184,31 @@ fn base_scenario(opts: &MonteCarloOptions) -> Result<Scenario, LaunchError> {
     base.shape = None;
     base.validate()?;
     Ok(base)
+}
+
+/// The study's own flags and its overrides, checked naming the flag (the scenario's checks would
+/// name the key it overrides).
+fn check_flags(opts: &MonteCarloOptions) -> Result<(), LaunchError> {
+    use scenario::limits::{self, non_negative_at_most, positive_at_most};
+    positive_at_most("--box", opts.box_half_m, limits::MAX_LENGTH_M)?;
+    if let Some(r) = opts.rate_hz {
+        positive_at_most("--rate", r, limits::MAX_RATE_HZ)?;
+    }
+    if let Some(v) = opts.max_wheel_speed {
+        positive_at_most("--max-wheel-speed", v, limits::MAX_SPEED_MPS)?;
+    }
+    if let Some(x) = opts.noise_std_m {
+        non_negative_at_most("--noise", x, limits::MAX_LENGTH_M)?;
+    }
+    if let Some(x) = opts.dropout
+        && !(0.0..1.0).contains(&x)
+    {
+        return Err(limits::out_of_range("--dropout", x, "[0, 1)".into()).into());
+    }
+    if let Some(x) = opts.delay_ticks {
+        limits::count_at_most("--delay", x, scenario::models::MAX_DELAY_TICKS)?;
+    }
+    Ok(())
 }
 
 /// Locks `m`; a worker that panicked leaves its data as it was, which is still worth reading.

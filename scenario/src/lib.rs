@@ -395,7 +395,10 @@ impl Scenario {
         let (text, cpus) = take_cpus(text)?;
         let mut s: Scenario = toml::from_str(&text)
             // The message quotes the file: its control characters are escaped before it is printed.
-            .map_err(|e| ScenarioError::Parse { origin: origin.into(), message: name::printable_lines(&e.to_string()) })?;
+            .map_err(|e| ScenarioError::Parse {
+                origin: origin.into(),
+                message: name::printable_lines(&e.to_string()),
+            })?;
         s.cpus = cpus;
         if s.name.is_none() {
             s.name = Some(

@@ -43,7 +43,7 @@ pub const MAX_BACKOFF_S: f64 = 3600.0;
 pub const MIN_HANG_TIMEOUT_TICKS: f64 = 2.0;
 
 /// `value` finite and in (0, max].
-pub(crate) fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
+pub fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
     crate::positive(field, value)?;
     if value > max {
         return Err(out_of_range(field, value, format!("(0, {max}]")));
@@ -52,7 +52,7 @@ pub(crate) fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), 
 }
 
 /// `value` finite and in [0, max].
-pub(crate) fn non_negative_at_most(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
+pub fn non_negative_at_most(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
     crate::finite(field, value)?;
     if value < 0.0 {
         return Err(ScenarioError::Negative { field: field.into(), value });
@@ -80,7 +80,7 @@ pub fn count_at_most(field: &str, value: u32, max: u32) -> Result<(), ScenarioEr
     Ok(())
 }
 
-pub(crate) fn out_of_range(field: &str, value: f64, range: String) -> ScenarioError {
+pub fn out_of_range(field: &str, value: f64, range: String) -> ScenarioError {
     ScenarioError::OutOfRange { field: field.into(), value, range }
 }
 

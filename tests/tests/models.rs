@@ -130,7 +130,7 @@ fn default_scenario_is_the_kinematic_plant_with_an_ideal_sensor() {
 }
 
 #[test]
-fn bad_sensing_flags_are_refused() {
+fn bad_study_flags_are_refused_naming_the_flag() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("mc");
     let montecarlo = |extra: &[&str]| {
@@ -139,10 +139,16 @@ fn bad_sensing_flags_are_refused() {
         Watched::spawn(cmd, "launch montecarlo").wait(WATCHDOG)
     };
     for (flag, value, expect) in [
-        ("--dropout", "1.5", "`sensing.dropout` must be in [0, 1), got 1.5"),
-        ("--noise", "-0.1", "`sensing.noise_std_m` must not be negative, got -0.1"),
-        ("--delay", "5000", "`sensing.delay_ticks` must be at most 1000, got 5000"),
+        // Each names its flag, not the scenario key it overrides.
+        ("--dropout", "1.5", "`--dropout` must be in [0, 1), got 1.5"),
+        ("--noise", "-0.1", "`--noise` must not be negative, got -0.1"),
+        ("--delay", "5000", "`--delay` must be in [0, 1000], got 5000"),
         ("--plant", "bullet", "`bullet` is not a plant model"),
+        // The box the starts are drawn from: an empty or absurd one is refused, not a panic.
+        ("--box", "0", "`--box` must be positive, got 0"),
+        ("--box", "1e9", "`--box` must be in (0, 10000], got 1000000000"),
+        ("--rate", "1e6", "`--rate` must be in (0, 10000], got 1000000"),
+        ("--max-wheel-speed", "nan", "`--max-wheel-speed` must be a finite number, got NaN"),
     ] {
         let f = montecarlo(&[flag, value]);
         assert_eq!(f.status.code(), Some(2), "{flag} {value}: {}", f.stderr);
