@@ -49,8 +49,10 @@ pub fn run<C: Controller>(
     make: impl FnOnce(&RunConfig) -> C,
 ) -> Result<(), AgentError> {
     let ran = drive(id, domain, fault, make);
-    // Every iceoryx2 object of ours is gone: an agent alone in its domain leaves nothing behind.
-    ipc::release_domain_if_unused(domain);
+    // Every iceoryx2 object of ours is gone: an agent that found no run leaves nothing behind.
+    if matches!(ran, Err(AgentError::NoRun { .. })) {
+        ipc::release_domain_if_unused(domain);
+    }
     ran
 }
 

@@ -62,8 +62,11 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     let key = KeyFile::load(&opts.key_file)?;
     let lock = crate::lock_bridge(&opts.domain)?;
     let ran = serve(opts, key);
-    // A serving bridge that ends alone in its domain (no run came) leaves nothing behind.
-    ipc::release_domain_if_unused(&opts.domain);
+    // Every iceoryx2 object of ours is gone: a serving bridge that found no run leaves nothing
+    // behind.
+    if matches!(ran, Err(BridgeError::NoRun { .. })) {
+        ipc::release_domain_if_unused(&opts.domain);
+    }
     drop(lock);
     ran
 }

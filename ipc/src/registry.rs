@@ -57,11 +57,12 @@ pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, IpcError> {
     Ok(cleaned)
 }
 
-/// Called by a plant or an agent as it ends, once its own iceoryx2 objects are gone: when no
-/// process of `domain` is alive any more (it found no run, or outlived a launcher that was
-/// killed), it removes what is left of the domain, iceoryx2's `…global_mgmt` among it, as the
-/// launcher does at the end of a run. With any node alive it leaves everything alone. Returns
-/// whether it removed anything.
+/// Called by a plant, an agent or a bridge that found no run in `domain`, once its own iceoryx2
+/// objects are gone: when no process of the domain is alive, it removes what is left of it,
+/// iceoryx2's `…global_mgmt` and its lock file among it, as the launcher does at the end of a run.
+/// With any node alive it leaves everything alone. (A launcher refuses a domain in which any node
+/// is alive, so no run starts there while such a process waits; only one that starts in the very
+/// moment it leaves could lose its first files.) Returns whether it removed anything.
 pub fn release_domain_if_unused(domain: &Domain) -> bool {
     let Ok(nodes) = list_nodes(domain) else { return false };
     if nodes.iter().any(|n| n.alive) {

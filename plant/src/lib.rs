@@ -51,8 +51,10 @@ pub fn run(domain: &Domain) -> Result<(), PlantError> {
     let lock = ipc::lock_role(domain, ipc::UniqueRole::Plant)?
         .map_err(|holder| PlantError::Duplicate { domain: domain.clone(), holder })?;
     let ran = serve(domain);
-    // Every iceoryx2 object of ours is gone: a plant alone in its domain leaves nothing behind.
-    ipc::release_domain_if_unused(domain);
+    // Every iceoryx2 object of ours is gone: a plant that found no run leaves nothing behind.
+    if matches!(ran, Err(PlantError::NoRun { .. })) {
+        ipc::release_domain_if_unused(domain);
+    }
     drop(lock);
     ran
 }
