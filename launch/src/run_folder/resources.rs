@@ -46,9 +46,16 @@ pub fn summary_placement(resources: &serde_json::Value) -> Option<serde_json::Va
 /// [`summary_placement`] from a run folder's `resources.json` (`launch report`, which rebuilds
 /// `summary.json` from `run.bin`, which does not hold it).
 pub fn placement_of_folder(dir: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join(crate::run::RESOURCES_JSON)).ok()?;
+    use std::io::Read;
+    // The folder's own file (never through a link), and no more of it than a run writes.
+    let file = crate::run_folder::atomic::open_no_follow(&dir.join(crate::run::RESOURCES_JSON)).ok()?;
+    let mut text = String::new();
+    file.take(MAX_RESOURCES_BYTES).read_to_string(&mut text).ok()?;
     summary_placement(&serde_json::from_str(&text).ok()?)
 }
+
+/// The most of `resources.json` `launch report` reads (a run's is about a KiB per process).
+const MAX_RESOURCES_BYTES: u64 = 1 << 20;
 
 /// The summary's JSON text with `placement` appended as its last key (unchanged without one).
 pub fn with_placement(text: String, placement: Option<&serde_json::Value>) -> String {
