@@ -60,6 +60,18 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     opts.listen.iter().try_for_each(|e| net::check_endpoint("--listen", e))?;
     net::check_host(&opts.host)?;
     let key = KeyFile::load(&opts.key_file)?;
+    let lock = crate::lock_bridge(&opts.domain)?;
+    let ran = serve(opts, key);
+    // Every iceoryx2 object of ours is gone: a serving bridge that found no run leaves nothing
+    // behind.
+    if matches!(ran, Err(BridgeError::NoRun { .. })) {
+        ipc::release_domain_if_unused(&opts.domain);
+    }
+    drop(lock);
+    ran
+}
+
+fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
     let node = ipc::node(&opts.domain, "bridge")?;
     let config = ipc::read_config(&node, ipc::JOIN_TIMEOUT)?
         .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
