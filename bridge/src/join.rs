@@ -34,6 +34,8 @@ pub struct JoinOptions {
     /// How long the agents are kept waiting when the run's host has gone silent (network loss)
     /// before the bridge gives up and ends them.
     pub rejoin: Duration,
+    /// The agents this bridge starts and supervises here (`--agent`).
+    pub agents: Vec<crate::agents::AgentSpec>,
 }
 
 /// How the joining bridge ended.
@@ -125,7 +127,13 @@ fn serve_agents(
     let board = ipc::create_config_board(node, config);
     let sensing = RobotId::all(n as usize).map(|r| ipc::sensing_channel(node, r)).collect::<Result<Vec<_>, _>>();
     let end = match (board, sensing) {
-        (Ok(_board), Ok(sensing)) => state.watch(node, &info, &sensing, &agents, &runs, &ends, &threads),
+        (Ok(_board), Ok(sensing)) => {
+            let mut local = crate::agents::LocalAgents::start(&opts.agents, opts.domain.as_str(), info.restart);
+            let end = state.watch(node, &info, &sensing, &agents, &runs, &ends, &threads, &mut local);
+            // At the run's end the stop reaches them as a sample; otherwise they see the bridge go.
+            local.stop(Duration::from_secs(2));
+            end
+        }
         (Err(e), _) | (_, Err(e)) => Err(e.into()),
     };
     stop.store(true, Ordering::Relaxed);
@@ -253,6 +261,7 @@ impl State<'_> {
         runs: &Sub,
         ends: &Sub,
         threads: &[std::thread::JoinHandle<Result<(), BridgeError>>],
+        local: &mut crate::agents::LocalAgents,
     ) -> Result<JoinEnd, BridgeError> {
         let n = info.config.robot_count;
         let run_token = keys::run_token(&info.host);
@@ -285,6 +294,7 @@ impl State<'_> {
             while let Ok(Some(t)) = agents.try_recv() {
                 self.on_agent_token(t.key_expr().as_str(), t.kind(), n);
             }
+            local.supervise();
             self.scan_local(sensing)?;
             if threads.iter().any(|t| t.is_finished()) {
                 return Ok(JoinEnd::Terminated); // the thread's error is reported by the caller

@@ -6,6 +6,7 @@
 //! samples both ways and announces them with Zenoh liveliness tokens. iceoryx2 stays zero-copy
 //! inside each host; only the bridge speaks Zenoh.
 
+pub mod agents;
 pub mod domain;
 pub mod join;
 pub mod net;

@@ -46,6 +46,20 @@ struct Args {
     /// bridge ends them and exits.
     #[arg(long, default_value_t = 30.0)]
     rejoin: f64,
+    /// With --connect: start this host's agent for robot ID (`--agent 2`, ours) or a program of
+    /// the user's (`--agent '3=python3 my_agent.py'`), supervised with the run's restart policy
+    /// (repeatable).
+    #[arg(long, value_name = "ID[=PROGRAM]", conflicts_with = "listen")]
+    agent: Vec<bridge::agents::AgentSpec>,
+    /// With --listen: the run's restart policy, sent to the joining bridges (set by the launcher).
+    #[arg(long, default_value = "on-failure", value_parser = clap::value_parser!(scenario::RestartPolicy))]
+    restart: scenario::RestartPolicy,
+    /// With --listen: the run's restarts per robot (set by the launcher).
+    #[arg(long, default_value_t = 10)]
+    max_restarts: u32,
+    /// With --listen: the run's restart back-off, s (set by the launcher).
+    #[arg(long, default_value_t = 0.1)]
+    restart_backoff: f64,
 }
 
 fn seconds(flag: &'static str, value: f64) -> Result<std::time::Duration, BridgeError> {
@@ -61,7 +75,15 @@ fn run(a: Args) -> Result<String, BridgeError> {
     let host = a.host.unwrap_or_else(bridge::net::default_host);
     let domain = ipc::Domain::new(&a.domain)?;
     if !a.listen.is_empty() {
-        let opts = ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host };
+        let backoff =
+            scenario::seconds::seconds("--restart-backoff", a.restart_backoff).map_err(|e| BridgeError::Endpoint {
+                flag: "--restart-backoff",
+                value: a.restart_backoff.to_string(),
+                why: e.to_string(),
+            })?;
+        let restart = bridge::agents::Restart { policy: a.restart, max_restarts: a.max_restarts, backoff };
+        let opts =
+            ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host, restart };
         let why = bridge::serve::run(&opts)?;
         return Ok(format!("the run ended ({why})"));
     }
@@ -73,6 +95,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
         host,
         join_timeout: seconds("--join-timeout", a.join_timeout)?,
         rejoin: seconds("--rejoin", a.rejoin)?,
+        agents: a.agent,
     };
     match bridge::join::run(&opts)? {
         JoinEnd::Ended(why) => Ok(format!("the run ended ({why})")),

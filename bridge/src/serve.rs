@@ -31,6 +31,8 @@ pub struct ServeOptions {
     pub lease: Duration,
     /// This host's name in liveliness keys and lock files.
     pub host: String,
+    /// The run's restart policy, sent to joining bridges for the agents they start.
+    pub restart: crate::agents::Restart,
 }
 
 /// How often the domain's node registry is read for agents running here.
@@ -93,8 +95,13 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         std::thread::spawn(move || forward_commands(&domain, &session, &shared, ready_tx))
     };
     let _ = ready_rx.recv_timeout(Duration::from_secs(5));
-    let info =
-        wire::RunInfo { host: opts.host.clone(), domain: opts.domain.to_string(), remote: opts.serve.clone(), config };
+    let info = wire::RunInfo {
+        host: opts.host.clone(),
+        domain: opts.domain.to_string(),
+        remote: opts.serve.clone(),
+        config,
+        restart: opts.restart,
+    };
     let _queryable = describe_run(&session, key, info.encode())?;
     let _run_token =
         session.liveliness().declare_token(keys::run_token(&opts.host)).wait().map_err(z("declare the run token"))?;

@@ -112,6 +112,17 @@ pub struct RunInfo {
     pub remote: Vec<u32>,
     /// The run's configuration (its `launcher_pid` is the serving host's launcher).
     pub config: RunConfig,
+    /// The run's restart policy, for the agents a joining bridge starts (`bridge --agent`).
+    pub restart: crate::agents::Restart,
+}
+
+/// The wire code of a restart policy.
+fn policy_code(p: scenario::RestartPolicy) -> u32 {
+    match p {
+        scenario::RestartPolicy::OnFailure => 0,
+        scenario::RestartPolicy::Always => 1,
+        scenario::RestartPolicy::Never => 2,
+    }
 }
 
 struct Writer(Vec<u8>);
@@ -225,6 +236,9 @@ impl RunInfo {
         w.u((q.seed >> 32) as u32);
         w.u(q.delay_ticks);
         w.u(q.frame.into());
+        w.u(policy_code(self.restart.policy));
+        w.u(self.restart.max_restarts);
+        w.f(self.restart.backoff.as_secs_f64());
         w.0
     }
 
@@ -263,6 +277,20 @@ impl RunInfo {
             *e = EdgeSpec { i, j, distance_m: r.f("edges.distance_m")? };
         }
         let (plant, sensing) = decode_models(&mut r)?;
+        let policy = match r.u()? {
+            0 => scenario::RestartPolicy::OnFailure,
+            1 => scenario::RestartPolicy::Always,
+            2 => scenario::RestartPolicy::Never,
+            v => return Err(WireError::OutOfRange { what: "run description", field: "restart", value: v.into() }),
+        };
+        let max_restarts = r.u()?;
+        let backoff_s = r.f("restart_backoff_s")?;
+        let backoff = scenario::seconds::seconds("restart_backoff_s", backoff_s).map_err(|_| WireError::NotFinite {
+            what: "run description",
+            field: "restart_backoff_s",
+            value: backoff_s,
+        })?;
+        let restart = crate::agents::Restart { policy, max_restarts, backoff };
         if let Some(bad) = remote.iter().find(|id| **id == 0 || **id > robot_count) {
             return Err(WireError::OutOfRange { what: "run description", field: "remote", value: (*bad).into() });
         }
@@ -291,7 +319,7 @@ impl RunInfo {
             plant,
             sensing,
         };
-        Ok(Self { host, domain, remote, config })
+        Ok(Self { host, domain, remote, config, restart })
     }
 }
 
@@ -304,7 +332,17 @@ mod tests {
 
     fn info() -> RunInfo {
         let config = scenario::Scenario::default_scenario().run_config(4242);
-        RunInfo { host: "a".into(), domain: "run".into(), remote: vec![2, 3], config }
+        RunInfo {
+            host: "a".into(),
+            domain: "run".into(),
+            remote: vec![2, 3],
+            config,
+            restart: crate::agents::Restart {
+                policy: scenario::RestartPolicy::Always,
+                max_restarts: 7,
+                backoff: std::time::Duration::from_millis(250),
+            },
+        }
     }
 
     #[test]

@@ -73,7 +73,15 @@ impl RemoteOptions {
     }
 
     /// Starts the serving bridge in `domain`.
-    pub fn spawn_bridge(&self, kids: &mut Children, bins: &Path, domain: &Domain) -> Result<u32, LaunchError> {
+    /// Starts the serving bridge; `restart` is the run's policy, which it sends to the joining
+    /// bridges for the agents they start.
+    pub fn spawn_bridge(
+        &self,
+        kids: &mut Children,
+        bins: &Path,
+        domain: &Domain,
+        restart: &crate::run::plan::Restart,
+    ) -> Result<u32, LaunchError> {
         let serve = self.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
         let mut args: Vec<String> = vec!["--serve".into(), serve, "--key-file".into()];
         args.push(self.key_file.display().to_string());
@@ -84,6 +92,9 @@ impl RemoteOptions {
             args.extend(["--lease".into(), l.to_string()]);
         }
         args.extend(["--domain".into(), domain.to_string()]);
+        args.extend(["--restart".into(), restart.policy.as_str().into()]);
+        args.extend(["--max-restarts".into(), restart.max_restarts.to_string()]);
+        args.extend(["--restart-backoff".into(), restart.backoff.as_secs_f64().to_string()]);
         kids.spawn_program(Role::Bridge, &bins.join("bridge"), &args)
             .map_err(|source| LaunchError::Spawn { role: Role::Bridge, source })
     }

@@ -522,3 +522,52 @@ fn a_second_bridge_in_a_domain_is_refused_at_once_naming_the_first() {
     // Alone in its domain, it leaves nothing behind.
     assert_domain_clean(&domain);
 }
+
+#[test]
+fn a_bridge_starts_its_hosts_agents_restarts_a_killed_one_and_brings_them_back_after_its_own_restart() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-agents");
+    let (a, b) = (unique_domain("bagA"), unique_domain("bagB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = tmp.path().join("run");
+    let args = remote_args("realtime", "20", "2,3", &endpoint, &key, &out);
+    let mut args: Vec<&str> = args.iter().map(String::as_str).collect();
+    args.extend(["--restart-backoff", "0"]);
+    let run = start_launch(&args, &a);
+    // Host B: one command brings up its robots, ours for robot 2 and a Python program for 3.
+    let python =
+        format!("3={} {}", venv_python().display(), repo_root().join("examples/python/paper_agent.py").display());
+    let extra = ["--agent", "2", "--agent", python.as_str()];
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &extra);
+    wait_joined(&a, &[2, 3]);
+    // An agent killed on host B is restarted by its bridge (the run's policy, back-off 0).
+    let first = pid_of(&b, "agent", Some(2)).expect("agent 2 runs on host B");
+    signal(first, libc::SIGKILL);
+    let restarted = wait_until(Duration::from_secs(20), || pid_of(&b, "agent", Some(2)).is_some_and(|p| p != first));
+    assert!(restarted, "the bridge did not restart agent 2");
+    std::thread::sleep(Duration::from_secs(2));
+    // The bridge killed and started again with the same command: its agents come back with it.
+    signal(bridge.pid(), libc::SIGKILL);
+    assert!(!bridge.wait(Duration::from_secs(10)).status.success());
+    assert!(
+        wait_until(Duration::from_secs(10), || processes_of(&b).is_empty()),
+        "host B's agents outlived their bridge"
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &extra);
+    ok(&run.wait(WATCHDOG), "launch");
+    let bridged = bridge.wait(Duration::from_secs(30));
+    ok(&bridged, "restarted bridge");
+    assert!(
+        bridged.stderr.contains("started agent 2") && bridged.stderr.contains("started agent 3"),
+        "{}",
+        bridged.stderr
+    );
+    assert!(wait_until(Duration::from_secs(10), || processes_of(&b).is_empty()), "host B's agents left running");
+    assert_held_stopped_then_driving(&out);
+    let s3 = sources(&out, 3);
+    assert_eq!(s3.last(), Some(&CommandSource::Fresh), "robot 3 (Python, on host B) drives at the end");
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+}

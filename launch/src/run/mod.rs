@@ -289,7 +289,7 @@ fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), Launch
         kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
     }
     if let Some(r) = remote {
-        r.spawn_bridge(kids, bins, &plan.domain)?;
+        r.spawn_bridge(kids, bins, &plan.domain, &plan.restart)?;
         if plan.status {
             crate::say!("waiting up to {:?} for remote agents {:?} to join", r.join_timeout(), r.robots);
         }
