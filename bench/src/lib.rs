@@ -78,6 +78,16 @@ pub struct BenchOptions {
     /// Formation sizes to measure the cycle for besides the scenario's (robots on a circle with a
     /// derived minimally rigid graph).
     pub robots: Vec<usize>,
+    /// `--agent ID=PROGRAM` of a second realtime run with another agent beside ours (the Python
+    /// agent: `2=target/py-venv/bin/python examples/python/paper_agent.py`); `None`: no such run.
+    pub other_agent: Option<String>,
+}
+
+/// The other agent's realtime row when its program is there: the Python paper agent in the
+/// virtual environment `python/setup-venv.sh` makes, from the repository root.
+pub fn default_other_agent() -> Option<String> {
+    let (py, script) = (Path::new("target/py-venv/bin/python"), Path::new("examples/python/paper_agent.py"));
+    (py.is_file() && script.is_file()).then(|| format!("2={} {}", py.display(), script.display()))
 }
 
 /// The cycle's figures on one transport.
@@ -136,6 +146,8 @@ pub struct BenchReport {
     pub scaling: Vec<ScalePoint>,
     pub payload: Vec<PayloadPoint>,
     pub realtime: RealtimeStats,
+    /// The same realtime run with another agent (`BenchOptions::other_agent`) beside ours.
+    pub realtime_other_agent: Option<RealtimeStats>,
 }
 
 const TRANSPORTS: [Transport; 4] = [Transport::Iceoryx2, Transport::Baseline, Transport::Floor, Transport::Futex];
@@ -193,7 +205,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
 /// Removes every file of the bench's domains (each system removes its own when it stops; this
 /// catches what a failure or a slow exit left).
 fn sweep(tag: &str, opts: &BenchOptions) {
-    let mut domains: Vec<String> = ["payload", "rt", "rt-short"].iter().map(|d| format!("{tag}-{d}")).collect();
+    let mut domains: Vec<String> =
+        ["payload", "rt", "rt-short", "x-rt", "x-rt-short"].iter().map(|d| format!("{tag}-{d}")).collect();
     let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
     prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
     for p in prefixes {
@@ -254,7 +267,15 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
     // (5): a realtime run of the real launcher, as a user starts it.
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
     eprintln!("bench: realtime {} Hz for {realtime_s} s", scenario.rate_hz);
-    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins)?;
+    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, None)?;
+    let realtime_other_agent = match &opts.other_agent {
+        Some(a) => {
+            eprintln!("bench: realtime {} Hz for {realtime_s} s with --agent {a}", scenario.rate_hz);
+            let tag = format!("{tag}-x");
+            Some(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, &tag, &bins, Some(a))?)
+        }
+        None => None,
+    };
 
     let report = BenchReport {
         quick: opts.quick,
@@ -267,6 +288,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         scaling,
         payload,
         realtime,
+        realtime_other_agent,
     };
     let json = serde_json::to_string_pretty(&report)
         .map_err(|e| BenchError::Failed { what: format!("cannot encode bench.json: {e}") })?
@@ -480,10 +502,25 @@ fn scaling_table(s: &mut String, r: &BenchReport) {
     }
 }
 
-/// The realtime run.
+/// The realtime runs.
 fn realtime_table(s: &mut String, r: &BenchReport) {
+    realtime_rows(s, &r.realtime);
+    if let Some(o) = &r.realtime_other_agent {
+        use std::fmt::Write;
+        let _ = writeln!(s, "with another agent: {}", o.agents.join(" | "));
+        realtime_rows(s, o);
+        for (robot, h) in &o.hops_per_robot {
+            let _ = writeln!(
+                s,
+                "  {robot}: plant → agent p50 {:.0} µs, agent → plant p50 {:.0} µs",
+                h.plant_to_agent.p50_us, h.agent_to_plant.p50_us
+            );
+        }
+    }
+}
+
+fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
     use std::fmt::Write;
-    let rt = &r.realtime;
     let _ = writeln!(
         s,
         "realtime {} Hz, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",

@@ -31,6 +31,13 @@ struct Cli {
     /// the local cycle; then a realtime run with them); writes bench-remote.json.
     #[arg(long, conflicts_with_all = ["scenario", "robots"])]
     remote: bool,
+    /// A second realtime run with robot 2 driven by PROGRAM (`--agent` of the launcher), beside
+    /// our agents; default: the Python paper agent if `target/py-venv` exists (`python/setup-venv.sh`).
+    #[arg(long, value_name = "ID=PROGRAM")]
+    other_agent: Option<String>,
+    /// No second realtime run.
+    #[arg(long, conflicts_with = "other_agent")]
+    no_other_agent: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -66,6 +73,7 @@ fn main() -> ExitCode {
             realtime_s: cli.realtime,
             scenario: cli.scenario,
             robots: cli.robots.into_iter().map(usize::from).collect(),
+            other_agent: if cli.no_other_agent { None } else { cli.other_agent.or_else(bench::default_other_agent) },
         }),
     }
 }

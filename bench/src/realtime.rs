@@ -41,6 +41,10 @@ pub struct RealtimeStats {
     pub short_run_ticks: usize,
     /// Plant → agent and agent → plant of every fresh sample of the long run.
     pub hops: HopStats,
+    /// The same, robot by robot (`robot 2`, …): an agent of another kind beside ours.
+    pub hops_per_robot: BTreeMap<String, HopStats>,
+    /// What drove each robot (`agent`, or a program's argv), as `summary.json` says.
+    pub agents: Vec<String>,
     /// The largest peak RSS of one process, KiB.
     pub peak_rss_kib: u64,
     /// Each process: name, CPU % of one core, peak RSS KiB, CPUs.
@@ -61,11 +65,15 @@ pub fn measure(
     seconds: f64,
     tag: &str,
     bins: &Path,
+    agent: Option<&str>,
 ) -> Result<RealtimeStats, BenchError> {
+    let name = if agent.is_some() { "realtime-agent" } else { "realtime" };
     let short_s = (seconds / 4.0).max(1.0).min(seconds);
-    let short = run(&out.join("realtime-short"), scenario, short_s, &Domain::new(&format!("{tag}-rt-short"))?, bins)?;
-    let long = run(&out.join("realtime-run"), scenario, seconds, &Domain::new(&format!("{tag}-rt"))?, bins)?;
-    let _ = std::fs::remove_dir_all(out.join("realtime-short"));
+    let short_dir = out.join(format!("{name}-short"));
+    let short = run(&short_dir, scenario, short_s, &Domain::new(&format!("{tag}-rt-short"))?, bins, agent)?;
+    let long_dir = out.join(format!("{name}-run"));
+    let long = run(&long_dir, scenario, seconds, &Domain::new(&format!("{tag}-rt"))?, bins, agent)?;
+    let _ = std::fs::remove_dir_all(short_dir);
     Ok(stats(&long, &short))
 }
 
@@ -114,9 +122,32 @@ fn stats(long: &Run, short: &Run) -> RealtimeStats {
         cpu_us_per_tick: per_tick,
         short_run_ticks: short.rec.frames.len(),
         hops: HopStats { plant_to_agent: Percentiles::of(&mut p2a), agent_to_plant: Percentiles::of(&mut a2p) },
+        hops_per_robot: hops_per_robot(frames),
+        agents: long
+            .rec
+            .header
+            .scenario
+            .robots
+            .iter()
+            .map(|r| r.agent.as_ref().map_or_else(|| "agent".into(), |a| a.join(" ")))
+            .collect(),
         peak_rss_kib: long.processes.iter().map(|p| p.2).max().unwrap_or(0),
         processes,
     }
+}
+
+/// The hops of each robot's fresh samples.
+fn hops_per_robot(frames: &[launch::run_folder::recording::FrameRecord]) -> BTreeMap<String, HopStats> {
+    let n = frames.first().map_or(0, |f| f.robots.len());
+    (0..n)
+        .map(|i| {
+            let fresh = || frames.iter().map(|f| &f.robots[i]).filter(|r| r.source() == CommandSource::Fresh);
+            let mut p2a: Vec<u64> = fresh().map(|r| r.sensing_latency_ns).collect();
+            let mut a2p: Vec<u64> = fresh().map(|r| r.command_latency_ns).collect();
+            let h = HopStats { plant_to_agent: Percentiles::of(&mut p2a), agent_to_plant: Percentiles::of(&mut a2p) };
+            (format!("robot {}", i + 1), h)
+        })
+        .collect()
 }
 
 fn bench_err(what: impl std::fmt::Display) -> BenchError {
@@ -124,7 +155,14 @@ fn bench_err(what: impl std::fmt::Display) -> BenchError {
 }
 
 /// One realtime run of the real launcher into `dir`.
-fn run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &Domain, bins: &Path) -> Result<Run, BenchError> {
+fn run(
+    dir: &Path,
+    scenario: Option<&Path>,
+    seconds: f64,
+    domain: &Domain,
+    bins: &Path,
+    agent: Option<&str>,
+) -> Result<Run, BenchError> {
     let _ = std::fs::remove_dir_all(dir);
     let mut cmd = std::process::Command::new(bins.join("launch"));
     cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--cpus", PLACEMENT]);
@@ -132,6 +170,9 @@ fn run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &Domain, bins:
     cmd.arg("--out").arg(dir);
     if let Some(s) = scenario {
         cmd.arg("--scenario").arg(s);
+    }
+    if let Some(a) = agent {
+        cmd.arg("--agent").arg(a);
     }
     let out = cmd.output().map_err(|e| bench_err(format!("cannot start launch: {e}")))?;
     if !out.status.success() {

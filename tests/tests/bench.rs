@@ -20,12 +20,15 @@ fn ordered(v: &serde_json::Value, what: &str) {
 fn quick_bench_writes_complete_consistent_figures() {
     let tmp = tempfile::tempdir().unwrap();
     let mut cmd = std::process::Command::new(bin("launch"));
+    let python =
+        format!("2={} {}", venv_python().display(), repo_root().join("examples/python/paper_agent.py").display());
     cmd.arg("bench").arg("--quick").arg("--robots").arg("3,6").arg("--out").arg(tmp.path());
+    cmd.arg("--other-agent").arg(&python);
     let run = Watched::spawn(cmd, "launch bench --quick");
     let pid = run.pid();
     let f = run.wait(Duration::from_secs(180));
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
-    let mut domains = vec!["payload".to_string(), "rt".into(), "rt-short".into()];
+    let mut domains = vec!["payload".to_string(), "rt".into(), "rt-short".into(), "x-rt".into(), "x-rt-short".into()];
     for p in ["1c-", "sp-", "n6-"] {
         domains.extend(TRANSPORTS.iter().map(|t| format!("{p}{t}")));
     }
@@ -42,6 +45,17 @@ fn quick_bench_writes_complete_consistent_figures() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("bench.json")).unwrap()).unwrap();
     assert_eq!(j["robots"], 3);
+    // The Python agent's row: its CPU per tick and hops beside our agents' of the same run.
+    let o = &j["realtime_other_agent"];
+    assert!(o["agents"][1].as_str().unwrap().ends_with("paper_agent.py"), "{}", o["agents"]);
+    assert_eq!(o["agents"][0], "agent");
+    for name in ["agent 1", "agent 2", "agent 3"] {
+        assert!(o["cpu_us_per_tick"][name].as_f64().unwrap() > 0.0, "{name}: {}", o["cpu_us_per_tick"]);
+    }
+    for robot in ["robot 1", "robot 2"] {
+        ordered(&o["hops_per_robot"][robot]["plant_to_agent"], &format!("python row {robot}"));
+    }
+    assert!(f.stdout.contains("with another agent"), "{}", f.stdout);
     for t in TRANSPORTS {
         let c = &j["cycle"][t];
         ordered(c, &format!("cycle {t}"));
