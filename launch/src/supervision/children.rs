@@ -62,6 +62,7 @@ impl Usage {
     pub fn of_self() -> Self {
         // SAFETY: an all-zero rusage is valid, and getrusage fills it.
         let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: `r` is a valid rusage for getrusage to fill.
         unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut r) };
         Self::from_rusage(&r)
     }
@@ -147,6 +148,7 @@ impl Children {
             let mut status = 0;
             // SAFETY: an all-zero rusage is valid; wait4 on our own child's pid.
             let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+            // SAFETY: wait4 on our own child's pid fills `status` and `r`, both valid and ours.
             let got = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut r) };
             if got == pid as libc::pid_t {
                 let status = ExitStatus::from_raw(status);

@@ -41,6 +41,7 @@ impl Affinity {
         // below CPU_SETSIZE (1024), which the callers guarantee.
         let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
         for &c in cpus.iter().filter(|&&c| c <= scenario::cpus::MAX_CPU) {
+            // SAFETY: c ≤ MAX_CPU < CPU_SETSIZE: CPU_SET writes inside `set`.
             unsafe { libc::CPU_SET(c as usize, &mut set) };
         }
         Self { set }
@@ -74,6 +75,7 @@ impl Affinity {
     pub fn of_process(pid: u32) -> std::io::Result<Self> {
         // SAFETY: the kernel fills the zeroed set.
         let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        // SAFETY: sched_getaffinity writes at most size_of::<cpu_set_t>() bytes into `set`.
         if unsafe { libc::sched_getaffinity(pid as libc::pid_t, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } != 0
         {
             return Err(std::io::Error::last_os_error());
