@@ -84,6 +84,10 @@ struct RunArgs {
     /// 127.0.0.1:8765; port 0 picks a free one). The address must be free, or the run does not start.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = launch::viz::live::DEFAULT_LIVE_ADDR)]
     live: Option<String>,
+    /// What the log times of run.mcap and the live view count from: sim (simulation time from 0,
+    /// which the Foxglove app shows as 1970) or wall (from the run's wall-clock start).
+    #[arg(long, value_enum, default_value_t = launch::run::plan::LogTimeArg::Sim)]
+    log_time: launch::run::plan::LogTimeArg,
     /// Agents on other hosts: these robots' agents join through the Zenoh bridge, for example
     /// `--remote 2,3` (needs --listen and --key-file).
     #[arg(long, value_delimiter = ',', requires_all = ["listen", "key_file"])]
@@ -244,6 +248,7 @@ fn run(a: RunArgs) -> ExitCode {
         faults: a.fault,
         mcap: !a.no_mcap,
         live: a.live,
+        log_time: a.log_time,
         remote: remote_options(a.remote, a.listen, a.key_file, a.join_timeout, a.lease),
     };
     match launch::run(&opts) {

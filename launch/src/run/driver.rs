@@ -52,8 +52,8 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
     pub writer: RecordWriter,
     /// Frames recorded so far (in `run.bin`; the loop keeps none in memory).
     pub recorded: usize,
-    /// `--live`: each recorded frame is offered to the Foxglove live view (off by default).
-    pub live: crate::viz::live::Live,
+    /// `--live`: each recorded frame is offered to the Foxglove live view (none by default).
+    pub live: Option<&'a crate::viz::live::Live>,
     scenario: &'a Scenario,
     last: u64,
     /// `None` when quiet.
@@ -72,7 +72,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         status: bool,
     ) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
-        Self { clock, link, sup, writer, recorded: 0, live: Default::default(), scenario, last, status }
+        Self { clock, link, sup, writer, recorded: 0, live: None, scenario, last, status }
     }
 
     /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
@@ -144,7 +144,9 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     fn record(&mut self, frame: &Frame, timing: TickTiming) -> Result<FrameRecord, LaunchError> {
         let record = FrameRecord::from_frame(frame, timing, self.sup.take_events());
         self.writer.append(&record)?;
-        self.live.offer(&record);
+        if let Some(live) = self.live {
+            live.offer(&record);
+        }
         Ok(record)
     }
 
@@ -284,6 +286,7 @@ mod tests {
             duration_s: s.duration_s,
             domain: "test".into(),
             started_at: String::new(),
+            log_time: crate::run_folder::recording::LogTime::Sim,
         }
     }
 

@@ -12,10 +12,10 @@ pub mod tick_link;
 use crate::remote::RemoteOptions;
 use crate::run::driver::{Driver, End};
 use crate::run::pacer::{Monotonic, TickClock, fine_timer_slack};
-use crate::run::plan::{Plan, RunOptions};
+use crate::run::plan::{LogTimeArg, Plan, RunOptions};
 use crate::run::tick_link::IoxTickLink;
 use crate::run_folder::rebuild;
-use crate::run_folder::recording::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWriter};
+use crate::run_folder::recording::{FORMAT_VERSION, Header, LogTime, MAGIC, Mode, RecordWriter};
 use crate::run_folder::tables::{self, ReportError, Summary};
 use crate::supervision::children::{self, Children, Role};
 use crate::supervision::restarts::Supervisor;
@@ -73,6 +73,13 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
 }
 
 fn header(plan: &Plan) -> Header {
+    let now = chrono::Local::now();
+    // Nanoseconds since 1970 fit an i64 until 2262.
+    let origin_ns = now.timestamp_nanos_opt().and_then(|ns| u64::try_from(ns).ok()).unwrap_or(0);
+    let log_time = match plan.log_time {
+        LogTimeArg::Sim => LogTime::Sim,
+        LogTimeArg::Wall => LogTime::Wall { origin_ns },
+    };
     Header {
         magic: MAGIC.into(),
         format_version: FORMAT_VERSION,
@@ -82,7 +89,8 @@ fn header(plan: &Plan) -> Header {
         mode: plan.mode,
         duration_s: plan.scenario.duration_s,
         domain: plan.domain.to_string(),
-        started_at: chrono::Local::now().to_rfc3339(),
+        started_at: now.to_rfc3339(),
+        log_time,
     }
 }
 
@@ -101,18 +109,19 @@ fn check_binaries(bins: &Path, remote: bool) -> Result<(), LaunchError> {
 pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let bins = children::bin_dir();
     check_binaries(&bins, plan.remote.is_some())?;
-    // Before anything of the run exists: a busy --live address fails here.
-    let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
+    let header = header(plan);
+    // Before anything of the run exists: a busy --live address fails here. The live view is
+    // stopped last, after the run folder is written (at most 1 s, whatever its clients do).
+    let live = crate::viz::live::Live::start(plan.live.as_deref(), &header)?;
     claim_domain(&plan.domain)?;
     let dir = plan.out.clone().unwrap_or_else(|| default_out(plan));
     std::fs::create_dir_all(&dir).map_err(|source| LaunchError::OutDir { path: dir.display().to_string(), source })?;
-    let header = header(plan);
 
     // Placement first: every child inherits it and takes it on again before exec.
     let placement = plan.placement.apply_to_self()?;
     let mut kids = Children::default();
     kids.placement = placement.for_children();
-    let driven = drive(plan, &header, &dir, &bins, &mut kids, live);
+    let driven = drive(plan, &header, &dir, &bins, &mut kids, &live);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
@@ -124,11 +133,11 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         Err(e) => {
             // What the recording holds so far is still worth its summary; the run's error is
             // what the launcher ends with, the files it could not write are said before it.
-            if let Ok(out) = rebuild::write_outputs(&dir, plan.plots, plan.mcap, None, || Ok(())) {
-                for u in out.unwritten {
-                    eprintln!("launch: error: {u}");
-                }
+            let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, None, || Ok(())).ok();
+            for u in out.iter().flat_map(|o| &o.unwritten) {
+                eprintln!("launch: error: {u}");
             }
+            live.finish(out.as_ref().map(|o| &o.summary));
             return Err(e);
         }
     };
@@ -140,6 +149,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         // A `Value`'s alternate display is its pretty JSON (and cannot fail).
         tables::write_atomic(&dir.join(RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
     })?;
+    live.finish(Some(&out.summary));
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }
 
@@ -299,7 +309,7 @@ fn drive(
     dir: &Path,
     bins: &Path,
     kids: &mut Children,
-    live: crate::viz::live::Live,
+    live: &crate::viz::live::Live,
 ) -> Result<End, LaunchError> {
     let ports = Ports::open(plan)?;
     let link = IoxTickLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
@@ -314,6 +324,6 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
-    driver.live = live;
+    driver.live = Some(live);
     driver.run()
 }

@@ -47,8 +47,19 @@ pub struct RunOptions {
     pub mcap: bool,
     /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
     pub live: Option<String>,
+    /// `--log-time`: what the Foxglove log times count from.
+    pub log_time: LogTimeArg,
     /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
     pub remote: Option<crate::remote::RemoteOptions>,
+}
+
+/// `--log-time sim|wall`: the log times of `run.mcap` and the live view are simulation time from
+/// 0 (`sim`, the default), or start at the run's wall-clock start (`wall`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogTimeArg {
+    #[default]
+    Sim,
+    Wall,
 }
 
 impl Default for RunOptions {
@@ -71,6 +82,7 @@ impl Default for RunOptions {
             faults: Vec::new(),
             mcap: true,
             live: None,
+            log_time: LogTimeArg::Sim,
             remote: None,
         }
     }
@@ -162,6 +174,7 @@ pub struct Plan {
     pub faults: Vec<PlannedFault>,
     pub mcap: bool,
     pub live: Option<String>,
+    pub log_time: LogTimeArg,
     /// Agents on other hosts (checked against the robots).
     pub remote: Option<crate::remote::RemoteOptions>,
 }
@@ -239,6 +252,7 @@ impl Plan {
             faults,
             mcap: opts.mcap,
             live: opts.live.clone(),
+            log_time: opts.log_time,
             remote: opts.remote.clone(),
         })
     }

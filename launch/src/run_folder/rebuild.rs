@@ -76,7 +76,8 @@ pub fn write_outputs(
                 Ok,
             );
             let mcap_path = dir.join(crate::viz::mcap::RUN_MCAP);
-            let written = text.and_then(|t| Ok(crate::viz::mcap::write_mcap(&mcap_path, &bin, truncated, &t)?));
+            let written =
+                text.and_then(|t| Ok(crate::viz::mcap::write_mcap(&mcap_path, &bin, truncated, &out.summary, &t)?));
             out.unwritten.extend(written.err());
         }
         if let Some(s) = series {

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
-pub const FORMAT_VERSION: u32 = 3; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung
+pub const FORMAT_VERSION: u32 = 4; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung; 4: Header::log_time
 
 /// A header for tests: the default scenario, lockstep, domain `test`.
 #[cfg(test)]
@@ -30,6 +30,37 @@ pub(crate) fn test_header() -> Header {
         mode: Mode::Lockstep,
         domain: "test".into(),
         started_at: String::new(),
+        log_time: LogTime::Sim,
+    }
+}
+
+/// What the log times of `run.mcap` and of the live view count from (`--log-time`): tick k is
+/// logged at origin + k·dt.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum LogTime {
+    /// Simulation time: the origin is 0 (`--log-time sim`, the default).
+    #[default]
+    Sim,
+    /// The run's wall-clock start (`started_at`), ns since the Unix epoch (`--log-time wall`), so
+    /// that the app's timeline shows the date and time of the run.
+    Wall { origin_ns: u64 },
+}
+
+impl LogTime {
+    /// The log time of tick 0, ns.
+    pub fn origin_ns(self) -> u64 {
+        match self {
+            LogTime::Sim => 0,
+            LogTime::Wall { origin_ns } => origin_ns,
+        }
+    }
+
+    /// `sim` or `wall`, as the command line says it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LogTime::Sim => "sim",
+            LogTime::Wall { .. } => "wall",
+        }
     }
 }
 
@@ -68,6 +99,8 @@ pub struct Header {
     pub domain: String,
     /// Wall-clock start, RFC 3339.
     pub started_at: String,
+    /// What the Foxglove log times count from (`--log-time`).
+    pub log_time: LogTime,
 }
 
 /// Robot i at tick k.

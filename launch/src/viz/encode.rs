@@ -16,12 +16,14 @@ pub fn robot_frame(id: usize) -> String {
     format!("robot_{id}")
 }
 
-/// t_k = k · dt in nanoseconds from 0: the log time of every message of tick k.
+/// t_k = k · dt in nanoseconds from 0: the log time of every message of tick k in simulation time
+/// (with `--log-time wall` the run's wall-clock start is added, see [`super::Encoder::log_time`]).
 pub fn log_time_ns(tick: u64, rate_hz: f64) -> u64 {
     (tick as f64 * 1e9 / rate_hz).round() as u64
 }
 
-/// A log time as a Foxglove timestamp (seconds and nanoseconds from 0).
+/// A log time as a Foxglove timestamp (seconds and nanoseconds from the origin: 0, or the Unix
+/// epoch for wall-clock log times).
 pub fn timestamp(t_ns: u64) -> Timestamp {
     Timestamp::new((t_ns / 1_000_000_000) as u32, (t_ns % 1_000_000_000) as u32)
 }
@@ -155,7 +157,8 @@ fn event_level(e: &Event) -> Level {
     }
 }
 
-fn log(t_ns: u64, level: Level, name: &str, message: String) -> Log {
+/// A `/log` entry at `t_ns`.
+pub fn log(t_ns: u64, level: Level, name: &str, message: String) -> Log {
     Log {
         timestamp: Some(timestamp(t_ns)),
         level: level as i32,

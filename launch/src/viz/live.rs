@@ -1,29 +1,45 @@
 //! `launch --live [ADDR]`: a Foxglove WebSocket server with the channels of `run.mcap` while the
-//! run goes, the simulation time broadcast so that the app's timeline follows.
+//! run goes, the log time of each tick broadcast as the server's time so that the app's timeline
+//! follows.
 //!
 //! It stays off the tick path: the tick loop hands each frame to [`Live::offer`], which returns at
 //! once when no client is connected and otherwise clones the frame into a bounded queue with
-//! `try_send` (a full queue loses the frame, it never waits). One thread of its own runs the
-//! server (a single-threaded tokio runtime) and encodes and logs the frames; the SDK gives each
-//! client a bounded backlog that drops its oldest messages, so a slow client only loses messages.
+//! `try_send` (a full queue loses the frame, it never waits). One thread of its own (a
+//! single-threaded tokio runtime, SIGINT and SIGTERM blocked so that they reach the tick loop)
+//! encodes the frames and serves the clients ([`super::ws`]: a bounded backlog per client that
+//! drops its oldest, a ping every second, a client that answers none for 5 s dropped).
+//!
+//! At the end of the run the launcher writes the run folder first, then calls [`Live::finish`]:
+//! the run's end is logged on `/log`, every reading client gets the rest of its backlog (the last
+//! tick with it) and the close, and the server stops. That takes at most [`STOP_LIMIT`] whatever
+//! the clients do, and SIGINT or SIGTERM cut it short.
+//!
+//! The server is ours rather than the Foxglove SDK's (0.30): the SDK's accepts only the
+//! subprotocols `foxglove.sdk.v1`/`v1.1`, waits without limit for a client that does not read
+//! (at the stop too), and its stop can drop the messages still queued for a client. The SDK
+//! still encodes every message and schema.
 
-use super::Channels;
-use crate::run_folder::recording::FrameRecord;
-use foxglove::websocket::Capability;
-use foxglove::{Context, FoxgloveError, WebSocketServerHandle};
-use scenario::Scenario;
-use std::cell::Cell;
+use super::ws::{self, Hub};
+use super::{Encoder, Message};
+use crate::run_folder::recording::{FrameRecord, Header};
+use crate::run_folder::tables::Summary;
+use std::cell::{Cell, RefCell};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::thread::JoinHandle;
-use std::time::Duration;
-use tokio::sync::mpsc;
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, oneshot};
 
 /// Where `--live` listens when given no address.
 pub const DEFAULT_LIVE_ADDR: &str = "127.0.0.1:8765";
 /// Frames waiting for the live thread; more are dropped.
 pub const QUEUE_FRAMES: usize = 64;
-/// How long the server may take to start listening.
-const START_TIMEOUT: Duration = Duration::from_secs(10);
+/// The longest [`Live::finish`] takes, whatever the clients do.
+pub const STOP_LIMIT: Duration = Duration::from_secs(1);
+/// Of that, how long the last frame may wait for room in a full queue.
+const LAST_FRAME_WAIT: Duration = Duration::from_millis(200);
+/// The live thread's own bound on closing its clients (each has [`ws::CLOSE_GRACE`]).
+const CLOSE_LIMIT: Duration = Duration::from_millis(600);
 
 /// Why the live view could not start.
 #[derive(Debug, thiserror::Error)]
@@ -32,12 +48,8 @@ pub enum LiveError {
     Address { value: String, why: String },
     #[error("`--live {addr}`: cannot listen there: {source}")]
     Bind { addr: String, source: std::io::Error },
-    #[error("`--live {addr}`: cannot start the WebSocket server: {source}")]
-    Server { addr: String, source: FoxgloveError },
     #[error("`--live {addr}`: cannot start the live view's thread: {source}")]
     Thread { addr: String, source: std::io::Error },
-    #[error("`--live {addr}`: the WebSocket server did not start within {waited:?}")]
-    Timeout { addr: String, waited: Duration },
 }
 
 /// Splits `HOST:PORT` (`[v6]:PORT` for IPv6); port 0 lets the system choose.
@@ -59,68 +71,90 @@ pub struct Live {
 }
 
 struct Running {
-    tx: Option<mpsc::Sender<FrameRecord>>,
-    server: Option<Arc<WebSocketServerHandle>>,
+    frames: Option<mpsc::Sender<FrameRecord>>,
+    /// The run's summary (or none) for the end lines; sent after the last frame.
+    stop: Option<oneshot::Sender<Option<Summary>>>,
+    /// Says the live thread is done (or gone).
+    done: std::sync::mpsc::Receiver<()>,
     thread: Option<JoinHandle<()>>,
+    /// Clients connected (the hub keeps it).
+    clients: Arc<AtomicUsize>,
+    port: u16,
     /// Frames handed to the live thread.
     queued: Cell<u64>,
     /// Frames offered while the queue was full.
     dropped: Cell<u64>,
+    /// The latest frame the full queue refused, until a later one gets in: sent at the end, so
+    /// that the last tick is never lost.
+    missed: RefCell<Option<FrameRecord>>,
 }
 
-type Ready = Result<Arc<WebSocketServerHandle>, LiveError>;
-
 impl Live {
-    /// Starts the server on `addr` (nothing without one) and returns once it listens, so that a
-    /// busy address fails before the run starts. Prints where to connect.
-    pub fn start(addr: Option<&str>, scenario: &Scenario) -> Result<Self, LiveError> {
+    /// Starts the server on `addr` (nothing without one) for the run with `header`, listening
+    /// before it returns, so that a busy address fails before the run starts. Prints where to
+    /// connect.
+    pub fn start(addr: Option<&str>, header: &Header) -> Result<Self, LiveError> {
         let Some(value) = addr else { return Ok(Self::default()) };
         let (host, port) = parse_addr(value)?;
-        let (tx, rx) = mpsc::channel(QUEUE_FRAMES);
-        let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel::<Ready>(1);
-        let scenario = scenario.clone();
-        let h = host.clone();
-        let thread = std::thread::Builder::new()
-            .name("live".into())
-            .spawn(move || serve(&h, port, &scenario, rx, ready_tx))
-            .map_err(|source| LiveError::Thread { addr: value.into(), source })?;
-        let server = match ready_rx.recv_timeout(START_TIMEOUT) {
-            Ok(Ok(server)) => server,
-            Ok(Err(e)) => {
-                let _ = thread.join();
-                return Err(e);
-            }
-            Err(_) => return Err(LiveError::Timeout { addr: value.into(), waited: START_TIMEOUT }),
-        };
+        let bind = |source| LiveError::Bind { addr: value.into(), source };
+        let listener = std::net::TcpListener::bind((host.as_str(), port)).map_err(bind)?;
+        listener.set_nonblocking(true).map_err(bind)?;
+        let port = listener.local_addr().map_err(bind)?.port();
+        let thread_err = |source| LiveError::Thread { addr: value.into(), source };
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(thread_err)?;
+        let (frames_tx, frames_rx) = mpsc::channel(QUEUE_FRAMES);
+        let (stop_tx, stop_rx) = oneshot::channel();
+        let (done_tx, done) = std::sync::mpsc::sync_channel(1);
+        let clients = Arc::new(AtomicUsize::new(0));
+        let hub = Arc::new(Hub::new(clients.clone(), &header.started_at));
+        let encoder = Encoder::new(header);
+        let thread = spawn_without_termination_signals(move || {
+            rt.block_on(serve(listener, hub, encoder, frames_rx, stop_rx));
+            // Whatever client task is left (the stop's bounds passed) ends with the runtime.
+            drop(rt);
+            let _ = done_tx.send(());
+        })
+        .map_err(thread_err)?;
         let shown = if host.contains(':') { format!("[{host}]") } else { host };
-        crate::say!("live view: ws://{shown}:{} (Foxglove: Open connection → Foxglove WebSocket)", server.port());
+        crate::say!("live view: ws://{shown}:{port} (Foxglove: Open connection → Foxglove WebSocket)");
         let running = Running {
-            tx: Some(tx),
-            server: Some(server),
+            frames: Some(frames_tx),
+            stop: Some(stop_tx),
+            done,
             thread: Some(thread),
+            clients,
+            port,
             queued: Cell::new(0),
             dropped: Cell::new(0),
+            missed: RefCell::new(None),
         };
         Ok(Self { inner: Some(running) })
     }
 
     /// Hands tick `rec` to the live thread; never blocks. Without a client it only reads the
-    /// server's client count.
+    /// count of clients.
     pub fn offer(&self, rec: &FrameRecord) {
         let Some(r) = &self.inner else { return };
-        let (Some(server), Some(tx)) = (&r.server, &r.tx) else { return };
-        if server.client_count() == 0 {
+        let Some(tx) = &r.frames else { return };
+        if r.clients.load(Ordering::Relaxed) == 0 {
             return;
         }
         match tx.try_send(rec.clone()) {
-            Ok(()) => r.queued.set(r.queued.get() + 1),
-            Err(_) => r.dropped.set(r.dropped.get() + 1),
+            Ok(()) => {
+                r.queued.set(r.queued.get() + 1);
+                r.missed.replace(None);
+            }
+            Err(mpsc::error::TrySendError::Full(rec)) => {
+                r.dropped.set(r.dropped.get() + 1);
+                r.missed.replace(Some(rec));
+            }
+            Err(mpsc::error::TrySendError::Closed(_)) => {}
         }
     }
 
     /// The port the server listens on.
     pub fn port(&self) -> Option<u16> {
-        self.inner.as_ref().and_then(|r| r.server.as_ref()).map(|s| s.port())
+        self.inner.as_ref().map(|r| r.port)
     }
 
     /// Frames handed to the live thread so far.
@@ -132,80 +166,134 @@ impl Live {
     pub fn dropped(&self) -> u64 {
         self.inner.as_ref().map_or(0, |r| r.dropped.get())
     }
-}
 
-impl Drop for Live {
-    /// Lets the live thread send what is queued, stop the server and end.
-    fn drop(&mut self) {
-        if let Some(mut r) = self.inner.take() {
-            r.server = None;
-            r.tx = None;
-            if let Some(t) = r.thread.take() {
-                let _ = t.join();
+    /// Ends the live view after the run (its files written): the last frame if the queue had
+    /// refused it, the run's end on `/log` (with `summary`), every reading client's backlog and
+    /// close; then the server stops. Returns within [`STOP_LIMIT`] whatever the clients do, or
+    /// at once on SIGINT/SIGTERM (the thread, if not done, ends with the process).
+    pub fn finish(mut self, summary: Option<&Summary>) {
+        self.stop(summary.cloned());
+    }
+
+    fn stop(&mut self, summary: Option<Summary>) {
+        let Some(mut r) = self.inner.take() else { return };
+        let start = Instant::now();
+        if let (Some(tx), Some(mut rec)) = (&r.frames, r.missed.take()) {
+            // The clients were connected when it was offered: it is theirs, it waits (a little).
+            loop {
+                match tx.try_send(rec) {
+                    Ok(()) => break,
+                    Err(mpsc::error::TrySendError::Full(back)) if start.elapsed() < LAST_FRAME_WAIT => {
+                        rec = back;
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                    Err(_) => break,
+                }
+            }
+        }
+        // The live thread reads every frame, then the summary.
+        r.frames = None;
+        if let Some(stop) = r.stop.take() {
+            let _ = stop.send(summary);
+        }
+        loop {
+            match r.done.recv_timeout(Duration::from_millis(10)) {
+                Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    if let Some(t) = r.thread.take() {
+                        let _ = t.join();
+                    }
+                    return;
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            }
+            if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+                return;
+            }
+            if start.elapsed() >= STOP_LIMIT {
+                eprintln!("launch: the live view did not stop within {STOP_LIMIT:?}; it ends with the launcher");
+                return;
             }
         }
     }
 }
 
-/// The live thread: starts the server, reports, then logs each frame until the queue closes.
-fn serve(
-    host: &str,
-    port: u16,
-    scenario: &Scenario,
-    mut rx: mpsc::Receiver<FrameRecord>,
-    ready: std::sync::mpsc::SyncSender<Ready>,
+impl Drop for Live {
+    /// A live view not finished (the run failed before its end) stops the same way, without the
+    /// end lines.
+    fn drop(&mut self) {
+        self.stop(None);
+    }
+}
+
+/// Spawns the live thread with SIGINT and SIGTERM blocked in it, so that they always reach the
+/// tick loop's thread (whose naps they cut short) and never wake only this one.
+fn spawn_without_termination_signals(f: impl FnOnce() + Send + 'static) -> std::io::Result<JoinHandle<()>> {
+    // SAFETY: `set` and `old` are local signal sets initialised by sigemptyset/pthread_sigmask
+    // before use; pthread_sigmask changes only the calling thread's mask, which the new thread
+    // inherits, and the old mask is put back right after the spawn.
+    let old = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        let mut old: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
+        old
+    };
+    let spawned = std::thread::Builder::new().name("live".into()).spawn(f);
+    // SAFETY: `old` is the mask pthread_sigmask returned above.
+    unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut()) };
+    spawned
+}
+
+/// The live thread: accepts clients and sends them each frame until the queue closes, serves on
+/// until the launcher says stop (it writes the run folder meanwhile), then logs the run's end and
+/// closes every client, within [`CLOSE_LIMIT`].
+async fn serve(
+    listener: std::net::TcpListener,
+    hub: Arc<Hub>,
+    mut encoder: Encoder,
+    mut frames: mpsc::Receiver<FrameRecord>,
+    mut stop: oneshot::Receiver<Option<Summary>>,
 ) {
-    let addr = format!("{host}:{port}");
-    let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
-        Ok(rt) => rt,
-        Err(source) => {
-            let _ = ready.send(Err(LiveError::Thread { addr, source }));
-            return;
+    let Ok(listener) = tokio::net::TcpListener::from_std(listener) else { return };
+    let mut clients = tokio::task::JoinSet::new();
+    let mut frames_open = true;
+    let mut messages: Vec<Message> = Vec::new();
+    let summary = loop {
+        tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, addr)) => {
+                    let _ = stream.set_nodelay(true);
+                    clients.spawn(ws::serve(stream, addr, hub.clone()));
+                }
+                // Out of file descriptors, say: try again a little later.
+                Err(_) => tokio::time::sleep(Duration::from_millis(20)).await,
+            },
+            frame = frames.recv(), if frames_open => match frame {
+                Some(rec) => {
+                    hub.time(encoder.log_time(rec.tick));
+                    encoder.frame(&rec, &mut messages);
+                    messages.drain(..).for_each(|m| hub.publish(&m));
+                }
+                None => frames_open = false,
+            },
+            summary = &mut stop, if !frames_open => break summary.ok().flatten(),
+            Some(_) = clients.join_next(), if !clients.is_empty() => {}
         }
     };
-    rt.block_on(async move {
-        let ctx = Context::new();
-        let started = match Channels::new(&ctx, scenario) {
-            Ok(channels) => {
-                let server = ctx
-                    .websocket_server()
-                    .name("formation")
-                    .bind(host, port)
-                    .capabilities([Capability::Time])
-                    .start()
-                    .await;
-                server.map(|s| (channels, Arc::new(s)))
-            }
-            Err(e) => Err(e),
-        };
-        let (mut channels, server) = match started {
-            Ok(s) => s,
-            Err(FoxgloveError::Bind(source)) => {
-                let _ = ready.send(Err(LiveError::Bind { addr, source }));
-                return;
-            }
-            Err(source) => {
-                let _ = ready.send(Err(LiveError::Server { addr, source }));
-                return;
-            }
-        };
-        if ready.send(Ok(server.clone())).is_err() {
-            return;
-        }
-        while let Some(rec) = rx.recv().await {
-            let t = super::encode::log_time_ns(rec.tick, scenario.rate_hz);
-            server.broadcast_time(t);
-            channels.log(&rec);
-        }
-        if let Ok(server) = Arc::try_unwrap(server) {
-            server.stop().wait().await;
-        }
-    });
+    drop(listener);
+    if let Some(s) = summary {
+        encoder.end(&s).iter().for_each(|m| hub.publish(m));
+    }
+    hub.close();
+    let _ = tokio::time::timeout(CLOSE_LIMIT, async { while clients.join_next().await.is_some() {} }).await;
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run_folder::recording::test_header;
 
     #[test]
     fn addresses_parse_or_say_why_not() {
@@ -223,19 +311,48 @@ mod tests {
     fn a_busy_address_fails_at_start_naming_it() {
         let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let addr = taken.local_addr().unwrap().to_string();
-        let err = Live::start(Some(&addr), &Scenario::default_scenario()).err().expect("the address is taken");
+        let err = Live::start(Some(&addr), &test_header()).err().expect("the address is taken");
         assert!(matches!(err, LiveError::Bind { .. }), "{err:?}");
         assert!(err.to_string().contains(&addr), "{err}");
     }
 
     #[test]
-    fn without_a_client_nothing_is_queued() {
-        let s = Scenario::default_scenario();
-        let live = Live::start(Some("127.0.0.1:0"), &s).unwrap();
+    fn without_a_client_nothing_is_queued_and_the_stop_is_quick() {
+        let h = test_header();
+        let live = Live::start(Some("127.0.0.1:0"), &h).unwrap();
         assert!(live.port().is_some_and(|p| p != 0));
         for k in 0..(2 * QUEUE_FRAMES as u64) {
-            live.offer(&crate::viz::tests::record_of(&s, k));
+            live.offer(&crate::viz::tests::record_of(&h.scenario, k));
         }
         assert_eq!((live.queued(), live.dropped()), (0, 0));
+        let start = Instant::now();
+        live.finish(None);
+        assert!(start.elapsed() < STOP_LIMIT, "{:?}", start.elapsed());
+    }
+
+    /// A client that completes the handshake, subscribes to nothing and never reads; and one that
+    /// opens a TCP connection and says nothing: the stop still takes less than its limit.
+    #[test]
+    fn clients_that_do_nothing_do_not_hold_the_stop() {
+        let h = test_header();
+        let live = Live::start(Some("127.0.0.1:0"), &h).unwrap();
+        let port = live.port().unwrap();
+        let _silent = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+        let mut req =
+            tungstenite::client::IntoClientRequest::into_client_request(format!("ws://127.0.0.1:{port}")).unwrap();
+        req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
+        let (ws, res) = tungstenite::connect(req).unwrap();
+        assert_eq!(res.headers()["Sec-WebSocket-Protocol"], "foxglove.websocket.v1");
+        assert!(super::super::tests::wait_until(Duration::from_secs(5), || live
+            .inner
+            .as_ref()
+            .is_some_and(|r| r.clients.load(Ordering::Relaxed) == 1)));
+        for k in 0..200 {
+            live.offer(&crate::viz::tests::record_of(&h.scenario, k));
+        }
+        let start = Instant::now();
+        live.finish(None);
+        assert!(start.elapsed() < STOP_LIMIT, "{:?}", start.elapsed());
+        drop(ws);
     }
 }

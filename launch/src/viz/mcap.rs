@@ -1,9 +1,12 @@
 //! `run.mcap`: the recording for Foxglove, written from `run.bin` read frame by frame (never all
 //! frames at once; so `launch report` writes it again alike), through a temporary file and a rename. Metadata records
 //! `scenario` (the scenario as TOML), `summary` (summary.json) and `run` (the header's facts).
+//! Written after the run, it knows the summary ahead: `/log` has the run's start at tick 0, the
+//! settled line at the tick it settled (or "did not settle" at the end) and the end line.
 
-use super::Channels;
+use super::{Channels, Encoder};
 use crate::run_folder::recording::{RecordError, RecordReader};
+use crate::run_folder::tables::Summary;
 use foxglove::{Context, FoxgloveError, McapWriteOptions};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -57,12 +60,19 @@ fn foxglove_words(e: &FoxgloveError) -> String {
 }
 
 /// Writes the recording `bin` (`run.bin`) as an MCAP file at `path`, reading one frame at a time;
-/// `summary_json` is the text of `summary.json`, `truncated` whether `bin` ends inside a frame.
-pub fn write_mcap(path: &Path, bin: &Path, truncated: bool, summary_json: &str) -> Result<(), McapError> {
+/// `summary` is its summary and `summary_json` the text of `summary.json`, `truncated` whether
+/// `bin` ends inside a frame.
+pub fn write_mcap(
+    path: &Path,
+    bin: &Path,
+    truncated: bool,
+    summary: &Summary,
+    summary_json: &str,
+) -> Result<(), McapError> {
     let p = path.display().to_string();
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let written = write_to(&tmp, &p, bin, truncated, summary_json)
+    let written = write_to(&tmp, &p, bin, truncated, summary, summary_json)
         .and_then(|()| std::fs::rename(&tmp, path).map_err(|source| McapError::Io { path: p.clone(), source }));
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -70,7 +80,14 @@ pub fn write_mcap(path: &Path, bin: &Path, truncated: bool, summary_json: &str) 
     written
 }
 
-fn write_to(tmp: &Path, p: &str, bin: &Path, truncated: bool, summary_json: &str) -> Result<(), McapError> {
+fn write_to(
+    tmp: &Path,
+    p: &str,
+    bin: &Path,
+    truncated: bool,
+    summary: &Summary,
+    summary_json: &str,
+) -> Result<(), McapError> {
     let io = |source| McapError::Io { path: p.to_string(), source };
     let fox = |source| McapError::Foxglove { path: p.to_string(), source };
     let record = |source| McapError::Record { path: p.to_string(), source };
@@ -90,11 +107,17 @@ fn write_to(tmp: &Path, p: &str, bin: &Path, truncated: bool, summary_json: &str
         ("domain".to_string(), h.domain.clone()),
         ("started_at".to_string(), h.started_at.clone()),
         ("truncated".to_string(), truncated.to_string()),
+        ("log_time".to_string(), h.log_time.as_str().to_string()),
+        ("log_time_origin_ns".to_string(), h.log_time.origin_ns().to_string()),
     ]);
     writer.write_metadata("run", run).map_err(fox)?;
-    let mut channels = Channels::new(&ctx, &h.scenario).map_err(fox)?;
+    let channels = Channels::new(&ctx).map_err(fox)?;
+    let mut encoder = Encoder::new(&h).with_summary_ahead(summary);
+    let mut messages = Vec::new();
     while let Some(f) = reader.next_frame().map_err(record)? {
-        channels.log(&f);
+        encoder.frame(&f, &mut messages);
+        messages.drain(..).for_each(|m| channels.log(&m));
     }
+    encoder.end(summary).iter().for_each(|m| channels.log(m));
     writer.close().map_err(fox)?.flush().map_err(io)
 }

@@ -1,21 +1,25 @@
 //! The run for Foxglove: the same channels in `run.mcap` ([`mcap`], written from the recording)
-//! and on a live WebSocket server ([`live`], `launch --live`). Log times are simulation time,
-//! t_k = k·dt in ns from 0.
+//! and on a live WebSocket server ([`live`], `launch --live`). Log times are t_k = origin + k·dt
+//! in ns: the origin is 0 (simulation time, the default) or the run's wall-clock start
+//! (`--log-time wall`), as [`crate::run_folder::recording::LogTime`] in the recording's header
+//! says.
 //!
-//! Channels: `/tf` (`foxglove.FrameTransforms`, `world` → `robot_<id>`), `/formation`
+//! Channels ([`Topic`]): `/tf` (`foxglove.FrameTransforms`, `world` → `robot_<id>`), `/formation`
 //! (`foxglove.SceneUpdate`), `/errors` and `/wheels` (JSON with a JSON Schema), `/log`
-//! (`foxglove.Log`).
+//! (`foxglove.Log`). [`Encoder`] turns frames into [`Message`]s for both.
 
 pub mod encode;
 pub mod live;
 pub mod mcap;
 pub mod scene;
+mod ws;
 
-use crate::run_folder::recording::FrameRecord;
+use crate::run_folder::recording::{FrameRecord, Header};
+use crate::run_folder::tables::Summary;
 use encode::CommandLog;
+use foxglove::messages::log::Level;
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
-use foxglove::{Channel, Context, FoxgloveError, PartialMetadata, RawChannel, Schema};
-use scenario::Scenario;
+use foxglove::{Context, Encode, FoxgloveError, PartialMetadata, RawChannel, Schema};
 use scene::SceneBuilder;
 use std::sync::Arc;
 
@@ -25,59 +29,243 @@ pub const ERRORS_TOPIC: &str = "/errors";
 pub const WHEELS_TOPIC: &str = "/wheels";
 pub const LOG_TOPIC: &str = "/log";
 
-/// The five channels on one Foxglove context, and what turns a frame into their messages.
-pub struct Channels {
-    tf: Channel<FrameTransforms>,
-    scene: Channel<SceneUpdate>,
-    errors: Arc<RawChannel>,
-    wheels: Arc<RawChannel>,
-    log: Channel<Log>,
+/// The five channels, in the order they are registered (`run.mcap`) and advertised (live, with
+/// channel ids 1 to 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    Tf,
+    Formation,
+    Errors,
+    Wheels,
+    Log,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 5] = [Topic::Tf, Topic::Formation, Topic::Errors, Topic::Wheels, Topic::Log];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Tf => TF_TOPIC,
+            Topic::Formation => FORMATION_TOPIC,
+            Topic::Errors => ERRORS_TOPIC,
+            Topic::Wheels => WHEELS_TOPIC,
+            Topic::Log => LOG_TOPIC,
+        }
+    }
+
+    /// Its place in [`Topic::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// `protobuf` or `json`.
+    pub fn message_encoding(self) -> String {
+        match self {
+            Topic::Tf => FrameTransforms::get_message_encoding(),
+            Topic::Formation => SceneUpdate::get_message_encoding(),
+            Topic::Log => Log::get_message_encoding(),
+            Topic::Errors | Topic::Wheels => "json".into(),
+        }
+    }
+
+    /// The schema: the SDK's protobuf descriptors, or our JSON Schemas.
+    pub fn schema(self) -> Option<Schema> {
+        match self {
+            Topic::Tf => FrameTransforms::get_schema(),
+            Topic::Formation => SceneUpdate::get_schema(),
+            Topic::Log => Log::get_schema(),
+            Topic::Errors => Some(Schema::new("formation.Errors", "jsonschema", encode::ERRORS_SCHEMA.as_bytes())),
+            Topic::Wheels => Some(Schema::new("formation.Wheels", "jsonschema", encode::WHEELS_SCHEMA.as_bytes())),
+        }
+    }
+}
+
+/// One encoded message of the run on one channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Message {
+    pub topic: Topic,
+    pub log_time_ns: u64,
+    pub data: Vec<u8>,
+}
+
+/// What the launcher itself logs on `/log` under this name (the run's start, settling and end).
+pub const RUN_LOG_NAME: &str = "launch";
+
+/// Turns the frames of a run into its messages, the same for `run.mcap` and the live view: per
+/// tick `/tf`, `/formation`, `/errors`, `/wheels` and the tick's `/log` lines; on `/log` also the
+/// run's start (at tick 0), the time it settled, and its end ([`Encoder::end`]).
+pub struct Encoder {
     builder: SceneBuilder,
     commands: CommandLog,
     rate_hz: f64,
+    origin_ns: u64,
+    /// The `/log` line of tick 0.
+    start_line: String,
+    /// The settling time, when the summary is known before the frames (`run.mcap`): then the
+    /// settled line is logged at the tick it names, not at the end.
+    settling_ahead: Option<Option<f64>>,
+    /// The settle tolerance, m.
+    tolerance_m: f64,
+    last_tick: Option<u64>,
+}
+
+impl Encoder {
+    /// The encoder of the recording with `header`.
+    pub fn new(header: &Header) -> Self {
+        let s = &header.scenario;
+        let start_line = format!(
+            "run started: scenario `{}`, {} robots, {} mode, {} s at {} Hz (ticks 0 to {}), {} ({} log times)",
+            s.name(),
+            s.robots.len(),
+            header.mode.as_str(),
+            header.duration_s,
+            s.rate_hz,
+            s.last_tick(header.duration_s),
+            header.started_at,
+            header.log_time.as_str(),
+        );
+        Self {
+            builder: SceneBuilder::new(s),
+            commands: CommandLog::default(),
+            rate_hz: s.rate_hz,
+            origin_ns: header.log_time.origin_ns(),
+            start_line,
+            settling_ahead: None,
+            tolerance_m: s.settle_tolerance,
+            last_tick: None,
+        }
+    }
+
+    /// Knows the run's summary before its frames (`run.mcap` is written after the run): the
+    /// settled line is then logged at the tick it settled.
+    pub fn with_summary_ahead(mut self, summary: &Summary) -> Self {
+        self.settling_ahead = Some(summary.settling_time_s);
+        self
+    }
+
+    /// The log time of tick k: origin + k·dt, ns.
+    pub fn log_time(&self, tick: u64) -> u64 {
+        self.origin_ns.saturating_add(encode::log_time_ns(tick, self.rate_hz))
+    }
+
+    /// The messages of tick `rec`, appended to `out`.
+    pub fn frame(&mut self, rec: &FrameRecord, out: &mut Vec<Message>) {
+        let t = self.log_time(rec.tick);
+        if rec.tick == 0 {
+            out.push(log_message(t, Level::Info, RUN_LOG_NAME, self.start_line.clone()));
+        }
+        out.push(encoded(Topic::Tf, t, &encode::transforms(rec, t)));
+        out.push(encoded(Topic::Formation, t, &self.builder.scene(rec, t)));
+        // Serialising these plain structs (numbers, strings, vectors) cannot fail.
+        if let Ok(data) = serde_json::to_vec(&encode::errors(rec)) {
+            out.push(Message { topic: Topic::Errors, log_time_ns: t, data });
+        }
+        if let Ok(data) = serde_json::to_vec(&encode::wheels(rec)) {
+            out.push(Message { topic: Topic::Wheels, log_time_ns: t, data });
+        }
+        for line in self.commands.lines(rec, t) {
+            out.push(encoded(Topic::Log, t, &line));
+        }
+        if let Some(Some(s)) = self.settling_ahead
+            && s.to_bits() == rec.time_s.to_bits()
+        {
+            out.push(log_message(t, Level::Info, RUN_LOG_NAME, settled_line(s, self.tolerance_m)));
+        }
+        self.last_tick = Some(rec.tick);
+    }
+
+    /// The `/log` lines of the run's end, at the last tick's log time: whether it settled (when
+    /// not logged at its tick already) and how it ended.
+    pub fn end(&self, summary: &Summary) -> Vec<Message> {
+        let last = self.last_tick.unwrap_or(summary.ticks.saturating_sub(1));
+        let t = self.log_time(last);
+        let tol = summary.settle_tolerance_m;
+        let mut out = Vec::new();
+        match summary.settling_time_s {
+            Some(s) if self.settling_ahead.is_none() => {
+                out.push(log_message(t, Level::Info, RUN_LOG_NAME, settled_line(s, tol)))
+            }
+            Some(_) => {}
+            None => out.push(log_message(
+                t,
+                Level::Warning,
+                RUN_LOG_NAME,
+                format!(
+                    "did not settle: |e_ij| < {tol} m was not held to the end (max |e_ij| = {:.4} m at the end)",
+                    summary.final_max_error_m
+                ),
+            )),
+        }
+        let time_s = encode::log_time_ns(last, self.rate_hz) as f64 / 1e9;
+        let (level, line) = if summary.complete {
+            (Level::Info, format!("run ended at tick {last} (t = {time_s:.2} s): all {} ticks", summary.ticks))
+        } else {
+            (
+                Level::Warning,
+                format!(
+                    "run ended early at tick {last} (t = {time_s:.2} s): {} of {} ticks (stopped by a signal or a failure)",
+                    summary.ticks, summary.expected_ticks
+                ),
+            )
+        };
+        out.push(log_message(t, level, RUN_LOG_NAME, line));
+        out
+    }
+}
+
+fn settled_line(settling_time_s: f64, tolerance_m: f64) -> String {
+    format!("settled at t = {settling_time_s:.2} s: every |e_ij| < {tolerance_m} m from then to the end")
+}
+
+fn log_message(t: u64, level: Level, name: &str, line: String) -> Message {
+    encoded(Topic::Log, t, &encode::log(t, level, name, line))
+}
+
+fn encoded(topic: Topic, t: u64, msg: &impl Encode) -> Message {
+    let mut data = Vec::with_capacity(msg.encoded_len().unwrap_or(256));
+    // Into a growing Vec, protobuf encoding cannot run out of room, its only failure.
+    let _ = msg.encode(&mut data);
+    Message { topic, log_time_ns: t, data }
+}
+
+/// The five channels on one Foxglove context (the `run.mcap` writer's), as raw channels that log
+/// [`Message`]s.
+pub struct Channels {
+    raw: Vec<Arc<RawChannel>>,
 }
 
 impl Channels {
-    pub fn new(ctx: &Arc<Context>, scenario: &Scenario) -> Result<Self, FoxgloveError> {
-        let json = |topic: &str, name: &str, schema: &'static str| {
-            ctx.channel_builder(topic)
-                .message_encoding("json")
-                .schema(Schema::new(name, "jsonschema", schema.as_bytes()))
-                .build_raw()
-        };
-        Ok(Self {
-            tf: ctx.channel_builder(TF_TOPIC).build(),
-            scene: ctx.channel_builder(FORMATION_TOPIC).build(),
-            errors: json(ERRORS_TOPIC, "formation.Errors", encode::ERRORS_SCHEMA)?,
-            wheels: json(WHEELS_TOPIC, "formation.Wheels", encode::WHEELS_SCHEMA)?,
-            log: ctx.channel_builder(LOG_TOPIC).build(),
-            builder: SceneBuilder::new(scenario),
-            commands: CommandLog::default(),
-            rate_hz: scenario.rate_hz,
-        })
+    pub fn new(ctx: &Arc<Context>) -> Result<Self, FoxgloveError> {
+        let raw = Topic::ALL
+            .iter()
+            .map(|t| {
+                ctx.channel_builder(t.name()).message_encoding(t.message_encoding()).schema(t.schema()).build_raw()
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { raw })
     }
 
-    /// Logs tick `rec` on every channel at t_k; returns t_k, ns.
-    pub fn log(&mut self, rec: &FrameRecord) -> u64 {
-        let t = encode::log_time_ns(rec.tick, self.rate_hz);
-        self.tf.log_with_time(&encode::transforms(rec, t), t);
-        self.scene.log_with_time(&self.builder.scene(rec, t), t);
-        // Serialising these plain structs (numbers, strings, vectors) cannot fail.
-        if let Ok(bytes) = serde_json::to_vec(&encode::errors(rec)) {
-            self.errors.log_with_meta(&bytes, PartialMetadata::with_log_time(t));
+    pub fn log(&self, m: &Message) {
+        if let Some(c) = self.raw.get(m.topic.index()) {
+            c.log_with_meta(&m.data, PartialMetadata::with_log_time(m.log_time_ns));
         }
-        if let Ok(bytes) = serde_json::to_vec(&encode::wheels(rec)) {
-            self.wheels.log_with_meta(&bytes, PartialMetadata::with_log_time(t));
-        }
-        for line in self.commands.lines(rec, t) {
-            self.log.log_with_time(&line, t);
-        }
-        t
     }
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
+    /// Polls `cond` every 10 ms until it holds (true) or `timeout` passes (false).
+    pub(crate) fn wait_until(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
+        let start = std::time::Instant::now();
+        while !cond() {
+            if start.elapsed() > timeout {
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        true
+    }
+
     use crate::run_folder::recording::{EdgeRecord, FrameRecord, RobotRecord, TickTiming};
     use messages::{Pose, WheelSpeeds};
     use scenario::Scenario;
@@ -124,6 +312,109 @@ pub(crate) mod tests {
             timing: TickTiming::default(),
             events: Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod encoder_tests {
+    use super::*;
+    use crate::run_folder::recording::{EdgeRecord, LogTime, test_header};
+    use crate::run_folder::tables::Tally;
+    use foxglove::Decode;
+
+    /// Frames 0..n of the default scenario whose one edge error is `errors[k]`.
+    fn frames(errors: &[f64]) -> Vec<FrameRecord> {
+        let s = scenario::Scenario::default_scenario();
+        errors
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| {
+                let mut f = tests::record_of(&s, k as u64);
+                f.time_s = s.tick_time_s(k as u64);
+                f.edges = vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0 + e, error_m: e }];
+                f
+            })
+            .collect()
+    }
+
+    /// The launcher's own `/log` lines (not the plant's).
+    fn logs(msgs: &[Message]) -> Vec<(u64, String)> {
+        msgs.iter()
+            .filter(|m| m.topic == Topic::Log)
+            .map(|m| Log::decode(m.data.as_slice()).unwrap())
+            .filter(|l| l.name == RUN_LOG_NAME)
+            .map(|l| (l.timestamp.unwrap().total_nanos(), l.message))
+            .collect()
+    }
+
+    /// Every message of `frames` and the end, as `run.mcap` (summary ahead) or live logs them.
+    fn encode(header: &Header, frames: &[FrameRecord], ahead: bool) -> Vec<Message> {
+        let mut tally = Tally::new(header);
+        frames.iter().for_each(|f| tally.push(f));
+        let summary = tally.finish(header);
+        let mut enc = Encoder::new(header);
+        if ahead {
+            enc = enc.with_summary_ahead(&summary);
+        }
+        let mut out = Vec::new();
+        frames.iter().for_each(|f| enc.frame(f, &mut out));
+        out.extend(enc.end(&summary));
+        out
+    }
+
+    #[test]
+    fn the_log_has_the_start_the_settling_at_its_tick_and_the_end() {
+        let h = test_header();
+        let tol = h.scenario.settle_tolerance;
+        // Outside, inside, outside again, then inside to the end: settled from tick 3.
+        let f = frames(&[1.0, tol / 2.0, 2.0 * tol, tol / 3.0, tol / 4.0]);
+        let l = logs(&encode(&h, &f, true));
+        let dt = 50_000_000;
+        assert_eq!(l.len(), 3, "{l:?}");
+        assert!(
+            l[0].0 == 0 && l[0].1.starts_with("run started: scenario `paper-section-4`, 3 robots, lockstep mode"),
+            "{l:?}"
+        );
+        assert_eq!(
+            (l[1].0, l[1].1.as_str()),
+            (3 * dt, "settled at t = 0.15 s: every |e_ij| < 0.05 m from then to the end")
+        );
+        assert!(
+            l[2].0 == 4 * dt && l[2].1.starts_with("run ended early at tick 4 (t = 0.20 s): 5 of 401 ticks"),
+            "{l:?}"
+        );
+        // Live, the settling is known at the end only: logged there.
+        let l = logs(&encode(&h, &f, false));
+        assert_eq!(l.iter().map(|x| x.0).collect::<Vec<_>>(), [0, 4 * dt, 4 * dt]);
+        assert!(l[1].1.starts_with("settled at t = 0.15 s"), "{l:?}");
+        // Outside at the end: not settled, said at the end.
+        let l = logs(&encode(&h, &frames(&[tol / 2.0, 1.0]), true));
+        assert!(l[1].1.starts_with("did not settle: |e_ij| < 0.05 m was not held to the end"), "{l:?}");
+    }
+
+    #[test]
+    fn a_complete_run_ends_with_all_its_ticks() {
+        let h = test_header();
+        let f = frames(&vec![1.0; 401]);
+        let l = logs(&encode(&h, &f, true));
+        let end = l.last().unwrap();
+        assert_eq!(end.0, 400 * 50_000_000);
+        assert_eq!(end.1, "run ended at tick 400 (t = 20.00 s): all 401 ticks");
+    }
+
+    #[test]
+    fn wall_log_times_start_at_the_origin() {
+        let origin = 1_780_000_000_123_456_789;
+        let h = Header { log_time: LogTime::Wall { origin_ns: origin }, ..test_header() };
+        let msgs = encode(&h, &frames(&[1.0, 1.0, 1.0]), true);
+        for m in &msgs {
+            assert!(m.log_time_ns >= origin && (m.log_time_ns - origin) % 50_000_000 == 0, "{m:?}");
+        }
+        let tf = msgs.iter().filter(|m| m.topic == Topic::Tf).nth(2).unwrap();
+        assert_eq!(tf.log_time_ns, origin + 100_000_000);
+        let stamp = FrameTransforms::decode(tf.data.as_slice()).unwrap().transforms[0].timestamp.unwrap();
+        assert_eq!(stamp.total_nanos(), origin + 100_000_000);
+        assert!(logs(&msgs)[0].1.ends_with("(wall log times)"));
     }
 }
 
