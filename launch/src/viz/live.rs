@@ -264,7 +264,6 @@ async fn serve(
         tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok((stream, addr)) => {
-                    let _ = stream.set_nodelay(true);
                     clients.spawn(ws::serve(stream, addr, hub.clone()));
                 }
                 // Out of file descriptors, say: try again a little later.

@@ -42,10 +42,17 @@ pub const STALE_AFTER: Duration = Duration::from_secs(5);
 pub const READING_WITHIN: Duration = Duration::from_secs(2);
 /// At the stop, how long a reading client gets for the rest of its backlog and the close.
 pub const CLOSE_GRACE: Duration = Duration::from_millis(500);
+/// The kernel send buffer asked for each client's socket (Linux doubles it). Left alone, on
+/// loopback it grows to about 4 MB for a client that does not read: a minute of data, stale by
+/// the time it is read. Kept small, what a slow client has not taken waits in its backlog, which
+/// drops the oldest first.
+pub const SEND_BUFFER: usize = 128 * 1024;
 /// How long a new connection may take to complete the WebSocket handshake.
 pub const HANDSHAKE_LIMIT: Duration = Duration::from_secs(5);
 /// How often a client's watch looks at it.
 const WATCH_EVERY: Duration = Duration::from_millis(50);
+/// The read buffer of a connection.
+const READ_BUFFER: usize = 4096;
 /// The largest message or frame a client may send (subscriptions are small).
 const MAX_CLIENT_MESSAGE: usize = 1 << 20;
 
@@ -304,10 +311,17 @@ enum Ended {
 /// Serves one connection from handshake to close; returns at once when the server stops during
 /// the handshake.
 pub async fn serve(stream: TcpStream, addr: SocketAddr, hub: Arc<Hub>) {
+    // Both only tune the socket; it works without them.
+    let _ = stream.set_nodelay(true);
+    let _ = socket2::SockRef::from(&stream).set_send_buffer_size(SEND_BUFFER);
     let mut closing = hub.closing.subscribe();
     let mut chosen = None;
-    let config =
-        WebSocketConfig::default().max_message_size(Some(MAX_CLIENT_MESSAGE)).max_frame_size(Some(MAX_CLIENT_MESSAGE));
+    // A small read buffer: tungstenite zeroes it on every read attempt (128 KiB by default, a
+    // large part of the live thread's time), and a client sends only small messages.
+    let config = WebSocketConfig::default()
+        .read_buffer_size(READ_BUFFER)
+        .max_message_size(Some(MAX_CLIENT_MESSAGE))
+        .max_frame_size(Some(MAX_CLIENT_MESSAGE));
     let handshake = tokio_tungstenite::accept_hdr_async_with_config(
         stream,
         |req: &Request, res: Response| negotiate(req, res, &mut chosen),
