@@ -1,6 +1,8 @@
 //! Foxglove across real processes: `run.mcap` read back with the `mcap` crate and checked against
-//! `poses.csv` and `errors.csv` to the last bit (and written again by `launch report`), `--no-mcap`,
-//! a WebSocket client on `--live` receiving `/tf`, and `--live` on a busy address.
+//! `poses.csv` and `errors.csv` to the last bit (and written again by `launch report`), its `/log`
+//! entries and `--log-time wall`, `--no-mcap`, WebSocket clients on `--live` (one receiving `/tf`,
+//! one offering only `foxglove.websocket.v1`, ones that never read, the last tick in ten runs),
+//! and `--live` on a busy address.
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -288,4 +290,402 @@ fn a_websocket_client_on_live_receives_tf_in_simulation_time() {
     assert!(status.success(), "{status:?}");
     assert_domain_clean(&domain);
     assert!(tmp.path().join("run.mcap").is_file());
+}
+
+/// The `/log` entries of a run.mcap: (log time, name, message).
+fn log_entries(m: &Mcap) -> Vec<(u64, String, String)> {
+    m.topics["/log"]
+        .iter()
+        .map(|(t, b)| {
+            let l = foxglove::messages::Log::decode(b.as_slice()).unwrap();
+            (*t, l.name, l.message)
+        })
+        .collect()
+}
+
+#[test]
+fn a_clean_run_logs_its_start_its_settling_and_its_end() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("mcaplog");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let fin = launch(&["--mode", "lockstep", "--quiet", "--no-plots", "--out", out], &domain, WATCHDOG);
+    assert!(fin.status.success(), "{}", fin.stderr);
+    assert_domain_clean(&domain);
+    let s = summary(tmp.path());
+    assert_eq!((s["complete"].as_bool(), s["late_commands"].as_u64()), (Some(true), Some(0)), "a clean run");
+    let last = s["ticks"].as_u64().unwrap() - 1;
+    let m = read_mcap(&tmp.path().join("run.mcap"));
+    let logs = log_entries(&m);
+    // Nothing went wrong: only the launcher's own entries, in order of time.
+    assert!(logs.iter().all(|(_, name, _)| name == "launch"), "{logs:?}");
+    assert!(logs.windows(2).all(|w| w[0].0 <= w[1].0), "{logs:?}");
+    let (t0, _, start) = &logs[0];
+    assert!(
+        *t0 == 0 && start.starts_with("run started: scenario `paper-section-4`, 3 robots, lockstep mode"),
+        "{logs:?}"
+    );
+    let (t_end, _, end) = logs.last().unwrap();
+    assert_eq!(
+        (*t_end, end.as_str()),
+        (log_time_ns(last, 20.0), format!("run ended at tick {last} (t = 20.00 s): all {} ticks", last + 1).as_str())
+    );
+    // The default scenario settles: logged at the tick it did, as summary.json has it.
+    let settled = s["settling_time_s"].as_f64().expect("the default scenario settles");
+    let at = logs.iter().find(|(_, _, l)| l.starts_with("settled at t = ")).expect("a settled entry");
+    assert_eq!(at.0, log_time_ns((settled * 20.0).round() as u64, 20.0), "{at:?}");
+    assert!(at.2.starts_with(&format!("settled at t = {settled:.2} s")), "{at:?}");
+    assert_eq!(logs.len(), 3, "{logs:?}");
+}
+
+#[test]
+fn wall_log_times_start_at_the_runs_start_and_report_writes_them_again() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("walltime");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let before = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let args = ["--mode", "lockstep", "--duration", "2", "--log-time", "wall", "--quiet", "--no-plots", "--out", out];
+    let fin = launch(&args, &domain, WATCHDOG);
+    let after = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    assert!(fin.status.success(), "{}", fin.stderr);
+    assert_domain_clean(&domain);
+    let path = tmp.path().join("run.mcap");
+    let m = read_mcap(&path);
+    assert_eq!(m.metadata["run"]["log_time"], "wall");
+    let origin: u64 = m.metadata["run"]["log_time_origin_ns"].parse().unwrap();
+    assert!((before..=after).contains(&origin), "origin {origin} not within the run ({before}..{after})");
+    for topic in ["/tf", "/formation", "/errors", "/wheels"] {
+        let msgs = &m.topics[topic];
+        assert_eq!(msgs.len(), 41, "{topic}");
+        for (k, (t, _)) in msgs.iter().enumerate() {
+            assert_eq!(*t, origin + log_time_ns(k as u64, 20.0), "{topic}: tick {k}");
+        }
+    }
+    let tf = FrameTransforms::decode(m.topics["/tf"][40].1.as_slice()).unwrap();
+    assert_eq!(tf.transforms[0].timestamp.unwrap().total_nanos(), origin + 2_000_000_000);
+    let logs = log_entries(&m);
+    assert_eq!(logs[0].0, origin);
+    assert_eq!(logs.last().unwrap().0, origin + 2_000_000_000);
+    // launch report: the same bytes, wall-clock times and all.
+    let written = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let r = report(tmp.path());
+    assert!(r.status.success(), "{}", r.stderr);
+    assert!(std::fs::read(&path).unwrap() == written, "launch report wrote another run.mcap");
+}
+
+/// A `launch` whose stdout lines arrive with the time each was read.
+struct Timed {
+    child: Child,
+    lines: std::sync::mpsc::Receiver<(Instant, String)>,
+    /// Every line so far.
+    seen: Vec<(Instant, String)>,
+}
+
+impl Drop for Timed {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Timed {
+    fn start(args: &[&str], domain: &str) -> Self {
+        let mut cmd = Command::new(bin("launch"));
+        cmd.args(args).arg("--domain").arg(domain).stdout(Stdio::piped()).stderr(Stdio::null()).stdin(Stdio::null());
+        let mut child = cmd.spawn().unwrap();
+        let stdout = child.stdout.take().unwrap();
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if tx.send((Instant::now(), line)).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { child, lines, seen: Vec::new() }
+    }
+
+    /// The first line (from now) for which `pick` holds, and when it came.
+    fn wait_for(&mut self, what: &str, mut pick: impl FnMut(&str) -> bool) -> (Instant, String) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let (t, line) =
+                self.lines.recv_timeout(left).unwrap_or_else(|_| panic!("no line {what}; saw {:?}", self.seen));
+            self.seen.push((t, line.clone()));
+            if pick(&line) {
+                return (t, line);
+            }
+        }
+    }
+
+    /// The `ws://` address the launcher printed first.
+    fn url(&mut self) -> String {
+        let (_, line) = self.wait_for("with the live address", |l| l.contains("ws://"));
+        line.split_whitespace().find(|w| w.starts_with("ws://")).unwrap().to_string()
+    }
+
+    /// Waits for the launcher to exit (under the watchdog); its status and when it ended.
+    fn exit(&mut self) -> (std::process::ExitStatus, Instant) {
+        let start = Instant::now();
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                let t = Instant::now();
+                // The rest of its output, for the assertions on what it said.
+                while let Ok(l) = self.lines.recv_timeout(Duration::from_secs(2)) {
+                    self.seen.push(l);
+                }
+                return (s, t);
+            }
+            assert!(start.elapsed() < WATCHDOG, "the launcher did not end");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn said(&self, what: &str) -> bool {
+        self.seen.iter().any(|(_, l)| l.contains(what))
+    }
+}
+
+type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>;
+
+/// A Foxglove client: the channels advertised (id → topic), and what arrived on each.
+struct Client {
+    ws: Ws,
+    topics: BTreeMap<u64, String>,
+    /// Per topic: (log time, payload), in the order received.
+    got: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
+    /// The server times heard.
+    times: Vec<u64>,
+    /// The server closed the connection (and we answered).
+    closed: bool,
+}
+
+impl Client {
+    /// Connects to `url` offering `protocols` (one `Sec-WebSocket-Protocol` value) and checks the
+    /// server answered with `expect`.
+    fn connect(url: &str, protocols: &str, expect: &str) -> Self {
+        let mut request = tungstenite::client::IntoClientRequest::into_client_request(url).unwrap();
+        request.headers_mut().insert("Sec-WebSocket-Protocol", protocols.parse().unwrap());
+        let (mut ws, response) = tungstenite::connect(request).unwrap();
+        assert_eq!(response.headers()["Sec-WebSocket-Protocol"], expect);
+        if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+            s.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+        }
+        Self { ws, topics: BTreeMap::new(), got: BTreeMap::new(), times: Vec::new(), closed: false }
+    }
+
+    /// Reads up to `advertise` and subscribes to every channel (subscription id = channel id).
+    fn subscribe_all(&mut self) {
+        let deadline = Instant::now() + Duration::from_secs(15);
+        while self.topics.is_empty() {
+            assert!(Instant::now() < deadline, "no advertise");
+            if let Some(tungstenite::Message::Text(text)) = self.read() {
+                let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+                if v["op"] == "advertise" {
+                    for c in v["channels"].as_array().unwrap() {
+                        self.topics.insert(c["id"].as_u64().unwrap(), c["topic"].as_str().unwrap().to_string());
+                    }
+                }
+            }
+        }
+        let subs: Vec<_> = self.topics.keys().map(|id| serde_json::json!({"id": id, "channelId": id})).collect();
+        let sub = serde_json::json!({"op": "subscribe", "subscriptions": subs});
+        self.ws.send(tungstenite::Message::Text(sub.to_string().into())).unwrap();
+    }
+
+    /// One message, or `None` on a read timeout or once closed.
+    fn read(&mut self) -> Option<tungstenite::Message> {
+        match self.ws.read() {
+            Ok(tungstenite::Message::Close(_)) => {
+                self.closed = true;
+                None
+            }
+            Ok(m) => Some(m),
+            Err(tungstenite::Error::Io(e))
+                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
+            {
+                None
+            }
+            Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                self.closed = true;
+                None
+            }
+            Err(e) => panic!("websocket: {e}"),
+        }
+    }
+
+    /// Reads everything until the server closes the connection (at most `limit`).
+    fn read_until_closed(&mut self, limit: Duration) {
+        let deadline = Instant::now() + limit;
+        while !self.closed && Instant::now() < deadline {
+            match self.read() {
+                Some(tungstenite::Message::Binary(b)) if b.first() == Some(&1) => {
+                    let sub = u32::from_le_bytes(b[1..5].try_into().unwrap()) as u64;
+                    let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
+                    let topic = self.topics[&sub].clone();
+                    self.got.entry(topic).or_default().push((t, b[13..].to_vec()));
+                }
+                Some(tungstenite::Message::Binary(b)) if b.first() == Some(&2) => {
+                    self.times.push(u64::from_le_bytes(b[1..9].try_into().unwrap()));
+                }
+                _ => {}
+            }
+        }
+        // Answers the server's close (tungstenite queued the reply), then sees the end.
+        while self.read().is_some() {}
+        assert!(self.closed, "the server did not close within {limit:?}");
+    }
+
+    /// The ticks of the `/errors` messages received.
+    fn error_ticks(&self) -> Vec<u64> {
+        let errors = self.got.get("/errors").map(Vec::as_slice).unwrap_or_default();
+        errors.iter().map(|(_, b)| serde_json::from_slice::<ErrorsMsg>(b).unwrap().tick).collect()
+    }
+
+    /// The `/log` messages received.
+    fn log_lines(&self) -> Vec<String> {
+        let logs = self.got.get("/log").map(Vec::as_slice).unwrap_or_default();
+        logs.iter().map(|(_, b)| foxglove::messages::Log::decode(b.as_slice()).unwrap().message).collect()
+    }
+
+    /// Stops reading: the socket's receive buffer made small, so that what the server sends
+    /// soon fills it and the server's writes block, as with a client that hangs.
+    fn stop_reading(&mut self) {
+        use std::os::fd::AsRawFd;
+        if let tungstenite::stream::MaybeTlsStream::Plain(s) = self.ws.get_mut() {
+            let size: libc::c_int = 2048;
+            // SAFETY: a valid socket descriptor of ours, and a c_int option value of its size.
+            unsafe {
+                libc::setsockopt(
+                    s.as_raw_fd(),
+                    libc::SOL_SOCKET,
+                    libc::SO_RCVBUF,
+                    (&size as *const libc::c_int).cast(),
+                    std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+                )
+            };
+        }
+    }
+}
+
+/// Every file of a run folder written, from the recording to the figures' absence (`--no-plots`).
+fn assert_run_folder_written(dir: &Path) {
+    for name in ["run.bin", "summary.json", "resources.json", "poses.csv", "errors.csv", "edges.csv", "run.mcap"] {
+        assert!(dir.join(name).is_file(), "{name} is missing");
+    }
+    check_mcap_against_csvs(dir);
+}
+
+#[test]
+fn a_client_that_never_reads_neither_holds_the_launcher_nor_its_files() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("noread");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let mut run = Timed::start(&["--live", "127.0.0.1:0", "--duration", "10", "--no-plots", "--out", out], &domain);
+    let url = run.url();
+    let mut client = Client::connect(&url, "foxglove.sdk.v1", "foxglove.sdk.v1");
+    client.subscribe_all();
+    client.stop_reading();
+    let (last_tick, _) = run.wait_for("with the last tick", |l| l.trim_start().starts_with("tick    200/200"));
+    let (status, ended) = run.exit();
+    let after = ended.duration_since(last_tick);
+    assert!(status.success(), "{status:?}: {:?}", run.seen);
+    assert!(after < Duration::from_secs(2), "the launcher ended {after:?} after its last tick");
+    // It was dropped during the run, having read nothing for 5 s.
+    assert!(run.said("dropped: it answered no ping for 5 s"), "{:?}", run.seen);
+    assert_domain_clean(&domain);
+    assert_run_folder_written(tmp.path());
+    drop(client);
+}
+
+#[test]
+fn sigint_with_a_client_that_never_reads_exits_130_within_a_second() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("noreadint");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let mut run = Timed::start(&["--live", "127.0.0.1:0", "--duration", "10", "--no-plots", "--out", out], &domain);
+    let url = run.url();
+    let mut client = Client::connect(&url, "foxglove.sdk.v1", "foxglove.sdk.v1");
+    client.subscribe_all();
+    client.stop_reading();
+    // Silent long enough to count as not reading at the stop, not yet long enough to be dropped.
+    std::thread::sleep(Duration::from_millis(3500));
+    assert!(!run.said("dropped"), "{:?}", run.seen);
+    let sent = Instant::now();
+    signal(run.child.id(), libc::SIGINT);
+    let (status, ended) = run.exit();
+    let after = ended.duration_since(sent);
+    assert_eq!(status.code(), Some(130), "{status:?}: {:?}", run.seen);
+    assert!(after < Duration::from_secs(1), "the launcher ended {after:?} after SIGINT");
+    assert!(run.said("interrupted"), "{:?}", run.seen);
+    assert_domain_clean(&domain);
+    assert_run_folder_written(tmp.path());
+    let s = summary(tmp.path());
+    assert_eq!(s["complete"], false);
+    drop(client);
+}
+
+#[test]
+fn a_client_offering_only_foxglove_websocket_v1_receives_every_channel() {
+    let _cpu = shared_cpu();
+    let domain = unique_domain("wsv1");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let mut run =
+        Timed::start(&["--live", "127.0.0.1:0", "--duration", "2", "--quiet", "--no-plots", "--out", out], &domain);
+    let url = run.url();
+    let mut client = Client::connect(&url, "foxglove.websocket.v1", "foxglove.websocket.v1");
+    client.subscribe_all();
+    client.read_until_closed(Duration::from_secs(30));
+    let topics: Vec<_> = client.topics.values().map(String::as_str).collect();
+    assert_eq!(topics, ["/tf", "/formation", "/errors", "/wheels", "/log"]);
+    for topic in &topics {
+        assert!(client.got.get(*topic).is_some_and(|m| !m.is_empty()), "nothing on {topic}");
+    }
+    let scene = foxglove::messages::SceneUpdate::decode(client.got["/formation"][0].1.as_slice()).unwrap();
+    assert!(scene.entities.iter().any(|e| e.id == "edges"));
+    let (status, _) = run.exit();
+    assert!(status.success(), "{status:?}");
+    assert_domain_clean(&domain);
+}
+
+#[test]
+fn every_reading_client_gets_the_last_tick_in_ten_runs() {
+    let _cpu = shared_cpu();
+    for run_no in 0..10 {
+        let domain = unique_domain("lasttick");
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().to_str().unwrap();
+        let mut run =
+            Timed::start(&["--live", "127.0.0.1:0", "--duration", "1", "--quiet", "--no-plots", "--out", out], &domain);
+        let url = run.url();
+        let mut clients = [
+            Client::connect(&url, "foxglove.sdk.v1", "foxglove.sdk.v1"),
+            Client::connect(&url, "foxglove.websocket.v1, foxglove.sdk.v1", "foxglove.sdk.v1"),
+        ];
+        clients.iter_mut().for_each(Client::subscribe_all);
+        for c in &mut clients {
+            c.read_until_closed(Duration::from_secs(30));
+        }
+        let (status, _) = run.exit();
+        assert!(status.success(), "run {run_no}: {status:?}");
+        assert_domain_clean(&domain);
+        for (i, c) in clients.iter().enumerate() {
+            let ticks = c.error_ticks();
+            assert_eq!(ticks.last(), Some(&20), "run {run_no}, client {i}: /errors ticks {ticks:?}");
+            assert!(ticks.windows(2).all(|w| w[0] < w[1]), "run {run_no}, client {i}: {ticks:?}");
+            let tf = c.got["/tf"].last().unwrap().0;
+            assert_eq!((tf, c.times.last().copied()), (log_time_ns(20, 20.0), Some(tf)), "run {run_no}, client {i}");
+            let logs = c.log_lines();
+            assert!(
+                logs.last().is_some_and(|l| l.starts_with("run ended at tick 20")),
+                "run {run_no}, client {i}: {logs:?}"
+            );
+        }
+    }
 }
