@@ -594,6 +594,7 @@ fn a_client_that_never_reads_neither_holds_the_launcher_nor_its_files() {
     let (status, ended) = run.exit();
     let after = ended.duration_since(last_tick);
     assert!(status.success(), "{status:?}: {:?}", run.seen);
+    eprintln!("the launcher ended {after:?} after its last tick");
     assert!(after < Duration::from_secs(2), "the launcher ended {after:?} after its last tick");
     // It was dropped during the run, having read nothing for 5 s.
     assert!(run.said("dropped: it answered no ping for 5 s"), "{:?}", run.seen);
@@ -621,6 +622,7 @@ fn sigint_with_a_client_that_never_reads_exits_130_within_a_second() {
     let (status, ended) = run.exit();
     let after = ended.duration_since(sent);
     assert_eq!(status.code(), Some(130), "{status:?}: {:?}", run.seen);
+    eprintln!("the launcher ended {after:?} after SIGINT");
     assert!(after < Duration::from_secs(1), "the launcher ended {after:?} after SIGINT");
     assert!(run.said("interrupted"), "{:?}", run.seen);
     assert_domain_clean(&domain);
