@@ -329,26 +329,52 @@ mod tests {
         assert!(start.elapsed() < STOP_LIMIT, "{:?}", start.elapsed());
     }
 
-    /// A client that completes the handshake, subscribes to nothing and never reads; and one that
-    /// opens a TCP connection and says nothing: the stop still takes less than its limit.
+    /// A client that subscribes to everything and never reads, its socket full (its writer stuck);
+    /// one that opens a TCP connection and says nothing: the stop still takes less than its
+    /// limit, though both connected less than [`ws::READING_WITHIN`] ago (so count as reading and
+    /// get the close grace).
     #[test]
     fn clients_that_do_nothing_do_not_hold_the_stop() {
+        use std::io::Write as _;
+        use std::os::fd::AsRawFd;
         let h = test_header();
         let live = Live::start(Some("127.0.0.1:0"), &h).unwrap();
         let port = live.port().unwrap();
         let _silent = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
-        let mut req =
-            tungstenite::client::IntoClientRequest::into_client_request(format!("ws://127.0.0.1:{port}")).unwrap();
+        let url = format!("ws://127.0.0.1:{port}");
+        let mut req = tungstenite::client::IntoClientRequest::into_client_request(url).unwrap();
         req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
-        let (ws, res) = tungstenite::connect(req).unwrap();
+        let (mut ws, res) = tungstenite::connect(req).unwrap();
         assert_eq!(res.headers()["Sec-WebSocket-Protocol"], "foxglove.websocket.v1");
-        assert!(super::super::tests::wait_until(Duration::from_secs(5), || live
-            .inner
-            .as_ref()
-            .is_some_and(|r| r.clients.load(Ordering::Relaxed) == 1)));
-        for k in 0..200 {
-            live.offer(&crate::viz::tests::record_of(&h.scenario, k));
+        let subs: Vec<_> = (1..=5).map(|id| serde_json::json!({"id": id, "channelId": id})).collect();
+        let sub = serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string();
+        ws.send(tungstenite::Message::Text(sub.into())).unwrap();
+        if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+            s.flush().unwrap();
+            let size: libc::c_int = 2048;
+            // SAFETY: our own socket's descriptor, and a c_int option value of its size.
+            unsafe {
+                libc::setsockopt(
+                    s.as_raw_fd(),
+                    libc::SOL_SOCKET,
+                    libc::SO_RCVBUF,
+                    (&size as *const libc::c_int).cast(),
+                    std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+                )
+            };
         }
+        let clients = || live.inner.as_ref().map_or(0, |r| r.clients.load(Ordering::Relaxed));
+        assert!(super::super::tests::wait_until(Duration::from_secs(5), || clients() == 1));
+        // About 3 kB a tick: 400 ticks are far more than the client's socket and our send buffer
+        // hold (offered until that many got in, however slow the live thread is).
+        let offering = Instant::now();
+        let mut k = 0;
+        while live.queued() < 400 && offering.elapsed() < Duration::from_secs(20) {
+            live.offer(&crate::viz::tests::record_of(&h.scenario, k));
+            k += 1;
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        assert!(live.queued() >= 400, "{} queued", live.queued());
         let start = Instant::now();
         live.finish(None);
         assert!(start.elapsed() < STOP_LIMIT, "{:?}", start.elapsed());
