@@ -47,10 +47,21 @@ pub struct RunOptions {
     pub mcap: bool,
     /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
     pub live: Option<String>,
+    /// `--log-time`: what the Foxglove log times count from.
+    pub log_time: LogTimeArg,
     /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
     pub remote: Option<crate::remote::RemoteOptions>,
     /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
     pub agents: Vec<AgentArg>,
+}
+
+/// `--log-time sim|wall`: the log times of `run.mcap` and the live view are simulation time from
+/// 0 (`sim`, the default), or start at the run's wall-clock start (`wall`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogTimeArg {
+    #[default]
+    Sim,
+    Wall,
 }
 
 impl Default for RunOptions {
@@ -73,6 +84,7 @@ impl Default for RunOptions {
             faults: Vec::new(),
             mcap: true,
             live: None,
+            log_time: LogTimeArg::Sim,
             remote: None,
             agents: Vec::new(),
         }
@@ -184,6 +196,7 @@ pub struct Plan {
     pub faults: Vec<PlannedFault>,
     pub mcap: bool,
     pub live: Option<String>,
+    pub log_time: LogTimeArg,
     /// Agents on other hosts (checked against the robots).
     pub remote: Option<crate::remote::RemoteOptions>,
 }
@@ -275,6 +288,7 @@ impl Plan {
             faults,
             mcap: opts.mcap,
             live: opts.live.clone(),
+            log_time: opts.log_time,
             remote: opts.remote.clone(),
         })
     }
