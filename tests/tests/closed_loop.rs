@@ -288,6 +288,7 @@ fn report_on_a_crafted_recording_fails_naming_the_file_and_the_cause() {
         mode: Mode::Lockstep,
         domain: "test".into(),
         started_at: String::new(),
+        log_time: launch::run_folder::recording::LogTime::Sim,
     };
     std::fs::remove_file(&bin).unwrap();
     drop(RecordWriter::create(&bin, &header).unwrap());
