@@ -8,6 +8,8 @@ pub mod bus;
 pub mod cycle;
 pub mod models;
 pub mod sensors;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 pub mod world;
 
 use ipc::{self, Domain, Ipc, IpcError, JOIN_TIMEOUT};
