@@ -32,8 +32,11 @@ const RING: u64 = 4;
 struct Doorbell {
     rings: AtomicU32,
     sleeping: AtomicU32,
-    /// Set once the owner has mapped the board (the launcher's readiness check).
+    /// Set while the owner has the board mapped (the launcher's readiness check; the plant's
+    /// view of which agents are there), cleared when its end is dropped.
     ready: AtomicU32,
+    /// The owner's process id (a killed owner cannot clear `ready`).
+    pid: AtomicU32,
 }
 
 /// A single-producer single-consumer ring of raw values.
@@ -157,13 +160,26 @@ impl Mapped {
         unsafe { &*self.ptr }
     }
 
-    /// Marks doorbell `who` ready (the process has mapped the board).
+    /// Marks doorbell `who` ready (this process has mapped the board and owns that end).
     fn set_ready(&self, who: usize) {
-        self.board().bells[who].ready.store(1, Ordering::Release);
+        let bell = &self.board().bells[who];
+        bell.pid.store(std::process::id(), Ordering::Relaxed);
+        bell.ready.store(1, Ordering::Release);
+    }
+
+    /// Marks doorbell `who` gone (its end is dropped).
+    fn clear_ready(&self, who: usize) {
+        self.board().bells[who].ready.store(0, Ordering::Release);
     }
 
     fn is_ready(&self, who: usize) -> bool {
         self.board().bells[who].ready.load(Ordering::Acquire) != 0
+    }
+
+    /// Whether doorbell `who` is ready and its owner's process still runs (a system call: for
+    /// a second look only).
+    fn owner_alive(&self, who: usize) -> bool {
+        self.is_ready(who) && ipc::process_alive(self.board().bells[who].pid.load(Ordering::Relaxed))
     }
 
     /// Wakes process `who` if it sleeps.

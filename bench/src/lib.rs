@@ -4,6 +4,8 @@
 //! with iceoryx2 so that drift of the machine hits all three alike, (4) a payload sweep of one hop,
 //! (5) a realtime 20 Hz run: tick jitter, deadline misses, CPU and memory of every process.
 
+#[cfg(test)]
+mod conformance;
 pub mod cycle;
 mod figure;
 pub mod futex;

@@ -56,12 +56,17 @@ pub fn run_peer(role: PeerRole, domain: &Domain, transport: Transport) -> Result
     }
 }
 
-/// The plant's end of a socket transport.
+/// The plant's end of a socket transport. A command's channel is its sender as the kernel names
+/// it (the datagram's source socket, the connection that said hello), whatever robot it names.
+/// An agent is there while the last sample sent to it went out and (stream sockets) while its
+/// connection is open.
 pub struct SocketPlantBus {
     transport: Transport,
     end: Endpoint,
     ticks: Vec<(Tick, u64)>,
-    commands: Vec<WheelCommand>,
+    commands: Vec<(RobotId, WheelCommand)>,
+    /// Robot i + 1's last sample could not be sent (its socket is gone).
+    unreachable: [bool; messages::MAX_ROBOTS],
     launcher_pid: u32,
 }
 
@@ -72,18 +77,33 @@ fn plant_err(transport: Transport, what: &'static str) -> impl FnOnce(std::io::E
 impl SocketPlantBus {
     pub fn new(domain: &Domain, transport: Transport, launcher_pid: u32) -> Result<Self, PlantError> {
         let end = Endpoint::plant(&socket_dir(domain), transport).map_err(plant_err(transport, "bind the plant"))?;
-        Ok(Self { transport, end, ticks: Vec::new(), commands: Vec::new(), launcher_pid })
+        let unreachable = [false; messages::MAX_ROBOTS];
+        Ok(Self { transport, end, ticks: Vec::new(), commands: Vec::new(), unreachable, launcher_pid })
     }
 
     fn pump(&mut self) -> Result<(), PlantError> {
         let (ticks, commands) = (&mut self.ticks, &mut self.commands);
         self.end
-            .drain(|m| match m {
-                Wire::Tick(t) => ticks.push((t, monotonic_ns())),
-                Wire::Command(c) => commands.push(c),
+            .drain_from(|from, m| match (from, m) {
+                (_, Wire::Tick(t)) => ticks.push((t, monotonic_ns())),
+                (Some(Peer::Agent(id)), Wire::Command(c)) => {
+                    if let Ok(robot) = RobotId::new(id, messages::MAX_ROBOTS as u32) {
+                        commands.push((robot, c));
+                    }
+                }
+                // A command from no agent's socket is no robot's.
                 _ => {}
             })
             .map_err(plant_err(self.transport, "receive"))
+    }
+
+    /// Robot i + 1's agent is there, as far as this end knows without a system call (datagram
+    /// sockets) or from its connection (stream sockets).
+    fn fill_present(&self, present: &mut [bool]) {
+        for (i, p) in present.iter_mut().enumerate() {
+            let connected = self.transport == Transport::Floor || self.end.connected(Peer::Agent(i as u32 + 1));
+            *p = connected && !self.unreachable.get(i).copied().unwrap_or(true);
+        }
     }
 }
 
@@ -106,11 +126,8 @@ impl PlantBus for SocketPlantBus {
 
     fn drain_commands(&mut self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), PlantError> {
         self.pump()?;
-        for c in self.commands.drain(..) {
-            // The benchmark's agents are the system's own: the robot a command names is its sender.
-            if let Ok(robot) = RobotId::new(c.robot_id, messages::MAX_ROBOTS as u32) {
-                f(robot, c);
-            }
+        for (robot, c) in self.commands.drain(..) {
+            f(robot, c);
         }
         Ok(())
     }
@@ -122,12 +139,35 @@ impl PlantBus for SocketPlantBus {
         }
         // An agent that is not (yet) there misses its sample, as over iceoryx2; the watchdog
         // covers it.
-        let _ = self.end.send(to, &Wire::Sensing(s));
+        let sent = self.end.send(to, &Wire::Sensing(s));
+        if let Some(u) = self.unreachable.get_mut(robot.index()) {
+            *u = sent.is_err();
+        }
         Ok(())
     }
 
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError> {
         self.end.send(Peer::Launch, &Wire::Frame(Box::new(*f))).map_err(plant_err(self.transport, "send a frame"))
+    }
+
+    fn agents_present(&mut self, present: &mut [bool]) {
+        // Stream agents that connected since are taken in (only while some are not yet).
+        let all = (1..=present.len() as u32).all(|id| self.end.connected(Peer::Agent(id)));
+        if self.transport == Transport::Baseline && !all {
+            let _ = self.pump();
+        }
+        self.fill_present(present);
+    }
+
+    fn recheck_agents(&mut self, present: &mut [bool]) {
+        // Closed connections go; a datagram agent whose socket file is gone is gone.
+        let _ = self.pump();
+        self.fill_present(present);
+        if self.transport == Transport::Floor {
+            for (i, p) in present.iter_mut().enumerate() {
+                *p &= self.end.connected(Peer::Agent(i as u32 + 1));
+            }
+        }
     }
 
     fn launcher_alive(&self) -> bool {

@@ -84,6 +84,18 @@ impl Peer {
             Peer::Agent(id) => format!("agent-{id}.sock"),
         }
     }
+
+    /// The peer whose socket file is named `name` (what [`Peer::file`] gives).
+    fn from_file(name: &[u8]) -> Option<Self> {
+        match name {
+            b"launch.sock" => Some(Peer::Launch),
+            b"plant.sock" => Some(Peer::Plant),
+            _ => {
+                let id = name.strip_prefix(b"agent-")?.strip_suffix(b".sock")?;
+                std::str::from_utf8(id).ok()?.parse().ok().filter(|id| *id != 0 && *id != u32::MAX).map(Peer::Agent)
+            }
+        }
+    }
 }
 
 /// The folder of a domain's sockets: `/tmp/formation-sockets/<domain>/`.
@@ -182,12 +194,18 @@ impl Framed {
         Ok(())
     }
 
-    /// Reads what is there; returns the complete messages. `Err(UnexpectedEof)` when closed.
-    fn pump(&mut self, out: &mut VecDeque<Wire>) -> std::io::Result<()> {
+    /// Reads what is there; returns the complete messages, each with its sender (the peer that
+    /// said hello on this connection). `Err(UnexpectedEof)` when closed, once
+    /// the messages sent before the close are out (a stop is the last thing a plant sends).
+    fn pump(&mut self, out: &mut VecDeque<(Option<Peer>, Wire)>) -> std::io::Result<()> {
         let mut chunk = [0u8; 16 * 1024];
+        let mut closed = false;
         loop {
             match self.stream.read(&mut chunk) {
-                Ok(0) => return Err(ErrorKind::UnexpectedEof.into()),
+                Ok(0) => {
+                    closed = true;
+                    break;
+                }
                 Ok(n) => self.rbuf.extend_from_slice(&chunk[..n]),
                 Err(e) if e.kind() == ErrorKind::WouldBlock => break,
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
@@ -206,12 +224,12 @@ impl Framed {
             if let Wire::Hello(code) = msg {
                 self.peer = Some(Peer::from_code(code));
             } else {
-                out.push_back(msg);
+                out.push_back((self.peer, msg));
             }
             off += 4 + len;
         }
         self.rbuf.drain(..off);
-        Ok(())
+        if closed { Err(ErrorKind::UnexpectedEof.into()) } else { Ok(()) }
     }
 }
 
@@ -226,6 +244,14 @@ fn wait_fd(fd: RawFd, events: libc::c_short, timeout: Option<Duration>) -> std::
     Ok(())
 }
 
+/// The peer whose socket sent a datagram from address `addr` (`len` bytes of it), by its file name.
+fn sender_of(addr: &libc::sockaddr_un, len: libc::socklen_t) -> Option<Peer> {
+    let path_len = (len as usize).checked_sub(std::mem::offset_of!(libc::sockaddr_un, sun_path))?;
+    let path: Vec<u8> = addr.sun_path.iter().take(path_len).map(|c| *c as u8).take_while(|b| *b != 0).collect();
+    let name = path.rsplit(|b| *b == b'/').next()?;
+    Peer::from_file(name)
+}
+
 fn not_a_socket() -> std::io::Error {
     std::io::Error::other("iceoryx2 and futex_floor are not socket transports")
 }
@@ -237,7 +263,9 @@ pub struct Endpoint {
     dgram: Option<UnixDatagram>,
     listener: Option<UnixListener>,
     conns: Vec<Framed>,
-    inbox: VecDeque<Wire>,
+    /// Messages received, each with its sender as the kernel reports it (the datagram's source
+    /// address) or as its connection said hello; `None` when unknown.
+    inbox: VecDeque<(Option<Peer>, Wire)>,
     rbuf: Vec<u8>,
 }
 
@@ -374,13 +402,18 @@ impl Endpoint {
             // The socket stays blocking, so that a send to a full queue (more than
             // net.unix.max_dgram_qlen datagrams waiting) waits; reads here must not.
             loop {
-                // SAFETY: `rbuf` is a valid, writable buffer of its length.
+                let mut from = libc::sockaddr_un { sun_family: 0, sun_path: [0; 108] };
+                let mut from_len = std::mem::size_of::<libc::sockaddr_un>() as libc::socklen_t;
+                // SAFETY: `rbuf` is a valid, writable buffer of its length; `from` is a writable
+                // sockaddr_un and `from_len` its size, which the kernel lowers to what it wrote.
                 let n = unsafe {
-                    libc::recv(
+                    libc::recvfrom(
                         d.as_raw_fd(),
                         self.rbuf.as_mut_ptr() as *mut libc::c_void,
                         self.rbuf.len(),
                         libc::MSG_DONTWAIT,
+                        &mut from as *mut libc::sockaddr_un as *mut libc::sockaddr,
+                        &mut from_len,
                     )
                 };
                 if n < 0 {
@@ -404,7 +437,8 @@ impl Endpoint {
                     4 => from_raw(body).map(|f| Wire::Frame(Box::new(f))),
                     _ => None,
                 };
-                self.inbox.extend(msg);
+                let sender = sender_of(&from, from_len);
+                self.inbox.extend(msg.map(|m| (sender, m)));
             }
         }
         let inbox = &mut self.inbox;
@@ -414,14 +448,19 @@ impl Endpoint {
 
     /// The next message received, oldest first.
     pub fn take(&mut self) -> Option<Wire> {
-        self.inbox.pop_front()
+        self.inbox.pop_front().map(|(_, m)| m)
     }
 
     /// Hands every received message to `f`.
     pub fn drain(&mut self, mut f: impl FnMut(Wire)) -> std::io::Result<()> {
+        self.drain_from(|_, m| f(m))
+    }
+
+    /// Hands every received message to `f` with its sender (`None` when unknown).
+    pub fn drain_from(&mut self, mut f: impl FnMut(Option<Peer>, Wire)) -> std::io::Result<()> {
         self.pump()?;
-        while let Some(m) = self.inbox.pop_front() {
-            f(m);
+        while let Some((from, m)) = self.inbox.pop_front() {
+            f(from, m);
         }
         Ok(())
     }

@@ -77,8 +77,28 @@ impl PlantBus for FutexPlantBus {
         Ok(())
     }
 
+    /// The agents whose end is open (their doorbell is set): atomic loads only.
+    fn agents_present(&mut self, present: &mut [bool]) {
+        for (i, p) in present.iter_mut().enumerate() {
+            *p = i < self.robots && self.map.is_ready(2 + i);
+        }
+    }
+
+    /// As [`agents_present`](Self::agents_present), and the owner's process still runs.
+    fn recheck_agents(&mut self, present: &mut [bool]) {
+        for (i, p) in present.iter_mut().enumerate() {
+            *p = i < self.robots && self.map.owner_alive(2 + i);
+        }
+    }
+
     fn launcher_alive(&self) -> bool {
         ipc::process_alive(self.launcher_pid)
+    }
+}
+
+impl Drop for FutexPlantBus {
+    fn drop(&mut self) {
+        self.map.clear_ready(PLANT);
     }
 }
 
@@ -99,6 +119,13 @@ impl FutexAgentBus {
         ipc::catch_termination();
         map.set_ready(2 + robot.index());
         Ok(Self { map, robot, launcher_pid })
+    }
+}
+
+impl Drop for FutexAgentBus {
+    fn drop(&mut self) {
+        // The plant stops expecting this robot's commands.
+        self.map.clear_ready(2 + self.robot.index());
     }
 }
 
