@@ -135,6 +135,50 @@ mod tests {
     }
 
     #[test]
+    fn rho_grows_with_beta_and_changes_sign_at_the_desired_distance() {
+        let betas: Vec<f64> = (1..200).map(|k| f64::from(k) * 0.05).collect();
+        let rhos: Vec<f64> = betas.iter().map(|b| rho(K, *b, 1.5)).collect();
+        assert!(rhos.windows(2).all(|w| w[0] < w[1]), "strictly increasing in beta");
+        for (b, r) in betas.iter().zip(&rhos) {
+            // β < d² = 2.25: repulsion; above: attraction, never K or more.
+            assert_eq!(*r < 0.0, *b < 2.25, "beta {b}: rho {r}");
+            assert!(*r < K);
+        }
+    }
+
+    #[test]
+    fn a_pair_corrects_in_opposite_directions() {
+        // Without v*, robots i and j of one edge sense opposite displacements and get opposite
+        // velocities: the pair's centroid does not move (the law is a gradient of a pair energy).
+        let still = LawParams { gain: K, velocity_mps: Vector2::zeros() };
+        for d in [Vector2::new(0.3, -0.2), Vector2::new(3.0, 1.0), Vector2::new(0.0, 1.0)] {
+            let sense = |disp| [NeighbourSense { id: 2, displacement_m: disp, desired_distance_m: 1.0 }];
+            let vi = gradient_law(&still, &sense(d)).unwrap();
+            let vj = gradient_law(&still, &sense(-d)).unwrap();
+            assert!((vi + vj).norm() < 1e-15, "{vi} vs {vj}");
+            // Along the edge: towards j when too far, away when too close.
+            assert_eq!(vi.dot(&d) > 0.0, d.norm() > 1.0);
+        }
+        assert_eq!(gradient_law(&law(), &[]), Ok(law().velocity_mps), "no neighbours: v*");
+    }
+
+    #[test]
+    fn algorithm1_scales_a_fast_command_to_the_limit_and_passes_errors_on() {
+        let robot = DiffDrive { axle_track_m: 0.331, lookahead_m: 0.1655, max_wheel_speed_mps: 0.7 };
+        let pose = Pose::new(0.0, 0.0, 0.4);
+        // A far neighbour with a large gain: the raw wheel speeds exceed the limit.
+        let fast = LawParams { gain: 10.0, velocity_mps: Vector2::zeros() };
+        let n = [NeighbourSense { id: 2, displacement_m: Vector2::new(5.0, 2.0), desired_distance_m: 1.0 }];
+        let w = algorithm1(&pose, &n, &fast, &robot).unwrap();
+        let raw = kinematics::wheel_speeds_for_velocity(pose.theta_rad, gradient_law(&fast, &n).unwrap(), &robot);
+        assert!(raw.max_abs_mps() > 0.7);
+        assert!((w.max_abs_mps() - 0.7).abs() < 1e-12);
+        assert!((w.left_mps * raw.right_mps - w.right_mps * raw.left_mps).abs() < 1e-12, "same curvature");
+        let coincident = [NeighbourSense { id: 4, displacement_m: Vector2::zeros(), desired_distance_m: 1.0 }];
+        assert_eq!(algorithm1(&pose, &coincident, &law(), &robot), Err(ControlError::Coincident { neighbour: 4 }));
+    }
+
+    #[test]
     fn law_refuses_coincident_and_nan() {
         let n = [NeighbourSense { id: 3, displacement_m: Vector2::zeros(), desired_distance_m: 1.0 }];
         assert_eq!(gradient_law(&law(), &n), Err(ControlError::Coincident { neighbour: 3 }));

@@ -285,6 +285,41 @@ mod tests {
     }
 
     #[test]
+    fn no_error_no_torque_and_no_torque_no_change_of_speed() {
+        let p = DynamicsParams::p3dx();
+        // Moving exactly as commanded: the loops give no torque, the speeds stay, the pose runs on
+        // the exact arc of the wheels.
+        let s = BodyState { pose: Pose::new(1.0, 1.0, 0.5), forward_mps: 0.3, yaw_rate_radps: 0.4 };
+        let w = s.wheels(p.axle_track_m);
+        assert!((w.forward_mps() - 0.3).abs() < 1e-15 && ((w.right_mps - w.left_mps) / 0.331 - 0.4).abs() < 1e-12);
+        assert_eq!(motor_torques(&s, w, &p), Torques::default());
+        let o = step(&s, w, &p, 0.05);
+        assert_eq!(o.peak_torque_nm, 0.0);
+        assert!((o.next.forward_mps - 0.3).abs() < 1e-15 && (o.next.yaw_rate_radps - 0.4).abs() < 1e-12);
+        let arc = kinematics::integrate_arc(&s.pose, w, p.axle_track_m, 0.05);
+        assert!((o.next.pose.x_m - arc.x_m).abs() < 1e-12 && (o.next.pose.y_m - arc.y_m).abs() < 1e-12);
+        // A tick shorter than a sub-step is one sub-step.
+        assert_eq!(p.substeps(0.001), 1);
+        assert_eq!(box_yaw_inertia(12.0, 1.0, 2.0), 5.0);
+    }
+
+    #[test]
+    fn mirrored_commands_give_mirrored_motion() {
+        // Swapping the wheels mirrors the turn: the same forward speed, the opposite yaw rate.
+        let p = DynamicsParams::p3dx();
+        let start = BodyState::at_rest(Pose::new(0.0, 0.0, 0.0));
+        let a = run(&p, start, WheelSpeeds::new(0.2, 0.6), 0.05, 20);
+        let b = run(&p, start, WheelSpeeds::new(0.6, 0.2), 0.05, 20);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.next.forward_mps - y.next.forward_mps).abs() < 1e-12);
+            assert!((x.next.yaw_rate_radps + y.next.yaw_rate_radps).abs() < 1e-12);
+            assert!((x.next.pose.x_m - y.next.pose.x_m).abs() < 1e-12);
+            assert!((x.next.pose.y_m + y.next.pose.y_m).abs() < 1e-12, "mirrored across the x axis");
+            assert_eq!(x.torques_at_start.left_nm, y.torques_at_start.right_nm);
+        }
+    }
+
+    #[test]
     fn turning_on_the_spot_keeps_the_axle_mid_point() {
         let p = DynamicsParams::p3dx();
         let start = BodyState::at_rest(Pose::new(-1.0, 0.5, 0.3));

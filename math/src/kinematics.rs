@@ -230,6 +230,58 @@ mod tests {
     }
 
     #[test]
+    fn the_transform_inverts_the_control_point_velocity() {
+        // ṗ = v (cos θ, sin θ) + c ω (−sin θ, cos θ) with v = (v_L + v_R)/2, ω = (v_R − v_L)/l:
+        // the wheel speeds of a velocity give back that velocity, for any heading and c.
+        let robot = DiffDrive { lookahead_m: 0.27, ..P3DX };
+        for &(th, vx, vy) in &[(0.0, 0.3, 0.0), (2.9, -0.2, 0.15), (-1.3, 0.0, -0.4), (PI, 0.05, 0.05)] {
+            let w = wheel_speeds_for_velocity(th, Vector2::new(vx, vy), &robot);
+            let (v, omega) = (w.forward_mps(), (w.right_mps - w.left_mps) / robot.axle_track_m);
+            let (s, c) = f64::sin_cos(th);
+            let back = Vector2::new(v * c - robot.lookahead_m * omega * s, v * s + robot.lookahead_m * omega * c);
+            assert!((back - Vector2::new(vx, vy)).norm() < 1e-14, "theta {th}: {back}");
+        }
+    }
+
+    #[test]
+    fn a_scaled_command_needs_no_saturation_and_scaling_is_idempotent() {
+        for &(l, r) in &[(1.4, 0.7), (-3.0, 0.1), (0.69, -0.7), (0.0, -9.0), (2.0, 2.0)] {
+            let scaled = scale_to_limit(WheelSpeeds::new(l, r), 0.7);
+            assert!(scaled.max_abs_mps() <= 0.7 + 1e-15, "{scaled:?}");
+            assert_eq!(saturate_each(scaled, 0.7), scaled, "scaled {l}, {r}");
+            assert_eq!(scale_to_limit(scaled, 0.7), scaled);
+        }
+        // Saturation wheel by wheel changes the curvature where scaling keeps it.
+        let w = WheelSpeeds::new(1.4, 0.35);
+        let (sat, scaled) = (saturate_each(w, 0.7), scale_to_limit(w, 0.7));
+        assert_eq!(sat, WheelSpeeds::new(0.7, 0.35));
+        assert!((scaled.left_mps / scaled.right_mps - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_time_or_no_speed_is_no_motion() {
+        let p = Pose::new(0.25, -4.0, 1.0);
+        assert_eq!(integrate_arc(&p, WheelSpeeds::new(0.7, -0.3), 0.331, 0.0), p);
+        assert_eq!(integrate_arc(&p, WheelSpeeds::ZERO, 0.331, 10.0), p);
+        // A heading outside (−π, π] comes back wrapped even when nothing moves.
+        let q = integrate_arc(&Pose::new(0.0, 0.0, 3.0 * PI), WheelSpeeds::ZERO, 0.331, 1.0);
+        assert!((q.theta_rad - PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sinc_is_continuous_across_its_series_switch() {
+        assert_eq!(sinc(0.0), 1.0);
+        for x in [0.99e-4, 1e-4, 1.01e-4, -1e-4] {
+            let exact = f64::sin(x) / x;
+            assert!((sinc(x) - exact).abs() < 1e-15, "{x}: {} vs {exact}", sinc(x));
+        }
+        assert!((sinc(PI)).abs() < 1e-16);
+        // A nearly straight arc matches the straight line to far below a micrometre.
+        let arc = integrate_arc(&Pose::new(0.0, 0.0, 0.0), WheelSpeeds::new(0.5, 0.5 + 1e-12), 0.331, 1.0);
+        assert!((arc.x_m - 0.5).abs() < 1e-12 && arc.y_m.abs() < 1e-12);
+    }
+
+    #[test]
     fn wrap() {
         assert_eq!(wrap_angle(PI), PI);
         assert!((wrap_angle(-PI) - PI).abs() < 1e-15);

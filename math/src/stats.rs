@@ -59,4 +59,17 @@ mod tests {
         assert_eq!(quantile(&[7], 0.999), 7);
         assert_eq!(Percentiles::of(&mut []).max_us, 0.0);
     }
+
+    #[test]
+    fn quantiles_at_and_beyond_the_ends() {
+        let v = [3, 5, 8, 13];
+        assert_eq!(quantile(&v, 0.0), 3, "rank at least 1");
+        assert_eq!(quantile(&v, -1.0), 3);
+        assert_eq!(quantile(&v, 0.25), 3);
+        assert_eq!(quantile(&v, 0.2501), 5, "the next rank as soon as q passes k/n");
+        assert_eq!(quantile(&v, 2.0), 13, "rank at most n");
+        assert_eq!(quantile(&[], 0.5), 0);
+        let p = Percentiles::of(&mut [2500]);
+        assert_eq!((p.p50_us, p.p999_us, p.max_us, p.samples), (2.5, 2.5, 2.5, 1));
+    }
 }
