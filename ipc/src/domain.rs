@@ -71,4 +71,28 @@ mod tests {
         }
         assert_eq!(Domain::new("a").map(|d| d.prefix()), Ok("iox2_a.".into()));
     }
+
+    #[test]
+    fn no_domain_prefix_starts_another_domains() {
+        let names = ["a", "a_b", "ab", "a-", "formation", "formation2", "Formation"];
+        for x in names {
+            for y in names.iter().filter(|y| **y != x) {
+                let (px, py) = (Domain::new(x).unwrap().prefix(), Domain::new(y).unwrap().prefix());
+                assert!(!py.starts_with(&px), "the files of `{y}` ({py}) would be taken for `{x}`'s");
+            }
+        }
+    }
+
+    #[test]
+    fn a_domain_reads_back_from_what_it_prints() {
+        for name in ["formation", "t123-live-0", "Z_9"] {
+            let d = Domain::new(name).unwrap();
+            assert_eq!(d.to_string(), name);
+            assert_eq!(d.to_string().parse::<Domain>(), Ok(d.clone()));
+            assert_eq!(d.as_str(), name);
+        }
+        assert_eq!(Domain::default_domain().as_str(), DEFAULT_DOMAIN);
+        let err = "a b".parse::<Domain>().unwrap_err();
+        assert!(err.to_string().contains("`a b`"), "{err}");
+    }
 }

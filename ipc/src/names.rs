@@ -17,3 +17,28 @@ pub const FRAME: &str = "formation/frame";
 pub fn sensing(id: messages::RobotId) -> String {
     format!("formation/sensing/{id}")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use messages::{MAX_ROBOTS, RobotId};
+
+    #[test]
+    fn every_service_of_a_full_run_has_its_own_valid_name() {
+        let mut all = vec![CONFIG.to_string(), TICK.into(), COMMAND.into(), FRAME.into()];
+        for id in RobotId::all(MAX_ROBOTS) {
+            all.push(command(id));
+            all.push(sensing(id));
+        }
+        let mut unique = all.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), 4 + 2 * MAX_ROBOTS, "no two services share a name");
+        for name in &all {
+            assert!(crate::service_name(name).is_ok(), "`{name}` is an iceoryx2 service name");
+        }
+        // Named by the 1-based id, as the processes' command lines and files are.
+        assert_eq!(command(RobotId::from_index(0)), "formation/command/1");
+        assert_eq!(sensing(RobotId::from_index(15)), "formation/sensing/16");
+    }
+}

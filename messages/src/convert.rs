@@ -206,6 +206,44 @@ mod tests {
     }
 
     #[test]
+    fn law_and_robot_carry_the_run_s_values() {
+        let c = config();
+        let law = c.law();
+        assert_eq!((law.gain, law.velocity_mps), (1.0, nalgebra::Vector2::new(0.0, 0.5)));
+        assert_eq!(c.robot(), DiffDrive { axle_track_m: 0.331, lookahead_m: 0.1, max_wheel_speed_mps: 0.7 });
+        assert_eq!(c.dt_s(), 0.05);
+        // The kinematic plant's wire form carries no parameters; the dynamic one's axle track is
+        // the robot's, not a second copy.
+        assert_eq!(PlantConfig::from_params(&PlantParams::Kinematic), PlantConfig::default());
+        let mut c = config();
+        c.plant = PlantConfig::from_params(&PlantParams::Dynamic(DynamicsParams::p3dx()));
+        c.axle_track_m = 0.4;
+        assert!(matches!(c.plant_params(), Ok(PlantParams::Dynamic(d)) if d.axle_track_m == 0.4));
+    }
+
+    #[test]
+    fn only_the_body_code_is_the_body_frame() {
+        for code in 0..=u8::MAX {
+            let frame = frame_of_code(code);
+            assert_eq!(frame == SensorFrame::Body, code == SensingConfig::BODY, "code {code}");
+        }
+        for frame in [SensorFrame::World, SensorFrame::Body] {
+            assert_eq!(frame_of_code(frame_code(frame)), frame);
+        }
+    }
+
+    #[test]
+    fn counts_beyond_the_arrays_are_cut_to_them() {
+        let mut c = config();
+        assert_eq!((c.edges().len(), c.initial_poses().len()), (3, 3));
+        c.edge_count = u32::MAX;
+        c.robot_count = 1000;
+        assert_eq!((c.edges().len(), c.initial_poses().len()), (MAX_EDGES, MAX_ROBOTS));
+        c.robot_count = 0;
+        assert!(c.initial_poses().is_empty());
+    }
+
+    #[test]
     fn poses_convert_both_ways_exactly() {
         let p = Pose::new(1.5, -2.25, 0.125);
         assert_eq!(Pose::from(math::Pose::from(p)), p);

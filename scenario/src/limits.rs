@@ -96,3 +96,60 @@ pub fn shown(value: f64) -> String {
         format!("{value}")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn positive_at_most_takes_the_upper_end_and_names_the_range() {
+        assert_eq!(positive_at_most("gain", MAX_GAIN, MAX_GAIN), Ok(()));
+        assert_eq!(positive_at_most("gain", f64::MIN_POSITIVE, MAX_GAIN), Ok(()));
+        assert_eq!(
+            positive_at_most("gain", 1e308, MAX_GAIN),
+            Err(ScenarioError::OutOfRange { field: "gain".into(), value: 1e308, range: "(0, 1000]".into() })
+        );
+        assert_eq!(
+            positive_at_most("gain", 0.0, 1.0),
+            Err(ScenarioError::NotPositive { field: "gain".into(), value: 0.0 })
+        );
+        assert!(matches!(positive_at_most("gain", f64::NAN, 1.0), Err(ScenarioError::NotFinite { .. })));
+        assert!(matches!(positive_at_most("gain", f64::INFINITY, 1.0), Err(ScenarioError::NotFinite { .. })));
+    }
+
+    #[test]
+    fn non_negative_within_and_counts() {
+        assert_eq!(non_negative_at_most("sensing.dropout", 0.0, 1.0), Ok(()));
+        assert_eq!(non_negative_at_most("sensing.dropout", -0.0, 1.0), Ok(()), "−0 is not negative");
+        assert_eq!(
+            non_negative_at_most("sensing.dropout", -1e-9, 1.0),
+            Err(ScenarioError::Negative { field: "sensing.dropout".into(), value: -1e-9 })
+        );
+        assert!(
+            matches!(non_negative_at_most("x", 1.5, 1.0), Err(ScenarioError::OutOfRange { range, .. }) if range == "[0, 1]")
+        );
+        assert_eq!(within("pose", -MAX_LENGTH_M, MAX_LENGTH_M), Ok(()));
+        assert!(
+            matches!(within("pose", -1e5, MAX_LENGTH_M), Err(ScenarioError::OutOfRange { range, .. }) if range == "[-10000, 10000]")
+        );
+        assert!(matches!(within("pose", f64::NEG_INFINITY, 1.0), Err(ScenarioError::NotFinite { .. })));
+        assert_eq!(count_at_most("hold_ticks", MAX_HOLD_TICKS, MAX_HOLD_TICKS), Ok(()));
+        assert!(
+            matches!(count_at_most("hold_ticks", MAX_HOLD_TICKS + 1, MAX_HOLD_TICKS), Err(ScenarioError::OutOfRange { value, .. }) if value == 1_000_001.0)
+        );
+    }
+
+    #[test]
+    fn numbers_are_shown_short() {
+        assert_eq!(shown(12.0), "12");
+        assert_eq!(shown(-3.0), "-3");
+        assert_eq!(shown(0.0), "0");
+        assert_eq!(shown(0.5), "0.5");
+        assert_eq!(shown(1e150), "1e150");
+        assert_eq!(shown(1e16), "1e16");
+        assert_eq!(shown(9_999_999_999_999_998.0), "9999999999999998");
+        assert_eq!(shown(1e-5), "1e-5");
+        assert_eq!(shown(12_345_678.5), "1.23456785e7");
+        assert_eq!(shown(-2.5e-7), "-2.5e-7");
+    }
+}
