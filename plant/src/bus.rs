@@ -26,8 +26,10 @@ pub trait PlantBus {
     fn send_sensing(&mut self, robot: RobotId, s: Sensing) -> Result<(), PlantError>;
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError>;
     /// Which agents are there to answer a sample sent now (`present[i]` for robot i + 1), as far
-    /// as the bus knows cheaply. Lockstep waits only for these. By default every agent is (a bus
-    /// whose agents are all started before its first tick: the benchmark's).
+    /// as the bus knows cheaply (it runs every lockstep tick: no system call while all are
+    /// there). Lockstep waits only for these. By default every agent is (a bus that cannot tell;
+    /// then lockstep waits the whole [`LOCKSTEP_COMMAND_TIMEOUT`](crate::cycle::LOCKSTEP_COMMAND_TIMEOUT)
+    /// for a dead agent's command, which the conformance suite in `bench` refuses).
     fn agents_present(&mut self, present: &mut [bool]) {
         present.iter_mut().for_each(|p| *p = true);
     }
