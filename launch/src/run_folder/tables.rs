@@ -159,6 +159,7 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
 mod tests {
     use super::*;
     use crate::run_folder::recording::{EdgeRecord, TickTiming};
+    use messages::plant_to_launch::CommandSource;
     use scenario::Scenario;
 
     /// A recording whose frame k has the one edge error `errors[k]`, m.
@@ -214,6 +215,56 @@ mod tests {
         let pairs: Vec<_> = text.lines().skip(1).map(|l| l.split(',').take(2).collect::<Vec<_>>().join("-")).collect();
         assert_eq!(pairs, ["1-2", "2-3", "1-3"]);
         assert_eq!(crate::viz::encode::edge_names(&s), pairs);
+    }
+
+    fn robot(x: f64, command: CommandSource) -> crate::run_folder::recording::RobotRecord {
+        crate::run_folder::recording::RobotRecord {
+            pose: messages::Pose::new(x, -x, 0.25),
+            applied: messages::WheelSpeeds::new(0.5, -0.125),
+            wheels: messages::WheelSpeeds::new(0.5, -0.125),
+            torque_nm: [0.0, 1.5],
+            command,
+            sensing_latency_ns: 0,
+            command_latency_ns: 0,
+        }
+    }
+
+    #[test]
+    fn rows_follow_their_headers() {
+        let mut f = recording(&[0.02]).frames.remove(0);
+        f.tick = 7;
+        f.time_s = 0.35;
+        f.robots = vec![robot(1.5, CommandSource::Fresh), robot(-2.0, CommandSource::Rejected)];
+        let mut poses = String::new();
+        poses_rows(&f, &mut poses);
+        assert_eq!(
+            poses,
+            "7,0.35,1,1.5,-1.5,0.25,0.5,-0.125,fresh,0.5,-0.125,0,1.5\n\
+             7,0.35,2,-2,2,0.25,0.5,-0.125,rejected,0.5,-0.125,0,1.5\n"
+        );
+        for line in poses.lines() {
+            assert_eq!(line.split(',').count(), POSES_HEADER.trim_end().split(',').count());
+        }
+        let mut errors = String::new();
+        errors_rows(&f, &mut errors);
+        assert_eq!(errors, "7,0.35,1,2,1.02,0.02\n");
+        assert_eq!(errors.trim_end().split(',').count(), ERRORS_HEADER.trim_end().split(',').count());
+    }
+
+    #[test]
+    fn commands_missing_at_their_deadline_are_counted_per_robot() {
+        use CommandSource::*;
+        let mut rec = recording(&[0.0; 4]);
+        let by_tick = [[Fresh, Held], [Fresh, Held], [Rejected, Stopped], [Fresh, Fresh]];
+        for (f, sources) in rec.frames.iter_mut().zip(by_tick) {
+            f.robots = sources.iter().map(|c| robot(0.0, *c)).collect();
+        }
+        let s = summarize(&rec);
+        assert_eq!(s.late_commands_per_robot, [1, 3]);
+        assert_eq!(s.late_commands, 4);
+        assert_eq!(s.held_ticks_per_robot, [0, 2]);
+        assert_eq!(s.stopped_ticks_per_robot, [0, 1]);
+        assert_eq!(s.rejected_commands_per_robot, [1, 0]);
     }
 
     #[test]
