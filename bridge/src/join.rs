@@ -4,8 +4,8 @@
 //! unchanged agents watch the bridge), forwards sensing in and commands out, announces its live
 //! agents with liveliness tokens and holds the locks of robots driven elsewhere.
 
-use crate::net::{self, KeyFile, Side, keys};
-use crate::{BridgeError, domain, wire};
+use crate::net::{self, Bind, KeyFile, Side, keys};
+use crate::{BridgeError, domain, handshake, wire};
 use ipc::Domain;
 use ipc::{self, AgentLock, Channel, LockHolder, Wake};
 use messages::RobotId;
@@ -59,6 +59,7 @@ pub fn run(opts: &JoinOptions) -> Result<JoinEnd, BridgeError> {
     opts.connect.iter().try_for_each(|e| net::check_endpoint("--connect", e))?;
     net::check_host(&opts.host)?;
     let key = KeyFile::load(&opts.key_file)?;
+    let _ = handshake::counts();
     let _lock = crate::lock_bridge(&opts.domain)?;
     domain::claim(&opts.domain)?;
     let result = {
@@ -77,13 +78,18 @@ fn serve_agents(
     let Some(session) = connect(opts, key, node)? else {
         return Ok(JoinEnd::Terminated);
     };
-    let Some(info) = fetch_run(opts, key, &session, node)? else {
+    let Some((info, bind)) = fetch_run(opts, key, &session, node)? else {
         let _ = session.close().wait();
         return Ok(JoinEnd::Terminated);
     };
     eprintln!(
-        "bridge: joined the run of host {} (domain `{}`, robots 1 to {}, remote {:?})",
-        info.host, info.domain, info.config.robot_count, info.remote
+        "bridge: joined the run of host {} (domain `{}`, robots 1 to {}, remote {:?}) as host {} instance {}",
+        info.host,
+        info.domain,
+        info.config.robot_count,
+        info.remote,
+        opts.host,
+        keys::instance(bind.instance)
     );
     let n = info.config.robot_count;
     let agents = session
@@ -98,8 +104,8 @@ fn serve_agents(
         .history(true)
         .wait()
         .map_err(z("subscribe to run tokens"))?;
-    let ends = session.declare_subscriber(keys::END).wait().map_err(z("subscribe to the end"))?;
-    let mut state = State { opts, session: &session, remote: HashMap::new(), local: HashMap::new() };
+    let ends = session.declare_subscriber(keys::end(bind.instance)).wait().map_err(z("subscribe to the end"))?;
+    let mut state = State { opts, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
     // The robots driven elsewhere now, before any agent here can read the configuration.
     let current = session
         .liveliness()
@@ -115,8 +121,8 @@ fn serve_agents(
     let stop = Arc::new(AtomicBool::new(false));
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let threads = [
-        spawn(&opts.domain, &session, &stop, &ready_tx, n, opts.host.clone(), Direction::Sensing),
-        spawn(&opts.domain, &session, &stop, &ready_tx, n, opts.host.clone(), Direction::Commands),
+        spawn(&opts.domain, &session, &stop, &ready_tx, n, (opts.host.clone(), bind.clone()), Direction::Sensing),
+        spawn(&opts.domain, &session, &stop, &ready_tx, n, (opts.host.clone(), bind.clone()), Direction::Commands),
     ];
     for _ in 0..threads.len() {
         let _ = ready_rx.recv_timeout(Duration::from_secs(5));
@@ -139,33 +145,36 @@ fn serve_agents(
     Ok(end)
 }
 
-/// Connects to the run's host, telling a refused key from an absent listener. `None`: SIGINT or
-/// SIGTERM while waiting.
+/// Connects to the run's host, telling a refused key (the run's host closed the handshake at our
+/// proof of the key) from a handshake that was not completed (the link closed without a word, or
+/// no answer: too many handshakes pending there, or not a bridge) and from no listener at all.
+/// `None`: SIGINT or SIGTERM while waiting.
 fn connect(
     opts: &JoinOptions,
     key: &KeyFile,
     node: &iceoryx2::prelude::Node<ipc::Ipc>,
 ) -> Result<Option<zenoh::Session>, BridgeError> {
     let start = Instant::now();
-    let mut refusals = 0;
+    let refusals = &handshake::counts().refused_ours;
+    let mut reached: Option<String> = None;
     loop {
         let cfg = net::zenoh_config(&Side::Join { connect: opts.connect.clone() }, key, opts.lease)?;
+        let before = refusals.load(Ordering::Relaxed);
         if let Ok(s) = net::open(cfg) {
             return Ok(Some(s));
         }
-        // The listener took the TCP connection but not the session: our key was refused. Twice
-        // in a row, in case the listener was just starting.
-        match opts.connect.iter().find(|e| net::tcp_reachable(e)) {
-            Some(e) => {
-                refusals += 1;
-                if refusals >= 2 {
-                    return Err(BridgeError::KeyRefused { endpoint: e.clone() });
-                }
+        let refused = refusals.load(Ordering::Relaxed) > before;
+        if let Some(e) = opts.connect.iter().find(|e| net::tcp_reachable(e)) {
+            if refused {
+                return Err(BridgeError::KeyRefused { endpoint: e.clone() });
             }
-            None => refusals = 0,
+            reached = Some(e.clone());
         }
         if start.elapsed() > opts.join_timeout {
-            return Err(BridgeError::NotReached { endpoints: opts.connect.join(", "), waited: opts.join_timeout });
+            return Err(match reached {
+                Some(endpoint) => BridgeError::HandshakeIncomplete { endpoint, waited: opts.join_timeout },
+                None => BridgeError::NotReached { endpoints: opts.connect.join(", "), waited: opts.join_timeout },
+            });
         }
         if node.wait(Duration::from_millis(200)).is_err() {
             return Ok(None);
@@ -173,20 +182,27 @@ fn connect(
     }
 }
 
-/// Asks the run's host for the run's description and checks its proof of the key.
+/// Asks the run's host for the run's description and this session's bind, and checks its proof
+/// of the key. Every answer is heard (a queryable of someone else's on the run's key is not the
+/// run's host); an answer without the proof is passed over.
 fn fetch_run(
     opts: &JoinOptions,
     key: &KeyFile,
     session: &zenoh::Session,
     node: &iceoryx2::prelude::Node<ipc::Ipc>,
-) -> Result<Option<wire::RunInfo>, BridgeError> {
+) -> Result<Option<(wire::RunInfo, Bind)>, BridgeError> {
     let endpoint = opts.connect.join(", ");
     let start = Instant::now();
+    let proof_len = key.proof(b"").len();
+    let mut unproven: Option<&'static str> = None;
+    let mut passed_over = 0u64;
     loop {
         let nonce = nonce();
         let replies = session
             .get(keys::RUN)
             .payload(nonce.to_vec())
+            .target(zenoh::query::QueryTarget::All)
+            .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(Duration::from_secs(1))
             .wait()
             .map_err(z("ask for the run"))?;
@@ -195,21 +211,35 @@ fn fetch_run(
                 continue;
             };
             let bytes = sample.payload().to_bytes();
-            let proof_len = key.proof(b"").len();
-            let unproven = |why: &str| BridgeError::ServerUnproven { endpoint: endpoint.clone(), why: why.into() };
-            if bytes.len() < proof_len {
-                return Err(unproven("its answer is too short"));
+            let why = if bytes.len() < proof_len + 40 {
+                "its answer is too short"
+            } else {
+                let (proof, body) = bytes.split_at(proof_len);
+                if key.proof(&[nonce.as_slice(), body].concat()) != proof {
+                    "the proof does not match: the two hosts' key files differ"
+                } else {
+                    let (b, info) = body.split_at(40);
+                    let mut id = [0u8; 8];
+                    id.copy_from_slice(&b[..8]);
+                    let mut secret = [0u8; 32];
+                    secret.copy_from_slice(&b[8..]);
+                    let bind = Bind { instance: u64::from_le_bytes(id), secret };
+                    return wire::RunInfo::decode(info)
+                        .map(|i| Some((i, bind)))
+                        .map_err(|source| BridgeError::BadRun { endpoint: endpoint.clone(), source });
+                }
+            };
+            passed_over += 1;
+            if passed_over.is_power_of_two() {
+                eprintln!("bridge: passed over an answer for the run ({passed_over} so far): {why}");
             }
-            let (proof, info) = bytes.split_at(proof_len);
-            if key.proof(&[nonce.as_slice(), info].concat()) != proof {
-                return Err(unproven("the proof does not match: the two hosts' key files differ"));
-            }
-            return wire::RunInfo::decode(info)
-                .map(Some)
-                .map_err(|source| BridgeError::BadRun { endpoint: endpoint.clone(), source });
+            unproven = Some(why);
         }
         if start.elapsed() > opts.join_timeout {
-            return Err(BridgeError::NotReached { endpoints: endpoint, waited: opts.join_timeout });
+            return Err(match unproven {
+                Some(why) => BridgeError::ServerUnproven { endpoint, why: why.into() },
+                None => BridgeError::NotReached { endpoints: endpoint, waited: opts.join_timeout },
+            });
         }
         if node.wait(Duration::from_millis(100)).is_err() {
             return Ok(None);
@@ -217,15 +247,10 @@ fn fetch_run(
     }
 }
 
-/// 16 random bytes from the kernel (a clock-derived fallback if getrandom fails).
+/// 16 random bytes from the kernel.
 fn nonce() -> [u8; 16] {
     let mut buf = [0u8; 16];
-    // SAFETY: getrandom writes at most buf.len() bytes into our buffer.
-    let got = unsafe { libc::getrandom(buf.as_mut_ptr().cast(), buf.len(), 0) };
-    if got != buf.len() as isize {
-        buf[..8].copy_from_slice(&ipc::monotonic_ns().to_le_bytes());
-        buf[8..12].copy_from_slice(&std::process::id().to_le_bytes());
-    }
+    net::random(&mut buf);
     buf
 }
 
@@ -236,8 +261,10 @@ type Sub = zenoh::pubsub::Subscriber<Fifo<zenoh::sample::Sample>>;
 struct State<'a> {
     opts: &'a JoinOptions,
     session: &'a zenoh::Session,
-    /// Locks of robots whose agent runs on another host, by robot id: (host, pid, lock).
-    remote: HashMap<u32, (String, u32, AgentLock)>,
+    /// This session's bind (our instance and secret).
+    bind: Bind,
+    /// Locks of robots whose agent runs on another host, by robot id: (instance, pid, lock).
+    remote: HashMap<u32, (u64, u32, AgentLock)>,
     /// Tokens of the agents running here, by (robot id, pid).
     local: HashMap<(u32, u32), zenoh::liveliness::LivelinessToken>,
 }
@@ -255,15 +282,19 @@ impl State<'_> {
         threads: &[std::thread::JoinHandle<Result<(), BridgeError>>],
     ) -> Result<JoinEnd, BridgeError> {
         let n = info.config.robot_count;
-        let run_token = keys::run_token(&info.host);
+        let run_token = keys::run_token(&info.host, info.instance);
         let mut lost_since: Option<Instant> = None;
         loop {
             if node.wait(MAIN_PERIOD).is_err() {
                 return Ok(JoinEnd::Terminated);
             }
-            if let Ok(Some(end)) = ends.try_recv() {
-                let why = end.payload().try_to_string().map(|s| s.to_string()).unwrap_or_default();
-                return Ok(JoinEnd::Ended(why));
+            // The end counts only under our bind (sealed by the run's host for this session).
+            while let Ok(Some(end)) = ends.try_recv() {
+                let bytes = end.payload().to_bytes();
+                match self.bind.open(end.key_expr().as_str(), &bytes) {
+                    Some(why) => return Ok(JoinEnd::Ended(String::from_utf8_lossy(why).into_owned())),
+                    None => eprintln!("bridge: ignored an end of the run that the run's host did not seal for us"),
+                }
             }
             while let Ok(Some(t)) = runs.try_recv() {
                 if t.key_expr().as_str() == run_token {
@@ -294,12 +325,14 @@ impl State<'_> {
 
     /// Holds robot `id`'s lock here while its agent runs on another host.
     fn on_agent_token(&mut self, key: &str, kind: SampleKind, n: u32) {
-        let Some((id, host, pid)) = keys::parse_agent(key) else {
+        let Some(k) = keys::parse_agent(key) else {
             return;
         };
-        if host == self.opts.host || id == 0 || id > n {
+        // Our own agents are known by our instance, not by the host name (hosts may share one).
+        if k.instance == self.bind.instance || k.id == 0 || k.id > n {
             return;
         }
+        let (id, host, pid) = (k.id, k.host, k.pid);
         match kind {
             SampleKind::Put => {
                 if self.remote.contains_key(&id) || self.local.keys().any(|(i, _)| *i == id) {
@@ -308,17 +341,17 @@ impl State<'_> {
                 match ipc::lock_agent_for(
                     &self.opts.domain,
                     RobotId::from_index(id as usize - 1),
-                    &LockHolder { pid, host: host.clone() },
+                    &LockHolder { pid, host },
                 ) {
                     Ok(Ok(lock)) => {
-                        self.remote.insert(id, (host, pid, lock));
+                        self.remote.insert(id, (k.instance, pid, lock));
                     }
                     Ok(Err(_)) => {} // an agent here has it: the run's host decides who drives
                     Err(e) => eprintln!("bridge: cannot hold agent {id}'s lock: {e}"),
                 }
             }
             SampleKind::Delete => {
-                if self.remote.get(&id).is_some_and(|(h, p, _)| *h == host && *p == pid) {
+                if self.remote.get(&id).is_some_and(|(i, p, _)| *i == k.instance && *p == pid) {
                     self.remote.remove(&id);
                 }
             }
@@ -341,7 +374,7 @@ impl State<'_> {
                 let t = self
                     .session
                     .liveliness()
-                    .declare_token(keys::agent_token(id, &self.opts.host, pid))
+                    .declare_token(keys::agent_token(id, &self.opts.host, &self.bind, pid))
                     .wait()
                     .map_err(z("declare an agent token"))?;
                 e.insert(t);
@@ -363,28 +396,30 @@ fn spawn(
     stop: &Arc<AtomicBool>,
     ready: &std::sync::mpsc::Sender<()>,
     n: u32,
-    host: String,
+    (host, bind): (String, Bind),
     dir: Direction,
 ) -> std::thread::JoinHandle<Result<(), BridgeError>> {
     let (domain, session, stop, ready) = (domain.clone(), session.clone(), stop.clone(), ready.clone());
     std::thread::spawn(move || match dir {
-        Direction::Sensing => forward_sensing(&domain, &session, &stop, &ready, n),
-        Direction::Commands => forward_commands(&domain, &session, &stop, &ready, n, &host),
+        Direction::Sensing => forward_sensing(&domain, &session, &stop, &ready, n, &bind),
+        Direction::Commands => forward_commands(&domain, &session, &stop, &ready, n, &host, &bind),
     })
 }
 
-/// Sensing samples from the run's host, checked, into this domain; at the end, the stop.
+/// Sensing samples from the run's host, sealed for this session and checked, into this domain;
+/// at the end, the stop.
 fn forward_sensing(
     domain: &Domain,
     session: &zenoh::Session,
     stop: &AtomicBool,
     ready: &std::sync::mpsc::Sender<()>,
     n: u32,
+    bind: &Bind,
 ) -> Result<(), BridgeError> {
     let node = ipc::node(domain, "bridge")?;
     let senders =
         RobotId::all(n as usize).map(|r| ipc::sensing_channel(&node, r)?.sender()).collect::<Result<Vec<_>, _>>()?;
-    let sub = session.declare_subscriber(keys::SENSING).wait().map_err(z("subscribe to sensing"))?;
+    let sub = session.declare_subscriber(keys::sensing_for(bind.instance)).wait().map_err(z("subscribe to sensing"))?;
     let _ = ready.send(());
     let mut last: Vec<Option<u64>> = vec![None; n as usize];
     let mut refused = 0u64;
@@ -392,11 +427,21 @@ fn forward_sensing(
         let Ok(Some(sample)) = sub.recv_timeout(MAIN_PERIOD) else {
             continue;
         };
-        let Some(id) = keys::parse_sensing(sample.key_expr().as_str()).filter(|id| (1..=n).contains(id)) else {
+        let key = sample.key_expr().as_str();
+        let Some(id) = keys::parse_sensing(key)
+            .filter(|(id, instance)| (1..=n).contains(id) && *instance == bind.instance)
+            .map(|(id, _)| id)
+        else {
             continue;
         };
         let i = id as usize - 1;
-        match wire::decode_sensing(&sample.payload().to_bytes(), id, last[i]) {
+        let bytes = sample.payload().to_bytes();
+        // Only the run's host holds our secret: a sample it did not seal for us is not its.
+        let checked = match bind.open(key, &bytes) {
+            Some(payload) => wire::decode_sensing(payload, id, last[i]).map_err(|e| e.to_string()),
+            None => Err("not sealed by the run's host for this session".to_string()),
+        };
+        match checked {
             Ok(s) => {
                 last[i] = Some(s.tick);
                 senders[i].send(s)?;
@@ -411,7 +456,7 @@ fn forward_sensing(
     }
     // However the bridge ends, its agents are told to leave.
     for (i, tx) in senders.iter().enumerate() {
-        let tick = last[i].map_or(0, |t| t + 1);
+        let tick = last[i].map_or(0, |t| t.saturating_add(1));
         let _ = tx.send(stop_sample(i as u32 + 1, tick));
     }
     Ok(())
@@ -441,6 +486,7 @@ fn forward_commands(
     ready: &std::sync::mpsc::Sender<()>,
     n: u32,
     host: &str,
+    bind: &Bind,
 ) -> Result<(), BridgeError> {
     let node = ipc::node(domain, "bridge")?;
     // Every robot's command service, as the plant subscribes to them.
@@ -449,14 +495,15 @@ fn forward_commands(
     ipc::attach_for_life(&waitset, commands.listener())?;
     let mut publishers = Vec::with_capacity(MAX_ROBOTS);
     for id in 1..=n {
+        let key = keys::command(id, host, bind.instance);
         let p = session
-            .declare_publisher(keys::command(id, host))
+            .declare_publisher(key.clone())
             .express(true)
             .priority(Priority::RealTime)
             .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(z("declare a command publisher"))?;
-        publishers.push(p);
+        publishers.push((key, p));
     }
     let _ = ready.send(());
     while !stop.load(Ordering::Relaxed) {
@@ -468,7 +515,8 @@ fn forward_commands(
             // A command counts only on its own robot's service, as at the plant.
             let ok = c.robot_id == robot.get() && c.wheels.left_mps.is_finite() && c.wheels.right_mps.is_finite();
             if ok {
-                let _ = publishers[robot.index()].put(wire::encode_command(&c)).wait();
+                let (key, p) = &publishers[robot.index()];
+                let _ = p.put(bind.seal(key, &wire::encode_command(&c))).wait();
             }
         })?;
     }

@@ -7,6 +7,7 @@
 //! inside each host; only the bridge speaks Zenoh.
 
 pub mod domain;
+pub mod handshake;
 pub mod join;
 pub mod net;
 pub mod serve;
@@ -41,6 +42,11 @@ pub enum BridgeError {
     KeyRefused { endpoint: String },
     #[error("the bridge at {endpoint} did not prove that it holds this key file's key: {why}")]
     ServerUnproven { endpoint: String, why: String },
+    #[error(
+        "the run's host at {endpoint} did not complete the handshake within {} s: it takes TCP connections but closed ours or did not answer (too many handshakes pending there, or not a bridge)",
+        waited.as_secs_f64()
+    )]
+    HandshakeIncomplete { endpoint: String, waited: Duration },
     #[error("no bridge answered at {endpoints} within {waited:?} (is `launch --remote` running there?)")]
     NotReached { endpoints: String, waited: Duration },
     #[error("the run's description from {endpoint} is not valid: {source}")]

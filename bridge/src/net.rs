@@ -14,6 +14,15 @@ pub const DEFAULT_LEASE: Duration = Duration::from_secs(3);
 pub const LEASE_RANGE_S: (f64, f64) = (0.2, 60.0);
 /// The shortest password a key file may hold.
 pub const MIN_PASSWORD: usize = 16;
+/// How long the run's host gives an incoming link to complete Zenoh's handshake (two round trips
+/// between two bridges): a connection that says nothing holds a place no longer than this.
+pub const ACCEPT_TIMEOUT: Duration = Duration::from_secs(2);
+/// How many incoming handshakes may be under way at once. Zenoh's default (100, each held up to
+/// 10 s) let anyone who reaches the port block every join with 150 idle connections; with these
+/// values one must hold over a thousand connections at every instant.
+pub const ACCEPT_PENDING: usize = 1024;
+/// How long a joining bridge waits for one handshake to complete before it tries again.
+pub const OPEN_TIMEOUT: Duration = Duration::from_secs(4);
 
 /// A key file: one line `USER:PASSWORD` (Zenoh's user/password dictionary format), readable by its
 /// owner only.
@@ -44,7 +53,8 @@ impl KeyFile {
         if user.is_empty() || !user.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
             return Err(bad(format!("USER `{user}` must be 1 or more of A-Z a-z 0-9 _ -")));
         }
-        if password.len() < MIN_PASSWORD || password.chars().any(char::is_whitespace) {
+        // Characters, not bytes: 16 bytes of a UTF-8 password may be only 5 characters.
+        if password.chars().count() < MIN_PASSWORD || password.chars().any(char::is_whitespace) {
             return Err(bad(format!("PASSWORD must be at least {MIN_PASSWORD} characters without spaces")));
         }
         Ok(Self { path: path.to_path_buf(), user: user.into(), password: password.into() })
@@ -116,6 +126,13 @@ pub enum Side {
 /// The Zenoh configuration of a bridge.
 pub fn zenoh_config(side: &Side, key: &KeyFile, lease: Duration) -> Result<zenoh::Config, BridgeError> {
     let lease_ms = lease.as_millis().max(1) as u64;
+    let unicast = match side {
+        Side::Serve { .. } => serde_json::json!({
+            "accept_timeout": ACCEPT_TIMEOUT.as_millis() as u64,
+            "accept_pending": ACCEPT_PENDING,
+        }),
+        Side::Join { .. } => serde_json::json!({ "open_timeout": OPEN_TIMEOUT.as_millis() as u64 }),
+    };
     let (mode, connect, listen) = match side {
         Side::Serve { listen } => ("router", Vec::new(), listen.clone()),
         Side::Join { connect } => ("client", connect.clone(), Vec::new()),
@@ -133,6 +150,7 @@ pub fn zenoh_config(side: &Side, key: &KeyFile, lease: Duration) -> Result<zenoh
         "listen": { "endpoints": listen },
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": {
+            "unicast": unicast,
             "link": { "tx": { "lease": lease_ms, "keep_alive": 4 } },
             "auth": { "usrpwd": {
                 "user": key.user,
@@ -168,51 +186,188 @@ pub fn tcp_reachable(endpoint: &str) -> bool {
     addrs.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_millis(500)).is_ok())
 }
 
-/// The key expressions the hosts share.
+/// What the run's host hands one joining bridge's session with the run's description: an
+/// instance id, unique per session (a host is its name plus this id, so two hosts of one name
+/// never mistake each other), and a secret that only that session received (a query's reply goes
+/// to the querier alone). Every robot the session drives is bound to it: its tokens, commands,
+/// sensing samples and the run's end carry a tag under the secret, which no other session, even
+/// one holding the same key file, can forge.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Bind {
+    pub instance: u64,
+    pub secret: [u8; 32],
+}
+
+impl std::fmt::Debug for Bind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Bind({})", keys::instance(self.instance))
+    }
+}
+
+/// The length of a tag.
+pub const TAG: usize = 16;
+
+impl Bind {
+    /// A fresh instance and secret from the kernel's random source.
+    pub fn fresh() -> Self {
+        let mut bytes = [0u8; 40];
+        random(&mut bytes);
+        let mut id = [0u8; 8];
+        id.copy_from_slice(&bytes[..8]);
+        let mut secret = [0u8; 32];
+        secret.copy_from_slice(&bytes[8..]);
+        // 0 stands for no instance nowhere, but keep ids non-zero all the same.
+        Self { instance: u64::from_le_bytes(id).max(1), secret }
+    }
+
+    /// HMAC-SHA3-256 under the secret of `parts` (each length-prefixed), cut to [`TAG`] bytes.
+    pub fn tag(&self, parts: &[&[u8]]) -> [u8; TAG] {
+        use hmac::Mac;
+        let mut out = [0u8; TAG];
+        if let Ok(mut mac) = hmac::Hmac::<sha3::Sha3_256>::new_from_slice(&self.secret) {
+            for p in parts {
+                mac.update(&(p.len() as u64).to_le_bytes());
+                mac.update(p);
+            }
+            out.copy_from_slice(&mac.finalize().into_bytes()[..TAG]);
+        }
+        out
+    }
+
+    /// `payload ‖ tag(key, payload)`.
+    pub fn seal(&self, key: &str, payload: &[u8]) -> Vec<u8> {
+        let mut v = payload.to_vec();
+        v.extend_from_slice(&self.tag(&[key.as_bytes(), payload]));
+        v
+    }
+
+    /// The payload of a sealed message on `key`, if its tag is ours (compared in constant time).
+    pub fn open<'a>(&self, key: &str, sealed: &'a [u8]) -> Option<&'a [u8]> {
+        let (payload, tag) = sealed.split_at_checked(sealed.len().checked_sub(TAG)?)?;
+        let want = self.tag(&[key.as_bytes(), payload]);
+        let diff = want.iter().zip(tag).fold(0u8, |d, (a, b)| d | (a ^ b));
+        (diff == 0).then_some(payload)
+    }
+
+    /// The tag of an agent token (robot and pid), as its key carries it.
+    pub fn token_tag(&self, id: u32, pid: u32) -> String {
+        hex(&self.tag(&[b"agent", &id.to_le_bytes(), &pid.to_le_bytes()])[..8])
+    }
+}
+
+/// Lower-case hexadecimal.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Fills `buf` from the kernel's random source (a clock-derived fallback if getrandom fails).
+pub fn random(buf: &mut [u8]) {
+    let mut filled = 0;
+    while filled < buf.len() {
+        // SAFETY: getrandom writes at most `buf.len() - filled` bytes into the rest of our buffer.
+        let got = unsafe { libc::getrandom(buf[filled..].as_mut_ptr().cast(), buf.len() - filled, 0) };
+        if got <= 0 {
+            break;
+        }
+        filled += got as usize;
+    }
+    if filled < buf.len() {
+        let seed = ipc::monotonic_ns() ^ (u64::from(std::process::id()) << 40);
+        for (i, b) in buf.iter_mut().enumerate().skip(filled) {
+            *b = (seed.rotate_left(i as u32 * 7) as u8) ^ (i as u8);
+        }
+    }
+}
+
+/// Raises this process's soft limit of open files towards `want` (within the hard limit), so that
+/// [`ACCEPT_PENDING`] pending handshakes cannot exhaust it.
+pub fn raise_open_files(want: u64) {
+    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes one rlimit into `lim`, which lives for the call.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 || lim.rlim_cur >= want {
+        return;
+    }
+    lim.rlim_cur = want.min(lim.rlim_max);
+    // SAFETY: setrlimit reads one rlimit from `lim`; lowering or raising the soft limit within the
+    // hard one has no other effect on this process.
+    let _ = unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &lim) };
+}
+
+/// The key expressions the hosts share. A host appears in them as `<name>/<instance>` (the
+/// instance in 16 hexadecimal digits), so hosts of one name stay apart.
 pub mod keys {
     /// Queryable of the serving bridge: the run's description.
     pub const RUN: &str = "formation/run";
-    /// Liveliness token of the serving bridge: `formation/run/<host>`.
-    pub fn run_token(host: &str) -> String {
-        format!("formation/run/{host}")
+    /// An instance id as keys carry it.
+    pub fn instance(id: u64) -> String {
+        format!("{id:016x}")
     }
-    pub const RUN_TOKENS: &str = "formation/run/*";
-    /// The end of the run (payload: why), from the serving bridge.
-    pub const END: &str = "formation/end";
-    /// Liveliness token of a live agent: `formation/agent/<id>/<host>/<pid>`.
-    pub fn agent_token(id: u32, host: &str, pid: u32) -> String {
-        format!("formation/agent/{id}/{host}/{pid}")
+    fn parse_instance(s: &str) -> Option<u64> {
+        (s.len() == 16).then(|| u64::from_str_radix(s, 16).ok()).flatten()
+    }
+    /// Liveliness token of the serving bridge: `formation/run/<host>/<instance>`.
+    pub fn run_token(host: &str, instance: u64) -> String {
+        format!("formation/run/{host}/{}", self::instance(instance))
+    }
+    pub const RUN_TOKENS: &str = "formation/run/**";
+    /// The end of the run for one joining session (payload: why, sealed under its bind).
+    pub fn end(instance: u64) -> String {
+        format!("formation/end/{}", self::instance(instance))
+    }
+    /// Liveliness token of a live agent: `formation/agent/<id>/<host>/<instance>/<pid>/<tag>`,
+    /// the tag under the bind of the session that declares it.
+    pub fn agent_token(id: u32, host: &str, bind: &super::Bind, pid: u32) -> String {
+        format!("formation/agent/{id}/{host}/{}/{pid}/{}", instance(bind.instance), bind.token_tag(id, pid))
     }
     pub const AGENT_TOKENS: &str = "formation/agent/**";
-    /// Robot `id`'s sensing samples, from the serving bridge.
-    pub fn sensing(id: u32) -> String {
-        format!("formation/sensing/{id}")
+    /// Robot `id`'s sensing samples for the session `instance` that drives it, from the run's
+    /// host (sealed under that session's bind).
+    pub fn sensing(id: u32, instance: u64) -> String {
+        format!("formation/sensing/{id}/{}", self::instance(instance))
     }
-    pub const SENSING: &str = "formation/sensing/*";
-    /// Robot `id`'s commands from `host`.
-    pub fn command(id: u32, host: &str) -> String {
-        format!("formation/command/{id}/{host}")
+    /// Every robot's sensing samples for session `instance`.
+    pub fn sensing_for(instance: u64) -> String {
+        format!("formation/sensing/*/{}", self::instance(instance))
     }
-    pub const COMMANDS: &str = "formation/command/*/*";
+    /// Robot `id`'s commands from `host` (sealed under its bind).
+    pub fn command(id: u32, host: &str, instance: u64) -> String {
+        format!("formation/command/{id}/{host}/{}", self::instance(instance))
+    }
+    pub const COMMANDS: &str = "formation/command/**";
 
-    /// `(id, host, pid)` of an agent token's key.
-    pub fn parse_agent(key: &str) -> Option<(u32, String, u32)> {
+    /// An agent token's key, parsed.
+    #[derive(Debug, Clone, PartialEq, Eq)]
+    pub struct AgentKey {
+        pub id: u32,
+        pub host: String,
+        pub instance: u64,
+        pub pid: u32,
+        pub tag: String,
+    }
+
+    pub fn parse_agent(key: &str) -> Option<AgentKey> {
         let mut parts = key.strip_prefix("formation/agent/")?.split('/');
         let id = parts.next()?.parse().ok()?;
         let host = parts.next()?.to_string();
+        let instance = parse_instance(parts.next()?)?;
         let pid = parts.next()?.parse().ok()?;
-        parts.next().is_none().then_some((id, host, pid))
+        let tag = parts.next()?.to_string();
+        parts.next().is_none().then_some(AgentKey { id, host, instance, pid, tag })
     }
 
-    /// `(id, host)` of a command's key.
-    pub fn parse_command(key: &str) -> Option<(u32, String)> {
-        let (id, host) = key.strip_prefix("formation/command/")?.split_once('/')?;
-        Some((id.parse().ok()?, host.to_string()))
+    /// `(id, host, instance)` of a command's key.
+    pub fn parse_command(key: &str) -> Option<(u32, String, u64)> {
+        let mut parts = key.strip_prefix("formation/command/")?.split('/');
+        let id = parts.next()?.parse().ok()?;
+        let host = parts.next()?.to_string();
+        let instance = parse_instance(parts.next()?)?;
+        parts.next().is_none().then_some((id, host, instance))
     }
 
-    /// The robot id of a sensing key.
-    pub fn parse_sensing(key: &str) -> Option<u32> {
-        key.strip_prefix("formation/sensing/")?.parse().ok()
+    /// `(id, instance)` of a sensing key.
+    pub fn parse_sensing(key: &str) -> Option<(u32, u64)> {
+        let (id, instance) = key.strip_prefix("formation/sensing/")?.split_once('/')?;
+        Some((id.parse().ok()?, parse_instance(instance)?))
     }
 }
 
@@ -249,6 +404,8 @@ mod tests {
         for (name, text, mode, says) in [
             ("open", "formation:0123456789abcdef\n", 0o644, "chmod 600"),
             ("short", "formation:short\n", 0o600, "at least 16"),
+            // 18 bytes, 9 characters.
+            ("bytes", "formation:ééééééééé\n", 0o600, "at least 16"),
             ("two", "a:0123456789abcdef\nb:0123456789abcdef\n", 0o600, "one line"),
             ("colon", "formation0123456789abcdef\n", 0o600, "USER:PASSWORD"),
         ] {
@@ -259,10 +416,46 @@ mod tests {
 
     #[test]
     fn keys_parse_back() {
-        assert_eq!(keys::parse_agent(&keys::agent_token(2, "b.lan", 77)), Some((2, "b.lan".into(), 77)));
-        assert_eq!(keys::parse_command(&keys::command(3, "b")), Some((3, "b".into())));
-        assert_eq!(keys::parse_sensing(&keys::sensing(4)), Some(4));
-        assert_eq!(keys::parse_agent("formation/agent/x/b/1"), None);
+        let bind = Bind::fresh();
+        let a = keys::parse_agent(&keys::agent_token(2, "b.lan", &bind, 77)).unwrap();
+        assert_eq!((a.id, a.host.as_str(), a.instance, a.pid), (2, "b.lan", bind.instance, 77));
+        assert_eq!(a.tag, bind.token_tag(2, 77));
+        assert_eq!(keys::parse_command(&keys::command(3, "b", 9)), Some((3, "b".into(), 9)));
+        assert_eq!(keys::parse_sensing(&keys::sensing(4, 10)), Some((4, 10)));
+        assert_eq!(keys::parse_agent("formation/agent/x/b/0000000000000001/1/t"), None);
+        assert_eq!(keys::parse_agent("formation/agent/2/b/1/1/t"), None, "an instance has 16 digits");
+        assert_eq!(keys::parse_command("formation/command/2/b"), None);
+    }
+
+    #[test]
+    fn sealed_messages_open_only_under_their_bind_and_key() {
+        let (a, b) = (Bind::fresh(), Bind::fresh());
+        assert_ne!(a, b);
+        let sealed = a.seal("k/1", b"payload");
+        assert_eq!(a.open("k/1", &sealed), Some(&b"payload"[..]));
+        assert_eq!(b.open("k/1", &sealed), None, "another session's secret");
+        assert_eq!(a.open("k/2", &sealed), None, "another key");
+        let mut bent = sealed.clone();
+        bent[0] ^= 1;
+        assert_eq!(a.open("k/1", &bent), None, "a changed payload");
+        assert_eq!(a.open("k/1", &sealed[..TAG - 1]), None, "shorter than a tag");
+        assert_ne!(a.token_tag(2, 7), a.token_tag(3, 7));
+    }
+
+    #[test]
+    fn the_run_hosts_accept_limits_are_set() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("key");
+        std::fs::write(&p, "formation:0123456789abcdef\n").unwrap();
+        let key = KeyFile { path: p, user: "formation".into(), password: "0123456789abcdef".into() };
+        let side = Side::Serve { listen: vec!["tcp/127.0.0.1:7447".into()] };
+        let cfg = zenoh_config(&side, &key, DEFAULT_LEASE).unwrap();
+        assert_eq!(cfg.get_json("transport/unicast/accept_pending").unwrap(), ACCEPT_PENDING.to_string());
+        assert_eq!(cfg.get_json("transport/unicast/accept_timeout").unwrap(), "2000");
+        // The rest of the section keeps Zenoh's defaults.
+        assert_eq!(cfg.get_json("transport/unicast/max_sessions").unwrap(), "1000");
+        let join = zenoh_config(&Side::Join { connect: vec!["tcp/127.0.0.1:7447".into()] }, &key, DEFAULT_LEASE);
+        assert_eq!(join.unwrap().get_json("transport/unicast/open_timeout").unwrap(), "4000");
     }
 
     #[test]

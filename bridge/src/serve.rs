@@ -4,13 +4,13 @@
 //! logic works unchanged, forwards that agent's sensing samples out and its checked commands in,
 //! announces the agents that run here, and forwards the end of the run.
 
-use crate::net::{self, KeyFile, Side, keys};
-use crate::{BridgeError, wire};
+use crate::net::{self, Bind, KeyFile, Side, keys};
+use crate::{BridgeError, handshake, wire};
 use ipc::Domain;
 use ipc::{self, AgentLock, Ipc, LockHolder, Receiver, Wake};
 use messages::RobotId;
 use messages::plant_to_agent::Sensing;
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -37,19 +37,57 @@ pub struct ServeOptions {
 const LOCAL_SCAN: Duration = Duration::from_millis(100);
 /// No sensing tick forwarded yet.
 const NONE: u64 = u64::MAX;
+/// The most binds (joining sessions) kept at once; past it the oldest that drives no robot goes.
+pub const MAX_BINDS: usize = 256;
 
 /// A remote agent as the run's domain sees it.
 struct Stand {
     host: String,
+    instance: u64,
     pid: u32,
     sensing: Receiver<Sensing>,
+    publisher: zenoh::pubsub::Publisher<'static>,
+    key: String,
+    bind: Bind,
     _lock: AgentLock,
     _node: iceoryx2::prelude::Node<Ipc>,
 }
 
+/// Who drives a robot: a joining session.
+#[derive(Clone)]
+struct Owner {
+    host: String,
+    bind: Bind,
+}
+
+/// The binds handed out, by instance, oldest first.
+#[derive(Default)]
+struct Binds {
+    by_instance: HashMap<u64, Bind>,
+    order: VecDeque<u64>,
+}
+
+impl Binds {
+    /// Keeps a new bind, making room (the oldest bind that drives no robot goes).
+    fn insert(&mut self, bind: Bind, in_use: &[Option<Owner>]) {
+        while self.by_instance.len() >= MAX_BINDS {
+            let used = |i: &u64| in_use.iter().flatten().any(|o| o.bind.instance == *i);
+            let Some(pos) = self.order.iter().position(|i| !used(i)) else {
+                return; // every bind drives a robot (more robots than MAX_BINDS cannot be)
+            };
+            if let Some(old) = self.order.remove(pos) {
+                self.by_instance.remove(&old);
+            }
+        }
+        self.order.push_back(bind.instance);
+        self.by_instance.insert(bind.instance, bind);
+    }
+}
+
 /// What the forwarding threads share: who drives each robot, and the newest tick sent to it.
 struct Shared {
-    owners: Mutex<Vec<Option<String>>>,
+    owners: Mutex<Vec<Option<Owner>>>,
+    binds: Mutex<Binds>,
     ticks: Vec<AtomicU64>,
     stop: AtomicBool,
 }
@@ -60,6 +98,7 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     opts.listen.iter().try_for_each(|e| net::check_endpoint("--listen", e))?;
     net::check_host(&opts.host)?;
     let key = KeyFile::load(&opts.key_file)?;
+    let _ = handshake::counts();
     let lock = crate::lock_bridge(&opts.domain)?;
     let ran = serve(opts, key);
     // Every iceoryx2 object of ours is gone: a serving bridge that found no run leaves nothing
@@ -79,9 +118,12 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
     if let Some(&id) = opts.serve.iter().find(|id| **id == 0 || **id > n) {
         return Err(BridgeError::BadServe { id, count: n });
     }
+    net::raise_open_files(net::ACCEPT_PENDING as u64 + 512);
     let session = net::open(net::zenoh_config(&Side::Serve { listen: opts.listen.clone() }, &key, opts.lease)?)?;
+    let own = Bind::fresh();
     let shared = Arc::new(Shared {
         owners: Mutex::new(vec![None; n as usize]),
+        binds: Mutex::new(Binds::default()),
         ticks: (0..n).map(|_| AtomicU64::new(NONE)).collect(),
         stop: AtomicBool::new(false),
     });
@@ -93,32 +135,44 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         std::thread::spawn(move || forward_commands(&domain, &session, &shared, ready_tx))
     };
     let _ = ready_rx.recv_timeout(Duration::from_secs(5));
-    let info =
-        wire::RunInfo { host: opts.host.clone(), domain: opts.domain.to_string(), remote: opts.serve.clone(), config };
-    let _queryable = describe_run(&session, key, info.encode())?;
-    let _run_token =
-        session.liveliness().declare_token(keys::run_token(&opts.host)).wait().map_err(z("declare the run token"))?;
+    let info = wire::RunInfo {
+        host: opts.host.clone(),
+        instance: own.instance,
+        domain: opts.domain.to_string(),
+        remote: opts.serve.clone(),
+        config,
+    };
+    let _queryable = describe_run(&session, key, info.encode(), shared.clone())?;
+    let _run_token = session
+        .liveliness()
+        .declare_token(keys::run_token(&opts.host, own.instance))
+        .wait()
+        .map_err(z("declare the run token"))?;
     let tokens = session
         .liveliness()
         .declare_subscriber(keys::AGENT_TOKENS)
         .history(true)
         .wait()
         .map_err(z("subscribe to agent tokens"))?;
-    let mut publishers = HashMap::new();
-    for &id in &opts.serve {
-        let p = session
-            .declare_publisher(keys::sensing(id))
-            .express(true)
-            .priority(Priority::RealTime)
-            .congestion_control(CongestionControl::Drop)
-            .wait()
-            .map_err(z("declare a sensing publisher"))?;
-        publishers.insert(id, p);
-    }
     let ticks = ipc::tick_channel(&node)?.receiver()?;
-    let mut cycle = Cycle { opts, session: &session, shared: &shared, stands: HashMap::new(), local: HashMap::new() };
-    let why = cycle.run(&ticks, &tokens, &publishers, config.launcher_pid);
-    let _ = session.put(keys::END, why.as_deref().unwrap_or("error").to_string()).wait();
+    let mut cycle = Cycle {
+        opts,
+        session: &session,
+        shared: &shared,
+        own,
+        stands: HashMap::new(),
+        local: HashMap::new(),
+        refused_tokens: 0,
+        handshakes: handshake::Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING),
+    };
+    let why = cycle.run(&ticks, &tokens, config.launcher_pid);
+    // The end, to every joining session, each sealed under its own bind.
+    let why_text = why.as_deref().unwrap_or("error").to_string();
+    let binds: Vec<Bind> = shared.binds.lock().map(|b| b.by_instance.values().cloned().collect()).unwrap_or_default();
+    for b in binds {
+        let key = keys::end(b.instance);
+        let _ = session.put(&key, b.seal(&key, why_text.as_bytes())).wait();
+    }
     shared.stop.store(true, Ordering::Relaxed);
     let forwarded = commands.join();
     drop(cycle);
@@ -135,19 +189,29 @@ fn z(what: &str) -> impl FnOnce(zenoh::Error) -> BridgeError {
     move |e| BridgeError::Zenoh { what, detail: e.to_string() }
 }
 
-/// Answers joining bridges' questions for the run's description, with the proof that we hold the
-/// key: HMAC(their nonce ‖ description).
+/// Answers joining bridges' questions for the run's description: to each a fresh bind (an
+/// instance id and a secret only the querier receives), the description, and the proof that we
+/// hold the key: `HMAC(key; nonce ‖ bind ‖ description) ‖ bind ‖ description`.
 fn describe_run(
     session: &zenoh::Session,
     key: KeyFile,
     info: Vec<u8>,
+    shared: Arc<Shared>,
 ) -> Result<zenoh::query::Queryable<()>, BridgeError> {
     session
         .declare_queryable(keys::RUN)
         .callback(move |query| {
             let nonce = query.payload().map(|p| p.to_bytes().to_vec()).unwrap_or_default();
-            let mut signed = key.proof(&[nonce.as_slice(), &info].concat());
-            signed.extend_from_slice(&info);
+            let bind = Bind::fresh();
+            // Lock order: owners, then binds.
+            if let (Ok(owners), Ok(mut binds)) = (shared.owners.lock(), shared.binds.lock()) {
+                binds.insert(bind.clone(), &owners);
+            } else {
+                return;
+            }
+            let body = [&bind.instance.to_le_bytes()[..], &bind.secret, &info].concat();
+            let mut signed = key.proof(&[nonce.as_slice(), &body].concat());
+            signed.extend_from_slice(&body);
             let _ = query.reply(keys::RUN, signed).wait();
         })
         .wait()
@@ -159,10 +223,15 @@ struct Cycle<'a> {
     opts: &'a ServeOptions,
     session: &'a zenoh::Session,
     shared: &'a Shared,
+    /// This bridge's own instance (its tokens carry it).
+    own: Bind,
     /// The remote agents stood in for, by robot id.
     stands: HashMap<u32, Stand>,
     /// Tokens of the agents running here, by (robot id, pid).
     local: HashMap<(u32, u32), zenoh::liveliness::LivelinessToken>,
+    /// Agent tokens refused (no bind of ours, or a wrong tag), for rate-limited messages.
+    refused_tokens: u64,
+    handshakes: handshake::Reporter,
 }
 
 type Tokens = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
@@ -173,7 +242,6 @@ impl Cycle<'_> {
         &mut self,
         ticks: &Receiver<messages::launch_to_plant::Tick>,
         tokens: &Tokens,
-        publishers: &HashMap<u32, zenoh::pubsub::Publisher<'_>>,
         launcher_pid: u32,
     ) -> Result<String, BridgeError> {
         loop {
@@ -191,9 +259,7 @@ impl Cycle<'_> {
                 for (id, s) in &self.stands {
                     s.sensing.drain(|sample| {
                         self.shared.ticks[*id as usize - 1].store(sample.tick, Ordering::Release);
-                        if let Some(p) = publishers.get(id) {
-                            let _ = p.put(wire::encode_sensing(&sample)).wait();
-                        }
+                        let _ = s.publisher.put(s.bind.seal(&s.key, &wire::encode_sensing(&sample))).wait();
                     })?;
                 }
                 let mut stop = false;
@@ -211,36 +277,64 @@ impl Cycle<'_> {
                 self.on_token(&sample);
             }
             self.scan_local()?;
+            if let Some(line) = self.handshakes.due(Instant::now()) {
+                eprintln!("{line}");
+            }
         }
     }
 
     /// A remote agent appeared or left.
     fn on_token(&mut self, sample: &zenoh::sample::Sample) {
-        let Some((id, host, pid)) = keys::parse_agent(sample.key_expr().as_str()) else {
+        let Some(k) = keys::parse_agent(sample.key_expr().as_str()) else {
             return;
         };
-        if host == self.opts.host || !self.opts.serve.contains(&id) {
+        if k.instance == self.own.instance || !self.opts.serve.contains(&k.id) {
             return;
         }
+        let (id, host, pid) = (k.id, k.host.clone(), k.pid);
         match sample.kind() {
-            SampleKind::Put if !self.stands.contains_key(&id) => match self.stand_in(id, &host, pid) {
-                Ok(s) => {
-                    eprintln!("bridge: agent {id} joined from host {host} (pid {pid})");
-                    self.set_owner(id, Some(host));
-                    self.stands.insert(id, s);
+            SampleKind::Put if !self.stands.contains_key(&id) => {
+                // Only a session we handed a bind to can announce an agent, and only under its own
+                // instance: the tag proves the bind's secret.
+                let bind = self.shared.binds.lock().ok().and_then(|b| b.by_instance.get(&k.instance).cloned());
+                let Some(bind) = bind.filter(|b| b.token_tag(id, pid) == k.tag) else {
+                    self.refused_tokens += 1;
+                    if self.refused_tokens.is_power_of_two() {
+                        eprintln!(
+                            "bridge: refused agent {id}'s token from host {host} (instance {}; {} so far): no session of this run holds that instance's secret",
+                            keys::instance(k.instance),
+                            self.refused_tokens
+                        );
+                    }
+                    return;
+                };
+                match self.stand_in(id, &host, pid, bind.clone()) {
+                    Ok(s) => {
+                        eprintln!(
+                            "bridge: agent {id} joined from host {host} (instance {}, pid {pid})",
+                            keys::instance(k.instance)
+                        );
+                        self.set_owner(id, Some(Owner { host, bind }));
+                        self.stands.insert(id, s);
+                    }
+                    Err(e) => eprintln!("bridge: agent {id} on host {host} (pid {pid}) refused: {e}"),
                 }
-                Err(e) => eprintln!("bridge: agent {id} on host {host} (pid {pid}) refused: {e}"),
-            },
+            }
             SampleKind::Put => {
-                if let Some(s) = self.stands.get(&id) {
+                if let Some(s) = self.stands.get(&id)
+                    && (s.instance, s.pid) != (k.instance, pid)
+                {
                     eprintln!(
-                        "bridge: agent {id} on host {host} (pid {pid}) ignored: agent {id} runs on host {} (pid {})",
-                        s.host, s.pid
+                        "bridge: agent {id} on host {host} (instance {}, pid {pid}) ignored: agent {id} runs on host {} (instance {}, pid {})",
+                        keys::instance(k.instance),
+                        s.host,
+                        keys::instance(s.instance),
+                        s.pid
                     );
                 }
             }
             SampleKind::Delete => {
-                if self.stands.get(&id).is_some_and(|s| s.host == host && s.pid == pid) {
+                if self.stands.get(&id).is_some_and(|s| s.instance == k.instance && s.pid == pid) {
                     eprintln!("bridge: agent {id} on host {host} (pid {pid}) left");
                     self.set_owner(id, None);
                     self.stands.remove(&id);
@@ -249,14 +343,14 @@ impl Cycle<'_> {
         }
     }
 
-    fn set_owner(&self, id: u32, host: Option<String>) {
+    fn set_owner(&self, id: u32, owner: Option<Owner>) {
         if let Ok(mut o) = self.shared.owners.lock() {
-            o[id as usize - 1] = host;
+            o[id as usize - 1] = owner;
         }
     }
 
     /// Takes robot `id`'s lock for the remote agent and registers it in the domain.
-    fn stand_in(&self, id: u32, host: &str, pid: u32) -> Result<Stand, BridgeError> {
+    fn stand_in(&self, id: u32, host: &str, pid: u32, bind: Bind) -> Result<Stand, BridgeError> {
         let domain = &self.opts.domain;
         let robot = RobotId::from_index(id as usize - 1);
         let lock = ipc::lock_agent_for(domain, robot, &LockHolder { pid, host: host.into() })?.map_err(|h| {
@@ -264,8 +358,28 @@ impl Cycle<'_> {
         })?;
         let node = ipc::node(domain, &format!("agent-{id}"))?;
         let sensing = ipc::sensing_channel(&node, robot)?.receiver()?;
+        // Robot `id`'s sensing goes to the session that drives it, on a key of its instance.
+        let key = keys::sensing(id, bind.instance);
+        let publisher = self
+            .session
+            .declare_publisher(key.clone())
+            .express(true)
+            .priority(Priority::RealTime)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(z("declare a sensing publisher"))?;
         self.shared.ticks[id as usize - 1].store(NONE, Ordering::Release);
-        Ok(Stand { host: host.into(), pid, sensing, _lock: lock, _node: node })
+        Ok(Stand {
+            host: host.into(),
+            instance: bind.instance,
+            pid,
+            sensing,
+            publisher,
+            key,
+            bind,
+            _lock: lock,
+            _node: node,
+        })
     }
 
     /// Declares a token for every agent that runs in this domain (not our stand-ins), so that a
@@ -281,7 +395,7 @@ impl Cycle<'_> {
         for (id, pid) in live {
             if let std::collections::hash_map::Entry::Vacant(e) = self.local.entry((id, pid))
                 && let Ok(t) =
-                    self.session.liveliness().declare_token(keys::agent_token(id, &self.opts.host, pid)).wait()
+                    self.session.liveliness().declare_token(keys::agent_token(id, &self.opts.host, &self.own, pid)).wait()
             {
                 e.insert(t);
             }
@@ -316,18 +430,33 @@ fn forward_commands(
         let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(50)) else {
             continue;
         };
-        let Some((id, host)) = keys::parse_command(sample.key_expr().as_str()) else {
+        let key = sample.key_expr().as_str();
+        let Some((id, host, instance)) = keys::parse_command(key) else {
             continue;
         };
         if id == 0 || id as usize > shared.ticks.len() {
             continue;
         }
         let owner = shared.owners.lock().ok().and_then(|o| o.get(id as usize - 1).cloned().flatten());
-        if owner.as_deref() != Some(host.as_str()) {
-            continue; // not the agent we stand in for
-        }
-        let tick = shared.ticks[id as usize - 1].load(Ordering::Acquire);
-        match wire::decode_command(&sample.payload().to_bytes(), id, (tick != NONE).then_some(tick)) {
+        let bytes = sample.payload().to_bytes();
+        // Only the session robot `id` is bound to can command it: its instance, its secret.
+        let checked = match &owner {
+            None => continue, // nobody drives it from elsewhere
+            Some(o) if o.bind.instance != instance => Err(format!(
+                "robot {id} is driven by host {} (instance {}), not instance {}",
+                o.host,
+                keys::instance(o.bind.instance),
+                keys::instance(instance)
+            )),
+            Some(o) => match o.bind.open(key, &bytes) {
+                None => Err(format!("its tag is not that of the session that drives robot {id}")),
+                Some(payload) => {
+                    let tick = shared.ticks[id as usize - 1].load(Ordering::Acquire);
+                    wire::decode_command(payload, id, (tick != NONE).then_some(tick)).map_err(|e| e.to_string())
+                }
+            },
+        };
+        match checked {
             Ok(c) => commands[id as usize - 1].send(c)?,
             Err(e) => {
                 refused += 1;

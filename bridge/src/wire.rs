@@ -62,7 +62,8 @@ pub fn decode_sensing(bytes: &[u8], id: u32, after: Option<u64>) -> Result<Sensi
     if let Some(last) = after
         && s.tick <= last
     {
-        return Err(WireError::WrongTick { what: W, expected: last + 1, got: s.tick });
+        // The next tick, saturating: a tick of 2^64 - 1 is refused, never wrapped to 0.
+        return Err(WireError::WrongTick { what: W, expected: last.saturating_add(1), got: s.tick });
     }
     if s.neighbour_count as usize > MAX_NEIGHBOURS {
         return Err(WireError::OutOfRange { what: W, field: "neighbour_count", value: s.neighbour_count.into() });
@@ -106,6 +107,8 @@ fn check_pose(what: &'static str, p: &Pose) -> Result<(), WireError> {
 pub struct RunInfo {
     /// The serving host's name, as in its liveliness keys.
     pub host: String,
+    /// The serving bridge's instance id (its name and this id are the host).
+    pub instance: u64,
     /// The run's domain on the serving host.
     pub domain: String,
     /// The robots whose agents are expected on other hosts.
@@ -195,6 +198,8 @@ impl RunInfo {
         let c = &self.config;
         let mut w = Writer(Vec::with_capacity(4096));
         w.s(&self.host);
+        w.u(self.instance as u32);
+        w.u((self.instance >> 32) as u32);
         w.s(&self.domain);
         w.u(self.remote.len() as u32);
         self.remote.iter().for_each(|id| w.u(*id));
@@ -233,6 +238,7 @@ impl RunInfo {
     pub fn decode(bytes: &[u8]) -> Result<Self, WireError> {
         let mut r = Reader(bytes);
         let host = r.s()?;
+        let instance = u64::from(r.u()?) | (u64::from(r.u()?) << 32);
         let domain = r.s()?;
         let remote_count = range("remote", r.u()?, MAX_ROBOTS)?;
         let remote = (0..remote_count).map(|_| r.u()).collect::<Result<Vec<_>, _>>()?;
@@ -291,7 +297,7 @@ impl RunInfo {
             plant,
             sensing,
         };
-        Ok(Self { host, domain, remote, config })
+        Ok(Self { host, instance, domain, remote, config })
     }
 }
 
@@ -304,7 +310,7 @@ mod tests {
 
     fn info() -> RunInfo {
         let config = scenario::Scenario::default_scenario().run_config(4242);
-        RunInfo { host: "a".into(), domain: "run".into(), remote: vec![2, 3], config }
+        RunInfo { host: "a".into(), instance: u64::MAX - 5, domain: "run".into(), remote: vec![2, 3], config }
     }
 
     #[test]
@@ -367,6 +373,12 @@ mod tests {
         assert_eq!(decode_sensing(&encode_sensing(&s), 1, Some(4)).unwrap(), s);
         assert!(matches!(decode_sensing(&encode_sensing(&s), 1, Some(5)), Err(WireError::WrongTick { .. })));
         assert!(matches!(decode_sensing(&encode_sensing(&s), 2, None), Err(WireError::WrongRobot { .. })));
+        // After the last tick there is none: no wrap, no panic.
+        let max = Sensing { tick: u64::MAX, ..s };
+        assert!(matches!(
+            decode_sensing(&encode_sensing(&max), 1, Some(u64::MAX)),
+            Err(WireError::WrongTick { expected: u64::MAX, .. })
+        ));
         s.pose.x_m = f64::NAN;
         assert!(matches!(decode_sensing(&encode_sensing(&s), 1, None), Err(WireError::NotFinite { .. })));
         s.pose.x_m = 0.0;

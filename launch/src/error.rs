@@ -63,6 +63,8 @@ pub enum LaunchError {
     DomainBusy { domain: Domain, node: String, pid: u32 },
     #[error("the {role} exited before the run started ({status})")]
     ExitedAtStart { role: Role, status: String },
+    #[error("the bridge refused its input before the run started ({status}; its message is above)")]
+    BridgeBadInput { status: String },
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
     #[error("`{flag} {value}`: {why}")]
@@ -92,6 +94,7 @@ impl LaunchError {
                 | LaunchError::BadFault { .. }
                 | LaunchError::BadAgent { .. }
                 | LaunchError::BadRemote { .. }
+                | LaunchError::BridgeBadInput { .. }
                 | LaunchError::BadPlacement { .. }
                 | LaunchError::InvalidDomain(_)
                 | LaunchError::Live(

@@ -51,6 +51,18 @@ impl RemoteOptions {
         if !self.key_file.is_file() {
             return Err(bad("--key-file", self.key_file.display().to_string(), "no such file".into()));
         }
+        {
+            use std::os::unix::fs::PermissionsExt;
+            // As the bridge checks it (exit 2 there and here): a secret is its owner's only.
+            let mode = std::fs::metadata(&self.key_file).map(|m| m.permissions().mode() & 0o777).unwrap_or(0);
+            if mode & 0o077 != 0 {
+                return Err(bad(
+                    "--key-file",
+                    self.key_file.display().to_string(),
+                    format!("its mode is {mode:03o}; it holds a secret, so allow its owner only (chmod 600)"),
+                ));
+            }
+        }
         let t = self.join_timeout_s;
         if !(t > 0.0 && t <= 3600.0) {
             return Err(bad("--join-timeout", t.to_string(), "must be 0 to 3600 s".into()));
@@ -126,13 +138,18 @@ mod tests {
 
     #[test]
     fn remote_flags_are_checked_against_the_scenario() {
+        use std::os::unix::fs::PermissionsExt;
         let key = tempfile::NamedTempFile::new().unwrap();
+        std::fs::set_permissions(key.path(), std::fs::Permissions::from_mode(0o600)).unwrap();
+        let open = tempfile::NamedTempFile::new().unwrap();
+        std::fs::set_permissions(open.path(), std::fs::Permissions::from_mode(0o644)).unwrap();
         assert!(opts(vec![2, 3], "tcp/127.0.0.1:7447", key.path()).validate(3).is_ok());
         for (o, says) in [
             (opts(vec![4], "tcp/127.0.0.1:7447", key.path()), "robots 1 to 3"),
             (opts(vec![2, 2], "tcp/127.0.0.1:7447", key.path()), "named twice"),
             (opts(vec![2], "udp/127.0.0.1:7447", key.path()), "--listen"),
             (opts(vec![2], "tcp/127.0.0.1:7447", Path::new("/nonexistent/key")), "--key-file"),
+            (opts(vec![2], "tcp/127.0.0.1:7447", open.path()), "chmod 600"),
         ] {
             let e = o.validate(3).unwrap_err().to_string();
             assert!(e.contains(says), "{e}");

@@ -212,6 +212,13 @@ fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
     assert_eq!(open.status.code(), Some(2), "{}", open.stderr);
     assert!(open.stderr.contains("--key-file") && open.stderr.contains("chmod 600"), "{}", open.stderr);
     assert_domain_clean(&b);
+    // So is it for `launch --remote` (exit 2, as the bridge), before anything starts.
+    let open_args = remote_args("lockstep", "5", "2", &endpoint, &wrong, &tmp.path().join("run2"));
+    let open_args: Vec<&str> = open_args.iter().map(String::as_str).collect();
+    let f = launch(&open_args, &a, WATCHDOG);
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(f.stderr.contains("--key-file") && f.stderr.contains("chmod 600"), "{}", f.stderr);
+    assert_domain_clean(&a);
 }
 
 /// Robot 2's commands around the fault: its longest stretch without a command is held, then
@@ -521,4 +528,338 @@ fn a_second_bridge_in_a_domain_is_refused_at_once_naming_the_first() {
     assert!(f.stderr.contains("no run is live"), "{}", f.stderr);
     // Alone in its domain, it leaves nothing behind.
     assert_domain_clean(&domain);
+}
+
+/// A Zenoh client of the run's host that holds the run's key (or a wrong one), written here as a
+/// hostile key holder would: it speaks the bridge's key expressions directly.
+mod hostile {
+    use std::time::Duration;
+    use zenoh::Wait;
+
+    /// A client session to `endpoint` with `USER:PASSWORD`; `None` when the handshake fails.
+    pub fn open(endpoint: &str, password: &str) -> Option<zenoh::Session> {
+        let mut cfg = zenoh::Config::default();
+        let json = serde_json::json!({
+            "mode": "client",
+            "connect": { "endpoints": [endpoint], "timeout_ms": 0, "exit_on_failure": true },
+            "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
+            "transport": {
+                "unicast": { "open_timeout": 3000 },
+                "auth": { "usrpwd": { "user": "formation", "password": password } },
+            },
+        });
+        for (k, v) in json.as_object().unwrap() {
+            cfg.insert_json5(k, &v.to_string()).unwrap();
+        }
+        zenoh::open(cfg).wait().ok()
+    }
+
+    pub fn put(s: &zenoh::Session, key: &str, payload: Vec<u8>) {
+        let _ = s.put(key, payload).wait();
+    }
+
+    /// What the session saw and did.
+    #[derive(Debug, Default)]
+    pub struct Report {
+        /// Robot 2's token of the real host B: (host, instance).
+        pub victim: Option<(String, String)>,
+        pub sensing_seen: u64,
+        pub attacks: u64,
+    }
+
+    pub const MARKER: f64 = 0.0123;
+
+    /// Until `stop` or `limit`: declares a fake run queryable and a token for robot 2 of a made-up
+    /// instance at once, then, for every sensing sample it sees of robot 2 (at most 2000), answers
+    /// it with a command of its own under B's host and instance, forges sensing for B (stop = 1,
+    /// tick 2^64 - 1) and the end of the run for B.
+    pub fn attack(s: zenoh::Session, stop: &std::sync::atomic::AtomicBool, limit: Duration) -> Report {
+        use std::sync::atomic::Ordering;
+        let start = std::time::Instant::now();
+        let mut r = Report::default();
+        let _fake_run = s
+            .declare_queryable("formation/run")
+            .callback(|q| {
+                let _ = q.reply("formation/run", vec![7u8; 120]).wait();
+            })
+            .wait()
+            .unwrap();
+        let _squat = s
+            .liveliness()
+            .declare_token("formation/agent/2/hostb/00000000deadbeef/4242/0123456789abcdef")
+            .wait()
+            .unwrap();
+        let tokens = s.liveliness().declare_subscriber("formation/agent/2/**").history(true).wait().unwrap();
+        let sensing = s.declare_subscriber("formation/sensing/**").wait().unwrap();
+        while !stop.load(Ordering::Relaxed) && start.elapsed() < limit && r.sensing_seen < 2000 {
+            while let Ok(Some(t)) = tokens.try_recv() {
+                let parts: Vec<&str> = t.key_expr().as_str().split('/').collect();
+                if parts.len() == 7 && parts[4] != "00000000deadbeef" {
+                    r.victim = Some((parts[3].to_string(), parts[4].to_string()));
+                }
+            }
+            let Ok(Some(sample)) = sensing.recv_timeout(Duration::from_millis(50)) else {
+                continue;
+            };
+            let Some((host, instance)) = r.victim.clone() else {
+                continue;
+            };
+            let bytes = sample.payload().to_bytes();
+            // The sample without its tag: the hostile reads it, it cannot seal its own.
+            let Ok(seen) = bridge::wire::decode_sensing(&bytes[..bytes.len().saturating_sub(16)], 2, None) else {
+                continue;
+            };
+            r.sensing_seen += 1;
+            let command = messages::agent_to_plant::WheelCommand {
+                tick: seen.tick,
+                robot_id: 2,
+                _reserved: 0,
+                wheels: messages::WheelSpeeds::new(MARKER, -MARKER),
+                sensing_sent_ns: 1,
+                sensing_received_ns: 2,
+                sent_ns: 3,
+            };
+            let bare = bridge::wire::encode_command(&command);
+            let mut tagged = bare.clone();
+            tagged.extend_from_slice(&[0u8; 16]);
+            let command_key = format!("formation/command/2/{host}/{instance}");
+            put(&s, &command_key, tagged);
+            put(&s, &command_key, bare);
+            let sensing_key = format!("formation/sensing/2/{instance}");
+            for (tick, stop) in [(seen.tick + 1, 1), (u64::MAX, 0)] {
+                let forged = messages::plant_to_agent::Sensing { tick, stop, ..seen };
+                let mut b = bridge::wire::encode_sensing(&forged);
+                b.extend_from_slice(&[1u8; 16]);
+                put(&s, &sensing_key, b);
+            }
+            put(&s, &format!("formation/end/{instance}"), b"stop\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0".to_vec());
+            put(&s, "formation/end", b"stop".to_vec());
+            r.attacks += 1;
+        }
+        let _ = s.close().wait();
+        r
+    }
+}
+
+/// The run's host's name as the launcher's serving bridge takes it (the system's).
+fn this_host() -> String {
+    bridge::net::default_host()
+}
+
+#[test]
+fn a_key_holder_can_neither_drive_stop_wedge_nor_end_another_hosts_robot() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let password = "0123456789abcdef-hostile";
+    let key = key_file(tmp.path(), "key", password);
+    let local = tmp.path().join("local");
+    local_lockstep(&local, "8");
+    let (a, b) = (unique_domain("hostileA"), unique_domain("hostileB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = tmp.path().join("run");
+    let args = remote_args("lockstep", "8", "2", &endpoint, &key, &out);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    // The hostile client joins first: its run queryable and its token for robot 2 are there
+    // before host B's bridge asks for the run and announces agent 2.
+    let session = (0..100).find_map(|_| {
+        std::thread::sleep(Duration::from_millis(200));
+        hostile::open(&endpoint, password)
+    });
+    let session = session.expect("the hostile client (with the key) connects");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let attacker = {
+        let stop = stop.clone();
+        std::thread::spawn(move || hostile::attack(session, &stop, Duration::from_secs(90)))
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
+    let agent = start_agent(2, &b);
+    let launched = run.wait(WATCHDOG);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let report = attacker.join().unwrap();
+    let bridged = bridge.wait(Duration::from_secs(30));
+    let agent = agent.wait(Duration::from_secs(30));
+    println!("hostile: {report:?}\nbridge B:\n{}", bridged.stderr);
+    ok(&launched, "remote run");
+    ok(&bridged, "bridge B");
+    ok(&agent, "agent 2");
+    // The end the hostile published did not end B's bridge: the run's own end did.
+    assert!(bridged.stderr.contains("the run ended (stop)"), "{}", bridged.stderr);
+    assert!(report.victim.is_some(), "the hostile never saw B's token: {report:?}");
+    assert!(report.attacks >= 20, "the hostile hardly attacked: {report:?}");
+    // Its commands, its token without a bind, were refused, saying so.
+    assert!(launched.stderr.contains("refused a command from host hostb"), "{}", launched.stderr);
+    assert!(launched.stderr.contains("refused agent 2's token"), "{}", launched.stderr);
+    // Agent 2 of host B drove every tick, and only it: the trajectory is the local one bit for bit
+    // (one hostile command taken, or one forged stop, would change it).
+    let s2 = sources(&out, 2);
+    assert!(s2.iter().all(|s| *s == CommandSource::Fresh), "robot 2: {:?}", not_fresh(&s2));
+    let rec = launch::run_folder::recording::read_recording(&out.join("run.bin")).unwrap();
+    assert!(rec.frames.iter().all(|f| f.robots[1].applied.left_mps != hostile::MARKER));
+    let got = std::fs::read(out.join("poses.csv")).unwrap();
+    assert!(got == std::fs::read(local.join("poses.csv")).unwrap(), "poses.csv differs from the local run's");
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+}
+
+#[test]
+fn hosts_of_one_name_all_join_and_drive() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-onename");
+    let (a, b, c) = (unique_domain("nameA"), unique_domain("nameB"), unique_domain("nameC"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = tmp.path().join("run");
+    let args = remote_args("lockstep", "4", "2,3", &endpoint, &key, &out);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    // Robots built from one image: B and C carry the run's host's name too.
+    let name = this_host();
+    let bridge_b = start_bridge(&[], &b, &endpoint, &key, &name, &[]);
+    let bridge_c = start_bridge(&[], &c, &endpoint, &key, &name, &[]);
+    let agents = [start_agent(2, &b), start_agent(3, &c)];
+    let launched = run.wait(WATCHDOG);
+    ok(&launched, "remote run");
+    ok(&bridge_b.wait(Duration::from_secs(30)), "bridge B");
+    ok(&bridge_c.wait(Duration::from_secs(30)), "bridge C");
+    for ag in agents {
+        ok(&ag.wait(Duration::from_secs(30)), "agent");
+    }
+    for robot in [2, 3] {
+        let s = sources(&out, robot);
+        assert!(!s.is_empty() && s.iter().all(|s| *s == CommandSource::Fresh), "robot {robot}: {:?}", not_fresh(&s));
+    }
+    for d in [&a, &b, &c] {
+        assert_domain_clean(d);
+    }
+}
+
+/// `bridge --connect` with its own --join-timeout.
+fn connect_bridge(domain: &str, endpoint: &str, key: &Path, join_timeout: &str) -> Watched {
+    let mut cmd = Command::new(bin("bridge"));
+    cmd.args(["--domain", domain, "--connect", endpoint, "--key-file"]).arg(key);
+    cmd.args(["--host", "hostb", "--join-timeout", join_timeout]);
+    Watched::spawn(cmd, &format!("bridge --domain {domain}"))
+}
+
+#[test]
+fn a_listener_that_never_completes_the_handshake_is_named_not_taken_for_a_refused_key() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-silent");
+    for close_at_once in [false, true] {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        listener.set_nonblocking(true).unwrap();
+        let endpoint = format!("tcp/{}", listener.local_addr().unwrap());
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let server = {
+            let stop = stop.clone();
+            // Takes connections and says nothing (holding them, or closing them at once): at most
+            // 500 of them, for at most 30 s.
+            std::thread::spawn(move || {
+                let (start, mut held) = (std::time::Instant::now(), Vec::new());
+                while !stop.load(std::sync::atomic::Ordering::Relaxed)
+                    && start.elapsed() < Duration::from_secs(30)
+                    && held.len() < 500
+                {
+                    match listener.accept() {
+                        Ok((s, _)) if !close_at_once => held.push(s),
+                        Ok(_) => {}
+                        Err(_) => std::thread::sleep(Duration::from_millis(10)),
+                    }
+                }
+            })
+        };
+        let domain = unique_domain("silent");
+        let f = connect_bridge(&domain, &endpoint, &key, "3").wait(Duration::from_secs(30));
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        server.join().unwrap();
+        assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
+        assert!(f.stderr.contains("did not complete the handshake within 3 s"), "{close_at_once}: {}", f.stderr);
+        assert!(!f.stderr.contains("refused this bridge's key"), "{}", f.stderr);
+        assert_domain_clean(&domain);
+    }
+}
+
+/// Holds `count` idle TCP connections to `addr`, renewing each one the far end closes, until
+/// `stop` or `limit`, at most `count * 40` connections in all; returns how many it opened.
+fn hold_idle_connections(addr: &str, count: usize, stop: &std::sync::atomic::AtomicBool, limit: Duration) -> usize {
+    use std::io::Read;
+    let start = std::time::Instant::now();
+    let connect = || {
+        let s = std::net::TcpStream::connect(addr).ok()?;
+        s.set_nonblocking(true).ok()?;
+        Some(s)
+    };
+    let mut held: Vec<Option<std::net::TcpStream>> = (0..count).map(|_| connect()).collect();
+    let mut opened = count;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) && start.elapsed() < limit && opened < count * 40 {
+        for slot in held.iter_mut() {
+            let mut buf = [0u8; 256];
+            let closed = match slot {
+                None => true,
+                Some(s) => match s.read(&mut buf) {
+                    Ok(0) => true,
+                    Ok(_) => false,
+                    Err(e) => e.kind() != std::io::ErrorKind::WouldBlock,
+                },
+            };
+            if closed {
+                *slot = connect();
+                opened += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    opened
+}
+
+#[test]
+fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let password = "0123456789abcdef-flood";
+    let key = key_file(tmp.path(), "key", password);
+    let (a, b) = (unique_domain("floodA"), unique_domain("floodB"));
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let out = tmp.path().join("run");
+    let mut args = remote_args("lockstep", "3", "2", &endpoint, &key, &out);
+    let t = args.iter().position(|a| a == "--join-timeout").unwrap();
+    args[t + 1] = "40".into();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let listening = wait_until(Duration::from_secs(20), || std::net::TcpStream::connect(("127.0.0.1", port)).is_ok());
+    assert!(listening, "the run's bridge never listened");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // 150 idle connections, each renewed when the run's host drops it (Zenoh's old limit was 100
+    // pending handshakes, each held 10 s).
+    let idle = {
+        let (stop, addr) = (stop.clone(), format!("127.0.0.1:{port}"));
+        std::thread::spawn(move || hold_idle_connections(&addr, 150, &stop, Duration::from_secs(60)))
+    };
+    // And 30 handshakes with a wrong password.
+    let guesses = (0..30).filter(|_| hostile::open(&endpoint, "0123456789abcdef-guess").is_some()).count();
+    assert_eq!(guesses, 0, "a wrong password was let in");
+    std::thread::sleep(Duration::from_secs(1));
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
+    let agent = start_agent(2, &b);
+    let launched = run.wait(WATCHDOG);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let opened = idle.join().unwrap();
+    let bridged = bridge.wait(Duration::from_secs(30));
+    println!("{opened} idle connections opened\nlaunch:\n{}\nbridge:\n{}", launched.stderr, bridged.stderr);
+    ok(&launched, "remote run under a flood");
+    ok(&bridged, "bridge B under a flood");
+    ok(&agent.wait(Duration::from_secs(30)), "agent 2");
+    assert!(opened > 150, "the run's host never dropped an idle connection ({opened} opened)");
+    // The failed handshakes are logged, by why, rate-limited (one line per 10 s at most).
+    let lines: Vec<&str> = launched.stderr.lines().filter(|l| l.contains("failed handshake(s)")).collect();
+    assert!(!lines.is_empty() && lines.len() <= 4, "{lines:?}");
+    let all = lines.join("\n");
+    assert!(all.contains("with a wrong key"), "{all}");
+    assert!(all.contains("not completed within 2 s"), "{all}");
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
 }

@@ -259,6 +259,10 @@ impl Ports {
         let start = Instant::now();
         loop {
             if let Some((role, status)) = kids.reap().into_iter().next() {
+                // The bridge checks the key file's contents itself: its exit 2 is bad input here too.
+                if role == Role::Bridge && status.code() == Some(2) {
+                    return Err(LaunchError::BridgeBadInput { status: children::describe(status) });
+                }
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
             }
             let (missing, missing_remote) = self.missing(remote);

@@ -1,0 +1,174 @@
+//! What Zenoh says about handshakes, which its API does not return: a tracing subscriber that
+//! keeps only the few events of Zenoh's link establishment (nothing else is formatted or printed)
+//! and counts them. The serving bridge logs failed handshakes from these counts, rate-limited;
+//! the joining bridge tells a refused key (the run's host closed the handshake at our proof of the
+//! key) from a handshake that was never completed (the link closed without a word, or no answer).
+
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+use tracing::Level;
+use tracing::field::{Field, Visit};
+use tracing::span;
+
+/// How often the serving bridge at most reports failed handshakes.
+pub const REPORT_EVERY: Duration = Duration::from_secs(10);
+
+const ACCEPT: &str = "zenoh_transport::unicast::establishment::accept";
+const OPEN: &str = "zenoh_transport::unicast::establishment::open";
+const MANAGER: &str = "zenoh_transport::unicast::manager";
+
+/// Handshakes that failed, by why (counted since the process started).
+#[derive(Debug, Default)]
+pub struct Counts {
+    /// Incoming: a wrong password or an unknown user.
+    pub wrong_key: AtomicU64,
+    /// Incoming: not completed within the accept timeout (idle or slow).
+    pub timed_out: AtomicU64,
+    /// Incoming: closed at once because too many handshakes were pending.
+    pub turned_away: AtomicU64,
+    /// Incoming: failed otherwise (malformed, closed by the other side).
+    pub other: AtomicU64,
+    /// Outgoing: the other side closed our handshake with a reason (our key was refused).
+    pub refused_ours: AtomicU64,
+}
+
+impl Counts {
+    fn incoming(&self) -> [u64; 4] {
+        [&self.wrong_key, &self.timed_out, &self.turned_away, &self.other].map(|c| c.load(Ordering::Relaxed))
+    }
+}
+
+struct Capture {
+    counts: &'static Counts,
+}
+
+#[derive(Default)]
+struct Message(String);
+
+impl Visit for Message {
+    fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
+        if field.name() == "message" {
+            self.0 = format!("{value:?}");
+        }
+    }
+    fn record_str(&mut self, field: &Field, value: &str) {
+        if field.name() == "message" {
+            self.0 = value.to_string();
+        }
+    }
+}
+
+fn wanted(meta: &tracing::Metadata<'_>) -> bool {
+    meta.is_event() && [ACCEPT, OPEN, MANAGER].iter().any(|t| meta.target().starts_with(t))
+}
+
+impl tracing::Subscriber for Capture {
+    fn register_callsite(&self, meta: &'static tracing::Metadata<'static>) -> tracing::subscriber::Interest {
+        if wanted(meta) { tracing::subscriber::Interest::always() } else { tracing::subscriber::Interest::never() }
+    }
+    fn enabled(&self, meta: &tracing::Metadata<'_>) -> bool {
+        wanted(meta)
+    }
+    fn max_level_hint(&self) -> Option<tracing::level_filters::LevelFilter> {
+        Some(tracing::level_filters::LevelFilter::TRACE)
+    }
+    fn new_span(&self, _: &span::Attributes<'_>) -> span::Id {
+        span::Id::from_u64(1)
+    }
+    fn record(&self, _: &span::Id, _: &span::Record<'_>) {}
+    fn record_follows_from(&self, _: &span::Id, _: &span::Id) {}
+    fn event(&self, event: &tracing::Event<'_>) {
+        let meta = event.metadata();
+        let mut m = Message::default();
+        event.record(&mut m);
+        let c = self.counts;
+        let target = meta.target();
+        let level = *meta.level();
+        let counter = if target.starts_with(OPEN) {
+            (level == Level::ERROR && m.0.contains("Received a close message")).then_some(&c.refused_ours)
+        } else if target.starts_with(MANAGER) {
+            if m.0.contains("Failed to accept link before deadline") {
+                Some(&c.timed_out)
+            } else if m.0.contains("preventing potential DoS") {
+                Some(&c.turned_away)
+            } else {
+                None
+            }
+        } else if level == Level::DEBUG && !m.0.starts_with("New transport link accepted") {
+            // The accepting side's one line per failed handshake.
+            if m.0.contains("Invalid password") || m.0.contains("Invalid user") {
+                Some(&c.wrong_key)
+            } else {
+                Some(&c.other)
+            }
+        } else {
+            None
+        };
+        if let Some(counter) = counter {
+            counter.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+    fn enter(&self, _: &span::Id) {}
+    fn exit(&self, _: &span::Id) {}
+}
+
+static COUNTS: OnceLock<&'static Counts> = OnceLock::new();
+
+/// Installs the capture as the process's tracing subscriber (once; later calls and a subscriber
+/// set elsewhere leave it as it is) and returns the counts.
+pub fn counts() -> &'static Counts {
+    COUNTS.get_or_init(|| {
+        let counts: &'static Counts = Box::leak(Box::default());
+        let _ = tracing::subscriber::set_global_default(Capture { counts });
+        counts
+    })
+}
+
+/// The serving bridge's rate-limited report of failed incoming handshakes: at once for the first,
+/// then at most one line per [`REPORT_EVERY`] with what failed since the last.
+pub struct Reporter {
+    counts: &'static Counts,
+    reported: [u64; 4],
+    last: Option<Instant>,
+    accept_timeout: Duration,
+    pending: usize,
+}
+
+impl Reporter {
+    pub fn new(accept_timeout: Duration, pending: usize) -> Self {
+        let counts = self::counts();
+        Self { counts, reported: counts.incoming(), last: None, accept_timeout, pending }
+    }
+
+    /// The line to print now, if any.
+    pub fn due(&mut self, now: Instant) -> Option<String> {
+        if self.last.is_some_and(|t| now.duration_since(t) < REPORT_EVERY) {
+            return None;
+        }
+        let now_counts = self.counts.incoming();
+        let d: Vec<u64> = now_counts.iter().zip(self.reported).map(|(n, r)| n.saturating_sub(r)).collect();
+        let total: u64 = d.iter().sum();
+        if total == 0 {
+            return None;
+        }
+        let since = match self.last {
+            Some(t) => format!("in the last {:.0} s", now.duration_since(t).as_secs_f64()),
+            None => "so far".into(),
+        };
+        self.reported = now_counts;
+        self.last = Some(now);
+        let mut parts = Vec::new();
+        for (n, what) in d.iter().zip([
+            "with a wrong key (user or password)".to_string(),
+            format!("not completed within {} s", self.accept_timeout.as_secs_f64()),
+            format!("turned away ({} handshakes pending)", self.pending),
+            "malformed or closed by the other side".to_string(),
+        ]) {
+            if *n > 0 {
+                parts.push(format!("{n} {what}"));
+            }
+        }
+        Some(format!("bridge: {total} failed handshake(s) {since}: {}", parts.join(", ")))
+    }
+}
