@@ -7,6 +7,7 @@ pub mod board;
 pub mod channel;
 pub mod cli;
 pub mod domain;
+pub mod futex_event;
 pub mod lock;
 pub mod names;
 pub mod registry;
