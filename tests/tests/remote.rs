@@ -868,6 +868,9 @@ fn hold_idle_connections(addr: &str, count: usize, stop: &std::sync::atomic::Ato
 }
 
 #[test]
+// The failed-handshake log lines this asserts came with later commits of branch wt18b (f43c477 on),
+// which are not merged yet: ignored until they are.
+#[ignore = "needs the failed-handshake logging of wt18b's later commits"]
 fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
     let _cpu = exclusive();
     let tmp = tempfile::tempdir().unwrap();
