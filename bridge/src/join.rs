@@ -92,9 +92,10 @@ fn serve_agents(
         keys::instance(bind.instance)
     );
     let n = info.config.robot_count;
-    let agents = session
+    // Who drives which robot, in the run's host's word (not any session's own claim).
+    let owners = session
         .liveliness()
-        .declare_subscriber(keys::AGENT_TOKENS)
+        .declare_subscriber(keys::OWNER_TOKENS)
         .history(true)
         .wait()
         .map_err(z("subscribe to agent tokens"))?;
@@ -105,17 +106,18 @@ fn serve_agents(
         .wait()
         .map_err(z("subscribe to run tokens"))?;
     let ends = session.declare_subscriber(keys::end(bind.instance)).wait().map_err(z("subscribe to the end"))?;
-    let mut state = State { opts, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
+    let mut state =
+        State { opts, key, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
     // The robots driven elsewhere now, before any agent here can read the configuration.
     let current = session
         .liveliness()
-        .get(keys::AGENT_TOKENS)
+        .get(keys::OWNER_TOKENS)
         .timeout(Duration::from_secs(2))
         .wait()
         .map_err(z("query agent tokens"))?;
     while let Ok(reply) = current.recv() {
         if let Ok(sample) = reply.result() {
-            state.on_agent_token(sample.key_expr().as_str(), SampleKind::Put, n);
+            state.on_owner_token(sample.key_expr().as_str(), SampleKind::Put, n);
         }
     }
     let stop = Arc::new(AtomicBool::new(false));
@@ -131,7 +133,7 @@ fn serve_agents(
     let board = ipc::create_config_board(node, config);
     let sensing = RobotId::all(n as usize).map(|r| ipc::sensing_channel(node, r)).collect::<Result<Vec<_>, _>>();
     let end = match (board, sensing) {
-        (Ok(_board), Ok(sensing)) => state.watch(node, &info, &sensing, &agents, &runs, &ends, &threads),
+        (Ok(_board), Ok(sensing)) => state.watch(node, &info, &sensing, &owners, &runs, &ends, &threads),
         (Err(e), _) | (_, Err(e)) => Err(e.into()),
     };
     stop.store(true, Ordering::Relaxed);
@@ -260,6 +262,7 @@ type Sub = zenoh::pubsub::Subscriber<Fifo<zenoh::sample::Sample>>;
 /// The locks and tokens the joining bridge holds.
 struct State<'a> {
     opts: &'a JoinOptions,
+    key: &'a KeyFile,
     session: &'a zenoh::Session,
     /// This session's bind (our instance and secret).
     bind: Bind,
@@ -276,7 +279,7 @@ impl State<'_> {
         node: &iceoryx2::prelude::Node<ipc::Ipc>,
         info: &wire::RunInfo,
         sensing: &[Channel<Sensing>],
-        agents: &Sub,
+        owners: &Sub,
         runs: &Sub,
         ends: &Sub,
         threads: &[std::thread::JoinHandle<Result<(), BridgeError>>],
@@ -284,6 +287,7 @@ impl State<'_> {
         let n = info.config.robot_count;
         let run_token = keys::run_token(&info.host, info.instance);
         let mut lost_since: Option<Instant> = None;
+        let mut forged_ends = 0u64;
         loop {
             if node.wait(MAIN_PERIOD).is_err() {
                 return Ok(JoinEnd::Terminated);
@@ -293,7 +297,14 @@ impl State<'_> {
                 let bytes = end.payload().to_bytes();
                 match self.bind.open(end.key_expr().as_str(), &bytes) {
                     Some(why) => return Ok(JoinEnd::Ended(String::from_utf8_lossy(why).into_owned())),
-                    None => eprintln!("bridge: ignored an end of the run that the run's host did not seal for us"),
+                    None => {
+                        forged_ends += 1;
+                        if forged_ends.is_power_of_two() {
+                            eprintln!(
+                                "bridge: ignored an end of the run that the run's host did not seal for this session ({forged_ends} so far)"
+                            );
+                        }
+                    }
                 }
             }
             while let Ok(Some(t)) = runs.try_recv() {
@@ -313,8 +324,8 @@ impl State<'_> {
             if lost_since.is_some_and(|t| t.elapsed() > self.opts.rejoin) {
                 return Ok(JoinEnd::Lost(self.opts.rejoin));
             }
-            while let Ok(Some(t)) = agents.try_recv() {
-                self.on_agent_token(t.key_expr().as_str(), t.kind(), n);
+            while let Ok(Some(t)) = owners.try_recv() {
+                self.on_owner_token(t.key_expr().as_str(), t.kind(), n);
             }
             self.scan_local(sensing)?;
             if threads.iter().any(|t| t.is_finished()) {
@@ -323,14 +334,17 @@ impl State<'_> {
         }
     }
 
-    /// Holds robot `id`'s lock here while its agent runs on another host.
-    fn on_agent_token(&mut self, key: &str, kind: SampleKind, n: u32) {
-        let Some(k) = keys::parse_agent(key) else {
+    /// Holds robot `id`'s lock here while its agent runs on another host, as the run's host says.
+    fn on_owner_token(&mut self, key: &str, kind: SampleKind, n: u32) {
+        let Some(k) = keys::parse_owner(key) else {
             return;
         };
         // Our own agents are known by our instance, not by the host name (hosts may share one).
         if k.instance == self.bind.instance || k.id == 0 || k.id > n {
             return;
+        }
+        if k.tag != self.key.owner_tag(k.id, &k.host, k.instance, k.pid) {
+            return; // not the run's host's word
         }
         let (id, host, pid) = (k.id, k.host, k.pid);
         match kind {

@@ -75,6 +75,15 @@ impl KeyFile {
     }
 }
 
+impl KeyFile {
+    /// The tag of an owner token: the run's host's word, under the key, that this session drives
+    /// robot `id` (every bridge checks it before it holds that robot's lock).
+    pub fn owner_tag(&self, id: u32, host: &str, instance: u64, pid: u32) -> String {
+        let msg = [b"owner".as_slice(), &id.to_le_bytes(), host.as_bytes(), &instance.to_le_bytes(), &pid.to_le_bytes()];
+        hex(&self.proof(&msg.concat())[..8])
+    }
+}
+
 /// Checks `--listen`/`--connect`: `tcp/HOST:PORT` with an explicit port.
 pub fn check_endpoint(flag: &'static str, value: &str) -> Result<(), BridgeError> {
     let bad = |why: &str| BridgeError::Endpoint { flag, value: value.into(), why: why.into() };
@@ -320,6 +329,14 @@ pub mod keys {
         format!("formation/agent/{id}/{host}/{}/{pid}/{}", instance(bind.instance), bind.token_tag(id, pid))
     }
     pub const AGENT_TOKENS: &str = "formation/agent/**";
+    /// Liveliness token of the run's host for each robot driven now, wherever it is driven:
+    /// `formation/owner/<id>/<host>/<instance>/<pid>/<tag>`, the tag under the key
+    /// ([`super::KeyFile::owner_tag`]). The joining bridges hold robot locks by these alone.
+    pub fn owner_token(key: &super::KeyFile, id: u32, host: &str, instance: u64, pid: u32) -> String {
+        let tag = key.owner_tag(id, host, instance, pid);
+        format!("formation/owner/{id}/{host}/{}/{pid}/{tag}", self::instance(instance))
+    }
+    pub const OWNER_TOKENS: &str = "formation/owner/**";
     /// Robot `id`'s sensing samples for the session `instance` that drives it, from the run's
     /// host (sealed under that session's bind).
     pub fn sensing(id: u32, instance: u64) -> String {
@@ -346,7 +363,16 @@ pub mod keys {
     }
 
     pub fn parse_agent(key: &str) -> Option<AgentKey> {
-        let mut parts = key.strip_prefix("formation/agent/")?.split('/');
+        parse_token("formation/agent/", key)
+    }
+
+    /// An owner token's key, parsed (the same parts as an agent token's).
+    pub fn parse_owner(key: &str) -> Option<AgentKey> {
+        parse_token("formation/owner/", key)
+    }
+
+    fn parse_token(prefix: &str, key: &str) -> Option<AgentKey> {
+        let mut parts = key.strip_prefix(prefix)?.split('/');
         let id = parts.next()?.parse().ok()?;
         let host = parts.next()?.to_string();
         let instance = parse_instance(parts.next()?)?;
@@ -425,6 +451,12 @@ mod tests {
         assert_eq!(keys::parse_agent("formation/agent/x/b/0000000000000001/1/t"), None);
         assert_eq!(keys::parse_agent("formation/agent/2/b/1/1/t"), None, "an instance has 16 digits");
         assert_eq!(keys::parse_command("formation/command/2/b"), None);
+        let dir = tempfile::tempdir().unwrap();
+        let key = KeyFile { path: dir.path().join("k"), user: "u".into(), password: "0123456789abcdef".into() };
+        let o = keys::parse_owner(&keys::owner_token(&key, 3, "a", 5, 6)).unwrap();
+        assert_eq!((o.id, o.host.as_str(), o.instance, o.pid), (3, "a", 5, 6));
+        assert_eq!(o.tag, key.owner_tag(3, "a", 5, 6));
+        assert_ne!(o.tag, key.owner_tag(3, "a", 5, 7));
     }
 
     #[test]

@@ -49,6 +49,8 @@ struct Stand {
     publisher: zenoh::pubsub::Publisher<'static>,
     key: String,
     bind: Bind,
+    /// The run's host's word to the other bridges that this session drives the robot.
+    _owner: Option<zenoh::liveliness::LivelinessToken>,
     _lock: AgentLock,
     _node: iceoryx2::prelude::Node<Ipc>,
 }
@@ -142,7 +144,7 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         remote: opts.serve.clone(),
         config,
     };
-    let _queryable = describe_run(&session, key, info.encode(), shared.clone())?;
+    let _queryable = describe_run(&session, key.clone(), info.encode(), shared.clone())?;
     let _run_token = session
         .liveliness()
         .declare_token(keys::run_token(&opts.host, own.instance))
@@ -157,6 +159,7 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
     let ticks = ipc::tick_channel(&node)?.receiver()?;
     let mut cycle = Cycle {
         opts,
+        key: &key,
         session: &session,
         shared: &shared,
         own,
@@ -221,6 +224,7 @@ fn describe_run(
 /// The serving bridge's main loop and what it holds.
 struct Cycle<'a> {
     opts: &'a ServeOptions,
+    key: &'a KeyFile,
     session: &'a zenoh::Session,
     shared: &'a Shared,
     /// This bridge's own instance (its tokens carry it).
@@ -324,6 +328,10 @@ impl Cycle<'_> {
                 if let Some(s) = self.stands.get(&id)
                     && (s.instance, s.pid) != (k.instance, pid)
                 {
+                    self.refused_tokens += 1;
+                    if !self.refused_tokens.is_power_of_two() {
+                        return;
+                    }
                     eprintln!(
                         "bridge: agent {id} on host {host} (instance {}, pid {pid}) ignored: agent {id} runs on host {} (instance {}, pid {})",
                         keys::instance(k.instance),
@@ -369,6 +377,8 @@ impl Cycle<'_> {
             .wait()
             .map_err(z("declare a sensing publisher"))?;
         self.shared.ticks[id as usize - 1].store(NONE, Ordering::Release);
+        let owner = keys::owner_token(self.key, id, host, bind.instance, pid);
+        let owner = self.session.liveliness().declare_token(owner).wait().ok();
         Ok(Stand {
             host: host.into(),
             instance: bind.instance,
@@ -377,13 +387,14 @@ impl Cycle<'_> {
             publisher,
             key,
             bind,
+            _owner: owner,
             _lock: lock,
             _node: node,
         })
     }
 
-    /// Declares a token for every agent that runs in this domain (not our stand-ins), so that a
-    /// second one elsewhere is refused.
+    /// Declares an owner token for every agent that runs in this domain (not our stand-ins), so
+    /// that a second one elsewhere is refused.
     fn scan_local(&mut self) -> Result<(), BridgeError> {
         let me = std::process::id();
         let live: Vec<(u32, u32)> = ipc::list_nodes(&self.opts.domain)?
@@ -395,7 +406,7 @@ impl Cycle<'_> {
         for (id, pid) in live {
             if let std::collections::hash_map::Entry::Vacant(e) = self.local.entry((id, pid))
                 && let Ok(t) =
-                    self.session.liveliness().declare_token(keys::agent_token(id, &self.opts.host, &self.own, pid)).wait()
+                    self.session.liveliness().declare_token(keys::owner_token(self.key, id, &self.opts.host, self.own.instance, pid)).wait()
             {
                 e.insert(t);
             }

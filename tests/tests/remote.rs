@@ -590,7 +590,17 @@ mod hostile {
             .wait()
             .unwrap();
         let tokens = s.liveliness().declare_subscriber("formation/agent/2/**").history(true).wait().unwrap();
-        let sensing = s.declare_subscriber("formation/sensing/**").wait().unwrap();
+        // Into a small queue that drops when full: its own forged sensing comes back to it, and a
+        // full FIFO handler would block its own puts.
+        let (tx, sensing) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(64);
+        let _sensing = s
+            .declare_subscriber("formation/sensing/**")
+            .callback(move |sample| {
+                let _ = tx.try_send(sample);
+            })
+            .wait()
+            .unwrap();
+        let mut last_tick: Option<u64> = None;
         while !stop.load(Ordering::Relaxed) && start.elapsed() < limit && r.sensing_seen < 2000 {
             while let Ok(Some(t)) = tokens.try_recv() {
                 let parts: Vec<&str> = t.key_expr().as_str().split('/').collect();
@@ -598,17 +608,26 @@ mod hostile {
                     r.victim = Some((parts[3].to_string(), parts[4].to_string()));
                 }
             }
-            let Ok(Some(sample)) = sensing.recv_timeout(Duration::from_millis(50)) else {
+            let Ok(sample) = sensing.recv_timeout(Duration::from_millis(50)) else {
                 continue;
             };
             let Some((host, instance)) = r.victim.clone() else {
                 continue;
             };
             let bytes = sample.payload().to_bytes();
+            // Its own forged samples come back to it (their tag is all 1s): answered once each
+            // tick of the run's host only.
+            if bytes.len() < 16 || bytes[bytes.len() - 16..].iter().all(|b| *b == 1) {
+                continue;
+            }
             // The sample without its tag: the hostile reads it, it cannot seal its own.
-            let Ok(seen) = bridge::wire::decode_sensing(&bytes[..bytes.len().saturating_sub(16)], 2, None) else {
+            let Ok(seen) = bridge::wire::decode_sensing(&bytes[..bytes.len() - 16], 2, None) else {
                 continue;
             };
+            if last_tick.is_some_and(|t| seen.tick <= t) {
+                continue;
+            }
+            last_tick = Some(seen.tick);
             r.sensing_seen += 1;
             let command = messages::agent_to_plant::WheelCommand {
                 tick: seen.tick,
