@@ -137,8 +137,8 @@ pub struct Reporter {
 
 impl Reporter {
     pub fn new(accept_timeout: Duration, pending: usize) -> Self {
-        let counts = self::counts();
-        Self { counts, reported: counts.incoming(), last: None, accept_timeout, pending }
+        // Everything since the process started: its handshakes began when its session opened.
+        Self { counts: self::counts(), reported: [0; 4], last: None, accept_timeout, pending }
     }
 
     /// The line to print now, if any.
@@ -146,6 +146,11 @@ impl Reporter {
         if self.last.is_some_and(|t| now.duration_since(t) < REPORT_EVERY) {
             return None;
         }
+        self.report(now)
+    }
+
+    /// The line of what failed since the last report, whenever the last was (at the end).
+    pub fn report(&mut self, now: Instant) -> Option<String> {
         let now_counts = self.counts.incoming();
         let d: Vec<u64> = now_counts.iter().zip(self.reported).map(|(n, r)| n.saturating_sub(r)).collect();
         let total: u64 = d.iter().sum();
@@ -170,5 +175,56 @@ impl Reporter {
             }
         }
         Some(format!("bridge: {total} failed handshake(s) {since}: {}", parts.join(", ")))
+    }
+}
+
+#[cfg(test)]
+// Tests: a failed unwrap is a failed test, with its message.
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use crate::net::{self, KeyFile, Side};
+
+    fn key(dir: &std::path::Path, name: &str, password: &str) -> KeyFile {
+        use std::os::unix::fs::PermissionsExt;
+        let p = dir.join(name);
+        std::fs::write(&p, format!("formation:{password}\n")).unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+        KeyFile::load(&p).unwrap()
+    }
+
+    #[test]
+    fn a_wrong_password_is_counted_on_both_sides_and_reported_once() {
+        let counts = counts();
+        let mut reporter = Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING);
+        let _ = reporter.due(Instant::now()); // what other tests of this process counted
+        let dir = tempfile::tempdir().unwrap();
+        let right = key(dir.path(), "right", "0123456789abcdef-right");
+        let wrong = key(dir.path(), "wrong", "0123456789abcdef-wrong");
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let cfg = net::zenoh_config(&Side::Serve { listen: vec![endpoint.clone()] }, &right, net::DEFAULT_LEASE);
+        let router = net::open(cfg.unwrap()).unwrap();
+        let (wrong_before, refused_before) =
+            (counts.wrong_key.load(Ordering::Relaxed), counts.refused_ours.load(Ordering::Relaxed));
+        for _ in 0..3 {
+            let cfg = net::zenoh_config(&Side::Join { connect: vec![endpoint.clone()] }, &wrong, net::DEFAULT_LEASE);
+            assert!(net::open(cfg.unwrap()).is_err(), "a wrong password was let in");
+        }
+        let start = Instant::now();
+        while counts.wrong_key.load(Ordering::Relaxed) < wrong_before + 3 && start.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(counts.wrong_key.load(Ordering::Relaxed) >= wrong_before + 3, "{counts:?}");
+        assert!(counts.refused_ours.load(Ordering::Relaxed) >= refused_before + 3, "{counts:?}");
+        let now = Instant::now();
+        let line = reporter.due(now).expect("a report");
+        assert!(line.contains("with a wrong key"), "{line}");
+        // Rate-limited: nothing more within REPORT_EVERY, whatever fails meanwhile.
+        counts.other.fetch_add(1, Ordering::Relaxed);
+        assert_eq!(reporter.due(now + Duration::from_secs(1)), None);
+        let later = reporter.due(now + REPORT_EVERY).expect("the next report");
+        assert!(later.contains("1 malformed") && later.contains("in the last 10 s"), "{later}");
+        drop(router);
     }
 }

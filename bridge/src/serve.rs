@@ -169,6 +169,9 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         handshakes: handshake::Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING),
     };
     let why = cycle.run(&ticks, &tokens, config.launcher_pid);
+    if let Some(line) = cycle.handshakes.report(Instant::now()) {
+        eprintln!("{line}");
+    }
     // The end, to every joining session, each sealed under its own bind.
     let why_text = why.as_deref().unwrap_or("error").to_string();
     let binds: Vec<Bind> = shared.binds.lock().map(|b| b.by_instance.values().cloned().collect()).unwrap_or_default();

@@ -802,8 +802,14 @@ fn a_listener_that_never_completes_the_handshake_is_named_not_taken_for_a_refuse
 }
 
 /// Holds `count` idle TCP connections to `addr`, renewing each one the far end closes, until
-/// `stop` or `limit`, at most `count * 40` connections in all; returns how many it opened.
-fn hold_idle_connections(addr: &str, count: usize, stop: &std::sync::atomic::AtomicBool, limit: Duration) -> usize {
+/// `stop` or `limit`, at most `count * 40` connections in all; counts them in `opened`.
+fn hold_idle_connections(
+    addr: &str,
+    count: usize,
+    stop: &std::sync::atomic::AtomicBool,
+    limit: Duration,
+    opened_total: &std::sync::atomic::AtomicUsize,
+) {
     use std::io::Read;
     let start = std::time::Instant::now();
     let connect = || {
@@ -829,9 +835,9 @@ fn hold_idle_connections(addr: &str, count: usize, stop: &std::sync::atomic::Ato
                 opened += 1;
             }
         }
+        opened_total.store(opened, std::sync::atomic::Ordering::Relaxed);
         std::thread::sleep(Duration::from_millis(100));
     }
-    opened
 }
 
 #[test]
@@ -854,25 +860,29 @@ fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     // 150 idle connections, each renewed when the run's host drops it (Zenoh's old limit was 100
     // pending handshakes, each held 10 s).
+    let opened = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let idle = {
-        let (stop, addr) = (stop.clone(), format!("127.0.0.1:{port}"));
-        std::thread::spawn(move || hold_idle_connections(&addr, 150, &stop, Duration::from_secs(60)))
+        let (stop, addr, opened) = (stop.clone(), format!("127.0.0.1:{port}"), opened.clone());
+        std::thread::spawn(move || hold_idle_connections(&addr, 150, &stop, Duration::from_secs(60), &opened))
     };
     // And 30 handshakes with a wrong password.
     let guesses = (0..30).filter(|_| hostile::open(&endpoint, "0123456789abcdef-guess").is_some()).count();
     assert_eq!(guesses, 0, "a wrong password was let in");
-    std::thread::sleep(Duration::from_secs(1));
+    // The joining bridge comes while the idle connections are renewed: once the run's host has
+    // dropped some (each idle one is held no longer than its accept timeout).
+    let renewed = wait_until(Duration::from_secs(20), || opened.load(std::sync::atomic::Ordering::Relaxed) > 150);
+    assert!(renewed, "the run's host never dropped an idle connection");
     let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
     let agent = start_agent(2, &b);
     let launched = run.wait(WATCHDOG);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let opened = idle.join().unwrap();
+    idle.join().unwrap();
+    let opened = opened.load(std::sync::atomic::Ordering::Relaxed);
     let bridged = bridge.wait(Duration::from_secs(30));
     println!("{opened} idle connections opened\nlaunch:\n{}\nbridge:\n{}", launched.stderr, bridged.stderr);
     ok(&launched, "remote run under a flood");
     ok(&bridged, "bridge B under a flood");
     ok(&agent.wait(Duration::from_secs(30)), "agent 2");
-    assert!(opened > 150, "the run's host never dropped an idle connection ({opened} opened)");
     // The failed handshakes are logged, by why, rate-limited (one line per 10 s at most).
     let lines: Vec<&str> = launched.stderr.lines().filter(|l| l.contains("failed handshake(s)")).collect();
     assert!(!lines.is_empty() && lines.len() <= 4, "{lines:?}");
