@@ -59,8 +59,14 @@ impl Visit for Message {
     }
 }
 
+/// The events counted (nothing else is formatted): the accepting side's failures (debug and
+/// above), the opening side's errors, and the manager's lines on links it drops.
 fn wanted(meta: &tracing::Metadata<'_>) -> bool {
-    meta.is_event() && [ACCEPT, OPEN, MANAGER].iter().any(|t| meta.target().starts_with(t))
+    let (target, level) = (meta.target(), *meta.level());
+    meta.is_event()
+        && ((target.starts_with(ACCEPT) && level <= Level::DEBUG)
+            || (target.starts_with(OPEN) && level == Level::ERROR)
+            || target.starts_with(MANAGER))
 }
 
 impl tracing::Subscriber for Capture {
