@@ -79,7 +79,8 @@ impl KeyFile {
     /// The tag of an owner token: the run's host's word, under the key, that this session drives
     /// robot `id` (every bridge checks it before it holds that robot's lock).
     pub fn owner_tag(&self, id: u32, host: &str, instance: u64, pid: u32) -> String {
-        let msg = [b"owner".as_slice(), &id.to_le_bytes(), host.as_bytes(), &instance.to_le_bytes(), &pid.to_le_bytes()];
+        let msg =
+            [b"owner".as_slice(), &id.to_le_bytes(), host.as_bytes(), &instance.to_le_bytes(), &pid.to_le_bytes()];
         hex(&self.proof(&msg.concat())[..8])
     }
 }

@@ -408,8 +408,11 @@ impl Cycle<'_> {
         self.local.retain(|k, _| live.contains(k));
         for (id, pid) in live {
             if let std::collections::hash_map::Entry::Vacant(e) = self.local.entry((id, pid))
-                && let Ok(t) =
-                    self.session.liveliness().declare_token(keys::owner_token(self.key, id, &self.opts.host, self.own.instance, pid)).wait()
+                && let Ok(t) = self
+                    .session
+                    .liveliness()
+                    .declare_token(keys::owner_token(self.key, id, &self.opts.host, self.own.instance, pid))
+                    .wait()
             {
                 e.insert(t);
             }
