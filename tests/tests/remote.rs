@@ -219,6 +219,15 @@ fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("--key-file") && f.stderr.contains("chmod 600"), "{}", f.stderr);
     assert_domain_clean(&a);
+    // A key file the bridge refuses for its contents (16 bytes, 8 characters) is bad input too.
+    let short = key_file(tmp.path(), "short", "éééééééé");
+    let short_args = remote_args("lockstep", "5", "2", &endpoint, &short, &tmp.path().join("run3"));
+    let short_args: Vec<&str> = short_args.iter().map(String::as_str).collect();
+    let f = launch(&short_args, &a, WATCHDOG);
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(f.stderr.contains("at least 16 characters"), "{}", f.stderr);
+    assert!(f.stderr.contains("the bridge refused its input"), "{}", f.stderr);
+    assert_domain_clean(&a);
 }
 
 /// Robot 2's commands around the fault: its longest stretch without a command is held, then
