@@ -160,7 +160,12 @@ fn connect(
     let refusals = &handshake::counts().refused_ours;
     let mut reached: Option<String> = None;
     loop {
-        let cfg = net::zenoh_config(&Side::Join { connect: opts.connect.clone() }, key, opts.lease)?;
+        let mut cfg = net::zenoh_config(&Side::Join { connect: opts.connect.clone() }, key, opts.lease)?;
+        // One handshake waits no longer than what is left of --join-timeout (at least 0.5 s).
+        let left =
+            opts.join_timeout.saturating_sub(start.elapsed()).clamp(Duration::from_millis(500), net::OPEN_TIMEOUT);
+        cfg.insert_json5("transport/unicast/open_timeout", &left.as_millis().to_string())
+            .map_err(|e| BridgeError::Zenoh { what: "configuration `open_timeout`".into(), detail: e.to_string() })?;
         let before = refusals.load(Ordering::Relaxed);
         if let Ok(s) = net::open(cfg) {
             return Ok(Some(s));
