@@ -94,9 +94,10 @@ fn serve_agents(
         keys::instance(bind.instance)
     );
     let n = info.config.robot_count;
-    let agents = session
+    // Who drives which robot, in the run's host's word (not any session's own claim).
+    let owners = session
         .liveliness()
-        .declare_subscriber(keys::AGENT_TOKENS)
+        .declare_subscriber(keys::OWNER_TOKENS)
         .history(true)
         .wait()
         .map_err(z("subscribe to agent tokens"))?;
@@ -107,17 +108,18 @@ fn serve_agents(
         .wait()
         .map_err(z("subscribe to run tokens"))?;
     let ends = session.declare_subscriber(keys::end(bind.instance)).wait().map_err(z("subscribe to the end"))?;
-    let mut state = State { opts, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
+    let mut state =
+        State { opts, key, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
     // The robots driven elsewhere now, before any agent here can read the configuration.
     let current = session
         .liveliness()
-        .get(keys::AGENT_TOKENS)
+        .get(keys::OWNER_TOKENS)
         .timeout(Duration::from_secs(2))
         .wait()
         .map_err(z("query agent tokens"))?;
     while let Ok(reply) = current.recv() {
         if let Ok(sample) = reply.result() {
-            state.on_agent_token(sample.key_expr().as_str(), SampleKind::Put, n);
+            state.on_owner_token(sample.key_expr().as_str(), SampleKind::Put, n);
         }
     }
     let stop = Arc::new(AtomicBool::new(false));
@@ -135,7 +137,7 @@ fn serve_agents(
     let end = match (board, sensing) {
         (Ok(_board), Ok(sensing)) => {
             let mut local = crate::agents::LocalAgents::start(&opts.agents, opts.domain.as_str(), info.restart);
-            let end = state.watch(node, &info, &sensing, &agents, &runs, &ends, &threads, &mut local);
+            let end = state.watch(node, &info, &sensing, &owners, &runs, &ends, &threads, &mut local);
             // At the run's end the stop reaches them as a sample; otherwise they see the bridge go.
             local.stop(Duration::from_secs(2));
             end
@@ -166,7 +168,12 @@ fn connect(
     let refusals = &handshake::counts().refused_ours;
     let mut reached: Option<String> = None;
     loop {
-        let cfg = net::zenoh_config(&Side::Join { connect: opts.connect.clone() }, key, opts.lease)?;
+        let mut cfg = net::zenoh_config(&Side::Join { connect: opts.connect.clone() }, key, opts.lease)?;
+        // One handshake waits no longer than what is left of --join-timeout (at least 0.5 s).
+        let left =
+            opts.join_timeout.saturating_sub(start.elapsed()).clamp(Duration::from_millis(500), net::OPEN_TIMEOUT);
+        cfg.insert_json5("transport/unicast/open_timeout", &left.as_millis().to_string())
+            .map_err(|e| BridgeError::Zenoh { what: "configuration `open_timeout`".into(), detail: e.to_string() })?;
         let before = refusals.load(Ordering::Relaxed);
         if let Ok(s) = net::open(cfg) {
             return Ok(Some(s));
@@ -268,6 +275,7 @@ type Sub = zenoh::pubsub::Subscriber<Fifo<zenoh::sample::Sample>>;
 /// The locks and tokens the joining bridge holds.
 struct State<'a> {
     opts: &'a JoinOptions,
+    key: &'a KeyFile,
     session: &'a zenoh::Session,
     /// This session's bind (our instance and secret).
     bind: Bind,
@@ -284,7 +292,7 @@ impl State<'_> {
         node: &iceoryx2::prelude::Node<ipc::Ipc>,
         info: &wire::RunInfo,
         sensing: &[Channel<Sensing>],
-        agents: &Sub,
+        owners: &Sub,
         runs: &Sub,
         ends: &Sub,
         threads: &[std::thread::JoinHandle<Result<(), BridgeError>>],
@@ -293,6 +301,7 @@ impl State<'_> {
         let n = info.config.robot_count;
         let run_token = keys::run_token(&info.host, info.instance);
         let mut lost_since: Option<Instant> = None;
+        let mut forged_ends = 0u64;
         loop {
             if node.wait(MAIN_PERIOD).is_err() {
                 return Ok(JoinEnd::Terminated);
@@ -302,7 +311,14 @@ impl State<'_> {
                 let bytes = end.payload().to_bytes();
                 match self.bind.open(end.key_expr().as_str(), &bytes) {
                     Some(why) => return Ok(JoinEnd::Ended(String::from_utf8_lossy(why).into_owned())),
-                    None => eprintln!("bridge: ignored an end of the run that the run's host did not seal for us"),
+                    None => {
+                        forged_ends += 1;
+                        if forged_ends.is_power_of_two() {
+                            eprintln!(
+                                "bridge: ignored an end of the run that the run's host did not seal for this session ({forged_ends} so far)"
+                            );
+                        }
+                    }
                 }
             }
             while let Ok(Some(t)) = runs.try_recv() {
@@ -322,8 +338,8 @@ impl State<'_> {
             if lost_since.is_some_and(|t| t.elapsed() > self.opts.rejoin) {
                 return Ok(JoinEnd::Lost(self.opts.rejoin));
             }
-            while let Ok(Some(t)) = agents.try_recv() {
-                self.on_agent_token(t.key_expr().as_str(), t.kind(), n);
+            while let Ok(Some(t)) = owners.try_recv() {
+                self.on_owner_token(t.key_expr().as_str(), t.kind(), n);
             }
             local.supervise();
             self.scan_local(sensing)?;
@@ -333,14 +349,17 @@ impl State<'_> {
         }
     }
 
-    /// Holds robot `id`'s lock here while its agent runs on another host.
-    fn on_agent_token(&mut self, key: &str, kind: SampleKind, n: u32) {
-        let Some(k) = keys::parse_agent(key) else {
+    /// Holds robot `id`'s lock here while its agent runs on another host, as the run's host says.
+    fn on_owner_token(&mut self, key: &str, kind: SampleKind, n: u32) {
+        let Some(k) = keys::parse_owner(key) else {
             return;
         };
         // Our own agents are known by our instance, not by the host name (hosts may share one).
         if k.instance == self.bind.instance || k.id == 0 || k.id > n {
             return;
+        }
+        if k.tag != self.key.owner_tag(k.id, &k.host, k.instance, k.pid) {
+            return; // not the run's host's word
         }
         let (id, host, pid) = (k.id, k.host, k.pid);
         match kind {

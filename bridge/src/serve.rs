@@ -51,6 +51,8 @@ struct Stand {
     publisher: zenoh::pubsub::Publisher<'static>,
     key: String,
     bind: Bind,
+    /// The run's host's word to the other bridges that this session drives the robot.
+    _owner: Option<zenoh::liveliness::LivelinessToken>,
     _lock: AgentLock,
     _node: iceoryx2::prelude::Node<Ipc>,
 }
@@ -145,7 +147,7 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         config,
         restart: opts.restart,
     };
-    let _queryable = describe_run(&session, key, info.encode(), shared.clone())?;
+    let _queryable = describe_run(&session, key.clone(), info.encode(), shared.clone())?;
     let _run_token = session
         .liveliness()
         .declare_token(keys::run_token(&opts.host, own.instance))
@@ -160,6 +162,7 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
     let ticks = ipc::tick_channel(&node)?.receiver()?;
     let mut cycle = Cycle {
         opts,
+        key: &key,
         session: &session,
         shared: &shared,
         own,
@@ -169,6 +172,9 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         handshakes: handshake::Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING),
     };
     let why = cycle.run(&ticks, &tokens, config.launcher_pid);
+    if let Some(line) = cycle.handshakes.report(Instant::now()) {
+        eprintln!("{line}");
+    }
     // The end, to every joining session, each sealed under its own bind.
     let why_text = why.as_deref().unwrap_or("error").to_string();
     let binds: Vec<Bind> = shared.binds.lock().map(|b| b.by_instance.values().cloned().collect()).unwrap_or_default();
@@ -224,6 +230,7 @@ fn describe_run(
 /// The serving bridge's main loop and what it holds.
 struct Cycle<'a> {
     opts: &'a ServeOptions,
+    key: &'a KeyFile,
     session: &'a zenoh::Session,
     shared: &'a Shared,
     /// This bridge's own instance (its tokens carry it).
@@ -327,6 +334,10 @@ impl Cycle<'_> {
                 if let Some(s) = self.stands.get(&id)
                     && (s.instance, s.pid) != (k.instance, pid)
                 {
+                    self.refused_tokens += 1;
+                    if !self.refused_tokens.is_power_of_two() {
+                        return;
+                    }
                     eprintln!(
                         "bridge: agent {id} on host {host} (instance {}, pid {pid}) ignored: agent {id} runs on host {} (instance {}, pid {})",
                         keys::instance(k.instance),
@@ -372,6 +383,8 @@ impl Cycle<'_> {
             .wait()
             .map_err(z("declare a sensing publisher"))?;
         self.shared.ticks[id as usize - 1].store(NONE, Ordering::Release);
+        let owner = keys::owner_token(self.key, id, host, bind.instance, pid);
+        let owner = self.session.liveliness().declare_token(owner).wait().ok();
         Ok(Stand {
             host: host.into(),
             instance: bind.instance,
@@ -380,13 +393,14 @@ impl Cycle<'_> {
             publisher,
             key,
             bind,
+            _owner: owner,
             _lock: lock,
             _node: node,
         })
     }
 
-    /// Declares a token for every agent that runs in this domain (not our stand-ins), so that a
-    /// second one elsewhere is refused.
+    /// Declares an owner token for every agent that runs in this domain (not our stand-ins), so
+    /// that a second one elsewhere is refused.
     fn scan_local(&mut self) -> Result<(), BridgeError> {
         let me = std::process::id();
         let live: Vec<(u32, u32)> = ipc::list_nodes(&self.opts.domain)?
@@ -397,8 +411,11 @@ impl Cycle<'_> {
         self.local.retain(|k, _| live.contains(k));
         for (id, pid) in live {
             if let std::collections::hash_map::Entry::Vacant(e) = self.local.entry((id, pid))
-                && let Ok(t) =
-                    self.session.liveliness().declare_token(keys::agent_token(id, &self.opts.host, &self.own, pid)).wait()
+                && let Ok(t) = self
+                    .session
+                    .liveliness()
+                    .declare_token(keys::owner_token(self.key, id, &self.opts.host, self.own.instance, pid))
+                    .wait()
             {
                 e.insert(t);
             }

@@ -138,7 +138,8 @@ mod tests {
             let futex = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
             let socket = NodeBuilder::new().config(&cfg).create::<ipc::Service>().unwrap();
             let board_name: ServiceName = "futex/board".try_into().unwrap();
-            let _board = futex.service_builder(&board_name).blackboard_creator::<u32>().add::<u64>(0, 42).create().unwrap();
+            let _board =
+                futex.service_builder(&board_name).blackboard_creator::<u32>().add::<u64>(0, 42).create().unwrap();
             let opened = socket.service_builder(&board_name).blackboard_opener::<u32>().open().unwrap();
             let reader = opened.reader_builder().create().unwrap();
             assert_eq!(*reader.entry::<u64>(&0).unwrap().get(), 42, "the blackboard is the same for both types");

@@ -219,6 +219,15 @@ fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
     assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
     assert!(f.stderr.contains("--key-file") && f.stderr.contains("chmod 600"), "{}", f.stderr);
     assert_domain_clean(&a);
+    // A key file the bridge refuses for its contents (16 bytes, 8 characters) is bad input too.
+    let short = key_file(tmp.path(), "short", "éééééééé");
+    let short_args = remote_args("lockstep", "5", "2", &endpoint, &short, &tmp.path().join("run3"));
+    let short_args: Vec<&str> = short_args.iter().map(String::as_str).collect();
+    let f = launch(&short_args, &a, WATCHDOG);
+    assert_eq!(f.status.code(), Some(2), "{}", f.stderr);
+    assert!(f.stderr.contains("at least 16 characters"), "{}", f.stderr);
+    assert!(f.stderr.contains("the bridge refused its input"), "{}", f.stderr);
+    assert_domain_clean(&a);
 }
 
 /// Robot 2's commands around the fault: its longest stretch without a command is held, then
@@ -639,7 +648,17 @@ mod hostile {
             .wait()
             .unwrap();
         let tokens = s.liveliness().declare_subscriber("formation/agent/2/**").history(true).wait().unwrap();
-        let sensing = s.declare_subscriber("formation/sensing/**").wait().unwrap();
+        // Into a small queue that drops when full: its own forged sensing comes back to it, and a
+        // full FIFO handler would block its own puts.
+        let (tx, sensing) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(64);
+        let _sensing = s
+            .declare_subscriber("formation/sensing/**")
+            .callback(move |sample| {
+                let _ = tx.try_send(sample);
+            })
+            .wait()
+            .unwrap();
+        let mut last_tick: Option<u64> = None;
         while !stop.load(Ordering::Relaxed) && start.elapsed() < limit && r.sensing_seen < 2000 {
             while let Ok(Some(t)) = tokens.try_recv() {
                 let parts: Vec<&str> = t.key_expr().as_str().split('/').collect();
@@ -647,17 +666,26 @@ mod hostile {
                     r.victim = Some((parts[3].to_string(), parts[4].to_string()));
                 }
             }
-            let Ok(Some(sample)) = sensing.recv_timeout(Duration::from_millis(50)) else {
+            let Ok(sample) = sensing.recv_timeout(Duration::from_millis(50)) else {
                 continue;
             };
             let Some((host, instance)) = r.victim.clone() else {
                 continue;
             };
             let bytes = sample.payload().to_bytes();
+            // Its own forged samples come back to it (their tag is all 1s): answered once each
+            // tick of the run's host only.
+            if bytes.len() < 16 || bytes[bytes.len() - 16..].iter().all(|b| *b == 1) {
+                continue;
+            }
             // The sample without its tag: the hostile reads it, it cannot seal its own.
-            let Ok(seen) = bridge::wire::decode_sensing(&bytes[..bytes.len().saturating_sub(16)], 2, None) else {
+            let Ok(seen) = bridge::wire::decode_sensing(&bytes[..bytes.len() - 16], 2, None) else {
                 continue;
             };
+            if last_tick.is_some_and(|t| seen.tick <= t) {
+                continue;
+            }
+            last_tick = Some(seen.tick);
             r.sensing_seen += 1;
             let command = messages::agent_to_plant::WheelCommand {
                 tick: seen.tick,
@@ -696,9 +724,6 @@ fn this_host() -> String {
 }
 
 #[test]
-// Hung once after the merge with `bridge --agent` (the attacker thread never returned from a Zenoh
-// call: a call without a bound); ignored until its calls are bounded: run with `--ignored`.
-#[ignore = "its hostile client's Zenoh calls are not all bounded in time yet"]
 fn a_key_holder_can_neither_drive_stop_wedge_nor_end_another_hosts_robot() {
     let _cpu = exclusive();
     let tmp = tempfile::tempdir().unwrap();
@@ -835,8 +860,14 @@ fn a_listener_that_never_completes_the_handshake_is_named_not_taken_for_a_refuse
 }
 
 /// Holds `count` idle TCP connections to `addr`, renewing each one the far end closes, until
-/// `stop` or `limit`, at most `count * 40` connections in all; returns how many it opened.
-fn hold_idle_connections(addr: &str, count: usize, stop: &std::sync::atomic::AtomicBool, limit: Duration) -> usize {
+/// `stop` or `limit`, at most `count * 40` connections in all; counts them in `opened`.
+fn hold_idle_connections(
+    addr: &str,
+    count: usize,
+    stop: &std::sync::atomic::AtomicBool,
+    limit: Duration,
+    opened_total: &std::sync::atomic::AtomicUsize,
+) {
     use std::io::Read;
     let start = std::time::Instant::now();
     let connect = || {
@@ -862,15 +893,12 @@ fn hold_idle_connections(addr: &str, count: usize, stop: &std::sync::atomic::Ato
                 opened += 1;
             }
         }
+        opened_total.store(opened, std::sync::atomic::Ordering::Relaxed);
         std::thread::sleep(Duration::from_millis(100));
     }
-    opened
 }
 
 #[test]
-// The failed-handshake log lines this asserts came with later commits of branch wt18b (f43c477 on),
-// which are not merged yet: ignored until they are.
-#[ignore = "needs the failed-handshake logging of wt18b's later commits"]
 fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
     let _cpu = exclusive();
     let tmp = tempfile::tempdir().unwrap();
@@ -890,25 +918,29 @@ fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     // 150 idle connections, each renewed when the run's host drops it (Zenoh's old limit was 100
     // pending handshakes, each held 10 s).
+    let opened = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let idle = {
-        let (stop, addr) = (stop.clone(), format!("127.0.0.1:{port}"));
-        std::thread::spawn(move || hold_idle_connections(&addr, 150, &stop, Duration::from_secs(60)))
+        let (stop, addr, opened) = (stop.clone(), format!("127.0.0.1:{port}"), opened.clone());
+        std::thread::spawn(move || hold_idle_connections(&addr, 150, &stop, Duration::from_secs(60), &opened))
     };
     // And 30 handshakes with a wrong password.
     let guesses = (0..30).filter(|_| hostile::open(&endpoint, "0123456789abcdef-guess").is_some()).count();
     assert_eq!(guesses, 0, "a wrong password was let in");
-    std::thread::sleep(Duration::from_secs(1));
+    // The joining bridge comes while the idle connections are renewed: once the run's host has
+    // dropped some (each idle one is held no longer than its accept timeout).
+    let renewed = wait_until(Duration::from_secs(20), || opened.load(std::sync::atomic::Ordering::Relaxed) > 150);
+    assert!(renewed, "the run's host never dropped an idle connection");
     let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
     let agent = start_agent(2, &b);
     let launched = run.wait(WATCHDOG);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let opened = idle.join().unwrap();
+    idle.join().unwrap();
+    let opened = opened.load(std::sync::atomic::Ordering::Relaxed);
     let bridged = bridge.wait(Duration::from_secs(30));
     println!("{opened} idle connections opened\nlaunch:\n{}\nbridge:\n{}", launched.stderr, bridged.stderr);
     ok(&launched, "remote run under a flood");
     ok(&bridged, "bridge B under a flood");
     ok(&agent.wait(Duration::from_secs(30)), "agent 2");
-    assert!(opened > 150, "the run's host never dropped an idle connection ({opened} opened)");
     // The failed handshakes are logged, by why, rate-limited (one line per 10 s at most).
     let lines: Vec<&str> = launched.stderr.lines().filter(|l| l.contains("failed handshake(s)")).collect();
     assert!(!lines.is_empty() && lines.len() <= 4, "{lines:?}");
