@@ -92,7 +92,7 @@ impl RemoteOptions {
         kids: &mut Children,
         bins: &Path,
         domain: &Domain,
-        restart: &crate::run::plan::Restart,
+        restart: &crate::supervision::policy::Restart,
     ) -> Result<u32, LaunchError> {
         let serve = self.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
         let mut args: Vec<String> = vec!["--serve".into(), serve, "--key-file".into()];

@@ -164,13 +164,7 @@ pub struct Kill {
     pub tick: u64,
 }
 
-/// When and how often a dead agent is started again.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Restart {
-    pub policy: RestartPolicy,
-    pub max_restarts: u32,
-    pub backoff: Duration,
-}
+pub use crate::supervision::policy::Restart;
 
 /// A run, checked: everything the launcher needs, nothing left to validate.
 #[derive(Debug, Clone)]

@@ -6,7 +6,7 @@
 //! `--no-plots`, does not stay behind to be taken for its own); any other folder is refused, and
 //! nothing of a run folder is followed through a symbolic link (docs/run-folder.md).
 
-use crate::run_folder::tables::{EDGES_CSV, ERRORS_CSV, POSES_CSV, RUN_BIN, SUMMARY_JSON};
+use crate::run_folder::names::{EDGES_CSV, ERRORS_CSV, POSES_CSV, RESOURCES_JSON, RUN_BIN, RUN_MCAP, SUMMARY_JSON};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -14,11 +14,11 @@ use std::path::{Path, PathBuf};
 pub const RUN_FILES: [&str; 13] = [
     RUN_BIN,
     SUMMARY_JSON,
-    crate::run_folder::tables::RESOURCES_JSON,
+    RESOURCES_JSON,
     POSES_CSV,
     ERRORS_CSV,
     EDGES_CSV,
-    crate::viz::mcap::RUN_MCAP,
+    RUN_MCAP,
     "errors.svg",
     "errors.png",
     "trajectories.svg",

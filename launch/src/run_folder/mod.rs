@@ -9,6 +9,7 @@ pub mod codec;
 pub mod counts;
 pub mod figures;
 pub mod folder;
+pub mod names;
 pub mod rebuild;
 pub mod recording;
 pub mod resources;

@@ -48,7 +48,7 @@ pub fn summary_placement(resources: &serde_json::Value) -> Option<serde_json::Va
 pub fn placement_of_folder(dir: &Path) -> Option<serde_json::Value> {
     use std::io::Read;
     // The folder's own file (never through a link), and no more of it than a run writes.
-    let file = crate::run_folder::atomic::open_no_follow(&dir.join(crate::run_folder::tables::RESOURCES_JSON)).ok()?;
+    let file = crate::run_folder::atomic::open_no_follow(&dir.join(crate::run_folder::names::RESOURCES_JSON)).ok()?;
     let mut text = String::new();
     file.take(MAX_RESOURCES_BYTES).read_to_string(&mut text).ok()?;
     summary_placement(&serde_json::from_str(&text).ok()?)

@@ -10,14 +10,7 @@ use std::path::{Path, PathBuf};
 
 pub use crate::run_folder::summary::{Summary, Tally};
 
-/// The file names of a run folder.
-pub const RUN_BIN: &str = "run.bin";
-/// Where each process of the run ran and what it used (written by the run, read by the report).
-pub const RESOURCES_JSON: &str = "resources.json";
-pub const POSES_CSV: &str = "poses.csv";
-pub const ERRORS_CSV: &str = "errors.csv";
-pub const SUMMARY_JSON: &str = "summary.json";
-pub const EDGES_CSV: &str = "edges.csv";
+pub use crate::run_folder::names::{EDGES_CSV, ERRORS_CSV, POSES_CSV, RESOURCES_JSON, RUN_BIN, SUMMARY_JSON};
 
 /// Why a report, or one file of it, could not be made.
 #[derive(Debug, thiserror::Error)]

@@ -7,6 +7,7 @@
 pub mod children;
 pub mod cpu_placement;
 pub(crate) mod hangs;
+pub mod policy;
 pub(crate) mod restarts;
 pub mod role;
 

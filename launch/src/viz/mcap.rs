@@ -6,14 +6,13 @@
 
 use super::{Channels, Encoder};
 use crate::run_folder::recording::{RecordError, RecordReader};
-use crate::run_folder::tables::Summary;
+use crate::run_folder::summary::Summary;
 use foxglove::{Context, FoxgloveError, McapWriteOptions};
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-/// The file name in a run folder.
-pub const RUN_MCAP: &str = "run.mcap";
+pub use crate::run_folder::names::RUN_MCAP;
 
 /// Why `run.mcap` could not be written.
 #[derive(Debug, thiserror::Error)]
