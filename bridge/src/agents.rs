@@ -68,21 +68,13 @@ pub struct LocalAgents {
     restart: Restart,
 }
 
-/// Where our `agent` binary is: `$FORMATION_BIN_DIR`, else the bridge's own folder.
-fn bin_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("FORMATION_BIN_DIR") {
-        return d.into();
-    }
-    std::env::current_exe().ok().and_then(|p| p.parent().map(PathBuf::from)).unwrap_or_else(|| ".".into())
-}
-
 impl LocalAgents {
     /// Starts every agent of `specs` in `domain`; an agent that cannot be started is said on
     /// stderr and retried by the restart policy.
     pub fn start(specs: &[AgentSpec], domain: &str, restart: Restart) -> Self {
         let slots =
             specs.iter().map(|s| Slot { spec: s.clone(), child: None, restarts: 0, restart_at: None }).collect();
-        let mut agents = Self { slots, domain: domain.to_string(), bin_dir: bin_dir(), restart };
+        let mut agents = Self { slots, domain: domain.to_string(), bin_dir: ipc::cli::bin_dir(), restart };
         for i in 0..agents.slots.len() {
             agents.spawn(i);
         }
@@ -92,15 +84,10 @@ impl LocalAgents {
     fn spawn(&mut self, i: usize) {
         let slot = &mut self.slots[i];
         let id = slot.spec.robot.to_string();
-        let mut cmd = match &slot.spec.argv {
-            Some(argv) => {
-                let mut c = Command::new(&argv[0]);
-                c.args(&argv[1..]);
-                c
-            }
-            None => Command::new(self.bin_dir.join("agent")),
-        };
-        cmd.args(["--id", &id, "--domain", &self.domain]);
+        let (program, args) =
+            ipc::cli::agent_command(slot.spec.argv.as_deref(), &self.bin_dir, slot.spec.robot, &self.domain);
+        let mut cmd = Command::new(program);
+        cmd.args(args);
         match cmd.spawn() {
             Ok(child) => {
                 eprintln!("bridge: started agent {id} (pid {})", child.id());

@@ -3,6 +3,7 @@
 //! `--fault KIND@TICK` ([`FaultKind`]). Flattened into the `plant` and `agent` argument parsers.
 
 use crate::Domain;
+use std::path::{Path, PathBuf};
 
 /// `--domain NAME`.
 #[derive(Debug, Clone, clap::Args)]
@@ -10,6 +11,27 @@ pub struct JoinArgs {
     /// The run's domain (its iceoryx2 prefix): 1 to 32 of A-Z a-z 0-9 _ -.
     #[arg(long, default_value = crate::DEFAULT_DOMAIN)]
     pub domain: Domain,
+}
+
+/// Where the project's binaries are: `$FORMATION_BIN_DIR` if set, else the folder of the running
+/// binary (cargo puts `launch`, `plant`, `agent`, `bridge` and `bench` in one `target/<profile>/`).
+pub fn bin_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("FORMATION_BIN_DIR") {
+        return dir.into();
+    }
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// The program and arguments that start robot `id`'s agent in `domain`: our `agent` from
+/// `bin_dir`, or `program` (argv: argv[0] as given, a name without `/` looked up in `PATH`) with
+/// `--id ID --domain D` after its own arguments.
+pub fn agent_command(program: Option<&[String]>, bin_dir: &Path, id: u32, domain: &str) -> (PathBuf, Vec<String>) {
+    let (path, mut args) = match program {
+        Some([first, rest @ ..]) => (PathBuf::from(first), rest.to_vec()),
+        _ => (bin_dir.join("agent"), Vec::new()),
+    };
+    args.extend(["--id".into(), id.to_string(), "--domain".into(), domain.to_string()]);
+    (path, args)
 }
 
 /// Quiets iceoryx2's own logging to errors, as every binary of the project does.
@@ -51,6 +73,18 @@ impl std::str::FromStr for FaultKind {
 mod tests {
     use super::*;
     use clap::ValueEnum;
+
+    #[test]
+    fn an_agent_is_ours_or_a_program_with_id_and_domain_after_its_arguments() {
+        let (p, a) = agent_command(None, Path::new("/bin"), 2, "d");
+        assert_eq!((p, a), (PathBuf::from("/bin/agent"), ["--id", "2", "--domain", "d"].map(String::from).to_vec()));
+        let argv = ["python3".to_string(), "x.py".to_string()];
+        let (p, a) = agent_command(Some(&argv), Path::new("/bin"), 3, "d");
+        assert_eq!(
+            (p, a),
+            (PathBuf::from("python3"), ["x.py", "--id", "3", "--domain", "d"].map(String::from).to_vec())
+        );
+    }
 
     #[test]
     fn fault_names_are_claps() {

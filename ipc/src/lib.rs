@@ -12,7 +12,6 @@ pub mod futex_service;
 pub mod lock;
 pub mod names;
 pub mod registry;
-pub mod semaphore_service;
 mod sys;
 pub mod wait;
 
@@ -29,13 +28,8 @@ use iceoryx2::prelude::*;
 use std::time::Duration;
 
 /// The iceoryx2 service type of the whole system: shared memory between processes, events over
-/// unix datagram sockets (iceoryx2's default). With the `semaphore-events` feature, events are
-/// semaphores instead (`semaphore_service`; measured slower where it counts, see there).
-#[cfg(not(feature = "semaphore-events"))]
+/// unix datagram sockets (iceoryx2's default). `FutexIpc` is the same with futex events.
 pub type Ipc = ipc::Service;
-/// The iceoryx2 service type of the whole system, with semaphore events (`semaphore-events`).
-#[cfg(feature = "semaphore-events")]
-pub type Ipc = crate::semaphore_service::SemaphoreIpc;
 
 /// How long the plant and an agent wait for a run to appear in their domain.
 pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);

@@ -44,13 +44,13 @@ impl WheelSpeeds {
         Self { left_mps, right_mps }
     }
 
-    /// Forward speed of the axle mid-point, m/s: (v_L + v_R) / 2.
+    /// Forward speed of the axle mid-point, m/s ([`math::WheelSpeeds::forward_mps`]).
     pub fn forward_mps(&self) -> f64 {
-        0.5 * (self.left_mps + self.right_mps)
+        math::WheelSpeeds::from(*self).forward_mps()
     }
 
-    /// The larger of |v_L| and |v_R|, m/s.
+    /// The larger of |v_L| and |v_R|, m/s ([`math::WheelSpeeds::max_abs_mps`]).
     pub fn max_abs_mps(&self) -> f64 {
-        self.left_mps.abs().max(self.right_mps.abs())
+        math::WheelSpeeds::from(*self).max_abs_mps()
     }
 }

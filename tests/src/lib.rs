@@ -115,7 +115,7 @@ pub fn report(dir: &Path) -> Finished {
     Watched::spawn(cmd, "launch report").wait(Duration::from_secs(60))
 }
 
-/// Pids of the project's processes (`plant`, `agent`, `launch`) started with `--domain DOMAIN`.
+/// Pids of the processes started with `--domain DOMAIN`: the run's, whatever program they run.
 pub fn processes_of(domain: &str) -> Vec<u32> {
     let mut found = Vec::new();
     let Ok(entries) = std::fs::read_dir("/proc") else {
@@ -129,14 +129,11 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
             continue;
         };
         let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
-        let is_ours = args.first().is_some_and(|a| {
-            let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            matches!(name.as_str(), "plant" | "agent" | "launch" | "bridge" | "rust-agent")
-                || name.starts_with("python")
-        });
         let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
-        // A zombie has an empty cmdline, so it is not counted: it is no longer running.
-        if is_ours && in_domain {
+        // Every process of the run takes `--domain DOMAIN` (ours, a user's agent, a bridge behind
+        // `ip netns exec`). A zombie has an empty cmdline, so it is not counted: it is no longer
+        // running.
+        if in_domain {
             found.push(pid);
         }
     }

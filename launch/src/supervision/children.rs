@@ -3,20 +3,13 @@
 
 use ipc::Domain;
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, ExitStatus};
 use std::time::{Duration, Instant};
 
 pub use super::role::Role;
 
-/// Where the `plant` and `agent` binaries are: `$FORMATION_BIN_DIR` if set, else the folder of
-/// the running `launch` binary (cargo puts all three in the same `target/<profile>/`).
-pub fn bin_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("FORMATION_BIN_DIR") {
-        return dir.into();
-    }
-    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
-}
+pub use ipc::cli::bin_dir;
 
 /// Describes an exit status: "exit code 1" or "signal 9 (SIGKILL)".
 pub fn describe(status: ExitStatus) -> String {
@@ -133,20 +126,12 @@ impl Children {
         extra: &[String],
     ) -> std::io::Result<u32> {
         let (program, mut args) = match role {
-            Role::Plant => (bin_dir.join("plant"), Vec::new()),
-            Role::Bridge => (bin_dir.join("bridge"), Vec::new()),
-            Role::Agent(id) => match self.programs.get(&id) {
-                // A program of the user's: argv[0] as given (PATH lookup without a `/`), its
-                // arguments, then ours.
-                Some(argv) => {
-                    let mut args: Vec<String> = argv[1..].to_vec();
-                    args.extend(["--id".to_string(), id.to_string()]);
-                    (PathBuf::from(&argv[0]), args)
-                }
-                None => (bin_dir.join("agent"), vec!["--id".to_string(), id.to_string()]),
-            },
+            Role::Plant => (bin_dir.join("plant"), vec!["--domain".to_string(), domain.to_string()]),
+            Role::Bridge => (bin_dir.join("bridge"), vec!["--domain".to_string(), domain.to_string()]),
+            Role::Agent(id) => {
+                ipc::cli::agent_command(self.programs.get(&id).map(Vec::as_slice), bin_dir, id, domain.as_str())
+            }
         };
-        args.extend(["--domain".to_string(), domain.to_string()]);
         args.extend(extra.iter().cloned());
         self.spawn_program(role, &program, &args)
     }
