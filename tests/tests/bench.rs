@@ -49,8 +49,10 @@ fn quick_bench_writes_complete_consistent_figures() {
     let o = &j["realtime_other_agent"];
     assert!(o["agents"][1].as_str().unwrap().ends_with("paper_agent.py"), "{}", o["agents"]);
     assert_eq!(o["agents"][0], "agent");
+    // A figure per process (long run minus short run: with --quick's 3 s a Python agent's start-up
+    // varies more than its ticks cost, so only its presence is checked, never its size).
     for name in ["agent 1", "agent 2", "agent 3"] {
-        assert!(o["cpu_us_per_tick"][name].as_f64().unwrap() > 0.0, "{name}: {}", o["cpu_us_per_tick"]);
+        assert!(o["cpu_us_per_tick"][name].as_f64().is_some_and(f64::is_finite), "{name}: {}", o["cpu_us_per_tick"]);
     }
     for robot in ["robot 1", "robot 2"] {
         ordered(&o["hops_per_robot"][robot]["plant_to_agent"], &format!("python row {robot}"));
