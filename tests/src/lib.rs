@@ -43,17 +43,23 @@ pub struct Finished {
     pub stderr: String,
 }
 
-/// Kills the child (by its pid, which is ours) if the test ends while it still runs.
+/// Kills the child (by its pid, which is ours) if the test ends while it still runs. When the
+/// test fails (a panic, the watchdog's too), the processes of the child's domain go as well and
+/// its iceoryx2 files are removed, so that a failed test leaves nothing behind either.
 pub struct Watched {
     child: Option<Child>,
     what: String,
+    /// `--domain D` of the command, if it has one.
+    domain: Option<String>,
 }
 
 impl Watched {
     pub fn spawn(mut cmd: Command, what: &str) -> Self {
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        let args: Vec<String> = cmd.get_args().map(|a| a.to_string_lossy().into_owned()).collect();
+        let domain = args.windows(2).find(|w| w[0] == "--domain").map(|w| w[1].clone());
         let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
-        Self { child: Some(child), what: what.into() }
+        Self { child: Some(child), what: what.into(), domain }
     }
 
     pub fn pid(&self) -> u32 {
@@ -98,6 +104,24 @@ impl Drop for Watched {
             let _ = c.kill();
             let _ = c.wait();
         }
+        if std::thread::panicking()
+            && let Some(d) = self.domain.take()
+        {
+            clean_failed_domain(&d);
+        }
+    }
+}
+
+/// After a failed test: ends what still runs in `domain` (a unique test domain, so every such
+/// process is this test's), then removes the domain's iceoryx2 files.
+fn clean_failed_domain(domain: &str) {
+    for pid in processes_of(domain) {
+        signal(pid, libc::SIGKILL);
+    }
+    wait_until(Duration::from_secs(5), || processes_of(domain).is_empty());
+    if let Ok(d) = ipc::Domain::new(domain) {
+        let _ = ipc::remove_dead_nodes(&d);
+        let _ = ipc::remove_domain_files(&d);
     }
 }
 
