@@ -75,8 +75,9 @@ pub enum AgentError {
 #[derive(Debug, Clone, clap::Parser)]
 #[command(name = "agent", version, about = "Robot N's controller: joins the run live in DOMAIN and drives robot N.")]
 pub struct AgentArgs {
-    /// Robot id (1-based, as in the scenario's `[[robots]]` order).
-    #[arg(long)]
+    /// Robot id (1-based, as in the scenario's `[[robots]]` order; at most
+    /// [`messages::MAX_ROBOTS`], checked against the run's robots when it joins).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=messages::MAX_ROBOTS as i64))]
     pub id: u32,
     #[command(flatten)]
     pub join: ipc::cli::JoinArgs,

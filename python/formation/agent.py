@@ -17,7 +17,7 @@ from ctypes import sizeof as ctypes_sizeof
 import iceoryx2 as iox2
 
 from . import ipc
-from .messages import FRAME_BODY, MAX_NEIGHBOURS, RunConfig, Sensing, WheelCommand, WheelSpeeds
+from .messages import FRAME_BODY, MAX_NEIGHBOURS, MAX_ROBOTS, RunConfig, Sensing, WheelCommand, WheelSpeeds
 
 #: How long the agent waits for a sample before it checks that its launcher is still there.
 IDLE_CHECK_S = 0.5
@@ -107,7 +107,6 @@ def sensed(sample: Sensing, config: Config) -> Sensed:
 
 # --- the command line ---------------------------------------------------------------------------
 
-U32_MAX = 2**32 - 1
 U64_MAX = 2**64 - 1
 
 
@@ -115,12 +114,12 @@ class ArgumentError(Exception):
     """A bad command line; the text says which argument and why."""
 
 
-def _whole(what: str, limit: int):
+def _whole(what: str, limit: int, least: int = 0):
     def parse(text: str) -> int:
         # As Rust parses an unsigned integer: ASCII digits, an optional leading '+'.
         digits = text[1:] if text.startswith("+") else text
-        if not digits or not digits.isascii() or not digits.isdigit() or int(digits) > limit:
-            raise argparse.ArgumentTypeError(f"invalid value '{text}': {what} is a whole number from 0 to {limit}")
+        if not digits or not digits.isascii() or not digits.isdigit() or not least <= int(digits) <= limit:
+            raise argparse.ArgumentTypeError(f"invalid value '{text}': {what} is a whole number from {least} to {limit}")
         return int(digits)
 
     return parse
@@ -153,8 +152,8 @@ class Args:
 
 def parser(prog: str = "agent") -> argparse.ArgumentParser:
     p = _Parser(prog=prog, description="Robot N's controller: joins the run live in DOMAIN and drives robot N.")
-    p.add_argument("--id", required=True, type=_whole("a robot id", U32_MAX), metavar="ID",
-                   help="Robot id (1-based, as in the scenario's [[robots]] order).")
+    p.add_argument("--id", required=True, type=_whole("a robot id", MAX_ROBOTS, least=1), metavar="ID",
+                   help="Robot id (1-based, as in the scenario's [[robots]] order; at most 16).")
     p.add_argument("--domain", default=ipc.DEFAULT_DOMAIN, type=_domain, metavar="DOMAIN",
                    help="The run's domain (its iceoryx2 prefix): 1 to 32 of A-Z a-z 0-9 _ - (default formation).")
     p.add_argument("--fault", choices=["nan", "impostor"],
