@@ -3,7 +3,7 @@
 
 use crate::AgentError;
 use ipc::monotonic_ns;
-use ipc::{self, Ipc, Receiver, Sender, Wake};
+use ipc::{self, IpcNode, Receiver, Sender, Wake};
 use messages::RobotId;
 use messages::agent_to_plant::WheelCommand;
 use messages::plant_to_agent::Sensing;
@@ -40,7 +40,7 @@ pub struct IoxAgentBus {
 }
 
 impl IoxAgentBus {
-    pub fn new(node: &iceoryx2::prelude::Node<Ipc>, robot: RobotId, launcher_pid: u32) -> Result<Self, AgentError> {
+    pub fn new(node: &IpcNode, robot: RobotId, launcher_pid: u32) -> Result<Self, AgentError> {
         // The publisher first: once the plant sees our subscriber it expects our commands.
         let commands = ipc::command_channel(node, robot)?.sender()?;
         let sensing = ipc::sensing_channel(node, robot)?.receiver()?;

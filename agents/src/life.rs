@@ -5,7 +5,7 @@
 use crate::bus::{AgentBus, IoxAgentBus, Step};
 use crate::fault::Fault;
 use crate::{AgentError, Controller};
-use ipc::{self, AgentLock, Domain, Ipc, JOIN_TIMEOUT, monotonic_ns};
+use ipc::{self, AgentLock, Domain, EventKind, IpcNode, JOIN_TIMEOUT, monotonic_ns};
 use messages::RobotId;
 use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_all::RunConfig;
@@ -14,7 +14,8 @@ use std::time::Duration;
 /// An agent that has joined its run: its node, the run's configuration and its robot's lock.
 pub struct Joined {
     pub robot: RobotId,
-    pub node: iceoryx2::prelude::Node<Ipc>,
+    /// Of the run's event kind (an agent speaks both).
+    pub node: IpcNode,
     pub config: RunConfig,
     /// Held for the life of the agent: no second controller drives this robot.
     pub lock: AgentLock,
@@ -23,8 +24,7 @@ pub struct Joined {
 /// Joins the run in `domain` as agent `id`: reads the run's configuration (waiting up to
 /// [`JOIN_TIMEOUT`]), checks the id, and takes the robot's lock.
 pub fn join(id: u32, domain: &Domain) -> Result<Joined, AgentError> {
-    let node = ipc::node(domain, &format!("agent-{id}"))?;
-    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
+    let (node, config) = ipc::join(domain, &format!("agent-{id}"), JOIN_TIMEOUT, &EventKind::ALL, "")?
         .ok_or_else(|| AgentError::NoRun { domain: domain.clone(), waited: JOIN_TIMEOUT })?;
     let robot = RobotId::new(id, config.robot_count).map_err(|e| AgentError::UnknownId {
         id,

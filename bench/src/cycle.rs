@@ -6,7 +6,7 @@ use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use crate::BenchError;
 use ipc::Domain;
 use ipc::monotonic_ns;
-use ipc::{self, Ipc};
+use ipc::{self, ConfigBoard, IpcNode};
 use launch::LaunchError;
 use launch::run::tick_link::{Awaited, IoxTickLink, TickLink};
 use launch::supervision::children::{Children, Role};
@@ -35,8 +35,8 @@ pub struct System {
     domain: Domain,
     link: Link,
     // Kept alive for the run's configuration blackboard; dropped after the link.
-    _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
-    _node: iceoryx2::prelude::Node<Ipc>,
+    _board: ConfigBoard,
+    _node: IpcNode,
     kids: Children,
     tick: u64,
     time_s: f64,
@@ -59,9 +59,11 @@ pub struct Cycle {
 impl System {
     /// Starts the plant and one agent per robot of `scenario` on `transport`.
     pub fn start(scenario: &Scenario, transport: Transport, domain: Domain, bins: &Path) -> Result<Self, BenchError> {
-        let _ = ipc::remove_dead_nodes(&domain);
+        let kind = transport.event_kind();
+        let _ = ipc::remove_dead_nodes(&domain, kind);
         let _ = ipc::remove_domain_files(&domain);
-        let node = ipc::node(&domain, "launch")?;
+        // The board says the kind; the plant and the agents join with it.
+        let node = ipc::node(&domain, "launch", kind)?;
         let board = ipc::create_config_board(&node, scenario.run_config(std::process::id()))?;
         let n = scenario.robots.len() as u32;
         let sock = |e: std::io::Error| BenchError::Failed { what: format!("{} transport: {e}", transport.as_str()) };
@@ -71,7 +73,7 @@ impl System {
                 .map_err(|source| LaunchError::Spawn { role, source })
         };
         let link = match transport {
-            Transport::Iceoryx2 => {
+            Transport::Iceoryx2 | Transport::Iceoryx2Futex => {
                 let link =
                     IoxTickLink::new(ipc::tick_channel(&node)?.sender()?, ipc::frame_channel(&node)?.receiver()?)?;
                 spawn(&mut kids, Role::Plant)?;
@@ -118,7 +120,7 @@ impl System {
     /// Whether every process is up and connected, as far as this end can see.
     fn connected(&self, robots: u32) -> Result<bool, BenchError> {
         Ok(match self.transport {
-            Transport::Iceoryx2 => {
+            Transport::Iceoryx2 | Transport::Iceoryx2Futex => {
                 let node = &self._node;
                 ipc::tick_channel(node)?.subscribers() > 0
                     && ipc::frame_channel(node)?.publishers() > 0
@@ -254,8 +256,9 @@ impl System {
         }
         self.kids.shutdown(Duration::from_secs(2));
         let domain = self.domain.clone();
+        let kind = self.transport.event_kind();
         drop(self);
-        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_dead_nodes(&domain, kind);
         let _ = ipc::remove_domain_files(&domain);
         let _ = std::fs::remove_dir_all(socket_dir(&domain));
         super::futex::remove_board(&domain);

@@ -138,7 +138,8 @@ pub struct BenchReport {
     pub realtime: RealtimeStats,
 }
 
-const TRANSPORTS: [Transport; 4] = [Transport::Iceoryx2, Transport::Baseline, Transport::Floor, Transport::Futex];
+const TRANSPORTS: [Transport; 5] =
+    [Transport::Iceoryx2, Transport::Iceoryx2Futex, Transport::Baseline, Transport::Floor, Transport::Futex];
 const PAYLOAD_SIZES: [usize; 5] = [64, 4 * 1024, 64 * 1024, 1024 * 1024, 4 * 1024 * 1024];
 
 fn machine() -> BTreeMap<String, String> {
@@ -164,7 +165,8 @@ pub(crate) fn spawn_peer(
     domain: &Domain,
     transport: Transport,
 ) -> std::io::Result<u32> {
-    if transport == Transport::Iceoryx2 {
+    if matches!(transport, Transport::Iceoryx2 | Transport::Iceoryx2Futex) {
+        // The real binaries: they read the event kind from the run's board.
         return kids.spawn(role, bins, domain);
     }
     let who = match role {
@@ -202,7 +204,8 @@ fn sweep(tag: &str, opts: &BenchOptions) {
         }
     }
     for d in domains.iter().filter_map(|d| Domain::new(d).ok()) {
-        let _ = ipc::remove_dead_nodes(&d);
+        let _ = ipc::remove_dead_nodes(&d, ipc::EventKind::Socket);
+        let _ = ipc::remove_dead_nodes(&d, ipc::EventKind::Futex);
         let _ = ipc::remove_domain_files(&d);
         let _ = std::fs::remove_dir_all(sockets::socket_dir(&d));
         futex::remove_board(&d);
@@ -243,7 +246,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         eprintln!("bench: payload {bytes} B, {count} messages per transport");
         let domain = Domain::new(&format!("{tag}-payload"))?;
         let iox = payload::sweep_point(Transport::Iceoryx2, bytes, p_warm, count, &domain, &bins);
-        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_dead_nodes(&domain, ipc::EventKind::Socket);
         let _ = ipc::remove_domain_files(&domain);
         let base = payload::sweep_point(Transport::Baseline, bytes, p_warm, count, &domain, &bins);
         let _ = std::fs::remove_dir_all(sockets::socket_dir(&domain));

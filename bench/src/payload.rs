@@ -38,6 +38,12 @@ struct IoxEnds {
     ack_event: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
 }
 
+/// The payload sweep's node as iceoryx2's own type: it builds its services itself (socket events,
+/// as the sweep always measured).
+fn socket_node(node: &ipc::IpcNode) -> Result<&iceoryx2::prelude::Node<Ipc>, BenchError> {
+    node.socket().ok_or_else(|| BenchError::Failed { what: "the payload sweep needs a socket-event node".into() })
+}
+
 fn iox_services(node: &iceoryx2::prelude::Node<Ipc>) -> Result<IoxEnds, BenchError> {
     let name =
         |n: &str| -> Result<iceoryx2::prelude::ServiceName, BenchError> { n.try_into().map_err(iox("service name")) };
@@ -147,8 +153,8 @@ fn sweep_iceoryx2(
     out: &mut Vec<u64>,
     spawn: impl Fn() -> Result<std::process::Child, BenchError>,
 ) -> Result<(), BenchError> {
-    let node = ipc::node(domain, "bench-sender")?;
-    let s = iox_services(&node)?;
+    let node = ipc::node(domain, "bench-sender", ipc::EventKind::Socket)?;
+    let s = iox_services(socket_node(&node)?)?;
     let publisher =
         s.payload.publisher_builder().initial_max_slice_len(buf.len()).create().map_err(iox("payload publisher"))?;
     let notifier = s.payload_event.notifier_builder().create().map_err(iox("payload notifier"))?;
@@ -244,10 +250,11 @@ pub fn peer(transport: Transport, domain: &Domain, count: usize) -> Result<(), B
     pin_to(1);
     match transport {
         Transport::Iceoryx2 => {
-            let node = ipc::node(domain, "bench-peer")?;
-            let s = iox_services(&node)?;
+            let node = ipc::node(domain, "bench-peer", ipc::EventKind::Socket)?;
+            let s = iox_services(socket_node(&node)?)?;
             // Listener first: once the sender sees our subscriber, its notifications are heard.
-            let listener = s.payload_event.listener_builder().create().map_err(iox("payload listener"))?;
+            let listener =
+                ipc::AnyListener::from(s.payload_event.listener_builder().create().map_err(iox("payload listener"))?);
             let acks = s.ack.publisher_builder().create().map_err(iox("ack publisher"))?;
             let notifier = s.ack_event.notifier_builder().create().map_err(iox("ack notifier"))?;
             let subscriber = s.payload.subscriber_builder().create().map_err(iox("payload subscriber"))?;

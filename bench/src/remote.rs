@@ -15,7 +15,7 @@ use math::stats::Percentiles;
 use serde::Serialize;
 
 use ipc::Domain;
-use ipc::{self, Ipc};
+use ipc::{self, ConfigBoard, IpcNode};
 use messages::RobotId;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_launch::CommandSource;
@@ -125,8 +125,8 @@ fn spawn_bridge(
 /// The run's host with agent 1 local and 2, 3 behind the bridge, driven cycle by cycle.
 struct RemoteSystem {
     link: IoxTickLink,
-    _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
-    node: iceoryx2::prelude::Node<Ipc>,
+    _board: ConfigBoard,
+    node: IpcNode,
     kids: Children,
     tick: u64,
 }
@@ -135,7 +135,7 @@ impl RemoteSystem {
     fn start(scenario: &Scenario, domains: [&Domain; 2], key: &Path, bins: &Path) -> Result<Self, BenchError> {
         let [a, b] = domains;
         let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-        let node = ipc::node(a, "launch")?;
+        let node = ipc::node(a, "launch", ipc::EventKind::Socket)?;
         let board = ipc::create_config_board(&node, scenario.run_config(std::process::id()))?;
         let link = IoxTickLink::new(ipc::tick_channel(&node)?.sender()?, ipc::frame_channel(&node)?.receiver()?)?;
         let mut kids = Children::default();
@@ -210,7 +210,7 @@ impl Hops {
 
 fn sweep(domains: &[Domain]) {
     for d in domains {
-        let _ = ipc::remove_dead_nodes(d);
+        let _ = ipc::remove_dead_nodes(d, ipc::EventKind::Socket);
         let _ = ipc::remove_domain_files(d);
     }
 }

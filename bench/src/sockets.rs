@@ -18,8 +18,10 @@ use std::time::{Duration, Instant};
 /// How the samples of the cycle travel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Transport {
-    /// iceoryx2 shared memory and events (the system).
+    /// iceoryx2 shared memory and events (the system), with socket events (the default).
     Iceoryx2,
+    /// The same system with futex events (`--events futex`, `ipc::futex_event`).
+    Iceoryx2Futex,
     /// Unix stream sockets, length-prefixed bincode.
     Baseline,
     /// Unix datagram sockets, raw bytes.
@@ -29,9 +31,16 @@ pub enum Transport {
 }
 
 impl Transport {
+    /// The event kind of the system's iceoryx2 ports on this transport (socket for the others,
+    /// whose only iceoryx2 port is the launcher's board).
+    pub fn event_kind(self) -> ipc::EventKind {
+        if self == Self::Iceoryx2Futex { ipc::EventKind::Futex } else { ipc::EventKind::Socket }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Iceoryx2 => "iceoryx2",
+            Self::Iceoryx2Futex => "iceoryx2_futex",
             Self::Baseline => "baseline",
             Self::Floor => "floor",
             Self::Futex => "futex_floor",
@@ -44,10 +53,11 @@ impl std::str::FromStr for Transport {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "iceoryx2" => Ok(Self::Iceoryx2),
+            "iceoryx2_futex" => Ok(Self::Iceoryx2Futex),
             "baseline" => Ok(Self::Baseline),
             "floor" => Ok(Self::Floor),
             "futex_floor" => Ok(Self::Futex),
-            _ => Err(format!("`{s}` is not a transport: use iceoryx2, baseline, floor or futex_floor")),
+            _ => Err(format!("`{s}` is not a transport: use iceoryx2, iceoryx2_futex, baseline, floor or futex_floor")),
         }
     }
 }
@@ -255,7 +265,7 @@ impl Endpoint {
                 l.set_nonblocking(true)?;
                 e.listener = Some(l);
             }
-            Transport::Iceoryx2 | Transport::Futex => return Err(not_a_socket()),
+            Transport::Iceoryx2 | Transport::Iceoryx2Futex | Transport::Futex => return Err(not_a_socket()),
         }
         Ok(e)
     }
@@ -285,7 +295,7 @@ impl Endpoint {
                 f.send(&Wire::Hello(me.code()))?;
                 e.conns.push(f);
             }
-            Transport::Iceoryx2 | Transport::Futex => return Err(not_a_socket()),
+            Transport::Iceoryx2 | Transport::Iceoryx2Futex | Transport::Futex => return Err(not_a_socket()),
         }
         Ok(e)
     }

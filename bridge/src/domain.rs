@@ -32,7 +32,7 @@ pub fn claim(domain: &Domain) -> Result<(), BridgeError> {
     if let Some(n) = wait_for(domain, |n| !n.name.starts_with("agent-"))?.into_iter().next() {
         return Err(BridgeError::DomainBusy { domain: domain.to_string(), node: n.name, pid: n.pid });
     }
-    ipc::remove_dead_nodes(domain)?;
+    ipc::remove_dead_nodes(domain, ipc::EventKind::Socket)?;
     Ok(())
 }
 
@@ -41,7 +41,7 @@ pub fn claim(domain: &Domain) -> Result<(), BridgeError> {
 pub fn release(domain: &Domain) {
     match wait_for(domain, |_| true) {
         Ok(alive) if alive.is_empty() => {
-            let _ = ipc::remove_dead_nodes(domain);
+            let _ = ipc::remove_dead_nodes(domain, ipc::EventKind::Socket);
             let _ = ipc::remove_domain_files(domain);
         }
         Ok(alive) => {

@@ -62,18 +62,14 @@ pub fn run(opts: &JoinOptions) -> Result<JoinEnd, BridgeError> {
     let _lock = crate::lock_bridge(&opts.domain)?;
     domain::claim(&opts.domain)?;
     let result = {
-        let node = ipc::node(&opts.domain, "bridge")?;
+        let node = ipc::node(&opts.domain, "bridge", ipc::EventKind::Socket)?;
         serve_agents(opts, &key, &node)
     };
     domain::release(&opts.domain);
     result
 }
 
-fn serve_agents(
-    opts: &JoinOptions,
-    key: &KeyFile,
-    node: &iceoryx2::prelude::Node<ipc::Ipc>,
-) -> Result<JoinEnd, BridgeError> {
+fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<JoinEnd, BridgeError> {
     let Some(session) = connect(opts, key, node)? else {
         return Ok(JoinEnd::Terminated);
     };
@@ -141,11 +137,7 @@ fn serve_agents(
 
 /// Connects to the run's host, telling a refused key from an absent listener. `None`: SIGINT or
 /// SIGTERM while waiting.
-fn connect(
-    opts: &JoinOptions,
-    key: &KeyFile,
-    node: &iceoryx2::prelude::Node<ipc::Ipc>,
-) -> Result<Option<zenoh::Session>, BridgeError> {
+fn connect(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<Option<zenoh::Session>, BridgeError> {
     let start = Instant::now();
     let mut refusals = 0;
     loop {
@@ -178,7 +170,7 @@ fn fetch_run(
     opts: &JoinOptions,
     key: &KeyFile,
     session: &zenoh::Session,
-    node: &iceoryx2::prelude::Node<ipc::Ipc>,
+    node: &ipc::IpcNode,
 ) -> Result<Option<wire::RunInfo>, BridgeError> {
     let endpoint = opts.connect.join(", ");
     let start = Instant::now();
@@ -246,7 +238,7 @@ impl State<'_> {
     #[allow(clippy::too_many_arguments)]
     fn watch(
         &mut self,
-        node: &iceoryx2::prelude::Node<ipc::Ipc>,
+        node: &ipc::IpcNode,
         info: &wire::RunInfo,
         sensing: &[Channel<Sensing>],
         agents: &Sub,
@@ -381,7 +373,7 @@ fn forward_sensing(
     ready: &std::sync::mpsc::Sender<()>,
     n: u32,
 ) -> Result<(), BridgeError> {
-    let node = ipc::node(domain, "bridge")?;
+    let node = ipc::node(domain, "bridge", ipc::EventKind::Socket)?;
     let senders =
         RobotId::all(n as usize).map(|r| ipc::sensing_channel(&node, r)?.sender()).collect::<Result<Vec<_>, _>>()?;
     let sub = session.declare_subscriber(keys::SENSING).wait().map_err(z("subscribe to sensing"))?;
@@ -442,7 +434,7 @@ fn forward_commands(
     n: u32,
     host: &str,
 ) -> Result<(), BridgeError> {
-    let node = ipc::node(domain, "bridge")?;
+    let node = ipc::node(domain, "bridge", ipc::EventKind::Socket)?;
     // Every robot's command service, as the plant subscribes to them.
     let commands = ipc::CommandInbox::new(&node, n as usize)?;
     let waitset = ipc::waitset()?;

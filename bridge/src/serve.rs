@@ -38,13 +38,17 @@ const LOCAL_SCAN: Duration = Duration::from_millis(100);
 /// No sensing tick forwarded yet.
 const NONE: u64 = u64::MAX;
 
+/// Why the serving bridge speaks only socket events.
+const SOCKET_ONLY: &str = "the bridge waits on the ticks and on the sensing of every robot it stands in for at once \
+     (an iceoryx2 WaitSet), which only socket events allow; start the run with --events socket";
+
 /// A remote agent as the run's domain sees it.
 struct Stand {
     host: String,
     pid: u32,
     sensing: Receiver<Sensing>,
     _lock: AgentLock,
-    _node: iceoryx2::prelude::Node<Ipc>,
+    _node: ipc::IpcNode,
 }
 
 /// What the forwarding threads share: who drives each robot, and the newest tick sent to it.
@@ -72,8 +76,7 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
 }
 
 fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
-    let node = ipc::node(&opts.domain, "bridge")?;
-    let config = ipc::read_config(&node, ipc::JOIN_TIMEOUT)?
+    let (node, config) = ipc::join(&opts.domain, "bridge", ipc::JOIN_TIMEOUT, &[ipc::EventKind::Socket], SOCKET_ONLY)?
         .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
     let n = config.robot_count;
     if let Some(&id) = opts.serve.iter().find(|id| **id == 0 || **id > n) {
@@ -179,9 +182,9 @@ impl Cycle<'_> {
         loop {
             // The waitset is rebuilt whenever who we stand in for may change.
             let waitset = ipc::waitset()?;
-            let mut guards = vec![waitset.attach_notification(ticks.listener()).map_err(att)?];
+            let mut guards = vec![waitset.attach_notification(socket(ticks.listener())?).map_err(att)?];
             for s in self.stands.values() {
-                guards.push(waitset.attach_notification(s.sensing.listener()).map_err(att)?);
+                guards.push(waitset.attach_notification(socket(s.sensing.listener())?).map_err(att)?);
             }
             let until = Instant::now() + LOCAL_SCAN;
             while Instant::now() < until && tokens.is_empty() {
@@ -262,7 +265,7 @@ impl Cycle<'_> {
         let lock = ipc::lock_agent_for(domain, robot, &LockHolder { pid, host: host.into() })?.map_err(|h| {
             BridgeError::Zenoh { what: format!("agent {id}"), detail: format!("agent {id} already runs here ({h})") }
         })?;
-        let node = ipc::node(domain, &format!("agent-{id}"))?;
+        let node = ipc::node(domain, &format!("agent-{id}"), ipc::EventKind::Socket)?;
         let sensing = ipc::sensing_channel(&node, robot)?.receiver()?;
         self.shared.ticks[id as usize - 1].store(NONE, Ordering::Release);
         Ok(Stand { host: host.into(), pid, sensing, _lock: lock, _node: node })
@@ -290,6 +293,11 @@ impl Cycle<'_> {
     }
 }
 
+/// The socket listener a WaitSet attaches (every port of a served run is one: [`SOCKET_ONLY`]).
+fn socket(l: &ipc::AnyListener) -> Result<&iceoryx2::port::listener::Listener<Ipc>, BridgeError> {
+    l.socket().ok_or(BridgeError::Ipc(ipc::IpcError::NotMultiplexable))
+}
+
 fn att(e: impl std::error::Error + Send + Sync + 'static) -> BridgeError {
     BridgeError::Ipc(ipc::iox("attach a listener to the waitset")(e))
 }
@@ -301,7 +309,7 @@ fn forward_commands(
     shared: &Shared,
     ready: std::sync::mpsc::Sender<()>,
 ) -> Result<(), BridgeError> {
-    let node = ipc::node(domain, "bridge")?;
+    let node = ipc::node(domain, "bridge", ipc::EventKind::Socket)?;
     // Each robot's own command service (the plant takes on service `id` only robot `id`'s).
     let commands = RobotId::all(shared.ticks.len())
         .map(|r| ipc::command_channel(&node, r)?.sender())

@@ -286,6 +286,10 @@ impl RunInfo {
             robot_count,
             edge_count,
             launcher_pid,
+            // Only runs with socket events are served (the serving bridge refuses the others),
+            // and the joining host's domain has socket events too.
+            event_kind: messages::launch_to_all::EventKind::Socket.code(),
+            _reserved: 0,
             initial_poses,
             edges,
             plant,

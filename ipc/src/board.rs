@@ -1,17 +1,23 @@
 //! The run's configuration blackboard: the launcher writes the [`RunConfig`] once; the plant and
-//! every agent read it to join a running system knowing only its domain.
+//! every agent read it to join a running system knowing only its domain. The configuration says
+//! the run's event kind ([`RunConfig::event_kind`]), so that a process that cannot speak it is
+//! refused before it opens a channel ([`crate::join`]).
 
-use crate::{CONFIG_KEY, Ipc, IpcError, iox, names, service_name};
+use crate::kind::{ByKind, IpcNode, each_kind, map_kind};
+use crate::{CONFIG_KEY, FutexIpc, Ipc, IpcError, iox, names, service_name};
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::blackboard::PortFactory;
 use messages::MAX_ROBOTS;
 use messages::launch_to_all::RunConfig;
 use std::time::Duration;
 
-/// The run's configuration blackboard, as the launcher creates it.
-pub fn create_config_board(
-    node: &Node<Ipc>,
+/// The run's configuration blackboard, as its creator holds it (the board lives as long as this).
+pub struct ConfigBoard(#[allow(dead_code)] ByKind<PortFactory<Ipc, u32>, PortFactory<FutexIpc, u32>>);
+
+fn create_of<S: iceoryx2::service::Service>(
+    node: &Node<S>,
     config: RunConfig,
-) -> Result<iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>, IpcError> {
+) -> Result<PortFactory<S, u32>, IpcError> {
     node.service_builder(&service_name(names::CONFIG)?)
         .blackboard_creator::<u32>()
         .max_readers(4 * MAX_ROBOTS)
@@ -21,9 +27,14 @@ pub fn create_config_board(
         .map_err(iox("create the configuration blackboard (is a run already live in this domain?)"))
 }
 
-/// Reads the run's configuration from the blackboard, waiting up to `timeout` for a launcher to
-/// create it. `None` when no run appeared in time.
-pub fn read_config(node: &Node<Ipc>, timeout: Duration) -> Result<Option<RunConfig>, IpcError> {
+/// Creates the run's configuration blackboard with `config`, whose event kind is set to the
+/// node's (the kind of every channel the node opens).
+pub fn create_config_board(node: &IpcNode, config: RunConfig) -> Result<ConfigBoard, IpcError> {
+    let config = RunConfig { event_kind: node.kind().code(), ..config };
+    Ok(ConfigBoard(map_kind!(&node.0, n => create_of(n, config)?)))
+}
+
+fn read_of<S: iceoryx2::service::Service>(node: &Node<S>, timeout: Duration) -> Result<Option<RunConfig>, IpcError> {
     let sn = service_name(names::CONFIG)?;
     let start = std::time::Instant::now();
     loop {
@@ -50,4 +61,11 @@ pub fn read_config(node: &Node<Ipc>, timeout: Duration) -> Result<Option<RunConf
             Err(_) => return Ok(None),
         }
     }
+}
+
+/// Reads the run's configuration from the blackboard, waiting up to `timeout` for a launcher to
+/// create it. `None` when no run appeared in time. (To join a run, use [`crate::join`], which
+/// also checks its event kind.)
+pub fn read_config(node: &IpcNode, timeout: Duration) -> Result<Option<RunConfig>, IpcError> {
+    each_kind!(&node.0, n => read_of(n, timeout))
 }

@@ -1,13 +1,16 @@
 //! Channels: a publish-subscribe service paired with an event service of the same name, with the
 //! same settings in every process, so that whoever opens a service first creates it right; the
-//! run's four channels (ticks, sensing, commands, frames) and the ends of each.
+//! run's four channels (ticks, sensing, commands, frames) and the ends of each. Each is of the
+//! event kind of the node that opened it ([`crate::kind`]).
 
-use crate::{Ipc, IpcError, iox, names, service_name};
+use crate::kind::{ByKind, IpcNode, each_kind, map_kind};
+use crate::{FutexIpc, Ipc, IpcError, iox, names, service_name};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
 use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::Sensing;
@@ -30,20 +33,19 @@ const COMMAND_SIZES: Sizes = Sizes { publishers: 4, subscribers: 4, buffer: 8 };
 const FRAME_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 64 };
 const EVENT_PORTS: usize = 4 * MAX_ROBOTS;
 
-/// A publish-subscribe service and its paired event service.
-pub struct Channel<T: Debug + ZeroCopySend + 'static> {
-    name: String,
-    data: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
-    event: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+/// A publisher and its notifier, of one service type.
+type PublisherEnds<S, T> = (Publisher<S, T, ()>, Notifier<S>);
+/// Every robot's command subscriber, of one service type.
+type CommandSubscribers<S> = Vec<Subscriber<S, WheelCommand, ()>>;
+
+/// The two services of a channel, of one service type.
+struct Services<S: iceoryx2::service::Service, T: Debug + ZeroCopySend + 'static> {
+    data: publish_subscribe::PortFactory<S, T, ()>,
+    event: event::PortFactory<S>,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
-    fn open(node: &Node<Ipc>, name: &str, sizes: Sizes) -> Result<Self, IpcError> {
-        Self::open_with_event(node, name, name, sizes)
-    }
-
-    /// The publish-subscribe service `name` paired with the event service `event_name`.
-    fn open_with_event(node: &Node<Ipc>, name: &str, event_name: &str, sizes: Sizes) -> Result<Self, IpcError> {
+impl<S: iceoryx2::service::Service, T: Debug + ZeroCopySend + Copy + 'static> Services<S, T> {
+    fn open(node: &Node<S>, name: &str, event_name: &str, sizes: Sizes) -> Result<Self, IpcError> {
         let sn = service_name(name)?;
         let en = service_name(event_name)?;
         let data = node
@@ -63,129 +65,211 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
             .max_listeners(EVENT_PORTS)
             .open_or_create()
             .map_err(iox(format!("open event service `{event_name}`")))?;
-        Ok(Self { name: name.into(), data, event })
+        Ok(Self { data, event })
+    }
+
+    fn publisher(&self, name: &str) -> Result<PublisherEnds<S, T>, IpcError> {
+        let publisher =
+            self.data.publisher_builder().create().map_err(iox(format!("create a publisher on `{name}`")))?;
+        let notifier = self.event.notifier_builder().create().map_err(iox(format!("create a notifier on `{name}`")))?;
+        Ok((publisher, notifier))
+    }
+
+    fn subscriber(&self, name: &str) -> Result<Subscriber<S, T, ()>, IpcError> {
+        self.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{name}`")))
+    }
+
+    fn listener(&self, name: &str) -> Result<Listener<S>, IpcError> {
+        self.event.listener_builder().create().map_err(iox(format!("create a listener on `{name}`")))
+    }
+}
+
+/// A publish-subscribe service and its paired event service.
+pub struct Channel<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    services: ByKind<Services<Ipc, T>, Services<FutexIpc, T>>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Channel<T> {
+    fn open(node: &IpcNode, name: &str, sizes: Sizes) -> Result<Self, IpcError> {
+        Self::open_with_event(node, name, name, sizes)
+    }
+
+    /// The publish-subscribe service `name` paired with the event service `event_name`.
+    fn open_with_event(node: &IpcNode, name: &str, event_name: &str, sizes: Sizes) -> Result<Self, IpcError> {
+        let services = map_kind!(&node.0, n => Services::open(n, name, event_name, sizes)?);
+        Ok(Self { name: name.into(), services })
     }
 
     /// Publishers connected to the service now (all processes).
     pub fn publishers(&self) -> usize {
         use iceoryx2::service::port_factory::PortFactory;
-        self.data.dynamic_config().number_of_publishers()
+        each_kind!(&self.services, s => s.data.dynamic_config().number_of_publishers())
     }
 
     /// Subscribers connected to the service now (all processes).
     pub fn subscribers(&self) -> usize {
         use iceoryx2::service::port_factory::PortFactory;
-        self.data.dynamic_config().number_of_subscribers()
+        each_kind!(&self.services, s => s.data.dynamic_config().number_of_subscribers())
     }
 
     /// A publisher with its notifier.
     pub fn sender(&self) -> Result<Sender<T>, IpcError> {
-        let publisher =
-            self.data.publisher_builder().create().map_err(iox(format!("create a publisher on `{}`", self.name)))?;
-        let notifier =
-            self.event.notifier_builder().create().map_err(iox(format!("create a notifier on `{}`", self.name)))?;
-        Ok(Sender { name: self.name.clone(), publisher, notifier })
+        Ok(Sender { name: self.name.clone(), ends: map_kind!(&self.services, s => s.publisher(&self.name)?) })
     }
 
     /// A subscriber without a listener, for a process that hears the channel's notifications on
     /// a listener it already has (the plant: ticks and commands share one event service).
     pub fn inbox(&self) -> Result<Inbox<T>, IpcError> {
-        let subscriber =
-            self.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", self.name)))?;
-        Ok(Inbox { name: self.name.clone(), subscriber })
+        Ok(Inbox { name: self.name.clone(), subscriber: map_kind!(&self.services, s => s.subscriber(&self.name)?) })
     }
 
     /// A subscriber with its listener. The listener comes first, so that whoever sees the
     /// subscriber connected may rely on the notification of its first sample being heard.
     pub fn receiver(&self) -> Result<Receiver<T>, IpcError> {
-        let listener =
-            self.event.listener_builder().create().map_err(iox(format!("create a listener on `{}`", self.name)))?;
-        let subscriber =
-            self.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", self.name)))?;
+        let ends = map_kind!(&self.services, s => (s.listener(&self.name)?, s.subscriber(&self.name)?));
+        let (listener, subscriber) = match ends {
+            ByKind::Socket((l, s)) => (AnyListener(ByKind::Socket(l)), ByKind::Socket(s)),
+            ByKind::Futex((l, s)) => (AnyListener(ByKind::Futex(l)), ByKind::Futex(s)),
+        };
         Ok(Receiver { name: self.name.clone(), subscriber, listener })
     }
 }
 
 /// launch → plant ticks, notified on the command event: the plant waits on one listener for
 /// ticks and commands alike.
-pub fn tick_channel(node: &Node<Ipc>) -> Result<Channel<Tick>, IpcError> {
+pub fn tick_channel(node: &IpcNode) -> Result<Channel<Tick>, IpcError> {
     Channel::open_with_event(node, names::TICK, names::COMMAND, TICK_SIZES)
 }
 
-pub fn sensing_channel(node: &Node<Ipc>, id: RobotId) -> Result<Channel<Sensing>, IpcError> {
+pub fn sensing_channel(node: &IpcNode, id: RobotId) -> Result<Channel<Sensing>, IpcError> {
     Channel::open(node, &names::sensing(id), SENSING_SIZES)
 }
 
 /// Robot `robot`'s commands (its own service), notified on the one command event.
-pub fn command_channel(node: &Node<Ipc>, robot: RobotId) -> Result<Channel<WheelCommand>, IpcError> {
+pub fn command_channel(node: &IpcNode, robot: RobotId) -> Result<Channel<WheelCommand>, IpcError> {
     Channel::open_with_event(node, &names::command(robot), names::COMMAND, COMMAND_SIZES)
+}
+
+pub fn frame_channel(node: &IpcNode) -> Result<Channel<Frame>, IpcError> {
+    Channel::open(node, names::FRAME, FRAME_SIZES)
+}
+
+/// A listener of either event kind: what [`crate::wait_on`] blocks on.
+pub struct AnyListener(pub(crate) ByKind<Listener<Ipc>, Listener<FutexIpc>>);
+
+impl AnyListener {
+    /// Takes in every pending notification without blocking; `what` names the call in an error.
+    pub fn take_pending(&self, what: &str) -> Result<(), IpcError> {
+        each_kind!(&self.0, l => l.try_wait(|_| ()).map(|_| ()).map_err(iox(what)))
+    }
+
+    /// The listener as iceoryx2's socket-event type, if it is one: what a WaitSet can attach
+    /// (with a guard whose life the caller manages; see also [`crate::attach_for_life`]).
+    pub fn socket(&self) -> Option<&Listener<Ipc>> {
+        match &self.0 {
+            ByKind::Socket(l) => Some(l),
+            ByKind::Futex(_) => None,
+        }
+    }
+
+    /// The event kind of the listener.
+    pub fn kind(&self) -> crate::EventKind {
+        self.0.kind()
+    }
+}
+
+impl From<Listener<Ipc>> for AnyListener {
+    fn from(l: Listener<Ipc>) -> Self {
+        Self(ByKind::Socket(l))
+    }
+}
+
+impl From<Listener<FutexIpc>> for AnyListener {
+    fn from(l: Listener<FutexIpc>) -> Self {
+        Self(ByKind::Futex(l))
+    }
 }
 
 /// The plant's end of every robot's commands: one subscriber per robot and one listener for the
 /// command event they all notify.
 pub struct CommandInbox {
-    subscribers: Vec<Subscriber<Ipc, WheelCommand, ()>>,
-    listener: Listener<Ipc>,
+    subscribers: ByKind<CommandSubscribers<Ipc>, CommandSubscribers<FutexIpc>>,
+    listener: AnyListener,
+}
+
+fn command_ends<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    robots: usize,
+) -> Result<(Listener<S>, CommandSubscribers<S>), IpcError> {
+    let mut listener = None;
+    let mut subscribers = Vec::with_capacity(robots);
+    for robot in RobotId::all(robots) {
+        let name = names::command(robot);
+        let services = Services::<S, WheelCommand>::open(node, &name, names::COMMAND, COMMAND_SIZES)?;
+        if listener.is_none() {
+            listener = Some(services.event.listener_builder().create().map_err(iox("create the command listener"))?);
+        }
+        subscribers.push(services.subscriber(&name)?);
+    }
+    Ok((listener.ok_or(IpcError::NoRobots)?, subscribers))
 }
 
 impl CommandInbox {
     /// The inbox of the `robots` robots of a run. The listener comes first (see
     /// [`Channel::receiver`]).
-    pub fn new(node: &Node<Ipc>, robots: usize) -> Result<Self, IpcError> {
-        let channels = RobotId::all(robots).map(|r| command_channel(node, r)).collect::<Result<Vec<_>, _>>()?;
-        let mut listener = None;
-        let mut subscribers = Vec::with_capacity(robots);
-        for c in &channels {
-            if listener.is_none() {
-                listener = Some(c.event.listener_builder().create().map_err(iox("create the command listener"))?);
+    pub fn new(node: &IpcNode, robots: usize) -> Result<Self, IpcError> {
+        Ok(match &node.0 {
+            ByKind::Socket(n) => {
+                let (l, s) = command_ends(n, robots)?;
+                Self { subscribers: ByKind::Socket(s), listener: AnyListener(ByKind::Socket(l)) }
             }
-            subscribers.push(
-                c.data.subscriber_builder().create().map_err(iox(format!("create a subscriber on `{}`", c.name)))?,
-            );
-        }
-        let listener = listener.ok_or_else(|| IpcError::NoRobots)?;
-        Ok(Self { subscribers, listener })
+            ByKind::Futex(n) => {
+                let (l, s) = command_ends(n, robots)?;
+                Self { subscribers: ByKind::Futex(s), listener: AnyListener(ByKind::Futex(l)) }
+            }
+        })
     }
 
-    pub fn listener(&self) -> &Listener<Ipc> {
+    pub fn listener(&self) -> &AnyListener {
         &self.listener
     }
 
     /// Consumes the pending notifications, then hands every command to `f` with the robot whose
     /// service it came on.
     pub fn drain(&self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), IpcError> {
-        self.listener.try_wait(|_| ()).map_err(iox("take the command notifications"))?;
+        self.listener.take_pending("take the command notifications")?;
         self.receive_all(f)
     }
 
     /// Hands every command to `f` with its robot, leaving the notifications alone (after a wait
     /// on the listener, which took them in).
     pub fn receive_all(&self, f: &mut dyn FnMut(RobotId, WheelCommand)) -> Result<(), IpcError> {
-        for (i, s) in self.subscribers.iter().enumerate() {
-            while let Some(sample) = s.receive().map_err(iox("receive a command"))? {
-                f(RobotId::from_index(i), *sample);
+        each_kind!(&self.subscribers, subscribers => {
+            for (i, s) in subscribers.iter().enumerate() {
+                while let Some(sample) = s.receive().map_err(iox("receive a command"))? {
+                    f(RobotId::from_index(i), *sample);
+                }
             }
-        }
+        });
         Ok(())
     }
-}
-
-pub fn frame_channel(node: &Node<Ipc>) -> Result<Channel<Frame>, IpcError> {
-    Channel::open(node, names::FRAME, FRAME_SIZES)
 }
 
 /// Receives samples whose notifications another listener takes in (see [`Channel::inbox`]).
 pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
     name: String,
-    subscriber: Subscriber<Ipc, T, ()>,
+    subscriber: ByKind<Subscriber<Ipc, T, ()>, Subscriber<FutexIpc, T, ()>>,
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     /// Hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
-        while let Some(sample) = self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
-            f(*sample);
-        }
+        each_kind!(&self.subscriber, s => {
+            while let Some(sample) = s.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
+                f(*sample);
+            }
+        });
         Ok(())
     }
 }
@@ -193,17 +277,18 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
 /// Publishes samples and wakes the listeners of the channel.
 pub struct Sender<T: Debug + ZeroCopySend + 'static> {
     name: String,
-    publisher: Publisher<Ipc, T, ()>,
-    notifier: Notifier<Ipc>,
+    ends: ByKind<PublisherEnds<Ipc, T>, PublisherEnds<FutexIpc, T>>,
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     /// Writes `value` into a loaned shared-memory sample, sends it and notifies.
     pub fn send(&self, value: T) -> Result<(), IpcError> {
         // Error texts are built only on failure: this is the hot path of the cycle.
-        let sample = self.publisher.loan_uninit().map_err(|e| self.fail("loan", e))?;
-        sample.write_payload(value).send().map_err(|e| self.fail("send", e))?;
-        self.notifier.notify().map_err(|e| self.fail("notify", e))?;
+        each_kind!(&self.ends, (publisher, notifier) => {
+            let sample = publisher.loan_uninit().map_err(|e| self.fail("loan", e))?;
+            sample.write_payload(value).send().map_err(|e| self.fail("send", e))?;
+            notifier.notify().map_err(|e| self.fail("notify", e))?;
+        });
         Ok(())
     }
 
@@ -212,33 +297,33 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     }
 }
 
-/// Receives samples; its listener is what a [`WaitSet`] waits on.
+/// Receives samples; its listener is what [`crate::wait_on`] (or, for socket events, a WaitSet)
+/// waits on.
 pub struct Receiver<T: Debug + ZeroCopySend + 'static> {
     name: String,
-    subscriber: Subscriber<Ipc, T, ()>,
-    listener: Listener<Ipc>,
+    subscriber: ByKind<Subscriber<Ipc, T, ()>, Subscriber<FutexIpc, T, ()>>,
+    listener: AnyListener,
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
-    pub fn listener(&self) -> &Listener<Ipc> {
+    pub fn listener(&self) -> &AnyListener {
         &self.listener
     }
 
     /// Hands every buffered sample to `f`, oldest first, leaving the notifications alone (after
     /// a wait on the listener, which took them in).
     pub fn receive_all(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
-        while let Some(sample) = self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
-            f(*sample);
-        }
+        each_kind!(&self.subscriber, s => {
+            while let Some(sample) = s.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
+                f(*sample);
+            }
+        });
         Ok(())
     }
 
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
-    pub fn drain(&self, mut f: impl FnMut(T)) -> Result<(), IpcError> {
-        self.listener.try_wait(|_| ()).map_err(|e| iox(format!("take the notifications of `{}`", self.name))(e))?;
-        while let Some(sample) = self.subscriber.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
-            f(*sample);
-        }
-        Ok(())
+    pub fn drain(&self, f: impl FnMut(T)) -> Result<(), IpcError> {
+        self.listener.take_pending(&format!("take the notifications of `{}`", self.name))?;
+        self.receive_all(f)
     }
 }

@@ -85,7 +85,12 @@ mod tests {
         {
             let node = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
             let name: ServiceName = "futex/round-trip".try_into().unwrap();
-            let data = node.service_builder(&name).publish_subscribe::<u64>().open_or_create().unwrap();
+            let data = node
+                .service_builder(&name)
+                .publish_subscribe::<u64>()
+                .subscriber_max_buffer_size(128)
+                .open_or_create()
+                .unwrap();
             let event = node.service_builder(&name).event().open_or_create().unwrap();
             let listener = event.listener_builder().create().unwrap();
             let subscriber = data.subscriber_builder().create().unwrap();
@@ -96,7 +101,12 @@ mod tests {
                 std::thread::spawn(move || {
                     let node = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
                     let name: ServiceName = "futex/round-trip".try_into().unwrap();
-                    let data = node.service_builder(&name).publish_subscribe::<u64>().open_or_create().unwrap();
+                    let data = node
+                        .service_builder(&name)
+                        .publish_subscribe::<u64>()
+                        .subscriber_max_buffer_size(128)
+                        .open_or_create()
+                        .unwrap();
                     let event = node.service_builder(&name).event().open_or_create().unwrap();
                     let publisher = data.publisher_builder().create().unwrap();
                     let notifier = event.notifier_builder().create().unwrap();
@@ -138,7 +148,8 @@ mod tests {
             let futex = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
             let socket = NodeBuilder::new().config(&cfg).create::<ipc::Service>().unwrap();
             let board_name: ServiceName = "futex/board".try_into().unwrap();
-            let _board = futex.service_builder(&board_name).blackboard_creator::<u32>().add::<u64>(0, 42).create().unwrap();
+            let _board =
+                futex.service_builder(&board_name).blackboard_creator::<u32>().add::<u64>(0, 42).create().unwrap();
             let opened = socket.service_builder(&board_name).blackboard_opener::<u32>().open().unwrap();
             let reader = opened.reader_builder().create().unwrap();
             assert_eq!(*reader.entry::<u64>(&0).unwrap().get(), 42, "the blackboard is the same for both types");

@@ -1,7 +1,9 @@
 //! The iceoryx2 layer of the system: domains (one iceoryx2 prefix per run, [`domain`]), the service
-//! names ([`names`]), channels ([`channel`]), the run's configuration blackboard ([`board`]), the
-//! nodes of a domain and their files ([`registry`]), locks of unique roles ([`lock`]) and waits
-//! ([`wait`]). The plant, the agents, the launcher and the bridge open iceoryx2 only through here.
+//! names ([`names`]), the run's event kind and the nodes of it ([`kind`]), channels ([`channel`]),
+//! the run's configuration blackboard ([`board`]), the nodes of a domain and their files
+//! ([`registry`]), locks of unique roles ([`lock`]) and waits ([`wait`]). The plant, the agents,
+//! the launcher and the bridge open iceoryx2 only through here. Events are unix datagram sockets
+//! (iceoryx2's default) or futex words ([`futex_event`], [`FutexIpc`]), chosen per run.
 
 pub mod board;
 pub mod channel;
@@ -9,6 +11,7 @@ pub mod cli;
 pub mod domain;
 pub mod futex_event;
 pub mod futex_service;
+pub mod kind;
 pub mod lock;
 pub mod names;
 pub mod registry;
@@ -20,6 +23,7 @@ pub use board::*;
 pub use channel::*;
 pub use domain::{DEFAULT_DOMAIN, Domain, InvalidDomain};
 pub use futex_service::FutexIpc;
+pub use kind::{EventKind, IpcNode, UnknownEventKind, join, node};
 pub use lock::*;
 pub use registry::*;
 pub use sys::{host_name, monotonic_ns, process_alive, sleep_until_ns};
@@ -28,12 +32,13 @@ pub use wait::*;
 use iceoryx2::prelude::*;
 use std::time::Duration;
 
-/// The iceoryx2 service type of the whole system: shared memory between processes, events over
+/// The iceoryx2 service type of socket events: shared memory between processes, events over
 /// unix datagram sockets (iceoryx2's default). With the `semaphore-events` feature, events are
-/// semaphores instead (`semaphore_service`; measured slower where it counts, see there).
+/// semaphores instead (`semaphore_service`; measured slower where it counts, see there). The other
+/// kind a run may choose is [`FutexIpc`] ([`EventKind`]).
 #[cfg(not(feature = "semaphore-events"))]
 pub type Ipc = ipc::Service;
-/// The iceoryx2 service type of the whole system, with semaphore events (`semaphore-events`).
+/// The iceoryx2 service type of socket events, here semaphores (`semaphore-events`).
 #[cfg(feature = "semaphore-events")]
 pub type Ipc = crate::semaphore_service::SemaphoreIpc;
 
@@ -59,6 +64,19 @@ pub enum IpcError {
     /// A run of no robots has no command services.
     #[error("a run needs at least one robot")]
     NoRobots,
+    /// The run uses events this process cannot speak.
+    #[error("the run in domain `{domain}` uses {kind} events, which this process cannot speak: {why}")]
+    EventKind { domain: Domain, kind: EventKind, why: String },
+    /// The run says an event kind this build does not know.
+    #[error("the run in domain `{domain}`: {source}")]
+    UnknownEventKind {
+        domain: Domain,
+        #[source]
+        source: UnknownEventKind,
+    },
+    /// A futex listener was to be attached to a WaitSet.
+    #[error("a futex-event listener has no file descriptor and cannot be attached to a WaitSet")]
+    NotMultiplexable,
     /// A file of the domain (an agent lock) could not be used.
     #[error("cannot {what} {path}: {source}")]
     File {
@@ -80,17 +98,6 @@ pub fn config(domain: &Domain) -> Result<Config, IpcError> {
     let mut cfg = Config::default();
     cfg.global.prefix = FileName::new(domain.prefix().as_bytes()).map_err(iox("use the domain as iceoryx2 prefix"))?;
     Ok(cfg)
-}
-
-/// A node of this process in `domain`, named `name` (for example `agent-2`).
-pub fn node(domain: &Domain, name: &str) -> Result<Node<Ipc>, IpcError> {
-    let cfg = config(domain)?;
-    let node_name: NodeName = name.try_into().map_err(iox(format!("use `{name}` as a node name")))?;
-    NodeBuilder::new()
-        .name(&node_name)
-        .config(&cfg)
-        .create::<Ipc>()
-        .map_err(iox(format!("create node `{name}` in domain `{domain}`")))
 }
 
 pub(crate) fn service_name(name: &str) -> Result<ServiceName, IpcError> {

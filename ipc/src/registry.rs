@@ -1,7 +1,7 @@
 //! The nodes of a domain as iceoryx2's registry lists them, the removal of what dead ones left
 //! behind, and the files of a domain.
 
-use crate::{Domain, Ipc, IpcError, config, iox};
+use crate::{Domain, EventKind, FutexIpc, Ipc, IpcError, config, iox};
 use iceoryx2::prelude::*;
 
 /// A node of a domain, as iceoryx2's node registry lists it.
@@ -37,11 +37,20 @@ pub fn list_nodes(domain: &Domain) -> Result<Vec<NodeInfo>, IpcError> {
 }
 
 /// Removes what dead nodes of `domain` left behind (their ports, connections, and the services
-/// only they held). Returns how many dead nodes were cleaned up.
-pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, IpcError> {
+/// only they held), as nodes of event kind `kind` (the storage of a listener is named after its
+/// kind: removed as the other kind, it would stay until [`remove_domain_files`]). Returns how many
+/// dead nodes were cleaned up.
+pub fn remove_dead_nodes(domain: &Domain, kind: EventKind) -> Result<usize, IpcError> {
+    match kind {
+        EventKind::Socket => remove_dead_nodes_of::<Ipc>(domain),
+        EventKind::Futex => remove_dead_nodes_of::<FutexIpc>(domain),
+    }
+}
+
+fn remove_dead_nodes_of<S: iceoryx2::service::Service>(domain: &Domain) -> Result<usize, IpcError> {
     let cfg = config(domain)?;
     let mut dead = Vec::new();
-    Node::<Ipc>::list(&cfg, |state| {
+    Node::<S>::list(&cfg, |state| {
         if let NodeState::Dead(v) = state {
             dead.push(v);
         }
@@ -68,7 +77,8 @@ pub fn release_domain_if_unused(domain: &Domain) -> bool {
     if nodes.iter().any(|n| n.alive) {
         return false;
     }
-    let _ = remove_dead_nodes(domain);
+    // The kind of the dead nodes is unknown here; whatever the wrong kind leaves, the files go.
+    let _ = remove_dead_nodes(domain, EventKind::Socket);
     remove_domain_files(domain).is_ok_and(|removed| !removed.is_empty())
 }
 

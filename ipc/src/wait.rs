@@ -1,11 +1,14 @@
 //! Lean waits on iceoryx2: a process that waits on one source blocks in that listener's own wait
 //! (one system call per wake-up) instead of a WaitSet (epoll plus its bookkeeping per wake-up).
 //! Only SIGINT and SIGTERM end a wait for good; any other signal that interrupts it (SIGCONT after
-//! a pause, a debugger) comes back as [`Wake::Ready`] and the caller's loop waits again. A process
-//! that waits on several sources at once (the bridge) uses a WaitSet ([`wait`]).
+//! a pause, a debugger) comes back as [`Wake::Ready`] and the caller's loop waits again (a futex
+//! listener does not even return: it sleeps on to its deadline, see [`crate::futex_event`]). A
+//! process that waits on several sources at once (the bridge) uses a WaitSet ([`wait`]), which
+//! only socket events allow.
 
-use crate::{Ipc, IpcError, iox};
-use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use crate::kind::ByKind;
+use crate::{AnyListener, Ipc, IpcError, iox};
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::time::Duration;
@@ -15,15 +18,21 @@ pub const MIN_BLOCKING_WAIT: Duration = Duration::from_micros(1);
 
 /// Blocks until `listener` is notified or `timeout` passes; takes in every pending
 /// notification.
-pub fn wait_on(listener: &Listener<Ipc>, timeout: Duration) -> Result<Wake, IpcError> {
+pub fn wait_on(listener: &AnyListener, timeout: Duration) -> Result<Wake, IpcError> {
     // A datagram listener's timed wait sets SO_RCVTIMEO, a timeval: a timeout under 1 µs would
     // become 0, which the kernel reads as "block forever" (a plant near its deadline would then
-    // sleep until the next tick). Under 1 µs, only look.
-    let waited =
-        if timeout < MIN_BLOCKING_WAIT { listener.try_wait(|_| ()) } else { listener.timed_wait(|_| (), timeout) };
+    // sleep until the next tick). Under 1 µs, only look (for either kind, alike).
+    let waited = crate::kind::each_kind!(&listener.0, l => {
+        if timeout < MIN_BLOCKING_WAIT { l.try_wait(|_| ()) } else { l.timed_wait(|_| (), timeout) }
+    });
     match waited {
         Ok(_) => Ok(Wake::Ready),
-        Err(ListenerWaitError::InterruptSignal) => Ok(interrupted()),
+        Err(ListenerWaitError::InterruptSignal) => Ok(match &listener.0 {
+            ByKind::Socket(_) => interrupted(),
+            // A futex listener reports a signal only for a termination request (which it took
+            // from iceoryx2's signal handler: asking again would say no).
+            ByKind::Futex(_) => Wake::Terminate,
+        }),
         Err(e) => Err(iox("wait on a listener")(e)),
     }
 }
@@ -81,13 +90,15 @@ pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError>
 /// detach it when dropped, and it borrows both, which ties up whatever struct owns them; the
 /// waitset keeps only the listener's file descriptor, so the guard is leaked instead (one per
 /// attachment, for the life of the process) and the attachment ends when the waitset is dropped.
-pub fn attach_for_life(waitset: &WaitSet<Ipc>, listener: &Listener<Ipc>) -> Result<(), IpcError> {
+/// A futex listener has no file descriptor: [`IpcError::NotMultiplexable`].
+pub fn attach_for_life(waitset: &WaitSet<Ipc>, listener: &AnyListener) -> Result<(), IpcError> {
+    let ByKind::Socket(listener) = &listener.0 else { return Err(IpcError::NotMultiplexable) };
     let guard = waitset.attach_notification(listener).map_err(iox("attach a listener to the waitset"))?;
     std::mem::forget(guard);
     Ok(())
 }
 
-/// A waitset of this system's service type.
+/// A waitset of socket events (the only kind a WaitSet can multiplex).
 pub fn waitset() -> Result<WaitSet<Ipc>, IpcError> {
     WaitSetBuilder::new().create::<Ipc>().map_err(iox("create a waitset"))
 }

@@ -106,6 +106,11 @@ struct RunArgs {
     /// With --remote: the Zenoh link lease, s (default 3): a host silent this long is gone.
     #[arg(long, requires = "remote", allow_hyphen_values = true)]
     lease: Option<f64>,
+    /// How iceoryx2 events wake the processes: socket (unix datagrams, iceoryx2's default; every
+    /// iceoryx2 client can join) or futex (a futex word in shared memory: fewer system calls, no
+    /// polling; only this system's Rust processes can join). Overrides the scenario's `events`.
+    #[arg(long, value_name = "socket|futex")]
+    events: Option<ipc::EventKind>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -253,6 +258,7 @@ fn run(a: RunArgs) -> ExitCode {
         mcap: !a.no_mcap,
         live: a.live,
         remote: remote_options(a.remote, a.listen, a.key_file, a.join_timeout, a.lease),
+        events: a.events,
     };
     match launch::run(&opts) {
         Ok(outcome) => {

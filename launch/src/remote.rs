@@ -140,6 +140,27 @@ mod tests {
     }
 
     #[test]
+    fn remote_agents_need_socket_events_and_say_so() {
+        let key = tempfile::NamedTempFile::new().unwrap();
+        let run = |events| {
+            let o = crate::RunOptions {
+                remote: Some(opts(vec![2], "tcp/127.0.0.1:7447", key.path())),
+                events,
+                ..Default::default()
+            };
+            crate::run::plan::Plan::new(&o).map(|p| p.events)
+        };
+        assert_eq!(run(None).unwrap(), ipc::EventKind::Socket);
+        let e = run(Some(ipc::EventKind::Futex)).unwrap_err();
+        assert!(e.is_bad_input());
+        assert_eq!(
+            e.to_string(),
+            "`--remote 2`: remote agents join through the bridge, which waits on several channels at once (an \
+             iceoryx2 WaitSet), and only socket events can be waited on so: run with --events socket"
+        );
+    }
+
+    #[test]
     fn missing_remote_agents_are_named_only_after_the_join_timeout() {
         let (ready, join) = (Duration::from_secs(10), Duration::from_secs(30));
         assert!(overdue(vec![], vec![2], Duration::from_secs(20), ready, join).is_none());

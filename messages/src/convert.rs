@@ -169,6 +169,8 @@ mod tests {
             robot_count: 3,
             edge_count: 3,
             launcher_pid: 0,
+            event_kind: 0,
+            _reserved: 0,
             initial_poses: [Pose::default(); MAX_ROBOTS],
             edges: [EdgeSpec::default(); MAX_EDGES],
             plant: PlantConfig::default(),
@@ -203,6 +205,18 @@ mod tests {
         let mut c = config();
         c.sensing = SensingConfig::from_params(&s);
         assert_eq!(c.sensor(), s);
+    }
+
+    #[test]
+    fn event_kinds_round_trip_by_code_and_name() {
+        use crate::launch_to_all::{EventKind, UnknownEventKind};
+        for k in EventKind::ALL {
+            assert_eq!(EventKind::from_code(k.code()), Ok(k));
+            assert_eq!(k.as_str().parse::<EventKind>(), Ok(k));
+        }
+        assert_eq!(EventKind::from_code(7), Err(UnknownEventKind { code: 7 }));
+        assert_eq!(config().events(), Ok(EventKind::Socket), "code 0 is the default, socket");
+        assert_eq!("pipe".parse::<EventKind>(), Err("`pipe` is not an event kind: use socket or futex".to_string()));
     }
 
     #[test]

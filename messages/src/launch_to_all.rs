@@ -42,6 +42,11 @@ pub struct RunConfig {
     pub edge_count: u32,
     /// Process id of the launcher that owns the run.
     pub launcher_pid: u32,
+    /// How the run's iceoryx2 events wake a process ([`EventKind::code`]): 0 unix datagram
+    /// sockets (iceoryx2's default, every client can join), 1 futex words in shared memory. A
+    /// process that cannot speak the run's kind refuses to join, saying so.
+    pub event_kind: u32,
+    pub _reserved: u32,
     /// q_i(0) of robot i at `initial_poses[i - 1]`, world frame.
     pub initial_poses: [Pose; MAX_ROBOTS],
     /// The formation graph.
@@ -108,7 +113,73 @@ impl SensingConfig {
     pub const BODY: u8 = 1;
 }
 
+/// How a run's iceoryx2 events wake the process they notify.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventKind {
+    /// Unix datagram sockets, iceoryx2's default: every iceoryx2 client (the Python agents,
+    /// iceoryx2's own tools) can join, and listeners can be multiplexed in a WaitSet.
+    #[default]
+    Socket,
+    /// A futex word in the listener's shared memory (`ipc::futex_event`): a wake-up only when
+    /// the listener sleeps, timed waits without polling; no file descriptor, so no WaitSet, and
+    /// only processes built with this system's `ipc` crate can join.
+    Futex,
+}
+
+/// An event-kind code this build does not know (a launcher newer than the process).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("event kind {code} is not one this build knows (0 socket, 1 futex)")]
+pub struct UnknownEventKind {
+    pub code: u32,
+}
+
+impl EventKind {
+    pub const ALL: [EventKind; 2] = [EventKind::Socket, EventKind::Futex];
+
+    /// The name on command lines, in scenarios and in reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Socket => "socket",
+            Self::Futex => "futex",
+        }
+    }
+
+    /// The code in [`RunConfig::event_kind`].
+    pub const fn code(self) -> u32 {
+        match self {
+            Self::Socket => 0,
+            Self::Futex => 1,
+        }
+    }
+
+    pub fn from_code(code: u32) -> Result<Self, UnknownEventKind> {
+        Self::ALL.into_iter().find(|k| k.code() == code).ok_or(UnknownEventKind { code })
+    }
+}
+
+impl std::fmt::Display for EventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for EventKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| format!("`{s}` is not an event kind: use socket or futex"))
+    }
+}
+
 impl RunConfig {
+    /// The run's event kind.
+    pub fn events(&self) -> Result<EventKind, UnknownEventKind> {
+        EventKind::from_code(self.event_kind)
+    }
+
     pub fn edges(&self) -> &[EdgeSpec] {
         &self.edges[..(self.edge_count as usize).min(MAX_EDGES)]
     }

@@ -4,7 +4,7 @@
 use crate::PlantError;
 use ipc::Domain;
 use ipc::monotonic_ns;
-use ipc::{self, Channel, Ipc, Sender, Wake};
+use ipc::{self, Channel, EventKind, IpcNode, Sender, Wake};
 use messages::RobotId;
 use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_all::RunConfig;
@@ -52,13 +52,15 @@ const REFRESH_DEAD: Duration = Duration::from_millis(5);
 /// Which agents have a live iceoryx2 node (`agent-<id>`), from the domain's node registry.
 struct Liveness {
     domain: Domain,
+    /// The run's event kind: the dead agents' ports are removed as ports of this kind.
+    kind: EventKind,
     alive: Vec<bool>,
     checked: Instant,
 }
 
 impl Liveness {
-    fn new(domain: &Domain, n: usize) -> Self {
-        Self { domain: domain.clone(), alive: vec![true; n], checked: Instant::now() }
+    fn new(domain: &Domain, kind: EventKind, n: usize) -> Self {
+        Self { domain: domain.clone(), kind, alive: vec![true; n], checked: Instant::now() }
     }
 
     fn refresh_if_due(&mut self) {
@@ -87,7 +89,7 @@ impl Liveness {
         }
         if dead {
             // Remove the dead agents' ports, so that a subscriber count means a live subscriber.
-            let _ = ipc::remove_dead_nodes(&self.domain);
+            let _ = ipc::remove_dead_nodes(&self.domain, self.kind);
         }
     }
 }
@@ -105,7 +107,7 @@ pub struct IoxPlantBus {
 }
 
 impl IoxPlantBus {
-    pub fn new(node: &iceoryx2::prelude::Node<Ipc>, domain: &Domain, config: &RunConfig) -> Result<Self, PlantError> {
+    pub fn new(node: &IpcNode, domain: &Domain, config: &RunConfig) -> Result<Self, PlantError> {
         let n = config.robot_count as usize;
         let sensing_channels =
             RobotId::all(n).map(|id| ipc::sensing_channel(node, id)).collect::<Result<Vec<_>, _>>()?;
@@ -120,7 +122,7 @@ impl IoxPlantBus {
             frames: ipc::frame_channel(node)?.sender()?,
             sensing_channels,
             sensing,
-            liveness: Liveness::new(domain, n),
+            liveness: Liveness::new(domain, node.kind(), n),
             launcher_pid: config.launcher_pid,
         };
         Ok(bus)

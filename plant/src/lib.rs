@@ -10,7 +10,7 @@ pub mod models;
 pub mod sensors;
 pub mod world;
 
-use ipc::{self, Domain, Ipc, IpcError, JOIN_TIMEOUT};
+use ipc::{self, Domain, EventKind, IpcError, IpcNode, JOIN_TIMEOUT};
 use messages::launch_to_all::RunConfig;
 use std::time::Duration;
 
@@ -36,13 +36,12 @@ pub enum PlantError {
     },
 }
 
-/// The plant's node in `domain` and the run's configuration, read from the launcher's blackboard
-/// (waiting up to [`JOIN_TIMEOUT`] for a run to appear).
-pub fn join(domain: &Domain) -> Result<(iceoryx2::prelude::Node<Ipc>, RunConfig), PlantError> {
-    let node = ipc::node(domain, "plant")?;
-    let config = ipc::read_config(&node, JOIN_TIMEOUT)?
-        .ok_or_else(|| PlantError::NoRun { domain: domain.clone(), waited: JOIN_TIMEOUT })?;
-    Ok((node, config))
+/// The plant's node in `domain`, of the run's event kind (the plant speaks both), and the run's
+/// configuration, read from the launcher's blackboard (waiting up to [`JOIN_TIMEOUT`] for a run
+/// to appear).
+pub fn join(domain: &Domain) -> Result<(IpcNode, RunConfig), PlantError> {
+    ipc::join(domain, "plant", JOIN_TIMEOUT, &EventKind::ALL, "")?
+        .ok_or_else(|| PlantError::NoRun { domain: domain.clone(), waited: JOIN_TIMEOUT })
 }
 
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.

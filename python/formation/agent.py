@@ -17,7 +17,16 @@ from ctypes import sizeof as ctypes_sizeof
 import iceoryx2 as iox2
 
 from . import ipc
-from .messages import FRAME_BODY, MAX_NEIGHBOURS, RunConfig, Sensing, WheelCommand, WheelSpeeds
+from .messages import (
+    EVENT_KIND_FUTEX,
+    EVENT_KIND_SOCKET,
+    FRAME_BODY,
+    MAX_NEIGHBOURS,
+    RunConfig,
+    Sensing,
+    WheelCommand,
+    WheelSpeeds,
+)
 
 #: How long the agent waits for a sample before it checks that its launcher is still there.
 IDLE_CHECK_S = 0.5
@@ -219,6 +228,12 @@ def join(robot_id: int, domain: str) -> Joined:
         if terminating():
             return None
         raise AgentError(f"no run is live in domain `{domain}` (waited 10s for its launcher)")
+    if run.event_kind != EVENT_KIND_SOCKET:
+        kind = "futex" if run.event_kind == EVENT_KIND_FUTEX else f"code {run.event_kind}"
+        raise AgentError(
+            f"the run in domain `{domain}` uses {kind} events, which this process cannot speak: "
+            "iceoryx2's Python binding has only socket events; start the run with --events socket"
+        )
     if not 1 <= robot_id <= run.robot_count:
         raise AgentError(f"`--id {robot_id}`: the run in domain `{domain}` has robots 1 to {run.robot_count}")
     held = ipc.lock_agent(domain, robot_id)

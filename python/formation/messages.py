@@ -157,6 +157,13 @@ class SensingConfig(_Message):
     ]
 
 
+#: ``RunConfig.event_kind`` (``EventKind::code``): unix datagram sockets, iceoryx2's default.
+EVENT_KIND_SOCKET = 0
+#: ``RunConfig.event_kind``: futex words in shared memory (``ipc::futex_event``), which only the
+#: system's Rust processes speak; iceoryx2's Python binding has socket events only.
+EVENT_KIND_FUTEX = 1
+
+
 class RunConfig(_Message):
     """The run's parameters, on the launcher's blackboard (``launch_to_all::RunConfig``)."""
 
@@ -172,6 +179,9 @@ class RunConfig(_Message):
         ("robot_count", u32),
         ("edge_count", u32),
         ("launcher_pid", u32),
+        # EVENT_KIND_SOCKET or EVENT_KIND_FUTEX: how the run's events wake a process.
+        ("event_kind", u32),
+        ("_reserved", u32),
         ("initial_poses", Pose * MAX_ROBOTS),
         ("edges", EdgeSpec * MAX_EDGES),
         ("plant", PlantConfig),

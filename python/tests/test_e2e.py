@@ -498,3 +498,18 @@ def test_the_launcher_restarts_a_killed_python_agent(tmp_path, domain):
     assert "restart" in json.dumps(summary)
     sources = [row["command"] for row in poses(tmp_path / "run") if row["robot"] == "2"]
     assert sources[-1] == "fresh" and sources.count("fresh") > 0.7 * len(sources)
+
+
+def test_a_futex_event_run_refuses_the_python_agent_with_a_sentence(tmp_path, domain):
+    # iceoryx2's Python binding has socket events only: in a run with futex events the Python
+    # agent reads the run's kind from the blackboard and leaves at once, saying why (exit 1), so
+    # the launcher stops before tick 0 instead of waiting for commands that never come.
+    log = tmp_path / "python-agents.log"
+    start = time.monotonic()
+    r = run_launch(wrapper_bins(tmp_path / "bin-py", [2], log), domain, tmp_path / "run",
+                   "--mode", "lockstep", "--events", "futex", "--restart", "never", timeout=60)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert time.monotonic() - start < 10, "refused, not timed out"
+    assert (f"agent 2: error: the run in domain `{domain}` uses futex events, which this process cannot speak: "
+            "iceoryx2's Python binding has only socket events; start the run with --events socket") in r.stderr, r.stderr
+    assert "agent 2 exited before the run started" in r.stderr, r.stderr

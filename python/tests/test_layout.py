@@ -22,7 +22,7 @@ RUST_SIZES = {
     "EdgeSpec": 16,
     "PlantConfig": 56,
     "SensingConfig": 40,
-    "RunConfig": 2472,
+    "RunConfig": 2480,
     "Tick": 40,
     "RobotState": 96,
     "EdgeState": 24,
@@ -84,9 +84,10 @@ def test_offsets_of_the_agent_messages():
     ]
     r = layout()["RunConfig"]["fields"]
     assert r["launcher_pid"]["offset"] == 68
-    assert r["initial_poses"] == {"offset": 72, "size": 16 * 24}
-    assert r["edges"] == {"offset": 456, "size": 120 * 16}
-    assert r["plant"]["offset"] == 2376 and r["sensing"]["offset"] == 2432
+    assert r["event_kind"] == {"offset": 72, "size": 4}
+    assert r["initial_poses"] == {"offset": 80, "size": 16 * 24}
+    assert r["edges"] == {"offset": 464, "size": 120 * 16}
+    assert r["plant"]["offset"] == 2384 and r["sensing"]["offset"] == 2440
 
 
 def test_type_names_are_the_rust_type_names():

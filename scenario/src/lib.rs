@@ -18,7 +18,7 @@ pub mod seconds;
 
 use math::Pose;
 use math::kinematics::{DiffDrive, control_point};
-use messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
+use messages::launch_to_all::{EdgeSpec, EventKind, PlantConfig, RunConfig, SensingConfig};
 use messages::{MAX_EDGES, MAX_ROBOTS};
 pub use models::{PlantModel, PlantSection, SensingSection};
 use serde::{Deserialize, Serialize};
@@ -94,6 +94,10 @@ pub struct Scenario {
     /// layout): [`Scenario::from_toml_str`] takes it out of the text before the rest is read.
     #[serde(skip)]
     pub cpus: Option<crate::cpus::Cpus>,
+    /// How the run's iceoryx2 events wake the processes (top-level `events`: `"socket"`, the
+    /// default, or `"futex"`). Not part of the recording's scenario either (as `cpus`).
+    #[serde(skip)]
+    pub events: Option<EventKind>,
 }
 
 /// When the launcher restarts an agent that exited.
@@ -316,6 +320,8 @@ pub enum ScenarioError {
     Seconds(#[from] crate::seconds::SecondsError),
     #[error("`cpus` = {value}: {why} (use \"auto\", or CPU numbers and ranges such as \"1\", \"0,2-3\" or [0, 1])")]
     Cpus { value: String, why: String },
+    #[error("`events` = {value}: {why}")]
+    Events { value: String, why: String },
     #[error("give either `edges` or `shape`, not both")]
     ShapeAndEdges,
     #[error("`shape` has {points} points, but `robots` lists {robots} robots")]
@@ -373,23 +379,45 @@ fn finite(field: &str, value: f64) -> Result<(), ScenarioError> {
     Ok(())
 }
 
-/// Takes the top-level `cpus` key out of a scenario's text: its value, and the text with the key
-/// and value blanked (spaces, newlines kept, so that error positions in the rest stay right).
-/// Text that does not parse is handed on untouched for the scenario parser to report.
-fn take_cpus(text: &str) -> Result<(std::borrow::Cow<'_, str>, Option<crate::cpus::Cpus>), ScenarioError> {
+/// A key taken out of a scenario's text: the text without it, and its value (parsed, and as
+/// written); the error is the value as written and why it does not parse.
+type Taken<'t> = Result<(std::borrow::Cow<'t, str>, Option<(toml::Value, String)>), (String, String)>;
+
+/// Takes the top-level key `name` out of a scenario's text: its value (as TOML), and the text with
+/// the key and value blanked (spaces, newlines kept, so that error positions in the rest stay
+/// right). Text that does not parse is handed on untouched for the scenario parser to report.
+fn take_key<'t>(text: &'t str, name: &str) -> Taken<'t> {
     let Ok(doc) = toml::de::DeTable::parse(text) else { return Ok((text.into(), None)) };
-    let Some((key, value)) = doc.get_ref().iter().find(|(k, _)| k.get_ref().as_ref() == "cpus") else {
+    let Some((key, value)) = doc.get_ref().iter().find(|(k, _)| k.get_ref().as_ref() == name) else {
         return Ok((text.into(), None));
     };
     let (span, value_span) = (key.span().start..value.span().end, value.span());
-    let bad = |why: String| ScenarioError::Cpus { value: text[value_span.clone()].to_string(), why };
-    let parsed: toml::Table =
-        format!("cpus = {}", &text[value_span.clone()]).parse().map_err(|e| bad(format!("{e}")))?;
-    let cpus = crate::cpus::from_toml(&parsed["cpus"]).map_err(|e| bad(e.why))?;
+    let shown = text[value_span.clone()].to_string();
+    let mut parsed: toml::Table = format!("{name} = {shown}").parse().map_err(|e| (shown.clone(), format!("{e}")))?;
+    let value = parsed.remove(name).ok_or_else(|| (shown.clone(), format!("no value for `{name}`")))?;
     let mut blanked = text.to_string();
     let spaces: String = text[span.clone()].chars().map(|c| if c == '\n' { '\n' } else { ' ' }).collect();
     blanked.replace_range(span, &spaces);
-    Ok((blanked.into(), Some(cpus)))
+    Ok((blanked.into(), Some((value, shown))))
+}
+
+/// The top-level `cpus` key, taken out of the text (see [`take_key`]).
+fn take_cpus(text: &str) -> Result<(std::borrow::Cow<'_, str>, Option<crate::cpus::Cpus>), ScenarioError> {
+    let bad = |value: &str, why: String| ScenarioError::Cpus { value: value.to_string(), why };
+    let (text, found) = take_key(text, "cpus").map_err(|(value, why)| bad(&value, why))?;
+    let Some((value, shown)) = found else { return Ok((text, None)) };
+    let cpus = crate::cpus::from_toml(&value).map_err(|e| bad(&shown, e.why))?;
+    Ok((text, Some(cpus)))
+}
+
+/// The top-level `events` key, taken out of the text (see [`take_key`]).
+fn take_events(text: &str) -> Result<(std::borrow::Cow<'_, str>, Option<EventKind>), ScenarioError> {
+    let bad = |value: &str, why: String| ScenarioError::Events { value: value.to_string(), why };
+    let (text, found) = take_key(text, "events").map_err(|(value, why)| bad(&value, why))?;
+    let Some((value, shown)) = found else { return Ok((text, None)) };
+    let kind = value.as_str().ok_or_else(|| bad(&shown, "not a string".into()))?;
+    let kind = kind.parse::<EventKind>().map_err(|why| bad(&shown, why))?;
+    Ok((text, Some(kind)))
 }
 
 /// The restart back-off, from the scenario or `--restart-backoff` (`field` names which): a time of
@@ -422,6 +450,7 @@ impl Scenario {
     /// Parses TOML text; `origin` names it in errors (a path, or "default"). Does not validate.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         let (text, cpus) = take_cpus(text)?;
+        let (text, events) = take_events(&text)?;
         let mut s: Scenario = toml::from_str(&text)
             // The message quotes the file: its control characters are escaped before it is printed.
             .map_err(|e| ScenarioError::Parse {
@@ -429,6 +458,7 @@ impl Scenario {
                 message: name::printable_lines(&e.to_string()),
             })?;
         s.cpus = cpus;
+        s.events = events;
         if s.name.is_none() {
             s.name = Some(
                 Path::new(origin)
@@ -709,6 +739,8 @@ impl Scenario {
             robot_count: self.robots.len() as u32,
             edge_count: self.edges.len() as u32,
             launcher_pid,
+            event_kind: self.events.unwrap_or_default().code(),
+            _reserved: 0,
             initial_poses,
             edges,
             plant: PlantConfig {

@@ -109,3 +109,16 @@ fn only_a_regular_file_of_at_most_1_mib_is_read() {
 }
 
 const DEFAULT: &str = scenario::DEFAULT_SCENARIO_TOML;
+
+#[test]
+#[allow(clippy::unwrap_used)]
+fn the_events_key_picks_the_runs_event_kind() {
+    use messages::launch_to_all::EventKind;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good");
+    let futex = Scenario::load(&dir.join("events_futex.toml")).unwrap();
+    assert_eq!(futex.events, Some(EventKind::Futex));
+    assert_eq!(futex.run_config(1).events(), Ok(EventKind::Futex));
+    let default = Scenario::load(&dir.join("minimal.toml")).unwrap();
+    assert_eq!(default.events, None);
+    assert_eq!(default.run_config(1).events(), Ok(EventKind::Socket), "socket unless asked");
+}

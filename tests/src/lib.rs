@@ -101,11 +101,31 @@ impl Drop for Watched {
     }
 }
 
-/// Runs `launch ARGS` with `--domain DOMAIN` under a watchdog.
-pub fn launch(args: &[&str], domain: &str, timeout: Duration) -> Finished {
+/// The event kind the suite runs the system with: `FORMATION_TEST_EVENTS` (`socket` or `futex`;
+/// socket, the launcher's default, when unset), so that every test across processes can be run
+/// over futex events: `FORMATION_TEST_EVENTS=futex cargo test --release -p tests`.
+pub fn test_events() -> Option<String> {
+    std::env::var("FORMATION_TEST_EVENTS").ok().filter(|k| !k.is_empty())
+}
+
+/// `launch ARGS --domain DOMAIN`, with `--events` of [`test_events`] unless the arguments choose
+/// the kind themselves, or need socket events (`--remote`: the bridge; a run of a subcommand).
+fn launch_command(args: &[&str], domain: &str) -> Command {
     let mut cmd = Command::new(bin("launch"));
     cmd.args(args).arg("--domain").arg(domain);
-    Watched::spawn(cmd, &format!("launch {}", args.join(" "))).wait(timeout)
+    let subcommand = args.first().is_some_and(|a| !a.starts_with('-'));
+    if let Some(kind) = test_events()
+        && !subcommand
+        && !args.iter().any(|a| *a == "--events" || *a == "--remote")
+    {
+        cmd.arg("--events").arg(kind);
+    }
+    cmd
+}
+
+/// Runs `launch ARGS` with `--domain DOMAIN` under a watchdog.
+pub fn launch(args: &[&str], domain: &str, timeout: Duration) -> Finished {
+    Watched::spawn(launch_command(args, domain), &format!("launch {}", args.join(" "))).wait(timeout)
 }
 
 /// Runs `launch report DIR` under a watchdog.
@@ -239,9 +259,7 @@ pub fn wait_until(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
 
 /// Starts `launch ARGS --domain DOMAIN` and returns it running, under a watchdog.
 pub fn start_launch(args: &[&str], domain: &str) -> Watched {
-    let mut cmd = Command::new(bin("launch"));
-    cmd.args(args).arg("--domain").arg(domain);
-    Watched::spawn(cmd, &format!("launch {}", args.join(" ")))
+    Watched::spawn(launch_command(args, domain), &format!("launch {}", args.join(" ")))
 }
 
 /// Starts `agent --id ID --domain DOMAIN` by hand, as a user would.

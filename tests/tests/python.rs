@@ -91,6 +91,8 @@ fn python_messages_have_the_rust_layout() {
             robot_count,
             edge_count,
             launcher_pid,
+            event_kind,
+            _reserved,
             initial_poses,
             edges,
             plant,

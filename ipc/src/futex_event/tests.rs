@@ -135,7 +135,11 @@ fn install_sigusr1_handler() {
 
 /// Runs `m.wait` for `timeout` on a thread that gets SIGUSR1 at each of `at`; returns what it
 /// returned, how long it took and how often it was asked whether to stop.
-fn wait_under_signals(timeout: Duration, at: &[Duration], stop: bool) -> (Result<bool, FutexWaitError>, Duration, usize) {
+fn wait_under_signals(
+    timeout: Duration,
+    at: &[Duration],
+    stop: bool,
+) -> (Result<bool, FutexWaitError>, Duration, usize) {
     install_sigusr1_handler();
     let m = Arc::new(FutexMgmt::new());
     let tid = Arc::new(AtomicU64::new(0));

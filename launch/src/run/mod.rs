@@ -19,9 +19,8 @@ use crate::run_folder::recording::{FORMAT_VERSION, Header, MAGIC, Mode, RecordWr
 use crate::run_folder::tables::{self, ReportError, Summary};
 use crate::supervision::children::{self, Children, Role};
 use crate::supervision::restarts::Supervisor;
-use iceoryx2::prelude::Node;
 use ipc::Domain;
-use ipc::{self, Channel, Ipc};
+use ipc::{self, Channel, ConfigBoard, EventKind, IpcNode};
 use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::Sensing;
@@ -104,7 +103,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     check_binaries(&bins, plan.remote.is_some())?;
     // Before anything of the run exists: a busy --live address fails here.
     let live = crate::viz::live::Live::start(plan.live.as_deref(), &plan.scenario)?;
-    claim_domain(&plan.domain)?;
+    claim_domain(&plan.domain, plan.events)?;
     // Held to the end of the run: no other run or report writes this folder meanwhile.
     let (dir, _folder) = crate::run_folder::folder::claim(plan.out.as_deref(), default_out(plan))?;
     let header = header(plan);
@@ -125,7 +124,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
     kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
-    release_domain(&plan.domain);
+    release_domain(&plan.domain, plan.events);
 
     let interrupted = match driven {
         Ok(end) => end == End::Interrupted,
@@ -175,7 +174,7 @@ fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resour
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
 /// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
 /// left alone, with a warning.
-fn release_domain(domain: &Domain) {
+fn release_domain(domain: &Domain, events: EventKind) {
     let start = Instant::now();
     loop {
         let alive: Vec<_> = ipc::list_nodes(domain).unwrap_or_default().into_iter().filter(|n| n.alive).collect();
@@ -193,12 +192,12 @@ fn release_domain(domain: &Domain) {
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    let _ = ipc::remove_dead_nodes(domain);
+    let _ = ipc::remove_dead_nodes(domain, events);
     let _ = ipc::remove_domain_files(domain);
 }
 
 /// Refuses a domain in which a run is live; removes what a dead run left there.
-fn claim_domain(domain: &Domain) -> Result<(), LaunchError> {
+fn claim_domain(domain: &Domain, events: EventKind) -> Result<(), LaunchError> {
     let nodes = ipc::list_nodes(domain)?;
     let live = nodes.iter().find(|n| n.alive && n.name == "launch").or_else(|| nodes.iter().find(|n| n.alive));
     if let Some(live) = live {
@@ -206,7 +205,8 @@ fn claim_domain(domain: &Domain) -> Result<(), LaunchError> {
         return Err(LaunchError::DomainBusy { domain: domain.clone(), node, pid: live.pid });
     }
     if !nodes.is_empty() {
-        ipc::remove_dead_nodes(domain)?;
+        // (as nodes of this run's kind; what a run of the other kind left goes with its files)
+        ipc::remove_dead_nodes(domain, events)?;
     }
     // No process of the domain is alive: whatever files are left are stale.
     ipc::remove_domain_files(domain)?;
@@ -215,8 +215,8 @@ fn claim_domain(domain: &Domain) -> Result<(), LaunchError> {
 
 /// The launcher's iceoryx2 node and the services of the cycle; they live as long as the run.
 struct Ports {
-    node: Node<Ipc>,
-    _board: iceoryx2::service::port_factory::blackboard::PortFactory<Ipc, u32>,
+    node: IpcNode,
+    _board: ConfigBoard,
     ticks: Channel<Tick>,
     frames: Channel<Frame>,
     /// Each robot's commands (the plant subscribes to every one).
@@ -226,7 +226,7 @@ struct Ports {
 
 impl Ports {
     fn open(plan: &Plan) -> Result<Self, LaunchError> {
-        let node = ipc::node(&plan.domain, "launch")?;
+        let node = ipc::node(&plan.domain, "launch", plan.events)?;
         let _board = ipc::create_config_board(&node, plan.scenario.run_config(std::process::id()))?;
         let ticks = ipc::tick_channel(&node)?;
         let frames = ipc::frame_channel(&node)?;

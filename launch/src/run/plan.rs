@@ -4,8 +4,8 @@
 
 use crate::error::LaunchError;
 use crate::run_folder::recording::Mode;
-use ipc::Domain;
 use ipc::cli::FaultKind;
+use ipc::{Domain, EventKind};
 use messages::RobotId;
 use scenario::seconds::{positive_seconds, seconds};
 use scenario::{RestartPolicy, Scenario};
@@ -51,6 +51,9 @@ pub struct RunOptions {
     pub remote: Option<crate::remote::RemoteOptions>,
     /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
     pub agents: Vec<AgentArg>,
+    /// How the run's events wake the processes (overrides the scenario's `events`; socket when
+    /// neither says).
+    pub events: Option<EventKind>,
 }
 
 impl Default for RunOptions {
@@ -75,6 +78,7 @@ impl Default for RunOptions {
             live: None,
             remote: None,
             agents: Vec::new(),
+            events: None,
         }
     }
 }
@@ -186,6 +190,8 @@ pub struct Plan {
     pub live: Option<String>,
     /// Agents on other hosts (checked against the robots).
     pub remote: Option<crate::remote::RemoteOptions>,
+    /// The run's event kind (`--events`, else the scenario's `events`, else socket).
+    pub events: EventKind,
 }
 
 impl Plan {
@@ -222,6 +228,10 @@ impl Plan {
             scenario.hang_timeout_s = h;
         }
         apply_agents(&mut scenario, &opts.agents)?;
+        if let Some(k) = opts.events {
+            scenario.events = Some(k);
+        }
+        let events = scenario.events.unwrap_or_default();
         scenario.validate()?;
         let duration = positive_seconds("duration_s", scenario.duration_s)?;
         let restart = Restart {
@@ -254,6 +264,14 @@ impl Plan {
                     format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
                 return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
             }
+            if events == EventKind::Futex {
+                let value = r.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
+                let why =
+                    "remote agents join through the bridge, which waits on several channels at once (an iceoryx2 \
+                           WaitSet), and only socket events can be waited on so: run with --events socket"
+                        .to_string();
+                return Err(LaunchError::BadRemote { flag: "--remote", value, why });
+            }
             if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
                 let why = "its agent runs on another host".to_string();
                 return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
@@ -276,6 +294,7 @@ impl Plan {
             mcap: opts.mcap,
             live: opts.live.clone(),
             remote: opts.remote.clone(),
+            events,
         })
     }
 

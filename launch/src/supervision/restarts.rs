@@ -24,6 +24,8 @@ pub(crate) struct Supervisor<'a> {
     restart: Restart,
     bins: &'a Path,
     domain: &'a Domain,
+    /// The run's event kind: dead agents' ports are removed as ports of this kind.
+    event_kind: ipc::EventKind,
     /// Restarts so far, robot i at index i − 1.
     restarts: Vec<u32>,
     /// When each robot's agent is due to be started again.
@@ -58,6 +60,7 @@ impl<'a> Supervisor<'a> {
             restart: plan.restart,
             bins,
             domain: &plan.domain,
+            event_kind: plan.events,
             restarts: vec![0; n],
             due: vec![None; n],
             kills: &plan.kills,
@@ -143,7 +146,7 @@ impl<'a> Supervisor<'a> {
     fn killed_exit(&mut self, tick: u64, robot: RobotId, exit: Option<std::process::ExitStatus>) {
         if let Some(status) = exit {
             self.agent_exited(tick, robot, status);
-            let _ = ipc::remove_dead_nodes(self.domain);
+            let _ = ipc::remove_dead_nodes(self.domain, self.event_kind);
         }
     }
 }
@@ -171,7 +174,7 @@ impl Supervise for Supervisor<'_> {
             self.agent_exited(tick, robot, status);
         }
         // Free the dead agents' ports now, so that the plant sees them gone.
-        let _ = ipc::remove_dead_nodes(self.domain);
+        let _ = ipc::remove_dead_nodes(self.domain, self.event_kind);
         Ok(())
     }
 
