@@ -240,6 +240,17 @@ impl System {
         })
     }
 
+    /// The context switches of the system's processes so far (the launcher's end is this thread).
+    pub fn switches(&self, robots: usize) -> crate::switches::CycleSwitches {
+        use crate::switches::{CycleSwitches, Switches, of_process, of_this_thread};
+        let of = |role| self.kids.pid_of(role).map_or(Switches::default(), of_process);
+        let mut agents = Switches::default();
+        for id in 1..=robots as u32 {
+            agents += of(Role::Agent(id));
+        }
+        CycleSwitches { launch: of_this_thread(), plant: of(Role::Plant), agents }
+    }
+
     /// Stops the processes and removes the domain's files.
     pub fn stop(mut self) {
         let stop = Tick::stop(self.tick, self.time_s);

@@ -10,6 +10,8 @@ use std::path::Path;
 fn colour(t: &str) -> RGBColor {
     match t {
         "iceoryx2" => RGBColor(31, 119, 180),
+        "iceoryx2_futex" => RGBColor(44, 160, 44),
+        "futex_floor" => RGBColor(148, 103, 189),
         "baseline" => RGBColor(214, 39, 40),
         _ => RGBColor(90, 90, 90),
     }

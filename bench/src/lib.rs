@@ -13,6 +13,7 @@ pub mod placements;
 mod realtime;
 pub mod remote;
 pub mod sockets;
+pub mod switches;
 
 use ipc::Domain;
 use launch::LaunchError;
@@ -87,6 +88,8 @@ pub struct CycleStats {
     pub latency: Percentiles,
     pub cycles: usize,
     pub cycles_per_s: f64,
+    /// Context switches per cycle of the measured blocks, by process.
+    pub switches_per_cycle: switches::PerCycle,
 }
 
 /// The hops inside the cycle on one transport.
@@ -135,7 +138,9 @@ pub struct BenchReport {
     /// The cycle for other formation sizes (`--robots`).
     pub scaling: Vec<ScalePoint>,
     pub payload: Vec<PayloadPoint>,
+    /// The realtime run with socket events (the default) and with futex events.
     pub realtime: RealtimeStats,
+    pub realtime_futex: RealtimeStats,
 }
 
 const TRANSPORTS: [Transport; 5] =
@@ -195,7 +200,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
 /// Removes every file of the bench's domains (each system removes its own when it stops; this
 /// catches what a failure or a slow exit left).
 fn sweep(tag: &str, opts: &BenchOptions) {
-    let mut domains: Vec<String> = ["payload", "rt", "rt-short"].iter().map(|d| format!("{tag}-{d}")).collect();
+    let mut domains: Vec<String> =
+        ["payload", "rt", "rt-short", "rtfx", "rtfx-short"].iter().map(|d| format!("{tag}-{d}")).collect();
     let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
     prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
     for p in prefixes {
@@ -256,8 +262,12 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
 
     // (5): a realtime run of the real launcher, as a user starts it.
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
-    eprintln!("bench: realtime {} Hz for {realtime_s} s", scenario.rate_hz);
-    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins)?;
+    eprintln!("bench: realtime {} Hz for {realtime_s} s, socket events", scenario.rate_hz);
+    let realtime =
+        realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, ipc::EventKind::Socket)?;
+    eprintln!("bench: realtime {} Hz for {realtime_s} s, futex events", scenario.rate_hz);
+    let realtime_futex =
+        realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, ipc::EventKind::Futex)?;
 
     let report = BenchReport {
         quick: opts.quick,
@@ -270,6 +280,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         scaling,
         payload,
         realtime,
+        realtime_futex,
     };
     let json = serde_json::to_string_pretty(&report)
         .map_err(|e| BenchError::Failed { what: format!("cannot encode bench.json: {e}") })?
@@ -308,6 +319,8 @@ pub(crate) fn measure_cycles(
         let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); n];
         let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); n];
         let mut busy = vec![Duration::ZERO; n];
+        let mut switched = vec![switches::CycleSwitches::default(); n];
+        let robots = scenario.robots.len();
         for s in systems.iter_mut() {
             for _ in 0..warmup {
                 s.cycle()?;
@@ -317,6 +330,7 @@ pub(crate) fn measure_cycles(
             for j in 0..n {
                 let i = (round + j) % n;
                 let start = Instant::now();
+                let before = systems[i].switches(robots);
                 for _ in 0..block {
                     let c = systems[i].cycle()?;
                     cycles[i].push(c.cycle_ns);
@@ -326,12 +340,13 @@ pub(crate) fn measure_cycles(
                     }
                 }
                 busy[i] += start.elapsed();
+                switched[i] += systems[i].switches(robots) - before;
             }
         }
-        Ok::<_, BenchError>((cycles, hops, busy))
+        Ok::<_, BenchError>((cycles, hops, busy, switched))
     })();
     systems.into_iter().for_each(cycle::System::stop);
-    let (mut cycles, mut hops, busy) = result?;
+    let (mut cycles, mut hops, busy, switched) = result?;
     let mut cycle_stats = BTreeMap::new();
     let mut hop_stats = BTreeMap::new();
     for (i, t) in TRANSPORTS.iter().enumerate() {
@@ -342,6 +357,7 @@ pub(crate) fn measure_cycles(
                 latency: Percentiles::of(&mut cycles[i]),
                 cycles: n,
                 cycles_per_s: n as f64 / busy[i].as_secs_f64(),
+                switches_per_cycle: switches::PerCycle::of(&switched[i], n),
             },
         );
         hop_stats.insert(
@@ -405,19 +421,30 @@ fn cycle_table(s: &mut String, r: &BenchReport) {
     let _ = writeln!(s, "cycle: lockstep, {} robots (launch → plant → agents → plant → launch), µs", r.robots);
     let _ = writeln!(
         s,
-        "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}",
-        "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s"
+        "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}{:>22}",
+        "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s", "wake-ups/cycle l+p+a"
     );
     for t in TRANSPORTS {
         let c = &r.cycle[t.as_str()];
         row(s, t.as_str(), &c.latency);
-        let _ = writeln!(s, "{:>9}{:>11.0}", c.cycles, c.cycles_per_s);
+        let w = &c.switches_per_cycle;
+        let wakes = format!("{:.2} = {:.2}+{:.2}+{:.2}", w.total, w.launch, w.plant, w.agents);
+        let _ = writeln!(s, "{:>9}{:>11.0}{:>22}", c.cycles, c.cycles_per_s, wakes);
     }
     let _ = writeln!(
         s,
         "  iceoryx2 / floor: p50 {:.2}×, p99 {:.2}×;  iceoryx2 / baseline: p50 {:.2}×, p99 {:.2}×",
         r.ratios["p50_vs_floor"], r.ratios["p99_vs_floor"], r.ratios["p50_vs_baseline"], r.ratios["p99_vs_baseline"]
     );
+    let _ = writeln!(
+        s,
+        "  iceoryx2 futex events / futex floor: p50 {:.2}×, p99 {:.2}×;  / socket events: p50 {:.2}×, p99 {:.2}×",
+        r.ratios["futex_events_p50_vs_futex_floor"],
+        r.ratios["futex_events_p99_vs_futex_floor"],
+        r.ratios["futex_events_p50_vs_socket_events"],
+        r.ratios["futex_events_p99_vs_socket_events"]
+    );
+    let _ = writeln!(s, "  (wake-ups: voluntary context switches of the launcher, plant and agents per cycle)");
 }
 
 /// The hops inside the cycle.
@@ -483,14 +510,20 @@ fn scaling_table(s: &mut String, r: &BenchReport) {
     }
 }
 
-/// The realtime run.
+/// The realtime runs, socket events then futex events.
 fn realtime_table(s: &mut String, r: &BenchReport) {
+    realtime_rows(s, &r.realtime);
+    realtime_rows(s, &r.realtime_futex);
+}
+
+/// One realtime run.
+fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
     use std::fmt::Write;
-    let rt = &r.realtime;
     let _ = writeln!(
         s,
-        "realtime {} Hz, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
+        "realtime {} Hz, {} events, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
         rt.rate_hz,
+        rt.events,
         rt.duration_s,
         rt.ticks,
         rt.jitter_p50_us,
@@ -504,18 +537,21 @@ fn realtime_table(s: &mut String, r: &BenchReport) {
         let name = p["name"].as_str().unwrap_or("");
         let _ = writeln!(
             s,
-            "  {:<10} CPU {:.2} %, {:.1} µs per tick (steady state), peak RSS {} KiB, CPUs {}",
+            "  {:<10} CPU {:.2} %, {:.1} µs and {:.2} wake-ups per tick (steady state), peak RSS {} KiB, CPUs {}",
             name,
             p["cpu_percent"].as_f64().unwrap_or(0.0),
             rt.cpu_us_per_tick.get(name).copied().unwrap_or(f64::NAN),
+            rt.switches_per_tick.get(name).copied().unwrap_or(f64::NAN),
             p["peak_rss_kib"],
             p["cpus"].as_str().unwrap_or("?")
         );
     }
     let _ = writeln!(
         s,
-        "  all processes: {:.1} µs of CPU per tick (steady state: {} ticks minus a run of {})",
+        "  all processes: {:.1} µs of CPU and {:.2} wake-ups ({:.2} involuntary switches) per tick (steady state: {} ticks minus a run of {})",
         rt.cpu_us_per_tick.get("total").copied().unwrap_or(f64::NAN),
+        rt.switches_per_tick.get("total").copied().unwrap_or(f64::NAN),
+        rt.involuntary_switches_per_tick.get("total").copied().unwrap_or(f64::NAN),
         rt.ticks,
         rt.short_run_ticks
     );
@@ -535,7 +571,7 @@ fn placements_table(s: &mut String, r: &BenchReport) {
     for t in TRANSPORTS {
         let _ = write!(s, "{:>24}", t.as_str());
     }
-    let _ = writeln!(s, "{:>12}{:>12}", "p50/floor", "p50/futex");
+    let _ = writeln!(s, "{:>12}{:>12}{:>14}", "p50/floor", "p50/futex", "fx-ev/futex");
     for (name, p) in &r.placements {
         let _ = write!(s, "  {:<22}", format!("{name} (CPUs {})", p.cpus));
         for t in TRANSPORTS {
@@ -546,6 +582,10 @@ fn placements_table(s: &mut String, r: &BenchReport) {
                 format!("{:.1} / {:.1}, {:.0}", c.latency.p50_us, c.latency.p99_us, c.cycles_per_s)
             );
         }
-        let _ = writeln!(s, "{:>11.2}×{:>11.2}×", p.ratios["p50_vs_floor"], p.ratios["p50_vs_futex_floor"]);
+        let _ = writeln!(
+            s,
+            "{:>11.2}×{:>11.2}×{:>13.2}×",
+            p.ratios["p50_vs_floor"], p.ratios["p50_vs_futex_floor"], p.ratios["futex_events_p50_vs_futex_floor"]
+        );
     }
 }

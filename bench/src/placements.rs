@@ -21,23 +21,30 @@ pub const PLACEMENTS: [(&str, &str); 2] = [("one_core", "1c"), ("spread", "sp")]
 pub struct PlacementStats {
     /// The CPUs every process could use.
     pub cpus: String,
-    /// iceoryx2, baseline, floor, futex_floor.
+    /// iceoryx2 (socket events), iceoryx2_futex (futex events), baseline, floor, futex_floor.
     pub cycle: BTreeMap<String, CycleStats>,
     /// iceoryx2 against the others, from the same run.
     pub ratios: BTreeMap<String, f64>,
 }
 
-/// The ratios of `cycle`: iceoryx2's p50/p99 against every other transport, and its cycles/s
-/// against the datagram floor's.
+/// The ratios of `cycle`: iceoryx2's p50/p99 against the baseline and both floors, and its
+/// cycles/s against the floors', for socket events (the keys as they always were) and for futex
+/// events (`futex_events_…`); and futex events against socket events.
 pub fn ratios(cycle: &BTreeMap<String, CycleStats>) -> BTreeMap<String, f64> {
     let mut r = BTreeMap::new();
-    let iox = &cycle["iceoryx2"];
-    for t in TRANSPORTS.iter().skip(1) {
-        let other = &cycle[t.as_str()];
-        r.insert(format!("p50_vs_{}", t.as_str()), iox.latency.p50_us / other.latency.p50_us);
-        r.insert(format!("p99_vs_{}", t.as_str()), iox.latency.p99_us / other.latency.p99_us);
+    for (system, key) in [("iceoryx2", ""), ("iceoryx2_futex", "futex_events_")] {
+        let iox = &cycle[system];
+        for t in TRANSPORTS.iter().skip(2) {
+            let other = &cycle[t.as_str()];
+            r.insert(format!("{key}p50_vs_{}", t.as_str()), iox.latency.p50_us / other.latency.p50_us);
+            r.insert(format!("{key}p99_vs_{}", t.as_str()), iox.latency.p99_us / other.latency.p99_us);
+        }
+        r.insert(format!("{key}cycles_per_s_vs_floor"), iox.cycles_per_s / cycle["floor"].cycles_per_s);
+        r.insert(format!("{key}cycles_per_s_vs_futex_floor"), iox.cycles_per_s / cycle["futex_floor"].cycles_per_s);
     }
-    r.insert("cycles_per_s_vs_floor".into(), iox.cycles_per_s / cycle["floor"].cycles_per_s);
+    let (fx, so) = (&cycle["iceoryx2_futex"], &cycle["iceoryx2"]);
+    r.insert("futex_events_p50_vs_socket_events".into(), fx.latency.p50_us / so.latency.p50_us);
+    r.insert("futex_events_p99_vs_socket_events".into(), fx.latency.p99_us / so.latency.p99_us);
     r
 }
 

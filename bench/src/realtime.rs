@@ -2,7 +2,8 @@
 //! it (`--cpus auto`), for the tick jitter, deadline misses, CPU and memory; a second, shorter run
 //! subtracted from it gives each process's CPU per tick in the steady state (start-up and
 //! shutdown cancel out); and the hops a robot at 20 Hz actually sees (each sample after 50 ms
-//! idle, which lockstep never shows).
+//! idle, which lockstep never shows). Once with socket events, once with futex events; each
+//! process's context switches per tick in the steady state beside its CPU.
 
 use super::HopStats;
 use crate::BenchError;
@@ -20,6 +21,8 @@ pub const PLACEMENT: &str = "auto";
 /// The realtime run.
 #[derive(Debug, Clone, Serialize)]
 pub struct RealtimeStats {
+    /// The event kind of the runs (`--events`).
+    pub events: String,
     pub rate_hz: f64,
     pub duration_s: f64,
     pub ticks: usize,
@@ -37,6 +40,11 @@ pub struct RealtimeStats {
     /// Each process's CPU time per tick in the steady state, µs (`total`: all together): the
     /// long run's CPU minus the short run's, over the ticks between them.
     pub cpu_us_per_tick: BTreeMap<String, f64>,
+    /// Each process's voluntary context switches (wake-ups) per tick in the steady state
+    /// (`total`: all together), as `cpu_us_per_tick`.
+    pub switches_per_tick: BTreeMap<String, f64>,
+    /// Involuntary context switches per tick, the same way.
+    pub involuntary_switches_per_tick: BTreeMap<String, f64>,
     /// Ticks of the short run subtracted.
     pub short_run_ticks: usize,
     /// Plant → agent and agent → plant of every fresh sample of the long run.
@@ -47,11 +55,20 @@ pub struct RealtimeStats {
     pub processes: Vec<serde_json::Value>,
 }
 
+/// One process of a realtime run, from the run's `resources.json`.
+struct Process {
+    name: String,
+    cpu_s: f64,
+    peak_rss_kib: u64,
+    cpus: String,
+    voluntary: f64,
+    involuntary: f64,
+}
+
 /// One realtime run's recording and resources.
 struct Run {
     rec: launch::run_folder::recording::Recording,
-    /// name → (CPU s, peak RSS KiB, CPUs).
-    processes: Vec<(String, f64, u64, String)>,
+    processes: Vec<Process>,
 }
 
 /// Runs `seconds` and a quarter of it (at least 1 s), both realtime, and derives the figures.
@@ -61,15 +78,42 @@ pub fn measure(
     seconds: f64,
     tag: &str,
     bins: &Path,
+    events: ipc::EventKind,
 ) -> Result<RealtimeStats, BenchError> {
     let short_s = (seconds / 4.0).max(1.0).min(seconds);
-    let short = run(&out.join("realtime-short"), scenario, short_s, &Domain::new(&format!("{tag}-rt-short"))?, bins)?;
-    let long = run(&out.join("realtime-run"), scenario, seconds, &Domain::new(&format!("{tag}-rt"))?, bins)?;
-    let _ = std::fs::remove_dir_all(out.join("realtime-short"));
-    Ok(stats(&long, &short))
+    // The socket runs keep the names they always had; the futex runs are beside them.
+    let (dir, domain) = match events {
+        ipc::EventKind::Socket => ("realtime", "rt"),
+        ipc::EventKind::Futex => ("realtime-futex", "rtfx"),
+    };
+    let short_dir = out.join(format!("{dir}-short"));
+    let short = run(&short_dir, scenario, short_s, &Domain::new(&format!("{tag}-{domain}-short"))?, bins, events)?;
+    let long = run(
+        &out.join(format!("{dir}-run")),
+        scenario,
+        seconds,
+        &Domain::new(&format!("{tag}-{domain}"))?,
+        bins,
+        events,
+    )?;
+    let _ = std::fs::remove_dir_all(short_dir);
+    Ok(stats(&long, &short, events))
 }
 
-fn stats(long: &Run, short: &Run) -> RealtimeStats {
+/// Each process's `value` per tick between the short and the long run, and `total`.
+fn per_tick(long: &Run, short: &Run, ticks: f64, value: impl Fn(&Process) -> f64) -> BTreeMap<String, f64> {
+    let mut per_tick = BTreeMap::new();
+    for p in &long.processes {
+        let before: f64 = short.processes.iter().filter(|q| q.name == p.name).map(&value).sum();
+        *per_tick.entry(p.name.clone()).or_insert(0.0) += (value(p) - before) / ticks;
+    }
+    // An agent restarted in one run and not the other would show twice; the sum stays right.
+    let total: f64 = per_tick.values().sum();
+    per_tick.insert("total".into(), total);
+    per_tick
+}
+
+fn stats(long: &Run, short: &Run, events: ipc::EventKind) -> RealtimeStats {
     let rate = long.rec.header.scenario.rate_hz;
     let dt_ns = (1e9 / rate) as u64;
     let frames = &long.rec.frames;
@@ -88,20 +132,25 @@ fn stats(long: &Run, short: &Run) -> RealtimeStats {
     let j = Percentiles::of(&mut jitter);
     let duration = frames.len() as f64 / rate;
     let ticks = frames.len().saturating_sub(short.rec.frames.len()).max(1) as f64;
-    let mut per_tick = BTreeMap::new();
-    for (name, cpu, _, _) in &long.processes {
-        let before: f64 = short.processes.iter().filter(|p| &p.0 == name).map(|p| p.1).sum();
-        *per_tick.entry(name.clone()).or_insert(0.0) += 1e6 * (cpu - before) / ticks;
-    }
-    // An agent restarted in one run and not the other would show twice; the sum stays right.
-    let total: f64 = per_tick.values().sum();
-    per_tick.insert("total".into(), total);
+    let cpu_us_per_tick = per_tick(long, short, ticks, |p| 1e6 * p.cpu_s);
+    let switches_per_tick = per_tick(long, short, ticks, |p| p.voluntary);
+    let involuntary_switches_per_tick = per_tick(long, short, ticks, |p| p.involuntary);
     let processes = long
         .processes
         .iter()
-        .map(|(n, cpu, rss, cpus)| serde_json::json!({"name": n, "cpu_percent": 100.0 * cpu / duration, "peak_rss_kib": rss, "cpus": cpus}))
+        .map(|p| {
+            serde_json::json!({
+                "name": p.name,
+                "cpu_percent": 100.0 * p.cpu_s / duration,
+                "peak_rss_kib": p.peak_rss_kib,
+                "cpus": p.cpus,
+                "voluntary_ctxt_switches": p.voluntary,
+                "nonvoluntary_ctxt_switches": p.involuntary
+            })
+        })
         .collect();
     RealtimeStats {
+        events: events.as_str().into(),
         rate_hz: rate,
         duration_s: duration,
         ticks: frames.len(),
@@ -110,11 +159,13 @@ fn stats(long: &Run, short: &Run) -> RealtimeStats {
         jitter_p99_us: j.p99_us,
         jitter_max_us: j.max_us,
         deadline_misses: misses,
-        cpu_percent: 100.0 * long.processes.iter().map(|p| p.1).sum::<f64>() / duration,
-        cpu_us_per_tick: per_tick,
+        cpu_percent: 100.0 * long.processes.iter().map(|p| p.cpu_s).sum::<f64>() / duration,
+        cpu_us_per_tick,
+        switches_per_tick,
+        involuntary_switches_per_tick,
         short_run_ticks: short.rec.frames.len(),
         hops: HopStats { plant_to_agent: Percentiles::of(&mut p2a), agent_to_plant: Percentiles::of(&mut a2p) },
-        peak_rss_kib: long.processes.iter().map(|p| p.2).max().unwrap_or(0),
+        peak_rss_kib: long.processes.iter().map(|p| p.peak_rss_kib).max().unwrap_or(0),
         processes,
     }
 }
@@ -124,10 +175,17 @@ fn bench_err(what: impl std::fmt::Display) -> BenchError {
 }
 
 /// One realtime run of the real launcher into `dir`.
-fn run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &Domain, bins: &Path) -> Result<Run, BenchError> {
+fn run(
+    dir: &Path,
+    scenario: Option<&Path>,
+    seconds: f64,
+    domain: &Domain,
+    bins: &Path,
+    events: ipc::EventKind,
+) -> Result<Run, BenchError> {
     let _ = std::fs::remove_dir_all(dir);
     let mut cmd = std::process::Command::new(bins.join("launch"));
-    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--cpus", PLACEMENT]);
+    cmd.args(["--mode", "realtime", "--quiet", "--no-plots", "--cpus", PLACEMENT, "--events", events.as_str()]);
     cmd.args(["--duration", &seconds.to_string(), "--domain", domain.as_str()]);
     cmd.arg("--out").arg(dir);
     if let Some(s) = scenario {
@@ -144,13 +202,13 @@ fn run(dir: &Path, scenario: Option<&Path>, seconds: f64, domain: &Domain, bins:
         .as_array()
         .into_iter()
         .flatten()
-        .map(|p| {
-            (
-                p["name"].as_str().unwrap_or("?").to_string(),
-                p["cpu_s"].as_f64().unwrap_or(0.0),
-                p["max_rss_kib"].as_u64().unwrap_or(0),
-                p["cpus"].as_str().unwrap_or("?").to_string(),
-            )
+        .map(|p| Process {
+            name: p["name"].as_str().unwrap_or("?").to_string(),
+            cpu_s: p["cpu_s"].as_f64().unwrap_or(0.0),
+            peak_rss_kib: p["max_rss_kib"].as_u64().unwrap_or(0),
+            cpus: p["cpus"].as_str().unwrap_or("?").to_string(),
+            voluntary: p["voluntary_ctxt_switches"].as_f64().unwrap_or(0.0),
+            involuntary: p["nonvoluntary_ctxt_switches"].as_f64().unwrap_or(0.0),
         })
         .collect();
     Ok(Run { rec, processes })

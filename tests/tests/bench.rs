@@ -6,7 +6,7 @@
 use std::time::Duration;
 use tests::*;
 
-const TRANSPORTS: [&str; 4] = ["iceoryx2", "baseline", "floor", "futex_floor"];
+const TRANSPORTS: [&str; 5] = ["iceoryx2", "iceoryx2_futex", "baseline", "floor", "futex_floor"];
 
 fn ordered(v: &serde_json::Value, what: &str) {
     let keys = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"];
@@ -23,9 +23,9 @@ fn quick_bench_writes_complete_consistent_figures() {
     cmd.arg("bench").arg("--quick").arg("--robots").arg("3,6").arg("--out").arg(tmp.path());
     let run = Watched::spawn(cmd, "launch bench --quick");
     let pid = run.pid();
-    let f = run.wait(Duration::from_secs(180));
+    let f = run.wait(Duration::from_secs(300));
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
-    let mut domains = vec!["payload".to_string(), "rt".into(), "rt-short".into()];
+    let mut domains = vec!["payload".to_string(), "rt".into(), "rt-short".into(), "rtfx".into(), "rtfx-short".into()];
     for p in ["1c-", "sp-", "n6-"] {
         domains.extend(TRANSPORTS.iter().map(|t| format!("{p}{t}")));
     }
@@ -35,7 +35,14 @@ fn quick_bench_writes_complete_consistent_figures() {
         assert!(!bench::sockets::socket_dir(&domain).exists(), "socket folder of {d} left");
         assert!(!bench::futex::board_path(&domain).exists(), "futex board of {d} left");
     }
-    for line in ["cycle: lockstep", "iceoryx2 / floor", "payload, one hop", "realtime 20 Hz"] {
+    for line in [
+        "cycle: lockstep",
+        "iceoryx2 / floor",
+        "iceoryx2 futex events / futex floor",
+        "payload, one hop",
+        "realtime 20 Hz, socket events",
+        "realtime 20 Hz, futex events",
+    ] {
         assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);
     }
 
@@ -48,13 +55,32 @@ fn quick_bench_writes_complete_consistent_figures() {
         assert_eq!(c["cycles"], 3000, "{t}: 2 rounds of 1500 cycles");
         assert_eq!(c["samples"], 3000);
         assert!(c["cycles_per_s"].as_f64().unwrap() > 0.0);
+        // Every process sleeps at least once per lockstep cycle: the launcher, the plant, 3 agents.
+        let w = &c["switches_per_cycle"];
+        for (k, at_least) in [("launch", 0.9), ("plant", 0.9), ("agents", 2.7), ("total", 4.5)] {
+            assert!(w[k].as_f64().unwrap() >= at_least, "{t}: {k} wake-ups per cycle {w}");
+        }
+        let sum = w["launch"].as_f64().unwrap() + w["plant"].as_f64().unwrap() + w["agents"].as_f64().unwrap();
+        assert!((w["total"].as_f64().unwrap() - sum).abs() < 1e-9, "{t}: total is the sum {w}");
+        assert!(w["involuntary_total"].as_f64().is_some());
         for hop in ["plant_to_agent", "agent_to_plant"] {
             let h = &j["hops"][t][hop];
             ordered(h, &format!("{t} {hop}"));
             assert_eq!(h["samples"], 9000, "{t} {hop}: one per robot per cycle");
         }
     }
-    let ratios = ["p50_vs_floor", "p99_vs_floor", "p50_vs_baseline", "p99_vs_baseline", "p50_vs_futex_floor"];
+    let ratios = [
+        "p50_vs_floor",
+        "p99_vs_floor",
+        "p50_vs_baseline",
+        "p99_vs_baseline",
+        "p50_vs_futex_floor",
+        "futex_events_p50_vs_futex_floor",
+        "futex_events_p99_vs_futex_floor",
+        "futex_events_p50_vs_floor",
+        "futex_events_cycles_per_s_vs_futex_floor",
+        "futex_events_p50_vs_socket_events",
+    ];
     for r in ratios {
         assert!(j["ratios"][r].as_f64().unwrap() > 0.0, "{r}");
     }
@@ -92,7 +118,20 @@ fn quick_bench_writes_complete_consistent_figures() {
             assert_eq!(p[t]["samples"], expected);
         }
     }
-    let rt = &j["realtime"];
+    realtime(&j["realtime"], "socket");
+    realtime(&j["realtime_futex"], "futex");
+
+    let svg = std::fs::read_to_string(tmp.path().join("bench.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&svg).expect("bench.svg is well-formed");
+    let texts: Vec<&str> = doc.descendants().filter_map(|n| n.text()).collect();
+    for t in TRANSPORTS {
+        assert!(texts.iter().any(|x| x.contains(t)), "bench.svg has no series {t}");
+    }
+}
+
+/// One realtime section of a quick bench: 3 s at 20 Hz with `events`.
+fn realtime(rt: &serde_json::Value, events: &str) {
+    assert_eq!(rt["events"], events);
     assert_eq!(rt["rate_hz"], 20.0);
     assert_eq!(rt["ticks"], 61, "3 s at 20 Hz: ticks 0..=60");
     let (p50, p99, max) = (
@@ -107,6 +146,7 @@ fn quick_bench_writes_complete_consistent_figures() {
     for n in ["launch", "plant", "agent 1", "agent 2", "agent 3"] {
         assert!(names.contains(&n), "{n} missing from {names:?}");
         assert!(rt["cpu_us_per_tick"][n].as_f64().is_some_and(f64::is_finite), "cpu_us_per_tick lacks {n}");
+        assert!(rt["switches_per_tick"][n].as_f64().is_some_and(f64::is_finite), "switches_per_tick lacks {n}");
     }
     for p in rt["processes"].as_array().unwrap() {
         assert!(p["cpus"].as_str().is_some_and(|c| c != "?"), "{p}: where it ran");
@@ -118,12 +158,5 @@ fn quick_bench_writes_complete_consistent_figures() {
     for hop in ["plant_to_agent", "agent_to_plant"] {
         ordered(&rt["hops"][hop], &format!("realtime {hop}"));
         assert!(rt["hops"][hop]["samples"].as_u64().unwrap() <= 3 * 61);
-    }
-
-    let svg = std::fs::read_to_string(tmp.path().join("bench.svg")).unwrap();
-    let doc = roxmltree::Document::parse(&svg).expect("bench.svg is well-formed");
-    let texts: Vec<&str> = doc.descendants().filter_map(|n| n.text()).collect();
-    for t in TRANSPORTS {
-        assert!(texts.iter().any(|x| x.contains(t)), "bench.svg has no series {t}");
     }
 }

@@ -165,7 +165,15 @@ fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resour
         .iter()
         .map(|p| {
             let cpus = placed.cpus_of(p.pid);
-            serde_json::json!({"name": p.name, "pid": p.pid, "cpu_s": p.usage.cpu_s, "max_rss_kib": p.usage.max_rss_kib, "cpus": cpus})
+            serde_json::json!({
+                "name": p.name,
+                "pid": p.pid,
+                "cpu_s": p.usage.cpu_s,
+                "max_rss_kib": p.usage.max_rss_kib,
+                "voluntary_ctxt_switches": p.usage.voluntary_switches,
+                "nonvoluntary_ctxt_switches": p.usage.involuntary_switches,
+                "cpus": cpus
+            })
         })
         .collect();
     serde_json::json!({ "processes": list, "placement": placed.placement })

@@ -50,12 +50,21 @@ pub struct Usage {
     pub cpu_s: f64,
     /// Peak resident set size, KiB.
     pub max_rss_kib: u64,
+    /// Context switches: voluntary (the process slept: one per wait that blocked) and
+    /// involuntary (the scheduler took the CPU away), over its life.
+    pub voluntary_switches: u64,
+    pub involuntary_switches: u64,
 }
 
 impl Usage {
     fn from_rusage(r: &libc::rusage) -> Self {
         let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
-        Self { cpu_s: t(r.ru_utime) + t(r.ru_stime), max_rss_kib: r.ru_maxrss.max(0) as u64 }
+        Self {
+            cpu_s: t(r.ru_utime) + t(r.ru_stime),
+            max_rss_kib: r.ru_maxrss.max(0) as u64,
+            voluntary_switches: r.ru_nvcsw.max(0) as u64,
+            involuntary_switches: r.ru_nivcsw.max(0) as u64,
+        }
     }
 
     /// This process's own usage so far (`getrusage(RUSAGE_SELF)`).
