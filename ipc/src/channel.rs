@@ -32,6 +32,13 @@ const SENSING_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
 const COMMAND_SIZES: Sizes = Sizes { publishers: 4, subscribers: 4, buffer: 8 };
 const FRAME_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 64 };
 const EVENT_PORTS: usize = 4 * MAX_ROBOTS;
+/// The largest event id of the run's event services: every notifier notifies the default id 0.
+/// A listener's wait takes in its notifications by swapping every counter of iceoryx2's event
+/// state, one locked instruction per id up to this one: with iceoryx2's default of 255 that is 256
+/// swaps, about 2 µs, on every wake-up of every process (measured with `perf`: a fifth of the
+/// busy time of a lockstep cycle on one core). A process that opens the service without asking
+/// (the Python agents) is not refused; one that creates it first gets iceoryx2's default.
+const EVENT_ID_MAX: usize = 0;
 
 /// A publisher and its notifier, of one service type.
 type PublisherEnds<S, T> = (Publisher<S, T, ()>, Notifier<S>);
@@ -63,6 +70,7 @@ impl<S: iceoryx2::service::Service, T: Debug + ZeroCopySend + Copy + 'static> Se
             .event()
             .max_notifiers(EVENT_PORTS)
             .max_listeners(EVENT_PORTS)
+            .event_id_max_value(EVENT_ID_MAX)
             .open_or_create()
             .map_err(iox(format!("open event service `{event_name}`")))?;
         Ok(Self { data, event })
