@@ -4,6 +4,8 @@
 //! with iceoryx2 so that drift of the machine hits all three alike, (4) a payload sweep of one hop,
 //! (5) a realtime 20 Hz run: tick jitter, deadline misses, CPU and memory of every process.
 
+#[cfg(test)]
+mod conformance;
 pub mod cycle;
 mod figure;
 pub mod futex;
@@ -79,6 +81,16 @@ pub struct BenchOptions {
     /// Formation sizes to measure the cycle for besides the scenario's (robots on a circle with a
     /// derived minimally rigid graph).
     pub robots: Vec<usize>,
+    /// `--agent ID=PROGRAM` of a second realtime run with another agent beside ours (the Python
+    /// agent: `2=target/py-venv/bin/python examples/python/paper_agent.py`); `None`: no such run.
+    pub other_agent: Option<String>,
+}
+
+/// The other agent's realtime row when its program is there: the Python paper agent in the
+/// virtual environment `python/setup-venv.sh` makes, from the repository root.
+pub fn default_other_agent() -> Option<String> {
+    let (py, script) = (Path::new("target/py-venv/bin/python"), Path::new("examples/python/paper_agent.py"));
+    (py.is_file() && script.is_file()).then(|| format!("2={} {}", py.display(), script.display()))
 }
 
 /// The cycle's figures on one transport.
@@ -141,6 +153,8 @@ pub struct BenchReport {
     /// The realtime run with socket events (the default) and with futex events.
     pub realtime: RealtimeStats,
     pub realtime_futex: RealtimeStats,
+    /// The same realtime run with another agent (`BenchOptions::other_agent`) beside ours.
+    pub realtime_other_agent: Option<RealtimeStats>,
 }
 
 const TRANSPORTS: [Transport; 5] =
@@ -201,7 +215,10 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
 /// catches what a failure or a slow exit left).
 fn sweep(tag: &str, opts: &BenchOptions) {
     let mut domains: Vec<String> =
-        ["payload", "rt", "rt-short", "rtfx", "rtfx-short"].iter().map(|d| format!("{tag}-{d}")).collect();
+        ["payload", "rt", "rt-short", "rtfx", "rtfx-short", "x-rt", "x-rt-short"]
+            .iter()
+            .map(|d| format!("{tag}-{d}"))
+            .collect();
     let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
     prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
     for p in prefixes {
@@ -262,12 +279,20 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
 
     // (5): a realtime run of the real launcher, as a user starts it.
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
+    use ipc::EventKind::{Futex, Socket};
     eprintln!("bench: realtime {} Hz for {realtime_s} s, socket events", scenario.rate_hz);
-    let realtime =
-        realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, ipc::EventKind::Socket)?;
+    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, Socket, None)?;
     eprintln!("bench: realtime {} Hz for {realtime_s} s, futex events", scenario.rate_hz);
-    let realtime_futex =
-        realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, ipc::EventKind::Futex)?;
+    let realtime_futex = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, Futex, None)?;
+    // The other agent may be a Python one: iceoryx2's Python binding has socket events only.
+    let realtime_other_agent = match &opts.other_agent {
+        Some(a) => {
+            eprintln!("bench: realtime {} Hz for {realtime_s} s with --agent {a}", scenario.rate_hz);
+            let tag = format!("{tag}-x");
+            Some(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, &tag, &bins, Socket, Some(a))?)
+        }
+        None => None,
+    };
 
     let report = BenchReport {
         quick: opts.quick,
@@ -281,6 +306,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         payload,
         realtime,
         realtime_futex,
+        realtime_other_agent,
     };
     let json = serde_json::to_string_pretty(&report)
         .map_err(|e| BenchError::Failed { what: format!("cannot encode bench.json: {e}") })?
@@ -510,10 +536,22 @@ fn scaling_table(s: &mut String, r: &BenchReport) {
     }
 }
 
-/// The realtime runs, socket events then futex events.
+/// The realtime runs: socket events, futex events, and socket events with another agent.
 fn realtime_table(s: &mut String, r: &BenchReport) {
     realtime_rows(s, &r.realtime);
     realtime_rows(s, &r.realtime_futex);
+    if let Some(o) = &r.realtime_other_agent {
+        use std::fmt::Write;
+        let _ = writeln!(s, "with another agent: {}", o.agents.join(" | "));
+        realtime_rows(s, o);
+        for (robot, h) in &o.hops_per_robot {
+            let _ = writeln!(
+                s,
+                "  {robot}: plant → agent p50 {:.0} µs, agent → plant p50 {:.0} µs",
+                h.plant_to_agent.p50_us, h.agent_to_plant.p50_us
+            );
+        }
+    }
 }
 
 /// One realtime run.

@@ -49,6 +49,10 @@ pub struct RealtimeStats {
     pub short_run_ticks: usize,
     /// Plant → agent and agent → plant of every fresh sample of the long run.
     pub hops: HopStats,
+    /// The same, robot by robot (`robot 2`, …): an agent of another kind beside ours.
+    pub hops_per_robot: BTreeMap<String, HopStats>,
+    /// What drove each robot (`agent`, or a program's argv), as `summary.json` says.
+    pub agents: Vec<String>,
     /// The largest peak RSS of one process, KiB.
     pub peak_rss_kib: u64,
     /// Each process: name, CPU % of one core, peak RSS KiB, CPUs.
@@ -79,23 +83,21 @@ pub fn measure(
     tag: &str,
     bins: &Path,
     events: ipc::EventKind,
+    agent: Option<&str>,
 ) -> Result<RealtimeStats, BenchError> {
     let short_s = (seconds / 4.0).max(1.0).min(seconds);
-    // The socket runs keep the names they always had; the futex runs are beside them.
-    let (dir, domain) = match events {
-        ipc::EventKind::Socket => ("realtime", "rt"),
-        ipc::EventKind::Futex => ("realtime-futex", "rtfx"),
+    // The socket runs keep the names they always had; the futex runs and the other agent's are
+    // beside them.
+    let (dir, domain) = match (events, agent) {
+        (_, Some(_)) => ("realtime-agent", "rt"),
+        (ipc::EventKind::Socket, None) => ("realtime", "rt"),
+        (ipc::EventKind::Futex, None) => ("realtime-futex", "rtfx"),
     };
     let short_dir = out.join(format!("{dir}-short"));
-    let short = run(&short_dir, scenario, short_s, &Domain::new(&format!("{tag}-{domain}-short"))?, bins, events)?;
-    let long = run(
-        &out.join(format!("{dir}-run")),
-        scenario,
-        seconds,
-        &Domain::new(&format!("{tag}-{domain}"))?,
-        bins,
-        events,
-    )?;
+    let short_domain = Domain::new(&format!("{tag}-{domain}-short"))?;
+    let short = run(&short_dir, scenario, short_s, &short_domain, bins, events, agent)?;
+    let long_domain = Domain::new(&format!("{tag}-{domain}"))?;
+    let long = run(&out.join(format!("{dir}-run")), scenario, seconds, &long_domain, bins, events, agent)?;
     let _ = std::fs::remove_dir_all(short_dir);
     Ok(stats(&long, &short, events))
 }
@@ -165,9 +167,32 @@ fn stats(long: &Run, short: &Run, events: ipc::EventKind) -> RealtimeStats {
         involuntary_switches_per_tick,
         short_run_ticks: short.rec.frames.len(),
         hops: HopStats { plant_to_agent: Percentiles::of(&mut p2a), agent_to_plant: Percentiles::of(&mut a2p) },
+        hops_per_robot: hops_per_robot(frames),
+        agents: long
+            .rec
+            .header
+            .scenario
+            .robots
+            .iter()
+            .map(|r| r.agent.as_ref().map_or_else(|| "agent".into(), |a| a.join(" ")))
+            .collect(),
         peak_rss_kib: long.processes.iter().map(|p| p.peak_rss_kib).max().unwrap_or(0),
         processes,
     }
+}
+
+/// The hops of each robot's fresh samples.
+fn hops_per_robot(frames: &[launch::run_folder::recording::FrameRecord]) -> BTreeMap<String, HopStats> {
+    let n = frames.first().map_or(0, |f| f.robots.len());
+    (0..n)
+        .map(|i| {
+            let fresh = || frames.iter().map(|f| &f.robots[i]).filter(|r| r.source() == CommandSource::Fresh);
+            let mut p2a: Vec<u64> = fresh().map(|r| r.sensing_latency_ns).collect();
+            let mut a2p: Vec<u64> = fresh().map(|r| r.command_latency_ns).collect();
+            let h = HopStats { plant_to_agent: Percentiles::of(&mut p2a), agent_to_plant: Percentiles::of(&mut a2p) };
+            (format!("robot {}", i + 1), h)
+        })
+        .collect()
 }
 
 fn bench_err(what: impl std::fmt::Display) -> BenchError {
@@ -182,6 +207,7 @@ fn run(
     domain: &Domain,
     bins: &Path,
     events: ipc::EventKind,
+    agent: Option<&str>,
 ) -> Result<Run, BenchError> {
     let _ = std::fs::remove_dir_all(dir);
     let mut cmd = std::process::Command::new(bins.join("launch"));
@@ -190,6 +216,9 @@ fn run(
     cmd.arg("--out").arg(dir);
     if let Some(s) = scenario {
         cmd.arg("--scenario").arg(s);
+    }
+    if let Some(a) = agent {
+        cmd.arg("--agent").arg(a);
     }
     let out = cmd.output().map_err(|e| bench_err(format!("cannot start launch: {e}")))?;
     if !out.status.success() {

@@ -62,7 +62,8 @@ pub fn decode_sensing(bytes: &[u8], id: u32, after: Option<u64>) -> Result<Sensi
     if let Some(last) = after
         && s.tick <= last
     {
-        return Err(WireError::WrongTick { what: W, expected: last + 1, got: s.tick });
+        // The next tick, saturating: a tick of 2^64 - 1 is refused, never wrapped to 0.
+        return Err(WireError::WrongTick { what: W, expected: last.saturating_add(1), got: s.tick });
     }
     if s.neighbour_count as usize > MAX_NEIGHBOURS {
         return Err(WireError::OutOfRange { what: W, field: "neighbour_count", value: s.neighbour_count.into() });
@@ -106,12 +107,25 @@ fn check_pose(what: &'static str, p: &Pose) -> Result<(), WireError> {
 pub struct RunInfo {
     /// The serving host's name, as in its liveliness keys.
     pub host: String,
+    /// The serving bridge's instance id (its name and this id are the host).
+    pub instance: u64,
     /// The run's domain on the serving host.
     pub domain: String,
     /// The robots whose agents are expected on other hosts.
     pub remote: Vec<u32>,
     /// The run's configuration (its `launcher_pid` is the serving host's launcher).
     pub config: RunConfig,
+    /// The run's restart policy, for the agents a joining bridge starts (`bridge --agent`).
+    pub restart: crate::agents::Restart,
+}
+
+/// The wire code of a restart policy.
+fn policy_code(p: scenario::RestartPolicy) -> u32 {
+    match p {
+        scenario::RestartPolicy::OnFailure => 0,
+        scenario::RestartPolicy::Always => 1,
+        scenario::RestartPolicy::Never => 2,
+    }
 }
 
 struct Writer(Vec<u8>);
@@ -195,6 +209,8 @@ impl RunInfo {
         let c = &self.config;
         let mut w = Writer(Vec::with_capacity(4096));
         w.s(&self.host);
+        w.u(self.instance as u32);
+        w.u((self.instance >> 32) as u32);
         w.s(&self.domain);
         w.u(self.remote.len() as u32);
         self.remote.iter().for_each(|id| w.u(*id));
@@ -225,6 +241,9 @@ impl RunInfo {
         w.u((q.seed >> 32) as u32);
         w.u(q.delay_ticks);
         w.u(q.frame.into());
+        w.u(policy_code(self.restart.policy));
+        w.u(self.restart.max_restarts);
+        w.f(self.restart.backoff.as_secs_f64());
         w.0
     }
 
@@ -233,6 +252,7 @@ impl RunInfo {
     pub fn decode(bytes: &[u8]) -> Result<Self, WireError> {
         let mut r = Reader(bytes);
         let host = r.s()?;
+        let instance = u64::from(r.u()?) | (u64::from(r.u()?) << 32);
         let domain = r.s()?;
         let remote_count = range("remote", r.u()?, MAX_ROBOTS)?;
         let remote = (0..remote_count).map(|_| r.u()).collect::<Result<Vec<_>, _>>()?;
@@ -263,6 +283,20 @@ impl RunInfo {
             *e = EdgeSpec { i, j, distance_m: r.f("edges.distance_m")? };
         }
         let (plant, sensing) = decode_models(&mut r)?;
+        let policy = match r.u()? {
+            0 => scenario::RestartPolicy::OnFailure,
+            1 => scenario::RestartPolicy::Always,
+            2 => scenario::RestartPolicy::Never,
+            v => return Err(WireError::OutOfRange { what: "run description", field: "restart", value: v.into() }),
+        };
+        let max_restarts = r.u()?;
+        let backoff_s = r.f("restart_backoff_s")?;
+        let backoff = scenario::seconds::seconds("restart_backoff_s", backoff_s).map_err(|_| WireError::NotFinite {
+            what: "run description",
+            field: "restart_backoff_s",
+            value: backoff_s,
+        })?;
+        let restart = crate::agents::Restart { policy, max_restarts, backoff };
         if let Some(bad) = remote.iter().find(|id| **id == 0 || **id > robot_count) {
             return Err(WireError::OutOfRange { what: "run description", field: "remote", value: (*bad).into() });
         }
@@ -295,7 +329,7 @@ impl RunInfo {
             plant,
             sensing,
         };
-        Ok(Self { host, domain, remote, config })
+        Ok(Self { host, instance, domain, remote, config, restart })
     }
 }
 
@@ -308,7 +342,18 @@ mod tests {
 
     fn info() -> RunInfo {
         let config = scenario::Scenario::default_scenario().run_config(4242);
-        RunInfo { host: "a".into(), domain: "run".into(), remote: vec![2, 3], config }
+        RunInfo {
+            host: "a".into(),
+            instance: u64::MAX - 5,
+            domain: "run".into(),
+            remote: vec![2, 3],
+            config,
+            restart: crate::agents::Restart {
+                policy: scenario::RestartPolicy::Always,
+                max_restarts: 7,
+                backoff: std::time::Duration::from_millis(250),
+            },
+        }
     }
 
     #[test]
@@ -371,6 +416,12 @@ mod tests {
         assert_eq!(decode_sensing(&encode_sensing(&s), 1, Some(4)).unwrap(), s);
         assert!(matches!(decode_sensing(&encode_sensing(&s), 1, Some(5)), Err(WireError::WrongTick { .. })));
         assert!(matches!(decode_sensing(&encode_sensing(&s), 2, None), Err(WireError::WrongRobot { .. })));
+        // After the last tick there is none: no wrap, no panic.
+        let max = Sensing { tick: u64::MAX, ..s };
+        assert!(matches!(
+            decode_sensing(&encode_sensing(&max), 1, Some(u64::MAX)),
+            Err(WireError::WrongTick { expected: u64::MAX, .. })
+        ));
         s.pose.x_m = f64::NAN;
         assert!(matches!(decode_sensing(&encode_sensing(&s), 1, None), Err(WireError::NotFinite { .. })));
         s.pose.x_m = 0.0;

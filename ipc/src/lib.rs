@@ -15,7 +15,6 @@ pub mod kind;
 pub mod lock;
 pub mod names;
 pub mod registry;
-pub mod semaphore_service;
 mod sys;
 pub mod wait;
 
@@ -33,14 +32,9 @@ use iceoryx2::prelude::*;
 use std::time::Duration;
 
 /// The iceoryx2 service type of socket events: shared memory between processes, events over
-/// unix datagram sockets (iceoryx2's default). With the `semaphore-events` feature, events are
-/// semaphores instead (`semaphore_service`; measured slower where it counts, see there). The other
-/// kind a run may choose is [`FutexIpc`] ([`EventKind`]).
-#[cfg(not(feature = "semaphore-events"))]
+/// unix datagram sockets (iceoryx2's default). The other kind a run may choose is [`FutexIpc`]
+/// ([`EventKind`]).
 pub type Ipc = ipc::Service;
-/// The iceoryx2 service type of socket events, here semaphores (`semaphore-events`).
-#[cfg(feature = "semaphore-events")]
-pub type Ipc = crate::semaphore_service::SemaphoreIpc;
 
 /// How long the plant and an agent wait for a run to appear in their domain.
 pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);

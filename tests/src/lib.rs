@@ -43,17 +43,23 @@ pub struct Finished {
     pub stderr: String,
 }
 
-/// Kills the child (by its pid, which is ours) if the test ends while it still runs.
+/// Kills the child (by its pid, which is ours) if the test ends while it still runs. When the
+/// test fails (a panic, the watchdog's too), the processes of the child's domain go as well and
+/// its iceoryx2 files are removed, so that a failed test leaves nothing behind either.
 pub struct Watched {
     child: Option<Child>,
     what: String,
+    /// `--domain D` of the command, if it has one.
+    domain: Option<String>,
 }
 
 impl Watched {
     pub fn spawn(mut cmd: Command, what: &str) -> Self {
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        let args: Vec<String> = cmd.get_args().map(|a| a.to_string_lossy().into_owned()).collect();
+        let domain = args.windows(2).find(|w| w[0] == "--domain").map(|w| w[1].clone());
         let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
-        Self { child: Some(child), what: what.into() }
+        Self { child: Some(child), what: what.into(), domain }
     }
 
     pub fn pid(&self) -> u32 {
@@ -98,6 +104,26 @@ impl Drop for Watched {
             let _ = c.kill();
             let _ = c.wait();
         }
+        if std::thread::panicking()
+            && let Some(d) = self.domain.take()
+        {
+            clean_failed_domain(&d);
+        }
+    }
+}
+
+/// After a failed test: ends what still runs in `domain` (a unique test domain, so every such
+/// process is this test's), then removes the domain's iceoryx2 files.
+fn clean_failed_domain(domain: &str) {
+    for pid in processes_of(domain) {
+        signal(pid, libc::SIGKILL);
+    }
+    wait_until(Duration::from_secs(5), || processes_of(domain).is_empty());
+    if let Ok(d) = ipc::Domain::new(domain) {
+        for kind in [ipc::EventKind::Socket, ipc::EventKind::Futex] {
+            let _ = ipc::remove_dead_nodes(&d, kind);
+        }
+        let _ = ipc::remove_domain_files(&d);
     }
 }
 
@@ -135,7 +161,7 @@ pub fn report(dir: &Path) -> Finished {
     Watched::spawn(cmd, "launch report").wait(Duration::from_secs(60))
 }
 
-/// Pids of the project's processes (`plant`, `agent`, `launch`) started with `--domain DOMAIN`.
+/// Pids of the processes started with `--domain DOMAIN`: the run's, whatever program they run.
 pub fn processes_of(domain: &str) -> Vec<u32> {
     let mut found = Vec::new();
     let Ok(entries) = std::fs::read_dir("/proc") else {
@@ -149,14 +175,11 @@ pub fn processes_of(domain: &str) -> Vec<u32> {
             continue;
         };
         let args: Vec<String> = cmdline.split(|b| *b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
-        let is_ours = args.first().is_some_and(|a| {
-            let name = Path::new(a).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            matches!(name.as_str(), "plant" | "agent" | "launch" | "bridge" | "rust-agent")
-                || name.starts_with("python")
-        });
         let in_domain = args.windows(2).any(|w| w[0] == "--domain" && w[1] == domain);
-        // A zombie has an empty cmdline, so it is not counted: it is no longer running.
-        if is_ours && in_domain {
+        // Every process of the run takes `--domain DOMAIN` (ours, a user's agent, a bridge behind
+        // `ip netns exec`). A zombie has an empty cmdline, so it is not counted: it is no longer
+        // running.
+        if in_domain {
             found.push(pid);
         }
     }

@@ -47,6 +47,8 @@ pub struct RunOptions {
     pub mcap: bool,
     /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
     pub live: Option<String>,
+    /// `--log-time`: what the Foxglove log times count from.
+    pub log_time: LogTimeArg,
     /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
     pub remote: Option<crate::remote::RemoteOptions>,
     /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
@@ -54,6 +56,15 @@ pub struct RunOptions {
     /// How the run's events wake the processes (overrides the scenario's `events`; socket when
     /// neither says).
     pub events: Option<EventKind>,
+}
+
+/// `--log-time sim|wall`: the log times of `run.mcap` and the live view are simulation time from
+/// 0 (`sim`, the default), or start at the run's wall-clock start (`wall`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogTimeArg {
+    #[default]
+    Sim,
+    Wall,
 }
 
 impl Default for RunOptions {
@@ -76,6 +87,7 @@ impl Default for RunOptions {
             faults: Vec::new(),
             mcap: true,
             live: None,
+            log_time: LogTimeArg::Sim,
             remote: None,
             agents: Vec::new(),
             events: None,
@@ -156,13 +168,7 @@ pub struct Kill {
     pub tick: u64,
 }
 
-/// When and how often a dead agent is started again.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Restart {
-    pub policy: RestartPolicy,
-    pub max_restarts: u32,
-    pub backoff: Duration,
-}
+pub use crate::supervision::policy::Restart;
 
 /// A run, checked: everything the launcher needs, nothing left to validate.
 #[derive(Debug, Clone)]
@@ -188,6 +194,7 @@ pub struct Plan {
     pub faults: Vec<PlannedFault>,
     pub mcap: bool,
     pub live: Option<String>,
+    pub log_time: LogTimeArg,
     /// Agents on other hosts (checked against the robots).
     pub remote: Option<crate::remote::RemoteOptions>,
     /// The run's event kind (`--events`, else the scenario's `events`, else socket).
@@ -293,6 +300,7 @@ impl Plan {
             faults,
             mcap: opts.mcap,
             live: opts.live.clone(),
+            log_time: opts.log_time,
             remote: opts.remote.clone(),
             events,
         })
