@@ -15,6 +15,7 @@ pub mod placements;
 mod realtime;
 pub mod remote;
 pub mod sockets;
+pub mod switches;
 
 use ipc::Domain;
 use launch::LaunchError;
@@ -99,6 +100,8 @@ pub struct CycleStats {
     pub latency: Percentiles,
     pub cycles: usize,
     pub cycles_per_s: f64,
+    /// Context switches per cycle of the measured blocks, by process.
+    pub switches_per_cycle: switches::PerCycle,
 }
 
 /// The hops inside the cycle on one transport.
@@ -147,12 +150,15 @@ pub struct BenchReport {
     /// The cycle for other formation sizes (`--robots`).
     pub scaling: Vec<ScalePoint>,
     pub payload: Vec<PayloadPoint>,
+    /// The realtime run with socket events (the default) and with futex events.
     pub realtime: RealtimeStats,
+    pub realtime_futex: RealtimeStats,
     /// The same realtime run with another agent (`BenchOptions::other_agent`) beside ours.
     pub realtime_other_agent: Option<RealtimeStats>,
 }
 
-const TRANSPORTS: [Transport; 4] = [Transport::Iceoryx2, Transport::Baseline, Transport::Floor, Transport::Futex];
+const TRANSPORTS: [Transport; 5] =
+    [Transport::Iceoryx2, Transport::Iceoryx2Futex, Transport::Baseline, Transport::Floor, Transport::Futex];
 const PAYLOAD_SIZES: [usize; 5] = [64, 4 * 1024, 64 * 1024, 1024 * 1024, 4 * 1024 * 1024];
 
 fn machine() -> BTreeMap<String, String> {
@@ -178,7 +184,8 @@ pub(crate) fn spawn_peer(
     domain: &Domain,
     transport: Transport,
 ) -> std::io::Result<u32> {
-    if transport == Transport::Iceoryx2 {
+    if matches!(transport, Transport::Iceoryx2 | Transport::Iceoryx2Futex) {
+        // The real binaries: they read the event kind from the run's board.
         return kids.spawn(role, bins, domain);
     }
     let who = match role {
@@ -208,7 +215,10 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
 /// catches what a failure or a slow exit left).
 fn sweep(tag: &str, opts: &BenchOptions) {
     let mut domains: Vec<String> =
-        ["payload", "rt", "rt-short", "x-rt", "x-rt-short"].iter().map(|d| format!("{tag}-{d}")).collect();
+        ["payload", "rt", "rt-short", "rtfx", "rtfx-short", "x-rt", "x-rt-short"]
+            .iter()
+            .map(|d| format!("{tag}-{d}"))
+            .collect();
     let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
     prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
     for p in prefixes {
@@ -217,7 +227,8 @@ fn sweep(tag: &str, opts: &BenchOptions) {
         }
     }
     for d in domains.iter().filter_map(|d| Domain::new(d).ok()) {
-        let _ = ipc::remove_dead_nodes(&d);
+        let _ = ipc::remove_dead_nodes(&d, ipc::EventKind::Socket);
+        let _ = ipc::remove_dead_nodes(&d, ipc::EventKind::Futex);
         let _ = ipc::remove_domain_files(&d);
         let _ = std::fs::remove_dir_all(sockets::socket_dir(&d));
         futex::remove_board(&d);
@@ -258,7 +269,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         eprintln!("bench: payload {bytes} B, {count} messages per transport");
         let domain = Domain::new(&format!("{tag}-payload"))?;
         let iox = payload::sweep_point(Transport::Iceoryx2, bytes, p_warm, count, &domain, &bins);
-        let _ = ipc::remove_dead_nodes(&domain);
+        let _ = ipc::remove_dead_nodes(&domain, ipc::EventKind::Socket);
         let _ = ipc::remove_domain_files(&domain);
         let base = payload::sweep_point(Transport::Baseline, bytes, p_warm, count, &domain, &bins);
         let _ = std::fs::remove_dir_all(sockets::socket_dir(&domain));
@@ -268,13 +279,17 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
 
     // (5): a realtime run of the real launcher, as a user starts it.
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
-    eprintln!("bench: realtime {} Hz for {realtime_s} s", scenario.rate_hz);
-    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, None)?;
+    use ipc::EventKind::{Futex, Socket};
+    eprintln!("bench: realtime {} Hz for {realtime_s} s, socket events", scenario.rate_hz);
+    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, Socket, None)?;
+    eprintln!("bench: realtime {} Hz for {realtime_s} s, futex events", scenario.rate_hz);
+    let realtime_futex = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, Futex, None)?;
+    // The other agent may be a Python one: iceoryx2's Python binding has socket events only.
     let realtime_other_agent = match &opts.other_agent {
         Some(a) => {
             eprintln!("bench: realtime {} Hz for {realtime_s} s with --agent {a}", scenario.rate_hz);
             let tag = format!("{tag}-x");
-            Some(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, &tag, &bins, Some(a))?)
+            Some(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, &tag, &bins, Socket, Some(a))?)
         }
         None => None,
     };
@@ -290,6 +305,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         scaling,
         payload,
         realtime,
+        realtime_futex,
         realtime_other_agent,
     };
     let json = serde_json::to_string_pretty(&report)
@@ -329,6 +345,8 @@ pub(crate) fn measure_cycles(
         let mut cycles: Vec<Vec<u64>> = vec![Vec::new(); n];
         let mut hops: Vec<(Vec<u64>, Vec<u64>)> = vec![(Vec::new(), Vec::new()); n];
         let mut busy = vec![Duration::ZERO; n];
+        let mut switched = vec![switches::CycleSwitches::default(); n];
+        let robots = scenario.robots.len();
         for s in systems.iter_mut() {
             for _ in 0..warmup {
                 s.cycle()?;
@@ -338,6 +356,7 @@ pub(crate) fn measure_cycles(
             for j in 0..n {
                 let i = (round + j) % n;
                 let start = Instant::now();
+                let before = systems[i].switches(robots);
                 for _ in 0..block {
                     let c = systems[i].cycle()?;
                     cycles[i].push(c.cycle_ns);
@@ -347,12 +366,13 @@ pub(crate) fn measure_cycles(
                     }
                 }
                 busy[i] += start.elapsed();
+                switched[i] += systems[i].switches(robots) - before;
             }
         }
-        Ok::<_, BenchError>((cycles, hops, busy))
+        Ok::<_, BenchError>((cycles, hops, busy, switched))
     })();
     systems.into_iter().for_each(cycle::System::stop);
-    let (mut cycles, mut hops, busy) = result?;
+    let (mut cycles, mut hops, busy, switched) = result?;
     let mut cycle_stats = BTreeMap::new();
     let mut hop_stats = BTreeMap::new();
     for (i, t) in TRANSPORTS.iter().enumerate() {
@@ -363,6 +383,7 @@ pub(crate) fn measure_cycles(
                 latency: Percentiles::of(&mut cycles[i]),
                 cycles: n,
                 cycles_per_s: n as f64 / busy[i].as_secs_f64(),
+                switches_per_cycle: switches::PerCycle::of(&switched[i], n),
             },
         );
         hop_stats.insert(
@@ -426,19 +447,30 @@ fn cycle_table(s: &mut String, r: &BenchReport) {
     let _ = writeln!(s, "cycle: lockstep, {} robots (launch → plant → agents → plant → launch), µs", r.robots);
     let _ = writeln!(
         s,
-        "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}",
-        "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s"
+        "  {:<16}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}{:>22}",
+        "transport", "p50", "p90", "p99", "p99.9", "max", "cycles", "cycles/s", "wake-ups/cycle l+p+a"
     );
     for t in TRANSPORTS {
         let c = &r.cycle[t.as_str()];
         row(s, t.as_str(), &c.latency);
-        let _ = writeln!(s, "{:>9}{:>11.0}", c.cycles, c.cycles_per_s);
+        let w = &c.switches_per_cycle;
+        let wakes = format!("{:.2} = {:.2}+{:.2}+{:.2}", w.total, w.launch, w.plant, w.agents);
+        let _ = writeln!(s, "{:>9}{:>11.0}{:>22}", c.cycles, c.cycles_per_s, wakes);
     }
     let _ = writeln!(
         s,
         "  iceoryx2 / floor: p50 {:.2}×, p99 {:.2}×;  iceoryx2 / baseline: p50 {:.2}×, p99 {:.2}×",
         r.ratios["p50_vs_floor"], r.ratios["p99_vs_floor"], r.ratios["p50_vs_baseline"], r.ratios["p99_vs_baseline"]
     );
+    let _ = writeln!(
+        s,
+        "  iceoryx2 futex events / futex floor: p50 {:.2}×, p99 {:.2}×;  / socket events: p50 {:.2}×, p99 {:.2}×",
+        r.ratios["futex_events_p50_vs_futex_floor"],
+        r.ratios["futex_events_p99_vs_futex_floor"],
+        r.ratios["futex_events_p50_vs_socket_events"],
+        r.ratios["futex_events_p99_vs_socket_events"]
+    );
+    let _ = writeln!(s, "  (wake-ups: voluntary context switches of the launcher, plant and agents per cycle)");
 }
 
 /// The hops inside the cycle.
@@ -504,9 +536,10 @@ fn scaling_table(s: &mut String, r: &BenchReport) {
     }
 }
 
-/// The realtime runs.
+/// The realtime runs: socket events, futex events, and socket events with another agent.
 fn realtime_table(s: &mut String, r: &BenchReport) {
     realtime_rows(s, &r.realtime);
+    realtime_rows(s, &r.realtime_futex);
     if let Some(o) = &r.realtime_other_agent {
         use std::fmt::Write;
         let _ = writeln!(s, "with another agent: {}", o.agents.join(" | "));
@@ -521,12 +554,14 @@ fn realtime_table(s: &mut String, r: &BenchReport) {
     }
 }
 
+/// One realtime run.
 fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
     use std::fmt::Write;
     let _ = writeln!(
         s,
-        "realtime {} Hz, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
+        "realtime {} Hz, {} events, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
         rt.rate_hz,
+        rt.events,
         rt.duration_s,
         rt.ticks,
         rt.jitter_p50_us,
@@ -540,18 +575,21 @@ fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
         let name = p["name"].as_str().unwrap_or("");
         let _ = writeln!(
             s,
-            "  {:<10} CPU {:.2} %, {:.1} µs per tick (steady state), peak RSS {} KiB, CPUs {}",
+            "  {:<10} CPU {:.2} %, {:.1} µs and {:.2} wake-ups per tick (steady state), peak RSS {} KiB, CPUs {}",
             name,
             p["cpu_percent"].as_f64().unwrap_or(0.0),
             rt.cpu_us_per_tick.get(name).copied().unwrap_or(f64::NAN),
+            rt.switches_per_tick.get(name).copied().unwrap_or(f64::NAN),
             p["peak_rss_kib"],
             p["cpus"].as_str().unwrap_or("?")
         );
     }
     let _ = writeln!(
         s,
-        "  all processes: {:.1} µs of CPU per tick (steady state: {} ticks minus a run of {})",
+        "  all processes: {:.1} µs of CPU and {:.2} wake-ups ({:.2} involuntary switches) per tick (steady state: {} ticks minus a run of {})",
         rt.cpu_us_per_tick.get("total").copied().unwrap_or(f64::NAN),
+        rt.switches_per_tick.get("total").copied().unwrap_or(f64::NAN),
+        rt.involuntary_switches_per_tick.get("total").copied().unwrap_or(f64::NAN),
         rt.ticks,
         rt.short_run_ticks
     );
@@ -571,7 +609,7 @@ fn placements_table(s: &mut String, r: &BenchReport) {
     for t in TRANSPORTS {
         let _ = write!(s, "{:>24}", t.as_str());
     }
-    let _ = writeln!(s, "{:>12}{:>12}", "p50/floor", "p50/futex");
+    let _ = writeln!(s, "{:>12}{:>12}{:>14}", "p50/floor", "p50/futex", "fx-ev/futex");
     for (name, p) in &r.placements {
         let _ = write!(s, "  {:<22}", format!("{name} (CPUs {})", p.cpus));
         for t in TRANSPORTS {
@@ -582,6 +620,10 @@ fn placements_table(s: &mut String, r: &BenchReport) {
                 format!("{:.1} / {:.1}, {:.0}", c.latency.p50_us, c.latency.p99_us, c.cycles_per_s)
             );
         }
-        let _ = writeln!(s, "{:>11.2}×{:>11.2}×", p.ratios["p50_vs_floor"], p.ratios["p50_vs_futex_floor"]);
+        let _ = writeln!(
+            s,
+            "{:>11.2}×{:>11.2}×{:>13.2}×",
+            p.ratios["p50_vs_floor"], p.ratios["p50_vs_futex_floor"], p.ratios["futex_events_p50_vs_futex_floor"]
+        );
     }
 }

@@ -65,18 +65,14 @@ pub fn run(opts: &JoinOptions) -> Result<JoinEnd, BridgeError> {
     let _lock = crate::lock_bridge(&opts.domain)?;
     domain::claim(&opts.domain)?;
     let result = {
-        let node = ipc::node(&opts.domain, "bridge")?;
+        let node = ipc::node(&opts.domain, "bridge", ipc::EventKind::Socket)?;
         serve_agents(opts, &key, &node)
     };
     domain::release(&opts.domain);
     result
 }
 
-fn serve_agents(
-    opts: &JoinOptions,
-    key: &KeyFile,
-    node: &iceoryx2::prelude::Node<ipc::Ipc>,
-) -> Result<JoinEnd, BridgeError> {
+fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<JoinEnd, BridgeError> {
     let Some(session) = connect(opts, key, node)? else {
         return Ok(JoinEnd::Terminated);
     };
@@ -162,7 +158,7 @@ fn serve_agents(
 fn connect(
     opts: &JoinOptions,
     key: &KeyFile,
-    node: &iceoryx2::prelude::Node<ipc::Ipc>,
+    node: &ipc::IpcNode,
 ) -> Result<Option<zenoh::Session>, BridgeError> {
     let start = Instant::now();
     let refusals = &handshake::counts().refused_ours;
@@ -204,7 +200,7 @@ fn fetch_run(
     opts: &JoinOptions,
     key: &KeyFile,
     session: &zenoh::Session,
-    node: &iceoryx2::prelude::Node<ipc::Ipc>,
+    node: &ipc::IpcNode,
 ) -> Result<Option<(wire::RunInfo, Bind)>, BridgeError> {
     let endpoint = opts.connect.join(", ");
     let start = Instant::now();
@@ -289,7 +285,7 @@ impl State<'_> {
     #[allow(clippy::too_many_arguments)]
     fn watch(
         &mut self,
-        node: &iceoryx2::prelude::Node<ipc::Ipc>,
+        node: &ipc::IpcNode,
         info: &wire::RunInfo,
         sensing: &[Channel<Sensing>],
         owners: &Sub,
@@ -445,7 +441,7 @@ fn forward_sensing(
     n: u32,
     bind: &Bind,
 ) -> Result<(), BridgeError> {
-    let node = ipc::node(domain, "bridge")?;
+    let node = ipc::node(domain, "bridge", ipc::EventKind::Socket)?;
     let senders =
         RobotId::all(n as usize).map(|r| ipc::sensing_channel(&node, r)?.sender()).collect::<Result<Vec<_>, _>>()?;
     let sub = session.declare_subscriber(keys::sensing_for(bind.instance)).wait().map_err(z("subscribe to sensing"))?;
@@ -517,7 +513,7 @@ fn forward_commands(
     host: &str,
     bind: &Bind,
 ) -> Result<(), BridgeError> {
-    let node = ipc::node(domain, "bridge")?;
+    let node = ipc::node(domain, "bridge", ipc::EventKind::Socket)?;
     // Every robot's command service, as the plant subscribes to them.
     let commands = ipc::CommandInbox::new(&node, n as usize)?;
     let waitset = ipc::waitset()?;

@@ -42,6 +42,10 @@ const NONE: u64 = u64::MAX;
 /// The most binds (joining sessions) kept at once; past it the oldest that drives no robot goes.
 pub const MAX_BINDS: usize = 256;
 
+/// Why the serving bridge speaks only socket events.
+const SOCKET_ONLY: &str = "the bridge waits on the ticks and on the sensing of every robot it stands in for at once \
+     (an iceoryx2 WaitSet), which only socket events allow; start the run with --events socket";
+
 /// A remote agent as the run's domain sees it.
 struct Stand {
     host: String,
@@ -54,7 +58,7 @@ struct Stand {
     /// The run's host's word to the other bridges that this session drives the robot.
     _owner: Option<zenoh::liveliness::LivelinessToken>,
     _lock: AgentLock,
-    _node: iceoryx2::prelude::Node<Ipc>,
+    _node: ipc::IpcNode,
 }
 
 /// Who drives a robot: a joining session.
@@ -115,8 +119,7 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
 }
 
 fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
-    let node = ipc::node(&opts.domain, "bridge")?;
-    let config = ipc::read_config(&node, ipc::JOIN_TIMEOUT)?
+    let (node, config) = ipc::join(&opts.domain, "bridge", ipc::JOIN_TIMEOUT, &[ipc::EventKind::Socket], SOCKET_ONLY)?
         .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
     let n = config.robot_count;
     if let Some(&id) = opts.serve.iter().find(|id| **id == 0 || **id > n) {
@@ -257,9 +260,9 @@ impl Cycle<'_> {
         loop {
             // The waitset is rebuilt whenever who we stand in for may change.
             let waitset = ipc::waitset()?;
-            let mut guards = vec![waitset.attach_notification(ticks.listener()).map_err(att)?];
+            let mut guards = vec![waitset.attach_notification(socket(ticks.listener())?).map_err(att)?];
             for s in self.stands.values() {
-                guards.push(waitset.attach_notification(s.sensing.listener()).map_err(att)?);
+                guards.push(waitset.attach_notification(socket(s.sensing.listener())?).map_err(att)?);
             }
             let until = Instant::now() + LOCAL_SCAN;
             while Instant::now() < until && tokens.is_empty() {
@@ -370,7 +373,7 @@ impl Cycle<'_> {
         let lock = ipc::lock_agent_for(domain, robot, &LockHolder { pid, host: host.into() })?.map_err(|h| {
             BridgeError::Zenoh { what: format!("agent {id}"), detail: format!("agent {id} already runs here ({h})") }
         })?;
-        let node = ipc::node(domain, &format!("agent-{id}"))?;
+        let node = ipc::node(domain, &format!("agent-{id}"), ipc::EventKind::Socket)?;
         let sensing = ipc::sensing_channel(&node, robot)?.receiver()?;
         // Robot `id`'s sensing goes to the session that drives it, on a key of its instance.
         let key = keys::sensing(id, bind.instance);
@@ -424,6 +427,11 @@ impl Cycle<'_> {
     }
 }
 
+/// The socket listener a WaitSet attaches (every port of a served run is one: [`SOCKET_ONLY`]).
+fn socket(l: &ipc::AnyListener) -> Result<&iceoryx2::port::listener::Listener<Ipc>, BridgeError> {
+    l.socket().ok_or(BridgeError::Ipc(ipc::IpcError::NotMultiplexable))
+}
+
 fn att(e: impl std::error::Error + Send + Sync + 'static) -> BridgeError {
     BridgeError::Ipc(ipc::iox("attach a listener to the waitset")(e))
 }
@@ -435,7 +443,7 @@ fn forward_commands(
     shared: &Shared,
     ready: std::sync::mpsc::Sender<()>,
 ) -> Result<(), BridgeError> {
-    let node = ipc::node(domain, "bridge")?;
+    let node = ipc::node(domain, "bridge", ipc::EventKind::Socket)?;
     // Each robot's own command service (the plant takes on service `id` only robot `id`'s).
     let commands = RobotId::all(shared.ticks.len())
         .map(|r| ipc::command_channel(&node, r)?.sender())

@@ -85,7 +85,12 @@ mod tests {
         {
             let node = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
             let name: ServiceName = "futex/round-trip".try_into().unwrap();
-            let data = node.service_builder(&name).publish_subscribe::<u64>().open_or_create().unwrap();
+            let data = node
+                .service_builder(&name)
+                .publish_subscribe::<u64>()
+                .subscriber_max_buffer_size(128)
+                .open_or_create()
+                .unwrap();
             let event = node.service_builder(&name).event().open_or_create().unwrap();
             let listener = event.listener_builder().create().unwrap();
             let subscriber = data.subscriber_builder().create().unwrap();
@@ -96,7 +101,12 @@ mod tests {
                 std::thread::spawn(move || {
                     let node = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
                     let name: ServiceName = "futex/round-trip".try_into().unwrap();
-                    let data = node.service_builder(&name).publish_subscribe::<u64>().open_or_create().unwrap();
+                    let data = node
+                        .service_builder(&name)
+                        .publish_subscribe::<u64>()
+                        .subscriber_max_buffer_size(128)
+                        .open_or_create()
+                        .unwrap();
                     let event = node.service_builder(&name).event().open_or_create().unwrap();
                     let publisher = data.publisher_builder().create().unwrap();
                     let notifier = event.notifier_builder().create().unwrap();

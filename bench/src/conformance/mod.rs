@@ -1,7 +1,7 @@
 //! One conformance suite for every transport of the cycle, as iceoryx2's own conformance tests run
 //! one suite per concept: the same cases ([`cases`]) over every implementation of
-//! [`plant::bus::PlantBus`] and [`agents::AgentBus`] (iceoryx2, the socket `baseline` and
-//! `floor`, the futex board, the in-memory [`plant::testing::MemNet`]).
+//! [`plant::bus::PlantBus`] and [`agents::AgentBus`] (iceoryx2 with socket and with futex events,
+//! the socket `baseline` and `floor`, the futex board, the in-memory [`plant::testing::MemNet`]).
 //!
 //! Each case runs the system's own loops in one process: the plant's [`plant::cycle::Cycle`] on
 //! one thread, each agent's [`agents::serve`] on its own, the launcher's part on the test's
@@ -108,7 +108,8 @@ macro_rules! conformance {
 }
 
 conformance! {
-    iceoryx2: super::pairs::Iceoryx2,
+    iceoryx2: super::pairs::Iceoryx2<false>,
+    iceoryx2_futex: super::pairs::Iceoryx2<true>,
     baseline: super::pairs::Baseline,
     floor: super::pairs::Floor,
     futex: super::pairs::Futex,

@@ -1,12 +1,13 @@
-//! The transports under test, each a [`BusPair`]: iceoryx2 (the system's own ends), the socket
-//! `baseline` and `floor`, the futex board, and the in-memory network.
+//! The transports under test, each a [`BusPair`]: iceoryx2 (the system's own ends) with socket
+//! and with futex events, the socket `baseline` and `floor`, the futex board, and the in-memory
+//! network.
 
 use super::{BusPair, LauncherEnd};
 use crate::futex::{FutexAgentBus, FutexLink, FutexPlantBus, board_path, remove_board};
 use crate::peers::{SocketAgentBus, SocketPlantBus};
 use crate::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
 use agents::{AgentBus, AgentError, IoxAgentBus, Step};
-use ipc::{Domain, Ipc, Wake};
+use ipc::{Domain, EventKind, IpcNode, Wake};
 use launch::run::tick_link::{Awaited, IoxTickLink, TickLink};
 use messages::RobotId;
 use messages::agent_to_plant::WheelCommand;
@@ -23,7 +24,7 @@ use std::time::{Duration, Instant};
 /// A bus and what must outlive it (its iceoryx2 node), dropped after it.
 pub struct Kept<B> {
     bus: B,
-    _node: iceoryx2::prelude::Node<Ipc>,
+    _node: IpcNode,
 }
 
 impl<B: PlantBus> PlantBus for Kept<B> {
@@ -69,10 +70,14 @@ impl<B: AgentBus> AgentBus for Kept<B> {
 }
 
 /// iceoryx2: the plant's and the agents' own ends, each with its node (`plant`, `agent-<id>`,
-/// `launch`) in a domain of the case's own.
-pub struct Iceoryx2 {
+/// `launch`) in a domain of the case's own; with socket events, or with futex events (`FUTEX`).
+pub struct Iceoryx2<const FUTEX: bool> {
     domain: Domain,
     config: RunConfig,
+}
+
+impl<const FUTEX: bool> Iceoryx2<FUTEX> {
+    const EVENTS: EventKind = if FUTEX { EventKind::Futex } else { EventKind::Socket };
 }
 
 impl LauncherEnd for Kept<IoxTickLink> {
@@ -87,30 +92,31 @@ impl LauncherEnd for Kept<IoxTickLink> {
     }
 }
 
-impl BusPair for Iceoryx2 {
-    const NAME: &'static str = "iox";
+impl<const FUTEX: bool> BusPair for Iceoryx2<FUTEX> {
+    const NAME: &'static str = if FUTEX { "ioxfx" } else { "iox" };
     type Launcher = Kept<IoxTickLink>;
     type Plant = Kept<IoxPlantBus>;
     type Agent = Kept<IoxAgentBus>;
 
     fn new(name: &str, config: &RunConfig) -> Self {
-        Self { domain: Domain::new(name).expect("a valid domain"), config: *config }
+        let config = RunConfig { event_kind: Self::EVENTS.code(), ..*config };
+        Self { domain: Domain::new(name).expect("a valid domain"), config }
     }
 
     fn launcher(&self) -> Self::Launcher {
-        let node = ipc::node(&self.domain, "launch").expect("the launcher's node");
+        let node = ipc::node(&self.domain, "launch", Self::EVENTS).expect("the launcher's node");
         let ticks = ipc::tick_channel(&node).and_then(|c| c.sender()).expect("the tick sender");
         let frames = ipc::frame_channel(&node).and_then(|c| c.receiver()).expect("the frame receiver");
         Kept { bus: IoxTickLink::new(ticks, frames).expect("the tick link"), _node: node }
     }
 
     fn plant(&self) -> Self::Plant {
-        let node = ipc::node(&self.domain, "plant").expect("the plant's node");
+        let node = ipc::node(&self.domain, "plant", Self::EVENTS).expect("the plant's node");
         Kept { bus: IoxPlantBus::new(&node, &self.domain, &self.config).expect("the plant's bus"), _node: node }
     }
 
     fn agent(&self, robot: RobotId) -> Self::Agent {
-        let node = ipc::node(&self.domain, &format!("agent-{robot}")).expect("the agent's node");
+        let node = ipc::node(&self.domain, &format!("agent-{robot}"), Self::EVENTS).expect("the agent's node");
         let bus = IoxAgentBus::new(&node, robot, self.config.launcher_pid).expect("the agent's bus");
         Kept { bus, _node: node }
     }
@@ -121,7 +127,7 @@ impl BusPair for Iceoryx2 {
     }
 
     fn clean_up(&self) {
-        let _ = ipc::remove_dead_nodes(&self.domain);
+        let _ = ipc::remove_dead_nodes(&self.domain, Self::EVENTS);
         let _ = ipc::remove_domain_files(&self.domain);
     }
 
