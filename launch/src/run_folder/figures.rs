@@ -79,13 +79,8 @@ impl PlotError {
             other => return Self::Draw { path, source: Box::new(other) },
         };
         match backend {
-            BitMapBackendError::IOError(source)
-            | BitMapBackendError::ImageError(image::ImageError::IoError(source)) => {
-                Self::Write(WriteError { path, source })
-            }
-            BitMapBackendError::ImageError(e) => Self::Draw { path, source: Box::new(BitmapError::Encode(e)) },
+            BitMapBackendError::IOError(source) => Self::Write(WriteError { path, source }),
             BitMapBackendError::InvalidBuffer => Self::Draw { path, source: Box::new(BitmapError::InvalidBuffer) },
-            other => Self::Draw { path, source: Box::new(BitmapError::Other(format!("{other}"))) },
         }
     }
 }
@@ -96,10 +91,7 @@ pub enum BitmapError {
     #[error("the pixel buffer does not fit the figure's size")]
     InvalidBuffer,
     #[error("cannot encode the PNG: {0}")]
-    Encode(#[source] image::ImageError),
-    /// A kind this program does not draw (the GIF encoder), as the backend describes it.
-    #[error("bitmap backend: {0}")]
-    Other(String),
+    Encode(#[source] png::EncodingError),
 }
 
 /// What drawing on the backend `DB` fails with.
@@ -370,16 +362,21 @@ fn render_png(dir: &Path, fig: Figure, data: &FigureData) -> Result<(), PlotErro
         fig.draw(&root, data).map_err(|e| PlotError::png(&png, e))?;
         root.present().map_err(|e| PlotError::png(&png, e))?;
     }
-    let mut bytes = Vec::new();
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut bytes),
-        &pixels,
-        w,
-        h,
-        image::ColorType::Rgb8,
-    )
-    .map_err(|e| PlotError::Draw { path: png.clone(), source: Box::new(BitmapError::Encode(e)) })?;
+    let bytes = encode_png(&pixels, w, h)
+        .map_err(|e| PlotError::Draw { path: png.clone(), source: Box::new(BitmapError::Encode(e)) })?;
     Ok(write_atomic(&png, &bytes)?)
+}
+
+/// `pixels` (RGB, 8 bits a channel, `w` × `h`) as the bytes of a PNG file.
+fn encode_png(pixels: &[u8], w: u32, h: u32) -> Result<Vec<u8>, png::EncodingError> {
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(pixels)?;
+    writer.finish()?;
+    Ok(bytes)
 }
 
 /// Writes the three figures, SVG then PNG each, into `dir`: every one is tried; the ones that
@@ -405,13 +402,25 @@ mod tests {
     }
 
     #[test]
+    fn pixels_become_a_png_of_their_size_that_decodes_to_them() {
+        let pixels = [255, 0, 0, 0, 255, 0, 0, 0, 255, 10, 20, 30, 40, 50, 60, 70, 80, 90];
+        let bytes = encode_png(&pixels, 3, 2).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+        let mut out = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut out).unwrap();
+        assert_eq!((info.width, info.height, info.color_type), (3, 2, png::ColorType::Rgb));
+        assert_eq!(&out[..info.buffer_size()], &pixels);
+        // A buffer that does not fit the size is refused, not padded.
+        assert!(encode_png(&pixels[1..], 3, 2).is_err());
+    }
+
+    #[test]
     fn png_errors_read_as_sentences_naming_the_file() {
         let path = Path::new("/run/errors.png");
         let full = || std::io::Error::from_raw_os_error(libc::ENOSPC);
         let direct = PlotError::png(path, backend(BitMapBackendError::IOError(full())));
         assert_eq!(direct.to_string(), "cannot write /run/errors.png: no space left on device");
-        let saved = PlotError::png(path, backend(BitMapBackendError::ImageError(image::ImageError::IoError(full()))));
-        assert_eq!(saved.to_string(), "cannot write /run/errors.png: no space left on device");
         let odd = PlotError::png(path, backend(BitMapBackendError::InvalidBuffer));
         assert_eq!(
             odd.to_string(),
