@@ -325,7 +325,7 @@ fn bench(args: &[std::ffi::OsString]) -> ExitCode {
     use std::os::unix::process::CommandExt;
     let path = launch::supervision::children::bin_dir().join("bench");
     let e = std::process::Command::new(&path).args(args).exec();
-    eprintln!("launch bench: cannot run {}: {e} (build the workspace first: `cargo build --release`)", path.display());
+    eprintln!("launch bench: cannot run {}: {e} (the benchmark is outside the default build: `cargo build --release -p bench`)", path.display());
     ExitCode::FAILURE
 }
 
