@@ -50,7 +50,7 @@ pub enum LaunchError {
         source: std::io::Error,
     },
     #[error(
-        "cannot find the `{name}` binary at {path}: build the workspace first (`cargo build --release`) or set FORMATION_BIN_DIR"
+        "cannot find the `{name}` binary at {path}: build it first (`cargo build --release --workspace`; `bridge` and `bench` are outside the default build) or set FORMATION_BIN_DIR"
     )]
     MissingBinary { name: String, path: String },
     #[error("cannot start the {role}: {}", crate::run_folder::atomic::words(source))]
