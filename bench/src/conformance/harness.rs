@@ -365,27 +365,7 @@ pub fn run<F: BusPair>(plan: &Plan) -> Record {
         events.wait_for(Event::Built(Who::Agent(i)), Who::Agent(i), a);
     }
 
-    let mut ticks = Vec::new();
-    let mut frames = Vec::new();
-    for (k, mode) in plan.ticks.iter().enumerate() {
-        let k = k as u64;
-        // A dying agent is gone before the next tick.
-        for (i, part) in plan.parts.iter().enumerate() {
-            if part.dies_after.is_some_and(|d| d < k) {
-                events.wait_for(Event::Ended(Who::Agent(i)), Who::Agent(i), &mut None::<JoinHandle<()>>);
-            }
-        }
-        let now = monotonic_ns();
-        let deadline = match mode {
-            Mode::Lockstep => 0,
-            Mode::Realtime(window) => now + window.as_nanos() as u64,
-        };
-        let tick = Tick::new(k, k as f64 * config.dt_s(), deadline, now);
-        launcher.send_tick(tick);
-        let frame = launcher.await_frame(k, LIMIT).unwrap_or_else(|| panic!("no frame of tick {k} within {LIMIT:?}"));
-        ticks.push(tick);
-        frames.push(frame);
-    }
+    let (ticks, frames) = drive(plan, &config, &mut launcher, &mut events);
     launcher.send_tick(Tick::stop(ticks.len() as u64, ticks.len() as f64 * config.dt_s()));
 
     events.wait_for(Event::Ended(Who::Plant), Who::Plant, &mut None::<JoinHandle<()>>);
@@ -407,6 +387,37 @@ pub fn run<F: BusPair>(plan: &Plan) -> Record {
     assert!(remains.is_empty(), "still there after the clean-up: {remains:?}");
     let taken = lock(&taken).clone();
     Record { config, ticks, frames, plant, agents, logs: logs.iter().map(|l| lock(l).clone()).collect(), taken }
+}
+
+/// The launcher's part of `plan`: each tick sent and its frame awaited (a dying agent gone first).
+fn drive(
+    plan: &Plan,
+    config: &RunConfig,
+    launcher: &mut impl LauncherEnd,
+    events: &mut Events,
+) -> (Vec<Tick>, Vec<Frame>) {
+    let mut ticks = Vec::new();
+    let mut frames = Vec::new();
+    for (k, mode) in plan.ticks.iter().enumerate() {
+        let k = k as u64;
+        // A dying agent is gone before the next tick.
+        for (i, part) in plan.parts.iter().enumerate() {
+            if part.dies_after.is_some_and(|d| d < k) {
+                events.wait_for(Event::Ended(Who::Agent(i)), Who::Agent(i), &mut None::<JoinHandle<()>>);
+            }
+        }
+        let now = monotonic_ns();
+        let deadline = match mode {
+            Mode::Lockstep => 0,
+            Mode::Realtime(window) => now + window.as_nanos() as u64,
+        };
+        let tick = Tick::new(k, k as f64 * config.dt_s(), deadline, now);
+        launcher.send_tick(tick);
+        let frame = launcher.await_frame(k, LIMIT).unwrap_or_else(|| panic!("no frame of tick {k} within {LIMIT:?}"));
+        ticks.push(tick);
+        frames.push(frame);
+    }
+    (ticks, frames)
 }
 
 fn join<T>(thread: Option<JoinHandle<T>>) -> T {

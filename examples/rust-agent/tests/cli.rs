@@ -1,6 +1,7 @@
 //! The example agent's command line is the runtime's (`agents::main`): a robot id that no run can
 //! have is refused at once, naming the flag and the value. (Having an integration test also makes
 //! `cargo test` build the binary that the tests across processes drive the formation with.)
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::process::Command;
 use std::time::{Duration, Instant};
