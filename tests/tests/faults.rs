@@ -407,6 +407,9 @@ fn a_second_plant_is_refused_at_once_naming_the_first_and_the_run_is_untouched()
     let run = start_launch(&run_args.iter().map(String::as_str).collect::<Vec<_>>(), &domain);
     assert!(wait_until(Duration::from_secs(20), || pid_of(&domain, "plant", None).is_some()));
     let plant = pid_of(&domain, "plant", None).unwrap();
+    // Its node exists once it holds the plant's lock: a second plant started before that would
+    // take the lock itself (and the first be refused), which a slow start under load allowed.
+    wait_for_node(&domain, plant);
     // The run holds still meanwhile, so that it is surely live when the second plant comes.
     signal(run.pid(), libc::SIGSTOP);
     let started = Instant::now();
