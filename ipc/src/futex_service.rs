@@ -78,20 +78,33 @@ mod tests {
         found
     }
 
+    /// A node of its own and the round trip's two services (samples of `u64`, and their events),
+    /// opened or created: each side of the round trip opens them as another process would.
+    fn round_trip_services(
+        cfg: &Config,
+    ) -> (
+        Node<FutexIpc>,
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<FutexIpc, u64, ()>,
+        iceoryx2::service::port_factory::event::PortFactory<FutexIpc>,
+    ) {
+        let node = NodeBuilder::new().config(cfg).create::<FutexIpc>().unwrap();
+        let name: ServiceName = "futex/round-trip".try_into().unwrap();
+        let data = node
+            .service_builder(&name)
+            .publish_subscribe::<u64>()
+            .subscriber_max_buffer_size(128)
+            .open_or_create()
+            .unwrap();
+        let event = node.service_builder(&name).event().open_or_create().unwrap();
+        (node, data, event)
+    }
+
     #[test]
     fn publish_subscribe_and_events_round_trip_over_futex_events() {
         let cfg = config("rt");
         let prefix = cfg.global.prefix.to_string();
         {
-            let node = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
-            let name: ServiceName = "futex/round-trip".try_into().unwrap();
-            let data = node
-                .service_builder(&name)
-                .publish_subscribe::<u64>()
-                .subscriber_max_buffer_size(128)
-                .open_or_create()
-                .unwrap();
-            let event = node.service_builder(&name).event().open_or_create().unwrap();
+            let (_node, data, event) = round_trip_services(&cfg);
             let listener = event.listener_builder().create().unwrap();
             let subscriber = data.subscriber_builder().create().unwrap();
 
@@ -99,15 +112,7 @@ mod tests {
             let sender = {
                 let cfg = cfg.clone();
                 std::thread::spawn(move || {
-                    let node = NodeBuilder::new().config(&cfg).create::<FutexIpc>().unwrap();
-                    let name: ServiceName = "futex/round-trip".try_into().unwrap();
-                    let data = node
-                        .service_builder(&name)
-                        .publish_subscribe::<u64>()
-                        .subscriber_max_buffer_size(128)
-                        .open_or_create()
-                        .unwrap();
-                    let event = node.service_builder(&name).event().open_or_create().unwrap();
+                    let (_node, data, event) = round_trip_services(&cfg);
                     let publisher = data.publisher_builder().create().unwrap();
                     let notifier = event.notifier_builder().create().unwrap();
                     for k in 0..100u64 {
