@@ -214,11 +214,10 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
 /// Removes every file of the bench's domains (each system removes its own when it stops; this
 /// catches what a failure or a slow exit left).
 fn sweep(tag: &str, opts: &BenchOptions) {
-    let mut domains: Vec<String> =
-        ["payload", "rt", "rt-short", "rtfx", "rtfx-short", "x-rt", "x-rt-short"]
-            .iter()
-            .map(|d| format!("{tag}-{d}"))
-            .collect();
+    let mut domains: Vec<String> = ["payload", "rt", "rt-short", "rtfx", "rtfx-short", "x-rt", "x-rt-short"]
+        .iter()
+        .map(|d| format!("{tag}-{d}"))
+        .collect();
     let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
     prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
     for p in prefixes {

@@ -76,7 +76,7 @@ fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Resul
     let Some(session) = connect(opts, key, node)? else {
         return Ok(JoinEnd::Terminated);
     };
-    let Some((info, bind)) = fetch_run(opts, key, &session, node)? else {
+    let Some((info, bind, owner)) = fetch_run(opts, key, &session, node)? else {
         let _ = session.close().wait();
         return Ok(JoinEnd::Terminated);
     };
@@ -105,7 +105,7 @@ fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Resul
         .map_err(z("subscribe to run tokens"))?;
     let ends = session.declare_subscriber(keys::end(bind.instance)).wait().map_err(z("subscribe to the end"))?;
     let mut state =
-        State { opts, key, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
+        State { opts, owner, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
     // The robots driven elsewhere now, before any agent here can read the configuration.
     let current = session
         .liveliness()
@@ -155,11 +155,7 @@ fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Resul
 /// proof of the key) from a handshake that was not completed (the link closed without a word, or
 /// no answer: too many handshakes pending there, or not a bridge) and from no listener at all.
 /// `None`: SIGINT or SIGTERM while waiting.
-fn connect(
-    opts: &JoinOptions,
-    key: &KeyFile,
-    node: &ipc::IpcNode,
-) -> Result<Option<zenoh::Session>, BridgeError> {
+fn connect(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<Option<zenoh::Session>, BridgeError> {
     let start = Instant::now();
     let refusals = &handshake::counts().refused_ours;
     let mut reached: Option<String> = None;
@@ -193,15 +189,15 @@ fn connect(
     }
 }
 
-/// Asks the run's host for the run's description and this session's bind, and checks its proof
-/// of the key. Every answer is heard (a queryable of someone else's on the run's key is not the
+/// Asks the run's host for the run's description, this session's bind and the run's host's own
+/// bind (whose secret its owner tokens are tagged under), and checks its proof of our key. Every answer is heard (a queryable of someone else's on the run's key is not the
 /// run's host); an answer without the proof is passed over.
 fn fetch_run(
     opts: &JoinOptions,
     key: &KeyFile,
     session: &zenoh::Session,
     node: &ipc::IpcNode,
-) -> Result<Option<(wire::RunInfo, Bind)>, BridgeError> {
+) -> Result<Option<(wire::RunInfo, Bind, Bind)>, BridgeError> {
     let endpoint = opts.connect.join(", ");
     let start = Instant::now();
     let proof_len = key.proof(b"").len();
@@ -209,9 +205,10 @@ fn fetch_run(
     let mut passed_over = 0u64;
     loop {
         let nonce = nonce();
+        let question = [&nonce[..], key.user.as_bytes()].concat();
         let replies = session
             .get(keys::RUN)
-            .payload(nonce.to_vec())
+            .payload(question)
             .target(zenoh::query::QueryTarget::All)
             .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(Duration::from_secs(1))
@@ -222,21 +219,25 @@ fn fetch_run(
                 continue;
             };
             let bytes = sample.payload().to_bytes();
-            let why = if bytes.len() < proof_len + 40 {
+            let why = if bytes.len() < proof_len + 72 {
                 "its answer is too short"
             } else {
                 let (proof, body) = bytes.split_at(proof_len);
                 if key.proof(&[nonce.as_slice(), body].concat()) != proof {
                     "the proof does not match: the two hosts' key files differ"
                 } else {
-                    let (b, info) = body.split_at(40);
+                    let (b, info) = body.split_at(72);
                     let mut id = [0u8; 8];
                     id.copy_from_slice(&b[..8]);
-                    let mut secret = [0u8; 32];
-                    secret.copy_from_slice(&b[8..]);
+                    let (mut secret, mut owner) = ([0u8; 32], [0u8; 32]);
+                    secret.copy_from_slice(&b[8..40]);
+                    owner.copy_from_slice(&b[40..]);
                     let bind = Bind { instance: u64::from_le_bytes(id), secret };
                     return wire::RunInfo::decode(info)
-                        .map(|i| Some((i, bind)))
+                        .map(|i| {
+                            let owner = Bind { instance: i.instance, secret: owner };
+                            Some((i, bind, owner))
+                        })
                         .map_err(|source| BridgeError::BadRun { endpoint: endpoint.clone(), source });
                 }
             };
@@ -258,9 +259,9 @@ fn fetch_run(
     }
 }
 
-/// 16 random bytes from the kernel.
-fn nonce() -> [u8; 16] {
-    let mut buf = [0u8; 16];
+/// [`net::NONCE`] random bytes from the kernel.
+fn nonce() -> [u8; net::NONCE] {
+    let mut buf = [0u8; net::NONCE];
     net::random(&mut buf);
     buf
 }
@@ -271,7 +272,8 @@ type Sub = zenoh::pubsub::Subscriber<Fifo<zenoh::sample::Sample>>;
 /// The locks and tokens the joining bridge holds.
 struct State<'a> {
     opts: &'a JoinOptions,
-    key: &'a KeyFile,
+    /// The run's host's own bind: its owner tokens are tagged under its secret.
+    owner: Bind,
     session: &'a zenoh::Session,
     /// This session's bind (our instance and secret).
     bind: Bind,
@@ -354,7 +356,7 @@ impl State<'_> {
         if k.instance == self.bind.instance || k.id == 0 || k.id > n {
             return;
         }
-        if k.tag != self.key.owner_tag(k.id, &k.host, k.instance, k.pid) {
+        if k.tag != self.owner.owner_tag(k.id, &k.host, k.instance, k.pid) {
             return; // not the run's host's word
         }
         let (id, host, pid) = (k.id, k.host, k.pid);

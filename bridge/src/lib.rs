@@ -6,6 +6,7 @@
 //! samples both ways and announces them with Zenoh liveliness tokens. iceoryx2 stays zero-copy
 //! inside each host; only the bridge speaks Zenoh.
 
+pub mod access;
 pub mod agents;
 pub mod domain;
 pub mod handshake;
@@ -21,8 +22,8 @@ use std::time::Duration;
 /// Why a bridge stopped with an error.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
-    #[error("`--key-file {path}`: {why}")]
-    KeyFile { path: String, why: String },
+    #[error(transparent)]
+    Credentials(#[from] scenario::credentials::CredentialsError),
     #[error("`{flag} {value}`: {why}")]
     Endpoint { flag: &'static str, value: String, why: String },
     #[error("`--lease {value}`: the lease must be {min} to {max} s")]
@@ -75,7 +76,7 @@ impl BridgeError {
     pub fn is_usage(&self) -> bool {
         matches!(
             self,
-            Self::KeyFile { .. }
+            Self::Credentials(_)
                 | Self::Endpoint { .. }
                 | Self::Lease { .. }
                 | Self::Host { .. }

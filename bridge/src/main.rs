@@ -7,7 +7,7 @@
 
 use bridge::BridgeError;
 use bridge::join::{JoinEnd, JoinOptions};
-use bridge::serve::ServeOptions;
+use bridge::serve::{AccessFile, ServeOptions};
 use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,10 +26,14 @@ struct Args {
     /// An agents' host: connect to the run's host there (tcp/ADDR:PORT; repeatable).
     #[arg(long)]
     connect: Vec<String>,
-    /// The shared key: one line USER:PASSWORD (at least 16 characters), mode 600, the same on
-    /// every host.
-    #[arg(long)]
-    key_file: PathBuf,
+    /// This host's key: one line USER:PASSWORD (at least 16 characters), mode 600. With a shared
+    /// key, the same on every host; with --users on the run's host, this host's line of it.
+    #[arg(long, required_unless_present = "users", conflicts_with = "users")]
+    key_file: Option<PathBuf>,
+    /// With --listen: who may join, one line USER:PASSWORD:ROBOTS per host (mode 600), instead of
+    /// one shared --key-file: each host may drive its robots only.
+    #[arg(long, requires = "listen")]
+    users: Option<PathBuf>,
     /// With --listen: the robots whose agents run on other hosts, for example 2,3.
     #[arg(long, value_delimiter = ',')]
     serve: Vec<u32>,
@@ -82,15 +86,18 @@ fn run(a: Args) -> Result<String, BridgeError> {
                 why: e.to_string(),
             })?;
         let restart = bridge::agents::Restart { policy: a.restart, max_restarts: a.max_restarts, backoff };
-        let opts =
-            ServeOptions { domain, listen: a.listen, key_file: a.key_file, serve: a.serve, lease, host, restart };
+        let access = match (a.users, a.key_file) {
+            (Some(users), _) => AccessFile::Users(users),
+            (None, key) => AccessFile::Key(key.unwrap_or_default()),
+        };
+        let opts = ServeOptions { domain, listen: a.listen, access, serve: a.serve, lease, host, restart };
         let why = bridge::serve::run(&opts)?;
         return Ok(format!("the run ended ({why})"));
     }
     let opts = JoinOptions {
         domain,
         connect: a.connect,
-        key_file: a.key_file,
+        key_file: a.key_file.unwrap_or_default(),
         lease,
         host,
         join_timeout: seconds("--join-timeout", a.join_timeout)?,

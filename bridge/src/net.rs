@@ -12,8 +12,6 @@ use zenoh::Wait;
 pub const DEFAULT_LEASE: Duration = Duration::from_secs(3);
 /// The shortest and longest `--lease`.
 pub const LEASE_RANGE_S: (f64, f64) = (0.2, 60.0);
-/// The shortest password a key file may hold.
-pub const MIN_PASSWORD: usize = 16;
 /// How long the run's host gives an incoming link to complete Zenoh's handshake (two round trips
 /// between two bridges): a connection that says nothing holds a place no longer than this.
 pub const ACCEPT_TIMEOUT: Duration = Duration::from_secs(2);
@@ -34,54 +32,29 @@ pub struct KeyFile {
 }
 
 impl KeyFile {
-    /// Reads and checks `--key-file`.
+    /// Reads and checks `--key-file` ([`scenario::credentials::read_key_file`]).
     pub fn load(path: &Path) -> Result<Self, BridgeError> {
-        use std::os::unix::fs::PermissionsExt;
-        let bad = |why: String| BridgeError::KeyFile { path: path.display().to_string(), why };
-        let meta = std::fs::metadata(path).map_err(|e| bad(e.to_string()))?;
-        let mode = meta.permissions().mode() & 0o777;
-        if mode & 0o077 != 0 {
-            return Err(bad(format!("its mode is {mode:03o}; it holds a secret, so allow its owner only (chmod 600)")));
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-        let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-        let [line] = lines.as_slice() else {
-            return Err(bad(format!("it must hold one line USER:PASSWORD, it holds {}", lines.len())));
-        };
-        let (user, password) = line.split_once(':').ok_or_else(|| bad("the line is not USER:PASSWORD".into()))?;
-        let (user, password) = (user.trim(), password.trim());
-        if user.is_empty() || !user.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
-            return Err(bad(format!("USER `{user}` must be 1 or more of A-Z a-z 0-9 _ -")));
-        }
-        // Characters, not bytes: 16 bytes of a UTF-8 password may be only 5 characters.
-        if password.chars().count() < MIN_PASSWORD || password.chars().any(char::is_whitespace) {
-            return Err(bad(format!("PASSWORD must be at least {MIN_PASSWORD} characters without spaces")));
-        }
-        Ok(Self { path: path.to_path_buf(), user: user.into(), password: password.into() })
+        let c = scenario::credentials::read_key_file(path)?;
+        Ok(Self { path: path.to_path_buf(), user: c.user, password: c.password })
     }
 
     /// HMAC-SHA3-256 of `message` under the password: how the serving bridge proves to a joining
-    /// one that it holds the same key (Zenoh's user/password check goes one way only).
+    /// one that it holds this host's key (Zenoh's user/password check goes one way only).
     pub fn proof(&self, message: &[u8]) -> Vec<u8> {
-        use hmac::Mac;
-        // new_from_slice accepts keys of any length for HMAC; it cannot fail here.
-        match hmac::Hmac::<sha3::Sha3_256>::new_from_slice(self.password.as_bytes()) {
-            Ok(mut mac) => {
-                mac.update(message);
-                mac.finalize().into_bytes().to_vec()
-            }
-            Err(_) => Vec::new(),
-        }
+        proof(&self.password, message)
     }
 }
 
-impl KeyFile {
-    /// The tag of an owner token: the run's host's word, under the key, that this session drives
-    /// robot `id` (every bridge checks it before it holds that robot's lock).
-    pub fn owner_tag(&self, id: u32, host: &str, instance: u64, pid: u32) -> String {
-        let msg =
-            [b"owner".as_slice(), &id.to_le_bytes(), host.as_bytes(), &instance.to_le_bytes(), &pid.to_le_bytes()];
-        hex(&self.proof(&msg.concat())[..8])
+/// HMAC-SHA3-256 of `message` under `password`.
+pub fn proof(password: &str, message: &[u8]) -> Vec<u8> {
+    use hmac::Mac;
+    // new_from_slice accepts keys of any length for HMAC; it cannot fail here.
+    match hmac::Hmac::<sha3::Sha3_256>::new_from_slice(password.as_bytes()) {
+        Ok(mut mac) => {
+            mac.update(message);
+            mac.finalize().into_bytes().to_vec()
+        }
+        Err(_) => Vec::new(),
     }
 }
 
@@ -133,8 +106,18 @@ pub enum Side {
     Join { connect: Vec<String> },
 }
 
-/// The Zenoh configuration of a bridge.
+/// The Zenoh configuration of a bridge that holds a key file (either side).
 pub fn zenoh_config(side: &Side, key: &KeyFile, lease: Duration) -> Result<zenoh::Config, BridgeError> {
+    let usrpwd = serde_json::json!({
+        "user": key.user,
+        "password": key.password,
+        "dictionary_file": key.path.display().to_string(),
+    });
+    config(side, usrpwd, lease)
+}
+
+/// The Zenoh configuration of a bridge, with `usrpwd` as Zenoh's user/password section.
+pub fn config(side: &Side, usrpwd: serde_json::Value, lease: Duration) -> Result<zenoh::Config, BridgeError> {
     let lease_ms = lease.as_millis().max(1) as u64;
     let unicast = match side {
         Side::Serve { .. } => serde_json::json!({
@@ -162,11 +145,7 @@ pub fn zenoh_config(side: &Side, key: &KeyFile, lease: Duration) -> Result<zenoh
         "transport": {
             "unicast": unicast,
             "link": { "tx": { "lease": lease_ms, "keep_alive": 4 } },
-            "auth": { "usrpwd": {
-                "user": key.user,
-                "password": key.password,
-                "dictionary_file": key.path.display().to_string(),
-            } },
+            "auth": { "usrpwd": usrpwd },
         },
     });
     let mut cfg = zenoh::Config::default();
@@ -214,6 +193,9 @@ impl std::fmt::Debug for Bind {
     }
 }
 
+/// The length of a joining bridge's nonce, which its question for the run begins with.
+pub const NONCE: usize = 16;
+
 /// The length of a tag.
 pub const TAG: usize = 16;
 
@@ -257,6 +239,14 @@ impl Bind {
         let want = self.tag(&[key.as_bytes(), payload]);
         let diff = want.iter().zip(tag).fold(0u8, |d, (a, b)| d | (a ^ b));
         (diff == 0).then_some(payload)
+    }
+
+    /// The tag of an owner token under the run's host's own bind, whose secret every joined
+    /// session receives with the run's description: the run's host's word that session
+    /// `instance` drives robot `id` (every bridge checks it before it holds that robot's lock).
+    pub fn owner_tag(&self, id: u32, host: &str, instance: u64, pid: u32) -> String {
+        hex(&self.tag(&[b"owner", &id.to_le_bytes(), host.as_bytes(), &instance.to_le_bytes(), &pid.to_le_bytes()])
+            [..8])
     }
 
     /// The tag of an agent token (robot and pid), as its key carries it.
@@ -331,10 +321,10 @@ pub mod keys {
     }
     pub const AGENT_TOKENS: &str = "formation/agent/**";
     /// Liveliness token of the run's host for each robot driven now, wherever it is driven:
-    /// `formation/owner/<id>/<host>/<instance>/<pid>/<tag>`, the tag under the key
-    /// ([`super::KeyFile::owner_tag`]). The joining bridges hold robot locks by these alone.
-    pub fn owner_token(key: &super::KeyFile, id: u32, host: &str, instance: u64, pid: u32) -> String {
-        let tag = key.owner_tag(id, host, instance, pid);
+    /// `formation/owner/<id>/<host>/<instance>/<pid>/<tag>`, the tag under the run's host's own
+    /// bind ([`super::Bind::owner_tag`]). The joining bridges hold robot locks by these alone.
+    pub fn owner_token(owner: &super::Bind, id: u32, host: &str, instance: u64, pid: u32) -> String {
+        let tag = owner.owner_tag(id, host, instance, pid);
         format!("formation/owner/{id}/{host}/{}/{pid}/{tag}", self::instance(instance))
     }
     pub const OWNER_TOKENS: &str = "formation/owner/**";
@@ -415,33 +405,6 @@ mod tests {
     }
 
     #[test]
-    fn key_files_are_one_private_line_with_a_long_password() {
-        use std::os::unix::fs::PermissionsExt;
-        let dir = tempfile::tempdir().unwrap();
-        let write = |name: &str, text: &str, mode: u32| {
-            let p = dir.path().join(name);
-            std::fs::write(&p, text).unwrap();
-            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(mode)).unwrap();
-            p
-        };
-        let good = write("good", "formation:0123456789abcdef\n", 0o600);
-        let k = KeyFile::load(&good).unwrap();
-        assert_eq!((k.user.as_str(), k.password.as_str()), ("formation", "0123456789abcdef"));
-        assert_ne!(k.proof(b"x"), k.proof(b"y"));
-        for (name, text, mode, says) in [
-            ("open", "formation:0123456789abcdef\n", 0o644, "chmod 600"),
-            ("short", "formation:short\n", 0o600, "at least 16"),
-            // 18 bytes, 9 characters.
-            ("bytes", "formation:ééééééééé\n", 0o600, "at least 16"),
-            ("two", "a:0123456789abcdef\nb:0123456789abcdef\n", 0o600, "one line"),
-            ("colon", "formation0123456789abcdef\n", 0o600, "USER:PASSWORD"),
-        ] {
-            let e = KeyFile::load(&write(name, text, mode)).unwrap_err().to_string();
-            assert!(e.contains(says) && e.contains(name), "{name}: {e}");
-        }
-    }
-
-    #[test]
     fn keys_parse_back() {
         let bind = Bind::fresh();
         let a = keys::parse_agent(&keys::agent_token(2, "b.lan", &bind, 77)).unwrap();
@@ -452,12 +415,12 @@ mod tests {
         assert_eq!(keys::parse_agent("formation/agent/x/b/0000000000000001/1/t"), None);
         assert_eq!(keys::parse_agent("formation/agent/2/b/1/1/t"), None, "an instance has 16 digits");
         assert_eq!(keys::parse_command("formation/command/2/b"), None);
-        let dir = tempfile::tempdir().unwrap();
-        let key = KeyFile { path: dir.path().join("k"), user: "u".into(), password: "0123456789abcdef".into() };
-        let o = keys::parse_owner(&keys::owner_token(&key, 3, "a", 5, 6)).unwrap();
+        let owner = Bind::fresh();
+        let o = keys::parse_owner(&keys::owner_token(&owner, 3, "a", 5, 6)).unwrap();
         assert_eq!((o.id, o.host.as_str(), o.instance, o.pid), (3, "a", 5, 6));
-        assert_eq!(o.tag, key.owner_tag(3, "a", 5, 6));
-        assert_ne!(o.tag, key.owner_tag(3, "a", 5, 7));
+        assert_eq!(o.tag, owner.owner_tag(3, "a", 5, 6));
+        assert_ne!(o.tag, owner.owner_tag(3, "a", 5, 7));
+        assert_ne!(o.tag, Bind::fresh().owner_tag(3, "a", 5, 6));
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! logic works unchanged, forwards that agent's sensing samples out and its checked commands in,
 //! announces the agents that run here, and forwards the end of the run.
 
-use crate::net::{self, Bind, KeyFile, Side, keys};
+use crate::access::{self, Access};
+use crate::net::{self, Bind, KeyFile, keys};
 use crate::{BridgeError, handshake, wire};
 use ipc::Domain;
 use ipc::{self, AgentLock, Ipc, LockHolder, Receiver, Wake};
@@ -25,7 +26,8 @@ pub struct ServeOptions {
     /// The run's domain on this host.
     pub domain: Domain,
     pub listen: Vec<String>,
-    pub key_file: PathBuf,
+    /// Who may join: `--key-file` (one key for all) or `--users` (one line per host).
+    pub access: AccessFile,
     /// The robots whose agents run on other hosts.
     pub serve: Vec<u32>,
     pub lease: Duration,
@@ -33,6 +35,29 @@ pub struct ServeOptions {
     pub host: String,
     /// The run's restart policy, sent to joining bridges for the agents they start.
     pub restart: crate::agents::Restart,
+}
+
+/// Where the serving bridge reads who may join.
+#[derive(Debug, Clone)]
+pub enum AccessFile {
+    /// `--key-file FILE`: one key, `USER:PASSWORD`, for every host.
+    Key(PathBuf),
+    /// `--users FILE`: `USER:PASSWORD:ROBOTS` per host.
+    Users(PathBuf),
+}
+
+impl AccessFile {
+    /// Reads and checks the file; a users file also against the robots served.
+    pub fn load(&self, serve: &[u32]) -> Result<Access, BridgeError> {
+        match self {
+            Self::Key(p) => Ok(Access::Shared(KeyFile::load(p)?)),
+            Self::Users(p) => {
+                let users = scenario::credentials::read_users_file(p)?;
+                users.check_serves("--serve", serve)?;
+                Ok(Access::Users(users))
+            }
+        }
+    }
 }
 
 /// How often the domain's node registry is read for agents running here.
@@ -105,10 +130,10 @@ struct Shared {
 pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     opts.listen.iter().try_for_each(|e| net::check_endpoint("--listen", e))?;
     net::check_host(&opts.host)?;
-    let key = KeyFile::load(&opts.key_file)?;
+    let access = opts.access.load(&opts.serve)?;
     let _ = handshake::counts();
     let lock = crate::lock_bridge(&opts.domain)?;
-    let ran = serve(opts, key);
+    let ran = serve(opts, Arc::new(access));
     // Every iceoryx2 object of ours is gone: a serving bridge that found no run leaves nothing
     // behind.
     if matches!(ran, Err(BridgeError::NoRun { .. })) {
@@ -118,7 +143,7 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     ran
 }
 
-fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
+fn serve(opts: &ServeOptions, access: Arc<Access>) -> Result<String, BridgeError> {
     let (node, config) = ipc::join(&opts.domain, "bridge", ipc::JOIN_TIMEOUT, &[ipc::EventKind::Socket], SOCKET_ONLY)?
         .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
     let n = config.robot_count;
@@ -126,7 +151,14 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         return Err(BridgeError::BadServe { id, count: n });
     }
     net::raise_open_files(net::ACCEPT_PENDING as u64 + 512);
-    let session = net::open(net::zenoh_config(&Side::Serve { listen: opts.listen.clone() }, &key, opts.lease)?)?;
+    let session = {
+        // Zenoh reads a users file's dictionary as the session opens; then it is removed.
+        let dictionary = match access.as_ref() {
+            Access::Users(users) => Some(access::write_dictionary(users)?),
+            Access::Shared(_) => None,
+        };
+        net::open(access.serve_config(&opts.listen, dictionary.as_ref().map(|d| d.path()), opts.lease)?)?
+    };
     let own = Bind::fresh();
     let shared = Arc::new(Shared {
         owners: Mutex::new(vec![None; n as usize]),
@@ -150,7 +182,7 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
         config,
         restart: opts.restart,
     };
-    let _queryable = describe_run(&session, key.clone(), info.encode(), shared.clone())?;
+    let _queryable = describe_run(&session, access.clone(), own.clone(), info.encode(), shared.clone())?;
     let _run_token = session
         .liveliness()
         .declare_token(keys::run_token(&opts.host, own.instance))
@@ -165,7 +197,6 @@ fn serve(opts: &ServeOptions, key: KeyFile) -> Result<String, BridgeError> {
     let ticks = ipc::tick_channel(&node)?.receiver()?;
     let mut cycle = Cycle {
         opts,
-        key: &key,
         session: &session,
         shared: &shared,
         own,
@@ -201,19 +232,29 @@ fn z(what: &str) -> impl FnOnce(zenoh::Error) -> BridgeError {
     move |e| BridgeError::Zenoh { what, detail: e.to_string() }
 }
 
-/// Answers joining bridges' questions for the run's description: to each a fresh bind (an
-/// instance id and a secret only the querier receives), the description, and the proof that we
-/// hold the key: `HMAC(key; nonce ‖ bind ‖ description) ‖ bind ‖ description`.
+/// Answers joining bridges' questions for the run's description. A question is a nonce of
+/// [`net::NONCE`] bytes and the asking host's user; the answer: a fresh bind (an instance id and
+/// a secret only the querier receives), the secret of the run's host's owner tokens, the
+/// description, and the proof that we hold that user's key:
+/// `HMAC(password; nonce ‖ body) ‖ body`, body = `bind ‖ owner secret ‖ description`.
 fn describe_run(
     session: &zenoh::Session,
-    key: KeyFile,
+    access: Arc<access::Access>,
+    owner: Bind,
     info: Vec<u8>,
     shared: Arc<Shared>,
 ) -> Result<zenoh::query::Queryable<()>, BridgeError> {
     session
         .declare_queryable(keys::RUN)
         .callback(move |query| {
-            let nonce = query.payload().map(|p| p.to_bytes().to_vec()).unwrap_or_default();
+            let question = query.payload().map(|p| p.to_bytes().to_vec()).unwrap_or_default();
+            let Some((nonce, user)) = question.split_at_checked(net::NONCE) else {
+                return;
+            };
+            // A user we do not know gets no answer (Zenoh let it in, so it cannot be one).
+            let Some(password) = access.password(&String::from_utf8_lossy(user)) else {
+                return;
+            };
             let bind = Bind::fresh();
             // Lock order: owners, then binds.
             if let (Ok(owners), Ok(mut binds)) = (shared.owners.lock(), shared.binds.lock()) {
@@ -221,8 +262,8 @@ fn describe_run(
             } else {
                 return;
             }
-            let body = [&bind.instance.to_le_bytes()[..], &bind.secret, &info].concat();
-            let mut signed = key.proof(&[nonce.as_slice(), &body].concat());
+            let body = [&bind.instance.to_le_bytes()[..], &bind.secret, &owner.secret, &info].concat();
+            let mut signed = net::proof(password, &[nonce, &body].concat());
             signed.extend_from_slice(&body);
             let _ = query.reply(keys::RUN, signed).wait();
         })
@@ -233,7 +274,6 @@ fn describe_run(
 /// The serving bridge's main loop and what it holds.
 struct Cycle<'a> {
     opts: &'a ServeOptions,
-    key: &'a KeyFile,
     session: &'a zenoh::Session,
     shared: &'a Shared,
     /// This bridge's own instance (its tokens carry it).
@@ -386,7 +426,7 @@ impl Cycle<'_> {
             .wait()
             .map_err(z("declare a sensing publisher"))?;
         self.shared.ticks[id as usize - 1].store(NONE, Ordering::Release);
-        let owner = keys::owner_token(self.key, id, host, bind.instance, pid);
+        let owner = keys::owner_token(&self.own, id, host, bind.instance, pid);
         let owner = self.session.liveliness().declare_token(owner).wait().ok();
         Ok(Stand {
             host: host.into(),
@@ -417,7 +457,7 @@ impl Cycle<'_> {
                 && let Ok(t) = self
                     .session
                     .liveliness()
-                    .declare_token(keys::owner_token(self.key, id, &self.opts.host, self.own.instance, pid))
+                    .declare_token(keys::owner_token(&self.own, id, &self.opts.host, self.own.instance, pid))
                     .wait()
             {
                 e.insert(t);

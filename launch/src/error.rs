@@ -70,7 +70,7 @@ pub enum LaunchError {
     #[error("`{flag} {value}`: {why}")]
     BadRemote { flag: &'static str, value: String, why: String },
     #[error(
-        "remote {missing} did not join within {waited:?}: start `bridge --connect` and the agent on its host, with the same key file"
+        "remote {missing} did not join within {waited:?}: start `bridge --connect` and the agent on its host, with the run's key file (or, with --users, that host's own line of it)"
     )]
     RemoteNotJoined { missing: String, waited: Duration },
     #[error("the bridge exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]

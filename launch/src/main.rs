@@ -26,6 +26,7 @@ struct Cli {
 }
 
 #[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("remote_access").args(["key_file", "users"])))]
 struct RunArgs {
     /// Scenario file (TOML); the built-in paper scenario (scenarios/default.toml) if not given.
     #[arg(long)]
@@ -95,15 +96,20 @@ struct RunArgs {
     #[arg(long, value_enum, default_value_t = launch::run::plan::LogTimeArg::Sim)]
     log_time: launch::run::plan::LogTimeArg,
     /// Agents on other hosts: these robots' agents join through the Zenoh bridge, for example
-    /// `--remote 2,3` (needs --listen and --key-file).
-    #[arg(long, value_delimiter = ',', requires_all = ["listen", "key_file"])]
+    /// `--remote 2,3` (needs --listen, and --key-file or --users).
+    #[arg(long, value_delimiter = ',', requires_all = ["listen", "remote_access"])]
     remote: Vec<u32>,
     /// With --remote: where the bridge listens for the other hosts, tcp/ADDR:PORT (repeatable).
     #[arg(long, requires = "remote")]
     listen: Vec<String>,
-    /// With --remote: the key file every host's bridge holds (one line USER:PASSWORD, mode 600).
-    #[arg(long, requires = "remote")]
+    /// With --remote: the key file every host's bridge holds (one line USER:PASSWORD, mode 600);
+    /// every holder of it is trusted fully.
+    #[arg(long, requires = "remote", conflicts_with = "users")]
     key_file: Option<PathBuf>,
+    /// With --remote, instead of --key-file: who may join, one line USER:PASSWORD:ROBOTS per host
+    /// (mode 600); each host's bridge holds its own USER:PASSWORD and may drive its robots only.
+    #[arg(long, requires = "remote")]
+    users: Option<PathBuf>,
     /// With --remote: seconds to wait for the remote agents before tick 0 (default 30).
     #[arg(long, requires = "remote", allow_hyphen_values = true)]
     join_timeout: Option<f64>,
@@ -262,7 +268,7 @@ fn run(a: RunArgs) -> ExitCode {
         mcap: !a.no_mcap,
         live: a.live,
         log_time: a.log_time,
-        remote: remote_options(a.remote, a.listen, a.key_file, a.join_timeout, a.lease),
+        remote: remote_options(a.remote, a.listen, a.key_file, a.users, a.join_timeout, a.lease),
         events: a.events,
     };
     match launch::run(&opts) {
@@ -325,7 +331,10 @@ fn bench(args: &[std::ffi::OsString]) -> ExitCode {
     use std::os::unix::process::CommandExt;
     let path = launch::supervision::children::bin_dir().join("bench");
     let e = std::process::Command::new(&path).args(args).exec();
-    eprintln!("launch bench: cannot run {}: {e} (the benchmark is outside the default build: `cargo build --release -p bench`)", path.display());
+    eprintln!(
+        "launch bench: cannot run {}: {e} (the benchmark is outside the default build: `cargo build --release -p bench`)",
+        path.display()
+    );
     ExitCode::FAILURE
 }
 
@@ -334,6 +343,7 @@ fn remote_options(
     robots: Vec<u32>,
     listen: Vec<String>,
     key_file: Option<PathBuf>,
+    users: Option<PathBuf>,
     join_timeout: Option<f64>,
     lease: Option<f64>,
 ) -> Option<launch::remote::RemoteOptions> {
@@ -341,8 +351,10 @@ fn remote_options(
         return None;
     }
     let join_timeout_s = join_timeout.unwrap_or(launch::remote::DEFAULT_JOIN_TIMEOUT.as_secs_f64());
-    let key_file = key_file.unwrap_or_default();
-    Some(launch::remote::RemoteOptions { robots, listen, key_file, join_timeout_s, lease_s: lease })
+    use launch::remote::RemoteAccess;
+    // Neither: the check names --key-file (an empty path is no file).
+    let access = users.map(RemoteAccess::Users).unwrap_or_else(|| RemoteAccess::Key(key_file.unwrap_or_default()));
+    Some(launch::remote::RemoteOptions { robots, listen, access, join_timeout_s, lease_s: lease })
 }
 
 fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {

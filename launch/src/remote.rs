@@ -1,6 +1,7 @@
-//! Agents on other hosts: `launch --remote 2,3 --listen tcp/ADDR:PORT --key-file FILE`. The
-//! launcher starts the serving `bridge` in the run's domain instead of agents 2 and 3, and waits
-//! up to `--join-timeout` for those to join through it before tick 0.
+//! Agents on other hosts: `launch --remote 2,3 --listen tcp/ADDR:PORT --key-file FILE` (one key
+//! for every host) or `--users FILE` (one line per host, each with its robots). The launcher
+//! starts the serving `bridge` in the run's domain instead of agents 2 and 3, and waits up to
+//! `--join-timeout` for those to join through it before tick 0.
 
 use crate::error::LaunchError;
 use crate::supervision::children::{Children, Role};
@@ -18,11 +19,23 @@ pub struct RemoteOptions {
     pub robots: Vec<u32>,
     /// `tcp/ADDR:PORT` endpoints the bridge listens on.
     pub listen: Vec<String>,
-    pub key_file: PathBuf,
+    /// Who may join.
+    pub access: RemoteAccess,
     /// How long to wait for the remote agents before tick 0, s.
     pub join_timeout_s: f64,
     /// The Zenoh lease, s (`None`: the bridge's default).
     pub lease_s: Option<f64>,
+}
+
+/// Who may join the run from other hosts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RemoteAccess {
+    /// `--key-file FILE`: one key (`USER:PASSWORD`) that every host's bridge holds; each holder is
+    /// trusted fully.
+    Key(PathBuf),
+    /// `--users FILE`: one line `USER:PASSWORD:ROBOTS` per host; each host's bridge holds its own
+    /// `USER:PASSWORD` and may drive its robots only.
+    Users(PathBuf),
 }
 
 impl RemoteOptions {
@@ -48,19 +61,21 @@ impl RemoteOptions {
                 return Err(bad("--listen", l.clone(), "only TCP endpoints are used: tcp/ADDR:PORT".into()));
             }
         }
-        if !self.key_file.is_file() {
-            return Err(bad("--key-file", self.key_file.display().to_string(), "no such file".into()));
-        }
-        {
-            use std::os::unix::fs::PermissionsExt;
-            // As the bridge checks it (exit 2 there and here): a secret is its owner's only.
-            let mode = std::fs::metadata(&self.key_file).map(|m| m.permissions().mode() & 0o777).unwrap_or(0);
-            if mode & 0o077 != 0 {
-                return Err(bad(
-                    "--key-file",
-                    self.key_file.display().to_string(),
-                    format!("its mode is {mode:03o}; it holds a secret, so allow its owner only (chmod 600)"),
-                ));
+        // As the bridge checks them (exit 2 there and here).
+        let refused = |e: scenario::credentials::CredentialsError| LaunchError::BadRemote {
+            flag: e.flag,
+            value: e.path,
+            why: e.why,
+        };
+        match &self.access {
+            RemoteAccess::Key(path) => {
+                scenario::credentials::read_key_file(path).map_err(refused)?;
+            }
+            RemoteAccess::Users(path) => {
+                scenario::credentials::read_users_file(path)
+                    .map_err(refused)?
+                    .check_serves("--remote", &self.robots)
+                    .map_err(refused)?;
             }
         }
         let t = self.join_timeout_s;
@@ -95,8 +110,11 @@ impl RemoteOptions {
         restart: &crate::supervision::policy::Restart,
     ) -> Result<u32, LaunchError> {
         let serve = self.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
-        let mut args: Vec<String> = vec!["--serve".into(), serve, "--key-file".into()];
-        args.push(self.key_file.display().to_string());
+        let mut args: Vec<String> = vec!["--serve".into(), serve];
+        match &self.access {
+            RemoteAccess::Key(path) => args.extend(["--key-file".into(), path.display().to_string()]),
+            RemoteAccess::Users(path) => args.extend(["--users".into(), path.display().to_string()]),
+        }
         for l in &self.listen {
             args.extend(["--listen".into(), l.clone()]);
         }
@@ -141,7 +159,7 @@ mod tests {
         RemoteOptions {
             robots,
             listen: vec![listen.into()],
-            key_file: key.into(),
+            access: RemoteAccess::Key(key.into()),
             join_timeout_s: DEFAULT_JOIN_TIMEOUT.as_secs_f64(),
             lease_s: None,
         }
@@ -150,17 +168,34 @@ mod tests {
     #[test]
     fn remote_flags_are_checked_against_the_scenario() {
         use std::os::unix::fs::PermissionsExt;
-        let key = tempfile::NamedTempFile::new().unwrap();
-        std::fs::set_permissions(key.path(), std::fs::Permissions::from_mode(0o600)).unwrap();
-        let open = tempfile::NamedTempFile::new().unwrap();
-        std::fs::set_permissions(open.path(), std::fs::Permissions::from_mode(0o644)).unwrap();
+        let secret = |text: &str, mode: u32| {
+            let f = tempfile::NamedTempFile::new().unwrap();
+            std::fs::write(f.path(), text).unwrap();
+            std::fs::set_permissions(f.path(), std::fs::Permissions::from_mode(mode)).unwrap();
+            f
+        };
+        let key = secret("formation:0123456789abcdef\n", 0o600);
+        let open = secret("formation:0123456789abcdef\n", 0o644);
+        let short = secret("formation:short\n", 0o600);
         assert!(opts(vec![2, 3], "tcp/127.0.0.1:7447", key.path()).validate(3).is_ok());
+        let users = secret("hostb:0123456789abcdef-b:2\nhostc:0123456789abcdef-c:3\n", 0o600);
+        let with_users = |robots: Vec<u32>| RemoteOptions {
+            access: RemoteAccess::Users(users.path().into()),
+            ..opts(robots, "tcp/127.0.0.1:7447", key.path())
+        };
+        assert!(with_users(vec![2, 3]).validate(3).is_ok());
+        let e = with_users(vec![2]).validate(3).unwrap_err();
+        assert!(e.is_bad_input());
+        assert!(e.to_string().contains("--users") && e.to_string().contains("user `hostc` may drive robot 3"), "{e}");
+        let e = with_users(vec![2, 3, 1]).validate(3).unwrap_err().to_string();
+        assert!(e.contains("no user may drive robot 1"), "{e}");
         for (o, says) in [
             (opts(vec![4], "tcp/127.0.0.1:7447", key.path()), "robots 1 to 3"),
             (opts(vec![2, 2], "tcp/127.0.0.1:7447", key.path()), "named twice"),
             (opts(vec![2], "udp/127.0.0.1:7447", key.path()), "--listen"),
             (opts(vec![2], "tcp/127.0.0.1:7447", Path::new("/nonexistent/key")), "--key-file"),
             (opts(vec![2], "tcp/127.0.0.1:7447", open.path()), "chmod 600"),
+            (opts(vec![2], "tcp/127.0.0.1:7447", short.path()), "at least 16 characters"),
         ] {
             let e = o.validate(3).unwrap_err().to_string();
             assert!(e.contains(says), "{e}");
@@ -169,7 +204,10 @@ mod tests {
 
     #[test]
     fn remote_agents_need_socket_events_and_say_so() {
+        use std::os::unix::fs::PermissionsExt;
         let key = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(key.path(), "formation:0123456789abcdef\n").unwrap();
+        std::fs::set_permissions(key.path(), std::fs::Permissions::from_mode(0o600)).unwrap();
         let run = |events| {
             let o = crate::RunOptions {
                 remote: Some(opts(vec![2], "tcp/127.0.0.1:7447", key.path())),

@@ -10,6 +10,7 @@
 //! an ideal world-frame sensor.
 
 pub mod cpus;
+pub mod credentials;
 mod exact;
 pub mod limits;
 pub mod models;

@@ -93,7 +93,10 @@ fn write_to(
     let file = crate::run_folder::atomic::create_new_file(tmp).map_err(io)?;
     // A context of its own: nothing else logs into this file, and it logs nowhere else.
     let ctx = Context::new();
-    let writer = ctx.mcap_writer_with_options(McapWriteOptions::new().compression(Some(McapCompression::Lz4))).create(BufWriter::new(file)).map_err(fox)?;
+    let writer = ctx
+        .mcap_writer_with_options(McapWriteOptions::new().compression(Some(McapCompression::Lz4)))
+        .create(BufWriter::new(file))
+        .map_err(fox)?;
     let h = reader.header().clone();
     let toml = toml::to_string(&h.scenario).map_err(|source| McapError::Toml { path: p.to_string(), source })?;
     writer.write_metadata("scenario", BTreeMap::from([("toml".to_string(), toml)])).map_err(fox)?;
