@@ -251,6 +251,14 @@ impl System {
         CycleSwitches { launch: of_this_thread(), plant: of(Role::Plant), agents }
     }
 
+    /// The CPU time of the system's processes so far (the launcher's end is this thread), ns.
+    pub fn cpu_ns(&self, robots: usize) -> crate::switches::CycleCpu {
+        use crate::switches::{CycleCpu, cpu_ns_of_process, cpu_ns_of_this_thread};
+        let of = |role| self.kids.pid_of(role).map_or(0, cpu_ns_of_process);
+        let agents = (1..=robots as u32).map(|id| of(Role::Agent(id))).sum();
+        CycleCpu { launch: cpu_ns_of_this_thread(), plant: of(Role::Plant), agents }
+    }
+
     /// Stops the processes and removes the domain's files.
     pub fn stop(mut self) {
         let stop = Tick::stop(self.tick, self.time_s);

@@ -9,6 +9,7 @@ mod conformance;
 pub mod cycle;
 mod figure;
 pub mod futex;
+pub mod paced;
 pub mod payload;
 pub mod peers;
 pub mod placements;
@@ -155,6 +156,9 @@ pub struct BenchReport {
     pub realtime_futex: RealtimeStats,
     /// The same realtime run with another agent (`BenchOptions::other_agent`) beside ours.
     pub realtime_other_agent: Option<RealtimeStats>,
+    /// The cycle paced at the scenario's rate: the CPU per tick of iceoryx2 (both event kinds)
+    /// and of the futex floor, and of one idle wake-up.
+    pub paced: paced::PacedReport,
 }
 
 const TRANSPORTS: [Transport; 5] =
@@ -220,6 +224,7 @@ fn sweep(tag: &str, opts: &BenchOptions) {
         .collect();
     let mut prefixes: Vec<String> = opts.robots.iter().map(|n| format!("{tag}-n{n}-")).collect();
     prefixes.extend(placements::PLACEMENTS.iter().map(|(_, short)| format!("{tag}-{short}-")));
+    prefixes.push(format!("{tag}-pc-"));
     for p in prefixes {
         for t in TRANSPORTS {
             domains.push(format!("{p}{}", t.as_str()));
@@ -293,6 +298,11 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         None => None,
     };
 
+    // (6): the cycle paced at the rate, against the futex floor paced and an idle wake-up.
+    let paced_ticks = if opts.quick { 40 } else { 400 };
+    eprintln!("bench: the cycle paced at {} Hz, {paced_ticks} ticks per system", scenario.rate_hz);
+    let paced = paced::measure(&scenario, tag, paced_ticks, &bins)?;
+
     let report = BenchReport {
         quick: opts.quick,
         robots: scenario.robots.len(),
@@ -306,6 +316,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         realtime,
         realtime_futex,
         realtime_other_agent,
+        paced,
     };
     let json = serde_json::to_string_pretty(&report)
         .map_err(|e| BenchError::Failed { what: format!("cannot encode bench.json: {e}") })?
@@ -539,6 +550,7 @@ fn scaling_table(s: &mut String, r: &BenchReport) {
 fn realtime_table(s: &mut String, r: &BenchReport) {
     realtime_rows(s, &r.realtime);
     realtime_rows(s, &r.realtime_futex);
+    paced::table(s, &r.paced);
     if let Some(o) = &r.realtime_other_agent {
         use std::fmt::Write;
         let _ = writeln!(s, "with another agent: {}", o.agents.join(" | "));

@@ -1,7 +1,8 @@
 //! Context switches: how often a process slept (voluntary: one per wait that blocked, so one per
 //! wake-up) and how often the scheduler took its CPU away (involuntary). Read from
 //! `/proc/PID/status` for the processes of a system, from `getrusage(RUSAGE_THREAD)` for the
-//! benchmark's own thread (the launcher's end of the cycle).
+//! benchmark's own thread (the launcher's end of the cycle). Also the CPU time the scheduler
+//! counted (`schedstat`, ns: exact, not sampled at the clock tick).
 
 use serde::Serialize;
 
@@ -129,5 +130,41 @@ mod tests {
         };
         let p = PerCycle::of(&s, 10);
         assert_eq!((p.launch, p.plant, p.agents, p.total, p.involuntary_total), (1.0, 2.0, 3.0, 6.0, 0.4));
+    }
+}
+
+/// The CPU time the scheduler counted for a task, ns: the first field of a `schedstat` file.
+fn schedstat_ns(path: &str) -> u64 {
+    std::fs::read_to_string(path).ok().and_then(|t| t.split_whitespace().next()?.parse().ok()).unwrap_or(0)
+}
+
+/// Process `pid`'s CPU time so far, all its threads, ns; zero when it is gone.
+pub fn cpu_ns_of_process(pid: u32) -> u64 {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return 0 };
+    tasks.flatten().map(|t| schedstat_ns(&format!("{}/schedstat", t.path().display()))).sum()
+}
+
+/// The calling thread's CPU time so far, ns.
+pub fn cpu_ns_of_this_thread() -> u64 {
+    schedstat_ns("/proc/thread-self/schedstat")
+}
+
+/// The CPU time of the cycle's processes at one moment, ns.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CycleCpu {
+    pub launch: u64,
+    pub plant: u64,
+    /// All agents together.
+    pub agents: u64,
+}
+
+impl std::ops::Sub for CycleCpu {
+    type Output = CycleCpu;
+    fn sub(self, before: CycleCpu) -> CycleCpu {
+        CycleCpu {
+            launch: self.launch.saturating_sub(before.launch),
+            plant: self.plant.saturating_sub(before.plant),
+            agents: self.agents.saturating_sub(before.agents),
+        }
     }
 }

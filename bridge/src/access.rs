@@ -175,8 +175,9 @@ mod tests {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let dict = write_dictionary(&users).unwrap();
-        let router =
-            net::open(access.serve_config(std::slice::from_ref(&endpoint), Some(dict.path()), net::DEFAULT_LEASE).unwrap());
+        let router = net::open(
+            access.serve_config(std::slice::from_ref(&endpoint), Some(dict.path()), net::DEFAULT_LEASE).unwrap(),
+        );
         let router = router.unwrap();
         let dict_path = dict.path().to_path_buf();
         drop(dict);

@@ -137,6 +137,20 @@ fn quick_bench_writes_complete_consistent_figures() {
     }
     realtime(&j["realtime"], "socket");
     realtime(&j["realtime_futex"], "futex");
+    // The cycle paced at 20 Hz: every system's processes spent CPU and woke each tick, and the
+    // totals add up; the idle wake-up was measured.
+    let paced = &j["paced"];
+    assert_eq!(paced["ticks"], 40);
+    for t in ["iceoryx2", "iceoryx2_futex", "futex_floor"] {
+        let p = &paced["systems"][t];
+        let f = |k: &str| p[k].as_f64().unwrap_or_else(|| panic!("paced {t} {k}: {p}"));
+        assert!(f("launch_us") > 0.0 && f("plant_us") > 0.0 && f("agents_us") > 0.0, "paced {t}: {p}");
+        let sum = f("launch_us") + f("plant_us") + f("agents_us");
+        assert!((f("cpu_us_per_tick") - sum).abs() < 1e-6 * sum.max(1.0), "paced {t}: {p}");
+        // At least the three agents wake each tick.
+        assert!(f("wakeups_per_tick") >= 3.0, "paced {t}: {p}");
+    }
+    assert!(paced["idle_wakeup_us"].as_f64().unwrap() > 0.0, "{paced}");
 
     let svg = std::fs::read_to_string(tmp.path().join("bench.svg")).unwrap();
     let doc = roxmltree::Document::parse(&svg).expect("bench.svg is well-formed");
