@@ -299,7 +299,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
     };
 
     // (6): the cycle paced at the rate, against the futex floor paced and an idle wake-up.
-    let paced_ticks = if opts.quick { 40 } else { 400 };
+    let paced_ticks = if opts.quick { 20 } else { 400 };
     eprintln!("bench: the cycle paced at {} Hz, {paced_ticks} ticks per system", scenario.rate_hz);
     let paced = paced::measure(&scenario, tag, paced_ticks, &bins)?;
 

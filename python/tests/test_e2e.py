@@ -179,7 +179,7 @@ class Remote:
 
     def __init__(self, tmp, domain, duration, *extra, robots="2"):
         key = tmp / "key"
-        key.write_text("user:password\n")
+        key.write_text("user:0123456789abcdef-python\n")
         key.chmod(0o600)
         self.out = tmp / "run"
         e = env()

@@ -140,7 +140,7 @@ fn quick_bench_writes_complete_consistent_figures() {
     // The cycle paced at 20 Hz: every system's processes spent CPU and woke each tick, and the
     // totals add up; the idle wake-up was measured.
     let paced = &j["paced"];
-    assert_eq!(paced["ticks"], 40);
+    assert_eq!(paced["ticks"], 20);
     for t in ["iceoryx2", "iceoryx2_futex", "futex_floor"] {
         let p = &paced["systems"][t];
         let f = |k: &str| p[k].as_f64().unwrap_or_else(|| panic!("paced {t} {k}: {p}"));

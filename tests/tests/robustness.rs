@@ -266,7 +266,7 @@ fn fault_impostor_is_refused_and_the_others_drive_on() {
 
 #[test]
 fn fault_nan_is_refused_and_a_restarted_agent_keeps_its_fault() {
-    let (rec, s, f) = faulty_run("nan", "200", &["--kill", "2@150", "--restart-backoff", "0"]);
+    let (rec, s, f) = faulty_run("nan", "1000", &["--kill", "2@150", "--restart-backoff", "0"]);
     assert_robot_2_refused_from_100(&rec);
     let s2 = sources(&rec, 2);
     assert!(s2[100..150].iter().all(|s| *s == CommandSource::Rejected));
@@ -276,7 +276,8 @@ fn fault_nan_is_refused_and_a_restarted_agent_keeps_its_fault() {
         f.stderr
     );
     // The agent started again after the kill runs with the same fault: refused again (the run is
-    // long, 4,000 lockstep ticks, so that the new agent has joined well before its end).
+    // long, 20,000 lockstep ticks, about 3 s on a quiet machine, so that the new agent has joined
+    // well before its end even when starting a process takes seconds on a loaded one).
     let ev = events(&rec);
     let restart = ev.iter().find(|(_, e)| matches!(e, Event::AgentRestarted { robot: 2, .. })).expect("restarted").0;
     let again = s2[restart as usize..].iter().position(|s| *s == CommandSource::Rejected).expect("refused again");
