@@ -29,14 +29,6 @@ impl Access {
         }
     }
 
-    /// Who may drive robot `id`, as messages name it.
-    pub fn driver_of(&self, id: u32) -> Option<&str> {
-        match self {
-            Self::Shared(_) => None,
-            Self::Users(u) => u.driver_of(id).map(|u| u.credentials.user.as_str()),
-        }
-    }
-
     /// The serving bridge's Zenoh configuration. With a users file, Zenoh reads its dictionary
     /// from `dictionary` (see [`write_dictionary`]) when the session opens.
     pub fn serve_config(

@@ -23,10 +23,22 @@ pub fn sleep_until_ns(deadline_ns: u64) -> bool {
     rc != libc::EINTR
 }
 
-/// Whether the process `pid` still exists (the plant and the agents watch their launcher's).
+/// Whether the process `pid` still exists and has not exited (the plant and the agents watch
+/// their launcher's). One that has exited but is not yet reaped by its parent (a zombie) counts
+/// as gone: a killed launcher whose parent has not waited for it yet must not keep its run's
+/// processes waiting, which could be for ever where that parent waits for their output to end.
 pub fn process_alive(pid: u32) -> bool {
     // SAFETY: kill with signal 0 only checks for existence and permission.
-    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
+    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0 && !exited(pid)
+}
+
+/// Whether `/proc/PID/stat` says the process has exited (Z zombie, X dead).
+fn exited(pid: u32) -> bool {
+    // "pid (comm) S …": the command may hold ')' itself, so the state follows the last one.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| s.rsplit_once(')').map(|(_, rest)| rest.trim_start().starts_with(['Z', 'X'])))
+        .unwrap_or(false)
 }
 
 /// This machine's host name (empty if it cannot be read).
@@ -62,4 +74,29 @@ pub fn hangup_raises_termination() {
 pub fn try_lock_exclusive(fd: std::os::fd::RawFd) -> bool {
     // SAFETY: flock only reads the descriptor number; a closed or invalid one gives EBADF.
     unsafe { libc::flock(fd, libc::LOCK_EX | libc::LOCK_NB) == 0 }
+}
+
+#[cfg(test)]
+// Tests: a failed unwrap is a failed test, with its message.
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_exited_child_not_yet_reaped_is_not_alive() {
+        let mut running = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+        assert!(process_alive(running.id()));
+        let mut done = std::process::Command::new("true").spawn().unwrap();
+        // It exits at once; it stays a zombie until we wait for it.
+        let start = std::time::Instant::now();
+        while process_alive(done.id()) && start.elapsed() < std::time::Duration::from_secs(10) {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        assert!(!process_alive(done.id()), "a zombie counted as alive");
+        assert!(std::fs::metadata(format!("/proc/{}", done.id())).is_ok(), "still a zombie, not reaped");
+        done.wait().unwrap();
+        running.kill().unwrap();
+        running.wait().unwrap();
+        assert!(!process_alive(running.id()) && !process_alive(0));
+    }
 }

@@ -173,13 +173,9 @@ impl<B: PlantBus> Cycle<B> {
             realtime_deadline_ns(tick, received_ns)
         };
         let mut missing = self.expected.iter().filter(|e| **e).count();
-        // Let the agents just woken run first where they share the plant's CPU: their commands
-        // are then in when it looks, so it does not sleep and they need not wake it (one core:
-        // 0.5 plant wake-ups per cycle instead of 2.5, 15 % less cycle time, BENCHMARKS.md). With
-        // nothing else to run here, sched_yield returns at once.
-        if missing > 0 {
-            std::thread::yield_now();
-        }
+        // No sched_yield here to let the agents just woken answer first: on one core it saved a
+        // plant wake-up per cycle (15 % of the cycle), but on a loaded machine it handed the CPU
+        // to whatever else was runnable for a whole slice every tick (BENCHMARKS.md, run D).
         // Wait first, then read: a command already in makes the wait return at once.
         while missing > 0 {
             let now = self.bus.now_ns();

@@ -205,14 +205,20 @@ def read_config(node_, timeout_s: float = JOIN_TIMEOUT_S, stop=lambda: False):
 
 
 def process_alive(pid: int) -> bool:
-    """Whether process ``pid`` exists (signal 0), as ``ipc::process_alive``."""
+    """Whether process ``pid`` exists (signal 0) and has not exited, as ``ipc::process_alive``:
+    one that exited but is not yet reaped by its parent (a zombie) counts as gone."""
     if pid == 0:
         return False
     try:
         os.kill(pid, 0)
     except OSError:
         return False
-    return True
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
 
 
 class LockHolder:

@@ -73,3 +73,22 @@ def test_domains_follow_the_rule():
         with pytest.raises(ipc.InvalidDomain):
             ipc.check_domain(bad)
     assert ipc.prefix("a") == "iox2_a."
+
+
+def test_an_exited_process_not_yet_reaped_is_not_alive():
+    """A killed launcher that its parent has not waited for yet is gone, as in ``ipc::process_alive``."""
+    import subprocess
+    import time
+
+    running = subprocess.Popen(["sleep", "30"])
+    assert ipc.process_alive(running.pid)
+    done = subprocess.Popen(["true"])
+    deadline = time.monotonic() + 10
+    while ipc.process_alive(done.pid) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not ipc.process_alive(done.pid), "a zombie counted as alive"
+    assert os.path.exists(f"/proc/{done.pid}"), "still a zombie, not reaped"
+    done.wait()
+    running.kill()
+    running.wait()
+    assert not ipc.process_alive(running.pid) and not ipc.process_alive(0)

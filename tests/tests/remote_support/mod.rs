@@ -193,6 +193,29 @@ pub mod hostile {
 
     pub const MARKER: f64 = 0.0123;
 
+    /// Robot 2's command for `tick` with the [`MARKER`] wheel speeds, untagged.
+    pub fn marker_command(tick: u64) -> messages::agent_to_plant::WheelCommand {
+        messages::agent_to_plant::WheelCommand {
+            tick,
+            robot_id: 2,
+            _reserved: 0,
+            wheels: messages::WheelSpeeds::new(MARKER, -MARKER),
+            sensing_sent_ns: 1,
+            sensing_received_ns: 2,
+            sent_ns: 3,
+        }
+    }
+
+    /// A queryable on the run's key that answers with junk, as the run's host would answer.
+    pub fn fake_run(s: &zenoh::Session) -> zenoh::query::Queryable<()> {
+        s.declare_queryable("formation/run")
+            .callback(|q| {
+                let _ = q.reply("formation/run", vec![7u8; 120]).wait();
+            })
+            .wait()
+            .unwrap()
+    }
+
     /// Until `stop` or `limit`: declares a fake run queryable and a token for robot 2 of a made-up
     /// instance at once, then, for every sensing sample it sees of robot 2 (at most 2000), answers
     /// it with a command of its own under B's host and instance, forges sensing for B (stop = 1,
@@ -201,13 +224,7 @@ pub mod hostile {
         use std::sync::atomic::Ordering;
         let start = std::time::Instant::now();
         let mut r = Report::default();
-        let _fake_run = s
-            .declare_queryable("formation/run")
-            .callback(|q| {
-                let _ = q.reply("formation/run", vec![7u8; 120]).wait();
-            })
-            .wait()
-            .unwrap();
+        let _fake_run = fake_run(&s);
         let _squat = s
             .liveliness()
             .declare_token("formation/agent/2/hostb/00000000deadbeef/4242/0123456789abcdef")
@@ -253,15 +270,7 @@ pub mod hostile {
             }
             last_tick = Some(seen.tick);
             r.sensing_seen += 1;
-            let command = messages::agent_to_plant::WheelCommand {
-                tick: seen.tick,
-                robot_id: 2,
-                _reserved: 0,
-                wheels: messages::WheelSpeeds::new(MARKER, -MARKER),
-                sensing_sent_ns: 1,
-                sensing_received_ns: 2,
-                sent_ns: 3,
-            };
+            let command = marker_command(seen.tick);
             let bare = bridge::wire::encode_command(&command);
             let mut tagged = bare.clone();
             tagged.extend_from_slice(&[0u8; 16]);
@@ -305,13 +314,7 @@ pub mod hostile {
         use std::sync::atomic::{AtomicU64, Ordering};
         let start = std::time::Instant::now();
         let mut r = BlindReport::default();
-        let _fake_run = s
-            .declare_queryable("formation/run")
-            .callback(|q| {
-                let _ = q.reply("formation/run", vec![7u8; 120]).wait();
-            })
-            .wait()
-            .unwrap();
+        let _fake_run = fake_run(&s);
         let made_up = "00000000deadbeef";
         let _squat = s
             .liveliness()
@@ -354,15 +357,7 @@ pub mod hostile {
             let mut targets = vec![("hostb".to_string(), made_up.to_string())];
             targets.extend(r.victim.clone());
             for (host, instance) in &targets {
-                let command = messages::agent_to_plant::WheelCommand {
-                    tick: 0,
-                    robot_id: 2,
-                    _reserved: 0,
-                    wheels: messages::WheelSpeeds::new(MARKER, -MARKER),
-                    sensing_sent_ns: 1,
-                    sensing_received_ns: 2,
-                    sent_ns: 3,
-                };
+                let command = marker_command(0);
                 let mut bytes = bridge::wire::encode_command(&command);
                 bytes.extend_from_slice(&[0u8; 16]);
                 put(&s, &format!("formation/command/2/{host}/{instance}"), bytes);
