@@ -4,7 +4,7 @@
 
 use crate::BridgeError;
 use crate::net::{self, KeyFile, Side};
-use scenario::credentials::Users;
+use scenario::credentials::{AccessFile, Users};
 use serde_json::{Value, json};
 use std::path::Path;
 use std::time::Duration;
@@ -19,6 +19,18 @@ pub enum Access {
 }
 
 impl Access {
+    /// Reads and checks `file`; a users file also against the robots served (`--serve`).
+    pub fn load(file: &AccessFile, serve: &[u32]) -> Result<Self, BridgeError> {
+        match file {
+            AccessFile::Key(p) => Ok(Self::Shared(KeyFile::load(p)?)),
+            AccessFile::Users(p) => {
+                let users = scenario::credentials::read_users_file(p)?;
+                users.check_serves("--serve", serve)?;
+                Ok(Self::Users(users))
+            }
+        }
+    }
+
     /// The password that a joining session which says it is `user` proved to Zenoh, and that the
     /// run's host proves itself under; `None` for a user the run does not know.
     pub fn password(&self, user: &str) -> Option<&str> {

@@ -190,8 +190,9 @@ fn connect(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<Opt
 }
 
 /// Asks the run's host for the run's description, this session's bind and the run's host's own
-/// bind (whose secret its owner tokens are tagged under), and checks its proof of our key. Every answer is heard (a queryable of someone else's on the run's key is not the
-/// run's host); an answer without the proof is passed over.
+/// bind (whose secret its owner tokens are tagged under), and checks its proof of our key. Every
+/// answer is heard (a queryable of someone else's on the run's key is not the run's host); an
+/// answer without the proof is passed over.
 fn fetch_run(
     opts: &JoinOptions,
     key: &KeyFile,
@@ -219,26 +220,23 @@ fn fetch_run(
                 continue;
             };
             let bytes = sample.payload().to_bytes();
-            let why = if bytes.len() < proof_len + 72 {
+            let why = if bytes.len() < proof_len + net::ANSWER_HEAD {
                 "its answer is too short"
             } else {
                 let (proof, body) = bytes.split_at(proof_len);
-                if key.proof(&[nonce.as_slice(), body].concat()) != proof {
-                    "the proof does not match: the two hosts' key files differ"
-                } else {
-                    let (b, info) = body.split_at(72);
-                    let mut id = [0u8; 8];
-                    id.copy_from_slice(&b[..8]);
-                    let (mut secret, mut owner) = ([0u8; 32], [0u8; 32]);
-                    secret.copy_from_slice(&b[8..40]);
-                    owner.copy_from_slice(&b[40..]);
-                    let bind = Bind { instance: u64::from_le_bytes(id), secret };
-                    return wire::RunInfo::decode(info)
-                        .map(|i| {
-                            let owner = Bind { instance: i.instance, secret: owner };
-                            Some((i, bind, owner))
-                        })
-                        .map_err(|source| BridgeError::BadRun { endpoint: endpoint.clone(), source });
+                match net::parse_answer_body(body) {
+                    _ if key.proof(&[nonce.as_slice(), body].concat()) != proof => {
+                        "the proof does not match: the two hosts' key files differ"
+                    }
+                    None => "its answer is too short",
+                    Some((bind, owner, info)) => {
+                        return wire::RunInfo::decode(info)
+                            .map(|i| {
+                                let owner = Bind { instance: i.instance, secret: owner };
+                                Some((i, bind, owner))
+                            })
+                            .map_err(|source| BridgeError::BadRun { endpoint: endpoint.clone(), source });
+                    }
                 }
             };
             passed_over += 1;

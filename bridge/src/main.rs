@@ -7,8 +7,9 @@
 
 use bridge::BridgeError;
 use bridge::join::{JoinEnd, JoinOptions};
-use bridge::serve::{AccessFile, ServeOptions};
+use bridge::serve::ServeOptions;
 use clap::Parser;
+use scenario::credentials::AccessFile;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

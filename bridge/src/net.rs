@@ -196,6 +196,26 @@ impl std::fmt::Debug for Bind {
 /// The length of a joining bridge's nonce, which its question for the run begins with.
 pub const NONCE: usize = 16;
 
+/// The length of what precedes the run's description in the run's host's answer: the session's
+/// bind (instance and secret), then the secret of the run's host's own bind.
+pub const ANSWER_HEAD: usize = 8 + 32 + 32;
+
+/// The body of the run's host's answer to one joining session (what its proof covers):
+/// `instance ‖ secret ‖ owner secret ‖ description`.
+pub fn answer_body(bind: &Bind, owner: &Bind, info: &[u8]) -> Vec<u8> {
+    [&bind.instance.to_le_bytes()[..], &bind.secret, &owner.secret, info].concat()
+}
+
+/// An answer's body read back: the session's bind, the run's host's owner secret and the
+/// description; `None` when it is shorter than [`ANSWER_HEAD`].
+pub fn parse_answer_body(body: &[u8]) -> Option<(Bind, [u8; 32], &[u8])> {
+    let (head, info) = body.split_at_checked(ANSWER_HEAD)?;
+    let instance = u64::from_le_bytes(head[..8].try_into().ok()?);
+    let secret: [u8; 32] = head[8..40].try_into().ok()?;
+    let owner: [u8; 32] = head[40..].try_into().ok()?;
+    Some((Bind { instance, secret }, owner, info))
+}
+
 /// The length of a tag.
 pub const TAG: usize = 16;
 
@@ -421,6 +441,15 @@ mod tests {
         assert_eq!(o.tag, owner.owner_tag(3, "a", 5, 6));
         assert_ne!(o.tag, owner.owner_tag(3, "a", 5, 7));
         assert_ne!(o.tag, Bind::fresh().owner_tag(3, "a", 5, 6));
+    }
+
+    #[test]
+    fn an_answer_body_reads_back() {
+        let (bind, owner) = (Bind::fresh(), Bind::fresh());
+        let body = answer_body(&bind, &owner, b"description");
+        let (b, o, info) = parse_answer_body(&body).unwrap();
+        assert_eq!((b, o, info), (bind, owner.secret, &b"description"[..]));
+        assert!(parse_answer_body(&body[..ANSWER_HEAD - 1]).is_none());
     }
 
     #[test]

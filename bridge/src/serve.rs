@@ -5,14 +5,13 @@
 //! announces the agents that run here, and forwards the end of the run.
 
 use crate::access::{self, Access};
-use crate::net::{self, Bind, KeyFile, keys};
+use crate::net::{self, Bind, keys};
 use crate::{BridgeError, handshake, wire};
 use ipc::Domain;
 use ipc::{self, AgentLock, Ipc, LockHolder, Receiver, Wake};
 use messages::RobotId;
 use messages::plant_to_agent::Sensing;
 use std::collections::{HashMap, VecDeque};
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -27,7 +26,7 @@ pub struct ServeOptions {
     pub domain: Domain,
     pub listen: Vec<String>,
     /// Who may join: `--key-file` (one key for all) or `--users` (one line per host).
-    pub access: AccessFile,
+    pub access: scenario::credentials::AccessFile,
     /// The robots whose agents run on other hosts.
     pub serve: Vec<u32>,
     pub lease: Duration,
@@ -35,29 +34,6 @@ pub struct ServeOptions {
     pub host: String,
     /// The run's restart policy, sent to joining bridges for the agents they start.
     pub restart: crate::agents::Restart,
-}
-
-/// Where the serving bridge reads who may join.
-#[derive(Debug, Clone)]
-pub enum AccessFile {
-    /// `--key-file FILE`: one key, `USER:PASSWORD`, for every host.
-    Key(PathBuf),
-    /// `--users FILE`: `USER:PASSWORD:ROBOTS` per host.
-    Users(PathBuf),
-}
-
-impl AccessFile {
-    /// Reads and checks the file; a users file also against the robots served.
-    pub fn load(&self, serve: &[u32]) -> Result<Access, BridgeError> {
-        match self {
-            Self::Key(p) => Ok(Access::Shared(KeyFile::load(p)?)),
-            Self::Users(p) => {
-                let users = scenario::credentials::read_users_file(p)?;
-                users.check_serves("--serve", serve)?;
-                Ok(Access::Users(users))
-            }
-        }
-    }
 }
 
 /// How often the domain's node registry is read for agents running here.
@@ -130,7 +106,7 @@ struct Shared {
 pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     opts.listen.iter().try_for_each(|e| net::check_endpoint("--listen", e))?;
     net::check_host(&opts.host)?;
-    let access = opts.access.load(&opts.serve)?;
+    let access = Access::load(&opts.access, &opts.serve)?;
     let _ = handshake::counts();
     let lock = crate::lock_bridge(&opts.domain)?;
     let ran = serve(opts, Arc::new(access));
@@ -262,7 +238,7 @@ fn describe_run(
             } else {
                 return;
             }
-            let body = [&bind.instance.to_le_bytes()[..], &bind.secret, &owner.secret, &info].concat();
+            let body = net::answer_body(&bind, &owner, &info);
             let mut signed = net::proof(password, &[nonce, &body].concat());
             signed.extend_from_slice(&body);
             let _ = query.reply(keys::RUN, signed).wait();

@@ -351,9 +351,9 @@ fn remote_options(
         return None;
     }
     let join_timeout_s = join_timeout.unwrap_or(launch::remote::DEFAULT_JOIN_TIMEOUT.as_secs_f64());
-    use launch::remote::RemoteAccess;
+    use launch::remote::AccessFile;
     // Neither: the check names --key-file (an empty path is no file).
-    let access = users.map(RemoteAccess::Users).unwrap_or_else(|| RemoteAccess::Key(key_file.unwrap_or_default()));
+    let access = users.map(AccessFile::Users).unwrap_or_else(|| AccessFile::Key(key_file.unwrap_or_default()));
     Some(launch::remote::RemoteOptions { robots, listen, access, join_timeout_s, lease_s: lease })
 }
 

@@ -6,7 +6,8 @@
 use crate::error::LaunchError;
 use crate::supervision::children::{Children, Role};
 use ipc::Domain;
-use std::path::{Path, PathBuf};
+pub use scenario::credentials::AccessFile;
+use std::path::Path;
 use std::time::Duration;
 
 /// How long the launcher waits for remote agents unless told otherwise.
@@ -20,22 +21,11 @@ pub struct RemoteOptions {
     /// `tcp/ADDR:PORT` endpoints the bridge listens on.
     pub listen: Vec<String>,
     /// Who may join.
-    pub access: RemoteAccess,
+    pub access: AccessFile,
     /// How long to wait for the remote agents before tick 0, s.
     pub join_timeout_s: f64,
     /// The Zenoh lease, s (`None`: the bridge's default).
     pub lease_s: Option<f64>,
-}
-
-/// Who may join the run from other hosts.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RemoteAccess {
-    /// `--key-file FILE`: one key (`USER:PASSWORD`) that every host's bridge holds; each holder is
-    /// trusted fully.
-    Key(PathBuf),
-    /// `--users FILE`: one line `USER:PASSWORD:ROBOTS` per host; each host's bridge holds its own
-    /// `USER:PASSWORD` and may drive its robots only.
-    Users(PathBuf),
 }
 
 impl RemoteOptions {
@@ -68,10 +58,10 @@ impl RemoteOptions {
             why: e.why,
         };
         match &self.access {
-            RemoteAccess::Key(path) => {
+            AccessFile::Key(path) => {
                 scenario::credentials::read_key_file(path).map_err(refused)?;
             }
-            RemoteAccess::Users(path) => {
+            AccessFile::Users(path) => {
                 scenario::credentials::read_users_file(path)
                     .map_err(refused)?
                     .check_serves("--remote", &self.robots)
@@ -111,10 +101,7 @@ impl RemoteOptions {
     ) -> Result<u32, LaunchError> {
         let serve = self.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
         let mut args: Vec<String> = vec!["--serve".into(), serve];
-        match &self.access {
-            RemoteAccess::Key(path) => args.extend(["--key-file".into(), path.display().to_string()]),
-            RemoteAccess::Users(path) => args.extend(["--users".into(), path.display().to_string()]),
-        }
+        args.extend([self.access.flag().into(), self.access.path().display().to_string()]);
         for l in &self.listen {
             args.extend(["--listen".into(), l.clone()]);
         }
@@ -159,7 +146,7 @@ mod tests {
         RemoteOptions {
             robots,
             listen: vec![listen.into()],
-            access: RemoteAccess::Key(key.into()),
+            access: AccessFile::Key(key.into()),
             join_timeout_s: DEFAULT_JOIN_TIMEOUT.as_secs_f64(),
             lease_s: None,
         }
@@ -180,7 +167,7 @@ mod tests {
         assert!(opts(vec![2, 3], "tcp/127.0.0.1:7447", key.path()).validate(3).is_ok());
         let users = secret("hostb:0123456789abcdef-b:2\nhostc:0123456789abcdef-c:3\n", 0o600);
         let with_users = |robots: Vec<u32>| RemoteOptions {
-            access: RemoteAccess::Users(users.path().into()),
+            access: AccessFile::Users(users.path().into()),
             ..opts(robots, "tcp/127.0.0.1:7447", key.path())
         };
         assert!(with_users(vec![2, 3]).validate(3).is_ok());

@@ -84,6 +84,33 @@ impl Users {
     }
 }
 
+/// Which file says who may join a run from other hosts: the flag the run's host was given.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AccessFile {
+    /// `--key-file FILE`: one key, `USER:PASSWORD`, that every host holds; each holder is trusted
+    /// fully.
+    Key(PathBuf),
+    /// `--users FILE`: one line `USER:PASSWORD:ROBOTS` per host; each host holds its own
+    /// `USER:PASSWORD` and may drive its robots only.
+    Users(PathBuf),
+}
+
+impl AccessFile {
+    /// The flag that names the file.
+    pub fn flag(&self) -> &'static str {
+        match self {
+            Self::Key(_) => "--key-file",
+            Self::Users(_) => "--users",
+        }
+    }
+
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::Key(p) | Self::Users(p) => p,
+        }
+    }
+}
+
 /// Reads a secret's file: a regular file of the owner's only, at most [`MAX_FILE_BYTES`], UTF-8.
 fn read_private(flag: &'static str, path: &Path) -> Result<String, CredentialsError> {
     use std::io::Read;
