@@ -31,11 +31,19 @@ fn remote_agents_give_the_local_lockstep_trajectory_bit_for_bit() {
         let s = summary(&out);
         assert_eq!(s["complete"], true);
         let late = s["late_commands"].as_u64().unwrap();
-        if mode == "lockstep" || late == 0 {
+        let count = |key: &str| s[key].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum::<u64>();
+        let (held, stopped) = (count("held_ticks_per_robot"), count("stopped_ticks_per_robot"));
+        // The claim (docs/remote-agents.md): with no command late or missing, either mode gives the
+        // local lockstep trajectory bit for bit. A loaded machine can drop a sample on the way
+        // (the sensing publisher drops rather than block), in lockstep too; then the robot is
+        // held, the recording says so, and the trajectory is not compared.
+        if late == 0 && held == 0 && stopped == 0 {
             let got = std::fs::read(out.join("poses.csv")).unwrap();
             assert!(got == expected, "{mode}: poses.csv differs from the local lockstep run's");
         } else {
-            println!("realtime: {late} late commands on this machine, so the trajectory may differ; not compared");
+            let not_fresh: usize = (1..=3).map(|r| not_fresh(&sources(&out, r)).len()).sum();
+            assert_eq!(not_fresh as u64, held + stopped, "{mode}: the summary counts what run.bin holds");
+            println!("{mode}: {late} late, {held} held, {stopped} stopped on this machine; not compared");
         }
     }
 }
