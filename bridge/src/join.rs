@@ -183,7 +183,7 @@ fn connect(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<Opt
                 None => BridgeError::NotReached { endpoints: opts.connect.join(", "), waited: opts.join_timeout },
             });
         }
-        if node.wait(Duration::from_millis(200)).is_err() {
+        if node.nap(Duration::from_millis(200)) == ipc::Wake::Terminate {
             return Ok(None);
         }
     }
@@ -251,7 +251,7 @@ fn fetch_run(
                 None => BridgeError::NotReached { endpoints: endpoint, waited: opts.join_timeout },
             });
         }
-        if node.wait(Duration::from_millis(100)).is_err() {
+        if node.nap(Duration::from_millis(100)) == ipc::Wake::Terminate {
             return Ok(None);
         }
     }
@@ -299,7 +299,7 @@ impl State<'_> {
         let mut lost_since: Option<Instant> = None;
         let mut forged_ends = 0u64;
         loop {
-            if node.wait(MAIN_PERIOD).is_err() {
+            if node.nap(MAIN_PERIOD) == ipc::Wake::Terminate {
                 return Ok(JoinEnd::Terminated);
             }
             // The end counts only under our bind (sealed by the run's host for this session).

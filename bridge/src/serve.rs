@@ -283,7 +283,10 @@ impl Cycle<'_> {
             let until = Instant::now() + LOCAL_SCAN;
             while Instant::now() < until && tokens.is_empty() {
                 if ipc::wait(&waitset, Duration::from_millis(20))? == Wake::Terminate {
-                    return Ok("terminated".into());
+                    // A killed launcher's parent-death signal and the poll below race: the
+                    // end is the launcher's either way, and says so.
+                    let why = if ipc::process_alive(launcher_pid) { "terminated" } else { "launcher gone" };
+                    return Ok(why.into());
                 }
                 for (id, s) in &self.stands {
                     s.sensing.drain(|sample| {

@@ -30,9 +30,8 @@
 //! # Guarantees and limits
 //!
 //! * **EINTR**: a signal handler that runs during the wait does not end it. The wait asks
-//!   iceoryx2's signal handler whether termination was requested
-//!   ([`SignalHandler::termination_requested`], which takes the request, as iceoryx2's own
-//!   `Node::wait` and `WaitSet` do); only then does it return
+//!   whether termination was requested ([`crate::termination_requested`], a request kept for
+//!   the life of the process); only then does it return
 //!   [`ListenerWaitError::InterruptSignal`]. Any other signal (SIGCONT after a pause, which
 //!   iceoryx2's handler catches; SIGUSR1; SIGCHLD) is retried toward the same deadline. So an
 //!   `InterruptSignal` from this listener *is* the termination request. (As for every blocking
@@ -57,7 +56,6 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use core::time::Duration;
 use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
-use iceoryx2_bb_posix::signal::SignalHandler;
 use iceoryx2_cal::dynamic_storage::{DynamicStorage, posix_shared_memory};
 use iceoryx2_cal::event::common::EventImpl;
 use iceoryx2_cal::event::event_state::EventState;
@@ -277,7 +275,7 @@ pub struct FutexWaiter<E: EventState, Storage: DynamicStorage<State<E, FutexMgmt
 
 impl<E: EventState, Storage: DynamicStorage<State<E, FutexMgmt>>> FutexWaiter<E, Storage> {
     fn wait(&self, deadline: Option<&libc::timespec>) -> Result<(), ListenerWaitError> {
-        match self.word.get().wait(deadline, SignalHandler::termination_requested) {
+        match self.word.get().wait(deadline, crate::termination::termination_requested) {
             Ok(_) => Ok(()),
             Err(FutexWaitError::Interrupted) => Err(ListenerWaitError::InterruptSignal),
             Err(FutexWaitError::Failed(_)) => Err(ListenerWaitError::InternalFailure),

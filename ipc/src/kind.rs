@@ -71,6 +71,16 @@ impl IpcNode {
         each_kind!(&self.0, n => n.wait(d))
     }
 
+    /// Sleeps `d` (less when a signal comes) and says whether to go on: [`crate::Wake::Terminate`]
+    /// once termination was requested, whenever it came; any other signal (SIGCONT after a pause)
+    /// is [`crate::Wake::Ready`].
+    pub fn nap(&self, d: Duration) -> crate::Wake {
+        match self.wait(d) {
+            Err(NodeWaitFailure::TerminationRequest) => crate::Wake::Terminate,
+            _ => crate::interrupted(),
+        }
+    }
+
     /// The node as iceoryx2's default (socket-event) type, if it is one: for the few places that
     /// build services of their own (the benchmark's payload sweep) or need a WaitSet.
     pub fn socket(&self) -> Option<&Node<Ipc>> {

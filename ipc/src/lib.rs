@@ -1,7 +1,8 @@
 //! The iceoryx2 layer of the system: domains (one iceoryx2 prefix per run, [`domain`]), the service
 //! names ([`names`]), the run's event kind and the nodes of it ([`kind`]), channels ([`channel`]),
 //! the run's configuration blackboard ([`board`]), the nodes of a domain and their files
-//! ([`registry`]), locks of unique roles ([`lock`]) and waits ([`wait`]). The plant, the agents,
+//! ([`registry`]), locks of unique roles ([`lock`]), waits ([`wait`]) and the process's termination
+//! request ([`termination`]). The plant, the agents,
 //! the launcher and the bridge open iceoryx2 only through here. Events are unix datagram sockets
 //! (iceoryx2's default) or futex words ([`futex_event`], [`FutexIpc`]), chosen per run.
 
@@ -16,6 +17,7 @@ pub mod lock;
 pub mod names;
 pub mod registry;
 mod sys;
+pub mod termination;
 pub mod wait;
 
 pub use board::*;
@@ -26,6 +28,7 @@ pub use kind::{EventKind, IpcNode, UnknownEventKind, join, node};
 pub use lock::*;
 pub use registry::*;
 pub use sys::{host_name, monotonic_ns, process_alive, sleep_until_ns};
+pub use termination::{catch_termination, termination_count, termination_requested, termination_signal};
 pub use wait::*;
 
 use iceoryx2::prelude::*;

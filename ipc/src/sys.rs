@@ -52,24 +52,6 @@ pub fn host_name() -> String {
     String::from_utf8_lossy(&buf[..end]).into_owned()
 }
 
-/// Makes SIGHUP send this process SIGTERM, so that whoever catches SIGTERM (iceoryx2, see
-/// [`crate::catch_termination`]) ends the process on a hang-up as on SIGTERM.
-pub fn hangup_raises_termination() {
-    extern "C" fn on_hangup(_: libc::c_int) {
-        // SAFETY: getpid and kill are async-signal-safe; the SIGTERM is the process's own, as if
-        // sent from outside.
-        unsafe { libc::kill(libc::getpid(), libc::SIGTERM) };
-    }
-    // SAFETY: an all-zero sigaction is valid (no flags: an interrupted wait returns EINTR, so
-    // that it sees the termination at once); the handler only calls the async-signal-safe raise.
-    unsafe {
-        let mut action: libc::sigaction = std::mem::zeroed();
-        action.sa_sigaction = on_hangup as *const () as libc::sighandler_t;
-        libc::sigemptyset(&mut action.sa_mask);
-        libc::sigaction(libc::SIGHUP, &action, std::ptr::null_mut());
-    }
-}
-
 /// Takes an exclusive, non-blocking `flock` on `fd`; false when another open file holds it.
 pub fn try_lock_exclusive(fd: std::os::fd::RawFd) -> bool {
     // SAFETY: flock only reads the descriptor number; a closed or invalid one gives EBADF.

@@ -1,7 +1,8 @@
 //! Lean waits on iceoryx2: a process that waits on one source blocks in that listener's own wait
 //! (one system call per wake-up) instead of a WaitSet (epoll plus its bookkeeping per wake-up).
-//! Only SIGINT and SIGTERM end a wait for good; any other signal that interrupts it (SIGCONT after
-//! a pause, a debugger) comes back as [`Wake::Ready`] and the caller's loop waits again (a futex
+//! Only a termination request (SIGINT, SIGTERM, SIGHUP: [`crate::termination`]) ends a wait for
+//! good, and it does so whenever it came, also between waits; any other signal that interrupts
+//! one (SIGCONT after a pause, a debugger) comes back as [`Wake::Ready`] and the caller's loop waits again (a futex
 //! listener does not even return: it sleeps on to its deadline, see [`crate::futex_event`]). A
 //! process that waits on several sources at once (the bridge) uses a WaitSet ([`wait`]), which
 //! only socket events allow.
@@ -10,7 +11,7 @@ use crate::kind::ByKind;
 use crate::{AnyListener, Ipc, IpcError, iox};
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
-use iceoryx2_bb_posix::signal::SignalHandler;
+use crate::termination::termination_requested;
 use std::time::Duration;
 
 /// The shortest timeout that blocks; a shorter one only takes in what is pending.
@@ -26,44 +27,38 @@ pub fn wait_on(listener: &AnyListener, timeout: Duration) -> Result<Wake, IpcErr
         if timeout < MIN_BLOCKING_WAIT { l.try_wait(|_| ()) } else { l.timed_wait(|_| (), timeout) }
     });
     match waited {
-        Ok(_) => Ok(Wake::Ready),
-        Err(ListenerWaitError::InterruptSignal) => Ok(match &listener.0 {
-            ByKind::Socket(_) => interrupted(),
-            // A futex listener reports a signal only for a termination request (which it took
-            // from iceoryx2's signal handler: asking again would say no).
-            ByKind::Futex(_) => Wake::Terminate,
-        }),
+        Ok(_) => Ok(unless_terminating(Wake::Ready)),
+        Err(ListenerWaitError::InterruptSignal) => Ok(interrupted()),
         Err(e) => Err(iox("wait on a listener")(e)),
     }
 }
 
-/// What a wait cut short by a signal means: [`Wake::Terminate`] for SIGINT/SIGTERM, else
-/// [`Wake::Ready`] (look again, then wait again).
+/// What a wait cut short by a signal means: [`Wake::Terminate`] once SIGINT, SIGTERM or SIGHUP
+/// came (the request is kept: a SIGCONT after it changes nothing), else [`Wake::Ready`] (look
+/// again, then wait again).
 pub fn interrupted() -> Wake {
-    if SignalHandler::termination_requested() { Wake::Terminate } else { Wake::Ready }
+    if termination_requested() { Wake::Terminate } else { Wake::Ready }
 }
 
-/// Makes iceoryx2 catch SIGINT and SIGTERM in this process (instead of the default action, which
-/// ends it at once), so that a wait interrupted by them reports [`Wake::Terminate`]. Call it
-/// before the first wait.
-pub fn catch_termination() {
-    // The first use of the handler installs it; a signal caught before is not lost for the
-    // caller's purpose (nothing waited yet).
-    let _ = SignalHandler::last_signal();
+/// [`Wake::Terminate`] if termination was requested, whatever `woke` says: a signal that came
+/// while the process was not waiting (computing, writing) interrupted no wait, and a wait that
+/// returns at once with samples (lockstep) would never look otherwise.
+fn unless_terminating(woke: Wake) -> Wake {
+    if termination_requested() { Wake::Terminate } else { woke }
 }
 
-/// [`catch_termination`], and SIGHUP (the terminal closed, `kill -HUP`) taken as SIGTERM: the
-/// process ends in order, its files written and its shared memory released, instead of at once
-/// (exit 129) with everything left behind. Call it first thing in `main`.
+/// [`crate::catch_termination`], under the name the binaries call first thing in `main`:
+/// SIGINT, SIGTERM and SIGHUP (the terminal closed) each request termination, which every wait
+/// then reports, so that the process ends in order, its files written and its shared memory
+/// released, instead of at once (SIGHUP's default, exit 129) with everything left behind.
 pub fn catch_termination_and_hangup() {
-    catch_termination();
-    crate::sys::hangup_raises_termination();
+    crate::termination::catch_termination();
 }
 
 /// What a wait ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
-    /// A notification arrived, the timeout passed, or a signal other than SIGINT/SIGTERM
+    /// A notification arrived, the timeout passed, or a signal other than a termination request
     /// interrupted the wait: look for samples.
     Ready,
     /// SIGINT or SIGTERM: shut down.
@@ -78,11 +73,11 @@ pub fn wait(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake, IpcError>
         .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
         .map_err(iox("wait on the waitset"))?;
     Ok(match result {
-        // Only SIGINT and SIGTERM end a process; any other interrupting signal (SIGCONT after a
-        // pause) is retried by the caller's loop.
+        // Only SIGINT, SIGTERM and SIGHUP end a process; any other interrupting signal (SIGCONT
+        // after a pause) is retried by the caller's loop.
         iceoryx2::waitset::WaitSetRunResult::TerminationRequest => Wake::Terminate,
         iceoryx2::waitset::WaitSetRunResult::Interrupt => interrupted(),
-        _ => Wake::Ready,
+        _ => unless_terminating(Wake::Ready),
     })
 }
 

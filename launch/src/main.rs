@@ -277,11 +277,12 @@ fn run(a: RunArgs) -> ExitCode {
                 launch::say!("interrupted: the run was stopped before its last tick");
             }
             launch::say!("{}", launch::run_folder::tables::summary_text(&outcome.summary, &outcome.dir));
-            // A file of the run folder that could not be written: said, exit 1 (`launch report` makes it later).
-            outcome.unwritten.iter().for_each(|u| eprintln!("launch: error: {u}"));
-            if !outcome.unwritten.is_empty() {
+            // A file of the run folder that could not be written: said, exit 1 (`launch report` makes it
+            // later); one that a termination request left unwritten is said too, and the exit is 130.
+            outcome.unwritten.iter().for_each(|u| eprintln!("launch: {}{u}", if u.is_interrupted() { "" } else { "error: " }));
+            if outcome.unwritten.iter().any(|u| !u.is_interrupted()) {
                 ExitCode::FAILURE
-            } else if outcome.interrupted {
+            } else if outcome.interrupted || !outcome.unwritten.is_empty() {
                 ExitCode::from(130)
             } else if let Some(robots) = given_up(&outcome.summary) {
                 eprintln!(
@@ -317,7 +318,17 @@ fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
             }
             launch::say!("{}", launch::run_folder::tables::summary_text(&out.summary, dir));
             out.unwritten.iter().for_each(|u| eprintln!("launch report: {u}"));
-            if out.unwritten.is_empty() { ExitCode::SUCCESS } else { ExitCode::FAILURE }
+            if out.unwritten.iter().any(|u| !u.is_interrupted()) {
+                ExitCode::FAILURE
+            } else if out.unwritten.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(130)
+            }
+        }
+        Err(e) if e.is_interrupted() => {
+            eprintln!("launch report: {e}");
+            ExitCode::from(130)
         }
         Err(e) => {
             eprintln!("launch report: {e}");

@@ -161,7 +161,13 @@ impl PlantBus for IoxPlantBus {
     }
 
     fn agents_present(&mut self, present: &mut [bool]) {
-        self.liveness.refresh_if_due();
+        // A robot seen without its agent whose sensing has a subscriber again (a restarted
+        // agent, which the launcher waits for in lockstep): look now, so that the agent counts
+        // from the first tick it is there, not from when the timer says (a lockstep run with
+        // restarts is then the same run every time).
+        let back = (0..self.liveness.alive.len())
+            .any(|i| !self.liveness.alive[i] && self.sensing_channels[i].subscribers() > 0);
+        if back { self.liveness.refresh() } else { self.liveness.refresh_if_due() }
         self.fill_present(present);
     }
 

@@ -303,6 +303,31 @@ pub fn wait_for_live_run(domain: &str) {
     std::thread::sleep(Duration::from_millis(500));
 }
 
+/// How many ticks `DIR/run.bin` holds now (0 before the launcher made it). The launcher flushes
+/// each tick's frame, so a live run's file is a readable prefix.
+pub fn recorded_ticks(dir: &Path) -> u64 {
+    use launch::run_folder::recording::RecordReader;
+    let Ok(mut r) = RecordReader::open(&dir.join("run.bin")) else {
+        return 0;
+    };
+    while let Ok(Some(_)) = r.next_frame() {}
+    r.frames_read()
+}
+
+/// Waits until the run recording into `dir` holds at least `n` ticks, so that a test acts (a
+/// signal, a kill) on what the run did, never on how long it has had; fails naming what it saw.
+pub fn wait_for_ticks(dir: &Path, n: u64) {
+    let timeout = Duration::from_secs(60);
+    let held = wait_until(timeout, || recorded_ticks(dir) >= n);
+    assert!(held, "{} held {} ticks after {timeout:?}, not {n}", dir.join("run.bin").display(), recorded_ticks(dir));
+}
+
+/// The last `lines` lines of a process's output, for a failing test's message.
+pub fn tail(text: &str, lines: usize) -> String {
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].join("\n")
+}
+
 /// Sends `signal` to `pid` (a process of this test's own domain).
 pub fn signal(pid: u32, signal: i32) {
     // SAFETY: the pid was found running one of our binaries with this test's unique domain.
@@ -315,12 +340,29 @@ static CPU: std::sync::RwLock<()> = std::sync::RwLock::new(());
 /// 2-core machine a busy neighbour test could make an agent miss its 25 ms deadline, failing the
 /// test for a reason that is not the system's), or one that keeps both cores busy.
 pub fn exclusive() -> std::sync::RwLockWriteGuard<'static, ()> {
-    CPU.write().unwrap_or_else(|e| e.into_inner())
+    let start = Instant::now();
+    let g = CPU.write().unwrap_or_else(|e| e.into_inner());
+    note_lock_wait("exclusive", start);
+    g
 }
 
 /// Held by every other test that starts processes: these may run together.
 pub fn shared_cpu() -> std::sync::RwLockReadGuard<'static, ()> {
-    CPU.read().unwrap_or_else(|e| e.into_inner())
+    let start = Instant::now();
+    let g = CPU.read().unwrap_or_else(|e| e.into_inner());
+    note_lock_wait("shared", start);
+    g
+}
+
+/// With `FORMATION_TEST_LOCK_LOG=FILE`, appends `TEST KIND WAITED_S` for each test's wait for the
+/// CPU lock, so that `scripts/test-times` can tell a test's own time from its wait for others.
+fn note_lock_wait(kind: &str, start: Instant) {
+    let Some(path) = std::env::var_os("FORMATION_TEST_LOCK_LOG") else { return };
+    let name = std::thread::current().name().unwrap_or("?").to_string();
+    let line = format!("{name} {kind} {:.3}\n", start.elapsed().as_secs_f64());
+    if let Ok(mut f) = std::fs::OpenOptions::new().create(true).append(true).open(path) {
+        let _ = std::io::Write::write_all(&mut f, line.as_bytes());
+    }
 }
 
 /// The Python of the test virtual environment (`target/py-venv`, made by `python/setup-venv.sh`

@@ -301,7 +301,7 @@ fn child() {
     match role.as_str() {
         "waiter" => {
             let timeout = Duration::from_millis(std::env::var(TIMEOUT_ENV).unwrap().parse().unwrap());
-            let _ = SignalHandler::last_signal(); // iceoryx2's handler, as in every process of a run
+            crate::catch_termination(); // as in every process of a run
             let l = listener(&cfg);
             // SAFETY: gettid has no preconditions.
             println!("FUTEX ready {}", unsafe { libc::gettid() });

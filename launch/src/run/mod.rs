@@ -117,6 +117,8 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // Held to the end of the run: no other run or report writes this folder meanwhile.
     let (dir, _folder) = crate::run_folder::folder::claim(plan.out.as_deref(), default_out(plan))?;
 
+    // No descendant of a child outlives the run: orphans come to the launcher, not to init.
+    crate::supervision::descendants::become_subreaper();
     // Placement first: every child inherits it and takes it on again before exec.
     let placement = plan.placement.apply_to_self()?;
     let mut kids = Children::default();
@@ -135,6 +137,9 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
     release_domain(&plan.domain, plan.events);
 
+    // The writing of the folder begins: a request that came before ended the run (and limits the
+    // writing to a few seconds); the next one stops it.
+    crate::run_folder::cancel::begin_writing(matches!(driven, Ok(End::Interrupted)) || ipc::termination_requested());
     let interrupted = match driven {
         Ok(end) => end == End::Interrupted,
         Err(e) => {
@@ -293,8 +298,9 @@ impl Ports {
             {
                 return Err(e);
             }
-            // Only SIGINT/SIGTERM end the wait; an interrupted one (SIGCONT after a pause) goes on.
-            if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = self.node.wait(Duration::from_millis(5)) {
+            // Only a termination request ends the wait; an interrupted one (SIGCONT after a pause)
+            // goes on.
+            if self.node.nap(Duration::from_millis(5)) == ipc::Wake::Terminate {
                 return Ok(End::Interrupted);
             }
         }
@@ -335,7 +341,10 @@ fn drive(
     if ports.wait_ready(kids, plan.remote.as_ref())? == End::Interrupted {
         return Ok(End::Interrupted);
     }
-    let sup = Supervisor::new(plan, kids, bins);
+    // A restarted agent is up once its robot's sensing has a subscriber again (lockstep waits
+    // for it; the dead one's port was removed when it was reaped).
+    let sensing = &ports.sensing;
+    let sup = Supervisor::new(plan, kids, bins, Box::new(move |robot| sensing[robot.index()].subscribers() >= 1));
     if plan.mode == Mode::Realtime {
         fine_timer_slack();
     }

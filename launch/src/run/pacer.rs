@@ -114,6 +114,9 @@ impl<T: TimeSource> Pacer for TickClock<T> {
     fn pace(&mut self, k: u64) -> Result<Paced, IpcError> {
         match self.mode {
             Mode::Realtime => self.realtime(k),
+            // No wait to cut short: a termination request that came during the last tick (or
+            // before it, with a SIGCONT after) is looked at here, once per tick.
+            Mode::Lockstep if self.source.termination_requested() => Ok(Paced::Interrupted),
             Mode::Lockstep => Ok(Paced::Start(TickStart { scheduled_ns: self.source.now_ns(), deadline_ns: 0 })),
         }
     }
@@ -127,7 +130,7 @@ impl<T: TimeSource> Pacer for TickClock<T> {
 }
 
 /// The machine's CLOCK_MONOTONIC; its naps are `clock_nanosleep`s, which SIGINT/SIGTERM cut
-/// short (iceoryx2 catches both, see [`ipc::catch_termination`]).
+/// short (see [`ipc::catch_termination`]).
 #[derive(Debug, Default)]
 pub struct Monotonic;
 
@@ -163,7 +166,7 @@ impl TimeSource for Monotonic {
     }
 
     fn termination_requested(&self) -> bool {
-        iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+        ipc::termination_requested()
     }
 }
 

@@ -6,6 +6,7 @@
 //! the most valuable is kept; `launch report DIR` later makes the rest.
 
 use crate::run_folder::atomic::{AtomicFile, write_atomic};
+use crate::run_folder::cancel;
 use crate::run_folder::recording::{Header, RecordReader};
 use crate::run_folder::series::FigureSeries;
 use crate::run_folder::tables::{
@@ -30,6 +31,7 @@ fn tally(bin: &Path) -> Result<(Header, Tally, bool), ReportError> {
     let mut reader = RecordReader::open(bin)?;
     let mut tally = Tally::new(reader.header());
     while let Some(f) = reader.next_frame()? {
+        cancel::check(SUMMARY_JSON)?;
         tally.push(&f);
     }
     Ok((reader.header().clone(), tally, reader.truncated()))
@@ -47,7 +49,11 @@ pub fn write_outputs(
     after_summary: impl FnOnce() -> Result<(), ReportError>,
 ) -> Result<Outputs, ReportError> {
     let bin = dir.join(RUN_BIN);
-    let (header, tally, truncated) = tally(&bin)?;
+    let (header, tally, truncated) = match tally(&bin) {
+        // Interrupted before the summary: nothing else is written either.
+        Err(e) if e.is_interrupted() => return Err(e),
+        other => other?,
+    };
     let summary = tally.finish(&header);
     let mut out = Outputs { summary, frames: tally.frames(), truncated, unwritten: Vec::new() };
     let mut json = None;
@@ -63,6 +69,10 @@ pub fn write_outputs(
         }
     }
     out.unwritten.extend(after_summary().err());
+    if out.frames > 0 && cancel::stop_requested() {
+        out.unwritten.push(ReportError::Interrupted { what: "the CSVs, run.mcap and the figures" });
+        return Ok(out);
+    }
     if out.frames > 0 {
         let (failed, series) = write_csvs(dir, &bin, &header, out.frames, plots);
         out.unwritten.extend(failed);
@@ -81,8 +91,12 @@ pub fn write_outputs(
             out.unwritten.extend(written.err());
         }
         if let Some(s) = series {
-            out.unwritten
-                .extend(crate::run_folder::figures::write_plots(dir, &s.finish()).into_iter().map(ReportError::from));
+            match cancel::check("the figures") {
+                Ok(()) => out.unwritten.extend(
+                    crate::run_folder::figures::write_plots(dir, &s.finish()).into_iter().map(ReportError::from),
+                ),
+                Err(e) => out.unwritten.push(e),
+            }
         }
     }
     Ok(out)
@@ -109,8 +123,9 @@ fn write_csvs(
     };
     write(&mut poses, tables::POSES_HEADER);
     write(&mut errors, tables::ERRORS_HEADER);
-    let read = RecordReader::open(bin).and_then(|mut reader| {
+    let read = RecordReader::open(bin).map_err(ReportError::from).and_then(|mut reader| {
         while let Some(f) = reader.next_frame()? {
+            cancel::check("poses.csv and errors.csv")?;
             rows.clear();
             tables::poses_rows(&f, &mut rows);
             write(&mut poses, &rows);
@@ -125,7 +140,7 @@ fn write_csvs(
     });
     // A read error now (the file changed under us) leaves the CSVs unwritten rather than short.
     if let Err(e) = read {
-        failed.push(ReportError::from(e));
+        failed.push(e);
         return (failed, None);
     }
     for file in [poses, errors] {

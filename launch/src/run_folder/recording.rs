@@ -233,6 +233,38 @@ pub struct FrameRecord {
 }
 
 impl FrameRecord {
+    /// The first field that holds NaN or ±inf, named as in `poses.csv`/`errors.csv` (with the
+    /// robot or edge), or `None` when every value is finite.
+    pub fn non_finite_field(&self) -> Option<String> {
+        if !self.time_s.is_finite() {
+            return Some("time_s".into());
+        }
+        for (i, r) in self.robots.iter().enumerate() {
+            let values = [
+                ("x", r.pose.x_m),
+                ("y", r.pose.y_m),
+                ("theta", r.pose.theta_rad),
+                ("v_left", r.applied.left_mps),
+                ("v_right", r.applied.right_mps),
+                ("wheel_left", r.wheels.left_mps),
+                ("wheel_right", r.wheels.right_mps),
+                ("torque_left", r.torque_nm[0]),
+                ("torque_right", r.torque_nm[1]),
+            ];
+            if let Some((name, _)) = values.iter().find(|(_, v)| !v.is_finite()) {
+                return Some(format!("robot {} {name}", i + 1));
+            }
+        }
+        for e in &self.edges {
+            for (name, v) in [("distance", e.distance_m), ("error", e.error_m)] {
+                if !v.is_finite() {
+                    return Some(format!("edge {}-{} {name}", e.i, e.j));
+                }
+            }
+        }
+        None
+    }
+
     pub fn from_frame(frame: &Frame, timing: TickTiming, events: Vec<Event>) -> Self {
         Self {
             tick: frame.tick,
@@ -298,6 +330,8 @@ pub enum RecordError {
         #[source]
         source: bincode::error::DecodeError,
     },
+    #[error("{} is not a readable recording: tick {tick} holds a value that is not finite ({field})", path.display())]
+    NonFinite { path: PathBuf, tick: u64, field: String },
     #[error("{} is not a recording: it starts with `{found}`, not `{MAGIC}`", path.display())]
     NotARecording { path: PathBuf, found: String },
     #[error("{}: format version {found}, this program reads version {FORMAT_VERSION}", path.display())]
@@ -402,6 +436,11 @@ impl RecordReader {
         }
         match codec::read_serde::<FrameRecord, _>(&mut self.reader) {
             Ok(f) => {
+                // Nothing read back reaches the figures or the math unchecked: a non-finite
+                // value (which no plant writes) would make an axis of no extent.
+                if let Some(field) = f.non_finite_field() {
+                    return Err(RecordError::NonFinite { path: self.path.clone(), tick: f.tick, field });
+                }
                 self.frames += 1;
                 Ok(Some(f))
             }

@@ -33,6 +33,16 @@ pub enum ReportError {
     Mcap(#[from] crate::viz::mcap::McapError),
     #[error(transparent)]
     Folder(#[from] crate::run_folder::folder::FolderError),
+    /// A termination request stopped the writing ([`crate::run_folder::cancel`]).
+    #[error("{what} not written: interrupted (`launch report` on the run folder writes it)")]
+    Interrupted { what: &'static str },
+}
+
+impl ReportError {
+    /// Whether a termination request, not a failure, left the file unwritten.
+    pub fn is_interrupted(&self) -> bool {
+        matches!(self, ReportError::Interrupted { .. } | ReportError::Mcap(crate::viz::mcap::McapError::Interrupted { .. }))
+    }
 }
 
 /// Computes the summary of a recording read whole.

@@ -1,5 +1,5 @@
 //! The launcher's children: spawning the plant and the agents as their own OS processes, reaping
-//! them, and ending them (only the ones it started, by pid).
+//! them, and ending them (only the ones it started, by pid, and what they left behind).
 
 use ipc::Domain;
 use std::os::unix::process::CommandExt;
@@ -106,16 +106,29 @@ enum Waited {
 
 fn try_wait(pid: u32) -> Waited {
     use std::os::unix::process::ExitStatusExt;
+    // Exited but not yet reaped (its pid, and so its group's id, still reserved): what it left in
+    // its process group goes first.
+    // SAFETY: an all-zero siginfo is valid; waitid with WNOWAIT only reports on our own child.
+    let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+    // SAFETY: as above, writing into our valid siginfo.
+    let peeked =
+        unsafe { libc::waitid(libc::P_PID, pid, &mut info, libc::WEXITED | libc::WNOHANG | libc::WNOWAIT) };
+    // SAFETY: si_pid is valid to read after a successful waitid (0 when nothing exited).
+    if peeked == 0 && unsafe { info.si_pid() } == pid as libc::pid_t {
+        super::descendants::end_group(pid);
+    }
     let mut status = 0;
     // SAFETY: an all-zero rusage is valid.
     let mut r: libc::rusage = unsafe { std::mem::zeroed() };
     // SAFETY: wait4 on our own child's pid, writing into our valid status and rusage.
     let got = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut r) };
     if got == pid as libc::pid_t {
+        super::descendants::reaped(pid);
         Waited::Exited(ExitStatus::from_raw(status), Usage::from_rusage(&r))
     } else if got == 0 {
         Waited::Running
     } else {
+        super::descendants::reaped(pid);
         Waited::Gone
     }
 }
@@ -146,8 +159,9 @@ impl Children {
     }
 
     /// Starts `program` with `args` as the child `role`. The child gets its own process group (a
-    /// Ctrl-C at the terminal reaches only the launcher, which then stops the run in order) and
-    /// SIGTERM when the launcher dies (Linux parent-death signal).
+    /// Ctrl-C at the terminal reaches only the launcher, which then stops the run in order; what
+    /// the child starts in it is ended with it, see [`super::descendants`]) and SIGTERM when the
+    /// launcher dies (Linux parent-death signal).
     pub fn spawn_program(&mut self, role: Role, program: &Path, args: &[String]) -> std::io::Result<u32> {
         let mut cmd = Command::new(program);
         cmd.args(args).process_group(0);
@@ -164,8 +178,7 @@ impl Children {
                 placement.apply_in_child()
             });
         }
-        // The std handle is dropped at once (that neither kills nor waits); we reap by pid.
-        let pid = cmd.spawn()?.id();
+        let pid = super::descendants::spawn(&mut cmd)?;
         self.cpus_of.insert(pid, crate::supervision::cpu_placement::cpus_of(pid));
         self.list.push((role, pid));
         Ok(pid)
@@ -183,6 +196,9 @@ impl Children {
             Waited::Gone => false,
         });
         self.killed.retain(|pid| self.list.iter().any(|(_, p)| p == pid));
+        if !exited.is_empty() {
+            self.end_adopted();
+        }
         let out = exited.iter().map(|e| (e.role, e.status)).collect();
         self.exited.extend(exited);
         out
@@ -205,6 +221,7 @@ impl Children {
                     self.list.retain(|(_, p)| *p != pid);
                     self.killed.retain(|p| *p != pid);
                     self.exited.push(Exited { role, pid, status, usage });
+                    self.end_adopted();
                     return Some((pid, Some(status)));
                 }
                 Waited::Gone => {
@@ -267,7 +284,14 @@ impl Children {
                 break;
             }
         }
+        self.end_adopted();
         signalled
+    }
+
+    /// Ends the orphans of the children's descendants that the launcher adopted as their
+    /// subreaper ([`super::descendants`]).
+    fn end_adopted(&self) {
+        super::descendants::end_adopted();
     }
 }
 

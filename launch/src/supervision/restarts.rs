@@ -1,6 +1,8 @@
 //! The launcher's supervision of a running system: reaping exited children, restarting agents by
 //! the restart policy after the back-off, killing hung agents, `--kill` and `--fault` injection,
-//! and the events they leave in the recording.
+//! and the events they leave in the recording. In lockstep the back-off counts ticks (the
+//! back-off times the rate, at least one), and the tick after a restart waits for the new agent
+//! to be up, so that a run with faults is the same run every time, on any machine.
 
 use crate::error::LaunchError;
 use crate::run::driver::Supervise;
@@ -17,6 +19,23 @@ use std::time::Instant;
 
 /// How long the supervision waits for an agent it sent SIGKILL to be reaped.
 const KILL_REAP: std::time::Duration = std::time::Duration::from_secs(1);
+/// How long a lockstep tick waits for a restarted agent to be up (as long as the start of a run
+/// waits for every process).
+const RESTART_READY: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// When an agent is due to be started again.
+#[derive(Debug, Clone, Copy)]
+enum Due {
+    /// Realtime: at this instant.
+    At(Instant),
+    /// Lockstep: at the start of this tick.
+    Tick(u64),
+}
+
+/// A back-off of `backoff_s` at `rate_hz` in ticks: rounded up, and at least the next tick.
+pub(crate) fn backoff_ticks(backoff_s: f64, rate_hz: f64) -> u64 {
+    ((backoff_s * rate_hz - 1e-9).ceil().max(1.0)) as u64
+}
 
 /// Restarts agents by the scenario's policy, injects `--kill`s, and collects what it did.
 pub(crate) struct Supervisor<'a> {
@@ -29,7 +48,11 @@ pub(crate) struct Supervisor<'a> {
     /// Restarts so far, robot i at index i − 1.
     restarts: Vec<u32>,
     /// When each robot's agent is due to be started again.
-    due: Vec<Option<Instant>>,
+    due: Vec<Option<Due>>,
+    /// Lockstep: the back-off in ticks; realtime: `None` (the back-off is time).
+    backoff_ticks: Option<u64>,
+    /// Whether robot N's restarted agent is up (its sensing has a subscriber again).
+    ready: Box<dyn Fn(RobotId) -> bool + 'a>,
     kills: &'a [Kill],
     faults: &'a [PlannedFault],
     /// Which agents answer nothing.
@@ -48,7 +71,12 @@ pub(crate) fn agent_args(faults: &[PlannedFault], robot: RobotId) -> Vec<String>
 
 impl<'a> Supervisor<'a> {
     /// Supervises the agents `kids` runs (started just before); their silence counts from now.
-    pub(crate) fn new(plan: &'a Plan, kids: &'a mut Children, bins: &'a Path) -> Self {
+    pub(crate) fn new(
+        plan: &'a Plan,
+        kids: &'a mut Children,
+        bins: &'a Path,
+        ready: Box<dyn Fn(RobotId) -> bool + 'a>,
+    ) -> Self {
         let n = plan.scenario.robots.len();
         let mut hangs = HangWatch::new(n, u64::try_from(plan.hang_timeout.as_nanos()).unwrap_or(u64::MAX));
         let now = monotonic_ns();
@@ -63,6 +91,9 @@ impl<'a> Supervisor<'a> {
             event_kind: plan.events,
             restarts: vec![0; n],
             due: vec![None; n],
+            backoff_ticks: (plan.mode == crate::run_folder::recording::Mode::Lockstep)
+                .then(|| backoff_ticks(plan.restart.backoff.as_secs_f64(), plan.scenario.rate_hz)),
+            ready,
             kills: &plan.kills,
             faults: &plan.faults,
             hangs,
@@ -85,7 +116,10 @@ impl<'a> Supervisor<'a> {
         }
         let i = robot.index();
         if self.restarts[i] < self.restart.max_restarts {
-            self.due[i] = Some(Instant::now() + self.restart.backoff);
+            self.due[i] = Some(match self.backoff_ticks {
+                Some(n) => Due::Tick(tick + n),
+                None => Due::At(Instant::now() + self.restart.backoff),
+            });
         } else {
             self.log(tick, Event::RestartsExhausted { robot: robot.get(), restarts: self.restarts[i] });
         }
@@ -95,7 +129,12 @@ impl<'a> Supervisor<'a> {
     fn restart_due(&mut self, tick: u64) -> Result<(), LaunchError> {
         let now = Instant::now();
         for i in 0..self.due.len() {
-            if self.due[i].is_some_and(|t| t <= now) {
+            let due = match self.due[i] {
+                Some(Due::At(t)) => t <= now,
+                Some(Due::Tick(k)) => k <= tick,
+                None => false,
+            };
+            if due {
                 self.due[i] = None;
                 let robot = RobotId::from_index(i);
                 let role = Role::Agent(robot.get());
@@ -107,9 +146,26 @@ impl<'a> Supervisor<'a> {
                 self.hangs.started(robot, monotonic_ns());
                 self.restarts[i] += 1;
                 self.log(tick, Event::AgentRestarted { robot: robot.get(), attempt: self.restarts[i], pid });
+                if self.backoff_ticks.is_some() {
+                    self.await_up(robot, pid);
+                }
             }
         }
         Ok(())
+    }
+
+    /// Lockstep: waits until the restarted agent of `robot` is up (its sensing subscribed), so
+    /// that this tick is its first, whatever the machine's speed; at most [`RESTART_READY`], and
+    /// not past its exit or a termination request (the tick then goes on without it).
+    fn await_up(&self, robot: RobotId, pid: u32) {
+        let start = Instant::now();
+        while !(self.ready)(robot)
+            && start.elapsed() < RESTART_READY
+            && !ipc::termination_requested()
+            && ipc::process_alive(pid)
+        {
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
     }
 
     /// Sends SIGKILL to the agents `--kill` names for this tick, and reaps them.

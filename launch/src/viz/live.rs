@@ -206,7 +206,7 @@ impl Live {
                 }
                 Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             }
-            if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+            if ipc::termination_requested() {
                 return;
             }
             if start.elapsed() >= STOP_LIMIT {

@@ -42,6 +42,9 @@ pub enum McapError {
         #[source]
         source: RecordError,
     },
+    /// A termination request stopped the writing ([`crate::run_folder::cancel`]).
+    #[error("{path}: not written: interrupted (`launch report` on the run folder writes it)")]
+    Interrupted { path: String },
 }
 
 /// A Foxglove error in words: an I/O error under it (a full disk) as [`crate::run_folder::atomic::words`] says
@@ -116,6 +119,9 @@ fn write_to(
     let mut encoder = Encoder::new(&h).with_summary_ahead(summary);
     let mut messages = Vec::new();
     while let Some(f) = reader.next_frame().map_err(record)? {
+        if crate::run_folder::cancel::stop_requested() {
+            return Err(McapError::Interrupted { path: p.to_string() });
+        }
         encoder.frame(&f, &mut messages);
         messages.drain(..).for_each(|m| channels.log(&m));
     }

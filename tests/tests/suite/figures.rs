@@ -1,7 +1,5 @@
 //! The figures of a run (the paper's Fig. 3): they exist, are well-formed SVG, and hold one series
 //! per edge or robot with one point per tick, checked through the SVG's structure; PNGs beside them.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::run_folder::figures::{edge_colour, robot_colour};
 use launch::run_folder::recording::read_recording;

@@ -3,8 +3,6 @@
 //! entries and `--log-time wall`, `--no-mcap`, WebSocket clients on `--live` (one receiving `/tf`,
 //! one offering only `foxglove.websocket.v1`, ones that never read, the last tick in ten runs),
 //! and `--live` on a busy address.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use foxglove::Decode;
 use foxglove::messages::FrameTransforms;

@@ -1,8 +1,6 @@
 //! Placement across real processes: `--cpus` puts the launcher and every child where it says and
 //! the run folder says where each ran; a CPU the machine does not have is refused before anything
 //! starts; a pause (SIGSTOP, then SIGCONT, which cuts the processes' waits short) is survived.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Duration;
 use tests::*;

@@ -1,6 +1,6 @@
 //! What the tests of agents on other hosts share: key and users files, the bridge and launcher
 //! command lines, waits, the recording's command sources, and a hostile Zenoh client.
-// Each test binary that includes it uses some of these.
+// Not every helper is used by both of the modules that include it.
 #![allow(dead_code)]
 
 use messages::plant_to_launch::CommandSource;

@@ -1,15 +1,11 @@
 //! Per-host users across real processes: `launch --remote 2,3 --users FILE` on the run's host,
 //! hosts B and C each with a key file of their own line, and a hostile key holder of C's line who
 //! goes for B's robot. Over loopback TCP, with a watchdog; asserts on the recording.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use messages::plant_to_launch::CommandSource;
 use std::time::Duration;
+use crate::remote_support::*;
 use tests::*;
-
-mod remote_support;
-use remote_support::*;
 
 const PB: &str = "0123456789abcdef-users-b";
 const PC: &str = "0123456789abcdef-users-c";

@@ -1,8 +1,6 @@
 //! The closed loop across real processes: one plant, three agents and the launcher over iceoryx2,
 //! each test in its own domain (iceoryx2 prefix) and temp folder, under a watchdog, asserting on
 //! what the run recorded.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::run_folder::recording::{Recording, read_recording};
 use std::path::Path;
@@ -309,6 +307,40 @@ fn report_on_a_crafted_recording_fails_naming_the_file_and_the_cause() {
         r.stderr
     );
     // Nothing was written from it.
+    let names: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["run.bin"]);
+    // Well-formed frames whose robot 2 has a wheel speed of +inf at tick 3 (the figures' axes
+    // once spun on it for ever): refused at once, naming the tick and the field.
+    use launch::run_folder::recording::{FrameRecord, RobotRecord, TickTiming};
+    use messages::plant_to_launch::CommandSource;
+    std::fs::remove_file(&bin).unwrap();
+    let mut w = RecordWriter::create(&bin, &header).unwrap();
+    for k in 0..5u64 {
+        let mut robot = RobotRecord {
+            pose: messages::Pose { x_m: 0.0, y_m: 0.0, theta_rad: 0.0 },
+            applied: messages::WheelSpeeds { left_mps: 0.1, right_mps: 0.1 },
+            wheels: messages::WheelSpeeds { left_mps: 0.1, right_mps: 0.1 },
+            torque_nm: [0.0; 2],
+            command: CommandSource::Fresh,
+            sensing_latency_ns: 0,
+            command_latency_ns: 0,
+        };
+        let mut robots = vec![robot; 3];
+        if k == 3 {
+            robot.wheels.right_mps = f64::INFINITY;
+            robots[1] = robot;
+        }
+        let f = FrameRecord { tick: k, time_s: k as f64 * 0.05, robots, edges: Vec::new(), timing: TickTiming::default(), events: Vec::new() };
+        w.append(&f).unwrap();
+    }
+    drop(w);
+    let r = report(tmp.path());
+    assert_eq!(r.status.code(), Some(1), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("tick 3 holds a value that is not finite (robot 2 wheel_right)"),
+        "{}",
+        r.stderr
+    );
     let names: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names, ["run.bin"]);
 }

@@ -2,8 +2,6 @@
 //! sensor gives the same run bit for bit for the same scenario and seed (lockstep twice, and
 //! realtime against lockstep) and another run for another seed; the dynamic plant settles within
 //! its torque limit; the default scenario is today's kinematic plant with an ideal sensor.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -1,7 +1,5 @@
 //! `launch bench --quick`: the output is complete and consistent (keys present, p50 ≤ p99 ≤ max,
 //! counts right). Never a timing threshold: the figures themselves are for BENCHMARKS.md.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Duration;
 use tests::*;

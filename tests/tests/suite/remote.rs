@@ -2,21 +2,18 @@
 //! two hosts, joined by the Zenoh bridge over loopback TCP (and, where permitted, over a veth pair
 //! between two network namespaces the test creates). Each test has its own domains, ports and temp
 //! folder, a watchdog, and asserts on the recording.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use messages::plant_to_launch::CommandSource;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
+use crate::remote_support::*;
 use tests::*;
-
-mod remote_support;
-use remote_support::*;
 
 #[test]
 fn remote_agents_give_the_local_lockstep_trajectory_bit_for_bit() {
-    let _cpu = exclusive();
+    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
+    let _cpu = shared_cpu();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-same");
     let local = tmp.path().join("local");
@@ -151,7 +148,8 @@ fn assert_held_stopped_then_driving(dir: &Path) {
 
 #[test]
 fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
-    let _cpu = exclusive();
+    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
+    let _cpu = shared_cpu();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-kill");
     let (a, b) = (unique_domain("killA"), unique_domain("killB"));
@@ -187,7 +185,8 @@ fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
 
 #[test]
 fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
-    let _cpu = exclusive();
+    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
+    let _cpu = shared_cpu();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-dup");
     let (a, b, c) = (unique_domain("dupA"), unique_domain("dupB"), unique_domain("dupC"));
@@ -296,7 +295,8 @@ impl Drop for Netns {
 
 #[test]
 fn a_lost_network_stops_the_remote_robots_within_the_lease_and_they_drive_again_when_it_returns() {
-    let _cpu = exclusive();
+    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
+    let _cpu = shared_cpu();
     let tag = format!("{}", std::process::id() % 100_000);
     let Some(ns) = Netns::create(&tag) else {
         return;
@@ -382,7 +382,9 @@ fn a_killed_launcher_takes_the_bridges_and_the_remote_agents_along() {
     assert!(gone, "left running: A {:?}, B {:?}", processes_of(&a), processes_of(&b));
     let bridged = bridge.wait(Duration::from_secs(10));
     ok(&bridged, "bridge");
-    assert!(bridged.stderr.contains("the run ended (terminated)"), "{}", bridged.stderr);
+    // The serving bridge, whichever saw it first (its parent-death signal or its poll of the
+    // launcher), names the cause: the launcher is gone.
+    assert!(bridged.stderr.contains("the run ended (launcher gone)"), "{}", bridged.stderr);
     for ag in agents {
         ok(&ag.wait(Duration::from_secs(10)), "agent");
     }
@@ -432,7 +434,10 @@ fn a_second_bridge_in_a_domain_is_refused_at_once_naming_the_first() {
 
 #[test]
 fn a_bridge_starts_its_hosts_agents_restarts_a_killed_one_and_brings_them_back_after_its_own_restart() {
-    let _cpu = exclusive();
+    // The Python environment is made (or found) before the lock: its installs need no quiet machine.
+    let python_exe = venv_python();
+    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
+    let _cpu = shared_cpu();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-agents");
     let (a, b) = (unique_domain("bagA"), unique_domain("bagB"));
@@ -444,7 +449,7 @@ fn a_bridge_starts_its_hosts_agents_restarts_a_killed_one_and_brings_them_back_a
     let run = start_launch(&args, &a);
     // Host B: one command brings up its robots, ours for robot 2 and a Python program for 3.
     let python =
-        format!("3={} {}", venv_python().display(), repo_root().join("examples/python/paper_agent.py").display());
+        format!("3={} {}", python_exe.display(), repo_root().join("examples/python/paper_agent.py").display());
     let extra = ["--agent", "2", "--agent", python.as_str()];
     let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &extra);
     wait_joined(&a, &[2, 3]);

@@ -3,8 +3,6 @@
 //! restarted; `--fault` agents are refused by the plant while the others drive on; bad `--fault`
 //! and `--hang-timeout` values are refused with exit 2. Each test has its own domain, temp folder
 //! and watchdog, continues what it stopped even when it fails, and asserts on the recording.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ipc::monotonic_ns;
 use launch::run_folder::recording::{Event, Recording, read_recording};

@@ -4,8 +4,6 @@
 //! speak futex events refused with a sentence, not a timeout (a serving bridge; `--remote`). The
 //! domain is clean after each. (The whole suite runs over futex events with
 //! `FORMATION_TEST_EVENTS=futex`.)
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::run_folder::recording::{Event, Recording, read_recording};
 use messages::plant_to_launch::CommandSource;

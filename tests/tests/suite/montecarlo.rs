@@ -1,7 +1,5 @@
 //! `launch montecarlo`: a few dozen real three-robot runs from seeded random starts; every one
 //! settles, and the report is consistent with its runs.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Duration;
 use tests::*;

@@ -2,8 +2,6 @@
 //! storm, kills on consecutive ticks, an agent given up, duplicate and unknown agents, a second
 //! plant, a lone agent or plant, a killed launcher, a killed plant, SIGINT, SIGTERM and SIGHUP.
 //! Each test has its own domain and temp folder and a watchdog, and asserts on the recording.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::run_folder::recording::{Event, Recording, read_recording};
 use messages::plant_to_launch::CommandSource;
@@ -12,6 +10,9 @@ use std::time::{Duration, Instant};
 use tests::*;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
+/// How long the launcher may take to end a run on a signal or a dead plant: docs/supervision.md
+/// gives the bound; a quiet machine takes about 0.15 s.
+const STOP_BOUND: Duration = Duration::from_secs(5);
 
 fn recording(dir: &Path) -> Recording {
     read_recording(&dir.join("run.bin")).expect("run.bin reads")
@@ -145,7 +146,8 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
     let pid3 = pid_of(&domain, "agent", Some(3)).unwrap();
     signal(pid3, libc::SIGKILL);
     assert!(wait_until(Duration::from_secs(5), || pid_of(&domain, "agent", Some(3)).is_none()));
-    std::thread::sleep(Duration::from_millis(1000));
+    // Robot 3 stands for 20 recorded ticks (a second), however slowly the machine runs them.
+    wait_for_ticks(tmp.path(), recorded_ticks(tmp.path()) + 20);
     let started_ns = ipc::monotonic_ns();
     let agent = start_agent(3, &domain);
     let f = run.wait(WATCHDOG);
@@ -234,6 +236,7 @@ fn a_killed_launcher_takes_its_children_along_and_the_domain_stays_usable() {
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
     wait_for_live_run(&domain);
+    wait_for_ticks(tmp.path(), 5);
     signal(run.pid(), libc::SIGKILL);
     let f = run.wait(Duration::from_secs(10));
     assert!(f.status.code().is_none());
@@ -262,12 +265,14 @@ fn a_killed_plant_ends_the_run_with_an_error_and_a_readable_recording() {
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
     wait_for_live_run(&domain);
-    std::thread::sleep(Duration::from_millis(500));
+    wait_for_ticks(tmp.path(), 5);
     signal(pid_of(&domain, "plant", None).unwrap(), libc::SIGKILL);
     let killed = Instant::now();
     let f = run.wait(WATCHDOG);
     let took = killed.elapsed();
-    assert!(took < Duration::from_secs(1), "the launcher took {took:?} to end the run");
+    // Bounded well inside the run's remaining 19 s, with room for a loaded machine (a quiet one
+    // takes about 0.1 s).
+    assert!(took < STOP_BOUND, "the launcher took {took:?} to end the run:\n{}", tail(&f.stderr, 20));
     assert_eq!(f.status.code(), Some(1));
     assert!(f.stderr.contains("the plant exited") && f.stderr.contains("SIGKILL"), "{}", f.stderr);
     assert_domain_clean(&domain);
@@ -289,17 +294,21 @@ fn sigint_sigterm_and_sighup_stop_the_run_and_write_the_summary() {
         let tmp = tempfile::tempdir().unwrap();
         let run = start_launch(&["--duration", "20", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
         wait_for_live_run(&domain);
+        // Acts on what the run recorded, not on how long it has had: five ticks in run.bin.
+        wait_for_ticks(tmp.path(), 5);
         signal(run.pid(), sig);
         let sent = Instant::now();
         let f = run.wait(WATCHDOG);
-        assert!(sent.elapsed() < Duration::from_secs(1), "signal {sig}: took {:?}", sent.elapsed());
-        assert_eq!(f.status.code(), Some(130), "signal {sig}: {}", f.stderr);
-        assert!(f.stdout.contains("interrupted"), "{}", f.stdout);
+        let dir = tmp.path().display();
+        let took = sent.elapsed();
+        assert!(took < STOP_BOUND, "signal {sig}: took {took:?} ({dir}):\n{}", tail(&f.stderr, 20));
+        assert_eq!(f.status.code(), Some(130), "signal {sig} ({dir}): {}", tail(&f.stderr, 20));
+        assert!(f.stdout.contains("interrupted"), "{}", tail(&f.stdout, 20));
         assert_domain_clean(&domain);
         let s = summary(tmp.path());
         assert_eq!(s["complete"], false);
-        assert_eq!(s["ticks"], recording(tmp.path()).frames.len() as u64);
-        assert!(s["ticks"].as_u64().unwrap() >= 5);
+        assert_eq!(s["ticks"], recording(tmp.path()).frames.len() as u64, "{s}");
+        assert!(s["ticks"].as_u64().unwrap() >= 5, "signal {sig} ({dir}): {s}");
     }
 }
 

@@ -2,8 +2,6 @@
 //! ID=PROGRAM`) give the all-Rust trajectories, are restarted when killed or when they raise, are
 //! refused by the plant when they answer NaN, and counted late when slow; the Rust example
 //! (`examples/rust-agent`) drives the default scenario and the hexagon without two bodies meeting.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -1,8 +1,6 @@
 //! The Python agent package (`python/`): its pytest suite (against the built binaries), and its
 //! ctypes messages against the Rust layout, field by field, so that a layout change on either
 //! side cannot pass silently. The virtual environment is made on first use (`python/setup-venv.sh`).
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use iceoryx2::prelude::ZeroCopySend;
 use messages::agent_to_plant::WheelCommand;
@@ -111,9 +109,11 @@ fn python_messages_have_the_rust_layout() {
 
 #[test]
 fn the_formation_package_passes_its_own_suite() {
+    // Made (or found) before the lock: its installs need no quiet machine.
+    let python = venv_python();
     let _cpu = exclusive();
     let root = repo_root();
-    let out = Command::new(venv_python())
+    let out = Command::new(python)
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"])
         .current_dir(root.join("python"))
         .env("FORMATION_BIN_DIR", bin_dir())

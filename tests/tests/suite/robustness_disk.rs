@@ -2,8 +2,6 @@
 //! with a message otherwise), where the launcher keeps what fits of the most valuable files, says
 //! which it could not write and why, and exits 1, after which `launch report` on a copy makes the
 //! rest; and a long lockstep run whose launcher does not grow with the run's length.
-// Tests: a failed unwrap is a failed test, with its message.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use launch::run_folder::recording::{EdgeRecord, FrameRecord, RobotRecord};
 use std::path::{Path, PathBuf};

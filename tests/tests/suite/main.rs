@@ -1,0 +1,28 @@
+//! The tests across processes, in one binary so that the workspace's crates link once: each
+//! module is one concern (a file of the former per-concern binaries), its tests named
+//! `MODULE::TEST` (`cargo test --release -p tests -- faults::`). Tests that start processes hold
+//! [`tests::shared_cpu`] or [`tests::exclusive`], so that one that counts realtime deadlines
+//! runs alone however many test threads run.
+// Tests: a failed unwrap is a failed test, with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod remote_support;
+
+mod bench;
+mod closed_loop;
+mod descendants;
+mod faults;
+mod figures;
+mod foxglove;
+mod futex_events;
+mod lockstep_faults;
+mod models;
+mod montecarlo;
+mod placement;
+mod python;
+mod remote;
+mod remote_users;
+mod robustness;
+mod robustness_disk;
+mod signals;
+mod user_agents;
