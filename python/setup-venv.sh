@@ -4,7 +4,8 @@
 #
 #   python/setup-venv.sh [VENV_DIR]     # default: <repo>/target/py-venv
 #
-# Needs python3 (3.9 or newer) with the venv module; reaches PyPI for iceoryx2 and pytest.
+# Needs python3 (3.9 or newer) with the venv module; reaches PyPI for iceoryx2, pytest and
+# pytest-xdist (the suite's tests run four at a time: each is mostly a realtime run's waiting).
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -27,10 +28,11 @@ if ! "$py" - <<'PY' 2>/dev/null
 import importlib.metadata as m, sys
 ok = m.version("iceoryx2") == "0.10.0"
 m.version("pytest")
+m.version("pytest-xdist")
 sys.exit(0 if ok else 1)
 PY
 then
-    "${pip[@]}" install "iceoryx2==0.10.0" pytest >&2
+    "${pip[@]}" install "iceoryx2==0.10.0" pytest pytest-xdist >&2
 fi
 # The package itself, editable (cheap when it is installed already).
 if ! "$py" -c 'import formation, sys; sys.exit(0 if formation.__file__.startswith(sys.argv[1]) else 1)' "$here" 2>/dev/null; then

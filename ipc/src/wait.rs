@@ -8,10 +8,10 @@
 //! only socket events allow.
 
 use crate::kind::ByKind;
+use crate::termination::termination_requested;
 use crate::{AnyListener, Ipc, IpcError, iox};
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
-use crate::termination::termination_requested;
 use std::time::Duration;
 
 /// The shortest timeout that blocks; a shorter one only takes in what is pending.

@@ -279,7 +279,10 @@ fn run(a: RunArgs) -> ExitCode {
             launch::say!("{}", launch::run_folder::tables::summary_text(&outcome.summary, &outcome.dir));
             // A file of the run folder that could not be written: said, exit 1 (`launch report` makes it
             // later); one that a termination request left unwritten is said too, and the exit is 130.
-            outcome.unwritten.iter().for_each(|u| eprintln!("launch: {}{u}", if u.is_interrupted() { "" } else { "error: " }));
+            outcome
+                .unwritten
+                .iter()
+                .for_each(|u| eprintln!("launch: {}{u}", if u.is_interrupted() { "" } else { "error: " }));
             if outcome.unwritten.iter().any(|u| !u.is_interrupted()) {
                 ExitCode::FAILURE
             } else if outcome.interrupted || !outcome.unwritten.is_empty() {

@@ -167,7 +167,11 @@ impl PlantBus for IoxPlantBus {
         // restarts is then the same run every time).
         let back = (0..self.liveness.alive.len())
             .any(|i| !self.liveness.alive[i] && self.sensing_channels[i].subscribers() > 0);
-        if back { self.liveness.refresh() } else { self.liveness.refresh_if_due() }
+        if back {
+            self.liveness.refresh()
+        } else {
+            self.liveness.refresh_if_due()
+        }
         self.fill_present(present);
     }
 

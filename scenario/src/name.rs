@@ -21,11 +21,19 @@ pub fn folder_name(name: &str) -> String {
     if out.is_empty() { "scenario".into() } else { out }
 }
 
-/// `name` with every control character escaped (`\u{1b}`, `\n`, `\0`), so that printing it
-/// cannot move the cursor, recolour or clear a terminal, nor put a character into an SVG title
-/// that XML forbids; other characters are kept.
+/// `name` with every control character escaped (`\u{1b}`, `\n`, `\0`), and every bidirectional
+/// formatting character too (U+202E, the right-to-left override, would show a text reversed), so
+/// that printing it cannot move the cursor, recolour or clear a terminal, reorder what follows,
+/// nor put a character into an SVG title that XML forbids; other characters are kept.
 pub fn printable(name: &str) -> String {
-    name.chars().map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() }).collect()
+    name.chars()
+        .map(|c| if c.is_control() || is_bidi_control(c) { c.escape_default().to_string() } else { c.to_string() })
+        .collect()
+}
+
+/// The Unicode bidirectional formatting characters (embeddings, overrides, isolates, marks).
+fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{061C}' | '\u{200E}' | '\u{200F}' | '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}')
 }
 
 /// Text of several lines (a parse error quoting the file) with every control character but the
@@ -51,6 +59,8 @@ mod tests {
         assert_eq!(folder_name(&"x".repeat(300)).len(), MAX_FOLDER_NAME);
         assert_eq!(printable("\u{1b}[2Jgone\0\n"), "\\u{1b}[2Jgone\\u{0}\\n");
         assert_eq!(printable("héllo"), "héllo");
+        assert_eq!(printable("abc\u{202E}fed"), "abc\\u{202e}fed");
+        assert_eq!(printable("\u{2066}x\u{2069}"), "\\u{2066}x\\u{2069}");
         assert_eq!(printable_lines("1 | name = \"\u{1b}[2J\"\n  |   ^"), "1 | name = \"\\u{1b}[2J\"\n  |   ^");
     }
 }

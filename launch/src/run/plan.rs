@@ -9,7 +9,7 @@ use ipc::{Domain, EventKind};
 use messages::RobotId;
 use scenario::seconds::{positive_seconds, seconds};
 use scenario::{RestartPolicy, Scenario};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// What to run, as given: not yet checked.
@@ -262,6 +262,13 @@ impl Plan {
             return Err(LaunchError::BadFault { robot: f.robot.get(), kind: f.kind.as_str(), tick: f.tick, why });
         }
         let kills = check_kills(&opts.kills, scenario.robots.len(), last_tick)?;
+        // A program that cannot be started is found before anything of the run starts (exit 2),
+        // not by a restart loop once the plant and the other agents run.
+        for (i, r) in scenario.robots.iter().enumerate() {
+            if let Some(why) = r.agent.as_ref().and_then(|argv| program_problem(&argv[0])) {
+                return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
+            }
+        }
         if let Some(r) = &opts.remote {
             r.validate(scenario.robots.len())?;
             if let Some(i) =
@@ -314,6 +321,31 @@ impl Plan {
     /// The robots of the run, in order.
     pub fn robots(&self) -> impl Iterator<Item = RobotId> {
         RobotId::all(self.scenario.robots.len())
+    }
+}
+
+/// Why `program` (an agent's argv\[0\]) cannot be started, if it cannot: a path that does not
+/// exist, is a folder or is not executable; a bare name found in no folder of `PATH`.
+fn program_problem(program: &str) -> Option<String> {
+    use std::os::unix::fs::PermissionsExt;
+    let shown = scenario::name::printable(program);
+    let executable = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0);
+    if program.contains('/') {
+        let p = Path::new(program);
+        return match std::fs::metadata(p) {
+            Err(e) => {
+                Some(format!("the program `{shown}` cannot be started: {}", crate::run_folder::atomic::words(&e)))
+            }
+            Ok(m) if m.is_dir() => Some(format!("the program `{shown}` is a folder")),
+            Ok(_) if !executable(p) => Some(format!("the program `{shown}` is not executable (chmod +x it)")),
+            Ok(_) => None,
+        };
+    }
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    if std::env::split_paths(&path).any(|d| executable(&d.join(program))) {
+        None
+    } else {
+        Some(format!("the program `{shown}` is in no folder of PATH"))
     }
 }
 

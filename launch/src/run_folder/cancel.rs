@@ -27,7 +27,12 @@ pub fn begin_writing(run_interrupted: bool) {
 
 /// Whether the writing should stop now.
 pub fn stop_requested() -> bool {
-    should_stop(ipc::termination_count(), SEEN.load(Ordering::SeqCst), DEADLINE_NS.load(Ordering::Relaxed), ipc::monotonic_ns())
+    should_stop(
+        ipc::termination_count(),
+        SEEN.load(Ordering::SeqCst),
+        DEADLINE_NS.load(Ordering::Relaxed),
+        ipc::monotonic_ns(),
+    )
 }
 
 /// A request after the `seen` ones, or a `deadline_ns` (0: none) passed at `now_ns`.

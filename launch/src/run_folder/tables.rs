@@ -41,7 +41,10 @@ pub enum ReportError {
 impl ReportError {
     /// Whether a termination request, not a failure, left the file unwritten.
     pub fn is_interrupted(&self) -> bool {
-        matches!(self, ReportError::Interrupted { .. } | ReportError::Mcap(crate::viz::mcap::McapError::Interrupted { .. }))
+        matches!(
+            self,
+            ReportError::Interrupted { .. } | ReportError::Mcap(crate::viz::mcap::McapError::Interrupted { .. })
+        )
     }
 }
 

@@ -111,8 +111,7 @@ fn try_wait(pid: u32) -> Waited {
     // SAFETY: an all-zero siginfo is valid; waitid with WNOWAIT only reports on our own child.
     let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
     // SAFETY: as above, writing into our valid siginfo.
-    let peeked =
-        unsafe { libc::waitid(libc::P_PID, pid, &mut info, libc::WEXITED | libc::WNOHANG | libc::WNOWAIT) };
+    let peeked = unsafe { libc::waitid(libc::P_PID, pid, &mut info, libc::WEXITED | libc::WNOHANG | libc::WNOWAIT) };
     // SAFETY: si_pid is valid to read after a successful waitid (0 when nothing exited).
     if peeked == 0 && unsafe { info.si_pid() } == pid as libc::pid_t {
         super::descendants::end_group(pid);

@@ -330,17 +330,20 @@ fn report_on_a_crafted_recording_fails_naming_the_file_and_the_cause() {
             robot.wheels.right_mps = f64::INFINITY;
             robots[1] = robot;
         }
-        let f = FrameRecord { tick: k, time_s: k as f64 * 0.05, robots, edges: Vec::new(), timing: TickTiming::default(), events: Vec::new() };
+        let f = FrameRecord {
+            tick: k,
+            time_s: k as f64 * 0.05,
+            robots,
+            edges: Vec::new(),
+            timing: TickTiming::default(),
+            events: Vec::new(),
+        };
         w.append(&f).unwrap();
     }
     drop(w);
     let r = report(tmp.path());
     assert_eq!(r.status.code(), Some(1), "{}", r.stderr);
-    assert!(
-        r.stderr.contains("tick 3 holds a value that is not finite (robot 2 wheel_right)"),
-        "{}",
-        r.stderr
-    );
+    assert!(r.stderr.contains("tick 3 holds a value that is not finite (robot 2 wheel_right)"), "{}", r.stderr);
     let names: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names, ["run.bin"]);
 }

@@ -26,10 +26,8 @@ fn sleepers(tag: &str) -> Vec<u32> {
 fn orphaning_agent(dir: &Path, tag: &str) -> PathBuf {
     use std::os::unix::fs::PermissionsExt;
     let path = dir.join("orphan.sh");
-    let script = format!(
-        "#!/bin/sh\nsleep 4001.{tag} &\nsetsid sleep 4002.{tag} &\nexec {} \"$@\"\n",
-        bin("agent").display()
-    );
+    let script =
+        format!("#!/bin/sh\nsleep 4001.{tag} &\nsetsid sleep 4002.{tag} &\nexec {} \"$@\"\n", bin("agent").display());
     std::fs::write(&path, script).unwrap();
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
     path
@@ -57,7 +55,8 @@ fn what_a_controller_started_ends_with_it_in_its_group_or_not() {
     let out = tmp.path().join("run");
     let program = format!("2={}", agent.display());
     let args = ["--mode", "lockstep", "--duration", "3", "--agent", &program, "--kill", "2@20", "--quiet"];
-    let f = launch(&[&args[..], &["--no-plots", "--no-mcap", "--out", out.to_str().unwrap()]].concat(), &domain, WATCHDOG);
+    let f =
+        launch(&[&args[..], &["--no-plots", "--no-mcap", "--out", out.to_str().unwrap()]].concat(), &domain, WATCHDOG);
     assert!(f.status.success(), "{}", tail(&f.stderr, 20));
     assert_eq!(summary(&out)["restarts"][1], 1, "the agent was killed once and restarted");
     assert_domain_clean(&domain);
@@ -76,7 +75,8 @@ fn a_run_stopped_by_sigterm_ends_its_controllers_children_too() {
     let agent = orphaning_agent(tmp.path(), &tag);
     let out = tmp.path().join("run");
     let program = format!("2={}", agent.display());
-    let run = start_launch(&["--duration", "20", "--agent", &program, "--quiet", "--out", out.to_str().unwrap()], &domain);
+    let run =
+        start_launch(&["--duration", "20", "--agent", &program, "--quiet", "--out", out.to_str().unwrap()], &domain);
     wait_for_ticks(&out, 5);
     assert!(wait_until(Duration::from_secs(10), || sleepers(&tag).len() == 2), "{:?}", sleepers(&tag));
     signal(run.pid(), libc::SIGTERM);

@@ -44,11 +44,11 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let kill = format!("2@{kill_tick}");
     let mut args =
         vec!["--mode", mode, "--duration", duration, "--kill", &kill, "--quiet", "--out", tmp.path().to_str().unwrap()];
-    // Lockstep runs the ticks after the kill in well under the default 0.1 s back-off (the
-    // surviving agents answer in tens of µs): restart at once, so that the restart always falls
-    // inside the run.
+    // Lockstep counts the back-off in ticks and awaits the restarted agent: 2 s (40 ticks) of
+    // robot 2 standing still disturb the formation, which then settles again, the same way on
+    // every machine.
     if mode == "lockstep" {
-        args.extend(["--restart-backoff", "0"]);
+        args.extend(["--restart-backoff", "2"]);
     }
     let f = launch(&args, &domain, WATCHDOG);
     ok(&f);
@@ -97,7 +97,8 @@ fn agent_killed_in_realtime_is_restarted_and_the_formation_settles() {
 
 #[test]
 fn a_kill_storm_never_stalls_the_run() {
-    let _cpu = exclusive();
+    // Lockstep: no deadline to miss, so it runs beside others.
+    let _cpu = shared_cpu();
     let domain = unique_domain("storm");
     let tmp = tempfile::tempdir().unwrap();
     // 20 kills of seeded-random agents, 100 to 150 ticks apart.
@@ -108,7 +109,9 @@ fn a_kill_storm_never_stalls_the_run() {
     };
     let kills: Vec<String> =
         (1..=20).map(|i| format!("{}@{}", next() % 3 + 1, 100 * i + (next() % 50) as u64)).collect();
-    let mut args = vec!["--mode", "lockstep", "--duration", "250", "--restart-backoff", "0", "--max-restarts", "25"];
+    // A back-off of 1 s: 20 ticks in lockstep (each kill disturbs the formation), well inside the
+    // 100 to 150 ticks between kills.
+    let mut args = vec!["--mode", "lockstep", "--duration", "250", "--restart-backoff", "1", "--max-restarts", "25"];
     args.extend(["--quiet", "--out", tmp.path().to_str().unwrap()]);
     for k in &kills {
         args.extend(["--kill", k.as_str()]);
@@ -135,7 +138,8 @@ fn a_kill_storm_never_stalls_the_run() {
 
 #[test]
 fn restart_never_then_the_agent_started_by_hand_rejoins() {
-    let _cpu = exclusive();
+    // Tolerant of a late command (most ticks fresh, margins of seconds): runs beside others.
+    let _cpu = shared_cpu();
     let domain = unique_domain("byhand");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(

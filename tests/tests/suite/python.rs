@@ -111,10 +111,12 @@ fn python_messages_have_the_rust_layout() {
 fn the_formation_package_passes_its_own_suite() {
     // Made (or found) before the lock: its installs need no quiet machine.
     let python = venv_python();
-    let _cpu = exclusive();
+    // Its realtime runs are tolerant of a late command (counted, not failed): beside others.
+    let _cpu = shared_cpu();
     let root = repo_root();
     let out = Command::new(python)
-        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"])
+        // Four at a time (pytest-xdist): each is mostly a realtime run's waiting.
+        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "4", "tests"])
         .current_dir(root.join("python"))
         .env("FORMATION_BIN_DIR", bin_dir())
         .output()

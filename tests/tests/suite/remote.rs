@@ -3,11 +3,11 @@
 //! between two network namespaces the test creates). Each test has its own domains, ports and temp
 //! folder, a watchdog, and asserts on the recording.
 
+use crate::remote_support::*;
 use messages::plant_to_launch::CommandSource;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
-use crate::remote_support::*;
 use tests::*;
 
 #[test]
@@ -448,8 +448,7 @@ fn a_bridge_starts_its_hosts_agents_restarts_a_killed_one_and_brings_them_back_a
     args.extend(["--restart-backoff", "0"]);
     let run = start_launch(&args, &a);
     // Host B: one command brings up its robots, ours for robot 2 and a Python program for 3.
-    let python =
-        format!("3={} {}", python_exe.display(), repo_root().join("examples/python/paper_agent.py").display());
+    let python = format!("3={} {}", python_exe.display(), repo_root().join("examples/python/paper_agent.py").display());
     let extra = ["--agent", "2", "--agent", python.as_str()];
     let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &extra);
     wait_joined(&a, &[2, 3]);
@@ -708,6 +707,44 @@ fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
     let all = lines.join("\n");
     assert!(all.contains("with a wrong key"), "{all}");
     assert!(all.contains("not completed within 2 s"), "{all}");
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+}
+
+#[test]
+fn sigcont_and_a_pause_do_not_end_a_joined_bridge() {
+    // Realtime, tolerant of a late command: runs beside others.
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-sigcont");
+    let (a, b) = (unique_domain("contA"), unique_domain("contB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = tmp.path().join("run");
+    let args = remote_args("realtime", "8", "2,3", &endpoint, &key, &out);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge = start_bridge(&[], &b, &endpoint, &key, "hostb", &[]);
+    let agents = [start_agent(2, &b), start_agent(3, &b)];
+    wait_joined(&a, &[2, 3]);
+    // SIGCONT alone (iceoryx2 catches it and cuts the bridge's waits short), three times; then
+    // a pause of 10 recorded ticks and its SIGCONT.
+    for _ in 0..3 {
+        signal(bridge.pid(), libc::SIGCONT);
+        wait_for_ticks(&out, recorded_ticks(&out) + 2);
+    }
+    signal(bridge.pid(), libc::SIGSTOP);
+    wait_for_ticks(&out, recorded_ticks(&out) + 10);
+    signal(bridge.pid(), libc::SIGCONT);
+    ok(&run.wait(WATCHDOG), "launch");
+    let bridged = bridge.wait(Duration::from_secs(30));
+    ok(&bridged, "bridge");
+    // It ended with the run, not on a signal.
+    assert!(bridged.stderr.contains("the run ended (stop)"), "{}", tail(&bridged.stderr, 20));
+    for ag in agents {
+        ok(&ag.wait(Duration::from_secs(30)), "agent");
+    }
+    // Robot 2 drove again after the pause, to the end.
+    assert_eq!(sources(&out, 2).last(), Some(&CommandSource::Fresh));
     assert_domain_clean(&a);
     assert_domain_clean(&b);
 }

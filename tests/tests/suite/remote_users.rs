@@ -2,9 +2,9 @@
 //! hosts B and C each with a key file of their own line, and a hostile key holder of C's line who
 //! goes for B's robot. Over loopback TCP, with a watchdog; asserts on the recording.
 
+use crate::remote_support::*;
 use messages::plant_to_launch::CommandSource;
 use std::time::Duration;
-use crate::remote_support::*;
 use tests::*;
 
 const PB: &str = "0123456789abcdef-users-b";

@@ -175,7 +175,8 @@ fn launcher_rss_kib(dir: &Path) -> u64 {
 
 #[test]
 fn a_long_run_does_not_grow_the_launcher() {
-    let _cpu = exclusive();
+    // Lockstep: no deadline to miss, so it runs beside others.
+    let _cpu = shared_cpu();
     let run = |duration: &str, tag: &str| {
         let domain = unique_domain(tag);
         let tmp = tempfile::tempdir().unwrap();

@@ -59,7 +59,8 @@ fn timeout_stops_a_lockstep_run_whose_ticks_never_wait() {
 #[test]
 fn sigterm_then_sigcont_stops_a_lockstep_run_at_once() {
     let _cpu = shared_cpu();
-    for (first, then) in [(libc::SIGTERM, libc::SIGCONT), (libc::SIGINT, libc::SIGCONT), (libc::SIGHUP, libc::SIGCONT)] {
+    for (first, then) in [(libc::SIGTERM, libc::SIGCONT), (libc::SIGINT, libc::SIGCONT), (libc::SIGHUP, libc::SIGCONT)]
+    {
         let domain = unique_domain("termcont");
         let tmp = tempfile::tempdir().unwrap();
         let out = tmp.path().join("run");
@@ -85,13 +86,11 @@ fn a_signal_while_the_folder_is_written_stops_the_writing_and_report_writes_the_
     let domain = unique_domain("writesig");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
-    // 100,001 ticks of lockstep: its CSVs alone take a good part of a second to write.
-    let run = start_launch(
-        &["--mode", "lockstep", "--duration", "5000", "--quiet", "--out", out.to_str().unwrap()],
-        &domain,
-    );
+    // 40,001 ticks of lockstep: its CSVs, run.mcap and figures take most of a second to write.
+    let run =
+        start_launch(&["--mode", "lockstep", "--duration", "2000", "--quiet", "--out", out.to_str().unwrap()], &domain);
     // summary.json is the first file written after the run; the CSVs, run.mcap and the figures
-    // follow from two more passes over the 100,001 frames.
+    // follow from two more passes over the 40,001 frames.
     assert!(
         wait_until(WATCHDOG, || out.join("summary.json").exists()),
         "no summary.json after {WATCHDOG:?}: {} ticks recorded",

@@ -173,3 +173,35 @@ fn the_rust_example_keeps_bodies_apart_and_reaches_the_formation() {
         assert!(s["agents"][0].as_str().unwrap().ends_with("rust-agent"), "{}", s["agents"]);
     }
 }
+
+#[test]
+fn a_program_that_cannot_be_started_is_refused_before_anything_starts() {
+    use std::os::unix::fs::PermissionsExt;
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = tmp.path().join("not-executable.py");
+    std::fs::write(&plain, "print('hi')\n").unwrap();
+    std::fs::set_permissions(&plain, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let folder = tmp.path().display().to_string();
+    let plain = plain.display().to_string();
+    for (program, said) in [
+        ("/nonexistent/prog", "the program `/nonexistent/prog` cannot be started"),
+        (folder.as_str(), "is a folder"),
+        (plain.as_str(), "is not executable"),
+        ("no-such-program-of-formation", "the program `no-such-program-of-formation` is in no folder of PATH"),
+    ] {
+        let domain = unique_domain("badprog");
+        let out = tmp.path().join("run");
+        let agent = format!("2={program}");
+        let f = launch(
+            &["--mode", "lockstep", "--agent", &agent, "--quiet", "--out", out.to_str().unwrap()],
+            &domain,
+            WATCHDOG,
+        );
+        assert_eq!(f.status.code(), Some(2), "{program}: {}", tail(&f.stderr, 10));
+        assert!(f.stderr.contains(said) && f.stderr.contains("`--agent 2="), "{program}: {}", f.stderr);
+        // Nothing started, nothing written.
+        assert!(!out.exists(), "{program}: {} was made", out.display());
+        assert_domain_clean(&domain);
+    }
+}
