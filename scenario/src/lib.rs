@@ -275,15 +275,15 @@ pub enum ScenarioError {
     NotAFile { path: String, kind: &'static str },
     #[error("scenario {origin}: {message}")]
     Parse { origin: String, message: String },
-    #[error("`{field}` must be a finite number, got {value}")]
+    #[error("`{field}` must be a finite number, got {}", limits::shown(*.value))]
     NotFinite { field: String, value: f64 },
     #[error("`robots[{index}].agent` = {argv:?}: {why}")]
     BadAgent { index: usize, argv: Vec<String>, why: String },
-    #[error("`{field}` must be positive, got {value}")]
+    #[error("`{field}` must be positive, got {}", limits::shown(*.value))]
     NotPositive { field: String, value: f64 },
-    #[error("`{field}` must not be negative, got {value}")]
+    #[error("`{field}` must not be negative, got {}", limits::shown(*.value))]
     Negative { field: String, value: f64 },
-    #[error("`{field}` must be at least 1, got {value}")]
+    #[error("`{field}` must be at least 1, got {}", limits::shown(*.value))]
     TooFewTicks { field: String, value: f64 },
     #[error("`robots` lists {count} robot(s); a formation needs at least 2")]
     TooFewRobots { count: usize },
@@ -352,9 +352,10 @@ pub enum ScenarioError {
     )]
     HangTimeoutTooShort { field: String, value: f64, min: f64 },
     #[error(
-        "`plant.velocity_gain` = {gain} N·m·s/rad gives the wheel loop a time constant of {time_constant_s} s, shorter than the sub-step of {substep_s} s (the tick cut into ⌈dt / plant.substep_s⌉ steps): the discrete loop would overshoot; lower the gain or `plant.substep_s`"
+        "`plant.velocity_gain` = {} N·m·s/rad with `plant.mass_kg` = {} kg gives the wheel loop a time constant of {} s, shorter than the sub-step of {} s (the tick cut into ⌈dt / plant.substep_s⌉ steps): the discrete loop would overshoot; lower the gain or `plant.substep_s`, or raise the mass",
+        limits::shown(*.gain), limits::shown(*.mass_kg), limits::shown(*.time_constant_s), limits::shown(*.substep_s)
     )]
-    LoopTooStiff { gain: f64, time_constant_s: f64, substep_s: f64 },
+    LoopTooStiff { gain: f64, mass_kg: f64, time_constant_s: f64, substep_s: f64 },
     #[error("`sensing.delay_ticks` must be at most {max}, got {value}")]
     DelayTooLong { value: u32, max: u32 },
     #[error(
@@ -573,7 +574,7 @@ impl Scenario {
         count_at_most("max_restarts", self.max_restarts, MAX_RESTARTS)?;
         check_backoff("restart_backoff_s", self.restart_backoff_s)?;
         check_hang_timeout("hang_timeout_s", self.hang_timeout_s, self.rate_hz)?;
-        positive_at_most("robot.axle_track", self.robot.axle_track, MAX_ROBOT_SIZE_M)?;
+        limits::in_range("robot.axle_track", self.robot.axle_track, limits::MIN_ROBOT_SIZE_M, MAX_ROBOT_SIZE_M)?;
         if let Some(c) = self.robot.lookahead {
             positive_at_most("robot.lookahead", c, MAX_ROBOT_SIZE_M)?;
         }

@@ -21,11 +21,20 @@ pub const MAX_GAIN: f64 = 1e3;
 pub const MAX_SPEED_MPS: f64 = 1e3;
 /// The largest axle track or look-ahead, m.
 pub const MAX_ROBOT_SIZE_M: f64 = 100.0;
+/// The smallest axle track, m: a narrower one turns a robot in place at any wheel speed
+/// difference (1e-300 m ran, spinning).
+pub const MIN_ROBOT_SIZE_M: f64 = 0.01;
 /// The largest wheel radius, m.
 pub const MAX_WHEEL_RADIUS_M: f64 = 10.0;
+/// The smallest wheel radius, m.
+pub const MIN_WHEEL_RADIUS_M: f64 = 1e-3;
 /// The largest mass, kg, and yaw inertia, kg·m².
 pub const MAX_MASS_KG: f64 = 1e4;
 pub const MAX_YAW_INERTIA_KGM2: f64 = 1e4;
+/// The lightest body the dynamic plant integrates, kg (a gram's loop time constant is far
+/// below any sub-step), and its least yaw inertia, kg·m².
+pub const MIN_MASS_KG: f64 = 0.01;
+pub const MIN_YAW_INERTIA_KGM2: f64 = 1e-6;
 /// The largest wheel-loop gain, N·m·s/rad, and motor torque, N·m.
 pub const MAX_VELOCITY_GAIN: f64 = 1e4;
 pub const MAX_TORQUE_NM: f64 = 1e4;
@@ -47,6 +56,15 @@ pub fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), Scenari
     crate::positive(field, value)?;
     if value > max {
         return Err(out_of_range(field, value, format!("(0, {max}]")));
+    }
+    Ok(())
+}
+
+/// `value` finite and in [min, max] (min > 0), named with the range when it is not.
+pub fn in_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), ScenarioError> {
+    crate::positive(field, value)?;
+    if !(min..=max).contains(&value) {
+        return Err(out_of_range(field, value, format!("[{}, {}]", shown(min), shown(max))));
     }
     Ok(())
 }

@@ -106,11 +106,11 @@ impl PlantSection {
 
     /// Checks every key; `dt_s` is the tick, `axle_track_m` the robot's.
     pub fn validate(&self, dt_s: f64, axle_track_m: f64) -> Result<(), ScenarioError> {
-        positive_at_most("plant.mass_kg", self.mass_kg, limits::MAX_MASS_KG)?;
+        limits::in_range("plant.mass_kg", self.mass_kg, limits::MIN_MASS_KG, limits::MAX_MASS_KG)?;
         if let Some(i) = self.yaw_inertia_kgm2 {
-            positive_at_most("plant.yaw_inertia_kgm2", i, limits::MAX_YAW_INERTIA_KGM2)?;
+            limits::in_range("plant.yaw_inertia_kgm2", i, limits::MIN_YAW_INERTIA_KGM2, limits::MAX_YAW_INERTIA_KGM2)?;
         }
-        positive_at_most("plant.wheel_radius_m", self.wheel_radius_m, limits::MAX_WHEEL_RADIUS_M)?;
+        limits::in_range("plant.wheel_radius_m", self.wheel_radius_m, limits::MIN_WHEEL_RADIUS_M, limits::MAX_WHEEL_RADIUS_M)?;
         positive_at_most("plant.velocity_gain", self.velocity_gain, limits::MAX_VELOCITY_GAIN)?;
         positive_at_most("plant.max_torque_nm", self.max_torque_nm, limits::MAX_TORQUE_NM)?;
         positive_at_most("plant.substep_s", self.substep_s, limits::MAX_SUBSTEP_S)?;
@@ -130,7 +130,12 @@ impl PlantSection {
         let h = dt_s / f64::from(p.substeps(dt_s));
         let tc = p.forward_time_constant_s().min(p.turn_time_constant_s());
         if h > tc {
-            return Err(ScenarioError::LoopTooStiff { gain: self.velocity_gain, time_constant_s: tc, substep_s: h });
+            return Err(ScenarioError::LoopTooStiff {
+                gain: self.velocity_gain,
+                mass_kg: self.mass_kg,
+                time_constant_s: tc,
+                substep_s: h,
+            });
         }
         Ok(())
     }

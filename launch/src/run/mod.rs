@@ -140,27 +140,33 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // The writing of the folder begins: a request that came before ended the run (and limits the
     // writing to a few seconds); the next one stops it.
     crate::run_folder::cancel::begin_writing(matches!(driven, Ok(End::Interrupted)) || ipc::termination_requested());
+    let processes = processes(&kids);
+    let placed = crate::run_folder::resources::Placed::new(&placement, &kids);
+    let resources = resources_json(&processes, &placed);
+    let placement = crate::run_folder::resources::summary_placement(&resources);
+    // resources.json after the summary, also when the run failed (a full disk): a file that
+    // cannot be written is said, never silently missing.
+    let write_resources = || {
+        // A `Value`'s alternate display is its pretty JSON (and cannot fail).
+        tables::write_atomic(&dir.join(tables::RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
+    };
     let interrupted = match driven {
         Ok(end) => end == End::Interrupted,
         Err(e) => {
             // What the recording holds so far is still worth its summary; the run's error is
             // what the launcher ends with, the files it could not write are said before it.
-            let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, None, || Ok(())).ok();
-            for u in out.iter().flat_map(|o| &o.unwritten) {
-                eprintln!("launch: error: {u}");
+            // (The summary without the placement: `launch report` makes the same one from run.bin,
+            // whether resources.json fits on the disk or not.)
+            let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, None, write_resources);
+            match &out {
+                Ok(o) => o.unwritten.iter().for_each(|u| eprintln!("launch: error: {u}")),
+                Err(w) => eprintln!("launch: error: {w}"),
             }
-            live.finish(out.as_ref().map(|o| &o.summary));
+            live.finish(out.as_ref().ok().map(|o| &o.summary));
             return Err(e);
         }
     };
-    let processes = processes(&kids);
-    let placed = crate::run_folder::resources::Placed::new(&placement, &kids);
-    let resources = resources_json(&processes, &placed);
-    let placement = crate::run_folder::resources::summary_placement(&resources);
-    let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), || {
-        // A `Value`'s alternate display is its pretty JSON (and cannot fail).
-        tables::write_atomic(&dir.join(tables::RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
-    })?;
+    let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), write_resources)?;
     live.finish(Some(&out.summary));
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
 }

@@ -37,6 +37,8 @@ pub enum FolderError {
         path.display()
     )]
     NotARun { path: PathBuf, found: String },
+    #[error("`--out`: {} is a folder, not a file of the earlier run; nothing was removed (move it away, then run again)", path.display())]
+    NotAFile { path: PathBuf },
     #[error("{} is being written by another run or report (pid {pid}); wait for it to end", path.display())]
     Busy { path: PathBuf, pid: String },
     #[error("cannot {what} {}: {}", path.display(), crate::run_folder::atomic::words(source))]
@@ -51,7 +53,7 @@ pub enum FolderError {
 impl FolderError {
     /// A folder that is not one or holds something else: bad input (exit 2).
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, Self::NotAFolder { .. } | Self::NotARun { .. })
+        matches!(self, Self::NotAFolder { .. } | Self::NotARun { .. } | Self::NotAFile { .. })
     }
 }
 
@@ -119,8 +121,20 @@ pub fn claim(out: Option<&Path>, default: PathBuf) -> Result<(PathBuf, FolderLoc
         names.sort();
         return Err(FolderError::NotARun { path: out.to_path_buf(), found: names.swap_remove(0) });
     }
-    // An earlier run: its files go now, so that none of them is taken for the new run's.
-    for name in names.iter().filter(|n| RUN_FILES.contains(&n.as_str()) || is_temporary(n)) {
+    // An earlier run: its files go now, so that none of them is taken for the new run's. Each is
+    // looked at first (a folder under a run file's name cannot be removed as a file), and run.bin
+    // goes last: a removal that fails leaves a folder that still holds its run, claimable again,
+    // never one half emptied.
+    let mut doomed: Vec<&String> = names.iter().filter(|n| RUN_FILES.contains(&n.as_str()) || is_temporary(n)).collect();
+    for name in &doomed {
+        let path = out.join(name);
+        let m = std::fs::symlink_metadata(&path).map_err(|source| FolderError::Io { what: "look at", path: path.clone(), source })?;
+        if m.is_dir() {
+            return Err(FolderError::NotAFile { path });
+        }
+    }
+    doomed.sort_by_key(|n| n.as_str() == RUN_BIN);
+    for name in doomed {
         let path = out.join(name);
         std::fs::remove_file(&path).map_err(|source| FolderError::Io {
             what: "remove the earlier run's file",
@@ -255,5 +269,21 @@ mod tests {
         let (a, _la) = claim(None, d.clone()).unwrap();
         let (b, _lb) = claim(None, d.clone()).unwrap();
         assert_eq!((a, b), (d.clone(), root.path().join("runs/x-1-2")));
+    }
+
+    #[test]
+    fn an_earlier_run_that_cannot_be_emptied_is_refused_before_anything_is_removed() {
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("run");
+        std::fs::create_dir(&dir).unwrap();
+        let mut magic = Vec::new();
+        crate::run_folder::codec::write_serde(&crate::run_folder::recording::MAGIC, &mut magic).unwrap();
+        std::fs::write(dir.join(RUN_BIN), &magic).unwrap();
+        std::fs::write(dir.join(POSES_CSV), b"old").unwrap();
+        std::fs::create_dir(dir.join(SUMMARY_JSON)).unwrap();
+        let e = claim(Some(&dir), PathBuf::new()).unwrap_err();
+        assert!(e.is_bad_input() && e.to_string().contains("summary.json is a folder"), "{e}");
+        // Nothing went: the earlier run is whole, and still a run.
+        assert!(dir.join(RUN_BIN).is_file() && dir.join(POSES_CSV).is_file() && holds_a_run(&dir));
     }
 }

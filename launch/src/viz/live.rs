@@ -263,9 +263,13 @@ async fn serve(
     let summary = loop {
         tokio::select! {
             accepted = listener.accept() => match accepted {
-                Ok((stream, addr)) => {
+                // At most MAX_CONNECTIONS at once, handshakes pending included: the rest is
+                // closed at once, so that no client load takes the descriptors the run needs
+                // for its files and children.
+                Ok((stream, addr)) if clients.len() < ws::MAX_CONNECTIONS => {
                     clients.spawn(ws::serve(stream, addr, hub.clone()));
                 }
+                Ok((stream, _)) => drop(stream),
                 // Out of file descriptors, say: try again a little later.
                 Err(_) => tokio::time::sleep(Duration::from_millis(20)).await,
             },

@@ -49,6 +49,9 @@ pub const CLOSE_GRACE: Duration = Duration::from_millis(500);
 pub const SEND_BUFFER: usize = 128 * 1024;
 /// How long a new connection may take to complete the WebSocket handshake.
 pub const HANDSHAKE_LIMIT: Duration = Duration::from_secs(5);
+/// The most connections the live view holds at once, those still in their handshake included;
+/// one more is closed as soon as it is accepted. Far below a process's usual 1024 descriptors.
+pub const MAX_CONNECTIONS: usize = 64;
 /// How often a client's watch looks at it.
 const WATCH_EVERY: Duration = Duration::from_millis(50);
 /// The read buffer of a connection.
@@ -98,6 +101,11 @@ pub struct Conn {
     subs: Mutex<[Option<u32>; Topic::ALL.len()]>,
     /// When the client last answered a ping (at first: when it connected).
     answered: Mutex<Instant>,
+    /// The payload of the last ping sent: only a pong that carries it answers (an unsolicited
+    /// pong, or one of an older ping, does not keep a client that reads nothing attached).
+    pinged: Mutex<[u8; 8]>,
+    /// Pings sent, for the next payload.
+    pings: AtomicU64,
     /// Messages dropped from the backlog because it was full.
     dropped: AtomicU64,
 }
@@ -114,6 +122,8 @@ impl Conn {
             ready: Notify::new(),
             subs: Mutex::new([None; Topic::ALL.len()]),
             answered: Mutex::new(Instant::now()),
+            pinged: Mutex::new([0xff; 8]),
+            pings: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
         }
     }
@@ -187,8 +197,18 @@ impl Conn {
         }
     }
 
-    fn answered(&self) {
-        *locked(&self.answered) = Instant::now();
+    /// A pong came with `payload`: the answer to the last ping, or nothing.
+    fn ponged(&self, payload: &[u8]) {
+        if payload == locked(&self.pinged).as_slice() {
+            *locked(&self.answered) = Instant::now();
+        }
+    }
+
+    /// The payload of the next ping: its number, never the same twice in a session.
+    fn next_ping(&self) -> [u8; 8] {
+        let p = self.pings.fetch_add(1, Ordering::Relaxed).to_le_bytes();
+        *locked(&self.pinged) = p;
+        p
     }
 
     /// How long since the client last answered a ping.
@@ -365,7 +385,7 @@ async fn session(ws: tokio_tungstenite::WebSocketStream<TcpStream>, conn: &Conn,
         while let Some(Ok(msg)) = source.next().await {
             match msg {
                 WsMessage::Text(text) => conn.on_text(&text),
-                WsMessage::Pong(_) => conn.answered(),
+                WsMessage::Pong(payload) => conn.ponged(&payload),
                 _ => {}
             }
         }
@@ -426,7 +446,7 @@ async fn write(
             return std::future::pending().await;
         }
         if Instant::now() >= next_ping {
-            sink.send(WsMessage::Ping(Default::default())).await?;
+            sink.send(WsMessage::Ping(conn.next_ping().to_vec().into())).await?;
             next_ping = Instant::now() + PING_EVERY;
         }
         tokio::select! {

@@ -6,6 +6,7 @@
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod live_support;
 mod remote_support;
 
 mod bench;
@@ -15,6 +16,7 @@ mod faults;
 mod figures;
 mod foxglove;
 mod futex_events;
+mod live_limits;
 mod lockstep_faults;
 mod models;
 mod montecarlo;

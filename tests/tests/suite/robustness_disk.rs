@@ -109,9 +109,9 @@ fn run_on_full_disk(size: &str, tag: &str) -> Option<(Vec<String>, String)> {
         assert!(!l.contains("os error") && !l.contains("IOError"), "{l:?}");
     }
     // What it could not write, it says; what it says, it did not write. (Not for run.bin, kept up
-    // to the frame it could not write, nor resources.json, written after the summary when the
-    // run ended well and not at all after a failed run.)
-    for n in ALL.into_iter().filter(|&n| n != "resources.json" && n != "run.bin") {
+    // to the frame it could not write. resources.json is written after the summary, also after a
+    // failed run.)
+    for n in ALL.into_iter().filter(|&n| n != "run.bin") {
         let said = r.stderr.contains(&format!("{}/{n}:", out.display()));
         assert_eq!(said, !kept.contains(&n.to_string()), "{size}: {n} kept {kept:?}, stderr:\n{}", r.stderr);
     }

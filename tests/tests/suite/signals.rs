@@ -35,7 +35,7 @@ fn assert_interrupted_folder(dir: &Path, f: &Finished) {
     let frames = recorded_ticks(dir);
     assert_eq!(s["complete"], false, "{s}");
     assert_eq!(s["ticks"].as_u64().unwrap(), frames, "{s}");
-    assert!(frames >= 100 && frames < 2_000_001, "{frames} ticks: {}", tail(&f.stderr, 20));
+    assert!((100..2_000_001).contains(&frames), "{frames} ticks: {}", tail(&f.stderr, 20));
     assert!(!names(dir).iter().any(|n| n.contains(".tmp")), "{:?}", names(dir));
 }
 
