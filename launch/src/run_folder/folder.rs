@@ -64,20 +64,32 @@ pub struct FolderLock {
     _dir: File,
 }
 
+/// How long a busy folder's lock is asked for again before the folder is refused.
+const BUSY_RETRY: std::time::Duration = std::time::Duration::from_millis(200);
+
 /// Takes `dir`'s lock, or says who holds it.
 pub fn lock(dir: &Path) -> Result<FolderLock, FolderError> {
     use std::os::fd::AsRawFd;
     let io = |what| move |source| FolderError::Io { what, path: dir.to_path_buf(), source };
     let file = File::open(dir).map_err(io("open the folder"))?;
-    // SAFETY: flock only reads the descriptor, which `file` keeps open.
-    if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+    // A lock just released can stay held for a moment: a child that another thread of the
+    // releasing process forked holds a copy of its descriptor until it execs (the descriptor is
+    // close-on-exec). So a busy folder is asked again for up to BUSY_RETRY before it is refused.
+    let start = std::time::Instant::now();
+    loop {
+        // SAFETY: flock only reads the descriptor, which `file` keeps open.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+            return Ok(FolderLock { _dir: file });
+        }
         let e = std::io::Error::last_os_error();
         if e.raw_os_error() != Some(libc::EWOULDBLOCK) {
             return Err(io("lock the folder")(e));
         }
-        return Err(FolderError::Busy { path: dir.to_path_buf(), pid: holder(dir) });
+        if start.elapsed() >= BUSY_RETRY {
+            return Err(FolderError::Busy { path: dir.to_path_buf(), pid: holder(dir) });
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    Ok(FolderLock { _dir: file })
 }
 
 /// The pid of the process that holds `dir`'s lock, from `/proc/locks` ("unknown" if not found).
