@@ -497,7 +497,14 @@ def test_the_launcher_restarts_a_killed_python_agent(tmp_path, domain):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert "restart" in json.dumps(summary)
     sources = [row["command"] for row in poses(tmp_path / "run") if row["robot"] == "2"]
-    assert sources[-1] == "fresh" and sources.count("fresh") > 0.7 * len(sources)
+    # Driving before the kill; then without commands while a new Python starts (how long that
+    # takes depends on the machine's load); then driving again, to the end. A late command under
+    # load is counted, not failed: most ticks on either side of the gap are fresh.
+    before, gap_end = sources[:20], next(k for k in range(20, len(sources)) if sources[k] == "fresh")
+    after = sources[gap_end:]
+    assert before.count("fresh") >= 0.9 * len(before), sources
+    assert all(s != "fresh" for s in sources[20:gap_end]) and gap_end > 20, sources
+    assert sources[-1] == "fresh" and after.count("fresh") >= 0.9 * len(after), sources
 
 
 def test_a_futex_event_run_refuses_the_python_agent_with_a_sentence(tmp_path, domain):
