@@ -4,6 +4,7 @@
 //! `launch report` then leave the file being written and the ones after it unwritten (no partial
 //! file: each is written through a temporary file) and say so; `launch report DIR` makes them
 //! later from `run.bin`. Every pass over the frames asks [`stop_requested`] once per frame.
+//! (It names no error type of its own: the writers say what they left unwritten.)
 
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
@@ -40,11 +41,6 @@ fn should_stop(count: u32, seen: u32, deadline_ns: u64, now_ns: u64) -> bool {
     count > seen || (deadline_ns != 0 && now_ns > deadline_ns)
 }
 
-/// [`super::tables::ReportError::Interrupted`] if the writing should stop.
-pub fn check(what: &'static str) -> Result<(), super::tables::ReportError> {
-    if stop_requested() { Err(super::tables::ReportError::Interrupted { what }) } else { Ok(()) }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,6 +55,6 @@ mod tests {
         assert!(should_stop(1, 1, 100, 101));
         // No request in this test process: the writing goes on.
         begin_writing(false);
-        assert!(!stop_requested() && check("poses.csv").is_ok());
+        assert!(!stop_requested());
     }
 }

@@ -26,12 +26,17 @@ pub struct Outputs {
     pub unwritten: Vec<ReportError>,
 }
 
+/// [`ReportError::Interrupted`] for `what` if the writing should stop ([`cancel`]).
+fn check_cancel(what: &'static str) -> Result<(), ReportError> {
+    if cancel::stop_requested() { Err(ReportError::Interrupted { what }) } else { Ok(()) }
+}
+
 /// The summary of `dir/run.bin`, read frame by frame.
 fn tally(bin: &Path) -> Result<(Header, Tally, bool), ReportError> {
     let mut reader = RecordReader::open(bin)?;
     let mut tally = Tally::new(reader.header());
     while let Some(f) = reader.next_frame()? {
-        cancel::check(SUMMARY_JSON)?;
+        check_cancel(SUMMARY_JSON)?;
         tally.push(&f);
     }
     Ok((reader.header().clone(), tally, reader.truncated()))
@@ -91,7 +96,7 @@ pub fn write_outputs(
             out.unwritten.extend(written.err());
         }
         if let Some(s) = series {
-            match cancel::check("the figures") {
+            match check_cancel("the figures") {
                 Ok(()) => out.unwritten.extend(
                     crate::run_folder::figures::write_plots(dir, &s.finish()).into_iter().map(ReportError::from),
                 ),
@@ -125,7 +130,7 @@ fn write_csvs(
     write(&mut errors, tables::ERRORS_HEADER);
     let read = RecordReader::open(bin).map_err(ReportError::from).and_then(|mut reader| {
         while let Some(f) = reader.next_frame()? {
-            cancel::check("poses.csv and errors.csv")?;
+            check_cancel("poses.csv and errors.csv")?;
             rows.clear();
             tables::poses_rows(&f, &mut rows);
             write(&mut poses, &rows);
