@@ -54,11 +54,7 @@ fn read_of<S: iceoryx2::service::Service>(node: &Node<S>, timeout: Duration) -> 
                 return Ok(Some(*entry.get()));
             }
             Err(_) if start.elapsed() < timeout => {
-                let woke = match node.wait(Duration::from_millis(20)) {
-                    Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => crate::Wake::Terminate,
-                    _ => crate::interrupted(),
-                };
-                if woke == crate::Wake::Terminate {
+                if crate::node_waited(node.wait(Duration::from_millis(20))) == crate::Wake::Terminate {
                     return Ok(None);
                 }
             }

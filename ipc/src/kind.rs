@@ -75,10 +75,7 @@ impl IpcNode {
     /// once termination was requested, whenever it came; any other signal (SIGCONT after a pause)
     /// is [`crate::Wake::Ready`].
     pub fn nap(&self, d: Duration) -> crate::Wake {
-        match self.wait(d) {
-            Err(NodeWaitFailure::TerminationRequest) => crate::Wake::Terminate,
-            _ => crate::interrupted(),
-        }
+        crate::node_waited(self.wait(d))
     }
 
     /// The node as iceoryx2's default (socket-event) type, if it is one: for the few places that

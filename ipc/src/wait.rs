@@ -40,6 +40,15 @@ pub fn interrupted() -> Wake {
     if termination_requested() { Wake::Terminate } else { Wake::Ready }
 }
 
+/// What an iceoryx2 `Node::wait` ended with, as a [`Wake`]: [`Wake::Terminate`] once termination
+/// was requested, whenever it came; any other signal (SIGCONT after a pause) is [`Wake::Ready`].
+pub fn node_waited(result: Result<(), iceoryx2::node::NodeWaitFailure>) -> Wake {
+    match result {
+        Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => Wake::Terminate,
+        _ => interrupted(),
+    }
+}
+
 /// [`Wake::Terminate`] if termination was requested, whatever `woke` says: a signal that came
 /// while the process was not waiting (computing, writing) interrupted no wait, and a wait that
 /// returns at once with samples (lockstep) would never look otherwise.
