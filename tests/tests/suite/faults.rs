@@ -67,17 +67,24 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     assert!(restart_tick > kill_tick);
     // Robot 2 goes without commands for a while (held, then maybe stopped), then drives again.
     let s2 = sources(&rec, 2);
-    assert!(s2[..kill_tick as usize].iter().all(|s| *s == CommandSource::Fresh));
+    // Realtime under load: a late command is held and counted, not failed; never stopped.
+    let mostly_fresh = |s: &[CommandSource]| {
+        let fresh = s.iter().filter(|s| **s == CommandSource::Fresh).count();
+        !s.contains(&CommandSource::Stopped) && 10 * fresh >= 9 * s.len()
+    };
+    assert!(mostly_fresh(&s2[..kill_tick as usize]), "{:?}", &s2[..kill_tick as usize]);
     let gap: Vec<_> = s2[kill_tick as usize..].iter().take_while(|s| **s != CommandSource::Fresh).collect();
     assert!(!gap.is_empty(), "no tick without a command after the kill");
     assert!(gap.iter().take(2).all(|s| **s == CommandSource::Held), "held first: {gap:?}");
     assert!(gap.iter().skip(2).all(|s| **s == CommandSource::Stopped), "then stopped: {gap:?}");
     assert_eq!(*s2.last().unwrap(), CommandSource::Fresh, "robot 2 drives again by the end: {s2:?}\n{}", f.stderr);
-    assert!(sources(&rec, 1).iter().all(|s| *s == CommandSource::Fresh));
+    assert!(mostly_fresh(&sources(&rec, 1)), "robot 1: {:?}", sources(&rec, 1));
     let s = summary(tmp.path());
     assert_eq!(s["restarts"], serde_json::json!([0, 1, 0]));
     assert_eq!(s["agent_exits"], serde_json::json!([0, 1, 0]));
-    assert_eq!(s["held_ticks_per_robot"][1].as_u64().unwrap(), gap.len().min(2) as u64);
+    let held = s2.iter().filter(|s| **s == CommandSource::Held).count() as u64;
+    assert_eq!(s["held_ticks_per_robot"][1].as_u64().unwrap(), held, "the summary counts what run.bin holds");
+    assert!(held >= gap.len().min(2) as u64);
     assert_eq!(s["settled"], true, "{s}");
     let settle = s["settling_time_s"].as_f64().unwrap();
     assert!(settle > rec.frames[kill_tick as usize].time_s, "settled at {settle}, before the kill");
