@@ -68,6 +68,16 @@ pub enum LaunchError {
     #[error("the processes were not connected within {waited:?}: {missing}")]
     NotReady { waited: Duration, missing: String },
     #[error("`{flag} {value}`: {why}")]
+    BadReplay { flag: &'static str, value: String, why: String },
+    #[error(transparent)]
+    Write(#[from] crate::run_folder::atomic::WriteError),
+    #[error("{path} holds no frame to replay")]
+    NothingToReplay { path: String },
+    #[error("the controller exited at tick {tick} of the replay ({status})")]
+    ReplayAgentExited { tick: u64, status: String },
+    #[error("the controller answered nothing for tick {tick} within {waited:?}")]
+    ReplayAgentSilent { tick: u64, waited: Duration },
+    #[error("`{flag} {value}`: {why}")]
     BadRemote { flag: &'static str, value: String, why: String },
     #[error(
         "remote {missing} did not join within {waited:?}: start `bridge --connect` and the agent on its host, with the run's key file (or, with --users, that host's own line of it)"
@@ -94,6 +104,7 @@ impl LaunchError {
                 | LaunchError::BadFault { .. }
                 | LaunchError::BadAgent { .. }
                 | LaunchError::BadRemote { .. }
+                | LaunchError::BadReplay { .. }
                 | LaunchError::BridgeBadInput { .. }
                 | LaunchError::BadPlacement { .. }
                 | LaunchError::InvalidDomain(_)

@@ -2,10 +2,12 @@
 //! processes, owns the clock (realtime: one tick per dt on absolute deadlines; lockstep: as fast as
 //! the processes allow), records every frame, and leaves a run folder that `launch report`
 //! rebuilds from `run.bin` alone. Its modules by role: [`run`], [`supervision`], [`run_folder`],
-//! [`viz`] (Foxglove), [`remote`] (agents on other hosts through the bridge), [`montecarlo`].
+//! [`viz`] (Foxglove), [`remote`] (agents on other hosts through the bridge), [`montecarlo`], [`offline`] (replay,
+//! resimulation).
 
 pub mod error;
 pub mod montecarlo;
+pub mod offline;
 pub mod remote;
 pub mod run;
 pub mod run_folder;

@@ -125,6 +125,15 @@ struct RunArgs {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Feeds robot ID's recorded sensing samples, tick by tick, to a controller (no plant,
+    /// lockstep) and compares its commands with the recorded ones: writes replay.csv, prints the
+    /// first tick that differs and the largest difference. Exit 0 equal within --tolerance, 3
+    /// different, 1 failed, 2 bad input.
+    Replay(ReplayArgs),
+    /// Reruns a recorded run in lockstep from its recorded scenario (start, gains, sensor seed)
+    /// into a new run folder; with --agent or --set, also writes resim.json comparing the
+    /// trajectories (per robot the largest deviation, the first tick over 1 mm, both settling times).
+    Resim(ResimArgs),
     /// Measures the cycle (iceoryx2 against Unix-socket baseline and floor), its hops, a payload
     /// sweep and a realtime run; prints a table, writes bench.json and bench.svg. Runs the
     /// `bench` binary beside `launch` with these arguments (`launch bench --help` lists them).
@@ -192,6 +201,51 @@ enum Command {
     },
 }
 
+/// `launch replay`'s arguments.
+#[derive(clap::Args, Debug)]
+struct ReplayArgs {
+    /// The run folder whose run.bin is replayed.
+    run: PathBuf,
+    /// The robot and its controller: `ID=PROGRAM` (split like shell words; the launcher appends
+    /// `--id ID --domain D`), or `ID` alone for our agent.
+    #[arg(long, value_name = "ID[=PROGRAM]")]
+    agent: String,
+    /// The largest difference per wheel, m/s, still counted equal (default 0: bit for bit).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    tolerance: f64,
+    /// Where replay.csv goes (default RUN/replay.csv).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The iceoryx2 domain the controller runs in (default `replay-<pid>`).
+    #[arg(long)]
+    domain: Option<ipc::Domain>,
+}
+
+/// `launch resim`'s arguments.
+#[derive(clap::Args, Debug)]
+struct ResimArgs {
+    /// The recorded run folder.
+    run: PathBuf,
+    /// The new run folder (default runs/<scenario>-<date>-<time>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Robot ID is driven by PROGRAM in the resimulation (repeatable), as in `launch --agent`.
+    #[arg(long, value_name = "ID=PROGRAM")]
+    agent: Vec<launch::run::plan::AgentArg>,
+    /// A scenario key changed, with a dotted name: `--set gain=2`, `--set sensing.noise_std_m=0.01`
+    /// (repeatable; VALUE is TOML).
+    #[arg(long, value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    #[arg(long, default_value = ipc::DEFAULT_DOMAIN)]
+    domain: ipc::Domain,
+    /// Skip the figures.
+    #[arg(long)]
+    no_plots: bool,
+    /// Skip run.mcap.
+    #[arg(long)]
+    no_mcap: bool,
+}
+
 fn main() -> ExitCode {
     // `launch … | head`: a closed standard output must not end the run (its children and shared
     // memory would be left to the kernel): writes to it fail with EPIPE, which `say!` ignores.
@@ -202,6 +256,8 @@ fn main() -> ExitCode {
     ipc::cli::quiet_iceoryx2();
     match cli.command {
         Some(Command::Report { dir, no_plots, no_mcap }) => report(&dir, !no_plots, !no_mcap),
+        Some(Command::Replay(a)) => replay(a),
+        Some(Command::Resim(a)) => resim(a),
         Some(Command::Bench { args }) => bench(&args),
         Some(Command::Montecarlo {
             runs,
@@ -336,6 +392,100 @@ fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
         Err(e) => {
             eprintln!("launch report: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+fn replay(a: ReplayArgs) -> ExitCode {
+    use launch::offline::replay::{EXIT_DIFFERS, ReplayOptions};
+    let (id, program) = match a.agent.split_once('=') {
+        Some((id, p)) => (id, Some(p)),
+        None => (a.agent.as_str(), None),
+    };
+    let bad = |why: &str| {
+        eprintln!("launch replay: `--agent {}`: {why}", a.agent);
+        ExitCode::from(2)
+    };
+    let Ok(robot) = id.trim().parse::<u32>() else {
+        return bad("it is not ID or ID=PROGRAM (for example 2, or '2=python3 my_agent.py')");
+    };
+    let program = match program.map(shlex::split) {
+        None => None,
+        Some(Some(argv)) if !argv.is_empty() => Some(argv),
+        Some(_) => return bad("PROGRAM is empty or not valid shell words"),
+    };
+    let domain = match a.domain {
+        Some(d) => d,
+        None => match ipc::Domain::new(&format!("replay-{}", std::process::id())) {
+            Ok(d) => d,
+            Err(e) => return bad(&e.to_string()),
+        },
+    };
+    let opts = ReplayOptions { run: a.run, robot, program, tolerance: a.tolerance, out: a.out, domain };
+    match launch::offline::replay::replay(&opts) {
+        Ok(o) => {
+            let largest = o.largest.map_or("none".to_string(), |(t, d)| format!("{d:e} m/s at tick {t}"));
+            launch::say!(
+                "replayed robot {robot}: {} ticks, {} with a recorded command; largest difference {largest}",
+                o.ticks,
+                o.compared
+            );
+            match o.first_difference {
+                Some((t, d)) => launch::say!("first difference over {} m/s: tick {t} ({d:e} m/s)", opts.tolerance),
+                None => launch::say!("equal within {} m/s", opts.tolerance),
+            }
+            launch::say!("wrote {}", o.csv.display());
+            if o.interrupted {
+                ExitCode::from(130)
+            } else if o.equal() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(EXIT_DIFFERS)
+            }
+        }
+        Err(e) => {
+            eprintln!("launch replay: {e}");
+            failure(&e)
+        }
+    }
+}
+
+fn resim(a: ResimArgs) -> ExitCode {
+    let opts = launch::offline::resim::ResimOptions {
+        run: a.run,
+        out: a.out,
+        agents: a.agent,
+        sets: a.set,
+        domain: a.domain,
+        plots: !a.no_plots,
+        mcap: !a.no_mcap,
+    };
+    match launch::offline::resim::resim(&opts) {
+        Ok(o) => {
+            launch::say!("{}", launch::run_folder::tables::summary_text(&o.run.summary, &o.run.dir));
+            if let Some(c) = &o.comparison {
+                for r in &c.robots {
+                    let over = r.first_tick_over_1mm.map_or("never".to_string(), |t| format!("from tick {t}"));
+                    launch::say!(
+                        "robot {}: largest deviation {:.6} m at tick {}; over 1 mm {over}",
+                        r.robot,
+                        r.max_deviation_m,
+                        r.max_deviation_tick
+                    );
+                }
+                let s = |t: Option<f64>| t.map_or("never".to_string(), |t| format!("{t:.2} s"));
+                launch::say!(
+                    "settling: {} recorded, {} resimulated; wrote {}",
+                    s(c.original_settling_time_s),
+                    s(c.resim_settling_time_s),
+                    o.run.dir.join("resim.json").display()
+                );
+            }
+            if o.run.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+        }
+        Err(e) => {
+            eprintln!("launch resim: {e}");
+            failure(&e)
         }
     }
 }

@@ -19,8 +19,9 @@ pub struct Neighbour {
     pub desired_distance_m: f64,
 }
 
-/// The sample robot i's controller computes its command from (Algorithm 1's input).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
+/// The sample robot i's controller computes its command from (Algorithm 1's input). The default
+/// is all zero: tick 0, no neighbours, the world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::plant_to_agent::Sensing")]
 #[repr(C)]
 pub struct Sensing {

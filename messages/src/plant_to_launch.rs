@@ -1,5 +1,6 @@
 //! The plant's report of one tick to the launcher: poses, applied commands, errors, lateness.
 
+use crate::plant_to_agent::Sensing;
 use crate::{MAX_EDGES, MAX_ROBOTS};
 use crate::{Pose, WheelSpeeds};
 use iceoryx2::prelude::*;
@@ -61,6 +62,9 @@ pub struct RobotState {
     pub sensing_latency_ns: u64,
     /// Agent → plant latency of this tick's command, ns (0 if the command was late).
     pub command_latency_ns: u64,
+    /// The command as the agent sent it, before the motors' saturation: valid when `command` is
+    /// fresh, or rejected (then the refused values); zero otherwise.
+    pub commanded: WheelSpeeds,
 }
 
 /// Edge (i, j) in the frame of tick k, on the control points.
@@ -96,6 +100,9 @@ pub struct Frame {
     pub tick_received_ns: u64,
     /// When the plant published this frame, CLOCK_MONOTONIC ns.
     pub sent_ns: u64,
+    /// The sample each robot's agent was sent for this tick, as the sensor delivered it (noise,
+    /// delay, dropouts): what `launch replay` feeds a controller again.
+    pub sensing: [Sensing; MAX_ROBOTS],
 }
 
 impl Frame {

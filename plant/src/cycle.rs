@@ -36,6 +36,10 @@ pub struct Cycle<B: PlantBus> {
     inbox: Vec<(RobotId, WheelCommand)>,
     /// Robots with a command refused this tick.
     rejected: Vec<bool>,
+    /// This tick's command of each robot as it came (fresh or refused), before the saturation.
+    commanded: Vec<WheelSpeeds>,
+    /// The sample each robot was sent this tick (recorded in the frame, for replay).
+    sent: Vec<Sensing>,
     /// The kinds of refusal already logged, per robot (the log names the first of each kind).
     logged: Vec<[bool; 2]>,
 }
@@ -90,6 +94,8 @@ impl<B: PlantBus> Cycle<B> {
             latency: vec![(0, 0); n],
             inbox: Vec::with_capacity(4 * n),
             rejected: vec![false; n],
+            commanded: vec![WheelSpeeds::ZERO; n],
+            sent: vec![Sensing::default(); n],
             logged: vec![[false; 2]; n],
         })
     }
@@ -157,6 +163,7 @@ impl<B: PlantBus> Cycle<B> {
         for robot in RobotId::all(self.world.robot_count()) {
             let mut sample = self.world.sensing(robot.get(), tick.tick, tick.time_s);
             sample.sent_ns = self.bus.now_ns();
+            self.sent[robot.index()] = sample;
             self.bus.send_sensing(robot, sample)?;
         }
         Ok(())
@@ -167,6 +174,7 @@ impl<B: PlantBus> Cycle<B> {
     fn collect_commands(&mut self, tick: &Tick, received_ns: u64, lockstep: bool) -> Result<bool, PlantError> {
         self.pending.iter_mut().for_each(|p| *p = None);
         self.rejected.iter_mut().for_each(|r| *r = false);
+        self.commanded.iter_mut().for_each(|c| *c = WheelSpeeds::ZERO);
         let deadline_ns = if lockstep {
             self.bus.now_ns() + LOCKSTEP_COMMAND_TIMEOUT.as_nanos() as u64
         } else {
@@ -213,6 +221,7 @@ impl<B: PlantBus> Cycle<B> {
                 continue;
             }
             if let Some(why) = Rejection::check(robot, &c) {
+                self.commanded[i] = c.wheels;
                 self.reject(robot, tick, why);
                 // Its agent answered (badly): lockstep waits no longer for it.
                 if self.expected[i] {
@@ -224,6 +233,7 @@ impl<B: PlantBus> Cycle<B> {
             }
             let (pending, expected, latency) = (&mut self.pending, &mut self.expected, &mut self.latency);
             pending[i] = Some(c.wheels);
+            self.commanded[i] = c.wheels;
             if expected[i] {
                 arrived += 1;
             } else {
@@ -265,6 +275,8 @@ impl<B: PlantBus> Cycle<B> {
     fn step_and_publish(&mut self, tick: &Tick, tick_received_ns: u64) -> Result<(), PlantError> {
         let mut frame = self.world.step(tick.tick, tick.time_s, &self.pending);
         for (i, r) in frame.robots.iter_mut().take(self.pending.len()).enumerate() {
+            r.commanded = self.commanded[i];
+            frame.sensing[i] = self.sent[i];
             if self.pending[i].is_some() {
                 (r.sensing_latency_ns, r.command_latency_ns) = self.latency[i];
             } else if self.rejected[i] {

@@ -127,6 +127,7 @@ impl World {
             edges,
             tick_received_ns: 0,
             sent_ns: 0,
+            sensing: [Sensing::default(); MAX_ROBOTS],
         }
     }
 }

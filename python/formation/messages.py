@@ -216,6 +216,8 @@ class RobotState(_Message):
         ("_reserved", u8 * 7),
         ("sensing_latency_ns", u64),
         ("command_latency_ns", u64),
+        # The command as sent, before the motors' saturation (fresh or rejected ones).
+        ("commanded", WheelSpeeds),
     ]
 
 
@@ -244,6 +246,8 @@ class Frame(_Message):
         ("edges", EdgeState * MAX_EDGES),
         ("tick_received_ns", u64),
         ("sent_ns", u64),
+        # The sample each robot's agent was sent for this tick, as delivered.
+        ("sensing", Sensing * MAX_ROBOTS),
     ]
 
 

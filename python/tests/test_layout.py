@@ -24,9 +24,9 @@ RUST_SIZES = {
     "SensingConfig": 40,
     "RunConfig": 2480,
     "Tick": 40,
-    "RobotState": 96,
+    "RobotState": 112,
     "EdgeState": 24,
-    "Frame": 4456,
+    "Frame": 13544,
 }
 
 

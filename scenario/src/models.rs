@@ -110,7 +110,12 @@ impl PlantSection {
         if let Some(i) = self.yaw_inertia_kgm2 {
             limits::in_range("plant.yaw_inertia_kgm2", i, limits::MIN_YAW_INERTIA_KGM2, limits::MAX_YAW_INERTIA_KGM2)?;
         }
-        limits::in_range("plant.wheel_radius_m", self.wheel_radius_m, limits::MIN_WHEEL_RADIUS_M, limits::MAX_WHEEL_RADIUS_M)?;
+        limits::in_range(
+            "plant.wheel_radius_m",
+            self.wheel_radius_m,
+            limits::MIN_WHEEL_RADIUS_M,
+            limits::MAX_WHEEL_RADIUS_M,
+        )?;
         positive_at_most("plant.velocity_gain", self.velocity_gain, limits::MAX_VELOCITY_GAIN)?;
         positive_at_most("plant.max_torque_nm", self.max_torque_nm, limits::MAX_TORQUE_NM)?;
         positive_at_most("plant.substep_s", self.substep_s, limits::MAX_SUBSTEP_S)?;

@@ -213,6 +213,7 @@ mod tests {
             edges,
             tick_received_ns: 10 + tick,
             sent_ns: 20 + tick,
+            sensing: [Default::default(); MAX_ROBOTS],
         }
     }
 

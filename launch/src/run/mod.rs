@@ -203,7 +203,7 @@ fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resour
 /// After the run: waits for agents started by hand to leave (the plant told them the run is
 /// over), then removes every iceoryx2 file of the domain. Files of a node that is still alive are
 /// left alone, with a warning.
-fn release_domain(domain: &Domain, events: EventKind) {
+pub(crate) fn release_domain(domain: &Domain, events: EventKind) {
     let start = Instant::now();
     loop {
         let alive: Vec<_> = ipc::list_nodes(domain).unwrap_or_default().into_iter().filter(|n| n.alive).collect();
@@ -226,7 +226,7 @@ fn release_domain(domain: &Domain, events: EventKind) {
 }
 
 /// Refuses a domain in which a run is live; removes what a dead run left there.
-fn claim_domain(domain: &Domain, events: EventKind) -> Result<(), LaunchError> {
+pub(crate) fn claim_domain(domain: &Domain, events: EventKind) -> Result<(), LaunchError> {
     let nodes = ipc::list_nodes(domain)?;
     let live = nodes.iter().find(|n| n.alive && n.name == "launch").or_else(|| nodes.iter().find(|n| n.alive));
     if let Some(live) = live {

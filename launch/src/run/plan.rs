@@ -326,7 +326,7 @@ impl Plan {
 
 /// Why `program` (an agent's argv\[0\]) cannot be started, if it cannot: a path that does not
 /// exist, is a folder or is not executable; a bare name found in no folder of `PATH`.
-fn program_problem(program: &str) -> Option<String> {
+pub(crate) fn program_problem(program: &str) -> Option<String> {
     use std::os::unix::fs::PermissionsExt;
     let shown = scenario::name::printable(program);
     let executable = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0);

@@ -137,10 +137,15 @@ pub fn claim(out: Option<&Path>, default: PathBuf) -> Result<(PathBuf, FolderLoc
     // looked at first (a folder under a run file's name cannot be removed as a file), and run.bin
     // goes last: a removal that fails leaves a folder that still holds its run, claimable again,
     // never one half emptied.
-    let mut doomed: Vec<&String> = names.iter().filter(|n| RUN_FILES.contains(&n.as_str()) || is_temporary(n)).collect();
+    let mut doomed: Vec<&String> =
+        names.iter().filter(|n| RUN_FILES.contains(&n.as_str()) || is_temporary(n)).collect();
     for name in &doomed {
         let path = out.join(name);
-        let m = std::fs::symlink_metadata(&path).map_err(|source| FolderError::Io { what: "look at", path: path.clone(), source })?;
+        let m = std::fs::symlink_metadata(&path).map_err(|source| FolderError::Io {
+            what: "look at",
+            path: path.clone(),
+            source,
+        })?;
         if m.is_dir() {
             return Err(FolderError::NotAFile { path });
         }

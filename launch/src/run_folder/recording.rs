@@ -3,8 +3,9 @@
 //! prefix.
 
 use crate::run_folder::codec;
+use messages::plant_to_agent::{Neighbour, Sensing};
 use messages::plant_to_launch::{CommandSource, Frame};
-use messages::{Pose, WheelSpeeds};
+use messages::{MAX_NEIGHBOURS, Pose, WheelSpeeds};
 use scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -14,7 +15,7 @@ use std::path::{Path, PathBuf};
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
-pub const FORMAT_VERSION: u32 = 4; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung; 4: Header::log_time
+pub const FORMAT_VERSION: u32 = 5; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung; 4: Header::log_time; 5: sensing samples and commands as sent
 
 /// A header for tests: the default scenario, lockstep, domain `test`.
 #[cfg(test)]
@@ -104,7 +105,7 @@ pub struct Header {
 }
 
 /// Robot i at tick k.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotRecord {
     /// q_i(t_k), world frame.
     pub pose: Pose,
@@ -120,6 +121,74 @@ pub struct RobotRecord {
     /// Plant → agent and agent → plant latency of this tick's samples, ns (0 when not fresh).
     pub sensing_latency_ns: u64,
     pub command_latency_ns: u64,
+    /// The command as the agent sent it, before the motors' saturation: for a fresh command, and
+    /// for a rejected one (its refused values); `None` when none came in time.
+    pub commanded: Option<WheelSpeeds>,
+    /// The sample the robot's agent was sent for this tick, as the sensor delivered it.
+    pub sensing: SensingRecord,
+}
+
+/// A sensing sample as delivered (`plant_to_agent::Sensing` without the tick, the time and the
+/// clock stamps, which the frame holds): what `launch replay` feeds a controller again.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SensingRecord {
+    pub pose: Pose,
+    pub heading_rad: f64,
+    /// `Sensing::frame`: 0 world, 1 the robot's own.
+    pub frame: u8,
+    /// The neighbours the sensor saw (a dropped one is missing).
+    pub neighbours: Vec<NeighbourRecord>,
+}
+
+/// One neighbour in a [`SensingRecord`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NeighbourRecord {
+    pub id: u32,
+    pub displacement_m: [f64; 2],
+    pub desired_distance_m: f64,
+}
+
+impl SensingRecord {
+    pub fn of(s: &Sensing) -> Self {
+        Self {
+            pose: s.pose,
+            heading_rad: s.heading_rad,
+            frame: s.frame,
+            neighbours: s
+                .neighbours()
+                .iter()
+                .map(|n| NeighbourRecord {
+                    id: n.id,
+                    displacement_m: n.displacement_m,
+                    desired_distance_m: n.desired_distance_m,
+                })
+                .collect(),
+        }
+    }
+
+    /// The sample again, for robot `robot_id` at `tick` and `time_s` (at most
+    /// [`MAX_NEIGHBOURS`] neighbours: the reader refuses more).
+    pub fn sample(&self, robot_id: u32, tick: u64, time_s: f64) -> Sensing {
+        let mut s = Sensing {
+            tick,
+            time_s,
+            robot_id,
+            pose: self.pose,
+            heading_rad: self.heading_rad,
+            frame: self.frame,
+            ..Sensing::default()
+        };
+        for (slot, n) in s.neighbours.iter_mut().zip(&self.neighbours) {
+            *slot = Neighbour {
+                id: n.id,
+                _reserved: 0,
+                displacement_m: n.displacement_m,
+                desired_distance_m: n.desired_distance_m,
+            };
+        }
+        s.neighbour_count = self.neighbours.len().min(MAX_NEIGHBOURS) as u32;
+        s
+    }
 }
 
 impl RobotRecord {
@@ -254,6 +323,19 @@ impl FrameRecord {
             if let Some((name, _)) = values.iter().find(|(_, v)| !v.is_finite()) {
                 return Some(format!("robot {} {name}", i + 1));
             }
+            // A refused command may be what made it refused; a fresh one is finite.
+            if let (Some(c), CommandSource::Fresh) = (r.commanded, r.command)
+                && !(c.left_mps.is_finite() && c.right_mps.is_finite())
+            {
+                return Some(format!("robot {} commanded", i + 1));
+            }
+            let s = &r.sensing;
+            let sensed = [s.pose.x_m, s.pose.y_m, s.pose.theta_rad, s.heading_rad];
+            let neighbours =
+                s.neighbours.iter().flat_map(|n| [n.displacement_m[0], n.displacement_m[1], n.desired_distance_m]);
+            if !sensed.into_iter().chain(neighbours).all(f64::is_finite) {
+                return Some(format!("robot {} sensing", i + 1));
+            }
         }
         for e in &self.edges {
             for (name, v) in [("distance", e.distance_m), ("error", e.error_m)] {
@@ -272,7 +354,8 @@ impl FrameRecord {
             robots: frame
                 .robots()
                 .iter()
-                .map(|r| RobotRecord {
+                .enumerate()
+                .map(|(i, r)| RobotRecord {
                     pose: r.pose,
                     applied: r.applied,
                     wheels: r.wheels,
@@ -280,6 +363,9 @@ impl FrameRecord {
                     command: source_of(r.command),
                     sensing_latency_ns: r.sensing_latency_ns,
                     command_latency_ns: r.command_latency_ns,
+                    commanded: matches!(source_of(r.command), CommandSource::Fresh | CommandSource::Rejected)
+                        .then_some(r.commanded),
+                    sensing: SensingRecord::of(&frame.sensing[i]),
                 })
                 .collect(),
             edges: frame
@@ -332,6 +418,8 @@ pub enum RecordError {
     },
     #[error("{} is not a readable recording: tick {tick} holds a value that is not finite ({field})", path.display())]
     NonFinite { path: PathBuf, tick: u64, field: String },
+    #[error("{} is not a readable recording: tick {tick} gives robot {robot} {count} sensed neighbours, at most {MAX_NEIGHBOURS} are possible", path.display())]
+    TooManyNeighbours { path: PathBuf, tick: u64, robot: u32, count: usize },
     #[error("{} is not a recording: it starts with `{found}`, not `{MAGIC}`", path.display())]
     NotARecording { path: PathBuf, found: String },
     #[error("{}: format version {found}, this program reads version {FORMAT_VERSION}", path.display())]
@@ -440,6 +528,16 @@ impl RecordReader {
                 // value (which no plant writes) would make an axis of no extent.
                 if let Some(field) = f.non_finite_field() {
                     return Err(RecordError::NonFinite { path: self.path.clone(), tick: f.tick, field });
+                }
+                if let Some((i, r)) =
+                    f.robots.iter().enumerate().find(|(_, r)| r.sensing.neighbours.len() > MAX_NEIGHBOURS)
+                {
+                    return Err(RecordError::TooManyNeighbours {
+                        path: self.path.clone(),
+                        tick: f.tick,
+                        robot: i as u32 + 1,
+                        count: r.sensing.neighbours.len(),
+                    });
                 }
                 self.frames += 1;
                 Ok(Some(f))

@@ -289,6 +289,8 @@ mod tests {
             command: if i == 0 && !k.is_multiple_of(2) { CommandSource::Held } else { CommandSource::Fresh },
             sensing_latency_ns: 0,
             command_latency_ns: 0,
+            commanded: None,
+            sensing: Default::default(),
         };
         let restart = Event::AgentRestarted { robot: 1, attempt: 1, pid: 1 };
         FrameRecord {

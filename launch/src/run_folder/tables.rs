@@ -232,6 +232,8 @@ mod tests {
             command,
             sensing_latency_ns: 0,
             command_latency_ns: 0,
+            commanded: None,
+            sensing: Default::default(),
         }
     }
 

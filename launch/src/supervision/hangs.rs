@@ -82,6 +82,8 @@ mod tests {
                 command: *s,
                 sensing_latency_ns: 0,
                 command_latency_ns: 0,
+                commanded: None,
+                sensing: Default::default(),
             })
             .collect();
         let timing = TickTiming { frame_received_ns: received_ns, ..TickTiming::default() };

@@ -198,6 +198,8 @@ mod tests {
                 command: source(c),
                 sensing_latency_ns: 0,
                 command_latency_ns: 0,
+                commanded: None,
+                sensing: Default::default(),
             })
             .collect();
         FrameRecord { tick, time_s: tick as f64 / 20.0, robots, edges: vec![], timing: TickTiming::default(), events }

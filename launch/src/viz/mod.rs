@@ -290,6 +290,8 @@ pub(crate) mod tests {
                     },
                     sensing_latency_ns: 0,
                     command_latency_ns: 0,
+                    commanded: None,
+                    sensing: Default::default(),
                 }
             })
             .collect();

@@ -324,8 +324,10 @@ fn report_on_a_crafted_recording_fails_naming_the_file_and_the_cause() {
             command: CommandSource::Fresh,
             sensing_latency_ns: 0,
             command_latency_ns: 0,
+            commanded: None,
+            sensing: Default::default(),
         };
-        let mut robots = vec![robot; 3];
+        let mut robots = vec![robot.clone(); 3];
         if k == 3 {
             robot.wheels.right_mps = f64::INFINITY;
             robots[1] = robot;

@@ -4,6 +4,7 @@
 //! one offering only `foxglove.websocket.v1`, ones that never read, the last tick in ten runs),
 //! and `--live` on a busy address.
 
+use crate::live_support::*;
 use foxglove::Decode;
 use foxglove::messages::FrameTransforms;
 use launch::viz::encode::{ErrorsMsg, WheelsMsg, log_time_ns, yaw_quaternion};
@@ -12,7 +13,6 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use crate::live_support::*;
 use tests::*;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
@@ -373,7 +373,6 @@ fn wall_log_times_start_at_the_runs_start_and_report_writes_them_again() {
     assert!(r.status.success(), "{}", r.stderr);
     assert!(std::fs::read(&path).unwrap() == written, "launch report wrote another run.mcap");
 }
-
 
 #[test]
 fn a_client_that_never_reads_neither_holds_the_launcher_nor_its_files() {

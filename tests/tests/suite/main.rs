@@ -20,6 +20,7 @@ mod live_limits;
 mod lockstep_faults;
 mod models;
 mod montecarlo;
+mod offline;
 mod placement;
 mod python;
 mod remote;

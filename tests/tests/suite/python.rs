@@ -101,10 +101,15 @@ fn python_messages_have_the_rust_layout() {
         l,
         RobotState,
         "RobotState",
-        [pose, applied, wheels, torque_nm, command, _reserved, sensing_latency_ns, command_latency_ns]
+        [pose, applied, wheels, torque_nm, command, _reserved, sensing_latency_ns, command_latency_ns, commanded]
     );
     check!(l, EdgeState, "EdgeState", [i, j, distance_m, error_m]);
-    check!(l, Frame, "Frame", [tick, time_s, robot_count, edge_count, robots, edges, tick_received_ns, sent_ns]);
+    check!(
+        l,
+        Frame,
+        "Frame",
+        [tick, time_s, robot_count, edge_count, robots, edges, tick_received_ns, sent_ns, sensing]
+    );
 }
 
 #[test]
