@@ -21,6 +21,13 @@ pub const ACCEPT_TIMEOUT: Duration = Duration::from_secs(2);
 pub const ACCEPT_PENDING: usize = 1024;
 /// How long a joining bridge waits for one handshake to complete before it tries again.
 pub const OPEN_TIMEOUT: Duration = Duration::from_secs(4);
+/// The largest message a bridge takes in (Zenoh's `transport/link/rx/max_message_size`, on both
+/// sides): a message that arrives in fragments is dropped once its fragments pass this, so no
+/// peer makes a bridge hold more for it. Zenoh's default, 1 GiB, let a key holder's 100 MB
+/// message raise the serving bridge's peak memory by over 200 MB. The largest message of the
+/// run, the run's host's answer with a run of 16 robots and 120 edges, is under 4 KiB
+/// (a unit test computes it); one batch of Zenoh's (64 KiB) is never cut shorter than this.
+pub const MAX_MESSAGE: usize = 64 * 1024;
 
 /// A key file: one line `USER:PASSWORD` (Zenoh's user/password dictionary format), readable by its
 /// owner only.
@@ -144,7 +151,10 @@ pub fn config(side: &Side, usrpwd: serde_json::Value, lease: Duration) -> Result
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": {
             "unicast": unicast,
-            "link": { "tx": { "lease": lease_ms, "keep_alive": 4 } },
+            "link": {
+                "tx": { "lease": lease_ms, "keep_alive": 4 },
+                "rx": { "max_message_size": MAX_MESSAGE },
+            },
             "auth": { "usrpwd": usrpwd },
         },
     });
@@ -481,6 +491,41 @@ mod tests {
         assert_eq!(cfg.get_json("transport/unicast/max_sessions").unwrap(), "1000");
         let join = zenoh_config(&Side::Join { connect: vec!["tcp/127.0.0.1:7447".into()] }, &key, DEFAULT_LEASE);
         assert_eq!(join.unwrap().get_json("transport/unicast/open_timeout").unwrap(), "4000");
+    }
+
+    /// The run's host's answer (proof, head and description) for the largest run: 16 robots,
+    /// every edge, host and domain names of the longest.
+    fn largest_answer() -> usize {
+        let mut config = scenario::Scenario::default_scenario().run_config(1);
+        config.robot_count = messages::MAX_ROBOTS as u32;
+        config.edge_count = messages::MAX_EDGES as u32;
+        let info = crate::wire::RunInfo {
+            host: "h".repeat(64),
+            instance: 1,
+            domain: "d".repeat(ipc::Domain::MAX_LEN),
+            remote: (2..=messages::MAX_ROBOTS as u32).collect(),
+            config,
+            restart: crate::agents::Restart {
+                policy: scenario::RestartPolicy::Always,
+                max_restarts: 1,
+                backoff: Duration::from_millis(100),
+            },
+        };
+        proof("p", b"").len() + ANSWER_HEAD + info.encode().len()
+    }
+
+    #[test]
+    fn the_largest_message_fits_the_limit_on_both_sides() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("key");
+        std::fs::write(&p, "formation:0123456789abcdef\n").unwrap();
+        let key = KeyFile { path: p, user: "formation".into(), password: "0123456789abcdef".into() };
+        for side in [Side::Serve { listen: vec!["tcp/127.0.0.1:7447".into()] }, Side::Join { connect: vec![] }] {
+            let cfg = zenoh_config(&side, &key, DEFAULT_LEASE).unwrap();
+            assert_eq!(cfg.get_json("transport/link/rx/max_message_size").unwrap(), MAX_MESSAGE.to_string());
+        }
+        let largest = largest_answer();
+        assert!(largest > 2000 && largest * 8 < MAX_MESSAGE, "{largest} bytes");
     }
 
     #[test]

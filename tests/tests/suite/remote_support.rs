@@ -162,6 +162,18 @@ pub mod hostile {
 
     /// A client session to `endpoint` with `USER:PASSWORD`; `None` when the handshake fails.
     pub fn open_as(endpoint: &str, user: &str, password: &str) -> Option<zenoh::Session> {
+        open_with(endpoint, user, password, serde_json::json!({}))
+    }
+
+    /// As [`open`], a client that waits up to 60 s for room in its send queue rather than close
+    /// its link after Zenoh's 5 s (to send messages of 100 MB through).
+    pub fn open_patient(endpoint: &str, password: &str) -> Option<zenoh::Session> {
+        let block = serde_json::json!({ "wait_before_close": 60_000_000 });
+        let link = serde_json::json!({ "tx": { "queue": { "congestion_control": { "block": block } } } });
+        open_with(endpoint, "formation", password, link)
+    }
+
+    fn open_with(endpoint: &str, user: &str, password: &str, link: serde_json::Value) -> Option<zenoh::Session> {
         let mut cfg = zenoh::Config::default();
         let json = serde_json::json!({
             "mode": "client",
@@ -170,6 +182,7 @@ pub mod hostile {
             "transport": {
                 "unicast": { "open_timeout": 3000 },
                 "auth": { "usrpwd": { "user": user, "password": password } },
+                "link": link,
             },
         });
         for (k, v) in json.as_object().unwrap() {
