@@ -11,6 +11,7 @@ pub mod agents;
 pub mod domain;
 pub mod handshake;
 pub mod join;
+pub mod linger;
 pub mod net;
 pub mod serve;
 pub mod wire;

@@ -117,6 +117,10 @@ fn run(a: Args) -> Result<String, BridgeError> {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    // Zenoh's links would linger 10 s on close, blocking its threads (bridge::linger).
+    if !bridge::linger::in_place() {
+        eprintln!("bridge: warning: TCP links linger on close (SO_LINGER): a silent peer can stall the links");
+    }
     ipc::catch_termination_and_hangup();
     ipc::cli::quiet_iceoryx2();
     match run(args) {

@@ -404,6 +404,82 @@ pub mod hostile {
     }
 }
 
+/// Two network namespaces joined by a veth pair; removed when dropped.
+pub struct Netns {
+    pub names: [String; 2],
+}
+
+impl Netns {
+    pub const ADDRS: [&'static str; 2] = ["10.213.7.1", "10.213.7.2"];
+
+    fn ip(args: &[&str]) -> Result<(), String> {
+        let out = Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
+        if out.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&out.stderr).trim().to_string()) }
+    }
+
+    /// `None` where `ip netns` is not permitted (not root, no iproute2).
+    pub fn create(tag: &str) -> Option<Self> {
+        let names = [format!("fa{tag}"), format!("fb{tag}")];
+        if let Err(e) = Self::ip(&["netns", "add", &names[0]]) {
+            println!("skipped: `ip netns add` is not permitted here ({e})");
+            return None;
+        }
+        let me = Self { names };
+        let [na, nb] = &me.names;
+        let (va, vb) = (format!("va{tag}"), format!("vb{tag}"));
+        let steps: Vec<Vec<String>> = vec![
+            vec!["netns".into(), "add".into(), nb.clone()],
+            vec![
+                "link".into(),
+                "add".into(),
+                va.clone(),
+                "type".into(),
+                "veth".into(),
+                "peer".into(),
+                "name".into(),
+                vb.clone(),
+            ],
+            vec!["link".into(), "set".into(), va.clone(), "netns".into(), na.clone()],
+            vec!["link".into(), "set".into(), vb.clone(), "netns".into(), nb.clone()],
+        ];
+        for s in steps {
+            let s: Vec<&str> = s.iter().map(String::as_str).collect();
+            Self::ip(&s).expect("set up the veth pair");
+        }
+        for (ns, (v, addr)) in [na, nb].into_iter().zip([(&va, Self::ADDRS[0]), (&vb, Self::ADDRS[1])]) {
+            let cidr = format!("{addr}/30");
+            Self::ip(&["-n", ns, "addr", "add", &cidr, "dev", v]).expect("address");
+            Self::ip(&["-n", ns, "link", "set", v, "up"]).expect("link up");
+            Self::ip(&["-n", ns, "link", "set", "lo", "up"]).expect("lo up");
+        }
+        Some(me)
+    }
+
+    pub fn prefix(&self, i: usize) -> [&str; 4] {
+        ["ip", "netns", "exec", self.names[i].as_str()]
+    }
+
+    /// Sets host B's end of the link down or up: host B goes silent, or speaks again.
+    pub fn link_b(&self, tag: &str, up: bool) {
+        let v = format!("vb{tag}");
+        Self::ip(&["-n", &self.names[1], "link", "set", &v, if up { "up" } else { "down" }]).expect("link state");
+    }
+
+    /// Sets host A's end of the link down or up.
+    pub fn link(&self, tag: &str, up: bool) {
+        let v = format!("va{tag}");
+        Self::ip(&["-n", &self.names[0], "link", "set", &v, if up { "up" } else { "down" }]).expect("link state");
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        for n in &self.names {
+            let _ = Self::ip(&["netns", "del", n]);
+        }
+    }
+}
+
 /// The run's host's name as the launcher's serving bridge takes it (the system's).
 pub fn this_host() -> String {
     bridge::net::default_host()
