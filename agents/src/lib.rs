@@ -88,13 +88,68 @@ pub struct AgentArgs {
     /// The first tick of --fault.
     #[arg(long, default_value_t = 0, requires = "fault")]
     pub fault_from: u64,
+    /// The controller's parameters, a JSON object (the launcher passes the scenario's
+    /// `[[robots]] params` and `--param ID.KEY=VALUE` so; at most 64 KiB).
+    #[arg(long, value_name = "JSON")]
+    pub params: Option<String>,
 }
 
+/// The longest `--params` an agent reads, bytes.
+pub const MAX_PARAMS_BYTES: usize = 64 << 10;
+
+/// Reads `--params` into the controller's own parameter type (serde; put
+/// `#[serde(deny_unknown_fields)]` on it so that a misspelt key is refused). Absent: `{}`.
+pub fn parse_params<P: serde::de::DeserializeOwned>(json: Option<&str>) -> Result<P, String> {
+    let json = json.unwrap_or("{}");
+    if json.len() > MAX_PARAMS_BYTES {
+        return Err(format!("--params: {} bytes, at most {MAX_PARAMS_BYTES}", json.len()));
+    }
+    serde_json::from_str(json).map_err(|e| format!("--params {json}: {e}"))
+}
+
+/// No parameters: what [`main`] accepts (an empty object, or none).
+#[derive(Debug, Clone, Copy, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
+
 /// A whole agent program: parses [`AgentArgs`] from the command line, runs the controller that
-/// `make` builds, and says why on stderr when it fails (exit 1; a bad command line exits 2).
+/// `make` builds, and says why on stderr when it fails (exit 1; a bad command line exits 2, and so
+/// does any `--params` key: this controller takes none; see [`main_with_params`]).
 pub fn main<C: Controller>(make: impl FnOnce(&RunConfig) -> C) -> std::process::ExitCode {
+    main_with_params(|config, _: NoParams| make(config))
+}
+
+/// [`main`] for a controller with parameters `P`, read from `--params` by serde
+/// ([`parse_params`]): an unknown key, a missing one without a default, or a value of the wrong
+/// type is exit 2 naming it, before the agent joins the run.
+///
+/// ```no_run
+/// #[derive(serde::Deserialize)]
+/// #[serde(deny_unknown_fields)]
+/// struct Gains { damping: f64 }
+/// struct Damped(f64);
+/// impl agents::Controller for Damped {
+///     fn command(&mut self, _: &messages::plant_to_agent::Sensing, _: &messages::launch_to_all::RunConfig) -> messages::WheelSpeeds {
+///         messages::WheelSpeeds::new(self.0, self.0)
+///     }
+/// }
+/// fn main() -> std::process::ExitCode {
+///     agents::main_with_params(|_config, p: Gains| Damped(p.damping))
+/// }
+/// ```
+pub fn main_with_params<P: serde::de::DeserializeOwned, C: Controller>(
+    make: impl FnOnce(&RunConfig, P) -> C,
+) -> std::process::ExitCode {
     use clap::Parser;
     let args = AgentArgs::parse();
+    let params: P = match parse_params(args.params.as_deref()) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agent {}: error: {e}", args.id);
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let make = move |config: &RunConfig| make(config, params);
     ipc::catch_termination_and_hangup();
     ipc::cli::quiet_iceoryx2();
     let fault = args.fault.map(|kind| Fault { kind, from_tick: args.fault_from });

@@ -52,6 +52,11 @@ pub fn run<C: Controller>(
     // Every iceoryx2 object of ours is gone: an agent that found no run leaves nothing behind.
     if matches!(ran, Err(AgentError::NoRun { .. })) {
         ipc::release_domain_if_unused(domain);
+        // Told to stop before a run appeared (its launcher gave up at the start): not an error
+        // of ours, and no "no run is live" line that would mislead.
+        if ipc::termination_requested() {
+            return Ok(());
+        }
     }
     ran
 }

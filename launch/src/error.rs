@@ -27,6 +27,11 @@ pub enum LaunchError {
         #[source]
         source: std::io::Error,
     },
+    /// A `--param` (the text names it).
+    #[error("{why}")]
+    BadParam { why: String },
+    #[error("agent {robot} refused its input before the run started ({status}; its message is above)")]
+    AgentBadInput { robot: u32, status: String },
     #[error("`--agent {robot}=…`: {why}")]
     BadAgent { robot: u32, why: String },
     #[error("`--fault {robot}:{kind}@{tick}`: {why}")]
@@ -105,6 +110,8 @@ impl LaunchError {
                 | LaunchError::BadAgent { .. }
                 | LaunchError::BadRemote { .. }
                 | LaunchError::BadReplay { .. }
+                | LaunchError::BadParam { .. }
+                | LaunchError::AgentBadInput { .. }
                 | LaunchError::BridgeBadInput { .. }
                 | LaunchError::BadPlacement { .. }
                 | LaunchError::InvalidDomain(_)

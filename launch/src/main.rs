@@ -80,6 +80,11 @@ struct RunArgs {
     /// the launcher appends `--id ID --domain D`; overrides the scenario's `agent` key).
     #[arg(long, value_name = "ID=PROGRAM")]
     agent: Vec<launch::run::plan::AgentArg>,
+    /// Robot ID's controller gets parameter KEY = VALUE (TOML; a bare word is a string), as in
+    /// `--param 2.damping=0.3` (repeatable; overrides the scenario's `[[robots]] params`). The
+    /// agent gets its robot's parameters as `--params JSON`.
+    #[arg(long, value_name = "ID.KEY=VALUE")]
+    param: Vec<launch::run::plan::ParamArg>,
     /// Seconds an agent that is alive may answer nothing before it is killed as hung (SIGKILL)
     /// and restarted by the restart policy (overrides `hang_timeout_s`, default 2).
     #[arg(long, allow_hyphen_values = true)]
@@ -321,6 +326,7 @@ fn run(a: RunArgs) -> ExitCode {
         rt_priority: a.rt_priority,
         faults: a.fault,
         agents: a.agent,
+        params: a.param,
         mcap: !a.no_mcap,
         live: a.live,
         log_time: a.log_time,

@@ -55,6 +55,11 @@ pub fn run(domain: &Domain) -> Result<(), PlantError> {
     // Every iceoryx2 object of ours is gone: a plant that found no run leaves nothing behind.
     if matches!(ran, Err(PlantError::NoRun { .. })) {
         ipc::release_domain_if_unused(domain);
+        // Told to stop before a run appeared (its launcher gave up at the start): not an error
+        // of ours, and no "no run is live" line that would mislead.
+        if ipc::termination_requested() {
+            return Ok(());
+        }
     }
     drop(lock);
     ran

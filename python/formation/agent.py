@@ -5,6 +5,7 @@ events, lock, time stamps and exits.
 """
 
 import argparse
+import json
 import os
 import signal
 import sys
@@ -51,9 +52,10 @@ class Config:
         "dt",
         "robot_count",
         "run",
+        "params",
     )
 
-    def __init__(self, run: RunConfig):
+    def __init__(self, run: RunConfig, params: dict = None):
         self.gain = run.gain
         self.velocity = (run.velocity_mps[0], run.velocity_mps[1])
         self.axle_track = run.axle_track_m
@@ -63,6 +65,9 @@ class Config:
         self.dt = 1.0 / run.rate_hz
         self.robot_count = run.robot_count
         self.run = run
+        # The controller's own parameters (`[[robots]] params`, `launch --param ID.KEY=VALUE`),
+        # from `--params JSON`: a dict, empty when none were given.
+        self.params = dict(params or {})
 
     def __repr__(self) -> str:
         fields = (f"{k}={getattr(self, k)!r}" for k in self.__slots__ if k != "run")
@@ -150,14 +155,33 @@ class _Parser(argparse.ArgumentParser):
 class Args:
     """The agent's command line: ``--id N [--domain D] [--fault nan|impostor [--fault-from K]]``."""
 
-    def __init__(self, robot_id: int, domain: str = ipc.DEFAULT_DOMAIN, fault: str = None, fault_from: int = 0):
+    def __init__(self, robot_id: int, domain: str = ipc.DEFAULT_DOMAIN, fault: str = None, fault_from: int = 0,
+                 params: dict = None):
         self.id = robot_id
         self.domain = domain
         self.fault = fault
         self.fault_from = fault_from
+        self.params = dict(params or {})
 
     def __repr__(self) -> str:
-        return f"Args(id={self.id}, domain={self.domain!r}, fault={self.fault!r}, fault_from={self.fault_from})"
+        return (f"Args(id={self.id}, domain={self.domain!r}, fault={self.fault!r}, fault_from={self.fault_from}, "
+                f"params={self.params!r})")
+
+
+#: The longest ``--params`` an agent reads, bytes (as the Rust agent).
+MAX_PARAMS_BYTES = 64 << 10
+
+
+def _params(text: str) -> dict:
+    if len(text.encode()) > MAX_PARAMS_BYTES:
+        raise argparse.ArgumentTypeError(f"{len(text.encode())} bytes, at most {MAX_PARAMS_BYTES}")
+    try:
+        value = json.loads(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"invalid value '{text}': not JSON ({e})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"invalid value '{text}': not a JSON object")
+    return value
 
 
 def parser(prog: str = "agent") -> argparse.ArgumentParser:
@@ -171,6 +195,9 @@ def parser(prog: str = "agent") -> argparse.ArgumentParser:
                         "the commands with the next robot's id (impostor).")
     p.add_argument("--fault-from", type=_whole("a tick", U64_MAX), default=None,
                    metavar="FAULT_FROM", help="The first tick of --fault (default 0).")
+    p.add_argument("--params", type=_params, default=None, metavar="JSON",
+                   help="The controller's parameters, a JSON object (s.config.params); the launcher passes "
+                        "the scenario's [[robots]] params and --param ID.KEY=VALUE so.")
     return p
 
 
@@ -179,7 +206,7 @@ def parse_args(argv, prog: str = "agent") -> Args:
     ns = parser(prog).parse_args(list(argv))
     if ns.fault_from is not None and ns.fault is None:
         raise ArgumentError("argument --fault-from: requires --fault")
-    return Args(ns.id, ns.domain, ns.fault, ns.fault_from or 0)
+    return Args(ns.id, ns.domain, ns.fault, ns.fault_from or 0, ns.params)
 
 
 # --- joining and serving --------------------------------------------------------------------------
@@ -320,6 +347,27 @@ class Fault:
         return command
 
 
+class CommandError(ValueError):
+    """``control`` returned something other than two real numbers."""
+
+
+def wheel_speeds(value, tick: int):
+    """``(left, right)`` as floats from what ``control`` returned: exactly two real numbers (int or
+    float; a bool, a string, a 3-tuple are refused with a :class:`CommandError` naming the
+    value). NaN and infinities pass: the plant refuses them, as the Rust agent's."""
+    import numbers
+
+    def real(x):
+        return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+    if isinstance(value, (tuple, list)) and len(value) == 2 and all(real(x) for x in value):
+        return float(value[0]), float(value[1])
+    shown = repr(value)
+    if len(shown) > 200:
+        shown = shown[:200] + "..."
+    raise CommandError(f"tick {tick}: control returned {shown}, not two real numbers (v_left, v_right) in m/s")
+
+
 def serve(robot_id: int, control, config: Config, bus, fault: Fault = None) -> None:
     """The agent's loop: answer every newest sample with a command; return at the stop, at
     SIGINT/SIGTERM, or when the launcher is gone. An exception of ``control`` propagates."""
@@ -335,7 +383,7 @@ def serve(robot_id: int, control, config: Config, bus, fault: Fault = None) -> N
         _, sample, received_ns = step
         if sample.stop != 0:
             return
-        left, right = control(sensed(sample, config))
+        left, right = wheel_speeds(control(sensed(sample, config)), sample.tick)
         command = WheelCommand(
             tick=sample.tick,
             robot_id=robot_id,
@@ -369,13 +417,16 @@ def main(control, argv=None, prog: str = "agent") -> int:
         joined = join(args.id, args.domain)
         if joined is None:
             return 0
-        config = Config(joined.run)
+        config = Config(joined.run, args.params)
         bus = Bus(joined.node, args.id, joined.run.launcher_pid)
         fault = Fault(args.fault, args.fault_from, joined.run.robot_count) if args.fault else None
         try:
             serve(args.id, control, config, bus, fault)
         except (ipc.IpcError, AgentError):
             raise
+        except CommandError as e:
+            print(f"agent {args.id}: error: {e}", file=sys.stderr)
+            return 1
         except Exception:
             traceback.print_exc()
             print(f"agent {args.id}: error: the control function raised an exception (traceback above)",

@@ -59,3 +59,39 @@ def test_run_agent_exits_with_the_code(capsys):
     with pytest.raises(SystemExit) as e:
         formation.run_agent(lambda s: (0.0, 0.0), ["--id", "nope"])
     assert e.value.code == 2
+
+
+def test_params_are_a_json_object_and_reach_the_config():
+    a = parse_args(["--id", "2", "--params", '{"damping": 0.3, "mode": "fast"}'])
+    assert a.params == {"damping": 0.3, "mode": "fast"}
+    assert parse_args(["--id", "2"]).params == {}
+    for bad, says in [("[1, 2]", "not a JSON object"), ("{damping", "not JSON"), ("x" * (65 << 10), "at most 65536")]:
+        with pytest.raises(ArgumentError) as e:
+            parse_args(["--id", "2", "--params", bad])
+        assert "--params" in str(e.value) and says in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize(
+    "value, ok",
+    [
+        ((0.1, 0.2), (0.1, 0.2)),
+        ([1, 2], (1.0, 2.0)),
+        ((float("nan"), 0.0), None),
+        ("12", False),
+        ((0.1, 0.2, 0.3), False),
+        ((True, 0.2), False),
+        (("0.1", 0.2), False),
+        (None, False),
+        (0.5, False),
+    ],
+)
+def test_control_must_return_exactly_two_real_numbers(value, ok):
+    if ok is False:
+        with pytest.raises(agent.CommandError) as e:
+            agent.wheel_speeds(value, 7)
+        assert "tick 7" in str(e.value) and repr(value)[:20] in str(e.value), str(e.value)
+    else:
+        got = agent.wheel_speeds(value, 7)
+        assert len(got) == 2 and all(isinstance(x, float) for x in got)
+        if ok is not None:
+            assert got == ok

@@ -15,6 +15,7 @@ mod exact;
 pub mod limits;
 pub mod models;
 pub mod name;
+pub mod params;
 pub mod seconds;
 
 use math::Pose;
@@ -194,6 +195,10 @@ pub struct RobotStart {
     /// from the folder the launcher runs in (the program starts there).
     #[serde(default)]
     pub agent: Option<Vec<String>>,
+    /// The controller's own parameters (`params = { damping = 0.3 }`), handed to its agent as
+    /// `--params JSON`; `launch --param ID.KEY=VALUE` overrides them. Empty: no `--params`.
+    #[serde(default)]
+    pub params: params::Params,
 }
 
 /// The most arguments of a robot's `agent` program, and the longest one, bytes.

@@ -16,8 +16,11 @@ use messages::launch_to_all::RunConfig;
 use messages::plant_to_agent::Sensing;
 use nalgebra::Vector2;
 
-/// The repulsive term's parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The repulsive term's parameters: the controller's own, from the scenario's
+/// `[[robots]] params = { safe_distance_m = 0.8 }` or `launch --param 2.gain_m2ps=0.5`; a key
+/// left out keeps its default, a key it does not have is refused (the agent exits 2).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Spacing {
     /// r_s: below this distance between control points the robots push apart, m.
     pub safe_distance_m: f64,

@@ -1,5 +1,6 @@
-//! `rust-agent --id N [--domain NAME]`: robot N driven by [`rust_agent::SpacedLaw`].
+//! `rust-agent --id N [--domain NAME] [--params JSON]`: robot N driven by [`rust_agent::SpacedLaw`],
+//! its [`rust_agent::Spacing`] from `--params`.
 
 fn main() -> std::process::ExitCode {
-    agents::main(|config| rust_agent::SpacedLaw::new(config, rust_agent::Spacing::default()))
+    agents::main_with_params(|config, spacing: rust_agent::Spacing| rust_agent::SpacedLaw::new(config, spacing))
 }

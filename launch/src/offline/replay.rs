@@ -138,7 +138,9 @@ fn feed(
     let sensing_channel = ipc::sensing_channel(&node, robot)?;
     let sensing = sensing_channel.sender()?;
     let role = Role::Agent(robot.get());
-    kids.spawn(role, bins, &opts.domain).map_err(|source| LaunchError::Spawn { role, source })?;
+    // The controller gets its recorded parameters, as in the run.
+    let args = crate::supervision::restarts::agent_args(&[], &scenario.robots[robot.index()].params, robot);
+    kids.spawn_with(role, bins, &opts.domain, &args).map_err(|source| LaunchError::Spawn { role, source })?;
     let start = Instant::now();
     while sensing_channel.subscribers() < 1 {
         if let Some((role, status)) = kids.reap().into_iter().next() {

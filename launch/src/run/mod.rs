@@ -292,6 +292,10 @@ impl Ports {
                 if role == Role::Bridge && status.code() == Some(2) {
                     return Err(LaunchError::BridgeBadInput { status: children::describe(status) });
                 }
+                // An agent that refuses its command line (its `--params`, say) is bad input too.
+                if let (Role::Agent(robot), Some(2)) = (role, status.code()) {
+                    return Err(LaunchError::AgentBadInput { robot, status: children::describe(status) });
+                }
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
             }
             let (missing, missing_remote) = self.missing(remote);
@@ -319,7 +323,8 @@ fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), Launch
     let remote = plan.remote.as_ref();
     for robot in plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get()))) {
         let role = Role::Agent(robot.get());
-        let args = crate::supervision::restarts::agent_args(&plan.faults, robot);
+        let args =
+            crate::supervision::restarts::agent_args(&plan.faults, &plan.scenario.robots[robot.index()].params, robot);
         kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
     }
     if let Some(r) = remote {

@@ -53,6 +53,8 @@ pub struct RunOptions {
     pub remote: Option<crate::remote::RemoteOptions>,
     /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
     pub agents: Vec<AgentArg>,
+    /// `--param ID.KEY=VALUE`: a controller's parameter (overrides the scenario's `params`).
+    pub params: Vec<ParamArg>,
     /// How the run's events wake the processes (overrides the scenario's `events`; socket when
     /// neither says).
     pub events: Option<EventKind>,
@@ -90,6 +92,7 @@ impl Default for RunOptions {
             log_time: LogTimeArg::Sim,
             remote: None,
             agents: Vec::new(),
+            params: Vec::new(),
             events: None,
         }
     }
@@ -151,6 +154,41 @@ impl std::str::FromStr for AgentArg {
         let argv = shlex::split(program).ok_or_else(|| err(": unbalanced quotes in PROGRAM"))?;
         Ok(AgentArg { robot, argv })
     }
+}
+
+/// `--param ID.KEY=VALUE` as written: robot ID's controller gets KEY = VALUE (TOML; a bare word
+/// is a string) among its parameters.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ParamArg {
+    pub robot: u32,
+    pub key: String,
+    pub value: String,
+    /// As written, for errors.
+    pub text: String,
+}
+
+impl std::str::FromStr for ParamArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let err = || format!("`{s}` is not ID.KEY=VALUE (for example 2.damping=0.3)");
+        let (target, value) = s.split_once('=').ok_or_else(err)?;
+        let (id, key) = target.split_once('.').ok_or_else(err)?;
+        let robot = id.trim().parse().map_err(|_| err())?;
+        Ok(ParamArg { robot, key: key.trim().to_string(), value: value.to_string(), text: s.to_string() })
+    }
+}
+
+/// Puts each `--param` into its robot's `params` (a later one for the same key wins).
+fn apply_params(scenario: &mut Scenario, params: &[ParamArg]) -> Result<(), LaunchError> {
+    for p in params {
+        let field = format!("`--param {}`", p.text);
+        let n = scenario.robots.len();
+        let Some(r) = (p.robot as usize).checked_sub(1).and_then(|i| scenario.robots.get_mut(i)) else {
+            return Err(LaunchError::BadParam { why: format!("{field}: the run has robots 1 to {n}") });
+        };
+        r.params = r.params.set(&field, &p.key, &p.value).map_err(|e| LaunchError::BadParam { why: e.to_string() })?;
+    }
+    Ok(())
 }
 
 /// A checked `--fault`: a robot of the run, the fault, and a tick of the run it starts at.
@@ -235,6 +273,7 @@ impl Plan {
             scenario.hang_timeout_s = h;
         }
         apply_agents(&mut scenario, &opts.agents)?;
+        apply_params(&mut scenario, &opts.params)?;
         if let Some(k) = opts.events {
             scenario.events = Some(k);
         }

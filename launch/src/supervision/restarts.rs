@@ -55,18 +55,25 @@ pub(crate) struct Supervisor<'a> {
     ready: Box<dyn Fn(RobotId) -> bool + 'a>,
     kills: &'a [Kill],
     faults: &'a [PlannedFault],
+    /// Each robot's controller parameters.
+    params: Vec<&'a scenario::params::Params>,
     /// Which agents answer nothing.
     hangs: HangWatch,
     /// Events since the last recorded frame.
     events: Vec<Event>,
 }
 
-/// The arguments after `--id N --domain D` that agent `robot` is started with: its `--fault`.
-pub(crate) fn agent_args(faults: &[PlannedFault], robot: RobotId) -> Vec<String> {
-    match faults.iter().find(|f| f.robot == robot) {
+/// The arguments after `--id N --domain D` that agent `robot` is started with: its `--fault`,
+/// and its controller's `--params JSON` when the scenario gives it any.
+pub(crate) fn agent_args(faults: &[PlannedFault], params: &scenario::params::Params, robot: RobotId) -> Vec<String> {
+    let mut args = match faults.iter().find(|f| f.robot == robot) {
         Some(f) => vec!["--fault".into(), f.kind.as_str().into(), "--fault-from".into(), f.tick.to_string()],
         None => Vec::new(),
+    };
+    if !params.is_empty() {
+        args.extend(["--params".to_string(), params.json().to_string()]);
     }
+    args
 }
 
 impl<'a> Supervisor<'a> {
@@ -96,6 +103,7 @@ impl<'a> Supervisor<'a> {
             ready,
             kills: &plan.kills,
             faults: &plan.faults,
+            params: plan.scenario.robots.iter().map(|r| &r.params).collect(),
             hangs,
             events: Vec::new(),
         }
@@ -138,7 +146,7 @@ impl<'a> Supervisor<'a> {
                 self.due[i] = None;
                 let robot = RobotId::from_index(i);
                 let role = Role::Agent(robot.get());
-                let args = agent_args(self.faults, robot);
+                let args = agent_args(self.faults, self.params[i], robot);
                 let pid = self
                     .kids
                     .spawn_with(role, self.bins, self.domain, &args)
