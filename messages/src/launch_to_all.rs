@@ -193,3 +193,163 @@ impl RunConfig {
         1.0 / self.rate_hz
     }
 }
+
+/// Builders for a unit test of a controller, or any program that needs a configuration
+/// without a scenario file: start from [`RunConfig::paper`] and change what the test is about.
+/// No `_reserved` field to fill in; the counts follow the slices given.
+///
+/// ```
+/// use messages::Pose;
+/// use messages::launch_to_all::RunConfig;
+///
+/// let c = RunConfig::paper();
+/// assert_eq!((c.rate_hz, c.gain, c.robot_count, c.edges().len()), (20.0, 0.15, 3, 3));
+///
+/// // The same robots with a stronger gain, standing still, at 50 Hz.
+/// let c = RunConfig::paper().with_gain(0.3).with_velocity([0.0, 0.0]).with_rate(50.0);
+/// assert_eq!(c.dt_s(), 0.02);
+///
+/// // Two robots 1.5 m apart.
+/// let c = RunConfig::paper().with_formation(&[Pose::new(0.0, 0.0, 0.0), Pose::new(3.0, 0.0, 0.0)], &[(1, 2, 1.5)]);
+/// assert_eq!((c.robot_count, c.edges()[0].distance_m), (2, 1.5));
+///
+/// // What robot 2 senses there with an ideal sensor: p_1 − p_2 of the control points.
+/// let s = c.ideal_sensing(2, 0);
+/// assert_eq!((s.neighbours()[0].id, s.neighbours()[0].displacement_m), (1, [-3.0, 0.0]));
+/// ```
+impl RunConfig {
+    /// The paper's section-4 configuration, as `scenarios/default.toml` gives it (a test in
+    /// `launch::offline::samples` keeps the two equal): three Pioneer P3-DX robots (axle track
+    /// l = 0.331 m, look-ahead c = l/2, wheel limit v_m = 0.7 m/s) at 20 Hz, K = 0.15,
+    /// v* = (0.25, 0.25·√3) m/s, starting at (0, 0, 0), (5, 0, π/2) and (2.2, 5.3, π), the
+    /// triangle d*_12 = 1 m, d*_23 = 2 m, d*_13 = √3 m; the plant watchdog holds a missing
+    /// command 2 ticks; the kinematic plant (with the P3-DX's dynamic parameters of
+    /// `math::dynamics`, unused by it) and an ideal world-frame sensor; socket events;
+    /// `launcher_pid` 0.
+    pub fn paper() -> Self {
+        use math::dynamics;
+        let mut initial_poses = [Pose::default(); MAX_ROBOTS];
+        initial_poses[..3].copy_from_slice(&[
+            Pose::new(0.0, 0.0, 0.0),
+            Pose::new(5.0, 0.0, std::f64::consts::FRAC_PI_2),
+            Pose::new(2.2, 5.3, std::f64::consts::PI),
+        ]);
+        let mut edges = [EdgeSpec::default(); MAX_EDGES];
+        edges[..3].copy_from_slice(&[
+            EdgeSpec { i: 1, j: 2, distance_m: 1.0 },
+            EdgeSpec { i: 2, j: 3, distance_m: 2.0 },
+            EdgeSpec { i: 1, j: 3, distance_m: 3f64.sqrt() },
+        ]);
+        Self {
+            rate_hz: 20.0,
+            gain: 0.15,
+            velocity_mps: [0.25, 0.25 * 3f64.sqrt()],
+            axle_track_m: 0.331,
+            lookahead_m: 0.1655,
+            max_wheel_speed_mps: 0.7,
+            hold_ticks: 2,
+            robot_count: 3,
+            edge_count: 3,
+            launcher_pid: 0,
+            event_kind: EventKind::Socket.code(),
+            _reserved: 0,
+            initial_poses,
+            edges,
+            plant: PlantConfig {
+                model: PlantConfig::KINEMATIC,
+                _reserved: [0; 7],
+                mass_kg: dynamics::P3DX_MASS_KG,
+                yaw_inertia_kgm2: dynamics::box_yaw_inertia(
+                    dynamics::P3DX_MASS_KG,
+                    dynamics::P3DX_BODY_LENGTH_M,
+                    dynamics::P3DX_BODY_WIDTH_M,
+                ),
+                wheel_radius_m: dynamics::P3DX_WHEEL_RADIUS_M,
+                velocity_gain: dynamics::DEFAULT_VELOCITY_GAIN,
+                max_torque_nm: dynamics::P3DX_MAX_TORQUE_NM,
+                substep_s: dynamics::DEFAULT_SUBSTEP_S,
+            },
+            sensing: SensingConfig::default(),
+        }
+    }
+
+    /// The control rate, Hz.
+    pub fn with_rate(self, rate_hz: f64) -> Self {
+        Self { rate_hz, ..self }
+    }
+
+    /// K of eq. (11).
+    pub fn with_gain(self, gain: f64) -> Self {
+        Self { gain, ..self }
+    }
+
+    /// v*, m/s, world frame.
+    pub fn with_velocity(self, velocity_mps: [f64; 2]) -> Self {
+        Self { velocity_mps, ..self }
+    }
+
+    /// The robots' geometry and wheel limit: l, c and v_m, m and m/s.
+    pub fn with_robot(self, axle_track_m: f64, lookahead_m: f64, max_wheel_speed_mps: f64) -> Self {
+        Self { axle_track_m, lookahead_m, max_wheel_speed_mps, ..self }
+    }
+
+    /// The formation: robot i starts at `poses[i − 1]`, and `edges` are (i, j, d*_ij in m).
+    ///
+    /// # Panics
+    /// With more than [`MAX_ROBOTS`] poses or [`MAX_EDGES`] edges (no run has them).
+    pub fn with_formation(mut self, poses: &[Pose], edges: &[(u32, u32, f64)]) -> Self {
+        assert!(poses.len() <= MAX_ROBOTS, "RunConfig::with_formation: {} robots, at most {MAX_ROBOTS}", poses.len());
+        assert!(edges.len() <= MAX_EDGES, "RunConfig::with_formation: {} edges, at most {MAX_EDGES}", edges.len());
+        self.initial_poses = [Pose::default(); MAX_ROBOTS];
+        self.initial_poses[..poses.len()].copy_from_slice(poses);
+        self.edges = [EdgeSpec::default(); MAX_EDGES];
+        for (slot, &(i, j, distance_m)) in self.edges.iter_mut().zip(edges) {
+            *slot = EdgeSpec { i, j, distance_m };
+        }
+        self.robot_count = poses.len() as u32;
+        self.edge_count = edges.len() as u32;
+        self
+    }
+
+    /// `[plant]`.
+    pub fn with_plant(self, plant: PlantConfig) -> Self {
+        Self { plant, ..self }
+    }
+
+    /// `[sensing]`.
+    pub fn with_sensing(self, sensing: SensingConfig) -> Self {
+        Self { sensing, ..self }
+    }
+
+    /// What an ideal world-frame sensor sends robot `robot_id` at `tick` (time tick / rate_hz)
+    /// when the robots stand at their initial poses: its pose, and for each edge of the
+    /// formation that has it, p_j − p_i of the control points (look-ahead c), in the order of
+    /// the edges, as the plant's ideal sensor sends them. Change `initial_poses` (or use
+    /// [`RunConfig::with_formation`]) to place the robots elsewhere. An id outside
+    /// 1..=robot_count gives a sample without a pose or neighbours.
+    pub fn ideal_sensing(&self, robot_id: u32, tick: u64) -> crate::plant_to_agent::Sensing {
+        use crate::plant_to_agent::Sensing;
+        let poses = self.initial_poses();
+        let point = |p: &Pose| math::kinematics::control_point(&math::Pose::from(*p), self.lookahead_m);
+        let mut s = Sensing::of_robot(robot_id).at(tick, tick as f64 / self.rate_hz);
+        let Some(me) = (robot_id as usize).checked_sub(1).and_then(|i| poses.get(i)) else {
+            return s;
+        };
+        s = s.with_pose(*me);
+        let here = point(me);
+        for e in self.edges() {
+            let other = if e.i == robot_id {
+                e.j
+            } else if e.j == robot_id {
+                e.i
+            } else {
+                continue;
+            };
+            if let Some(p) = (other as usize).checked_sub(1).and_then(|i| poses.get(i)) {
+                let d = point(p) - here;
+                s = s.with_neighbour(other, [d.x, d.y], e.distance_m);
+            }
+        }
+        s
+    }
+}

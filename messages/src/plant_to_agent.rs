@@ -58,3 +58,83 @@ impl Sensing {
         &self.neighbours[..(self.neighbour_count as usize).min(MAX_NEIGHBOURS)]
     }
 }
+
+impl Neighbour {
+    /// Neighbour `id` at `displacement_m` (p_j − p_i, m, in the sample's frame) with the desired
+    /// distance `desired_distance_m`, m.
+    pub fn new(id: u32, displacement_m: [f64; 2], desired_distance_m: f64) -> Self {
+        Self { id, _reserved: 0, displacement_m, desired_distance_m }
+    }
+}
+
+/// Builders for a sample in a unit test of a controller: start from [`Sensing::of_robot`] (or
+/// `Sensing::default()`) and set only what the test is about; the rest stays zero (tick 0 at
+/// 0 s, the world frame, no neighbours, `stop` 0), and there is no `_reserved` to fill in.
+///
+/// ```
+/// use messages::Pose;
+/// use messages::plant_to_agent::Sensing;
+///
+/// // Robot 2 at tick 10 (0.5 s), at (5, 0) heading +y, neighbour 1 at p_1 − p_2 = (−5, −0.1655)
+/// // (control points) with d*_21 = 1 m and neighbour 3 with d*_23 = 2 m.
+/// let s = Sensing::of_robot(2)
+///     .at(10, 0.5)
+///     .with_pose(Pose::new(5.0, 0.0, std::f64::consts::FRAC_PI_2))
+///     .with_neighbour(1, [-5.0, -0.1655], 1.0)
+///     .with_neighbour(3, [-2.8, 5.1345], 2.0);
+/// assert_eq!((s.robot_id, s.tick, s.time_s), (2, 10, 0.5));
+/// assert_eq!(s.neighbours().len(), 2);
+/// assert_eq!(s.neighbours()[1].id, 3);
+/// // In the world frame the heading the robot believes is its pose's.
+/// assert_eq!(s.heading_rad, s.pose.theta_rad);
+///
+/// // A body-frame reading with a heading that is off by 0.01 rad.
+/// let b = s.in_body_frame().with_heading(s.pose.theta_rad + 0.01);
+/// assert_eq!(b.frame, messages::launch_to_all::SensingConfig::BODY);
+/// ```
+impl Sensing {
+    /// Robot `robot_id`'s sample (1-based): tick 0 at 0 s, at the origin heading +x, no
+    /// neighbours, world frame.
+    pub fn of_robot(robot_id: u32) -> Self {
+        Self { robot_id, ..Self::default() }
+    }
+
+    /// The sample of tick `tick` at simulated time `time_s`, s.
+    pub fn at(self, tick: u64, time_s: f64) -> Self {
+        Self { tick, time_s, ..self }
+    }
+
+    /// The robot's pose (world frame); the heading it believes it has becomes `pose.theta_rad`
+    /// (set another with [`Sensing::with_heading`] after this).
+    pub fn with_pose(self, pose: crate::Pose) -> Self {
+        Self { pose, heading_rad: pose.theta_rad, ..self }
+    }
+
+    /// The heading the robot believes it has, rad (body-frame sensing with heading noise).
+    pub fn with_heading(self, heading_rad: f64) -> Self {
+        Self { heading_rad, ..self }
+    }
+
+    /// Displacements in robot i's own frame (`frame` 1) instead of the world frame.
+    pub fn in_body_frame(self) -> Self {
+        Self { frame: crate::launch_to_all::SensingConfig::BODY, ..self }
+    }
+
+    /// One more neighbour: `id` at `displacement_m` = p_j − p_i (control points, m, in the
+    /// sample's frame) with desired distance `desired_distance_m`, m.
+    ///
+    /// # Panics
+    /// When the sample already holds [`MAX_NEIGHBOURS`] neighbours (a test that builds a sample
+    /// no sensor can send).
+    pub fn with_neighbour(mut self, id: u32, displacement_m: [f64; 2], desired_distance_m: f64) -> Self {
+        let n = self.neighbour_count as usize;
+        assert!(
+            n < MAX_NEIGHBOURS,
+            "Sensing::with_neighbour: neighbour {id} would be number {}, at most {MAX_NEIGHBOURS} fit",
+            n + 1
+        );
+        self.neighbours[n] = Neighbour::new(id, displacement_m, desired_distance_m);
+        self.neighbour_count += 1;
+        self
+    }
+}
