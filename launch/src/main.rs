@@ -139,6 +139,19 @@ enum Command {
     /// into a new run folder; with --agent or --set, also writes resim.json comparing the
     /// trajectories (per robot the largest deviation, the first tick over 1 mm, both settling times).
     Resim(ResimArgs),
+    /// Writes robot ID's recorded ticks as JSON lines, for a test of a controller in process
+    /// (`formation.testing`): first the run's configuration and the robot's params, then per tick
+    /// its sensing sample as delivered and its command as sent (or null). Exit 0, 1 failed, 2 bad input.
+    Export {
+        /// The run folder (or its run.bin).
+        run: PathBuf,
+        /// The robot whose ticks are written.
+        #[arg(long)]
+        robot: u32,
+        /// The file (written whole or not at all; default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Measures the cycle (iceoryx2 against Unix-socket baseline and floor), its hops, a payload
     /// sweep and a realtime run; prints a table, writes bench.json and bench.svg. Runs the
     /// `bench` binary beside `launch` with these arguments (`launch bench --help` lists them).
@@ -263,6 +276,7 @@ fn main() -> ExitCode {
         Some(Command::Report { dir, no_plots, no_mcap }) => report(&dir, !no_plots, !no_mcap),
         Some(Command::Replay(a)) => replay(a),
         Some(Command::Resim(a)) => resim(a),
+        Some(Command::Export { run, robot, out }) => export(&run, robot, out.as_deref()),
         Some(Command::Bench { args }) => bench(&args),
         Some(Command::Montecarlo {
             runs,
@@ -352,6 +366,13 @@ fn run(a: RunArgs) -> ExitCode {
             } else if let Some(robots) = given_up(&outcome.summary) {
                 eprintln!(
                     "launch: error: gave up agent {robots} after max_restarts restarts: its robot stood still from then on (the run folder is complete)"
+                );
+                ExitCode::FAILURE
+            } else if !outcome.summary.not_driven_at_end.is_empty() {
+                let robots: Vec<String> = outcome.summary.not_driven_at_end.iter().map(u32::to_string).collect();
+                eprintln!(
+                    "launch: error: robot {} was not driven by its controller over the run's last second (fewer than half of its commands fresh; poses.csv says which were held, stopped or rejected)",
+                    robots.join(", ")
                 );
                 ExitCode::FAILURE
             } else {
@@ -491,6 +512,21 @@ fn resim(a: ResimArgs) -> ExitCode {
         }
         Err(e) => {
             eprintln!("launch resim: {e}");
+            failure(&e)
+        }
+    }
+}
+
+fn export(run: &std::path::Path, robot: u32, out: Option<&std::path::Path>) -> ExitCode {
+    match launch::offline::samples::export(run, robot, out) {
+        Ok(e) => {
+            if e.truncated {
+                eprintln!("launch export: note: run.bin ends inside a frame; wrote the {} ticks before it", e.ticks);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch export: {e}");
             failure(&e)
         }
     }

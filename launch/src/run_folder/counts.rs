@@ -17,12 +17,15 @@ pub struct Robustness {
     /// Times the launcher killed each robot's agent as hung (alive but answering nothing for
     /// `hang_timeout_s`), robot i at index i − 1.
     pub hangs: Vec<u64>,
+    /// Times the launcher killed each robot's agent as faulty: the plant refused its commands for
+    /// as many ticks in a row as `hang_timeout_s` holds.
+    pub refusals: Vec<u64>,
 }
 
 impl Robustness {
     /// No frame yet, for `robots` robots of a run in `mode` at `rate_hz`.
     pub fn new(robots: usize) -> Self {
-        Self { overruns: 0, hangs: vec![0; robots] }
+        Self { overruns: 0, hangs: vec![0; robots], refusals: vec![0; robots] }
     }
 
     /// Counts one frame of a run in `mode` at `rate_hz`.
@@ -33,10 +36,12 @@ impl Robustness {
             self.overruns += 1;
         }
         for e in &frame.events {
-            if let Event::AgentHung { robot, .. } = e
-                && let Some(c) =
-                    RobotId::new(*robot, self.hangs.len() as u32).ok().and_then(|id| self.hangs.get_mut(id.index()))
-            {
+            let (counts, robot) = match e {
+                Event::AgentHung { robot, .. } => (&mut self.hangs, *robot),
+                Event::AgentRefused { robot, .. } => (&mut self.refusals, *robot),
+                _ => continue,
+            };
+            if let Some(c) = RobotId::new(robot, counts.len() as u32).ok().and_then(|id| counts.get_mut(id.index())) {
                 *c += 1;
             }
         }
@@ -63,6 +68,6 @@ mod tests {
         let hung = Event::AgentHung { robot: 2, pid: 7, silent_ms: 2000 };
         r.add(&frame(0, vec![hung.clone(), Event::AgentKilled { robot: 3, pid: 8 }]), Mode::Realtime, 20.0);
         r.add(&frame(0, vec![hung, Event::AgentHung { robot: 9, pid: 1, silent_ms: 1 }]), Mode::Realtime, 20.0);
-        assert_eq!(r, Robustness { overruns: 2, hangs: vec![0, 2, 0] });
+        assert_eq!(r, Robustness { overruns: 2, hangs: vec![0, 2, 0], refusals: vec![0; 3] });
     }
 }

@@ -259,6 +259,10 @@ pub enum Event {
     /// Agent `robot` (pid `pid`) was alive but its robot got no command for `silent_ms` ms (at
     /// least `hang_timeout_s`): the launcher killed it with SIGKILL (see `supervise`).
     AgentHung { robot: u32, pid: u32, silent_ms: u64 },
+    /// Agent `robot` (pid `pid`) answered, but the plant refused its last `refused` commands in a
+    /// row (not finite, or another robot's id), as many as `hang_timeout_s` holds ticks: the
+    /// launcher killed it with SIGKILL, as a hung one, and the restart policy goes on.
+    AgentRefused { robot: u32, pid: u32, refused: u64 },
 }
 
 impl std::fmt::Display for Event {
@@ -275,6 +279,9 @@ impl std::fmt::Display for Event {
             }
             Event::RestartsExhausted { robot, restarts } => {
                 write!(f, "agent {robot} not restarted: it already was {restarts} times (max_restarts)")
+            }
+            Event::AgentRefused { robot, pid, refused } => {
+                write!(f, "agent {robot} (pid {pid}): its last {refused} commands were refused: killed as faulty")
             }
             Event::AgentHung { robot, pid, silent_ms } => {
                 write!(

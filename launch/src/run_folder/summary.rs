@@ -53,6 +53,10 @@ pub struct Summary {
     /// Per robot, 1 when the launcher gave its agent up: it exited again after `max_restarts`
     /// restarts, so the robot stood still from then on (the run then exits 1).
     pub given_up: Vec<u64>,
+    /// The robots not driven by their controller over the run's last second: fewer than half of
+    /// its ticks (of the last `rate_hz` recorded, or of all if fewer) had a fresh command (the
+    /// run then exits 1, see [`Summary::not_driven_at_end`]'s rule in docs/supervision.md).
+    pub not_driven_at_end: Vec<u32>,
     /// `overruns` and `hangs` (see [`crate::run_folder::counts`]).
     #[serde(flatten)]
     pub robustness: crate::run_folder::counts::Robustness,
@@ -96,6 +100,9 @@ pub struct Tally {
     inside_since_s: Option<f64>,
     /// The last frame (its robots for the final speed and the shape error).
     last: Option<FrameRecord>,
+    /// Per robot, whether its command was fresh in each of the last ticks (at most one second's
+    /// worth, the newest last).
+    recent_fresh: std::collections::VecDeque<Vec<bool>>,
     tolerance_m: f64,
 }
 
@@ -115,6 +122,7 @@ impl Tally {
             initial_max_error_m: None,
             inside_since_s: None,
             last: None,
+            recent_fresh: std::collections::VecDeque::new(),
             tolerance_m: header.scenario.settle_tolerance,
         }
     }
@@ -165,6 +173,11 @@ impl Tally {
         } else if self.inside_since_s.is_none() {
             self.inside_since_s = Some(f.time_s);
         }
+        let window = (self.rate_hz.round() as usize).max(1);
+        if self.recent_fresh.len() == window {
+            self.recent_fresh.pop_front();
+        }
+        self.recent_fresh.push_back(f.robots.iter().take(n).map(|r| r.source() == CommandSource::Fresh).collect());
         self.frames += 1;
         self.last = Some(f.clone());
     }
@@ -207,6 +220,13 @@ impl Tally {
             restarts: c.restarts.clone(),
             agent_exits: c.exits.clone(),
             given_up: c.given_up.clone(),
+            not_driven_at_end: (0..self.robots)
+                .filter(|&i| {
+                    let fresh = self.recent_fresh.iter().filter(|t| t.get(i).copied().unwrap_or(false)).count();
+                    2 * fresh < self.recent_fresh.len()
+                })
+                .map(|i| i as u32 + 1)
+                .collect(),
             robustness: self.robustness.clone(),
             shape_error_m: s.shape_points().zip(last).map(|(shape, f)| {
                 let c = s.robot.lookahead_m();

@@ -16,12 +16,23 @@ pub(crate) struct HangWatch {
     answered_ns: Vec<Option<u64>>,
     /// When the newest frame arrived, ns.
     latest_ns: u64,
+    /// Per robot: its commands refused in a row (0 after a fresh one, and at a start).
+    refused: Vec<u64>,
+    /// As many refusals in a row make an agent faulty: the ticks of the hang timeout.
+    refused_limit: u64,
 }
 
 impl HangWatch {
     /// `robots` robots, none with an agent yet; hung after `timeout_ns` of silence.
+    /// A robot whose agent's commands are refused `refused_limit` ticks in a row is faulty.
     pub(crate) fn new(robots: usize, timeout_ns: u64) -> Self {
-        Self { timeout_ns, answered_ns: vec![None; robots], latest_ns: 0 }
+        Self { timeout_ns, answered_ns: vec![None; robots], latest_ns: 0, refused: vec![0; robots], refused_limit: u64::MAX }
+    }
+
+    /// Counts `limit` refused commands in a row (at least 1) as a faulty agent.
+    pub(crate) fn with_refused_limit(mut self, limit: u64) -> Self {
+        self.refused_limit = limit.max(1);
+        self
     }
 
     /// The launcher started `robot`'s agent at `now_ns`: its silence counts from then.
@@ -29,12 +40,18 @@ impl HangWatch {
         if let Some(a) = self.answered_ns.get_mut(robot.index()) {
             *a = Some(now_ns);
         }
+        if let Some(r) = self.refused.get_mut(robot.index()) {
+            *r = 0;
+        }
     }
 
     /// `robot`'s agent is gone (exited, killed): nothing to watch until it is started again.
     pub(crate) fn ended(&mut self, robot: RobotId) {
         if let Some(a) = self.answered_ns.get_mut(robot.index()) {
             *a = None;
+        }
+        if let Some(r) = self.refused.get_mut(robot.index()) {
+            *r = 0;
         }
     }
 
@@ -50,6 +67,26 @@ impl HangWatch {
                 *t = (*t).max(at);
             }
         }
+        for (n, r) in self.refused.iter_mut().zip(&frame.robots) {
+            match r.source() {
+                CommandSource::Rejected => *n += 1,
+                CommandSource::Fresh => *n = 0,
+                // A missing command neither ends nor extends a run of refusals.
+                CommandSource::Held | CommandSource::Stopped => {}
+            }
+        }
+    }
+
+    /// The robots whose running agent's last commands were all refused, as many as the limit
+    /// or more, with how many.
+    pub(crate) fn refusing(&self) -> Vec<(RobotId, u64)> {
+        self.refused
+            .iter()
+            .zip(&self.answered_ns)
+            .enumerate()
+            .filter(|(_, (n, a))| a.is_some() && **n >= self.refused_limit)
+            .map(|(i, (n, _))| (RobotId::from_index(i), *n))
+            .collect()
     }
 
     /// The robots whose agent has been silent for the timeout or longer, with how long, ns.
@@ -91,6 +128,24 @@ mod tests {
     }
 
     const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn refusals_in_a_row_up_to_the_limit_make_an_agent_faulty() {
+        use CommandSource::{Fresh, Held, Rejected};
+        let r = |i| RobotId::from_index(i);
+        let mut w = HangWatch::new(3, 2 * S).with_refused_limit(3);
+        for i in 0..3 {
+            w.started(r(i), 0);
+        }
+        for (k, sources) in [[Rejected, Rejected, Fresh], [Rejected, Held, Fresh], [Fresh, Rejected, Fresh]].iter().enumerate() {
+            w.on_frame(&frame(k as u64, *sources));
+        }
+        assert!(w.refusing().is_empty(), "robot 1's run ended with a fresh command; robot 2 has 2");
+        w.on_frame(&frame(4, [Rejected, Rejected, Fresh]));
+        assert_eq!(w.refusing(), [(r(1), 3)], "held ticks neither count nor break the run");
+        w.ended(r(1));
+        assert!(w.refusing().is_empty(), "an agent gone is not watched");
+    }
 
     #[test]
     fn silence_counts_on_the_frames_from_the_last_answer_or_the_start() {

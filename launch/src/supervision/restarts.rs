@@ -85,7 +85,10 @@ impl<'a> Supervisor<'a> {
         ready: Box<dyn Fn(RobotId) -> bool + 'a>,
     ) -> Self {
         let n = plan.scenario.robots.len();
-        let mut hangs = HangWatch::new(n, u64::try_from(plan.hang_timeout.as_nanos()).unwrap_or(u64::MAX));
+        // As many refused commands in a row as the hang timeout holds ticks make an agent faulty.
+        let refused_limit = (plan.hang_timeout.as_secs_f64() * plan.scenario.rate_hz).ceil() as u64;
+        let mut hangs = HangWatch::new(n, u64::try_from(plan.hang_timeout.as_nanos()).unwrap_or(u64::MAX))
+            .with_refused_limit(refused_limit);
         let now = monotonic_ns();
         for robot in plan.robots().filter(|r| kids.pid_of(Role::Agent(r.get())).is_some()) {
             hangs.started(robot, now);
@@ -199,6 +202,13 @@ impl<'a> Supervisor<'a> {
             // Only our own children: an agent started by hand is the user's to end.
             if let Some((pid, exit)) = self.kids.kill_and_reap(Role::Agent(robot.get()), KILL_REAP) {
                 self.log(tick, Event::AgentHung { robot: robot.get(), pid, silent_ms: silent_ns / 1_000_000 });
+                self.killed_exit(tick, robot, exit);
+            }
+        }
+        for (robot, refused) in self.hangs.refusing() {
+            self.hangs.ended(robot);
+            if let Some((pid, exit)) = self.kids.kill_and_reap(Role::Agent(robot.get()), KILL_REAP) {
+                self.log(tick, Event::AgentRefused { robot: robot.get(), pid, refused });
                 self.killed_exit(tick, robot, exit);
             }
         }

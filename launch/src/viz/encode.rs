@@ -152,7 +152,10 @@ impl CommandLog {
 fn event_level(e: &Event) -> Level {
     match e {
         Event::AgentExited { clean: true, .. } | Event::AgentRestarted { .. } => Level::Info,
-        Event::AgentExited { clean: false, .. } | Event::AgentKilled { .. } | Event::AgentHung { .. } => Level::Warning,
+        Event::AgentExited { clean: false, .. }
+        | Event::AgentKilled { .. }
+        | Event::AgentHung { .. }
+        | Event::AgentRefused { .. } => Level::Warning,
         Event::RestartsExhausted { .. } => Level::Error,
     }
 }

@@ -115,9 +115,10 @@ fn realtime_and_lockstep_give_the_same_trajectory() {
         );
         assert_eq!(fa.edges, fb.edges, "tick {}", fa.tick);
     }
-    // Realtime ticks start on their schedule: tick 60 no earlier than 3 s after tick 0.
-    let span = a.frames[60].timing.tick_sent_ns - a.frames[0].timing.tick_sent_ns;
-    assert!(span >= 2_999_000_000, "60 realtime ticks took {span} ns");
+    // Realtime ticks start on their schedule: tick 60 no earlier than 3 s after tick 0 was
+    // scheduled (tick 0 itself may have been sent late on a loaded machine).
+    let span = a.frames[60].timing.tick_sent_ns - a.frames[0].timing.scheduled_ns;
+    assert!(span >= 2_999_000_000, "tick 60 was sent {span} ns after tick 0's schedule");
     let poses = |d: &Path| std::fs::read_to_string(d.join("poses.csv")).unwrap();
     assert_eq!(poses(t1.path()), poses(t2.path()));
 }

@@ -476,8 +476,10 @@ fn a_lone_agent_or_plant_in_a_domain_without_a_run_leaves_nothing_behind() {
         assert!(!files_of(&domain).is_empty(), "{binary}: its node has files");
         signal(lone.pid(), sig);
         let f = lone.wait(Duration::from_secs(30));
-        assert_eq!(f.status.code(), Some(1), "{binary}: {}", f.stderr);
-        assert!(f.stderr.contains("no run is live"), "{binary}: {}", f.stderr);
+        // Told to stop while it waited for a run: it leaves quietly (no "no run is live" line,
+        // which a launcher that gave up at the start would make its children print).
+        assert_eq!(f.status.code(), Some(0), "{binary}: {}", f.stderr);
+        assert!(!f.stderr.contains("no run is live"), "{binary}: {}", f.stderr);
         // Not even iceoryx2's `…global_mgmt`, nor the lock file.
         assert_domain_clean(&domain);
     }

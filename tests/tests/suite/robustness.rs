@@ -221,9 +221,23 @@ fn faulty_run(kind: &str, duration: &str, extra: &[&str]) -> (Recording, serde_j
     args.extend(extra);
     args.extend(["--out", tmp.path().to_str().unwrap()]);
     let f = launch(&args, &domain, WATCHDOG);
-    ok(&f);
+    // Robot 2 is not driven at the end: the run says so and exits 1 (its folder is complete).
+    assert_eq!(f.status.code(), Some(1), "{}", tail(&f.stderr, 20));
+    assert!(f.stderr.contains("robot 2 was not driven by its controller over the run's last second"), "{}", f.stderr);
     assert_domain_clean(&domain);
     (recording(tmp.path()), summary(tmp.path()), f)
+}
+
+/// The launcher's kills of agent 2 as faulty (its commands refused 40 ticks in a row: the
+/// default hang timeout, 2 s, at 20 Hz), with their ticks.
+fn refusals(rec: &Recording) -> Vec<(u64, u64)> {
+    events(rec)
+        .into_iter()
+        .filter_map(|(t, e)| match e {
+            Event::AgentRefused { robot: 2, refused, .. } => Some((t, refused)),
+            _ => None,
+        })
+        .collect()
 }
 
 /// What `--fault 2:…@100` must do: every pose finite, robot 2 held at 100 and 101 and stopped from
@@ -250,38 +264,42 @@ fn assert_robot_2_refused_from_100(rec: &Recording) {
 fn fault_impostor_is_refused_and_the_others_drive_on() {
     let (rec, s, f) = faulty_run("impostor", "10", &[]);
     assert_robot_2_refused_from_100(&rec);
-    assert!(sources(&rec, 2)[100..].iter().all(|s| *s == CommandSource::Rejected));
-    assert_eq!(s["rejected_commands_per_robot"], serde_json::json!([0, 101, 0]));
+    assert!(!sources(&rec, 2)[100..].contains(&CommandSource::Fresh));
     assert!(
         f.stderr.contains("plant: tick 100: rejected robot 2's command: it is stamped with robot 3's id"),
         "{}",
         f.stderr
     );
-    // A rejected command is an answer: its agent is not hung.
+    // A rejected command is an answer: its agent is not hung. But 40 refused in a row (ticks
+    // 100 to 139) make it faulty: killed at the start of tick 140, and restarted by the policy.
     assert_eq!(s["hangs"], serde_json::json!([0, 0, 0]));
-    assert_eq!(s["restarts"], serde_json::json!([0, 0, 0]));
+    let r = refusals(&rec);
+    assert_eq!(r.first(), Some(&(140, 40)), "{r:?}");
+    assert!(s["restarts"][1].as_u64().unwrap() >= 1 && s["refusals"][1].as_u64().unwrap() >= 1, "{s}");
+    assert_eq!(s["not_driven_at_end"], serde_json::json!([2]), "{s}");
 }
 
 #[test]
 fn fault_nan_is_refused_and_a_restarted_agent_keeps_its_fault() {
-    let (rec, s, f) = faulty_run("nan", "1000", &["--kill", "2@150", "--restart-backoff", "0"]);
+    let (rec, s, f) = faulty_run("nan", "10", &["--restart-backoff", "0"]);
     assert_robot_2_refused_from_100(&rec);
     let s2 = sources(&rec, 2);
-    assert!(s2[100..150].iter().all(|s| *s == CommandSource::Rejected));
     assert!(
         f.stderr.contains("plant: tick 100: rejected robot 2's command: wheel speeds (NaN, NaN) m/s are not finite"),
         "{}",
         f.stderr
     );
-    // The agent started again after the kill runs with the same fault: refused again (the run is
-    // long, 20,000 lockstep ticks, about 3 s on a quiet machine, so that the new agent has joined
-    // well before its end even when starting a process takes seconds on a loaded one).
+    // Killed as faulty after 40 refusals; the agent started again runs with the same fault and is
+    // refused again from its first command (lockstep: the launcher waits for it to be up).
+    let r = refusals(&rec);
+    assert_eq!(r.first(), Some(&(140, 40)), "{r:?}");
     let ev = events(&rec);
     let restart = ev.iter().find(|(_, e)| matches!(e, Event::AgentRestarted { robot: 2, .. })).expect("restarted").0;
     let again = s2[restart as usize..].iter().position(|s| *s == CommandSource::Rejected).expect("refused again");
-    assert!(s2[restart as usize + again..].iter().all(|s| *s == CommandSource::Rejected));
-    assert!(!s2[150..].contains(&CommandSource::Fresh));
-    assert_eq!(s["restarts"], serde_json::json!([0, 1, 0]));
+    assert!(s2[restart as usize + again..].iter().all(|s| *s != CommandSource::Fresh));
+    assert!(!s2[100..].contains(&CommandSource::Fresh));
+    assert!(s["restarts"][1].as_u64().unwrap() >= 1, "{s}");
+    assert_eq!(s["restarts"][0], 0, "{s}");
 }
 
 #[test]

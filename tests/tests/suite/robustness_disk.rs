@@ -132,8 +132,8 @@ fn run_on_full_disk(size: &str, tag: &str) -> Option<(Vec<String>, String)> {
 
 #[test]
 fn a_full_disk_keeps_the_summary_and_the_csvs_before_the_figures() {
-    // 64 KiB: the recording, the summary and the CSVs fit, not all the figures.
-    let Some((kept, stderr)) = run_on_full_disk("64k", "disk64") else { return };
+    // 80 KiB: the recording, the summary and the CSVs fit (64 KiB), not all the figures.
+    let Some((kept, stderr)) = run_on_full_disk("80k", "disk80") else { return };
     for n in ["run.bin", "summary.json", "resources.json", "poses.csv", "errors.csv", "edges.csv"] {
         assert!(kept.contains(&n.to_string()), "{n} not kept: {kept:?}\n{stderr}");
     }
@@ -143,9 +143,9 @@ fn a_full_disk_keeps_the_summary_and_the_csvs_before_the_figures() {
 
 #[test]
 fn a_fuller_disk_still_keeps_the_summary() {
-    // 24 KiB: the recording (3 pages), the summary and resources.json (a page each) fit, the
-    // 12 KiB poses.csv does not.
-    let Some((kept, stderr)) = run_on_full_disk("24k", "disk24") else { return };
+    // 40 KiB: the recording (27 kB since it holds the sensing samples: 7 pages), the summary and
+    // resources.json (a page each) fit, the 15 kB poses.csv does not.
+    let Some((kept, stderr)) = run_on_full_disk("40k", "disk40") else { return };
     for n in ["run.bin", "summary.json"] {
         assert!(kept.contains(&n.to_string()), "{n} not kept: {kept:?}\n{stderr}");
     }

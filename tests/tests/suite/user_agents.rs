@@ -106,7 +106,9 @@ fn a_python_agent_killed_or_raising_is_restarted_and_a_nan_one_is_refused() {
     let nan = python_agent(tmp.path(), "nan.py", "return (math.nan, math.nan)");
     let arg = format!("2={nan}");
     let (dir, f) = run(&["--mode", "lockstep", "--duration", "1", "--agent", &arg], "pynan");
-    ok(&f);
+    // Its robot was not driven: exit 1, said.
+    assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
+    assert!(f.stderr.contains("robot 2 was not driven by its controller"), "{}", f.stderr);
     let s = summary(dir.path());
     assert_eq!(s["rejected_commands_per_robot"][1], 21, "{s}");
     assert_eq!(s["rejected_commands_per_robot"][0], 0, "{s}");
@@ -119,7 +121,9 @@ fn a_slow_python_agent_is_counted_late_held_then_stopped() {
     let slow = python_agent(tmp.path(), "slow.py", "time.sleep(0.08)\nreturn (0.1, 0.1)");
     let arg = format!("2={slow}");
     let (dir, f) = run(&["--duration", "3", "--agent", &arg], "pyslow");
-    ok(&f);
+    // Never in time: not driven over the last second, exit 1.
+    assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
+    assert_eq!(summary(dir.path())["not_driven_at_end"], serde_json::json!([2]));
     let s = summary(dir.path());
     // 80 ms per answer at 20 Hz: every answer misses its tick's deadline.
     assert!(s["held_ticks_per_robot"][1].as_u64().unwrap() >= 2, "{s}");
