@@ -4,8 +4,8 @@
     python examples/python/paper_agent.py --id 2 --domain formation
 
 The same arithmetic as the Rust agent, operation for operation, so that a run with this agent is
-the all-Rust run to the last bit (``shared/src/control.rs``, ``shared/src/kinematics.rs``,
-``agents/src/lib.rs``; the corrected formulas of ``ERRATA.md``):
+the all-Rust run to the last bit (``math/src/control.rs``, ``math/src/kinematics.rs``,
+``math/src/sensor.rs``, ``agents/src/paper.rs``; the corrected formulas of ``ERRATA.md``):
 
 1. A body-frame reading is rotated into the world frame with the heading the robot believes it
    has (``s.heading_rad``), which then also steers the transform (``sensor::to_world``).
@@ -26,7 +26,7 @@ import sys
 
 
 class ControlError(Exception):
-    """The law has no value for this reading (``shared::control::ControlError``)."""
+    """The law has no value for this reading (``math::control::ControlError``)."""
 
 
 def _max(a: float, b: float) -> float:

@@ -1,4 +1,4 @@
-"""The iceoryx2 side of an agent, as ``shared/src/ipc.rs`` does it: the domain's prefix, the
+"""The iceoryx2 side of an agent, as the ``ipc`` crate (``ipc/src/``) does it: the domain's prefix, the
 service names and their settings, the run's configuration blackboard and the agent lock.
 
 Every service is opened with exactly the settings the Rust processes use, so that whoever opens

@@ -1,6 +1,6 @@
 """The samples of the formation runtime as ctypes structures.
 
-Each class has the same ``#[repr(C)]`` layout as its Rust type in ``shared/src/messages/`` and
+Each class has the same ``#[repr(C)]`` layout as its Rust type in ``messages/src/`` and
 returns the Rust ``#[type_name(...)]`` from ``type_name()``, which is what iceoryx2 compares when a
 process opens a service: a Python port and a Rust port of one service only meet if name, size and
 alignment agree. Field names are the Rust ones; ``python -m formation.layout`` prints every
@@ -12,11 +12,11 @@ Physical quantities are f64 in SI units, named with their unit, as on the Rust s
 
 import ctypes
 
-#: The largest formation the message types are sized for (``shared::MAX_ROBOTS``).
+#: The largest formation the message types are sized for (``messages::MAX_ROBOTS``).
 MAX_ROBOTS = 16
-#: The most neighbours one robot can have (``shared::MAX_NEIGHBOURS``).
+#: The most neighbours one robot can have (``messages::MAX_NEIGHBOURS``).
 MAX_NEIGHBOURS = MAX_ROBOTS - 1
-#: The most edges of a formation (``shared::MAX_EDGES``).
+#: The most edges of a formation (``messages::MAX_EDGES``).
 MAX_EDGES = MAX_ROBOTS * (MAX_ROBOTS - 1) // 2
 
 f64 = ctypes.c_double

@@ -335,7 +335,10 @@ mod tests {
         recording(dir.path(), 1);
         let Err(e) = Samples::open(dir.path(), 4) else { panic!("robot 4 of 3 was accepted") };
         assert!(e.is_bad_input());
-        assert!(e.to_string().starts_with("`--robot 4`: the run in ") && e.to_string().ends_with("has robots 1 to 3"), "{e}");
+        assert!(
+            e.to_string().starts_with("`--robot 4`: the run in ") && e.to_string().ends_with("has robots 1 to 3"),
+            "{e}"
+        );
     }
 
     #[test]
