@@ -70,7 +70,9 @@ pub enum LaunchError {
     ExitedAtStart { role: Role, status: String },
     #[error("the bridge refused its input before the run started ({status}; its message is above)")]
     BridgeBadInput { status: String },
-    #[error("the processes were not connected within {waited:?}: {missing}")]
+    #[error(
+        "the processes were not connected within {waited:?}: {missing} (a slow start needs a longer --connect-timeout)"
+    )]
     NotReady { waited: Duration, missing: String },
     #[error("`{flag} {value}`: {why}")]
     BadReplay { flag: &'static str, value: String, why: String },

@@ -85,6 +85,10 @@ struct RunArgs {
     /// agent gets its robot's parameters as `--params JSON`.
     #[arg(long, value_name = "ID.KEY=VALUE")]
     param: Vec<launch::run::plan::ParamArg>,
+    /// Seconds the plant and the agents may take to connect before tick 0 (default 10; 0.1 to
+    /// 3600): a controller with a slow start (a heavy import) needs more.
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    connect_timeout: Option<f64>,
     /// Seconds an agent that is alive may answer nothing before it is killed as hung (SIGKILL)
     /// and restarted by the restart policy (overrides `hang_timeout_s`, default 2).
     #[arg(long, allow_hyphen_values = true)]
@@ -341,6 +345,7 @@ fn run(a: RunArgs) -> ExitCode {
         faults: a.fault,
         agents: a.agent,
         params: a.param,
+        connect_timeout_s: a.connect_timeout,
         mcap: !a.no_mcap,
         live: a.live,
         log_time: a.log_time,

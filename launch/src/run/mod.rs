@@ -56,8 +56,8 @@ pub struct ProcessUsage {
     pub usage: children::Usage,
 }
 
-/// How long the children may take to connect.
-const READY_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the children may take to connect unless `--connect-timeout` says otherwise.
+pub const READY_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the children get to exit by themselves at the end.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
 
@@ -284,7 +284,12 @@ impl Ports {
     }
 
     /// Waits until every port of the cycle is connected, so that tick 0 reaches everyone.
-    fn wait_ready(&self, kids: &mut Children, remote: Option<&RemoteOptions>) -> Result<End, LaunchError> {
+    fn wait_ready(
+        &self,
+        kids: &mut Children,
+        remote: Option<&RemoteOptions>,
+        ready_timeout: Duration,
+    ) -> Result<End, LaunchError> {
         let start = Instant::now();
         loop {
             if let Some((role, status)) = kids.reap().into_iter().next() {
@@ -302,9 +307,9 @@ impl Ports {
             if missing.is_empty() && missing_remote.is_empty() {
                 return Ok(End::Completed);
             }
-            let join_timeout = remote.map_or(READY_TIMEOUT, RemoteOptions::join_timeout);
+            let join_timeout = remote.map_or(ready_timeout, RemoteOptions::join_timeout);
             if let Some(e) =
-                crate::remote::overdue(missing, missing_remote, start.elapsed(), READY_TIMEOUT, join_timeout)
+                crate::remote::overdue(missing, missing_remote, start.elapsed(), ready_timeout, join_timeout)
             {
                 return Err(e);
             }
@@ -349,7 +354,7 @@ fn drive(
     let link = IoxTickLink::new(ports.ticks.sender()?, ports.frames.receiver()?)?;
     let writer = RecordWriter::create(&dir.join(tables::RUN_BIN), header)?;
     spawn_all(plan, bins, kids)?;
-    if ports.wait_ready(kids, plan.remote.as_ref())? == End::Interrupted {
+    if ports.wait_ready(kids, plan.remote.as_ref(), plan.connect_timeout)? == End::Interrupted {
         return Ok(End::Interrupted);
     }
     // A restarted agent is up once its robot's sensing has a subscriber again (lockstep waits

@@ -55,10 +55,16 @@ pub struct RunOptions {
     pub agents: Vec<AgentArg>,
     /// `--param ID.KEY=VALUE`: a controller's parameter (overrides the scenario's `params`).
     pub params: Vec<ParamArg>,
+    /// `--connect-timeout S`: how long the processes may take to connect before tick 0 (10 s
+    /// when `None`).
+    pub connect_timeout_s: Option<f64>,
     /// How the run's events wake the processes (overrides the scenario's `events`; socket when
     /// neither says).
     pub events: Option<EventKind>,
 }
+
+/// The shortest and longest `--connect-timeout`, s.
+pub const CONNECT_TIMEOUT_RANGE_S: (f64, f64) = (0.1, 3600.0);
 
 /// `--log-time sim|wall`: the log times of `run.mcap` and the live view are simulation time from
 /// 0 (`sim`, the default), or start at the run's wall-clock start (`wall`).
@@ -93,6 +99,7 @@ impl Default for RunOptions {
             remote: None,
             agents: Vec::new(),
             params: Vec::new(),
+            connect_timeout_s: None,
             events: None,
         }
     }
@@ -237,6 +244,8 @@ pub struct Plan {
     pub remote: Option<crate::remote::RemoteOptions>,
     /// The run's event kind (`--events`, else the scenario's `events`, else socket).
     pub events: EventKind,
+    /// How long the processes may take to connect before tick 0.
+    pub connect_timeout: Duration,
 }
 
 impl Plan {
@@ -295,6 +304,18 @@ impl Plan {
             )?,
         };
         let hang_timeout = positive_seconds("hang_timeout_s", scenario.hang_timeout_s)?;
+        let connect_timeout = match opts.connect_timeout_s {
+            Some(s) => {
+                scenario::limits::in_range(
+                    "--connect-timeout",
+                    s,
+                    CONNECT_TIMEOUT_RANGE_S.0,
+                    CONNECT_TIMEOUT_RANGE_S.1,
+                )?;
+                Duration::from_secs_f64(s)
+            }
+            None => crate::run::READY_TIMEOUT,
+        };
         let faults = check_faults(&opts.faults, scenario.robots.len(), last_tick)?;
         if let Some(f) = faults.iter().find(|f| scenario.robots[f.robot.index()].agent.is_some()) {
             let why = format!("robot {} is driven by its own program; --fault is a feature of our agent", f.robot);
@@ -349,6 +370,7 @@ impl Plan {
             log_time: opts.log_time,
             remote: opts.remote.clone(),
             events,
+            connect_timeout,
         })
     }
 

@@ -44,8 +44,8 @@ fn tally(bin: &Path) -> Result<(Header, Tally, bool), ReportError> {
 
 /// Writes `summary.json`, then runs `after_summary` (the run's `resources.json`), then the CSVs,
 /// (with `mcap`) `run.mcap` and (with `plots`) the figures, all from `dir/run.bin`. Fails only
-/// when `run.bin` cannot be read; with no frame in it, nothing is written but what
-/// `after_summary` writes.
+/// when `run.bin` cannot be read; with no frame in it (a run that never started: a process did
+/// not connect), only the summary (0 ticks, not complete) and what `after_summary` writes.
 pub fn write_outputs(
     dir: &Path,
     plots: bool,
@@ -62,7 +62,7 @@ pub fn write_outputs(
     let summary = tally.finish(&header);
     let mut out = Outputs { summary, frames: tally.frames(), truncated, unwritten: Vec::new() };
     let mut json = None;
-    if out.frames > 0 {
+    {
         let written = tables::summary_json(&out.summary).and_then(|text| {
             let text = crate::run_folder::resources::with_placement(text, placement);
             tables::write_atomic(&dir.join(SUMMARY_JSON), text.as_bytes())?;

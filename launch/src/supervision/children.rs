@@ -177,7 +177,13 @@ impl Children {
                 placement.apply_in_child()
             });
         }
-        let pid = super::descendants::spawn(&mut cmd)?;
+        // The error names the program and the folder a relative one was resolved from.
+        let pid = super::descendants::spawn(&mut cmd).map_err(|e| {
+            let from =
+                std::env::current_dir().map_or_else(|_| "an unknown folder".to_string(), |d| d.display().to_string());
+            let words = crate::run_folder::atomic::words(&e);
+            std::io::Error::new(e.kind(), format!("`{}` (run from {from}): {words}", program.display()))
+        })?;
         self.cpus_of.insert(pid, crate::supervision::cpu_placement::cpus_of(pid));
         self.list.push((role, pid));
         Ok(pid)

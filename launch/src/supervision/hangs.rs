@@ -26,7 +26,13 @@ impl HangWatch {
     /// `robots` robots, none with an agent yet; hung after `timeout_ns` of silence.
     /// A robot whose agent's commands are refused `refused_limit` ticks in a row is faulty.
     pub(crate) fn new(robots: usize, timeout_ns: u64) -> Self {
-        Self { timeout_ns, answered_ns: vec![None; robots], latest_ns: 0, refused: vec![0; robots], refused_limit: u64::MAX }
+        Self {
+            timeout_ns,
+            answered_ns: vec![None; robots],
+            latest_ns: 0,
+            refused: vec![0; robots],
+            refused_limit: u64::MAX,
+        }
     }
 
     /// Counts `limit` refused commands in a row (at least 1) as a faulty agent.
@@ -137,7 +143,9 @@ mod tests {
         for i in 0..3 {
             w.started(r(i), 0);
         }
-        for (k, sources) in [[Rejected, Rejected, Fresh], [Rejected, Held, Fresh], [Fresh, Rejected, Fresh]].iter().enumerate() {
+        for (k, sources) in
+            [[Rejected, Rejected, Fresh], [Rejected, Held, Fresh], [Fresh, Rejected, Fresh]].iter().enumerate()
+        {
             w.on_frame(&frame(k as u64, *sources));
         }
         assert!(w.refusing().is_empty(), "robot 1's run ended with a fresh command; robot 2 has 2");

@@ -30,4 +30,5 @@ mod remote_users;
 mod robustness;
 mod robustness_disk;
 mod signals;
+mod startup;
 mod user_agents;
