@@ -72,7 +72,8 @@ def test_a_recorded_run_replays_bit_for_bit(tmp_path):
     scenario = tmp_path / "noisy.toml"
     scenario.write_text(NOISY)
     run = tmp_path / "run"
-    domain = f"pyex-{uuid.uuid4().hex[:10]}"
+    # The test harness gives it its own domain (tests/tests/suite/examples.rs); else a random one.
+    domain = os.environ.get("FORMATION_EXAMPLE_DOMAIN") or f"pyex-{uuid.uuid4().hex[:10]}"
     done = subprocess.run(
         [launch, "--scenario", str(scenario), "--mode", "lockstep", "--quiet", "--no-plots", "--no-mcap",
          "--out", str(run), "--domain", domain, "--agent", f"2={sys.executable} {HERE / 'paper_agent.py'}"],

@@ -12,6 +12,7 @@ mod remote_support;
 mod bench;
 mod closed_loop;
 mod descendants;
+mod examples;
 mod faults;
 mod figures;
 mod foxglove;
