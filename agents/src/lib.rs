@@ -23,6 +23,35 @@
 //!     agents::main(|_config| Creep)
 //! }
 //! ```
+//!
+//! A law is tested without a process: a sample from `Sensing`'s builders (or
+//! [`RunConfig::ideal_sensing`](messages::launch_to_all::RunConfig::ideal_sensing)) and the
+//! paper's configuration from [`RunConfig::paper`](messages::launch_to_all::RunConfig::paper),
+//! changed where the test needs it; `launch::offline::samples::Samples` feeds it a recorded
+//! run tick by tick (`examples/rust-agent/tests/`).
+//!
+//! ```
+//! use agents::{Controller, PaperLaw};
+//! use messages::Pose;
+//! use messages::launch_to_all::RunConfig;
+//! use messages::plant_to_agent::Sensing;
+//!
+//! let config = RunConfig::paper();
+//! let mut law = PaperLaw::from_config(&config);
+//! let s = Sensing::of_robot(2)
+//!     .with_pose(Pose::new(5.0, 0.0, std::f64::consts::FRAC_PI_2))
+//!     .with_neighbour(1, [-5.0, -0.1655], 1.0)
+//!     .with_neighbour(3, [-2.8, 5.1345], 2.0);
+//! let w = Controller::command(&mut law, &s, &config);
+//! // Far from its slot, the right wheel saturates at v_m.
+//! assert_eq!((w.left_mps, w.right_mps), (0.08571529366859276, 0.7));
+//!
+//! // Standing still (v* = 0) at the desired distance from its one neighbour: no command.
+//! let still = config.with_velocity([0.0, 0.0]);
+//! let s = Sensing::of_robot(1).with_neighbour(2, [1.0, 0.0], 1.0);
+//! let w = Controller::command(&mut PaperLaw::from_config(&still), &s, &still);
+//! assert_eq!(w, messages::WheelSpeeds::ZERO);
+//! ```
 
 pub mod bus;
 pub mod fault;
