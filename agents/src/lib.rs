@@ -56,6 +56,7 @@
 pub mod bus;
 pub mod fault;
 mod life;
+pub mod logging;
 pub mod paper;
 
 pub use bus::{AgentBus, IoxAgentBus, Step};
@@ -179,6 +180,8 @@ pub fn main_with_params<P: serde::de::DeserializeOwned, C: Controller>(
         }
     };
     let make = move |config: &RunConfig| make(config, params);
+    // `log::info!` and friends in the controller reach the run's logs with their level.
+    logging::init(log::LevelFilter::Info);
     ipc::catch_termination_and_hangup();
     ipc::cli::quiet_iceoryx2();
     let fault = args.fault.map(|kind| Fault { kind, from_tick: args.fault_from });

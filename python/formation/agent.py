@@ -404,6 +404,13 @@ def main(control, argv=None, prog: str = "agent") -> int:
     exit code: 0 when the run ended, the launcher left, or SIGINT/SIGTERM; 1 on an error or an
     exception of ``control`` (its traceback on stderr); 2 for a bad command line."""
     argv = sys.argv[1:] if argv is None else argv
+    # The launcher reads our output through a pipe: a line each, as it is written, not a block
+    # at the end (so that the run's logs and /log have it at its tick).
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.reconfigure(line_buffering=True)
+        except (AttributeError, ValueError):
+            pass
     try:
         args = parse_args(argv, prog)
     except ArgumentError as e:

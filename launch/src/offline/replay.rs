@@ -108,11 +108,15 @@ pub fn replay(opts: &ReplayOptions) -> Result<ReplayOutcome, LaunchError> {
     crate::run::claim_domain(&opts.domain, events)?;
     crate::supervision::descendants::become_subreaper();
     let mut kids = Children::default();
+    kids.output = Some(crate::supervision::output::Output::new(None));
     if let Some(argv) = &opts.program {
         kids.programs.insert(robot.get(), argv.clone());
     }
     let fed = feed(opts, robot, &scenario, &mut reader, &mut kids, &bins, &mut out);
     kids.shutdown(if fed.is_ok() { Duration::from_secs(2) } else { Duration::ZERO });
+    if let Some(o) = &kids.output {
+        o.finish(Duration::from_secs(1));
+    }
     crate::run::release_domain(&opts.domain, events);
     let mut outcome = fed?;
     out.commit().map_err(LaunchError::from)?;

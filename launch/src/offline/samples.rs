@@ -303,6 +303,7 @@ mod tests {
                 edges: vec![],
                 timing: TickTiming::default(),
                 events: vec![],
+                logs: Vec::new(),
             };
             w.append(&frame).unwrap();
         }

@@ -28,6 +28,10 @@ pub trait Supervise {
     fn on_tick(&mut self, tick: u64) -> Result<(), LaunchError>;
     /// The events since the last call, for the next frame.
     fn take_events(&mut self) -> Vec<Event>;
+    /// The processes' lines since the last call, for the next frame.
+    fn take_logs(&mut self) -> Vec<crate::run_folder::recording::LogRecord> {
+        Vec::new()
+    }
     /// A frame was recorded (the supervision watches for hung agents on the frames).
     fn on_frame(&mut self, _frame: &FrameRecord) {}
     /// Whether the plant is paused (stopped by a signal): waiting for its frame does not count
@@ -142,7 +146,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     }
 
     fn record(&mut self, frame: &Frame, timing: TickTiming) -> Result<FrameRecord, LaunchError> {
-        let record = FrameRecord::from_frame(frame, timing, self.sup.take_events());
+        let record = FrameRecord::from_frame(frame, timing, self.sup.take_events(), self.sup.take_logs());
         self.writer.append(&record)?;
         if let Some(live) = self.live {
             live.offer(&record);

@@ -122,6 +122,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // Placement first: every child inherits it and takes it on again before exec.
     let placement = plan.placement.apply_to_self()?;
     let mut kids = Children::default();
+    kids.output = Some(crate::supervision::output::Output::new(Some(&dir)));
     kids.placement = placement.for_children();
     kids.programs = plan
         .scenario
@@ -135,6 +136,10 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
     kids.shutdown(if driven.is_ok() { SHUTDOWN_GRACE } else { Duration::ZERO });
+    // Their last lines (an agent's error as it left) reach the terminal and the logs before ours.
+    if let Some(o) = &kids.output {
+        o.finish(Duration::from_secs(1));
+    }
     release_domain(&plan.domain, plan.events);
 
     // The writing of the folder begins: a request that came before ended the run (and limits the

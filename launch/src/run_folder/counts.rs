@@ -55,7 +55,7 @@ mod tests {
 
     fn frame(late_ns: u64, events: Vec<Event>) -> FrameRecord {
         let timing = TickTiming { scheduled_ns: 1_000, tick_sent_ns: 1_000 + late_ns, ..TickTiming::default() };
-        FrameRecord { tick: 0, time_s: 0.0, robots: Vec::new(), edges: Vec::new(), timing, events }
+        FrameRecord { tick: 0, time_s: 0.0, robots: Vec::new(), edges: Vec::new(), timing, events, logs: Vec::new() }
     }
 
     #[test]

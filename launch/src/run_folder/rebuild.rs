@@ -190,6 +190,7 @@ mod tests {
                 edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0 + e, error_m: e }],
                 timing: TickTiming::default(),
                 events: Vec::new(),
+                logs: Vec::new(),
             })
             .unwrap();
         }
@@ -216,13 +217,14 @@ mod tests {
     }
 
     #[test]
-    fn a_recording_without_frames_writes_nothing_and_report_refuses_it() {
+    fn a_recording_without_frames_writes_only_its_summary_and_report_refuses_it() {
         let dir = tempfile::tempdir().unwrap();
         write_run(dir.path(), 0);
         let out = write_outputs(dir.path(), true, true, None, || Ok(())).unwrap();
-        assert_eq!((out.frames, out.summary.ticks), (0, 0));
-        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
-        assert_eq!(names, [RUN_BIN]);
+        assert_eq!((out.frames, out.summary.ticks, out.summary.complete), (0, 0, false));
+        let mut names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        names.sort();
+        assert_eq!(names, [RUN_BIN, SUMMARY_JSON]);
         assert!(matches!(rebuild(dir.path(), true, true), Err(ReportError::Empty { .. })));
     }
 }

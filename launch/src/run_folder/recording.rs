@@ -306,6 +306,29 @@ pub struct FrameRecord {
     pub timing: TickTiming,
     /// Supervision events since the previous frame.
     pub events: Vec<Event>,
+    /// The lines the processes wrote since the previous frame (the first frame: since they
+    /// started), as far as each process's cap allows ([`crate::supervision::output`]).
+    pub logs: Vec<LogRecord>,
+}
+
+/// One line a process of the run wrote to its standard output or error.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LogRecord {
+    /// `plant`, `agent 2`, `bridge`.
+    pub process: String,
+    pub level: LogLevel,
+    /// The line, without its end and without the process's own `agent 2: ` prefix.
+    pub text: String,
+}
+
+/// A line's level: from a `debug:`, `info:`, `warning:` or `error:` at its start (after the
+/// process's own prefix), else info for standard output and warning for standard error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LogLevel {
+    Debug,
+    Info,
+    Warning,
+    Error,
 }
 
 impl FrameRecord {
@@ -354,7 +377,7 @@ impl FrameRecord {
         None
     }
 
-    pub fn from_frame(frame: &Frame, timing: TickTiming, events: Vec<Event>) -> Self {
+    pub fn from_frame(frame: &Frame, timing: TickTiming, events: Vec<Event>, logs: Vec<LogRecord>) -> Self {
         Self {
             tick: frame.tick,
             time_s: frame.time_s,
@@ -382,6 +405,7 @@ impl FrameRecord {
                 .collect(),
             timing,
             events,
+            logs,
         }
     }
 

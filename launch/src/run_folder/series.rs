@@ -300,6 +300,7 @@ mod tests {
             edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0, error_m: 0.0 }],
             timing: TickTiming::default(),
             events: if k.is_multiple_of(1000) { vec![restart] } else { Vec::new() },
+            logs: Vec::new(),
         }
     }
 

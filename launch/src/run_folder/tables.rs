@@ -182,6 +182,7 @@ mod tests {
                 edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0 + e, error_m: e }],
                 timing: TickTiming::default(),
                 events: Vec::new(),
+                logs: Vec::new(),
             })
             .collect();
         let header = crate::run_folder::recording::test_header();

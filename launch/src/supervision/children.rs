@@ -94,6 +94,8 @@ pub struct Children {
     pub programs: std::collections::HashMap<u32, Vec<String>>,
     /// Children sent SIGKILL and not reaped yet: dying, no longer running their role.
     killed: Vec<u32>,
+    /// Where the children's standard output and error go, line by line; `None`: inherited.
+    pub output: Option<super::output::Output>,
 }
 
 /// What a non-blocking `wait4` on a child found.
@@ -178,12 +180,24 @@ impl Children {
             });
         }
         // The error names the program and the folder a relative one was resolved from.
-        let pid = super::descendants::spawn(&mut cmd).map_err(|e| {
+        if self.output.is_some() {
+            cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+        }
+        let spawned = super::descendants::spawn_piped(&mut cmd).map_err(|e| {
             let from =
                 std::env::current_dir().map_or_else(|_| "an unknown folder".to_string(), |d| d.display().to_string());
             let words = crate::run_folder::atomic::words(&e);
             std::io::Error::new(e.kind(), format!("`{}` (run from {from}): {words}", program.display()))
         })?;
+        let (pid, stdout, stderr) = spawned;
+        if let Some(out) = &self.output {
+            if let Some(o) = stdout {
+                out.attach(role.to_string(), o, false);
+            }
+            if let Some(e) = stderr {
+                out.attach(role.to_string(), e, true);
+            }
+        }
         self.cpus_of.insert(pid, crate::supervision::cpu_placement::cpus_of(pid));
         self.list.push((role, pid));
         Ok(pid)

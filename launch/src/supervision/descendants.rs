@@ -40,6 +40,19 @@ pub fn spawn(cmd: &mut std::process::Command) -> std::io::Result<u32> {
     Ok(pid)
 }
 
+/// [`spawn`], keeping the child's standard output and error pipes (when the command asked for
+/// them).
+pub fn spawn_piped(
+    cmd: &mut std::process::Command,
+) -> std::io::Result<(u32, Option<std::process::ChildStdout>, Option<std::process::ChildStderr>)> {
+    let mut s = STARTED.lock().unwrap_or_else(|e| e.into_inner());
+    let mut child = cmd.spawn()?;
+    let (stdout, stderr) = (child.stdout.take(), child.stderr.take());
+    let pid = child.id();
+    s.push(pid);
+    Ok((pid, stdout, stderr))
+}
+
 /// The child `pid` was reaped.
 pub fn reaped(pid: u32) {
     STARTED.lock().unwrap_or_else(|e| e.into_inner()).retain(|p| *p != pid);

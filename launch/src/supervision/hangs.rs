@@ -130,7 +130,7 @@ mod tests {
             })
             .collect();
         let timing = TickTiming { frame_received_ns: received_ns, ..TickTiming::default() };
-        FrameRecord { tick: 0, time_s: 0.0, robots, edges: Vec::new(), timing, events: Vec::new() }
+        FrameRecord { tick: 0, time_s: 0.0, robots, edges: Vec::new(), timing, events: Vec::new(), logs: Vec::new() }
     }
 
     const S: u64 = 1_000_000_000;

@@ -3,12 +3,13 @@
 //! where they run (CPU
 //! placement and realtime priority), which agents hang (decided from the recorded frames alone),
 //! and the restart policy with its back-off, `--kill` and `--fault` injection, and the events they
-//! leave in the recording.
+//! leave in the recording; what the children write ([`output`]).
 
 pub mod children;
 pub mod cpu_placement;
 pub mod descendants;
 pub(crate) mod hangs;
+pub mod output;
 pub mod policy;
 pub(crate) mod restarts;
 pub mod role;

@@ -268,6 +268,10 @@ impl Supervise for Supervisor<'_> {
         self.kids.is_stopped(Role::Plant)
     }
 
+    fn take_logs(&mut self) -> Vec<crate::run_folder::recording::LogRecord> {
+        self.kids.output.as_ref().map(|o| o.take()).unwrap_or_default()
+    }
+
     fn take_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
     }

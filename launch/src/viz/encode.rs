@@ -114,6 +114,7 @@ impl CommandLog {
     /// The `/log` lines of one tick: supervision events first, then command changes by robot.
     pub fn lines(&mut self, rec: &FrameRecord, t_ns: u64) -> Vec<Log> {
         let mut out: Vec<Log> = rec.events.iter().map(|e| log(t_ns, event_level(e), "launch", e.to_string())).collect();
+        out.extend(rec.logs.iter().map(|l| log(t_ns, line_level(l.level), &l.process, l.text.clone())));
         if self.prev.len() != rec.robots.len() {
             self.prev = vec![(CommandSource::Fresh, 0); rec.robots.len()];
         }
@@ -146,6 +147,16 @@ impl CommandLog {
             out.push(log(t_ns, line.0, "plant", line.1));
         }
         out
+    }
+}
+
+fn line_level(l: crate::run_folder::recording::LogLevel) -> Level {
+    use crate::run_folder::recording::LogLevel;
+    match l {
+        LogLevel::Debug => Level::Debug,
+        LogLevel::Info => Level::Info,
+        LogLevel::Warning => Level::Warning,
+        LogLevel::Error => Level::Error,
     }
 }
 
@@ -205,7 +216,15 @@ mod tests {
                 sensing: Default::default(),
             })
             .collect();
-        FrameRecord { tick, time_s: tick as f64 / 20.0, robots, edges: vec![], timing: TickTiming::default(), events }
+        FrameRecord {
+            tick,
+            time_s: tick as f64 / 20.0,
+            robots,
+            edges: vec![],
+            timing: TickTiming::default(),
+            events,
+            logs: Vec::new(),
+        }
     }
 
     #[test]

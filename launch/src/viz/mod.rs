@@ -313,6 +313,7 @@ pub(crate) mod tests {
             edges,
             timing: TickTiming::default(),
             events: Vec::new(),
+            logs: Vec::new(),
         }
     }
 }

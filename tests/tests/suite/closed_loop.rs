@@ -340,6 +340,7 @@ fn report_on_a_crafted_recording_fails_naming_the_file_and_the_cause() {
             edges: Vec::new(),
             timing: TickTiming::default(),
             events: Vec::new(),
+            logs: Vec::new(),
         };
         w.append(&f).unwrap();
     }

@@ -19,6 +19,7 @@ mod foxglove;
 mod futex_events;
 mod live_limits;
 mod lockstep_faults;
+mod logs;
 mod models;
 mod montecarlo;
 mod offline;
