@@ -1,7 +1,9 @@
 //! The example's law replayed in process through a recorded run (`launch::offline::samples`):
-//! `tests/data/noisy-run.bin` is 3 s of the paper's run with a noisy, late, dropping body-frame
-//! sensor, robot 2 driven by this agent with `params = { safe_distance_m = 0.8, gain_m2ps = 0.5 }`
-//! (`tests/data/noisy.toml`; how to record it again: the README, "Testing it").
+//! `tests/data/noisy-run.jsonl` is robot 2's ticks (`launch export RUN --robot 2`) of 3 s of the
+//! paper's run with a noisy, late, dropping body-frame sensor, robot 2 driven by this agent with
+//! `params = { safe_distance_m = 0.8, gain_m2ps = 0.5 }` (`tests/data/noisy.toml`; how to record
+//! it again: the README, "Testing it"). An export, not the run's `run.bin`: it stays readable
+//! when `run.bin`'s format changes. `Samples::open` takes a run folder the same way.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use agents::Controller;
@@ -10,12 +12,12 @@ use rust_agent::{SpacedLaw, Spacing};
 use std::path::PathBuf;
 
 fn recording() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/noisy-run.bin")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/noisy-run.jsonl")
 }
 
 fn open() -> Samples {
     Samples::open(&recording(), 2).unwrap_or_else(|e| {
-        panic!("{e}\n(recorded by an older launch? record it again as the README's \"Testing it\" says)")
+        panic!("{e}\n(record it again as the README's \"Testing it\" says)")
     })
 }
 

@@ -25,7 +25,7 @@
 
 use crate::error::LaunchError;
 use crate::run_folder::atomic::{AtomicFile, WriteError};
-use crate::run_folder::recording::{Header, RecordReader};
+use crate::run_folder::recording::{RecordError, RecordReader};
 use crate::run_folder::tables::RUN_BIN;
 use messages::launch_to_all::{RunConfig, SensingConfig};
 use messages::plant_to_agent::Sensing;
@@ -39,18 +39,35 @@ use std::path::{Path, PathBuf};
 /// `None` when no command came in time.
 pub type Sample = (Sensing, RunConfig, Option<WheelSpeeds>);
 
-/// One robot's ticks of a recorded run, read one frame at a time (constant memory).
+/// One robot's ticks of a recorded run, read one frame (or line) at a time: constant memory.
 pub struct Samples {
-    reader: RecordReader,
+    source: Source,
     robot: RobotId,
     config: RunConfig,
+    params: String,
+    scenario: String,
+    mode: String,
+}
+
+enum Source {
+    Record(Box<RecordReader>),
+    /// A `launch export` file: its lines after the first, and the number of the next.
+    Export {
+        path: PathBuf,
+        lines: std::io::Lines<std::io::BufReader<std::fs::File>>,
+        line: u64,
+    },
 }
 
 impl Samples {
-    /// Robot `robot`'s ticks of the run at `run`: a run folder, or its `run.bin`. The
+    /// Robot `robot`'s ticks of the run at `run`: a run folder, its `run.bin`, or a file that
+    /// `launch export` wrote (JSON lines: then `robot` must be the one exported). The
     /// configuration is the recorded scenario's, with `launcher_pid` 0.
     pub fn open(run: &Path, robot: u32) -> Result<Self, LaunchError> {
         let bin = if run.is_dir() { run.join(RUN_BIN) } else { run.to_path_buf() };
+        if is_export(&bin) {
+            return Self::open_export(&bin, robot);
+        }
         let reader = RecordReader::open(&bin)?;
         let n = reader.header().scenario.robots.len() as u32;
         let robot = RobotId::new(robot, n).map_err(|_| LaunchError::BadReplay {
@@ -58,8 +75,46 @@ impl Samples {
             value: robot.to_string(),
             why: format!("the run in {} has robots 1 to {n}", bin.display()),
         })?;
-        let config = reader.header().scenario.run_config(0);
-        Ok(Self { reader, robot, config })
+        let header = reader.header();
+        let config = header.scenario.run_config(0);
+        let params = header.scenario.robots[robot.index()].params.json().to_string();
+        let scenario = header.scenario.name().to_string();
+        let mode = header.mode.as_str().to_string();
+        Ok(Self { source: Source::Record(Box::new(reader)), robot, config, params, scenario, mode })
+    }
+
+    fn open_export(path: &Path, robot: u32) -> Result<Self, LaunchError> {
+        use std::io::BufRead as _;
+        let file = crate::run_folder::atomic::open_no_follow(path).map_err(|source| RecordError::Io {
+            what: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut lines = std::io::BufReader::new(file).lines();
+        let first = lines.next().transpose().map_err(|e| bad_export(path, 1, &e.to_string()))?;
+        let first = first.unwrap_or_default();
+        let not_header = |e: serde_json::Error| bad_export(path, 1, &format!("not a `launch export` header: {e}"));
+        let head: Value = serde_json::from_str(&first).map_err(not_header)?;
+        let numbers: Value = serde_json::from_str(&quote_numbers(&first)).map_err(not_header)?;
+        let (config, exported) = config_from_json(&numbers).map_err(|why| bad_export(path, 1, &why))?;
+        if exported != robot {
+            return Err(LaunchError::BadReplay {
+                flag: "--robot",
+                value: robot.to_string(),
+                why: format!("{} holds robot {exported}'s ticks", path.display()),
+            });
+        }
+        let robot = RobotId::new(robot, config.robot_count)
+            .map_err(|_| bad_export(path, 1, &format!("robot {robot} of {} robots", config.robot_count)))?;
+        let text = |key: &str| head[key].as_str().unwrap_or_default().to_string();
+        Ok(Self {
+            source: Source::Export { path: path.to_path_buf(), lines, line: 2 },
+            robot,
+            config,
+            params: head["params"].to_string(),
+            scenario: text("scenario"),
+            mode: text("mode"),
+        })
     }
 
     /// The run's configuration (as the robot's agent read it from the blackboard).
@@ -70,12 +125,17 @@ impl Samples {
     /// The robot's own parameters, a JSON object's text (`{}` when it had none): what its agent
     /// got as `--params`.
     pub fn params_json(&self) -> &str {
-        self.header().scenario.robots[self.robot.index()].params.json()
+        &self.params
     }
 
-    /// The recording's header (the scenario as run, the mode, …).
-    pub fn header(&self) -> &Header {
-        self.reader.header()
+    /// The scenario's name.
+    pub fn scenario_name(&self) -> &str {
+        &self.scenario
+    }
+
+    /// How the run was paced: `realtime` or `lockstep`.
+    pub fn mode(&self) -> &str {
+        &self.mode
     }
 
     /// The robot.
@@ -86,7 +146,10 @@ impl Samples {
     /// True once the recording ended inside a frame (a killed launcher): the ticks before it
     /// were yielded.
     pub fn truncated(&self) -> bool {
-        self.reader.truncated()
+        match &self.source {
+            Source::Record(r) => r.truncated(),
+            Source::Export { .. } => false,
+        }
     }
 }
 
@@ -94,19 +157,207 @@ impl Iterator for Samples {
     type Item = Result<Sample, LaunchError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            let frame = match self.reader.next_frame() {
-                Ok(Some(f)) => f,
-                Ok(None) => return None,
-                Err(e) => return Some(Err(e.into())),
-            };
-            // A frame without the robot (which the reader's checks do not produce) is skipped.
-            if let Some(r) = frame.robots.get(self.robot.index()) {
-                let sensing = r.sensing.sample(self.robot.get(), frame.tick, frame.time_s);
-                return Some(Ok((sensing, self.config, r.commanded)));
+        match &mut self.source {
+            Source::Record(reader) => loop {
+                let frame = match reader.next_frame() {
+                    Ok(Some(f)) => f,
+                    Ok(None) => return None,
+                    Err(e) => return Some(Err(e.into())),
+                };
+                // A frame without the robot (which the reader's checks do not produce) is skipped.
+                if let Some(r) = frame.robots.get(self.robot.index()) {
+                    let sensing = r.sensing.sample(self.robot.get(), frame.tick, frame.time_s);
+                    return Some(Ok((sensing, self.config, r.commanded)));
+                }
+            },
+            Source::Export { path, lines, line } => {
+                let number = *line;
+                *line += 1;
+                let text = match lines.next()? {
+                    Ok(t) => t,
+                    Err(e) => return Some(Err(bad_export(path, number, &e.to_string()))),
+                };
+                let sample = serde_json::from_str::<Value>(&quote_numbers(&text))
+                    .map_err(|e| e.to_string())
+                    .and_then(|v| sample_from_json(&v, self.robot.get()))
+                    .map_err(|why| bad_export(path, number, &why));
+                Some(sample.map(|(s, recorded)| (s, self.config, recorded)))
             }
         }
     }
+}
+
+/// A file that starts with `{`: an export (a recording starts with its bincode header).
+fn is_export(path: &Path) -> bool {
+    use std::io::Read as _;
+    let mut first = [0u8; 1];
+    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut first)).is_ok() && first[0] == b'{'
+}
+
+fn bad_export(path: &Path, line: u64, why: &str) -> LaunchError {
+    let source = std::io::Error::new(std::io::ErrorKind::InvalidData, format!("line {line}: {why}"));
+    RecordError::Io { what: "read the export", path: path.to_path_buf(), source }.into()
+}
+
+/// Every number of a JSON text as a string (`1.5` → `"1.5"`), so that it is read with Rust's
+/// own `str::parse`, which rounds correctly: serde_json's default number parser can be one unit
+/// in the last place off, and an export is read back to the last bit.
+fn quote_numbers(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + text.len() / 4);
+    let mut chars = text.chars().peekable();
+    let (mut in_string, mut escaped) = (false, false);
+    while let Some(c) = chars.next() {
+        if in_string {
+            out.push(c);
+            match (escaped, c) {
+                (true, _) => escaped = false,
+                (false, '\\') => escaped = true,
+                (false, '"') => in_string = false,
+                _ => {}
+            }
+        } else if c == '"' {
+            in_string = true;
+            out.push(c);
+        } else if c == '-' || c.is_ascii_digit() {
+            out.push('"');
+            out.push(c);
+            while let Some(&d) = chars.peek() {
+                if !(d.is_ascii_digit() || matches!(d, '.' | 'e' | 'E' | '+' | '-')) {
+                    break;
+                }
+                out.push(d);
+                chars.next();
+            }
+            out.push('"');
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// A number of an export (as [`quote_numbers`] leaves it): its text, or `"NaN"`, `"inf"`, `"-inf"`.
+fn f64_of(v: &Value, what: &str) -> Result<f64, String> {
+    match v {
+        Value::Number(n) => n.as_f64().ok_or_else(|| format!("{what}: {n} is no f64")),
+        Value::String(s) => s.parse::<f64>().map_err(|_| format!("{what}: {s} is not a number")),
+        other => Err(format!("{what}: {other} is not a number")),
+    }
+}
+
+fn u64_of(v: &Value, what: &str) -> Result<u64, String> {
+    let n = match v {
+        Value::String(s) => s.parse::<u64>().ok(),
+        other => other.as_u64(),
+    };
+    n.ok_or_else(|| format!("{what}: {} is not a whole number", v.as_str().map_or(v.to_string(), str::to_string)))
+}
+
+fn u32_of(v: &Value, what: &str) -> Result<u32, String> {
+    u32::try_from(u64_of(v, what)?).map_err(|_| format!("{what}: {v} is too large"))
+}
+
+fn array_of<'a>(v: &'a Value, what: &str, len: Option<usize>) -> Result<&'a Vec<Value>, String> {
+    let a = v.as_array().ok_or_else(|| format!("{what}: {v} is not a list"))?;
+    match len {
+        Some(n) if a.len() != n => Err(format!("{what}: {v} has {} entries, not {n}", a.len())),
+        _ => Ok(a),
+    }
+}
+
+/// The configuration and the robot of an export's first line ([`config_json`]'s inverse; its
+/// numbers as [`quote_numbers`] leaves them, or JSON numbers).
+pub fn config_from_json(head: &Value) -> Result<(RunConfig, u32), String> {
+    use messages::Pose;
+    use messages::launch_to_all::PlantConfig;
+    let robot = u32_of(&head["robot"], "robot")?;
+    let c = &head["config"];
+    if !c.is_object() {
+        return Err("no `config` object".into());
+    }
+    let f = |key: &str| f64_of(&c[key], key);
+    let velocity = array_of(&c["velocity_mps"], "velocity_mps", Some(2))?;
+    let mut poses = Vec::new();
+    for (i, p) in array_of(&c["initial_poses"], "initial_poses", None)?.iter().enumerate() {
+        let what = format!("initial_poses[{i}]");
+        let p = array_of(p, &what, Some(3))?;
+        poses.push(Pose::new(f64_of(&p[0], &what)?, f64_of(&p[1], &what)?, f64_of(&p[2], &what)?));
+    }
+    let mut edges = Vec::new();
+    for (i, e) in array_of(&c["edges"], "edges", None)?.iter().enumerate() {
+        let what = format!("edges[{i}]");
+        let e = array_of(e, &what, Some(3))?;
+        edges.push((u32_of(&e[0], &what)?, u32_of(&e[1], &what)?, f64_of(&e[2], &what)?));
+    }
+    if poses.len() > messages::MAX_ROBOTS || edges.len() > messages::MAX_EDGES {
+        return Err(format!("{} robots and {} edges: more than a run can have", poses.len(), edges.len()));
+    }
+    let (p, s) = (&c["plant"], &c["sensing"]);
+    let model = u32_of(&p["model"], "plant.model")?;
+    let frame = u32_of(&s["frame"], "sensing.frame")?;
+    let mut config = RunConfig::paper()
+        .with_rate(f("rate_hz")?)
+        .with_gain(f("gain")?)
+        .with_velocity([f64_of(&velocity[0], "velocity_mps")?, f64_of(&velocity[1], "velocity_mps")?])
+        .with_robot(f("axle_track_m")?, f("lookahead_m")?, f("max_wheel_speed_mps")?)
+        .with_formation(&poses, &edges)
+        .with_plant(PlantConfig {
+            model: u8::try_from(model).map_err(|_| format!("plant.model: {model} is no model"))?,
+            _reserved: [0; 7],
+            mass_kg: f64_of(&p["mass_kg"], "plant.mass_kg")?,
+            yaw_inertia_kgm2: f64_of(&p["yaw_inertia_kgm2"], "plant.yaw_inertia_kgm2")?,
+            wheel_radius_m: f64_of(&p["wheel_radius_m"], "plant.wheel_radius_m")?,
+            velocity_gain: f64_of(&p["velocity_gain"], "plant.velocity_gain")?,
+            max_torque_nm: f64_of(&p["max_torque_nm"], "plant.max_torque_nm")?,
+            substep_s: f64_of(&p["substep_s"], "plant.substep_s")?,
+        })
+        .with_sensing(SensingConfig {
+            noise_std_m: f64_of(&s["noise_std_m"], "sensing.noise_std_m")?,
+            dropout: f64_of(&s["dropout"], "sensing.dropout")?,
+            heading_noise_std_rad: f64_of(&s["heading_noise_std_rad"], "sensing.heading_noise_std_rad")?,
+            seed: u64_of(&s["seed"], "sensing.seed")?,
+            delay_ticks: u32_of(&s["delay_ticks"], "sensing.delay_ticks")?,
+            frame: u8::try_from(frame).map_err(|_| format!("sensing.frame: {frame} is no frame"))?,
+            _reserved: [0; 3],
+        });
+    config.hold_ticks = u32_of(&c["hold_ticks"], "hold_ticks")?;
+    config.launcher_pid = u32_of(&c["launcher_pid"], "launcher_pid")?;
+    config.event_kind = u32_of(&c["event_kind"], "event_kind")?;
+    Ok((config, robot))
+}
+
+/// A tick of an export ([`sample_json`]'s inverse; numbers as in [`config_from_json`]) as robot
+/// `robot_id`'s sample and its recorded command.
+pub fn sample_from_json(t: &Value, robot_id: u32) -> Result<(Sensing, Option<WheelSpeeds>), String> {
+    use messages::Pose;
+    let pose = array_of(&t["pose"], "pose", Some(3))?;
+    let mut s = Sensing::of_robot(robot_id)
+        .at(u64_of(&t["tick"], "tick")?, f64_of(&t["time_s"], "time_s")?)
+        .with_pose(Pose::new(f64_of(&pose[0], "pose")?, f64_of(&pose[1], "pose")?, f64_of(&pose[2], "pose")?))
+        .with_heading(f64_of(&t["heading_rad"], "heading_rad")?);
+    match t["frame"].as_str() {
+        Some("world") => {}
+        Some("body") => s = s.in_body_frame(),
+        _ => return Err(format!("frame: {} is not \"world\" or \"body\"", t["frame"])),
+    }
+    let neighbours = array_of(&t["neighbours"], "neighbours", None)?;
+    if neighbours.len() > messages::MAX_NEIGHBOURS {
+        return Err(format!("{} neighbours, at most {}", neighbours.len(), messages::MAX_NEIGHBOURS));
+    }
+    for (i, n) in neighbours.iter().enumerate() {
+        let what = format!("neighbours[{i}]");
+        let n = array_of(n, &what, Some(4))?;
+        let displacement = [f64_of(&n[1], &what)?, f64_of(&n[2], &what)?];
+        s = s.with_neighbour(u32_of(&n[0], &what)?, displacement, f64_of(&n[3], &what)?);
+    }
+    let recorded = match &t["recorded"] {
+        Value::Null => None,
+        r => {
+            let r = array_of(r, "recorded", Some(2))?;
+            Some(WheelSpeeds::new(f64_of(&r[0], "recorded")?, f64_of(&r[1], "recorded")?))
+        }
+    };
+    Ok((s, recorded))
 }
 
 /// A JSON number, or for NaN and ±∞ (which JSON has no numbers for) the strings `"NaN"`,
@@ -130,8 +381,8 @@ pub fn config_json(samples: &Samples) -> Value {
     let params: Value = serde_json::from_str(samples.params_json()).unwrap_or_else(|_| json!({}));
     json!({
         "robot": samples.robot().get(),
-        "scenario": samples.header().scenario.name(),
-        "mode": samples.header().mode.as_str(),
+        "scenario": samples.scenario_name(),
+        "mode": samples.mode(),
         "params": params,
         "config": {
             "rate_hz": num(c.rate_hz),
@@ -256,7 +507,7 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
     use crate::run_folder::recording::{
-        FORMAT_VERSION, FrameRecord, LogTime, MAGIC, Mode, RecordWriter, RobotRecord, SensingRecord, TickTiming,
+        FORMAT_VERSION, FrameRecord, Header, LogTime, MAGIC, Mode, RecordWriter, RobotRecord, SensingRecord, TickTiming,
     };
     use messages::Pose;
 
@@ -362,6 +613,46 @@ mod tests {
         assert_eq!(lines[3]["neighbours"], json!([[1, 1.0, 2.2, 1.0]]));
         assert_eq!(lines[3]["frame"], "world");
         assert_eq!(lines[3]["pose"], json!([2.2, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn an_export_reads_back_as_the_recording_s_samples() {
+        let dir = tempfile::tempdir().unwrap();
+        recording(dir.path(), 4);
+        let out = dir.path().join("robot2.jsonl");
+        export(dir.path(), 2, Some(&out)).unwrap();
+        let from_bin = Samples::open(dir.path(), 2).unwrap();
+        let from_export = Samples::open(&out, 2).unwrap();
+        assert_eq!(from_export.config(), from_bin.config());
+        assert_eq!(from_export.params_json(), from_bin.params_json());
+        assert_eq!((from_export.scenario_name(), from_export.mode()), ("paper-section-4", "lockstep"));
+        let a: Vec<Sample> = from_bin.map(Result::unwrap).collect();
+        let b: Vec<Sample> = from_export.map(Result::unwrap).collect();
+        assert_eq!(a, b);
+        // Another robot's ticks are not in it; a broken line is named.
+        let Err(e) = Samples::open(&out, 3) else { panic!("robot 3 from robot 2's export") };
+        assert!(e.to_string().ends_with("robot2.jsonl holds robot 2's ticks"), "{e}");
+        let text = std::fs::read_to_string(&out).unwrap();
+        std::fs::write(&out, text.replacen("\"tick\":2,", "\"tick\":-2,", 1)).unwrap();
+        let e = Samples::open(&out, 2).unwrap().find_map(Result::err).unwrap();
+        assert!(e.to_string().contains("line 4: tick: -2 is not a whole number"), "{e}");
+    }
+
+    #[test]
+    fn numbers_are_read_to_the_last_bit() {
+        assert_eq!(
+            quote_numbers(r#"{"a":-1.5e-3,"b\"12":[0,0.09154904574840331],"c":"x1","d":null}"#),
+            r#"{"a":"-1.5e-3","b\"12":["0","0.09154904574840331"],"c":"x1","d":null}"#
+        );
+        // One that serde_json's default parser reads a unit in the last place off.
+        let v: Value = serde_json::from_str(&quote_numbers("[0.09154904574840331]")).unwrap();
+        assert_eq!(f64_of(&v[0], "x").unwrap().to_bits(), 0.09154904574840331f64.to_bits());
+        let v = sample_json(&Sensing::of_robot(1), Some(WheelSpeeds::new(0.09154904574840331, f64::NAN)));
+        let (_, recorded) =
+            sample_from_json(&serde_json::from_str(&quote_numbers(&v.to_string())).unwrap(), 1).unwrap();
+        let recorded = recorded.unwrap();
+        assert_eq!(recorded.left_mps.to_bits(), 0.09154904574840331f64.to_bits());
+        assert!(recorded.right_mps.is_nan());
     }
 
     #[test]
