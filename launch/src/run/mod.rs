@@ -74,11 +74,12 @@ pub fn run(opts: &RunOptions) -> Result<RunOutcome, LaunchError> {
 
 fn header(plan: &Plan) -> Header {
     let now = chrono::Local::now();
+    let monotonic_ns = ipc::monotonic_ns();
     // Nanoseconds since 1970 fit an i64 until 2262.
-    let origin_ns = now.timestamp_nanos_opt().and_then(|ns| u64::try_from(ns).ok()).unwrap_or(0);
+    let wall_ns = now.timestamp_nanos_opt().and_then(|ns| u64::try_from(ns).ok()).unwrap_or(0);
     let log_time = match plan.log_time {
         LogTimeArg::Sim => LogTime::Sim,
-        LogTimeArg::Wall => LogTime::Wall { origin_ns },
+        LogTimeArg::Wall => LogTime::Wall { wall_ns, monotonic_ns },
     };
     Header {
         magic: MAGIC.into(),

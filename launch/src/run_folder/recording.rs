@@ -42,17 +42,22 @@ pub enum LogTime {
     /// Simulation time: the origin is 0 (`--log-time sim`, the default).
     #[default]
     Sim,
-    /// The run's wall-clock start (`started_at`), ns since the Unix epoch (`--log-time wall`), so
-    /// that the app's timeline shows the date and time of the run.
-    Wall { origin_ns: u64 },
+    /// Wall-clock time (`--log-time wall`), so that the app's timeline shows the date and time of
+    /// the run: the header holds the wall clock (ns since the Unix epoch) and CLOCK_MONOTONIC
+    /// read at one instant, and tick 0 is logged at the wall-clock time it was sent
+    /// ([`LogTime::origin_for`]), not when the header was written (the processes start between).
+    Wall { wall_ns: u64, monotonic_ns: u64 },
 }
 
 impl LogTime {
-    /// The log time of tick 0, ns.
-    pub fn origin_ns(self) -> u64 {
+    /// The log time of tick 0, ns, for a recording whose first frame is `first` at `rate_hz`.
+    pub fn origin_for(self, first: &FrameRecord, rate_hz: f64) -> u64 {
         match self {
             LogTime::Sim => 0,
-            LogTime::Wall { origin_ns } => origin_ns,
+            LogTime::Wall { wall_ns, monotonic_ns } => {
+                let sent = wall_ns.saturating_add(first.timing.tick_sent_ns.saturating_sub(monotonic_ns));
+                sent.saturating_sub(crate::viz::encode::log_time_ns(first.tick, rate_hz))
+            }
         }
     }
 

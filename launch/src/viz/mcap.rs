@@ -101,6 +101,9 @@ fn write_to(
         .create(BufWriter::new(file))
         .map_err(fox)?;
     let h = reader.header().clone();
+    // Tick 0's log time, from the first frame (the wall clock when it was sent, for `wall`).
+    let first = RecordReader::open(bin).and_then(|mut r| r.next_frame()).map_err(record)?;
+    let origin_ns = first.map_or(0, |f| h.log_time.origin_for(&f, h.scenario.rate_hz));
     let toml = toml::to_string(&h.scenario).map_err(|source| McapError::Toml { path: p.to_string(), source })?;
     writer.write_metadata("scenario", BTreeMap::from([("toml".to_string(), toml)])).map_err(fox)?;
     writer.write_metadata("summary", BTreeMap::from([("json".to_string(), summary_json.to_string())])).map_err(fox)?;
@@ -112,7 +115,7 @@ fn write_to(
         ("started_at".to_string(), h.started_at.clone()),
         ("truncated".to_string(), truncated.to_string()),
         ("log_time".to_string(), h.log_time.as_str().to_string()),
-        ("log_time_origin_ns".to_string(), h.log_time.origin_ns().to_string()),
+        ("log_time_origin_ns".to_string(), origin_ns.to_string()),
     ]);
     writer.write_metadata("run", run).map_err(fox)?;
     let channels = Channels::new(&ctx).map_err(fox)?;

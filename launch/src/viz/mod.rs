@@ -98,7 +98,9 @@ pub struct Encoder {
     builder: SceneBuilder,
     commands: CommandLog,
     rate_hz: f64,
-    origin_ns: u64,
+    /// The log time of tick 0, once the first frame said it ([`LogTime::origin_for`]).
+    origin_ns: Option<u64>,
+    log_time: crate::run_folder::recording::LogTime,
     /// The `/log` line of tick 0.
     start_line: String,
     /// The settling time, when the summary is known before the frames (`run.mcap`): then the
@@ -128,7 +130,8 @@ impl Encoder {
             builder: SceneBuilder::new(s),
             commands: CommandLog::default(),
             rate_hz: s.rate_hz,
-            origin_ns: header.log_time.origin_ns(),
+            origin_ns: None,
+            log_time: header.log_time,
             start_line,
             settling_ahead: None,
             tolerance_m: s.settle_tolerance,
@@ -143,13 +146,16 @@ impl Encoder {
         self
     }
 
-    /// The log time of tick k: origin + k·dt, ns.
+    /// The log time of tick k: origin + k·dt, ns (the origin 0 before the first frame).
     pub fn log_time(&self, tick: u64) -> u64 {
-        self.origin_ns.saturating_add(encode::log_time_ns(tick, self.rate_hz))
+        self.origin_ns.unwrap_or(0).saturating_add(encode::log_time_ns(tick, self.rate_hz))
     }
 
     /// The messages of tick `rec`, appended to `out`.
     pub fn frame(&mut self, rec: &FrameRecord, out: &mut Vec<Message>) {
+        if self.origin_ns.is_none() {
+            self.origin_ns = Some(self.log_time.origin_for(rec, self.rate_hz));
+        }
         let t = self.log_time(rec.tick);
         if rec.tick == 0 {
             out.push(log_message(t, Level::Info, RUN_LOG_NAME, self.start_line.clone()));
@@ -406,10 +412,14 @@ mod encoder_tests {
     }
 
     #[test]
-    fn wall_log_times_start_at_the_origin() {
+    fn wall_log_times_start_when_tick_0_was_sent() {
+        // The header was written 0.7 s before tick 0 went out (the processes started between).
         let origin = 1_780_000_000_123_456_789;
-        let h = Header { log_time: LogTime::Wall { origin_ns: origin }, ..test_header() };
-        let msgs = encode(&h, &frames(&[1.0, 1.0, 1.0]), true);
+        let h =
+            Header { log_time: LogTime::Wall { wall_ns: origin - 700_000_000, monotonic_ns: 5_000 }, ..test_header() };
+        let mut f = frames(&[1.0, 1.0, 1.0]);
+        f[0].timing.tick_sent_ns = 5_000 + 700_000_000;
+        let msgs = encode(&h, &f, true);
         for m in &msgs {
             assert!(m.log_time_ns >= origin && (m.log_time_ns - origin) % 50_000_000 == 0, "{m:?}");
         }

@@ -354,6 +354,14 @@ fn wall_log_times_start_at_the_runs_start_and_report_writes_them_again() {
     assert_eq!(m.metadata["run"]["log_time"], "wall");
     let origin: u64 = m.metadata["run"]["log_time_origin_ns"].parse().unwrap();
     assert!((before..=after).contains(&origin), "origin {origin} not within the run ({before}..{after})");
+    // Tick 0 is logged at the wall-clock time it was sent, not when the header was written
+    // (the processes started in between, 0.66 s on a quiet machine).
+    let rec = launch::run_folder::recording::read_recording(&tmp.path().join("run.bin")).unwrap();
+    let launch::run_folder::recording::LogTime::Wall { wall_ns, monotonic_ns } = rec.header.log_time else {
+        panic!("a wall run's header says {:?}", rec.header.log_time)
+    };
+    assert_eq!(origin, wall_ns + (rec.frames[0].timing.tick_sent_ns - monotonic_ns));
+    assert!(origin > wall_ns, "tick 0 went out after the header was written");
     for topic in ["/tf", "/formation", "/errors", "/wheels"] {
         let msgs = &m.topics[topic];
         assert_eq!(msgs.len(), 41, "{topic}");
