@@ -13,6 +13,7 @@ pub mod handshake;
 pub mod join;
 pub mod linger;
 pub mod net;
+pub mod tokens;
 pub mod serve;
 pub mod wire;
 

@@ -6,7 +6,7 @@
 
 use crate::access::{self, Access};
 use crate::net::{self, Bind, keys};
-use crate::{BridgeError, handshake, wire};
+use crate::{BridgeError, handshake, tokens, wire};
 use ipc::Domain;
 use ipc::{self, AgentLock, Ipc, LockHolder, Receiver, Wake};
 use messages::RobotId;
@@ -17,7 +17,6 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
-use zenoh::sample::SampleKind;
 
 /// What `bridge --serve` does.
 #[derive(Debug, Clone)]
@@ -56,6 +55,8 @@ struct Stand {
     publisher: zenoh::pubsub::Publisher<'static>,
     key: String,
     bind: Bind,
+    /// The agent token it stands for.
+    token: String,
     /// The run's host's word to the other bridges that this session drives the robot.
     _owner: Option<zenoh::liveliness::LivelinessToken>,
     _lock: AgentLock,
@@ -164,10 +165,13 @@ fn serve(opts: &ServeOptions, access: Arc<Access>) -> Result<String, BridgeError
         .declare_token(keys::run_token(&opts.host, own.instance))
         .wait()
         .map_err(z("declare the run token"))?;
-    let tokens = session
+    // Agent tokens into a note of the newest event per key, which never blocks Zenoh's threads.
+    let inbox = Arc::new(tokens::Inbox::default());
+    let _tokens = session
         .liveliness()
         .declare_subscriber(keys::AGENT_TOKENS)
         .history(true)
+        .callback(inbox.callback())
         .wait()
         .map_err(z("subscribe to agent tokens"))?;
     let ticks = ipc::tick_channel(&node)?.receiver()?;
@@ -178,10 +182,18 @@ fn serve(opts: &ServeOptions, access: Arc<Access>) -> Result<String, BridgeError
         own,
         stands: HashMap::new(),
         local: HashMap::new(),
-        refused_tokens: 0,
+        tokens: Tokens {
+            inbox,
+            known: tokens::Known::default(),
+            refused: 0,
+            left_out_next: 1,
+            changes: 0,
+            budget: tokens::Budget::default(),
+            deferred: false,
+        },
         handshakes: handshake::Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING),
     };
-    let why = cycle.run(&ticks, &tokens, config.launcher_pid);
+    let why = cycle.run(&ticks, config.launcher_pid);
     if let Some(line) = cycle.handshakes.report(Instant::now()) {
         eprintln!("{line}");
     }
@@ -258,30 +270,122 @@ struct Cycle<'a> {
     stands: HashMap<u32, Stand>,
     /// Tokens of the agents running here, by (robot id, pid).
     local: HashMap<(u32, u32), zenoh::liveliness::LivelinessToken>,
-    /// Agent tokens refused (no bind of ours, or a wrong tag), for rate-limited messages.
-    refused_tokens: u64,
+    tokens: Tokens,
     handshakes: handshake::Reporter,
 }
 
-type Tokens = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+/// The agent tokens of other hosts.
+struct Tokens {
+    /// As Zenoh's callback noted them.
+    inbox: Arc<tokens::Inbox>,
+    /// The live checked ones.
+    known: tokens::Known,
+    /// Agent tokens refused (no bind of ours, or a wrong tag, or no stand-in possible), and those
+    /// ignored (their robot stood for another), for rate-limited messages.
+    refused: u64,
+    /// Tokens left out (too many keys at once) are said again when their count reaches this.
+    left_out_next: u64,
+    /// Agents joined and left so far: the first 16 are said, then every power of two.
+    changes: u64,
+    /// Each robot's recent stand-ins, and whether one waits for its budget.
+    budget: tokens::Budget,
+    deferred: bool,
+}
+
+impl Tokens {
+    /// Whether to say the next agent that joined or left.
+    fn say_change(&mut self) -> bool {
+        self.changes += 1;
+        self.changes <= 16 || self.changes.is_power_of_two()
+    }
+}
+
+impl Tokens {
+    /// Takes the token events that came into the live checked tokens; whether whom we stand in
+    /// for must change (a stand's token went, or a robot with no stand has a live token and the
+    /// budget of its stand-ins allows one).
+    fn take(&mut self, shared: &Shared, own: u64, serve: &[u32], stands: &HashMap<u32, Stand>) -> bool {
+        let events = self.inbox.take();
+        if events.is_empty() && !self.deferred {
+            return false;
+        }
+        let mut refused = self.refused;
+        let new = self.known.apply(events, |k| {
+            if k.instance == own || !serve.contains(&k.id) {
+                return false;
+            }
+            // Only a session we handed a bind to can announce an agent, and only under its own
+            // instance: the tag proves the bind's secret.
+            let bind = shared.binds.lock().ok().and_then(|b| b.by_instance.get(&k.instance).cloned());
+            let ok = bind.is_some_and(|b| b.token_tag(k.id, k.pid) == k.tag);
+            if !ok {
+                refused += 1;
+                if refused.is_power_of_two() {
+                    eprintln!(
+                        "bridge: refused agent {}'s token from host {} (instance {}; {refused} so far): no session of this run holds that instance's secret",
+                        k.id,
+                        k.host,
+                        keys::instance(k.instance),
+                    );
+                }
+            }
+            ok
+        });
+        for key in &new {
+            let Some(l) = self.known.live.get(key) else {
+                continue;
+            };
+            if let Some(s) = stands.get(&l.key.id) {
+                refused += 1;
+                if refused.is_power_of_two() {
+                    eprintln!(
+                        "bridge: agent {id} on host {host} (instance {}, pid {pid}) ignored: agent {id} runs on host {} (instance {}, pid {})",
+                        keys::instance(l.key.instance),
+                        s.host,
+                        keys::instance(s.instance),
+                        s.pid,
+                        id = l.key.id,
+                        host = l.key.host,
+                        pid = l.key.pid,
+                    );
+                }
+            }
+        }
+        let left_out = self.inbox.left_out.load(Ordering::Relaxed) + self.known.left_out;
+        if left_out >= self.left_out_next {
+            eprintln!("bridge: left out {left_out} agent tokens so far (at most {} keys at once)", tokens::MAX_KEYS);
+            self.left_out_next = left_out.saturating_mul(2);
+        }
+        self.refused = refused;
+        self.deferred = false;
+        let now = Instant::now();
+        let gone = stands.values().any(|s| !self.known.live.contains_key(&s.token));
+        let mut due = false;
+        for id in serve.iter().filter(|id| !stands.contains_key(id) && self.known.first_for(**id).is_some()) {
+            let allowed = self.budget.allows(*id, now);
+            self.deferred |= !allowed;
+            due |= allowed;
+        }
+        gone || due
+    }
+}
 
 impl Cycle<'_> {
     /// Forwards until the run ends; returns why it ended.
     fn run(
         &mut self,
         ticks: &Receiver<messages::launch_to_plant::Tick>,
-        tokens: &Tokens,
         launcher_pid: u32,
     ) -> Result<String, BridgeError> {
+        let mut next_scan = Instant::now();
         loop {
-            // The waitset is rebuilt whenever who we stand in for may change.
+            // The waitset is rebuilt only when whom we stand in for changes.
             let waitset = ipc::waitset()?;
             let mut guards = vec![waitset.attach_notification(socket(ticks.listener())?).map_err(att)?];
             for s in self.stands.values() {
                 guards.push(waitset.attach_notification(socket(s.sensing.listener())?).map_err(att)?);
             }
-            let until = Instant::now() + LOCAL_SCAN;
-            while Instant::now() < until && tokens.is_empty() {
+            loop {
                 if ipc::wait(&waitset, Duration::from_millis(20))? == Wake::Terminate {
                     // A killed launcher's parent-death signal and the poll below race: the
                     // end is the launcher's either way, and says so.
@@ -302,78 +406,87 @@ impl Cycle<'_> {
                 if !ipc::process_alive(launcher_pid) {
                     return Ok("launcher gone".into());
                 }
+                // The tokens after the samples: what came since the last pass, the newest event
+                // per key; however many, they change the stand-ins only when the tokens that stand
+                // say so.
+                if self.tokens.take(self.shared, self.own.instance, &self.opts.serve, &self.stands) {
+                    break;
+                }
+                if Instant::now() >= next_scan {
+                    next_scan = Instant::now() + LOCAL_SCAN;
+                    scan_local(self.opts, self.session, &self.own, &mut self.local)?;
+                    if let Some(line) = self.handshakes.due(Instant::now()) {
+                        eprintln!("{line}");
+                    }
+                }
             }
             drop(guards);
             drop(waitset);
-            while let Ok(Some(sample)) = tokens.try_recv() {
-                self.on_token(&sample);
-            }
-            self.scan_local()?;
-            if let Some(line) = self.handshakes.due(Instant::now()) {
-                eprintln!("{line}");
-            }
+            self.reconcile();
         }
     }
 
-    /// A remote agent appeared or left.
-    fn on_token(&mut self, sample: &zenoh::sample::Sample) {
-        let Some(k) = keys::parse_agent(sample.key_expr().as_str()) else {
-            return;
-        };
-        if k.instance == self.own.instance || !self.opts.serve.contains(&k.id) {
-            return;
-        }
-        let (id, host, pid) = (k.id, k.host.clone(), k.pid);
-        match sample.kind() {
-            SampleKind::Put if !self.stands.contains_key(&id) => {
-                // Only a session we handed a bind to can announce an agent, and only under its own
-                // instance: the tag proves the bind's secret.
-                let bind = self.shared.binds.lock().ok().and_then(|b| b.by_instance.get(&k.instance).cloned());
-                let Some(bind) = bind.filter(|b| b.token_tag(id, pid) == k.tag) else {
-                    self.refused_tokens += 1;
-                    if self.refused_tokens.is_power_of_two() {
-                        eprintln!(
-                            "bridge: refused agent {id}'s token from host {host} (instance {}; {} so far): no session of this run holds that instance's secret",
-                            keys::instance(k.instance),
-                            self.refused_tokens
-                        );
-                    }
-                    return;
-                };
-                match self.stand_in(id, &host, pid, bind.clone()) {
-                    Ok(s) => {
-                        eprintln!(
-                            "bridge: agent {id} joined from host {host} (instance {}, pid {pid})",
-                            keys::instance(k.instance)
-                        );
-                        self.set_owner(id, Some(Owner { host, bind }));
-                        self.stands.insert(id, s);
-                    }
-                    Err(e) => eprintln!("bridge: agent {id} on host {host} (pid {pid}) refused: {e}"),
-                }
-            }
-            SampleKind::Put => {
-                if let Some(s) = self.stands.get(&id)
-                    && (s.instance, s.pid) != (k.instance, pid)
-                {
-                    self.refused_tokens += 1;
-                    if !self.refused_tokens.is_power_of_two() {
-                        return;
-                    }
+    /// Drops the stand-ins whose token went, and stands in for each robot without one for its
+    /// first live token (one that cannot be stood for is refused, saying so, and not tried again).
+    fn reconcile(&mut self) {
+        let gone: Vec<u32> = self
+            .stands
+            .iter()
+            .filter(|(_, s)| !self.tokens.known.live.contains_key(&s.token))
+            .map(|(id, _)| *id)
+            .collect();
+        for id in gone {
+            if let Some(s) = self.stands.remove(&id) {
+                if self.tokens.say_change() {
                     eprintln!(
-                        "bridge: agent {id} on host {host} (instance {}, pid {pid}) ignored: agent {id} runs on host {} (instance {}, pid {})",
-                        keys::instance(k.instance),
-                        s.host,
-                        keys::instance(s.instance),
-                        s.pid
+                        "bridge: agent {id} on host {} (pid {}) left ({} joined or left so far)",
+                        s.host, s.pid, self.tokens.changes
                     );
                 }
+                self.set_owner(id, None);
             }
-            SampleKind::Delete => {
-                if self.stands.get(&id).is_some_and(|s| s.instance == k.instance && s.pid == pid) {
-                    eprintln!("bridge: agent {id} on host {host} (pid {pid}) left");
-                    self.set_owner(id, None);
-                    self.stands.remove(&id);
+        }
+        for id in self.opts.serve.clone() {
+            while !self.stands.contains_key(&id) {
+                let Some((token, k)) = self.tokens.known.first_for(id).map(|(t, l)| (t.clone(), l.key.clone())) else {
+                    break;
+                };
+                let now = Instant::now();
+                if !self.tokens.budget.allows(id, now) {
+                    self.tokens.deferred = true;
+                    break;
+                }
+                self.tokens.budget.spend(id, now);
+                let bind = self.shared.binds.lock().ok().and_then(|b| b.by_instance.get(&k.instance).cloned());
+                let stood = match bind {
+                    Some(bind) => self.stand_in(id, &k.host, k.pid, bind.clone(), token.clone()).map(|s| (s, bind)),
+                    None => Err(BridgeError::Zenoh {
+                        what: format!("agent {id}"),
+                        detail: "its session's bind was given up (too many sessions asked for the run)".into(),
+                    }),
+                };
+                match stood {
+                    Ok((s, bind)) => {
+                        if self.tokens.say_change() {
+                            eprintln!(
+                                "bridge: agent {id} joined from host {} (instance {}, pid {})",
+                                k.host,
+                                keys::instance(k.instance),
+                                k.pid
+                            );
+                        }
+                        self.set_owner(id, Some(Owner { host: k.host.clone(), bind }));
+                        self.stands.insert(id, s);
+                    }
+                    Err(e) => {
+                        if let Some(l) = self.tokens.known.live.get_mut(&token) {
+                            l.refused = true;
+                        }
+                        self.tokens.refused += 1;
+                        if self.tokens.refused.is_power_of_two() {
+                            eprintln!("bridge: agent {id} on host {} (pid {}) refused: {e}", k.host, k.pid);
+                        }
+                    }
                 }
             }
         }
@@ -386,7 +499,7 @@ impl Cycle<'_> {
     }
 
     /// Takes robot `id`'s lock for the remote agent and registers it in the domain.
-    fn stand_in(&self, id: u32, host: &str, pid: u32, bind: Bind) -> Result<Stand, BridgeError> {
+    fn stand_in(&self, id: u32, host: &str, pid: u32, bind: Bind, token: String) -> Result<Stand, BridgeError> {
         let domain = &self.opts.domain;
         let robot = RobotId::from_index(id as usize - 1);
         let lock = ipc::lock_agent_for(domain, robot, &LockHolder { pid, host: host.into() })?.map_err(|h| {
@@ -415,35 +528,38 @@ impl Cycle<'_> {
             publisher,
             key,
             bind,
+            token,
             _owner: owner,
             _lock: lock,
             _node: node,
         })
     }
+}
 
-    /// Declares an owner token for every agent that runs in this domain (not our stand-ins), so
-    /// that a second one elsewhere is refused.
-    fn scan_local(&mut self) -> Result<(), BridgeError> {
-        let me = std::process::id();
-        let live: Vec<(u32, u32)> = ipc::list_nodes(&self.opts.domain)?
-            .into_iter()
-            .filter(|n| n.alive && n.pid != me)
-            .filter_map(|n| Some((n.name.strip_prefix("agent-")?.parse().ok()?, n.pid)))
-            .collect();
-        self.local.retain(|k, _| live.contains(k));
-        for (id, pid) in live {
-            if let std::collections::hash_map::Entry::Vacant(e) = self.local.entry((id, pid))
-                && let Ok(t) = self
-                    .session
-                    .liveliness()
-                    .declare_token(keys::owner_token(&self.own, id, &self.opts.host, self.own.instance, pid))
-                    .wait()
-            {
-                e.insert(t);
-            }
+/// Declares an owner token for every agent that runs in this domain (not our stand-ins), so that
+/// a second one elsewhere is refused.
+fn scan_local(
+    opts: &ServeOptions,
+    session: &zenoh::Session,
+    own: &Bind,
+    local: &mut HashMap<(u32, u32), zenoh::liveliness::LivelinessToken>,
+) -> Result<(), BridgeError> {
+    let me = std::process::id();
+    let live: Vec<(u32, u32)> = ipc::list_nodes(&opts.domain)?
+        .into_iter()
+        .filter(|n| n.alive && n.pid != me)
+        .filter_map(|n| Some((n.name.strip_prefix("agent-")?.parse().ok()?, n.pid)))
+        .collect();
+    local.retain(|k, _| live.contains(k));
+    for (id, pid) in live {
+        if let std::collections::hash_map::Entry::Vacant(e) = local.entry((id, pid))
+            && let Ok(t) =
+                session.liveliness().declare_token(keys::owner_token(own, id, &opts.host, own.instance, pid)).wait()
+        {
+            e.insert(t);
         }
-        Ok(())
     }
+    Ok(())
 }
 
 /// The socket listener a WaitSet attaches (every port of a served run is one: [`SOCKET_ONLY`]).

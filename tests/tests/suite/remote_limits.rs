@@ -214,3 +214,102 @@ fn bursts_of_idle_connections_expiring_together_delay_no_remote_robot() {
     assert_domain_clean(&a);
     assert_domain_clean(&b);
 }
+
+/// Until `stop` or `limit` (at most 40,000 tokens): as host C (`user`, `password`), asks for the
+/// run to get a bind, then declares and drops valid agent tokens for its own robot 3, each of a
+/// new pid, about 1000 a second; returns how many.
+fn churn_tokens(
+    endpoint: &str,
+    user: &str,
+    password: &str,
+    stop: &std::sync::atomic::AtomicBool,
+    limit: Duration,
+) -> u64 {
+    let s = (0..100).find_map(|_| {
+        std::thread::sleep(Duration::from_millis(200));
+        hostile::open_as(endpoint, user, password)
+    });
+    let s = s.expect("C's key holder connects");
+    let start = std::time::Instant::now();
+    let bind = (0..50).find_map(|_| {
+        let question = [&[7u8; bridge::net::NONCE][..], user.as_bytes()].concat();
+        let replies = s
+            .get(bridge::net::keys::RUN)
+            .payload(question)
+            .target(zenoh::query::QueryTarget::All)
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(Duration::from_secs(1))
+            .wait()
+            .ok()?;
+        let reply = replies.recv().ok()?;
+        let bytes = reply.result().ok()?.payload().to_bytes().to_vec();
+        let proof = bridge::net::proof("", b"").len();
+        bridge::net::parse_answer_body(bytes.get(proof..)?).map(|(bind, _, _)| bind)
+    });
+    let bind = bind.expect("the run's host answered C's key holder");
+    let mut n = 0u64;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) && start.elapsed() < limit && n < 40_000 {
+        let pid = 100_000 + n as u32;
+        let key = bridge::net::keys::agent_token(3, "hostc", &bind, pid);
+        if let Ok(t) = s.liveliness().declare_token(key).wait() {
+            std::thread::sleep(Duration::from_micros(500));
+            drop(t);
+            n += 1;
+        }
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    let _ = s.close().wait();
+    n
+}
+
+#[test]
+fn token_churn_on_a_hosts_own_robot_delays_no_other_hosts_robot() {
+    // Counts late commands of a realtime run: alone.
+    let _cpu = exclusive();
+    let tmp = tempfile::tempdir().unwrap();
+    let (pb, pc) = ("0123456789abcdef-churn-b", "0123456789abcdef-churn-c");
+    let users = users_file(tmp.path(), "users", &[("hostb", pb, "2"), ("hostc", pc, "3")]);
+    let key_b = user_key_file(tmp.path(), "key-b", "hostb", pb);
+    let (a, b) = (unique_domain("churnA"), unique_domain("churnB"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = tmp.path().join("run");
+    let mut args = remote_args("realtime", "10", "2,3", &endpoint, &users, &out);
+    let k = args.iter().position(|a| a == "--key-file").unwrap();
+    args[k] = "--users".into();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge_b = start_bridge(&[], &b, &endpoint, &key_b, "hostb", &[]);
+    let agent = start_agent(2, &b);
+    wait_joined(&a, &[2]);
+    // Host C's robot 3 comes and goes with every token (each stands in for an agent, then leaves).
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let churner = {
+        let (stop, endpoint) = (stop.clone(), endpoint.clone());
+        std::thread::spawn(move || churn_tokens(&endpoint, "hostc", pc, &stop, Duration::from_secs(60)))
+    };
+    let launched = run.wait(WATCHDOG);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let churned = churner.join().unwrap();
+    let s2 = sources(&out, 2);
+    let (fresh2, all) = fresh(&out, 2);
+    println!("{churned} tokens churned on robot 3; robot 2 fresh on {fresh2} of {all} ticks");
+    let bridged_b = bridge_b.wait(Duration::from_secs(30));
+    ok(&agent.wait(Duration::from_secs(30)), "agent 2");
+    // Robot 3 came and went with the tokens, so it was hardly driven: the run may say so (exit 1),
+    // never of robot 2.
+    assert!(matches!(launched.status.code(), Some(0 | 1)), "{}", tail(&launched.stderr, 20));
+    assert!(!launched.stderr.contains("robot 2 was not driven"), "{}", tail(&launched.stderr, 20));
+    ok(&bridged_b, "bridge B");
+    assert!(bridged_b.stderr.contains("the run ended (stop)"), "{}", tail(&bridged_b.stderr, 20));
+    assert!(churned > 1000, "the churn hardly ran: {churned} tokens");
+    // At least 90 % fresh and driving at the end (beside four busy loops a few ticks are late; the
+    // churn itself took every tick before: 0 of 201 fresh).
+    assert!(
+        fresh2 * 10 >= all * 9 && s2.last() == Some(&CommandSource::Fresh),
+        "robot 2 (host B) beside {churned} tokens of host C: fresh on {fresh2} of {all} ticks: {:?}",
+        not_fresh(&s2)
+    );
+    for d in [&a, &b] {
+        assert_domain_clean(d);
+    }
+}
