@@ -153,7 +153,8 @@ def _config_of(first: dict) -> Config:
 def read_export(path, robot: int = None):
     """The ticks of a ``launch export`` file: yields ``(s, recorded)`` per tick, ``s`` a
     :class:`formation.Sensed` whose ``s.config`` is the run's (with the robot's params) and
-    ``recorded`` the ``(left, right)`` its agent sent, or ``None`` when none came in time."""
+    ``recorded`` the ``(left, right)`` its agent sent, or ``None`` when none came in time.
+    ``robot``, when given, must be the exported one."""
     with open(path, encoding="utf-8") as f:
         first = f.readline()
         if not first:
@@ -161,7 +162,9 @@ def read_export(path, robot: int = None):
         head = json.loads(first)
         if "config" not in head or "robot" not in head:
             raise ValueError(f"{path}: line 1 is not a `launch export` header (no config and robot)")
-        robot_id = head["robot"] if robot is None else robot
+        robot_id = head["robot"]
+        if robot is not None and robot != robot_id:
+            raise ValueError(f"{path} holds robot {robot_id}'s ticks, not robot {robot}'s")
         cfg = _config_of(head)
         for number, line in enumerate(f, start=2):
             try:
@@ -214,8 +217,16 @@ def export(run, robot: int, out, launch: str = None) -> pathlib.Path:
 
 
 def recorded(run, robot: int, launch: str = None):
-    """Robot ``robot``'s ticks of the recorded run folder ``run``: yields ``(s, recorded)`` as
-    :func:`read_export` (through ``launch export``, into a temporary file)."""
+    """Robot ``robot``'s ticks of the recorded run ``run``: yields ``(s, recorded)`` as
+    :func:`read_export`. ``run`` is a run folder or its ``run.bin`` (read through ``launch
+    export``, into a temporary file), or a file ``launch export`` wrote (read as it is: the one
+    to keep beside a test, since it stays readable when ``run.bin``'s format changes)."""
+    path = pathlib.Path(run)
+    if path.is_file():
+        with open(path, "rb") as f:
+            if f.read(1) == b"{":
+                yield from read_export(path, robot)
+                return
     with tempfile.TemporaryDirectory(prefix="formation-export-") as tmp:
         path = export(run, robot, pathlib.Path(tmp) / f"robot{robot}.jsonl", launch)
         yield from read_export(path, robot)

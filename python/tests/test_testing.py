@@ -99,6 +99,17 @@ def test_an_export_reads_back_as_samples_and_recorded_commands(tmp_path):
     assert math.isnan(left) and right == -math.inf
 
 
+def test_recorded_reads_an_export_file_as_it_is(tmp_path):
+    ticks = [{"tick": 0, "time_s": 0.0, "pose": [1.0, 0.0, 0.0], "heading_rad": 0.0, "frame": "body",
+              "neighbours": [], "recorded": [0.09154904574840331, 0.7]}]
+    path = export_file(tmp_path, ticks)
+    # No `launch` is run for an export: "false" would fail.
+    (s, recorded), = list(testing.recorded(path, 2, launch="false"))
+    assert (s.frame, recorded) == ("body", (0.09154904574840331, 0.7))
+    with pytest.raises(ValueError, match="holds robot 2's ticks, not robot 3's"):
+        list(testing.recorded(path, 3))
+
+
 def test_a_file_that_is_no_export_is_named(tmp_path):
     path = tmp_path / "x.jsonl"
     path.write_text('{"tick": 0}\n')
