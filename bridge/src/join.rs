@@ -118,6 +118,12 @@ fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Resul
             state.on_owner_token(sample.key_expr().as_str(), SampleKind::Put, n);
         }
     }
+    // Each robot of `--agent` is ours to drive, or the bridge starts none: its lock is free (this
+    // bridge holds those of the robots driven elsewhere; an agent here holds its own).
+    if !check_agents(opts, n, &mut state, &owners, node)? {
+        let _ = session.close().wait();
+        return Ok(JoinEnd::Terminated);
+    }
     let stop = Arc::new(AtomicBool::new(false));
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let threads = [
@@ -253,6 +259,47 @@ fn fetch_run(
         }
         if node.nap(Duration::from_millis(100)) == ipc::Wake::Terminate {
             return Ok(None);
+        }
+    }
+}
+
+/// Refuses `--agent ID` for a robot the run does not have, or whose lock stays held for longer
+/// than the lease and a second: by this bridge for a robot driven on another host (the holder
+/// named is that host's agent), or by an agent that runs here already. The wait lets the run's
+/// host drop the robots of a session that just died (this host's bridge killed and started
+/// again: its agents' tokens outlive it by up to the lease). A free lock is let go at once, for
+/// the agent to take. `false`: SIGINT or SIGTERM came first.
+fn check_agents(
+    opts: &JoinOptions,
+    n: u32,
+    state: &mut State<'_>,
+    owners: &Sub,
+    node: &ipc::IpcNode,
+) -> Result<bool, BridgeError> {
+    let me = LockHolder { pid: std::process::id(), host: opts.host.clone() };
+    if let Some(spec) = opts.agents.iter().find(|s| s.robot == 0 || s.robot > n) {
+        return Err(BridgeError::BadAgent { id: spec.robot, count: n });
+    }
+    let deadline = Instant::now() + opts.lease + Duration::from_secs(1);
+    loop {
+        while let Ok(Some(t)) = owners.try_recv() {
+            state.on_owner_token(t.key_expr().as_str(), t.kind(), n);
+        }
+        let mut held = None;
+        for spec in &opts.agents {
+            let robot = RobotId::from_index(spec.robot as usize - 1);
+            if let Err(holder) = ipc::lock_agent_for(&opts.domain, robot, &me)? {
+                held = Some((spec.robot, holder));
+                break;
+            }
+        }
+        match held {
+            None => return Ok(true),
+            Some((id, holder)) if Instant::now() >= deadline => return Err(BridgeError::AgentRunning { id, holder }),
+            Some(_) => {}
+        }
+        if node.nap(MAIN_PERIOD) == ipc::Wake::Terminate {
+            return Ok(false);
         }
     }
 }

@@ -13,8 +13,8 @@ pub mod handshake;
 pub mod join;
 pub mod linger;
 pub mod net;
-pub mod tokens;
 pub mod serve;
+pub mod tokens;
 pub mod wire;
 
 use ipc::InvalidDomain;
@@ -34,6 +34,12 @@ pub enum BridgeError {
     Host { value: String },
     #[error("`--serve {id}`: the run has robots 1 to {count}")]
     BadServe { id: u32, count: u32 },
+    #[error("`--agent {id}`: the run has robots 1 to {count}")]
+    BadAgent { id: u32, count: u32 },
+    #[error(
+        "`--agent {id}`: agent {id} is already running ({holder}); two controllers must never drive one robot, so this bridge starts none"
+    )]
+    AgentRunning { id: u32, holder: ipc::LockHolder },
     #[error(transparent)]
     Domain(#[from] InvalidDomain),
     #[error(transparent)]
@@ -83,6 +89,7 @@ impl BridgeError {
                 | Self::Lease { .. }
                 | Self::Host { .. }
                 | Self::BadServe { .. }
+                | Self::BadAgent { .. }
                 | Self::Domain(_)
         )
     }

@@ -224,6 +224,42 @@ fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
 }
 
 #[test]
+fn a_bridge_asked_to_start_an_agent_for_a_robot_driven_elsewhere_starts_none_and_exits_1() {
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let key = key_file(tmp.path(), "key", "0123456789abcdef-agent-dup");
+    let (a, b, c) = (unique_domain("adupA"), unique_domain("adupB"), unique_domain("adupC"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let args = remote_args("realtime", "8", "2,3", &endpoint, &key, &tmp.path().join("run"));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = start_launch(&args, &a);
+    let bridge_b = start_bridge(&[], &b, &endpoint, &key, "hostb", &["--agent", "2", "--agent", "3"]);
+    wait_joined(&a, &[2, 3]);
+    let pid2 = pid_of(&b, "agent", Some(2)).expect("agent 2 on host B");
+    // Host C's bridge is asked for robot 2 too: it starts nothing and exits at once, naming B's.
+    let started = std::time::Instant::now();
+    let refused = start_bridge(&[], &c, &endpoint, &key, "hostc", &["--agent", "2"]).wait(Duration::from_secs(30));
+    let took = started.elapsed();
+    assert_eq!(refused.status.code(), Some(1), "{}", refused.stderr);
+    assert!(refused.stderr.contains("`--agent 2`: agent 2 is already running"), "{}", refused.stderr);
+    assert!(refused.stderr.contains(&format!("pid {pid2} on host hostb")), "{}", refused.stderr);
+    assert!(!refused.stderr.contains("started agent"), "{}", refused.stderr);
+    assert!(took < Duration::from_secs(10), "refused after {took:?}");
+    assert_domain_clean(&c);
+    // A robot the run does not have is bad input.
+    let bad = start_bridge(&[], &c, &endpoint, &key, "hostc", &["--agent", "7"]).wait(Duration::from_secs(30));
+    assert_eq!(bad.status.code(), Some(2), "{}", bad.stderr);
+    assert!(bad.stderr.contains("`--agent 7`: the run has robots 1 to 3"), "{}", bad.stderr);
+    assert_domain_clean(&c);
+    ok(&run.wait(WATCHDOG), "launch");
+    ok(&bridge_b.wait(Duration::from_secs(30)), "bridge B");
+    let s2 = sources(&tmp.path().join("run"), 2);
+    assert!(!s2.contains(&CommandSource::Stopped), "robot 2 disturbed: {:?}", not_fresh(&s2));
+    assert_domain_clean(&a);
+    assert_domain_clean(&b);
+}
+
+#[test]
 fn a_lost_network_stops_the_remote_robots_within_the_lease_and_they_drive_again_when_it_returns() {
     // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
     let _cpu = shared_cpu();
