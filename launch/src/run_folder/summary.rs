@@ -55,7 +55,7 @@ pub struct Summary {
     pub given_up: Vec<u64>,
     /// The robots not driven by their controller over the run's last second: fewer than half of
     /// its ticks (of the last `rate_hz` recorded, or of all if fewer) had a fresh command (the
-    /// run then exits 1, see [`Summary::not_driven_at_end`]'s rule in docs/supervision.md).
+    /// run then exits 1: docs/supervision.md, "Exit codes").
     pub not_driven_at_end: Vec<u32>,
     /// `overruns` and `hangs` (see [`crate::run_folder::counts`]).
     #[serde(flatten)]
