@@ -29,13 +29,17 @@ pub struct Counts {
     pub turned_away: AtomicU64,
     /// Incoming: failed otherwise (malformed, closed by the other side).
     pub other: AtomicU64,
+    /// Incoming: refused because the run's host had as many sessions as it takes (Zenoh's
+    /// `max_sessions`); on the wire this is the close of a wrong key.
+    pub full: AtomicU64,
     /// Outgoing: the other side closed our handshake with a reason (our key was refused).
     pub refused_ours: AtomicU64,
 }
 
 impl Counts {
-    fn incoming(&self) -> [u64; 4] {
-        [&self.wrong_key, &self.timed_out, &self.turned_away, &self.other].map(|c| c.load(Ordering::Relaxed))
+    fn incoming(&self) -> [u64; 5] {
+        [&self.wrong_key, &self.timed_out, &self.turned_away, &self.other, &self.full]
+            .map(|c| c.load(Ordering::Relaxed))
     }
 }
 
@@ -98,10 +102,15 @@ impl tracing::Subscriber for Capture {
                 Some(&c.timed_out)
             } else if m.0.contains("preventing potential DoS") {
                 Some(&c.turned_away)
+            } else if m.0.contains("Max transports reached") {
+                Some(&c.full)
             } else {
                 None
             }
-        } else if level == Level::DEBUG && !m.0.starts_with("New transport link accepted") {
+        } else if level == Level::DEBUG
+            && !m.0.starts_with("New transport link accepted")
+            && !m.0.contains("Max transports reached")
+        {
             // The accepting side's one line per failed handshake.
             if m.0.contains("Invalid password") || m.0.contains("Invalid user") {
                 Some(&c.wrong_key)
@@ -135,7 +144,7 @@ pub fn counts() -> &'static Counts {
 /// then at most one line per [`REPORT_EVERY`] with what failed since the last.
 pub struct Reporter {
     counts: &'static Counts,
-    reported: [u64; 4],
+    reported: [u64; 5],
     last: Option<Instant>,
     accept_timeout: Duration,
     pending: usize,
@@ -144,7 +153,7 @@ pub struct Reporter {
 impl Reporter {
     pub fn new(accept_timeout: Duration, pending: usize) -> Self {
         // Everything since the process started: its handshakes began when its session opened.
-        Self { counts: self::counts(), reported: [0; 4], last: None, accept_timeout, pending }
+        Self { counts: self::counts(), reported: [0; 5], last: None, accept_timeout, pending }
     }
 
     /// The line to print now, if any.
@@ -175,6 +184,7 @@ impl Reporter {
             format!("not completed within {} s", self.accept_timeout.as_secs_f64()),
             format!("turned away ({} handshakes pending)", self.pending),
             "malformed or closed by the other side".to_string(),
+            "refused: as many sessions open as the run's host takes (Zenoh's max_sessions)".to_string(),
         ]) {
             if *n > 0 {
                 parts.push(format!("{n} {what}"));
@@ -232,5 +242,32 @@ mod tests {
         let later = reporter.due(now + REPORT_EVERY).expect("the next report");
         assert!(later.contains("1 malformed") && later.contains("in the last 10 s"), "{later}");
         drop(router);
+    }
+
+    #[test]
+    fn a_full_run_host_is_counted_apart_from_a_wrong_key() {
+        let counts = counts();
+        let dir = tempfile::tempdir().unwrap();
+        let right = key(dir.path(), "right", "0123456789abcdef-full");
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let mut cfg =
+            net::zenoh_config(&Side::Serve { listen: vec![endpoint.clone()] }, &right, net::DEFAULT_LEASE).unwrap();
+        cfg.insert_json5("transport/unicast/max_sessions", "1").unwrap();
+        let router = net::open(cfg).unwrap();
+        let join = || net::zenoh_config(&Side::Join { connect: vec![endpoint.clone()] }, &right, net::DEFAULT_LEASE);
+        let first = net::open(join().unwrap()).expect("the first session");
+        let mut reporter = Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING);
+        let _ = reporter.due(Instant::now()); // what other tests of this process counted
+        let full_before = counts.full.load(Ordering::Relaxed);
+        assert!(net::open(join().unwrap()).is_err(), "a second session was let in");
+        let start = Instant::now();
+        while counts.full.load(Ordering::Relaxed) == full_before && start.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(counts.full.load(Ordering::Relaxed) > full_before, "{counts:?}");
+        let line = reporter.report(Instant::now()).expect("a report");
+        assert!(line.contains("1 refused: as many sessions open as the run's host takes"), "{line}");
+        drop((first, router));
     }
 }

@@ -47,7 +47,7 @@ pub enum BridgeError {
     #[error("zenoh: {what}: {detail}")]
     Zenoh { what: String, detail: String },
     #[error(
-        "the bridge at {endpoint} refused this bridge's key (Zenoh user/password authentication failed): both hosts must use the same --key-file"
+        "the bridge at {endpoint} refused this bridge's handshake at its proof of the key: either the key is not one it takes (both hosts must use the same --key-file, or this host's line of the run's --users file), or it has as many sessions open as it takes (Zenoh's max_sessions; its log says `refused: as many sessions open`)"
     )]
     KeyRefused { endpoint: String },
     #[error("the bridge at {endpoint} did not prove that it holds this key file's key: {why}")]

@@ -84,7 +84,7 @@ fn a_bridge_with_the_wrong_key_is_refused_and_drives_nothing() {
     std::thread::sleep(Duration::from_millis(500));
     let refused = start_bridge(&[], &b, &endpoint, &wrong, "hostb", &[]).wait(Duration::from_secs(30));
     assert_eq!(refused.status.code(), Some(1), "{}", refused.stderr);
-    assert!(refused.stderr.contains("refused this bridge's key"), "{}", refused.stderr);
+    assert!(refused.stderr.contains("refused this bridge's handshake at its proof of the key"), "{}", refused.stderr);
     // With no bridge there is no run in domain B: the agent finds nothing to drive.
     let f = run.wait(WATCHDOG);
     assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
@@ -580,7 +580,7 @@ fn a_listener_that_never_completes_the_handshake_is_named_not_taken_for_a_refuse
         server.join().unwrap();
         assert_eq!(f.status.code(), Some(1), "{}", f.stderr);
         assert!(f.stderr.contains("did not complete the handshake within 3 s"), "{close_at_once}: {}", f.stderr);
-        assert!(!f.stderr.contains("refused this bridge's key"), "{}", f.stderr);
+        assert!(!f.stderr.contains("refused this bridge's handshake at its proof of the key"), "{}", f.stderr);
         assert_domain_clean(&domain);
     }
 }

@@ -44,7 +44,7 @@ fn with_a_users_file_each_host_drives_its_own_robots_and_a_key_holder_cannot_tou
     let d = unique_domain("usersD");
     let refused = start_bridge(&[], &d, &endpoint, &stranger, "hostd", &[]).wait(Duration::from_secs(30));
     assert_eq!(refused.status.code(), Some(1), "{}", refused.stderr);
-    assert!(refused.stderr.contains("refused this bridge's key"), "{}", refused.stderr);
+    assert!(refused.stderr.contains("refused this bridge's handshake at its proof of the key"), "{}", refused.stderr);
     assert_domain_clean(&d);
     let bridge_b = start_bridge(&[], &b, &endpoint, &key_b, "hostb", &[]);
     let bridge_c = start_bridge(&[], &c, &endpoint, &key_c, "hostc", &[]);
