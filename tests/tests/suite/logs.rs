@@ -71,7 +71,14 @@ fn a_controllers_lines_are_prefixed_kept_recorded_and_in_the_log_topic_with_thei
     let rec = launch::run_folder::recording::read_recording(&out.join("run.bin")).unwrap();
     let at = rec.frames.iter().find(|fr| fr.logs.iter().any(|l| l.text == "tick 20: plain")).expect("recorded");
     assert!(at.tick >= 20, "tick 20's line in frame {}", at.tick);
-    let l = at.logs.iter().find(|l| l.text == "warning: tick 20: careful").expect("the warning beside it");
+    // The warning came on the other pipe: in a frame of its own tick or later, not always the
+    // same as the print's.
+    let (k, l) = rec
+        .frames
+        .iter()
+        .find_map(|fr| fr.logs.iter().find(|l| l.text == "warning: tick 20: careful").map(|l| (fr.tick, l)))
+        .expect("the warning recorded");
+    assert!(k >= 20, "tick 20's warning in frame {k}");
     assert_eq!((l.process.as_str(), l.level), ("agent 2", launch::run_folder::recording::LogLevel::Warning));
     // /log: the agent's lines with their levels (foxglove Log levels: 2 info, 3 warning).
     let log = mcap_log(&out.join("run.mcap"));
