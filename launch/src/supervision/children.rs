@@ -60,14 +60,28 @@ impl Usage {
         }
     }
 
-    /// This process's own usage so far (`getrusage(RUSAGE_SELF)`).
+    /// This process's own usage so far (`getrusage(RUSAGE_SELF)`). Its peak RSS is this program's
+    /// own (`VmHWM` of `/proc/self/status`): `ru_maxrss` keeps across `execve` the peak of the
+    /// process image it replaced, so a launcher forked from a large parent (a test harness of
+    /// 40–90 MB) would report the parent's size as its own.
     pub fn of_self() -> Self {
         // SAFETY: an all-zero rusage is valid, and getrusage fills it.
         let mut r: libc::rusage = unsafe { std::mem::zeroed() };
         // SAFETY: getrusage writes into our valid rusage.
         unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut r) };
-        Self::from_rusage(&r)
+        let mut usage = Self::from_rusage(&r);
+        if let Some(kib) = own_peak_rss_kib() {
+            usage.max_rss_kib = kib;
+        }
+        usage
     }
+}
+
+/// `VmHWM` of `/proc/self/status`, KiB: the peak RSS of this process image since its exec.
+fn own_peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// A child that exited.
