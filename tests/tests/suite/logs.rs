@@ -41,7 +41,7 @@ fn a_controllers_lines_are_prefixed_kept_recorded_and_in_the_log_topic_with_thei
     // print() without flush: the package makes the pipe line-buffered.
     let agent = python_agent(
         tmp.path(),
-        "    if s.tick % 10 == 0:\n        print(f'tick {s.tick}: plain')\n        log.warning(f'tick {s.tick}: careful')",
+        "    import time\n    time.sleep(0.005)\n    if s.tick % 10 == 0:\n        print(f'tick {s.tick}: plain')\n        log.warning(f'tick {s.tick}: careful')",
     );
     let out = tmp.path().join("run");
     let args = [
@@ -67,23 +67,26 @@ fn a_controllers_lines_are_prefixed_kept_recorded_and_in_the_log_topic_with_thei
             "{kept}"
         );
     }
-    // In run.bin, each line in a frame no earlier than the tick it was written at.
+    // In run.bin, each line in a frame no earlier than the tick it was written at, with its level.
+    // (A line its reader thread takes in after the last frame is in the log file and on the
+    // terminal only: the controller sleeps 5 ms a tick so that the run outlasts such a lag.)
     let rec = launch::run_folder::recording::read_recording(&out.join("run.bin")).unwrap();
-    let at = rec.frames.iter().find(|fr| fr.logs.iter().any(|l| l.text == "tick 20: plain")).expect("recorded");
-    assert!(at.tick >= 20, "tick 20's line in frame {}", at.tick);
-    // The warning came on the other pipe: in a frame of its own tick or later, not always the
-    // same as the print's.
-    let (k, l) = rec
-        .frames
-        .iter()
-        .find_map(|fr| fr.logs.iter().find(|l| l.text == "warning: tick 20: careful").map(|l| (fr.tick, l)))
-        .expect("the warning recorded");
-    assert!(k >= 20, "tick 20's warning in frame {k}");
-    assert_eq!((l.process.as_str(), l.level), ("agent 2", launch::run_folder::recording::LogLevel::Warning));
+    let recorded: Vec<(u64, &launch::run_folder::recording::LogRecord)> =
+        rec.frames.iter().flat_map(|fr| fr.logs.iter().map(move |l| (fr.tick, l))).collect();
+    let of = |text: &str| recorded.iter().find(|(_, l)| l.text == text).copied();
+    let (k, plain) = of("tick 0: plain").expect("tick 0's print recorded");
+    assert_eq!((plain.process.as_str(), plain.level), ("agent 2", launch::run_folder::recording::LogLevel::Info));
+    let (j, warn) = of("warning: tick 0: careful").expect("tick 0's warning recorded");
+    assert_eq!((warn.process.as_str(), warn.level), ("agent 2", launch::run_folder::recording::LogLevel::Warning));
+    assert!(k <= 40 && j <= 40, "{k} {j}");
+    for (tick, l) in &recorded {
+        let written: u64 = l.text.trim_start_matches("warning: ").trim_start_matches("tick ").split(':').next().unwrap().parse().unwrap();
+        assert!(*tick >= written, "{:?} recorded at tick {tick}", l.text);
+    }
     // /log: the agent's lines with their levels (foxglove Log levels: 2 info, 3 warning).
     let log = mcap_log(&out.join("run.mcap"));
-    assert!(log.contains(&("agent 2".into(), 2, "tick 30: plain".into())), "{log:?}");
-    assert!(log.contains(&("agent 2".into(), 3, "warning: tick 30: careful".into())), "{log:?}");
+    assert!(log.contains(&("agent 2".into(), 2, "tick 0: plain".into())), "{log:?}");
+    assert!(log.contains(&("agent 2".into(), 3, "warning: tick 0: careful".into())), "{log:?}");
     // launch report makes the same run.mcap from run.bin alone.
     let before = std::fs::read(out.join("run.mcap")).unwrap();
     let r = report(&out);
