@@ -35,6 +35,12 @@ pub(crate) fn test_header() -> Header {
     }
 }
 
+/// t_k = k · dt in nanoseconds from 0: the log time of every message of tick k in simulation time
+/// (with `--log-time wall` tick 0's wall-clock time is added, see [`LogTime::origin_for`]).
+pub fn log_time_ns(tick: u64, rate_hz: f64) -> u64 {
+    (tick as f64 * 1e9 / rate_hz).round() as u64
+}
+
 /// What the log times of `run.mcap` and of the live view count from (`--log-time`): tick k is
 /// logged at origin + k·dt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -56,7 +62,7 @@ impl LogTime {
             LogTime::Sim => 0,
             LogTime::Wall { wall_ns, monotonic_ns } => {
                 let sent = wall_ns.saturating_add(first.timing.tick_sent_ns.saturating_sub(monotonic_ns));
-                sent.saturating_sub(crate::viz::encode::log_time_ns(first.tick, rate_hz))
+                sent.saturating_sub(log_time_ns(first.tick, rate_hz))
             }
         }
     }

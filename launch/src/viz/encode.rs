@@ -16,11 +16,8 @@ pub fn robot_frame(id: usize) -> String {
     format!("robot_{id}")
 }
 
-/// t_k = k · dt in nanoseconds from 0: the log time of every message of tick k in simulation time
-/// (with `--log-time wall` the run's wall-clock start is added, see [`super::Encoder::log_time`]).
-pub fn log_time_ns(tick: u64, rate_hz: f64) -> u64 {
-    (tick as f64 * 1e9 / rate_hz).round() as u64
-}
+/// t_k = k · dt in nanoseconds from 0 (defined beside [`LogTime`](crate::run_folder::recording::LogTime)).
+pub use crate::run_folder::recording::log_time_ns;
 
 /// A log time as a Foxglove timestamp (seconds and nanoseconds from the origin: 0, or the Unix
 /// epoch for wall-clock log times).
