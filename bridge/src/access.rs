@@ -5,6 +5,7 @@
 use crate::BridgeError;
 use crate::net::{self, KeyFile, Side};
 use scenario::credentials::{AccessFile, Users};
+use scenario::tls::{TlsPem, TlsSide};
 use serde_json::{Value, json};
 use std::path::Path;
 use std::time::Duration;
@@ -42,30 +43,38 @@ impl Access {
     }
 
     /// The serving bridge's Zenoh configuration. With a users file, Zenoh reads its dictionary
-    /// from `dictionary` (see [`write_dictionary`]) when the session opens.
+    /// from `dictionary` (see [`write_dictionary`]) when the session opens. With `tls`, its
+    /// endpoints are TLS ones; with mutual TLS and a users file, a host is its user name and its
+    /// certificate's common name together ([`acl`]).
     pub fn serve_config(
         &self,
         listen: &[String],
         dictionary: Option<&Path>,
         lease: Duration,
+        tls: Option<&TlsPem>,
     ) -> Result<zenoh::Config, BridgeError> {
         let side = Side::Serve { listen: listen.to_vec() };
-        match (self, dictionary) {
-            (Self::Shared(key), _) => net::zenoh_config(&side, key, lease),
+        let mtls = tls.is_some_and(|t| t.mtls);
+        let mut cfg = match (self, dictionary) {
+            (Self::Shared(key), _) => net::zenoh_config(&side, key, lease)?,
             (Self::Users(users), Some(dict)) => {
                 let usrpwd = json!({ "dictionary_file": dict.display().to_string() });
                 let mut cfg = net::config(&side, usrpwd, lease)?;
-                cfg.insert_json5("access_control", &acl(users).to_string()).map_err(|e| BridgeError::Zenoh {
+                cfg.insert_json5("access_control", &acl(users, mtls).to_string()).map_err(|e| BridgeError::Zenoh {
                     what: "configuration `access_control`".into(),
                     detail: e.to_string(),
                 })?;
-                Ok(cfg)
+                cfg
             }
-            (Self::Users(_), None) => Err(BridgeError::Zenoh {
-                what: "configuration".into(),
-                detail: "a users file needs its dictionary written first".into(),
-            }),
-        }
+            (Self::Users(_), None) => {
+                return Err(BridgeError::Zenoh {
+                    what: "configuration".into(),
+                    detail: "a users file needs its dictionary written first".into(),
+                });
+            }
+        };
+        crate::tls::apply(&mut cfg, TlsSide::Listen, tls)?;
+        Ok(cfg)
     }
 }
 
@@ -95,7 +104,10 @@ fn rule(id: &str, flow: &str, messages: &[&str], keys: &[String]) -> Value {
 /// a run, owner or run tokens (only the run's host's own session does, and it is no transport
 /// face, so no rule binds it). Towards a user go only its robots' sensing, the end of the run, the
 /// answers to its questions, and the owner and run tokens: it cannot read another host's robots.
-pub fn acl(users: &Users) -> Value {
+/// With `mtls` (mutual TLS), a user's rules apply only to a session whose TLS certificate's common
+/// name is the user's name too: a host that holds another's password but not its certificate
+/// matches no subject, and is denied everything.
+pub fn acl(users: &Users, mtls: bool) -> Value {
     let all = vec!["formation/**".to_string()];
     let tokens = vec!["formation/owner/**".to_string(), "formation/run/**".to_string()];
     let mut rules = vec![
@@ -120,7 +132,12 @@ pub fn acl(users: &Users) -> Value {
         rules.push(rule(&own[0], "ingress", &["put"], &each("formation/command/{}/**")));
         rules.push(rule(&own[1], "ingress", &["liveliness_token"], &each("formation/agent/{}/**")));
         rules.push(rule(&own[2], "egress", &["put"], &each("formation/sensing/{}/**")));
-        subjects.push(json!({ "id": format!("user-{name}"), "usernames": [name] }));
+        let subject = if mtls {
+            json!({ "id": format!("user-{name}"), "usernames": [name], "cert_common_names": [name] })
+        } else {
+            json!({ "id": format!("user-{name}"), "usernames": [name] })
+        };
+        subjects.push(subject);
         let rules_of: Vec<String> = common.iter().cloned().chain(own).collect();
         policies.push(json!({ "rules": rules_of, "subjects": [format!("user-{name}")] }));
     }
@@ -172,6 +189,21 @@ mod tests {
     }
 
     #[test]
+    fn with_mutual_tls_a_host_is_its_user_and_its_certificates_common_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let u = users(dir.path());
+        assert!(acl(&u, false)["subjects"][0].get("cert_common_names").is_none());
+        let m = acl(&u, true);
+        assert_eq!(
+            m["subjects"][0],
+            json!({ "id": "user-hostb", "usernames": ["hostb"], "cert_common_names": ["hostb"] })
+        );
+        assert_eq!(m["subjects"][1]["cert_common_names"], json!(["hostc"]));
+        let mut cfg = zenoh::Config::default();
+        cfg.insert_json5("access_control", &m.to_string()).unwrap();
+    }
+
+    #[test]
     fn each_user_may_drive_its_own_robots_only_and_read_only_their_sensing() {
         let dir = tempfile::tempdir().unwrap();
         let users = users(dir.path());
@@ -180,7 +212,7 @@ mod tests {
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let dict = write_dictionary(&users).unwrap();
         let router = net::open(
-            access.serve_config(std::slice::from_ref(&endpoint), Some(dict.path()), net::DEFAULT_LEASE).unwrap(),
+            access.serve_config(std::slice::from_ref(&endpoint), Some(dict.path()), net::DEFAULT_LEASE, None).unwrap(),
         );
         let router = router.unwrap();
         let dict_path = dict.path().to_path_buf();

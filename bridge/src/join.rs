@@ -36,6 +36,8 @@ pub struct JoinOptions {
     pub rejoin: Duration,
     /// The agents this bridge starts and supervises here (`--agent`).
     pub agents: Vec<crate::agents::AgentSpec>,
+    /// `--tls-ca`, `--tls-cert`, `--tls-key` (for `tls/` endpoints).
+    pub tls: scenario::tls::TlsFiles,
 }
 
 /// How the joining bridge ended.
@@ -61,19 +63,25 @@ pub fn run(opts: &JoinOptions) -> Result<JoinEnd, BridgeError> {
     opts.connect.iter().try_for_each(|e| net::check_endpoint("--connect", e))?;
     net::check_host(&opts.host)?;
     let key = KeyFile::load(&opts.key_file)?;
+    let tls = opts.tls.load(scenario::tls::TlsSide::Connect, "--connect", &opts.connect)?;
     let _ = handshake::counts();
     let _lock = crate::lock_bridge(&opts.domain)?;
     domain::claim(&opts.domain)?;
     let result = {
         let node = ipc::node(&opts.domain, "bridge", ipc::EventKind::Socket)?;
-        serve_agents(opts, &key, &node)
+        serve_agents(opts, &key, tls.as_ref(), &node)
     };
     domain::release(&opts.domain);
     result
 }
 
-fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<JoinEnd, BridgeError> {
-    let Some(session) = connect(opts, key, node)? else {
+fn serve_agents(
+    opts: &JoinOptions,
+    key: &KeyFile,
+    tls: Option<&scenario::tls::TlsPem>,
+    node: &ipc::IpcNode,
+) -> Result<JoinEnd, BridgeError> {
+    let Some(session) = connect(opts, key, tls, node)? else {
         return Ok(JoinEnd::Terminated);
     };
     let Some((info, bind, owner)) = fetch_run(opts, key, &session, node)? else {
@@ -161,21 +169,28 @@ fn serve_agents(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Resul
 /// proof of the key) from a handshake that was not completed (the link closed without a word, or
 /// no answer: too many handshakes pending there, or not a bridge) and from no listener at all.
 /// `None`: SIGINT or SIGTERM while waiting.
-fn connect(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<Option<zenoh::Session>, BridgeError> {
+fn connect(
+    opts: &JoinOptions,
+    key: &KeyFile,
+    tls: Option<&scenario::tls::TlsPem>,
+    node: &ipc::IpcNode,
+) -> Result<Option<zenoh::Session>, BridgeError> {
     let start = Instant::now();
     let refusals = &handshake::counts().refused_ours;
     let mut reached: Option<String> = None;
     loop {
         let mut cfg = net::zenoh_config(&Side::Join { connect: opts.connect.clone() }, key, opts.lease)?;
+        crate::tls::apply(&mut cfg, scenario::tls::TlsSide::Connect, tls)?;
         // One handshake waits no longer than what is left of --join-timeout (at least 0.5 s).
         let left =
             opts.join_timeout.saturating_sub(start.elapsed()).clamp(Duration::from_millis(500), net::OPEN_TIMEOUT);
         cfg.insert_json5("transport/unicast/open_timeout", &left.as_millis().to_string())
             .map_err(|e| BridgeError::Zenoh { what: "configuration `open_timeout`".into(), detail: e.to_string() })?;
         let before = refusals.load(Ordering::Relaxed);
-        if let Ok(s) = net::open(cfg) {
-            return Ok(Some(s));
-        }
+        let failed = match net::open(cfg) {
+            Ok(s) => return Ok(Some(s)),
+            Err(e) => e.to_string(),
+        };
         let refused = refusals.load(Ordering::Relaxed) > before;
         if let Some(e) = opts.connect.iter().find(|e| net::tcp_reachable(e)) {
             if refused {
@@ -185,6 +200,12 @@ fn connect(opts: &JoinOptions, key: &KeyFile, node: &ipc::IpcNode) -> Result<Opt
         }
         if start.elapsed() > opts.join_timeout {
             return Err(match reached {
+                // A TLS handshake that fails looks from here like one never completed.
+                Some(endpoint) if tls.is_some() => BridgeError::TlsIncomplete {
+                    endpoint,
+                    waited: opts.join_timeout,
+                    detail: failed.chars().take(300).collect(),
+                },
                 Some(endpoint) => BridgeError::HandshakeIncomplete { endpoint, waited: opts.join_timeout },
                 None => BridgeError::NotReached { endpoints: opts.connect.join(", "), waited: opts.join_timeout },
             });

@@ -14,6 +14,7 @@ pub mod join;
 pub mod linger;
 pub mod net;
 pub mod serve;
+pub mod tls;
 pub mod tokens;
 pub mod wire;
 
@@ -57,6 +58,11 @@ pub enum BridgeError {
         waited.as_secs_f64()
     )]
     HandshakeIncomplete { endpoint: String, waited: Duration },
+    #[error(
+        "the run's host at {endpoint} did not complete the TLS and Zenoh handshakes within {} s: its certificate must be signed by the CA of --tls-ca and name the address connected to, and with --mtls there this host's --tls-cert must be signed by that CA too ({detail})",
+        waited.as_secs_f64()
+    )]
+    TlsIncomplete { endpoint: String, waited: Duration, detail: String },
     #[error("no bridge answered at {endpoints} within {waited:?} (is `launch --remote` running there?)")]
     NotReached { endpoints: String, waited: Duration },
     #[error("the run's description from {endpoint} is not valid: {source}")]

@@ -1,6 +1,7 @@
 //! `bridge`: carries a run between hosts over Zenoh. On an agents' host:
 //! `bridge --domain NAME --connect tcp/ADDR:PORT --key-file FILE`; on the run's host the launcher
-//! starts `bridge --domain RUN --listen tcp/ADDR:PORT --key-file FILE --serve 2,3` itself.
+//! starts `bridge --domain RUN --listen tcp/ADDR:PORT --key-file FILE --serve 2,3` itself. Over
+//! TLS: `tls/ADDR:PORT` endpoints with `--tls-ca`, `--tls-cert`, `--tls-key` (and `--mtls`).
 //!
 //! Exit codes: 0 the run ended (or SIGINT/SIGTERM); 1 a failure (key refused, no run host, the
 //! run's host lost); 2 bad input.
@@ -13,7 +14,7 @@ use scenario::credentials::AccessFile;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Carries a formation run between hosts over Zenoh (TCP, user/password authentication).
+/// Carries a formation run between hosts over Zenoh (TCP or TLS, user/password authentication).
 #[derive(Parser, Debug)]
 #[command(name = "bridge", version, about)]
 #[command(group(clap::ArgGroup::new("side").required(true).args(["listen", "connect"])))]
@@ -21,10 +22,10 @@ struct Args {
     /// This host's iceoryx2 domain: the run's (with --listen) or the agents' (with --connect).
     #[arg(long, default_value = ipc::DEFAULT_DOMAIN)]
     domain: String,
-    /// The run's host: listen for joining bridges here (tcp/ADDR:PORT; repeatable).
+    /// The run's host: listen for joining bridges here (tcp/ADDR:PORT or tls/ADDR:PORT; repeatable).
     #[arg(long, requires = "serve")]
     listen: Vec<String>,
-    /// An agents' host: connect to the run's host there (tcp/ADDR:PORT; repeatable).
+    /// An agents' host: connect to the run's host there (tcp/ADDR:PORT or tls/ADDR:PORT; repeatable).
     #[arg(long)]
     connect: Vec<String>,
     /// This host's key: one line USER:PASSWORD (at least 16 characters), mode 600. With a shared
@@ -65,6 +66,20 @@ struct Args {
     /// With --listen: the run's restart back-off, s (set by the launcher).
     #[arg(long, default_value_t = 0.1)]
     restart_backoff: f64,
+    /// With tls/ endpoints: the certificate (PEM) of the CA that signed every host's certificate.
+    #[arg(long)]
+    tls_ca: Option<PathBuf>,
+    /// With tls/ endpoints: this host's certificate (PEM), signed by the CA; the run's host's must
+    /// name the address the others connect to. With --mtls and --users: its common name is this
+    /// host's user name.
+    #[arg(long)]
+    tls_cert: Option<PathBuf>,
+    /// With tls/ endpoints: this host's private key (PEM), mode 600.
+    #[arg(long)]
+    tls_key: Option<PathBuf>,
+    /// With --listen tls/…: mutual TLS, every joining host presents a certificate the CA signed.
+    #[arg(long, requires = "listen")]
+    mtls: bool,
 }
 
 fn seconds(flag: &'static str, value: f64) -> Result<std::time::Duration, BridgeError> {
@@ -79,6 +94,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
     let lease = bridge::net::check_lease(a.lease)?;
     let host = a.host.unwrap_or_else(bridge::net::default_host);
     let domain = ipc::Domain::new(&a.domain)?;
+    let tls = scenario::tls::TlsFiles { ca: a.tls_ca, cert: a.tls_cert, key: a.tls_key, mtls: a.mtls };
     if !a.listen.is_empty() {
         let backoff =
             scenario::seconds::seconds("--restart-backoff", a.restart_backoff).map_err(|e| BridgeError::Endpoint {
@@ -91,7 +107,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
             (Some(users), _) => AccessFile::Users(users),
             (None, key) => AccessFile::Key(key.unwrap_or_default()),
         };
-        let opts = ServeOptions { domain, listen: a.listen, access, serve: a.serve, lease, host, restart };
+        let opts = ServeOptions { domain, listen: a.listen, access, serve: a.serve, lease, host, restart, tls };
         let why = bridge::serve::run(&opts)?;
         return Ok(format!("the run ended ({why})"));
     }
@@ -104,6 +120,7 @@ fn run(a: Args) -> Result<String, BridgeError> {
         join_timeout: seconds("--join-timeout", a.join_timeout)?,
         rejoin: seconds("--rejoin", a.rejoin)?,
         agents: a.agent,
+        tls,
     };
     match bridge::join::run(&opts)? {
         JoinEnd::Ended(why) => Ok(format!("the run ended ({why})")),

@@ -1,4 +1,4 @@
-//! The Zenoh side of the bridge: the key file, the session settings (TCP endpoints given on the
+//! The Zenoh side of the bridge: the key file, the session settings (TCP or TLS endpoints given on the
 //! command line only, no scouting, user/password authentication, the lease) and the key
 //! expressions the two hosts share.
 
@@ -65,10 +65,13 @@ pub fn proof(password: &str, message: &[u8]) -> Vec<u8> {
     }
 }
 
-/// Checks `--listen`/`--connect`: `tcp/HOST:PORT` with an explicit port.
+/// Checks `--listen`/`--connect`: `tcp/HOST:PORT` or `tls/HOST:PORT` with an explicit port.
 pub fn check_endpoint(flag: &'static str, value: &str) -> Result<(), BridgeError> {
     let bad = |why: &str| BridgeError::Endpoint { flag, value: value.into(), why: why.into() };
-    let rest = value.strip_prefix("tcp/").ok_or_else(|| bad("only TCP endpoints are used: tcp/ADDR:PORT"))?;
+    let rest = value
+        .strip_prefix("tcp/")
+        .or_else(|| value.strip_prefix("tls/"))
+        .ok_or_else(|| bad("only TCP and TLS endpoints are used: tcp/ADDR:PORT or tls/ADDR:PORT"))?;
     let addr = rest.split(['#', '?']).next().unwrap_or("");
     let port = addr.rsplit_once(':').map(|(_, p)| p).ok_or_else(|| bad("it has no :PORT"))?;
     match port.parse::<u16>() {
@@ -134,7 +137,9 @@ pub fn config(side: &Side, usrpwd: serde_json::Value, lease: Duration) -> Result
         Side::Join { .. } => serde_json::json!({ "open_timeout": OPEN_TIMEOUT.as_millis() as u64 }),
     };
     let (mode, connect, listen) = match side {
-        Side::Serve { listen } => ("router", Vec::new(), listen.clone()),
+        Side::Serve { listen } => {
+            ("router", Vec::new(), listen.iter().map(|l| crate::tls::listen_endpoint(l)).collect())
+        }
         Side::Join { connect } => ("client", connect.clone(), Vec::new()),
     };
     let json = serde_json::json!({
@@ -171,11 +176,12 @@ pub fn open(cfg: zenoh::Config) -> Result<zenoh::Session, BridgeError> {
     zenoh::open(cfg).wait().map_err(|e| BridgeError::Zenoh { what: "open the session".into(), detail: e.to_string() })
 }
 
-/// Whether something accepts TCP connections at a `tcp/ADDR:PORT` endpoint (to tell a listener
-/// that refused the key from no listener at all).
+/// Whether something accepts TCP connections at a `tcp/ADDR:PORT` or `tls/ADDR:PORT` endpoint
+/// (to tell a listener that refused the key from no listener at all).
 pub fn tcp_reachable(endpoint: &str) -> bool {
     use std::net::ToSocketAddrs;
-    let Some(addr) = endpoint.strip_prefix("tcp/").and_then(|r| r.split(['#', '?']).next()) else {
+    let rest = endpoint.strip_prefix("tcp/").or_else(|| endpoint.strip_prefix("tls/"));
+    let Some(addr) = rest.and_then(|r| r.split(['#', '?']).next()) else {
         return false;
     };
     let addr = addr.trim_start_matches('[').replace("]:", ":");
@@ -425,10 +431,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn endpoints_must_be_tcp_with_a_port() {
+    fn endpoints_must_be_tcp_or_tls_with_a_port() {
         assert!(check_endpoint("--listen", "tcp/127.0.0.1:7447").is_ok());
         assert!(check_endpoint("--listen", "tcp/[::1]:7447").is_ok());
-        for bad in ["udp/127.0.0.1:7447", "tcp/127.0.0.1", "tcp/127.0.0.1:0", "127.0.0.1:7447"] {
+        assert!(check_endpoint("--connect", "tls/localhost:7447").is_ok());
+        for bad in ["udp/127.0.0.1:7447", "tcp/127.0.0.1", "tcp/127.0.0.1:0", "127.0.0.1:7447", "tls/h", "quic/h:1"] {
             let e = check_endpoint("--connect", bad).unwrap_err().to_string();
             assert!(e.contains("--connect") && e.contains(bad), "{e}");
         }

@@ -33,6 +33,8 @@ pub struct ServeOptions {
     pub host: String,
     /// The run's restart policy, sent to joining bridges for the agents they start.
     pub restart: crate::agents::Restart,
+    /// `--tls-ca`, `--tls-cert`, `--tls-key`, `--mtls` (for `tls/` endpoints).
+    pub tls: scenario::tls::TlsFiles,
 }
 
 /// How often the domain's node registry is read for agents running here.
@@ -108,9 +110,10 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     opts.listen.iter().try_for_each(|e| net::check_endpoint("--listen", e))?;
     net::check_host(&opts.host)?;
     let access = Access::load(&opts.access, &opts.serve)?;
+    let tls = opts.tls.load(scenario::tls::TlsSide::Listen, "--listen", &opts.listen)?;
     let _ = handshake::counts();
     let lock = crate::lock_bridge(&opts.domain)?;
-    let ran = serve(opts, Arc::new(access));
+    let ran = serve(opts, Arc::new(access), tls.as_ref());
     // Every iceoryx2 object of ours is gone: a serving bridge that found no run leaves nothing
     // behind.
     if matches!(ran, Err(BridgeError::NoRun { .. })) {
@@ -120,7 +123,7 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
     ran
 }
 
-fn serve(opts: &ServeOptions, access: Arc<Access>) -> Result<String, BridgeError> {
+fn serve(opts: &ServeOptions, access: Arc<Access>, tls: Option<&scenario::tls::TlsPem>) -> Result<String, BridgeError> {
     let (node, config) = ipc::join(&opts.domain, "bridge", ipc::JOIN_TIMEOUT, &[ipc::EventKind::Socket], SOCKET_ONLY)?
         .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
     let n = config.robot_count;
@@ -134,7 +137,7 @@ fn serve(opts: &ServeOptions, access: Arc<Access>) -> Result<String, BridgeError
             Access::Users(users) => Some(access::write_dictionary(users)?),
             Access::Shared(_) => None,
         };
-        net::open(access.serve_config(&opts.listen, dictionary.as_ref().map(|d| d.path()), opts.lease)?)?
+        net::open(access.serve_config(&opts.listen, dictionary.as_ref().map(|d| d.path()), opts.lease, tls)?)?
     };
     let own = Bind::fresh();
     let shared = Arc::new(Shared {

@@ -108,7 +108,8 @@ struct RunArgs {
     /// `--remote 2,3` (needs --listen, and --key-file or --users).
     #[arg(long, value_delimiter = ',', requires_all = ["listen", "remote_access"])]
     remote: Vec<u32>,
-    /// With --remote: where the bridge listens for the other hosts, tcp/ADDR:PORT (repeatable).
+    /// With --remote: where the bridge listens for the other hosts, tcp/ADDR:PORT or tls/ADDR:PORT
+    /// (repeatable).
     #[arg(long, requires = "remote")]
     listen: Vec<String>,
     /// With --remote: the key file every host's bridge holds (one line USER:PASSWORD, mode 600);
@@ -125,6 +126,21 @@ struct RunArgs {
     /// With --remote: the Zenoh link lease, s (default 3): a host silent this long is gone.
     #[arg(long, requires = "remote", allow_hyphen_values = true)]
     lease: Option<f64>,
+    /// With --remote and --listen tls/ADDR:PORT: the certificate (PEM) of the CA that signed every
+    /// host's certificate.
+    #[arg(long, requires = "remote")]
+    tls_ca: Option<PathBuf>,
+    /// With --listen tls/…: the run's host's certificate (PEM), naming the address the others
+    /// connect to.
+    #[arg(long, requires = "remote")]
+    tls_cert: Option<PathBuf>,
+    /// With --listen tls/…: the run's host's private key (PEM), mode 600.
+    #[arg(long, requires = "remote")]
+    tls_key: Option<PathBuf>,
+    /// With --listen tls/…: mutual TLS, every joining host presents a certificate the CA signed
+    /// (with --users, one whose common name is its user name).
+    #[arg(long, requires = "remote")]
+    mtls: bool,
     /// How iceoryx2 events wake the processes: socket (unix datagrams, iceoryx2's default; every
     /// iceoryx2 client can join) or futex (a futex word in shared memory: fewer system calls, no
     /// polling; only this system's Rust processes can join). Overrides the scenario's `events`.
@@ -349,7 +365,15 @@ fn run(a: RunArgs) -> ExitCode {
         mcap: !a.no_mcap,
         live: a.live,
         log_time: a.log_time,
-        remote: remote_options(a.remote, a.listen, a.key_file, a.users, a.join_timeout, a.lease),
+        remote: remote_options(
+            a.remote,
+            a.listen,
+            a.key_file,
+            a.users,
+            a.join_timeout,
+            a.lease,
+            scenario::tls::TlsFiles { ca: a.tls_ca, cert: a.tls_cert, key: a.tls_key, mtls: a.mtls },
+        ),
         events: a.events,
     };
     match launch::run(&opts) {
@@ -557,6 +581,7 @@ fn remote_options(
     users: Option<PathBuf>,
     join_timeout: Option<f64>,
     lease: Option<f64>,
+    tls: scenario::tls::TlsFiles,
 ) -> Option<launch::remote::RemoteOptions> {
     if robots.is_empty() {
         return None;
@@ -565,7 +590,7 @@ fn remote_options(
     use launch::remote::AccessFile;
     // Neither: the check names --key-file (an empty path is no file).
     let access = users.map(AccessFile::Users).unwrap_or_else(|| AccessFile::Key(key_file.unwrap_or_default()));
-    Some(launch::remote::RemoteOptions { robots, listen, access, join_timeout_s, lease_s: lease })
+    Some(launch::remote::RemoteOptions { robots, listen, access, join_timeout_s, lease_s: lease, tls })
 }
 
 fn montecarlo(opts: &launch::montecarlo::MonteCarloOptions) -> ExitCode {

@@ -1,5 +1,6 @@
 //! Agents on other hosts: `launch --remote 2,3 --listen tcp/ADDR:PORT --key-file FILE` (one key
-//! for every host) or `--users FILE` (one line per host, each with its robots). The launcher
+//! for every host) or `--users FILE` (one line per host, each with its robots); over TLS with
+//! `--listen tls/ADDR:PORT --tls-ca --tls-cert --tls-key` (and `--mtls`). The launcher
 //! starts the serving `bridge` in the run's domain instead of agents 2 and 3, and waits up to
 //! `--join-timeout` for those to join through it before tick 0.
 
@@ -18,7 +19,7 @@ pub const DEFAULT_JOIN_TIMEOUT: Duration = Duration::from_secs(30);
 pub struct RemoteOptions {
     /// Robot ids, without repeats.
     pub robots: Vec<u32>,
-    /// `tcp/ADDR:PORT` endpoints the bridge listens on.
+    /// `tcp/ADDR:PORT` or `tls/ADDR:PORT` endpoints the bridge listens on.
     pub listen: Vec<String>,
     /// Who may join.
     pub access: AccessFile,
@@ -26,6 +27,8 @@ pub struct RemoteOptions {
     pub join_timeout_s: f64,
     /// The Zenoh lease, s (`None`: the bridge's default).
     pub lease_s: Option<f64>,
+    /// The TLS files for `tls/` endpoints, passed to the serving bridge.
+    pub tls: scenario::tls::TlsFiles,
 }
 
 impl RemoteOptions {
@@ -47,8 +50,9 @@ impl RemoteOptions {
             return Err(bad("--listen", String::new(), "--remote needs --listen tcp/ADDR:PORT".into()));
         }
         for l in &self.listen {
-            if !l.starts_with("tcp/") {
-                return Err(bad("--listen", l.clone(), "only TCP endpoints are used: tcp/ADDR:PORT".into()));
+            if !(l.starts_with("tcp/") || l.starts_with("tls/")) {
+                let why = "only TCP and TLS endpoints are used: tcp/ADDR:PORT or tls/ADDR:PORT";
+                return Err(bad("--listen", l.clone(), why.into()));
             }
         }
         // As the bridge checks them (exit 2 there and here).
@@ -57,6 +61,7 @@ impl RemoteOptions {
             value: e.path,
             why: e.why,
         };
+        self.tls.load(scenario::tls::TlsSide::Listen, "--listen", &self.listen).map_err(refused)?;
         match &self.access {
             AccessFile::Key(path) => {
                 scenario::credentials::read_key_file(path).map_err(refused)?;
@@ -108,6 +113,7 @@ impl RemoteOptions {
         if let Some(l) = self.lease_s {
             args.extend(["--lease".into(), l.to_string()]);
         }
+        args.extend(self.tls.args());
         args.extend(["--domain".into(), domain.to_string()]);
         args.extend(["--restart".into(), restart.policy.as_str().into()]);
         args.extend(["--max-restarts".into(), restart.max_restarts.to_string()]);
@@ -149,6 +155,7 @@ mod tests {
             access: AccessFile::Key(key.into()),
             join_timeout_s: DEFAULT_JOIN_TIMEOUT.as_secs_f64(),
             lease_s: None,
+            tls: Default::default(),
         }
     }
 
@@ -180,6 +187,10 @@ mod tests {
             (opts(vec![4], "tcp/127.0.0.1:7447", key.path()), "robots 1 to 3"),
             (opts(vec![2, 2], "tcp/127.0.0.1:7447", key.path()), "named twice"),
             (opts(vec![2], "udp/127.0.0.1:7447", key.path()), "--listen"),
+            (
+                opts(vec![2], "tls/127.0.0.1:7447", key.path()),
+                "`--listen tls/127.0.0.1:7447`: a TLS endpoint needs --tls-ca",
+            ),
             (opts(vec![2], "tcp/127.0.0.1:7447", Path::new("/nonexistent/key")), "--key-file"),
             (opts(vec![2], "tcp/127.0.0.1:7447", open.path()), "chmod 600"),
             (opts(vec![2], "tcp/127.0.0.1:7447", short.path()), "at least 16 characters"),

@@ -112,7 +112,7 @@ impl AccessFile {
 }
 
 /// Reads a secret's file: a regular file of the owner's only, at most [`MAX_FILE_BYTES`], UTF-8.
-fn read_private(flag: &'static str, path: &Path) -> Result<String, CredentialsError> {
+pub(crate) fn read_private(flag: &'static str, path: &Path) -> Result<String, CredentialsError> {
     use std::io::Read;
     use std::os::unix::fs::PermissionsExt;
     let bad = |why: String| CredentialsError { flag, path: path.display().to_string(), why };

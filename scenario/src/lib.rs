@@ -17,6 +17,7 @@ pub mod models;
 pub mod name;
 pub mod params;
 pub mod seconds;
+pub mod tls;
 
 use math::Pose;
 use math::kinematics::{DiffDrive, control_point};

@@ -28,6 +28,7 @@ mod placement;
 mod python;
 mod remote;
 mod remote_limits;
+mod remote_tls;
 mod remote_users;
 mod robustness;
 mod robustness_disk;
