@@ -31,6 +31,10 @@ struct Cli {
     /// the local cycle; then a realtime run with them); writes bench-remote.json.
     #[arg(long, conflicts_with_all = ["scenario", "robots"])]
     remote: bool,
+    /// With --remote: also over loopback TLS, with DIR/ca.pem and, naming 127.0.0.1, the serving
+    /// bridge's DIR/host.pem and DIR/host.key (mode 600; docs/remote-agents.md makes them).
+    #[arg(long, value_name = "DIR", requires = "remote")]
+    tls: Option<PathBuf>,
     /// A second realtime run with robot 2 driven by PROGRAM (`--agent` of the launcher), beside
     /// our agents; default: the Python paper agent if `target/py-venv` exists (`python/setup-venv.sh`).
     #[arg(long, value_name = "ID=PROGRAM")]
@@ -65,7 +69,13 @@ fn main() -> ExitCode {
     match cli.command {
         Some(Command::Peer { role, transport, domain, count }) => peer(&role, transport, &domain, count),
         None if cli.remote => {
-            remote(&bench::remote::RemoteBenchOptions { quick: cli.quick, out: cli.out, realtime_s: cli.realtime })
+            let opts = bench::remote::RemoteBenchOptions {
+                quick: cli.quick,
+                out: cli.out,
+                realtime_s: cli.realtime,
+                tls: cli.tls,
+            };
+            remote(&opts)
         }
         None => local(&bench::BenchOptions {
             quick: cli.quick,

@@ -1,7 +1,8 @@
 //! `launch bench --remote`: what the Zenoh bridge costs. The lockstep cycle with agents 2 and 3
-//! behind a bridge pair over loopback TCP (two domains on this machine stand for two hosts),
-//! alternated block by block with the local cycle; then a realtime 20 Hz run with the two remote
-//! agents: late commands, and the extra latency of each hop against the local agent's.
+//! behind a bridge pair over loopback TCP (two domains on this machine stand for two hosts), and
+//! with `--tls DIR` a second pair over loopback TLS, alternated block by block with the local
+//! cycle; then a realtime 20 Hz run with the two remote agents: late commands, and the extra
+//! latency of each hop against the local agent's.
 
 use super::cycle::{Cycle, System};
 use super::sockets::Transport;
@@ -30,6 +31,9 @@ pub struct RemoteBenchOptions {
     pub out: PathBuf,
     /// Seconds of the realtime run; 3 with `quick`, 60 otherwise.
     pub realtime_s: Option<f64>,
+    /// `--tls DIR`: also over TLS, with `DIR/ca.pem`, and `DIR/host.pem` and `DIR/host.key` (a
+    /// certificate the CA signed that names 127.0.0.1) for the serving bridge.
+    pub tls: Option<PathBuf>,
 }
 
 /// The robots whose agents run behind the bridge.
@@ -61,6 +65,10 @@ pub struct RemoteBenchReport {
     pub cycle_remote: Percentiles,
     pub lockstep_plant_to_agent: HopCompare,
     pub lockstep_agent_to_plant: HopCompare,
+    /// With `--tls`: the same over a bridge pair on loopback TLS (alternated with the others).
+    pub cycle_remote_tls: Option<Percentiles>,
+    pub lockstep_plant_to_agent_tls: Option<HopCompare>,
+    pub lockstep_agent_to_plant_tls: Option<HopCompare>,
     pub realtime_s: f64,
     pub realtime_ticks: usize,
     /// Commands of the remote agents that missed the deadline t_k + dt/2 (held or stopped).
@@ -91,15 +99,19 @@ fn free_port() -> Result<u16, BenchError> {
     Ok(l.local_addr().map_err(|e| BenchError::Failed { what: e.to_string() })?.port())
 }
 
-/// The agents' host: its bridge and agents 2 and 3, in domain `domain`.
+/// The agents' host: its bridge and agents 2 and 3, in domain `domain` (`tls`: the bridge's TLS
+/// flags).
 fn start_agents_host(
     kids: &mut Children,
     bins: &Path,
     domain: &Domain,
     endpoint: &str,
     key: &Path,
+    tls: &[String],
 ) -> Result<(), BenchError> {
-    spawn_bridge(kids, bins, domain, &["--connect", endpoint, "--host", "bench-b"], key)?;
+    let mut args = vec!["--connect".to_string(), endpoint.into(), "--host".into(), "bench-b".into()];
+    args.extend(tls.iter().cloned());
+    spawn_bridge(kids, bins, domain, &args, key)?;
     for id in REMOTE {
         let role = Role::Agent(id);
         kids.spawn(role, bins, domain).map_err(|source| LaunchError::Spawn { role, source })?;
@@ -112,10 +124,10 @@ fn spawn_bridge(
     kids: &mut Children,
     bins: &Path,
     domain: &Domain,
-    args: &[&str],
+    args: &[String],
     key: &Path,
 ) -> Result<(), BenchError> {
-    let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+    let mut args: Vec<String> = args.to_vec();
     args.extend(["--key-file".into(), key.display().to_string(), "--domain".into(), domain.to_string()]);
     kids.spawn_program(Role::Bridge, &bins.join("bridge"), &args)
         .map_err(|source| LaunchError::Spawn { role: Role::Bridge, source })?;
@@ -132,9 +144,29 @@ struct RemoteSystem {
 }
 
 impl RemoteSystem {
-    fn start(scenario: &Scenario, domains: [&Domain; 2], key: &Path, bins: &Path) -> Result<Self, BenchError> {
+    /// With `tls` (the folder of `--tls`), over loopback TLS.
+    fn start(
+        scenario: &Scenario,
+        domains: [&Domain; 2],
+        key: &Path,
+        bins: &Path,
+        tls: Option<&Path>,
+    ) -> Result<Self, BenchError> {
         let [a, b] = domains;
-        let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+        let scheme = if tls.is_some() { "tls" } else { "tcp" };
+        let endpoint = format!("{scheme}/127.0.0.1:{}", free_port()?);
+        let file = |name: &str| tls.map(|d| d.join(name).display().to_string()).unwrap_or_default();
+        let (mut serve_args, mut join_tls) =
+            (vec!["--serve".into(), "2,3".into(), "--listen".into(), endpoint.clone()], vec![]);
+        if tls.is_some() {
+            serve_args.extend(
+                ["--tls-ca", "--tls-cert", "--tls-key"]
+                    .into_iter()
+                    .zip(["ca.pem", "host.pem", "host.key"])
+                    .flat_map(|(f, n)| [f.to_string(), file(n)]),
+            );
+            join_tls.extend(["--tls-ca".to_string(), file("ca.pem")]);
+        }
         let node = ipc::node(a, "launch", ipc::EventKind::Socket)?;
         let board = ipc::create_config_board(&node, scenario.run_config(std::process::id()))?;
         let link = IoxTickLink::new(ipc::tick_channel(&node)?.sender()?, ipc::frame_channel(&node)?.receiver()?)?;
@@ -142,8 +174,8 @@ impl RemoteSystem {
         for role in [Role::Plant, Role::Agent(1)] {
             kids.spawn(role, bins, a).map_err(|source| LaunchError::Spawn { role, source })?;
         }
-        spawn_bridge(&mut kids, bins, a, &["--serve", "2,3", "--listen", &endpoint], key)?;
-        start_agents_host(&mut kids, bins, b, &endpoint, key)?;
+        spawn_bridge(&mut kids, bins, a, &serve_args, key)?;
+        start_agents_host(&mut kids, bins, b, &endpoint, key, &join_tls)?;
         let mut sys = Self { link, _board: board, node, kids, tick: 0 };
         let start = Instant::now();
         while !RobotId::all(3).all(|r| ipc::sensing_channel(&sys.node, r).is_ok_and(|c| c.subscribers() > 0)) {
@@ -220,7 +252,7 @@ pub fn run(opts: &RemoteBenchOptions) -> Result<RemoteBenchReport, BenchError> {
     std::fs::create_dir_all(&opts.out)
         .map_err(|source| LaunchError::OutDir { path: opts.out.display().to_string(), source })?;
     let tag = format!("rbench{}", std::process::id());
-    let domains = ["local", "a", "b", "rta", "rtb"]
+    let domains = ["local", "a", "b", "rta", "rtb", "ta", "tb"]
         .iter()
         .map(|d| Domain::new(&format!("{tag}-{d}")))
         .collect::<Result<Vec<_>, _>>()?;
@@ -240,7 +272,7 @@ fn measure(opts: &RemoteBenchOptions, domains: &[Domain], key: &Path) -> Result<
     let (warmup, rounds, block) = if opts.quick { (100, 2, 300) } else { (500, 4, 2000) };
     eprintln!("bench --remote: lockstep cycle, {rounds} rounds of {block} cycles, local and remote alternated");
     let mut local = System::start(&scenario, Transport::Iceoryx2, domains[0].clone(), &bins)?;
-    let remote = RemoteSystem::start(&scenario, [&domains[1], &domains[2]], key, &bins);
+    let remote = RemoteSystem::start(&scenario, [&domains[1], &domains[2]], key, &bins, None);
     let mut remote = match remote {
         Ok(r) => r,
         Err(e) => {
@@ -248,11 +280,28 @@ fn measure(opts: &RemoteBenchOptions, domains: &[Domain], key: &Path) -> Result<
             return Err(e);
         }
     };
+    let mut over_tls = match opts
+        .tls
+        .as_deref()
+        .map(|d| RemoteSystem::start(&scenario, [&domains[5], &domains[6]], key, &bins, Some(d)))
+    {
+        Some(Err(e)) => {
+            local.stop();
+            remote.stop();
+            return Err(e);
+        }
+        Some(Ok(t)) => Some(t),
+        None => None,
+    };
     let (mut local_ns, mut remote_ns, mut hops) = (Vec::new(), Vec::new(), Hops::default());
+    let (mut tls_ns, mut tls_hops) = (Vec::new(), Hops::default());
     let mut blocks = || -> Result<(), BenchError> {
         for _ in 0..warmup {
             local.cycle()?;
             remote.cycle()?;
+            if let Some(t) = over_tls.as_mut() {
+                t.cycle()?;
+            }
         }
         for _ in 0..rounds {
             for _ in 0..block {
@@ -265,14 +314,34 @@ fn measure(opts: &RemoteBenchOptions, domains: &[Domain], key: &Path) -> Result<
                     hops.add(i as u32 + 1, *s, *k);
                 }
             }
+            let Some(t) = over_tls.as_mut() else {
+                continue;
+            };
+            for _ in 0..block {
+                let c = t.cycle()?;
+                tls_ns.push(c.cycle_ns);
+                for (i, (s, k)) in c.hops.iter().take(c.robots).enumerate() {
+                    tls_hops.add(i as u32 + 1, *s, *k);
+                }
+            }
         }
         Ok(())
     };
     let measured = blocks();
     local.stop();
     remote.stop();
+    let tls = over_tls.is_some();
+    if let Some(t) = over_tls {
+        t.stop();
+    }
     measured?;
     let (lock_p2a, lock_a2p) = hops.compare();
+    let (tls_p2a, tls_a2p) = if tls {
+        let (p, a) = tls_hops.compare();
+        (Some(p), Some(a))
+    } else {
+        (None, None)
+    };
 
     let seconds = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
     eprintln!("bench --remote: realtime 20 Hz for {seconds} s, agents 2 and 3 behind the bridge");
@@ -283,6 +352,9 @@ fn measure(opts: &RemoteBenchOptions, domains: &[Domain], key: &Path) -> Result<
         cycle_remote: Percentiles::of(&mut remote_ns),
         lockstep_plant_to_agent: lock_p2a,
         lockstep_agent_to_plant: lock_a2p,
+        cycle_remote_tls: tls.then(|| Percentiles::of(&mut tls_ns)),
+        lockstep_plant_to_agent_tls: tls_p2a,
+        lockstep_agent_to_plant_tls: tls_a2p,
         realtime_s: seconds,
         realtime_ticks: rt.0,
         realtime_late_remote: rt.1,
@@ -304,7 +376,7 @@ fn realtime(dir: &Path, seconds: f64, domains: [&Domain; 2], key: &Path, bins: &
     cmd.arg("--out").arg(dir).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
     let child = cmd.spawn().map_err(|e| BenchError::Failed { what: format!("cannot start launch: {e}") })?;
     let mut kids = Children::default();
-    let started = start_agents_host(&mut kids, bins, domains[1], &endpoint, key);
+    let started = start_agents_host(&mut kids, bins, domains[1], &endpoint, key, &[]);
     let out = child.wait_with_output().map_err(|e| BenchError::Failed { what: e.to_string() })?;
     kids.shutdown(Duration::from_secs(3));
     started?;
@@ -334,7 +406,8 @@ pub fn table(r: &RemoteBenchReport) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "cycle: lockstep, 3 robots, agents 2 and 3 behind the Zenoh bridge over loopback TCP, µs");
     let _ = writeln!(s, "  {:<22}{:>9}{:>9}{:>9}{:>9}", "", "p50", "p99", "max", "cycles");
-    for (name, p) in [("local", &r.cycle_local), ("remote (2 bridges)", &r.cycle_remote)] {
+    let tls = r.cycle_remote_tls.as_ref().map(|p| ("remote over TLS", p));
+    for (name, p) in [("local", &r.cycle_local), ("remote (2 bridges)", &r.cycle_remote)].into_iter().chain(tls) {
         let _ = writeln!(s, "  {name:<22}{:>9.1}{:>9.1}{:>9.1}{:>9}", p.p50_us, p.p99_us, p.max_us, p.samples);
     }
     let hop = |s: &mut String, name: &str, h: &HopCompare| {
@@ -355,6 +428,11 @@ pub fn table(r: &RemoteBenchReport) -> String {
     head(&mut s, "hops in the lockstep cycle (robot 1 local, robots 2 and 3 remote)");
     hop(&mut s, "plant → agent", &r.lockstep_plant_to_agent);
     hop(&mut s, "agent → plant", &r.lockstep_agent_to_plant);
+    if let (Some(p2a), Some(a2p)) = (&r.lockstep_plant_to_agent_tls, &r.lockstep_agent_to_plant_tls) {
+        head(&mut s, "hops in the lockstep cycle over TLS (robots 2 and 3 behind a bridge pair on loopback TLS)");
+        hop(&mut s, "plant → agent", p2a);
+        hop(&mut s, "agent → plant", a2p);
+    }
     head(&mut s, &format!("realtime 20 Hz, {} s, {} ticks", r.realtime_s, r.realtime_ticks));
     hop(&mut s, "plant → agent", &r.realtime_plant_to_agent);
     hop(&mut s, "agent → plant", &r.realtime_agent_to_plant);
