@@ -213,7 +213,9 @@ mod tests {
     fn a_wrong_password_is_counted_on_both_sides_and_reported_once() {
         let counts = counts();
         let mut reporter = Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING);
-        let _ = reporter.due(Instant::now()); // what other tests of this process counted
+        // What other tests of this process counted (they run beside this one), drained as a
+        // report dated one period back, so that this test's report is due at once.
+        let _ = reporter.report(Instant::now().checked_sub(REPORT_EVERY).unwrap());
         let dir = tempfile::tempdir().unwrap();
         let right = key(dir.path(), "right", "0123456789abcdef-right");
         let wrong = key(dir.path(), "wrong", "0123456789abcdef-wrong");
@@ -258,7 +260,9 @@ mod tests {
         let join = || net::zenoh_config(&Side::Join { connect: vec![endpoint.clone()] }, &right, net::DEFAULT_LEASE);
         let first = net::open(join().unwrap()).expect("the first session");
         let mut reporter = Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING);
-        let _ = reporter.due(Instant::now()); // what other tests of this process counted
+        // What other tests of this process counted (they run beside this one), drained as a
+        // report dated one period back, so that this test's report is due at once.
+        let _ = reporter.report(Instant::now().checked_sub(REPORT_EVERY).unwrap());
         let full_before = counts.full.load(Ordering::Relaxed);
         assert!(net::open(join().unwrap()).is_err(), "a second session was let in");
         let start = Instant::now();

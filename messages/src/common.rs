@@ -1,4 +1,5 @@
-//! Value types that several messages carry: a robot's pose and a pair of wheel speeds.
+//! Value types that several messages carry: a robot's pose, a pair of wheel speeds, and the codes
+//! of the frame a sensing sample's displacements are in.
 
 use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -53,4 +54,13 @@ impl WheelSpeeds {
     pub fn max_abs_mps(&self) -> f64 {
         math::WheelSpeeds::from(*self).max_abs_mps()
     }
+}
+
+/// The wire codes of the frame a sensing sample's displacements are in (`Sensing::frame`,
+/// `SensingConfig::frame`).
+pub mod frame {
+    /// Displacements in the world frame.
+    pub const WORLD: u8 = 0;
+    /// Displacements in robot i's own frame.
+    pub const BODY: u8 = 1;
 }

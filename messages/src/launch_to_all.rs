@@ -108,9 +108,9 @@ impl PlantConfig {
 
 impl SensingConfig {
     /// `frame` of world-frame displacements.
-    pub const WORLD: u8 = 0;
+    pub const WORLD: u8 = crate::common::frame::WORLD;
     /// `frame` of displacements in robot i's own frame.
-    pub const BODY: u8 = 1;
+    pub const BODY: u8 = crate::common::frame::BODY;
 }
 
 /// How a run's iceoryx2 events wake the process they notify.

@@ -90,7 +90,7 @@ impl Neighbour {
 ///
 /// // A body-frame reading with a heading that is off by 0.01 rad.
 /// let b = s.in_body_frame().with_heading(s.pose.theta_rad + 0.01);
-/// assert_eq!(b.frame, messages::launch_to_all::SensingConfig::BODY);
+/// assert_eq!(b.frame, messages::common::frame::BODY);
 /// ```
 impl Sensing {
     /// Robot `robot_id`'s sample (1-based): tick 0 at 0 s, at the origin heading +x, no
@@ -117,7 +117,7 @@ impl Sensing {
 
     /// Displacements in robot i's own frame (`frame` 1) instead of the world frame.
     pub fn in_body_frame(self) -> Self {
-        Self { frame: crate::launch_to_all::SensingConfig::BODY, ..self }
+        Self { frame: crate::common::frame::BODY, ..self }
     }
 
     /// One more neighbour: `id` at `displacement_m` = p_j − p_i (control points, m, in the

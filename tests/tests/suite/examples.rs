@@ -37,7 +37,12 @@ fn locked(path: &Path) -> Vec<(String, String)> {
         .collect()
 }
 
+/// Ignored in the README's test command: a cold build of the copy compiles iceoryx2 and the
+/// runtime's crates again (100–150 s of CPU; under load it starved the tests that hold
+/// [`exclusive`] for minutes). `.ci/run` runs it after the suite, alone:
+/// `cargo test --release -p tests --test suite -- --ignored`.
 #[test]
+#[ignore = "a cold cargo build of the copied example: .ci/run runs it after the suite (-- --ignored)"]
 fn the_rust_example_builds_outside_the_workspace_and_drives_a_robot() {
     let root = repo_root();
     let tmp = tempfile::tempdir().unwrap();
@@ -65,7 +70,7 @@ fn the_rust_example_builds_outside_the_workspace_and_drives_a_robot() {
     build.args(["build", "--release", "--offline"]).current_dir(&crate_dir).env("CARGO_TARGET_DIR", &target);
     let start = Instant::now();
     let built = {
-        // A build keeps both cores busy: beside the tests that tolerate load, not the ones that count deadlines.
+        // A build keeps both cores busy: not beside the tests that count deadlines.
         let _cpu = shared_cpu();
         Watched::spawn(build, "cargo build of the copied example").wait(BUILD_TIMEOUT)
     };
