@@ -22,11 +22,17 @@ pub fn bin_dir() -> PathBuf {
     std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
 }
 
+/// The one program word that is not a program: `--agent N=ros2` (or `agent = ["ros2"]`) drives
+/// robot N from a ROS 2 node, through `ros2-bridge --id N` from `bin_dir`. (A program named
+/// `ros2` is started by its path.)
+pub const ROS2_AGENT: &str = "ros2";
+
 /// The program and arguments that start robot `id`'s agent in `domain`: our `agent` from
-/// `bin_dir`, or `program` (argv: argv[0] as given, a name without `/` looked up in `PATH`) with
-/// `--id ID --domain D` after its own arguments.
+/// `bin_dir`, our `ros2-bridge` for [`ROS2_AGENT`], or `program` (argv: argv[0] as given, a name
+/// without `/` looked up in `PATH`) with `--id ID --domain D` after its own arguments.
 pub fn agent_command(program: Option<&[String]>, bin_dir: &Path, id: u32, domain: &str) -> (PathBuf, Vec<String>) {
     let (path, mut args) = match program {
+        Some([word]) if word == ROS2_AGENT => (bin_dir.join("ros2-bridge"), Vec::new()),
         Some([first, rest @ ..]) => (PathBuf::from(first), rest.to_vec()),
         _ => (bin_dir.join("agent"), Vec::new()),
     };
@@ -83,6 +89,11 @@ mod tests {
         assert_eq!(
             (p, a),
             (PathBuf::from("python3"), ["x.py", "--id", "3", "--domain", "d"].map(String::from).to_vec())
+        );
+        let (p, a) = agent_command(Some(&["ros2".to_string()]), Path::new("/bin"), 2, "d");
+        assert_eq!(
+            (p, a),
+            (PathBuf::from("/bin/ros2-bridge"), ["--id", "2", "--domain", "d"].map(String::from).to_vec())
         );
     }
 

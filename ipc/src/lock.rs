@@ -14,6 +14,9 @@ pub enum UniqueRole {
     /// The bridge of a domain: on the run's host the one that serves the run to other hosts, on
     /// an agents' host the one that joins it.
     Bridge,
+    /// The ROS 2 bridge that publishes a run to ROS 2 (`ros2-bridge`): two would publish every
+    /// topic twice.
+    Ros2Bridge,
 }
 
 impl UniqueRole {
@@ -23,6 +26,7 @@ impl UniqueRole {
             Self::Agent(id) => format!("agent-{id}.lock"),
             Self::Plant => "plant.lock".into(),
             Self::Bridge => "bridge.lock".into(),
+            Self::Ros2Bridge => "ros2-bridge.lock".into(),
         }
     }
 }
@@ -33,6 +37,7 @@ impl std::fmt::Display for UniqueRole {
             Self::Agent(id) => write!(f, "agent {id}"),
             Self::Plant => f.write_str("plant"),
             Self::Bridge => f.write_str("bridge"),
+            Self::Ros2Bridge => f.write_str("ROS 2 bridge"),
         }
     }
 }

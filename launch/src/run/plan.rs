@@ -325,7 +325,19 @@ impl Plan {
         // A program that cannot be started is found before anything of the run starts (exit 2),
         // not by a restart loop once the plant and the other agents run.
         for (i, r) in scenario.robots.iter().enumerate() {
-            if let Some(why) = r.agent.as_ref().and_then(|argv| program_problem(&argv[0])) {
+            if let Some(why) = r.agent.as_ref().and_then(|argv| match argv.as_slice() {
+                // Robot driven from ROS 2: our ros2-bridge is its agent (outside the default build).
+                [word] if word == ipc::cli::ROS2_AGENT => {
+                    let bridge = ipc::cli::bin_dir().join("ros2-bridge");
+                    (!bridge.is_file()).then(|| {
+                        format!(
+                            "`ros2` needs {}: build it with `cargo build --release -p ros2-bridge`",
+                            bridge.display()
+                        )
+                    })
+                }
+                _ => program_problem(&argv[0]),
+            }) {
                 return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
             }
         }

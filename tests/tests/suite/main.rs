@@ -32,6 +32,7 @@ mod remote_tls;
 mod remote_users;
 mod robustness;
 mod robustness_disk;
+mod ros2;
 mod signals;
 mod startup;
 mod user_agents;
