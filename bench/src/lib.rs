@@ -3,6 +3,15 @@
 //! cycle, processes and samples over the socket `baseline` and `floor`, alternated block by block
 //! with iceoryx2 so that drift of the machine hits all three alike, (4) a payload sweep of one hop,
 //! (5) a realtime 20 Hz run: tick jitter, deadline misses, CPU and memory of every process.
+//!
+//! ```
+//! use bench::sockets::Transport;
+//!
+//! // The transports a cycle is measured over, by the names bench.json gives them.
+//! let t: Transport = "futex_floor".parse().unwrap();
+//! assert_eq!((t, t.as_str()), (Transport::Futex, "futex_floor"));
+//! assert!("tcp".parse::<Transport>().unwrap_err().contains("`tcp` is not a transport"));
+//! ```
 
 #[cfg(test)]
 mod conformance;

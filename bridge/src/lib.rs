@@ -5,6 +5,15 @@
 //! writes the run's configuration into its own domain for the unchanged agents, forwards their
 //! samples both ways and announces them with Zenoh liveliness tokens. iceoryx2 stays zero-copy
 //! inside each host; only the bridge speaks Zenoh.
+//!
+//! ```
+//! use bridge::net::check_endpoint;
+//!
+//! // Only TCP and TLS endpoints with an explicit port; anything else is refused, naming the flag.
+//! assert!(check_endpoint("--listen", "tls/0.0.0.0:7447").is_ok());
+//! let e = check_endpoint("--connect", "udp/10.0.0.2:7447").unwrap_err();
+//! assert!(e.to_string().contains("--connect") && e.to_string().contains("udp/10.0.0.2:7447"), "{e}");
+//! ```
 
 pub mod access;
 pub mod agents;

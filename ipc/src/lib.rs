@@ -5,6 +5,17 @@
 //! request ([`termination`]). The plant, the agents,
 //! the launcher and the bridge open iceoryx2 only through here. Events are unix datagram sockets
 //! (iceoryx2's default) or futex words ([`futex_event`], [`FutexIpc`]), chosen per run.
+//!
+//! ```
+//! use ipc::Domain;
+//!
+//! // A run's domain is its iceoryx2 prefix: runs in two domains never see each other.
+//! let d = Domain::new("lab-2").unwrap();
+//! assert_eq!(d.prefix(), "iox2_lab-2.");
+//! // A name that could be mistaken for a path or another domain's prefix is refused, named.
+//! let e = Domain::new("../x").unwrap_err();
+//! assert!(e.to_string().contains("../x"), "{e}");
+//! ```
 
 pub mod board;
 pub mod channel;

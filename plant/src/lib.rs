@@ -3,6 +3,22 @@
 //! live agents' are in in lockstep mode), integrates eq. (25) exactly over the period and reports
 //! the frame. [`cycle::Cycle`] is that loop over any [`bus::PlantBus`]; [`run`] runs it over
 //! iceoryx2.
+//!
+//! ```
+//! use messages::WheelSpeeds;
+//! use messages::launch_to_all::RunConfig;
+//! use plant::world::World;
+//!
+//! // The paper's three robots, without processes: sense, then step one tick with robot 1 driving
+//! // straight at 0.2 m/s and robots 2 and 3 silent (held, as the watchdog holds a late command).
+//! let config = RunConfig::paper();
+//! let mut world = World::new(&config).unwrap();
+//! assert_eq!(world.sensing(2, 0, 0.0).neighbour_count, 2);
+//! let frame = world.step(0, 0.0, &[Some(WheelSpeeds::new(0.2, 0.2)), None, None]);
+//! assert_eq!(frame.robots[0].applied, WheelSpeeds::new(0.2, 0.2));
+//! let moved = world.sensing(1, 1, config.dt_s()).pose;
+//! assert!((moved.x_m - 0.2 * config.dt_s()).abs() < 1e-12, "{moved:?}");
+//! ```
 
 pub mod bus;
 pub mod cycle;

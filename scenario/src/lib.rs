@@ -8,6 +8,20 @@
 //! `robot.lookahead = axle_track / 2`, `robot.max_wheel_speed = 0.7`. `robots` and `edges` are
 //! required. `[plant]` and `[sensing]` ([`models`]) default to today's plant: kinematic robots and
 //! an ideal world-frame sensor.
+//!
+//! ```
+//! use scenario::Scenario;
+//!
+//! // The paper's scenario parses, validates, and becomes the run's configuration.
+//! let s = Scenario::from_toml_str(scenario::DEFAULT_SCENARIO_TOML, "default").unwrap();
+//! s.validate().unwrap();
+//! assert_eq!((s.run_config(0).robot_count, s.run_config(0).rate_hz), (3, 20.0));
+//!
+//! // A bad value is refused naming the field and the value.
+//! let bad = scenario::DEFAULT_SCENARIO_TOML.replace("gain = 0.15", "gain = -1.0");
+//! let e = Scenario::from_toml_str(&bad, "bad.toml").unwrap().validate().unwrap_err();
+//! assert!(e.to_string().contains("gain") && e.to_string().contains("-1"), "{e}");
+//! ```
 
 pub mod cpus;
 pub mod credentials;

@@ -5,6 +5,21 @@
 //! k_r (1/‖p_ij‖ − 1/r_s) (the gradient of a barrier that is zero at r_s and grows without bound
 //! as the points meet). The sum then goes through the same look-ahead transform and
 //! curvature-preserving scaling as the paper's law.
+//!
+//! ```
+//! use messages::launch_to_all::RunConfig;
+//! use rust_agent::{SpacedLaw, Spacing};
+//!
+//! // Far apart (the paper's start), the spacing term is zero; one neighbour 0.3 m away pushes.
+//! let law = SpacedLaw::new(&RunConfig::paper(), Spacing::default());
+//! let far = law.repulsion([nalgebra::Vector2::new(3.0, 0.0)].into_iter());
+//! assert_eq!(far, nalgebra::Vector2::zeros());
+//! let near = law.repulsion([nalgebra::Vector2::new(0.3, 0.0)].into_iter());
+//! assert!(near.x < 0.0 && near.y == 0.0, "pushed away from the neighbour: {near}");
+//! // The wheels it sends robot 2 at the start, as the run's ideal sensor sees it.
+//! let w = law.wheels(&RunConfig::paper().ideal_sensing(2, 0));
+//! assert!(w.left_mps.is_finite() && w.right_mps.is_finite());
+//! ```
 
 use agents::Controller;
 use math::control::{LawParams, NeighbourSense, gradient_law};
