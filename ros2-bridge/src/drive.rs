@@ -196,8 +196,36 @@ pub fn run(opts: &DriveOptions) -> Result<String, Ros2Error> {
     let ticks = ipc::tick_channel(&joined.node)?.inbox()?;
     let mut bus = IoxAgentBus::new(&joined.node, joined.robot, config.launcher_pid)?;
     let order = neighbour_order(&config, opts.id);
-    let mut stand =
-        Stand { opts, config, cmd, dropped: Dropped::default(), refused: 0, unanswered: 0, last_tick: None };
+    let mut stand = Stand {
+        opts,
+        config,
+        cmd,
+        dropped: Dropped::default(),
+        refused: 0,
+        unanswered: 0,
+        last_tick: None,
+        round_trips: Vec::new(),
+    };
+    let why = serve(&mut stand, &mut bus, &ticks, &order, &topics, (&neighbours_pub, &pose_pub));
+    if let Some(line) = round_trip_line(opts.id, &mut stand.round_trips) {
+        eprintln!("{line}");
+    }
+    why
+}
+
+/// The sensing writers of a driven robot: neighbours, pose.
+type SensingWriters<'a> = (&'a ros2_client::Publisher<PoseArray>, &'a ros2_client::Publisher<PoseStamped>);
+
+/// Answers every sample until the run ends; returns why it ended.
+fn serve(
+    stand: &mut Stand<'_>,
+    bus: &mut IoxAgentBus,
+    ticks: &ipc::Inbox<Tick>,
+    order: &[u32],
+    topics: &Topics,
+    (neighbours_pub, pose_pub): SensingWriters<'_>,
+) -> Result<String, Ros2Error> {
+    let (opts, config) = (stand.opts, stand.config);
     loop {
         let (sample, received_ns) = match bus.next(Duration::from_millis(500))? {
             Step::Terminate => return Ok("terminated".into()),
@@ -219,11 +247,18 @@ pub fn run(opts: &DriveOptions) -> Result<String, Ros2Error> {
         // What came before this sample went out answers an earlier one: it is only held.
         stand.cmd.take();
         let before = stand.cmd.newest.map(|n| n.at);
-        let (n, p) = sensing_messages(&sample, &order);
-        stand.dropped.send(&neighbours_pub, n, &topics.neighbours);
-        stand.dropped.send(&pose_pub, p, &topics.pose);
+        let out = Instant::now();
+        let (n, p) = sensing_messages(&sample, order);
+        stand.dropped.send(neighbours_pub, n, &topics.neighbours);
+        stand.dropped.send(pose_pub, p, &topics.pose);
         let sent = Instant::now();
-        if let Some(wheels) = stand.answer(&sample, tick, lockstep, before, sent) {
+        let answered = stand.answer(&sample, tick, lockstep, before, sent);
+        if let Some(n) = stand.cmd.newest.filter(|n| Some(n.at) != before)
+            && stand.round_trips.len() < MAX_ROUND_TRIPS
+        {
+            stand.round_trips.push(n.at.saturating_duration_since(out).as_nanos() as u64);
+        }
+        if let Some(wheels) = answered {
             bus.send(WheelCommand {
                 tick: sample.tick,
                 robot_id: opts.id,
@@ -246,6 +281,27 @@ struct Stand<'a> {
     refused: u64,
     unanswered: u64,
     last_tick: Option<Tick>,
+    /// Sensing published → its cmd_vel taken, ns, per answered tick (at most [`MAX_ROUND_TRIPS`]).
+    round_trips: Vec<u64>,
+}
+
+/// The most round trips kept (a day at 20 Hz is 1.7 M: the first hour's are enough).
+const MAX_ROUND_TRIPS: usize = 1 << 17;
+
+/// "the ROS 2 round trip …: p50 …, p99 …" over `ns` (sorted in place), or none without any.
+fn round_trip_line(id: u32, ns: &mut [u64]) -> Option<String> {
+    if ns.is_empty() {
+        return None;
+    }
+    ns.sort_unstable();
+    let at = |q: f64| ns[((ns.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
+    Some(format!(
+        "ros2-bridge: robot {id}: ROS 2 round trip (sensing published -> its cmd_vel taken) over {} ticks: p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+        ns.len(),
+        at(0.5),
+        at(0.99),
+        at(1.0)
+    ))
 }
 
 impl Stand<'_> {
@@ -310,6 +366,14 @@ impl Stand<'_> {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn round_trips_are_summed_up_in_percentiles() {
+        let mut ns: Vec<u64> = (1..=100).rev().map(|i| i * 1000).collect();
+        let line = round_trip_line(2, &mut ns).unwrap();
+        assert!(line.contains("over 100 ticks: p50 51.0 us, p99 99.0 us, max 100.0 us"), "{line}");
+        assert!(round_trip_line(2, &mut []).is_none());
+    }
 
     #[test]
     fn neighbours_come_in_the_scenarios_edge_order() {
