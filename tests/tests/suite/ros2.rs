@@ -253,8 +253,9 @@ fn killing_the_node_holds_then_stops_robot_2_and_a_new_node_brings_it_back() {
     let _cpu = shared_cpu();
     let s = Setup::new("ros2kill");
     let node = s.paper_node();
-    // Realtime, long enough for a hang, the bridge's restart and the new node's discovery.
-    let run = s.launch("run", &["--duration", "30", "--agent", "2=ros2", "--connect-timeout", "60"]);
+    // Realtime, long enough for a hang, the bridge's restart and the new node's discovery on a
+    // loaded machine; ended by SIGINT once robot 2 is back (the recording is written as at the end).
+    let run = s.launch("run", &["--duration", "120", "--agent", "2=ros2", "--connect-timeout", "60"]);
     let dir = s.out("run");
     let fresh_from = |from: usize| {
         let dir = dir.clone();
@@ -276,9 +277,10 @@ fn killing_the_node_holds_then_stops_robot_2_and_a_new_node_brings_it_back() {
     let node = s.paper_node();
     let back = wait_until(Duration::from_secs(60), fresh_from(stopped_at));
     assert!(back, "robot 2 not driven again by a new node: {:?}", &sources(&s.out("run"), 2)[stopped_at..]);
+    signal(run.pid(), libc::SIGINT);
     let f = run.wait(WATCHDOG);
     drop(node);
-    ok(&f, "launch");
+    assert_eq!(f.status.code(), Some(130), "launch after SIGINT: {}", tail(&f.stderr, 30));
     assert_domain_clean(&s.domain);
     let robot2: Vec<String> = poses(&s.out("run")).into_iter().filter(|r| r.1 == 2).map(|r| r.5).collect();
     let after_kill = &robot2[killed_at..];
