@@ -48,6 +48,8 @@ pub fn run<C: Controller>(
     fault: Option<Fault>,
     make: impl FnOnce(&RunConfig) -> C,
 ) -> Result<(), AgentError> {
+    // Under `--rt-priority`: no page fault on a tick (the launcher says it once if this fails).
+    let _ = ipc::realtime::lock_memory_if_fifo();
     let ran = drive(id, domain, fault, make);
     // Every iceoryx2 object of ours is gone: an agent that found no run leaves nothing behind.
     if matches!(ran, Err(AgentError::NoRun { .. })) {

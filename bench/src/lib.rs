@@ -18,6 +18,7 @@ mod conformance;
 pub mod cycle;
 mod figure;
 pub mod futex;
+pub mod load;
 pub mod paced;
 pub mod payload;
 pub mod peers;
@@ -165,6 +166,11 @@ pub struct BenchReport {
     pub realtime_futex: RealtimeStats,
     /// The same realtime run with another agent (`BenchOptions::other_agent`) beside ours.
     pub realtime_other_agent: Option<RealtimeStats>,
+    /// The socket-events run under load, as a robot's computer has it: a busy loop per CPU
+    /// (`load` "cpu") and, without `quick`, also memory and I/O pressure ("cpu+mem+io"); each
+    /// with the normal scheduler and with `--rt-priority` ([`realtime::RT_PRIORITY`]; its
+    /// `rt_priority` is `None` where SCHED_FIFO was not permitted).
+    pub realtime_loaded: Vec<RealtimeStats>,
     /// The cycle paced at the scenario's rate: the CPU per tick of iceoryx2 (both event kinds)
     /// and of the futex floor, and of one idle wake-up.
     pub paced: paced::PacedReport,
@@ -294,18 +300,31 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
     let realtime_s = opts.realtime_s.unwrap_or(if opts.quick { 3.0 } else { 60.0 });
     use ipc::EventKind::{Futex, Socket};
     eprintln!("bench: realtime {} Hz for {realtime_s} s, socket events", scenario.rate_hz);
-    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, Socket, None)?;
+    let quiet = realtime::Conditions::quiet;
+    let realtime = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, quiet(Socket))?;
     eprintln!("bench: realtime {} Hz for {realtime_s} s, futex events", scenario.rate_hz);
-    let realtime_futex = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, Futex, None)?;
+    let realtime_futex = realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, quiet(Futex))?;
     // The other agent may be a Python one: iceoryx2's Python binding has socket events only.
     let realtime_other_agent = match &opts.other_agent {
         Some(a) => {
             eprintln!("bench: realtime {} Hz for {realtime_s} s with --agent {a}", scenario.rate_hz);
             let tag = format!("{tag}-x");
-            Some(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, &tag, &bins, Socket, Some(a))?)
+            let c = realtime::Conditions { agent: Some(a), ..quiet(Socket) };
+            Some(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, &tag, &bins, c)?)
         }
         None => None,
     };
+    let loads: &[load::LoadKind] =
+        if opts.quick { &[load::LoadKind::Cpu] } else { &[load::LoadKind::Cpu, load::LoadKind::CpuMemIo] };
+    let mut realtime_loaded = Vec::new();
+    for &kind in loads {
+        for rt_priority in [None, Some(realtime::RT_PRIORITY)] {
+            let how = rt_priority.map_or("the normal scheduler".to_string(), |p| format!("--rt-priority {p}"));
+            eprintln!("bench: realtime {} Hz for {realtime_s} s under {} load, {how}", scenario.rate_hz, kind.as_str());
+            let c = realtime::Conditions { load: Some(kind), rt_priority, ..quiet(Socket) };
+            realtime_loaded.push(realtime::measure(&opts.out, opts.scenario.as_deref(), realtime_s, tag, &bins, c)?);
+        }
+    }
 
     // (6): the cycle paced at the rate, against the futex floor paced and an idle wake-up.
     let paced_ticks = if opts.quick { 20 } else { 400 };
@@ -325,6 +344,7 @@ fn bench(opts: &BenchOptions, tag: &str) -> Result<BenchReport, BenchError> {
         realtime,
         realtime_futex,
         realtime_other_agent,
+        realtime_loaded,
         paced,
     };
     let json = serde_json::to_string_pretty(&report)
@@ -559,6 +579,9 @@ fn scaling_table(s: &mut String, r: &BenchReport) {
 fn realtime_table(s: &mut String, r: &BenchReport) {
     realtime_rows(s, &r.realtime);
     realtime_rows(s, &r.realtime_futex);
+    for rt in &r.realtime_loaded {
+        realtime_rows(s, rt);
+    }
     paced::table(s, &r.paced);
     if let Some(o) = &r.realtime_other_agent {
         use std::fmt::Write;
@@ -579,15 +602,17 @@ fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
     use std::fmt::Write;
     let _ = writeln!(
         s,
-        "realtime {} Hz, {} events, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; CPU {:.2} % of one core; peak RSS {} KiB",
+        "realtime {} Hz, {} events{}, {:.0} s ({} ticks): start jitter p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; deadline misses {}; late commands {}; CPU {:.2} % of one core; peak RSS {} KiB",
         rt.rate_hz,
         rt.events,
+        conditions(rt),
         rt.duration_s,
         rt.ticks,
         rt.jitter_p50_us,
         rt.jitter_p99_us,
         rt.jitter_max_us,
         rt.deadline_misses,
+        rt.late_commands,
         rt.cpu_percent,
         rt.peak_rss_kib
     );
@@ -606,10 +631,12 @@ fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
     }
     let _ = writeln!(
         s,
-        "  all processes: {:.1} µs of CPU and {:.2} wake-ups ({:.2} involuntary switches) per tick (steady state: {} ticks minus a run of {})",
+        "  all processes: {:.1} µs of CPU, {:.2} wake-ups ({:.2} involuntary switches) and {:.2} page faults per tick (steady state: {} ticks minus a run of {})",
         rt.cpu_us_per_tick.get("total").copied().unwrap_or(f64::NAN),
         rt.switches_per_tick.get("total").copied().unwrap_or(f64::NAN),
         rt.involuntary_switches_per_tick.get("total").copied().unwrap_or(f64::NAN),
+        rt.minor_faults_per_tick.get("total").copied().unwrap_or(f64::NAN)
+            + rt.major_faults_per_tick.get("total").copied().unwrap_or(f64::NAN),
         rt.ticks,
         rt.short_run_ticks
     );
@@ -619,6 +646,17 @@ fn realtime_rows(s: &mut String, rt: &RealtimeStats) {
         "  hops at {} Hz, µs: plant → agent p50 {:.1}, p99 {:.1}, max {:.1}; agent → plant p50 {:.1}, p99 {:.1}, max {:.1}",
         rt.rate_hz, pa.p50_us, pa.p99_us, pa.max_us, ap.p50_us, ap.p99_us, ap.max_us
     );
+}
+
+/// `, under cpu load, --rt-priority 10` (nothing for a quiet run with the normal scheduler).
+fn conditions(rt: &RealtimeStats) -> String {
+    let load = rt.load.as_ref().map_or(String::new(), |l| format!(", under {l} load"));
+    let sched = match (rt.rt_priority_asked, rt.rt_priority) {
+        (None, _) => String::new(),
+        (Some(p), Some(_)) => format!(", --rt-priority {p}"),
+        (Some(p), None) => format!(", --rt-priority {p} refused (normal scheduler)"),
+    };
+    load + &sched
 }
 
 /// The cycle in each placement, with iceoryx2's ratios against the floors.

@@ -2,7 +2,7 @@
 //! names ([`names`]), the run's event kind and the nodes of it ([`kind`]), channels ([`channel`]),
 //! the run's configuration blackboard ([`board`]), the nodes of a domain and their files
 //! ([`registry`]), locks of unique roles ([`lock`]), waits ([`wait`]) and the process's termination
-//! request ([`termination`]). The plant, the agents,
+//! request ([`termination`]); a realtime process's locked memory ([`realtime`]). The plant, the agents,
 //! the launcher and the bridge open iceoryx2 only through here. Events are unix datagram sockets
 //! (iceoryx2's default) or futex words ([`futex_event`], [`FutexIpc`]), chosen per run.
 //!
@@ -26,6 +26,7 @@ pub mod futex_service;
 pub mod kind;
 pub mod lock;
 pub mod names;
+pub mod realtime;
 pub mod registry;
 mod sys;
 pub mod termination;

@@ -65,6 +65,8 @@ pub fn join(domain: &Domain) -> Result<(IpcNode, RunConfig), PlantError> {
 /// Runs the plant of the run in `domain` until the launcher stops it, disappears, or SIGINT/SIGTERM.
 /// A second plant in the domain is refused at once, before it opens anything of the run.
 pub fn run(domain: &Domain) -> Result<(), PlantError> {
+    // Under `--rt-priority`: no page fault on a tick (the launcher says it once if this fails).
+    let _ = ipc::realtime::lock_memory_if_fifo();
     let lock = ipc::lock_role(domain, ipc::UniqueRole::Plant)?
         .map_err(|holder| PlantError::Duplicate { domain: domain.clone(), holder })?;
     let ran = serve(domain);

@@ -136,7 +136,7 @@ pub fn test_events() -> Option<String> {
 
 /// `launch ARGS --domain DOMAIN`, with `--events` of [`test_events`] unless the arguments choose
 /// the kind themselves, or need socket events (`--remote`: the bridge; a run of a subcommand).
-fn launch_command(args: &[&str], domain: &str) -> Command {
+pub fn launch_command(args: &[&str], domain: &str) -> Command {
     let mut cmd = Command::new(bin("launch"));
     cmd.args(args).arg("--domain").arg(domain);
     let subcommand = args.first().is_some_and(|a| !a.starts_with('-'));

@@ -122,6 +122,11 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     crate::supervision::descendants::become_subreaper();
     // Placement first: every child inherits it and takes it on again before exec.
     let placement = plan.placement.apply_to_self()?;
+    // Under SCHED_FIFO, memory locked before anything of the run is mapped; the children lock
+    // theirs the same way, under the same limits, so a refusal is said once, here.
+    if let Err(e) = ipc::realtime::lock_memory_if_fifo() {
+        eprintln!("{}", ipc::realtime::not_locked("launch", &e));
+    }
     let mut kids = Children::default();
     kids.output = Some(crate::supervision::output::Output::new(Some(&dir)));
     kids.placement = placement.for_children();
@@ -199,6 +204,8 @@ fn resources_json(processes: &[ProcessUsage], placed: &crate::run_folder::resour
                 "max_rss_kib": p.usage.max_rss_kib,
                 "voluntary_ctxt_switches": p.usage.voluntary_switches,
                 "nonvoluntary_ctxt_switches": p.usage.involuntary_switches,
+                "minor_faults": p.usage.minor_faults,
+                "major_faults": p.usage.major_faults,
                 "cpus": cpus
             })
         })

@@ -47,6 +47,10 @@ pub struct Usage {
     /// involuntary (the scheduler took the CPU away), over its life.
     pub voluntary_switches: u64,
     pub involuntary_switches: u64,
+    /// Page faults over its life: minor (the page was in memory: a first touch, a copy on
+    /// write) and major (it had to be read in).
+    pub minor_faults: u64,
+    pub major_faults: u64,
 }
 
 impl Usage {
@@ -57,6 +61,8 @@ impl Usage {
             max_rss_kib: r.ru_maxrss.max(0) as u64,
             voluntary_switches: r.ru_nvcsw.max(0) as u64,
             involuntary_switches: r.ru_nivcsw.max(0) as u64,
+            minor_faults: r.ru_minflt.max(0) as u64,
+            major_faults: r.ru_majflt.max(0) as u64,
         }
     }
 

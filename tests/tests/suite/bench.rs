@@ -16,6 +16,9 @@ fn ordered(v: &serde_json::Value, what: &str) {
 
 #[test]
 fn quick_bench_writes_complete_consistent_figures() {
+    // Its loaded rows keep a busy loop on every CPU for seconds: not beside the tests that count
+    // realtime deadlines, but beside those that tolerate load.
+    let _cpu = shared_cpu();
     let tmp = tempfile::tempdir().unwrap();
     let mut cmd = std::process::Command::new(bin("launch"));
     let python =
@@ -28,6 +31,7 @@ fn quick_bench_writes_complete_consistent_figures() {
     assert!(f.status.success(), "{}\n{}", f.stdout, f.stderr);
     let mut domains = vec!["payload".to_string(), "rt".into(), "rt-short".into(), "rtfx".into(), "rtfx-short".into()];
     domains.extend(["x-rt".to_string(), "x-rt-short".into()]);
+    domains.extend(["ldcpu".to_string(), "ldcpu-short".into(), "ldcpu-rt".into(), "ldcpu-rt-short".into()]);
     for p in ["1c-", "sp-", "n6-"] {
         domains.extend(TRANSPORTS.iter().map(|t| format!("{p}{t}")));
     }
@@ -44,6 +48,9 @@ fn quick_bench_writes_complete_consistent_figures() {
         "payload, one hop",
         "realtime 20 Hz, socket events",
         "realtime 20 Hz, futex events",
+        "realtime 20 Hz, socket events, under cpu load, 3 s",
+        "realtime 20 Hz, socket events, under cpu load, --rt-priority 10",
+        "page faults per tick",
     ] {
         assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);
     }
@@ -137,6 +144,21 @@ fn quick_bench_writes_complete_consistent_figures() {
     }
     realtime(&j["realtime"], "socket");
     realtime(&j["realtime_futex"], "futex");
+    // Under a busy loop per CPU, with the normal scheduler and with --rt-priority 10 (in force
+    // where SCHED_FIFO is permitted, as root in CI; the run goes on without it elsewhere).
+    let loaded = j["realtime_loaded"].as_array().unwrap();
+    assert_eq!(loaded.len(), 2, "--quick: cpu load, both schedulers");
+    for (rt, asked) in loaded.iter().zip([serde_json::Value::Null, 10.into()]) {
+        realtime(rt, "socket");
+        assert_eq!(rt["load"], "cpu");
+        assert_eq!(rt["rt_priority_asked"], asked);
+        assert!(rt["late_commands"].as_u64().is_some(), "{rt}");
+        for key in ["minor_faults_per_tick", "major_faults_per_tick"] {
+            assert!(rt[key]["total"].as_f64().is_some_and(f64::is_finite), "{key}: {rt}");
+        }
+    }
+    assert_eq!(loaded[0]["rt_priority"], serde_json::Value::Null);
+    assert!(loaded[1]["rt_priority"] == 10 || loaded[1]["rt_priority"].is_null(), "{}", loaded[1]);
     // The cycle paced at 20 Hz: every system's processes spent CPU and woke each tick, and the
     // totals add up; the idle wake-up was measured.
     let paced = &j["paced"];
