@@ -14,14 +14,15 @@ The arithmetic is ``examples/python/paper_agent.py``'s, operation for operation 
 law, eq. 13; the look-ahead transform of ERRATA section 2); the bridge does the rest as our
 agent does (v_L, v_R = v -+ omega l / 2, then the scaling to v_m). ROS parameters: ``robot``,
 ``gain``, ``velocity`` (v*, world frame), ``desired`` (d*_ij in the neighbours' order),
-``lookahead`` (c, m).
+``lookahead`` (c, m), ``stamped`` (publish geometry_msgs/TwistStamped with the sample's stamp,
+for a bridge started with ``launch --param N.cmd_vel=stamped``).
 """
 
 import math
 import sys
 
 import rclpy
-from geometry_msgs.msg import PoseArray, PoseStamped, Twist
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -76,10 +77,11 @@ class PaperNode(Node):
         self.velocity = list(self.declare_parameter("velocity", [0.25, 0.4330127018922193]).value)
         self.desired = list(self.declare_parameter("desired", PAPER_DESIRED.get(self.robot, [1.0])).value)
         self.lookahead = self.declare_parameter("lookahead", 0.1655).value
+        self.stamped = self.declare_parameter("stamped", False).value
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
         ns = f"/robot{self.robot}"
-        self.pub = self.create_publisher(Twist, f"{ns}/cmd_vel", qos)
+        self.pub = self.create_publisher(TwistStamped if self.stamped else Twist, f"{ns}/cmd_vel", qos)
         self.poses, self.neighbours, self.answered = {}, {}, set()
         self.create_subscription(PoseStamped, f"{ns}/sensing/pose", self.on_pose, qos)
         self.create_subscription(PoseArray, f"{ns}/sensing/neighbours", self.on_neighbours, qos)
@@ -100,12 +102,17 @@ class PaperNode(Node):
         """One Twist per stamp, once both halves of the sample are there."""
         if k in self.answered or k not in self.poses or k not in self.neighbours:
             return
-        q = self.poses.pop(k).pose.orientation
+        pose = self.poses.pop(k)
+        q = pose.pose.orientation
         theta = 2.0 * math.atan2(q.z, q.w)
         body = [(p.position.x, p.position.y) for p in self.neighbours.pop(k).poses]
         v, omega = twist_for(theta, body, self.gain, self.velocity, self.desired, self.lookahead)
         t = Twist()
         t.linear.x, t.angular.z = v, omega
+        if self.stamped:
+            m = TwistStamped()
+            m.header.stamp, m.header.frame_id, m.twist = pose.header.stamp, f"robot{self.robot}/base_link", t
+            t = m
         self.pub.publish(t)
         self.answered.add(k)
         # Bounded memory: only recent stamps are kept.

@@ -5,7 +5,7 @@
 
 use crate::Ros2Error;
 use crate::command::{self, Refused};
-use crate::msgs::{Header, Pose, PoseArray, PoseStamped, Quaternion, Time, Twist, Vector3, types};
+use crate::msgs::{Header, Pose, PoseArray, PoseStamped, Quaternion, Time, Twist, TwistStamped, Vector3, types};
 use crate::ros::{self, Dropped, RosDomain};
 use agents::{AgentBus, IoxAgentBus, Step};
 use messages::agent_to_plant::WheelCommand;
@@ -28,6 +28,29 @@ pub struct DriveOptions {
     /// How long to wait for the ROS 2 node (its cmd_vel writer and sensing readers) before the
     /// bridge takes the robot's sensing.
     pub node_timeout: Duration,
+    /// The type on `/robotN/cmd_vel`.
+    pub cmd_vel: CmdVelType,
+}
+
+/// The type on `/robotN/cmd_vel`: one topic has one type (as ros2_control's diff-drive since
+/// Jazzy). The `--params` of `launch --agent N=ros2 --param N.cmd_vel=stamped`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CmdVelType {
+    /// geometry_msgs/Twist: the first one received after the sample went out answers it.
+    #[default]
+    Twist,
+    /// geometry_msgs/TwistStamped: the one whose `header.stamp` is the sample's answers it.
+    Stamped,
+}
+
+/// The driving bridge's parameters, from `--params` (the scenario's `[[robots]] params` or
+/// `launch --param N.KEY=VALUE`).
+#[derive(Debug, Clone, Copy, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveParams {
+    #[serde(default)]
+    pub cmd_vel: CmdVelType,
 }
 
 /// The realtime answer is sent this long before the plant's deadline.
@@ -110,32 +133,58 @@ struct Newest {
     at: Instant,
 }
 
-/// The cmd_vel reader, waited on through mio.
+/// The cmd_vel reader of either type.
+enum Reader {
+    Plain(Subscription<Twist>),
+    Stamped(Subscription<TwistStamped>),
+}
+
+/// The cmd_vel reader, waited on through mio, and which sample answers the current tick.
 struct CmdVel {
-    sub: Subscription<Twist>,
+    sub: Reader,
     poll: mio1::Poll,
     events: mio1::Events,
     newest: Option<Newest>,
+    /// With TwistStamped: the stamp that answers the current tick.
+    want: Option<Time>,
+    /// The sample that answers the current tick, once taken.
+    answer: Option<Newest>,
     bad_reads: u64,
 }
 
 impl CmdVel {
-    fn new(mut sub: Subscription<Twist>) -> Result<Self, Ros2Error> {
+    fn new(mut sub: Reader) -> Result<Self, Ros2Error> {
         let poll = mio1::Poll::new().map_err(|e| Ros2Error::Dds(format!("create a poll: {e}")))?;
-        poll.registry()
-            .register(&mut sub, mio1::Token(0), mio1::Interest::READABLE)
-            .map_err(|e| Ros2Error::Dds(format!("register the cmd_vel reader: {e}")))?;
-        Ok(Self { sub, poll, events: mio1::Events::with_capacity(4), newest: None, bad_reads: 0 })
+        let registered = match &mut sub {
+            Reader::Plain(s) => poll.registry().register(s, mio1::Token(0), mio1::Interest::READABLE),
+            Reader::Stamped(s) => poll.registry().register(s, mio1::Token(0), mio1::Interest::READABLE),
+        };
+        registered.map_err(|e| Ros2Error::Dds(format!("register the cmd_vel reader: {e}")))?;
+        let events = mio1::Events::with_capacity(4);
+        Ok(Self { sub, poll, events, newest: None, want: None, answer: None, bad_reads: 0 })
     }
 
-    /// Takes what has come (at most [`MAX_TAKE`]); whether anything did.
-    fn take(&mut self) -> bool {
-        let mut any = false;
+    /// A new tick whose sample has stamp `stamp`: what comes from now on may answer it.
+    fn begin(&mut self, stamp: Time) {
+        self.take();
+        self.answer = None;
+        self.want = matches!(self.sub, Reader::Stamped(_)).then_some(stamp);
+    }
+
+    /// Takes what has come (at most [`MAX_TAKE`]).
+    fn take(&mut self) {
         for _ in 0..MAX_TAKE {
-            match self.sub.take() {
-                Ok(Some((twist, _))) => {
-                    self.newest = Some(Newest { twist, at: Instant::now() });
-                    any = true;
+            let taken = match &self.sub {
+                Reader::Plain(s) => s.take().map(|m| m.map(|(t, _)| (t, None))),
+                Reader::Stamped(s) => s.take().map(|m| m.map(|(t, _)| (t.twist, Some(t.header.stamp)))),
+            };
+            match taken {
+                Ok(Some((twist, stamp))) => {
+                    let n = Newest { twist, at: Instant::now() };
+                    self.newest = Some(n);
+                    if stamp == self.want {
+                        self.answer = Some(n);
+                    }
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -146,18 +195,18 @@ impl CmdVel {
                 }
             }
         }
-        any
     }
 
-    /// Waits until a cmd_vel comes or `until`; whether one came.
-    fn wait_until(&mut self, until: Instant) -> bool {
+    /// Waits until the answer of the current tick comes or `until`; the answer.
+    fn wait_until(&mut self, until: Instant) -> Option<Newest> {
         loop {
-            if self.take() {
-                return true;
+            self.take();
+            if self.answer.is_some() {
+                return self.answer;
             }
             let now = Instant::now();
             if now >= until || ipc::termination_requested() {
-                return false;
+                return None;
             }
             // EINTR and spurious wake-ups: take again, then wait again.
             let _ = self.poll.poll(&mut self.events, Some((until - now).min(POLL_SLICE)));
@@ -175,7 +224,13 @@ pub fn run(opts: &DriveOptions) -> Result<String, Ros2Error> {
     let qos = ros::telemetry_qos(ros::telemetry_depth(config.rate_hz));
     let neighbours_pub = ros.publisher::<PoseArray>(&topics.neighbours, types::POSE_ARRAY, qos.clone())?;
     let pose_pub = ros.publisher::<PoseStamped>(&topics.pose, types::POSE_STAMPED, qos)?;
-    let cmd = CmdVel::new(ros.subscription::<Twist>(&topics.cmd_vel, types::TWIST, ros::CMD_VEL_QOS)?)?;
+    let reader = match opts.cmd_vel {
+        CmdVelType::Twist => Reader::Plain(ros.subscription(&topics.cmd_vel, types::TWIST, ros::CMD_VEL_QOS)?),
+        CmdVelType::Stamped => {
+            Reader::Stamped(ros.subscription(&topics.cmd_vel, types::TWIST_STAMPED, ros::CMD_VEL_QOS)?)
+        }
+    };
+    let cmd = CmdVel::new(reader)?;
     // The robot's sensing is taken only once the ROS 2 node is there: until then the plant counts
     // robot N without an agent (the launcher waits for it before tick 0).
     let deadline = Instant::now() + opts.node_timeout;
@@ -245,15 +300,14 @@ fn serve(
         stand.last_tick = tick;
         let lockstep = tick.filter(|t| t.tick == sample.tick).is_some_and(|t| t.command_deadline_ns == 0);
         // What came before this sample went out answers an earlier one: it is only held.
-        stand.cmd.take();
-        let before = stand.cmd.newest.map(|n| n.at);
+        stand.cmd.begin(Time::from_secs(sample.time_s));
         let out = Instant::now();
         let (n, p) = sensing_messages(&sample, order);
         stand.dropped.send(neighbours_pub, n, &topics.neighbours);
         stand.dropped.send(pose_pub, p, &topics.pose);
         let sent = Instant::now();
-        let answered = stand.answer(&sample, tick, lockstep, before, sent);
-        if let Some(n) = stand.cmd.newest.filter(|n| Some(n.at) != before)
+        let answered = stand.answer(&sample, tick, lockstep, sent);
+        if let Some(n) = stand.cmd.answer
             && stand.round_trips.len() < MAX_ROUND_TRIPS
         {
             stand.round_trips.push(n.at.saturating_duration_since(out).as_nanos() as u64);
@@ -312,7 +366,6 @@ impl Stand<'_> {
         sample: &Sensing,
         tick: Option<Tick>,
         lockstep: bool,
-        before: Option<Instant>,
         sent: Instant,
     ) -> Option<messages::WheelSpeeds> {
         let until = if lockstep {
@@ -328,10 +381,9 @@ impl Stand<'_> {
             let left = deadline_ns.saturating_sub(now_ns).saturating_sub(ANSWER_MARGIN.as_nanos() as u64);
             Instant::now() + Duration::from_nanos(left)
         };
-        let fresh = self.cmd.newest.is_some_and(|n| Some(n.at) != before) || self.cmd.wait_until(until);
-        let newest = self.cmd.newest?;
         // Lockstep takes only the answer; realtime holds the newest while it is young.
-        if !fresh && (lockstep || newest.at.elapsed() > self.opts.cmd_vel_timeout) {
+        let held = self.cmd.newest.filter(|n| !lockstep && n.at.elapsed() <= self.opts.cmd_vel_timeout);
+        let Some(newest) = self.cmd.wait_until(until).or(held) else {
             self.unanswered += 1;
             if self.unanswered.is_power_of_two() {
                 eprintln!(
@@ -340,7 +392,7 @@ impl Stand<'_> {
                 );
             }
             return None;
-        }
+        };
         match command::wheels(&newest.twist, &self.config) {
             Ok(w) => Some(w),
             Err(why) => {
@@ -373,6 +425,18 @@ mod tests {
         let line = round_trip_line(2, &mut ns).unwrap();
         assert!(line.contains("over 100 ticks: p50 51.0 us, p99 99.0 us, max 100.0 us"), "{line}");
         assert!(round_trip_line(2, &mut []).is_none());
+    }
+
+    #[test]
+    fn the_cmd_vel_type_is_a_parameter_checked_by_name() {
+        let p: DriveParams = agents::parse_params(None).unwrap();
+        assert_eq!(p.cmd_vel, CmdVelType::Twist);
+        let p: DriveParams = agents::parse_params(Some(r#"{"cmd_vel": "stamped"}"#)).unwrap();
+        assert_eq!(p.cmd_vel, CmdVelType::Stamped);
+        let e = agents::parse_params::<DriveParams>(Some(r#"{"cmd_vel": "twisty"}"#)).unwrap_err();
+        assert!(e.contains("twisty"), "{e}");
+        let e = agents::parse_params::<DriveParams>(Some(r#"{"gain": 1}"#)).unwrap_err();
+        assert!(e.contains("gain"), "{e}");
     }
 
     #[test]

@@ -37,7 +37,8 @@ struct Args {
     /// With --id: seconds to wait for the ROS 2 node before the robot's sensing is taken.
     #[arg(long, default_value_t = 60.0, requires = "id")]
     node_timeout: f64,
-    /// With --id: the controller's parameters the launcher passes (none are taken: `{}`).
+    /// With --id: the parameters the launcher passes (`launch --param N.cmd_vel=stamped`):
+    /// `{"cmd_vel": "twist"}` (default) or `{"cmd_vel": "stamped"}` (geometry_msgs/TwistStamped).
     #[arg(long, value_name = "JSON", requires = "id")]
     params: Option<String>,
 }
@@ -56,14 +57,15 @@ fn run(a: Args) -> Result<String, Ros2Error> {
     let Some(id) = a.id else {
         return ros2_bridge::watch(&a.join.domain, ros).map(|why| format!("the run ended ({why})"));
     };
-    agents::parse_params::<agents::NoParams>(a.params.as_deref())
-        .map_err(|e| Ros2Error::Usage(format!("{e} (the ROS 2 node takes its own parameters)")))?;
+    let params: ros2_bridge::drive::DriveParams = agents::parse_params(a.params.as_deref())
+        .map_err(|e| Ros2Error::Usage(format!("{e} (the bridge takes `cmd_vel`: \"twist\" or \"stamped\")")))?;
     let opts = DriveOptions {
         id,
         domain: a.join.domain,
         ros,
         cmd_vel_timeout: seconds("--cmd-vel-timeout", a.cmd_vel_timeout)?,
         node_timeout: seconds("--node-timeout", a.node_timeout)?,
+        cmd_vel: params.cmd_vel,
     };
     ros2_bridge::drive::run(&opts).map(|why| format!("robot {id}: the run ended ({why})"))
 }

@@ -88,6 +88,13 @@ pub struct Twist {
     pub angular: Vector3,
 }
 
+/// geometry_msgs/TwistStamped.
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct TwistStamped {
+    pub header: Header,
+    pub twist: Twist,
+}
+
 /// geometry_msgs/TwistWithCovariance.
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 pub struct TwistWithCovariance {
@@ -161,6 +168,7 @@ pub mod types {
     pub const TF: (&str, &str) = ("tf2_msgs", "TFMessage");
     pub const CLOCK: (&str, &str) = ("rosgraph_msgs", "Clock");
     pub const TWIST: (&str, &str) = ("geometry_msgs", "Twist");
+    pub const TWIST_STAMPED: (&str, &str) = ("geometry_msgs", "TwistStamped");
     pub const POSE_ARRAY: (&str, &str) = ("geometry_msgs", "PoseArray");
     pub const POSE_STAMPED: (&str, &str) = ("geometry_msgs", "PoseStamped");
     pub const JOINT_STATE: (&str, &str) = ("sensor_msgs", "JointState");

@@ -116,6 +116,12 @@ impl Setup {
     fn paper_node(&self) -> Watched {
         self.python(&repo_root().join("examples/ros2/paper_node.py"), &[], "paper_node.py")
     }
+
+    /// The example node driving robot 2 with TwistStamped.
+    fn stamped_paper_node(&self) -> Watched {
+        let args = ["--ros-args", "-p", "stamped:=true"];
+        self.python(&repo_root().join("examples/ros2/paper_node.py"), &args, "paper_node.py stamped")
+    }
 }
 
 fn ok(f: &Finished, what: &str) {
@@ -230,21 +236,29 @@ fn the_example_node_drives_robot_2_in_lockstep_as_the_all_rust_run_to_1e9_m() {
     let s = Setup::new("ros2drive");
     let reference = s.launch("rust", &["--mode", "lockstep", "--duration", "5"]);
     ok(&reference.wait(WATCHDOG), "the all-Rust run");
-    let node = s.paper_node();
-    let run =
-        s.launch("ros", &["--mode", "lockstep", "--duration", "5", "--agent", "2=ros2", "--connect-timeout", "60"]);
-    let f = run.wait(WATCHDOG);
-    drop(node);
-    ok(&f, "launch --agent 2=ros2");
-    assert_domain_clean(&s.domain);
-    let (a, b) = (poses(&s.out("rust")), poses(&s.out("ros")));
-    assert_eq!(a.len(), b.len());
+    let a = poses(&s.out("rust"));
     assert_eq!(a.len(), 101 * 3);
-    for (x, y) in a.iter().zip(&b) {
-        assert_eq!((x.0, x.1), (y.0, y.1));
-        assert!((x.2 - y.2).abs() < 1e-9 && (x.3 - y.3).abs() < 1e-9 && angle_diff(x.4, y.4) < 1e-9, "{x:?} vs {y:?}");
+    let driven = ["--mode", "lockstep", "--duration", "5", "--agent", "2=ros2", "--connect-timeout", "60"];
+    // Twist (the first after the sample answers it), then TwistStamped (the sample's stamp does).
+    for (name, stamped) in [("ros", false), ("stamped", true)] {
+        let node = if stamped { s.stamped_paper_node() } else { s.paper_node() };
+        let mut args = driven.to_vec();
+        if stamped {
+            args.extend(["--param", "2.cmd_vel=stamped"]);
+        }
+        let f = s.launch(name, &args).wait(WATCHDOG);
+        drop(node);
+        ok(&f, &format!("launch {}", args.join(" ")));
+        assert_domain_clean(&s.domain);
+        let b = poses(&s.out(name));
+        assert_eq!(a.len(), b.len(), "{name}");
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!((x.0, x.1), (y.0, y.1));
+            let same = (x.2 - y.2).abs() < 1e-9 && (x.3 - y.3).abs() < 1e-9 && angle_diff(x.4, y.4) < 1e-9;
+            assert!(same, "{name}: {x:?} vs {y:?}");
+        }
+        assert!(b.iter().filter(|r| r.1 == 2).all(|r| r.5 == "fresh"), "{name}: robot 2 not fresh on every tick");
     }
-    assert!(b.iter().filter(|r| r.1 == 2).all(|r| r.5 == "fresh"), "robot 2 not fresh on every tick");
 }
 
 #[test]
