@@ -187,10 +187,9 @@ fn connect(
         cfg.insert_json5("transport/unicast/open_timeout", &left.as_millis().to_string())
             .map_err(|e| BridgeError::Zenoh { what: "configuration `open_timeout`".into(), detail: e.to_string() })?;
         let before = refusals.load(Ordering::Relaxed);
-        let failed = match net::open(cfg) {
-            Ok(s) => return Ok(Some(s)),
-            Err(e) => e.to_string(),
-        };
+        if let Ok(s) = net::open(cfg) {
+            return Ok(Some(s));
+        }
         let refused = refusals.load(Ordering::Relaxed) > before;
         if let Some(e) = opts.connect.iter().find(|e| net::tcp_reachable(e)) {
             if refused {
@@ -201,11 +200,7 @@ fn connect(
         if start.elapsed() > opts.join_timeout {
             return Err(match reached {
                 // A TLS handshake that fails looks from here like one never completed.
-                Some(endpoint) if tls.is_some() => BridgeError::TlsIncomplete {
-                    endpoint,
-                    waited: opts.join_timeout,
-                    detail: failed.chars().take(300).collect(),
-                },
+                Some(endpoint) if tls.is_some() => BridgeError::TlsIncomplete { endpoint, waited: opts.join_timeout },
                 Some(endpoint) => BridgeError::HandshakeIncomplete { endpoint, waited: opts.join_timeout },
                 None => BridgeError::NotReached { endpoints: opts.connect.join(", "), waited: opts.join_timeout },
             });

@@ -68,10 +68,10 @@ pub enum BridgeError {
     )]
     HandshakeIncomplete { endpoint: String, waited: Duration },
     #[error(
-        "the run's host at {endpoint} did not complete the TLS and Zenoh handshakes within {} s: its certificate must be signed by the CA of --tls-ca and name the address connected to, and with --mtls there this host's --tls-cert must be signed by that CA too ({detail})",
+        "the run's host at {endpoint} did not complete the TLS and Zenoh handshakes within {} s: its certificate must be signed by the CA of --tls-ca and name the address connected to, and with --mtls there this host's --tls-cert must be signed by that CA too (Zenoh does not say which failed)",
         waited.as_secs_f64()
     )]
-    TlsIncomplete { endpoint: String, waited: Duration, detail: String },
+    TlsIncomplete { endpoint: String, waited: Duration },
     #[error("no bridge answered at {endpoints} within {waited:?} (is `launch --remote` running there?)")]
     NotReached { endpoints: String, waited: Duration },
     #[error("the run's description from {endpoint} is not valid: {source}")]

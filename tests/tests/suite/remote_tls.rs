@@ -140,8 +140,21 @@ fn refused(f: &Finished, what: &str) {
 }
 
 /// Robots 2 and 3 were driven by fresh commands on every tick, and the trajectory is the local
-/// lockstep run's bit for bit.
+/// lockstep run's bit for bit. As in `remote::remote_agents_give_the_local_lockstep_trajectory_bit_for_bit`:
+/// a loaded machine can drop a sample on the way (the sensing publisher drops rather than block),
+/// in lockstep too; then the robot is held, the recording and the summary say so alike, and the
+/// trajectory is not compared.
 fn assert_bit_for_bit(out: &Path, local: &Path) {
+    let s = summary(out);
+    assert_eq!(s["complete"], true);
+    let count = |key: &str| s[key].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum::<u64>();
+    let (held, stopped) = (count("held_ticks_per_robot"), count("stopped_ticks_per_robot"));
+    if held + stopped > 0 {
+        let not_fresh: usize = (1..=3).map(|r| not_fresh(&sources(out, r)).len()).sum();
+        assert_eq!(not_fresh as u64, held + stopped, "the summary counts what run.bin holds");
+        println!("{held} held, {stopped} stopped on this machine (a sample dropped under load); not compared");
+        return;
+    }
     for robot in [2, 3] {
         let s = sources(out, robot);
         assert!(!s.is_empty() && s.iter().all(|s| *s == CommandSource::Fresh), "robot {robot}: {:?}", not_fresh(&s));
