@@ -169,7 +169,7 @@ fn angle_diff(a: f64, b: f64) -> f64 {
 }
 
 #[test]
-fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors() {
+fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors_beside_a_killed_one() {
     // The venv first (made once, a minute): outside the CPU lock, as it is mostly downloads.
     let _ = ros_python();
     let _cpu = shared_cpu();
@@ -177,6 +177,11 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors() {
     let rec = s.out("rec.json");
     let script = repo_root().join("tests/ros2/record.py");
     let recorder = s.python(&script, &[rec.to_str().unwrap(), "3", "90", "3"], "record.py");
+    // A second, reliable subscriber that is killed mid-run: it stays matched until its lease (20 s)
+    // ends and never acknowledges again; the first must still get every tick (a writer whose
+    // window waited on it would stall every topic for everyone).
+    let doomed_rec = s.out("doomed.json");
+    let doomed = s.python(&script, &[doomed_rec.to_str().unwrap(), "3", "90", "3"], "record.py (killed)");
     // Realtime, 160 ticks: the bridge joins a live run, and ROS 2 sees it from discovery on (a
     // second or two on a loaded machine: at least 20 ticks are asked for).
     let run = s.launch("run", &["--duration", "8"]);
@@ -185,6 +190,9 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors() {
     cmd.arg("--domain").arg(&s.domain);
     s.ros.env(&mut cmd, s.tmp.path());
     let bridge = Watched::spawn(cmd, "ros2-bridge");
+    wait_for_ticks(&s.out("run"), 60);
+    signal(doomed.pid(), libc::SIGKILL);
+    drop(doomed);
     ok(&run.wait(WATCHDOG), "launch");
     let b = bridge.wait(Duration::from_secs(30));
     ok(&b, "ros2-bridge");
@@ -201,6 +209,7 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors() {
         let first = odom[0]["stamp_ns"].as_u64().unwrap() / 50_000_000;
         // The run's rate: one sample per tick, every tick from the first received to the last.
         let ticks: Vec<u64> = odom.iter().map(|o| o["stamp_ns"].as_u64().unwrap()).collect();
+        assert!(ticks.last() == Some(&(last_tick * 50_000_000)), "robot {robot}: the last tick missing");
         let want: Vec<u64> = (first..=last_tick).map(|k| k * 50_000_000).collect();
         assert_eq!(ticks, want, "robot {robot}: stamps");
         for o in odom {
