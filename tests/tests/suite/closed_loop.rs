@@ -7,9 +7,9 @@ use std::path::Path;
 use std::time::Duration;
 use tests::*;
 
-const WATCHDOG: Duration = Duration::from_secs(120);
+pub(crate) const WATCHDOG: Duration = Duration::from_secs(120);
 
-fn run_lockstep(domain: &str, dir: &Path, extra: &[&str]) -> Finished {
+pub(crate) fn run_lockstep(domain: &str, dir: &Path, extra: &[&str]) -> Finished {
     let out = dir.to_str().unwrap();
     let mut args = vec!["--mode", "lockstep", "--quiet", "--out", out];
     args.extend_from_slice(extra);
@@ -18,11 +18,11 @@ fn run_lockstep(domain: &str, dir: &Path, extra: &[&str]) -> Finished {
     f
 }
 
-fn recording(dir: &Path) -> Recording {
+pub(crate) fn recording(dir: &Path) -> Recording {
     read_recording(&dir.join("run.bin")).expect("run.bin reads")
 }
 
-fn assert_every_tick_once(rec: &Recording, expected: u64) {
+pub(crate) fn assert_every_tick_once(rec: &Recording, expected: u64) {
     assert!(!rec.truncated);
     assert_eq!(rec.frames.len() as u64, expected, "frames recorded");
     for (k, f) in rec.frames.iter().enumerate() {
@@ -83,44 +83,6 @@ fn default_run_settles_and_reaches_the_desired_velocity() {
     let mut lines = errors.lines();
     assert_eq!(lines.next(), Some("tick,time_s,i,j,distance,error"));
     assert_eq!(lines.count(), 3 * 401);
-}
-
-#[test]
-fn realtime_and_lockstep_give_the_same_trajectory() {
-    let _cpu = exclusive();
-    let (d1, d2) = (unique_domain("rt"), unique_domain("ls"));
-    let (t1, t2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let rt = launch(
-        &["--mode", "realtime", "--duration", "3", "--quiet", "--out", t1.path().to_str().unwrap()],
-        &d1,
-        WATCHDOG,
-    );
-    assert!(rt.status.success(), "{}", rt.stderr);
-    assert_domain_clean(&d1);
-    run_lockstep(&d2, t2.path(), &["--duration", "3"]);
-    assert_domain_clean(&d2);
-
-    let (a, b) = (recording(t1.path()), recording(t2.path()));
-    assert_every_tick_once(&a, 61);
-    assert_every_tick_once(&b, 61);
-    assert_eq!(summary(t1.path())["late_commands"], 0, "a late command makes the runs differ by design");
-    assert_eq!(a.header.mode, launch::Mode::Realtime);
-    for (fa, fb) in a.frames.iter().zip(&b.frames) {
-        // Bit for bit: poses, applied commands and errors.
-        assert_eq!(
-            fa.robots.iter().map(|r| (r.pose, r.applied, r.command)).collect::<Vec<_>>(),
-            fb.robots.iter().map(|r| (r.pose, r.applied, r.command)).collect::<Vec<_>>(),
-            "tick {}",
-            fa.tick
-        );
-        assert_eq!(fa.edges, fb.edges, "tick {}", fa.tick);
-    }
-    // Realtime ticks start on their schedule: tick 60 no earlier than 3 s after tick 0 was
-    // scheduled (tick 0 itself may have been sent late on a loaded machine).
-    let span = a.frames[60].timing.tick_sent_ns - a.frames[0].timing.scheduled_ns;
-    assert!(span >= 2_999_000_000, "tick 60 was sent {span} ns after tick 0's schedule");
-    let poses = |d: &Path| std::fs::read_to_string(d.join("poses.csv")).unwrap();
-    assert_eq!(poses(t1.path()), poses(t2.path()));
 }
 
 #[test]

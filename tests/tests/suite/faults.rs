@@ -9,35 +9,35 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 use tests::*;
 
-const WATCHDOG: Duration = Duration::from_secs(120);
+pub(crate) const WATCHDOG: Duration = Duration::from_secs(120);
 /// How long the launcher may take to end a run on a signal or a dead plant: docs/supervision.md
 /// gives the bound; a quiet machine takes about 0.15 s.
-const STOP_BOUND: Duration = Duration::from_secs(5);
+pub(crate) const STOP_BOUND: Duration = Duration::from_secs(5);
 
-fn recording(dir: &Path) -> Recording {
+pub(crate) fn recording(dir: &Path) -> Recording {
     read_recording(&dir.join("run.bin")).expect("run.bin reads")
 }
 
-fn assert_every_tick_once(rec: &Recording) {
+pub(crate) fn assert_every_tick_once(rec: &Recording) {
     let expected = rec.header.scenario.last_tick(rec.header.duration_s) + 1;
     assert_eq!(rec.frames.len() as u64, expected, "frames recorded");
     assert!(rec.frames.iter().enumerate().all(|(k, f)| f.tick == k as u64), "ticks out of order");
 }
 
 /// (tick, event) for every supervision event of the run.
-fn events(rec: &Recording) -> Vec<(u64, Event)> {
+pub(crate) fn events(rec: &Recording) -> Vec<(u64, Event)> {
     rec.frames.iter().flat_map(|f| f.events.iter().map(move |e| (f.tick, e.clone()))).collect()
 }
 
-fn sources(rec: &Recording, robot: usize) -> Vec<CommandSource> {
+pub(crate) fn sources(rec: &Recording, robot: usize) -> Vec<CommandSource> {
     rec.frames.iter().map(|f| f.robots[robot - 1].source()).collect()
 }
 
-fn ok(f: &Finished) {
+pub(crate) fn ok(f: &Finished) {
     assert!(f.status.success(), "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
 }
 
-fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
+pub(crate) fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let _cpu = exclusive();
     let domain = unique_domain(&format!("kill{mode}"));
     let tmp = tempfile::tempdir().unwrap();
@@ -89,17 +89,6 @@ fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
     let settle = s["settling_time_s"].as_f64().unwrap();
     assert!(settle > rec.frames[kill_tick as usize].time_s, "settled at {settle}, before the kill");
     assert!(s["final_max_error_m"].as_f64().unwrap() < 0.05);
-}
-
-#[test]
-fn agent_killed_in_lockstep_is_restarted_and_the_formation_settles_again() {
-    // Killed at 15 s, after the formation has settled (7.55 s): the errors grow, then settle again.
-    kill_agent_2_and_check("lockstep", "60", 300);
-}
-
-#[test]
-fn agent_killed_in_realtime_is_restarted_and_the_formation_settles() {
-    kill_agent_2_and_check("realtime", "12", 60);
 }
 
 #[test]
@@ -201,43 +190,6 @@ fn restart_never_then_the_agent_started_by_hand_rejoins() {
         poses.lines().any(|l| l.starts_with(&format!("{},", first_gap)) && l.contains(",3,") && l.contains(",held,"))
     );
     assert!(poses.lines().any(|l| l.contains(",stopped,")));
-}
-
-#[test]
-fn a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run() {
-    let _cpu = exclusive();
-    let domain = unique_domain("dup");
-    let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(&["--duration", "5", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
-    let launcher = run.pid();
-    wait_for_live_run(&domain);
-    let pid2 = pid_of(&domain, "agent", Some(2)).unwrap();
-
-    let dup = start_agent(2, &domain).wait(Duration::from_secs(30));
-    assert_eq!(dup.status.code(), Some(1));
-    assert!(
-        dup.stderr.contains("agent 2 is already running") && dup.stderr.contains(&format!("pid {pid2}")),
-        "{}",
-        dup.stderr
-    );
-    let unknown = start_agent(4, &domain).wait(Duration::from_secs(30));
-    assert_eq!(unknown.status.code(), Some(1));
-    assert!(unknown.stderr.contains("`--id 4`") && unknown.stderr.contains("robots 1 to 3"), "{}", unknown.stderr);
-    let other = tempfile::tempdir().unwrap();
-    let second = launch(&["--mode", "lockstep", "--out", other.path().to_str().unwrap()], &domain, WATCHDOG);
-    assert_eq!(second.status.code(), Some(1));
-    assert!(
-        second.stderr.contains(&format!("a run is live in domain `{domain}`: its launcher (pid {launcher})")),
-        "{}",
-        second.stderr
-    );
-
-    let f = run.wait(WATCHDOG);
-    ok(&f);
-    assert_domain_clean(&domain);
-    let s = summary(tmp.path());
-    assert_eq!(s["late_commands"], 0, "the refused processes disturbed the run: {s}");
-    assert_eq!(s["complete"], true);
 }
 
 #[test]
@@ -407,7 +359,7 @@ fn an_agent_given_up_after_max_restarts_ends_the_run_with_exit_1() {
 }
 
 /// Waits until `pid` runs with its iceoryx2 node in `domain`.
-fn wait_for_node(domain: &str, pid: u32) {
+pub(crate) fn wait_for_node(domain: &str, pid: u32) {
     let d = ipc::Domain::new(domain).unwrap();
     let up = wait_until(Duration::from_secs(20), || {
         ipc::list_nodes(&d).unwrap_or_default().iter().any(|n| n.alive && n.pid == pid)

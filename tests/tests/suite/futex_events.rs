@@ -12,19 +12,19 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 use tests::*;
 
-const WATCHDOG: Duration = Duration::from_secs(120);
+pub(crate) const WATCHDOG: Duration = Duration::from_secs(120);
 
-fn recording(dir: &Path) -> Recording {
+pub(crate) fn recording(dir: &Path) -> Recording {
     read_recording(&dir.join("run.bin")).expect("run.bin reads")
 }
 
-fn ok(f: &Finished) {
+pub(crate) fn ok(f: &Finished) {
     assert!(f.status.success(), "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
 }
 
 /// Poses, applied commands, command sources and edge errors of every frame: what must be the
 /// same bits whatever wakes the processes.
-fn trajectory(rec: &Recording) -> Vec<(u64, String)> {
+pub(crate) fn trajectory(rec: &Recording) -> Vec<(u64, String)> {
     rec.frames
         .iter()
         .map(|f| {
@@ -40,7 +40,7 @@ fn trajectory(rec: &Recording) -> Vec<(u64, String)> {
         .collect()
 }
 
-fn run(mode: &str, events: &str, duration: &str) -> (Recording, serde_json::Value) {
+pub(crate) fn run(mode: &str, events: &str, duration: &str) -> (Recording, serde_json::Value) {
     let domain = unique_domain(&format!("{mode}{events}"));
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().to_str().unwrap();
@@ -52,21 +52,6 @@ fn run(mode: &str, events: &str, duration: &str) -> (Recording, serde_json::Valu
     ok(&f);
     assert_domain_clean(&domain);
     (recording(tmp.path()), summary(tmp.path()))
-}
-
-#[test]
-fn futex_events_drive_the_same_trajectories_as_socket_events_bit_for_bit() {
-    let _cpu = exclusive();
-    let (socket, _) = run("lockstep", "socket", "5");
-    let (futex, _) = run("lockstep", "futex", "5");
-    assert_eq!(futex.frames.len(), 101);
-    assert!(futex.frames.iter().all(|f| f.robots.iter().all(|r| r.source() == CommandSource::Fresh)));
-    assert_eq!(trajectory(&socket), trajectory(&futex), "lockstep");
-    let (realtime, s) = run("realtime", "futex", "3");
-    assert_eq!(s["late_commands"], 0, "a late command makes the runs differ by design: {s}");
-    let n = realtime.frames.len();
-    assert_eq!(n, 61);
-    assert_eq!(trajectory(&realtime), trajectory(&socket)[..n].to_vec(), "realtime futex against lockstep socket");
 }
 
 #[test]
@@ -94,37 +79,6 @@ fn an_agent_killed_while_it_sleeps_in_its_futex_wait_is_restarted_and_the_run_go
         let fresh = s.iter().filter(|s| **s == CommandSource::Fresh).count();
         assert!(!s.contains(&CommandSource::Stopped) && 10 * fresh >= 9 * s.len(), "robot {}: {s:?}", r + 1);
     }
-}
-
-#[test]
-fn a_paused_futex_agent_is_fresh_again_once_continued() {
-    let _cpu = exclusive();
-    let domain = unique_domain("futexpause");
-    let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(
-        &["--events", "futex", "--duration", "6", "--quiet", "--out", tmp.path().to_str().unwrap()],
-        &domain,
-    );
-    wait_for_live_run(&domain);
-    let pid2 = pid_of(&domain, "agent", Some(2)).unwrap();
-    signal(pid2, libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(1000));
-    signal(pid2, libc::SIGCONT);
-    let f = run.wait(WATCHDOG);
-    ok(&f);
-    assert_domain_clean(&domain);
-    let rec = recording(tmp.path());
-    let s2: Vec<_> = rec.frames.iter().map(|f| f.robots[1].source()).collect();
-    let gap = s2.iter().position(|s| *s != CommandSource::Fresh).expect("robot 2 missed ticks while stopped");
-    let back = gap + s2[gap..].iter().position(|s| *s == CommandSource::Fresh).expect("robot 2 back");
-    // Driving again from then on (realtime: under load a command may come late; most ticks are
-    // fresh).
-    let after = &s2[back..];
-    let fresh = after.iter().filter(|s| **s == CommandSource::Fresh).count();
-    assert!(2 * fresh > after.len(), "{fresh} of {} ticks fresh after the pause", after.len());
-    let s = summary(tmp.path());
-    assert_eq!(s["restarts"], serde_json::json!([0, 0, 0]), "the same process all along: {s}");
-    assert_eq!(s["hangs"], serde_json::json!([0, 0, 0]));
 }
 
 #[test]

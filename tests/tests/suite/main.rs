@@ -9,6 +9,9 @@
 mod live_support;
 mod remote_support;
 
+// First in name order: the tests that run alone.
+mod alone;
+
 mod bench;
 mod closed_loop;
 mod descendants;

@@ -7,21 +7,21 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 use tests::*;
 
-const WATCHDOG: Duration = Duration::from_secs(120);
+pub(crate) const WATCHDOG: Duration = Duration::from_secs(120);
 
-fn scenarios_dir() -> PathBuf {
+pub(crate) fn scenarios_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
 }
 
 /// The paper's scenario with `extra` (TOML tables) appended, written into `dir`.
-fn scenario_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
+pub(crate) fn scenario_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
     let base = std::fs::read_to_string(scenarios_dir().join("default.toml")).unwrap();
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, format!("{base}\n{extra}\n")).unwrap();
     path
 }
 
-fn run(mode: &str, scenario: &Path, out: &Path, extra: &[&str]) -> Finished {
+pub(crate) fn run(mode: &str, scenario: &Path, out: &Path, extra: &[&str]) -> Finished {
     let domain = unique_domain(mode);
     let mut args = vec![
         "--mode",
@@ -40,44 +40,21 @@ fn run(mode: &str, scenario: &Path, out: &Path, extra: &[&str]) -> Finished {
     f
 }
 
-fn poses(dir: &Path) -> String {
+pub(crate) fn poses(dir: &Path) -> String {
     std::fs::read_to_string(dir.join("poses.csv")).unwrap()
 }
 
 /// The rows of poses.csv as fields, without the header.
-fn rows(csv: &str) -> Vec<Vec<String>> {
+pub(crate) fn rows(csv: &str) -> Vec<Vec<String>> {
     csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
 }
 
-fn f(s: &str) -> f64 {
+pub(crate) fn f(s: &str) -> f64 {
     s.parse().unwrap_or_else(|e| panic!("`{s}`: {e}"))
 }
 
-const CAMERA: &str =
+pub(crate) const CAMERA: &str =
     "[sensing]\nnoise_std_m = 0.03\ndelay_ticks = 2\ndropout = 0.2\nframe = \"body\"\nheading_noise_std_rad = 0.02\n";
-
-#[test]
-fn same_seed_same_run_in_both_modes_another_seed_another_run() {
-    let _cpu = exclusive();
-    let tmp = tempfile::tempdir().unwrap();
-    let seeded = scenario_with(tmp.path(), "camera5", &format!("{CAMERA}seed = 5"));
-    let other = scenario_with(tmp.path(), "camera6", &format!("{CAMERA}seed = 6"));
-    let dirs: Vec<_> = ["a", "b", "rt", "ls", "other"].iter().map(|n| tmp.path().join(n)).collect();
-    run("lockstep", &seeded, &dirs[0], &[]);
-    run("lockstep", &seeded, &dirs[1], &[]);
-    assert_eq!(poses(&dirs[0]), poses(&dirs[1]), "lockstep twice");
-    assert_eq!(summary(&dirs[0])["settled"], true, "{}", summary(&dirs[0]));
-
-    run("realtime", &seeded, &dirs[2], &["--duration", "3"]);
-    run("lockstep", &seeded, &dirs[3], &["--duration", "3"]);
-    assert_eq!(summary(&dirs[2])["late_commands"], 0, "a late command makes the runs differ by design");
-    assert_eq!(poses(&dirs[2]), poses(&dirs[3]), "realtime against lockstep");
-
-    run("lockstep", &other, &dirs[4], &[]);
-    assert_ne!(poses(&dirs[0]), poses(&dirs[4]), "another seed");
-    // The runs start alike (tick 0's poses are the scenario's) and part later.
-    assert_eq!(rows(&poses(&dirs[0]))[0][3..6], rows(&poses(&dirs[4]))[0][3..6]);
-}
 
 #[test]
 fn dynamic_plant_settles_within_the_torque_limit() {

@@ -4,34 +4,33 @@
 //! and `--hang-timeout` values are refused with exit 2. Each test has its own domain, temp folder
 //! and watchdog, continues what it stopped even when it fails, and asserts on the recording.
 
-use ipc::monotonic_ns;
 use launch::run_folder::recording::{Event, Recording, read_recording};
 use messages::plant_to_launch::CommandSource;
 use std::path::Path;
 use std::time::Duration;
 use tests::*;
 
-const WATCHDOG: Duration = Duration::from_secs(120);
+pub(crate) const WATCHDOG: Duration = Duration::from_secs(120);
 /// How long the pause tests keep a process stopped.
-const PAUSE: Duration = Duration::from_millis(1500);
+pub(crate) const PAUSE: Duration = Duration::from_millis(1500);
 
-fn recording(dir: &Path) -> Recording {
+pub(crate) fn recording(dir: &Path) -> Recording {
     read_recording(&dir.join("run.bin")).expect("run.bin reads")
 }
 
-fn sources(rec: &Recording, robot: usize) -> Vec<CommandSource> {
+pub(crate) fn sources(rec: &Recording, robot: usize) -> Vec<CommandSource> {
     rec.frames.iter().map(|f| f.robots[robot - 1].source()).collect()
 }
 
-fn events(rec: &Recording) -> Vec<(u64, Event)> {
+pub(crate) fn events(rec: &Recording) -> Vec<(u64, Event)> {
     rec.frames.iter().flat_map(|f| f.events.iter().map(move |e| (f.tick, e.clone()))).collect()
 }
 
-fn ok(f: &Finished) {
+pub(crate) fn ok(f: &Finished) {
     assert!(f.status.success(), "launch failed: {:?}\nstdout:\n{}\nstderr:\n{}", f.status, f.stdout, f.stderr);
 }
 
-fn assert_complete(rec: &Recording) {
+pub(crate) fn assert_complete(rec: &Recording) {
     let expected = rec.header.scenario.last_tick(rec.header.duration_s) + 1;
     assert_eq!(rec.frames.len() as u64, expected, "frames recorded");
     assert!(rec.frames.iter().enumerate().all(|(k, f)| f.tick == k as u64), "ticks out of order");
@@ -40,13 +39,13 @@ fn assert_complete(rec: &Recording) {
 /// A process of this test stopped with SIGSTOP; continued with SIGCONT when dropped, so that a
 /// failing test never leaves it stopped (a stopped process does not act on the SIGTERM that ends
 /// it), and only while the pid still runs one of our binaries of the test's domain.
-struct Stopped<'a> {
+pub(crate) struct Stopped<'a> {
     pid: u32,
     domain: &'a str,
 }
 
 impl<'a> Stopped<'a> {
-    fn new(pid: u32, domain: &'a str) -> Self {
+    pub(crate) fn new(pid: u32, domain: &'a str) -> Self {
         signal(pid, libc::SIGSTOP);
         assert!(
             wait_until(Duration::from_secs(5), || launch::supervision::children::process_stopped(pid)),
@@ -65,154 +64,13 @@ impl Drop for Stopped<'_> {
 }
 
 /// The first tick scheduled at or after `ns`.
-fn first_tick_after(rec: &Recording, ns: u64) -> usize {
+pub(crate) fn first_tick_after(rec: &Recording, ns: u64) -> usize {
     rec.frames.iter().position(|f| f.timing.scheduled_ns >= ns).expect("a tick after the instant")
-}
-
-#[test]
-fn a_paused_agent_continues_and_its_robot_is_fresh_again_within_2_ticks() {
-    let _cpu = exclusive();
-    let domain = unique_domain("pauseagent");
-    let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(&["--duration", "8", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
-    wait_for_live_run(&domain);
-    let pid2 = pid_of(&domain, "agent", Some(2)).unwrap();
-    let stopped = Stopped::new(pid2, &domain);
-    std::thread::sleep(PAUSE);
-    let continued_ns = monotonic_ns();
-    drop(stopped);
-    let f = run.wait(WATCHDOG);
-    ok(&f);
-    assert_domain_clean(&domain);
-
-    let rec = recording(tmp.path());
-    assert_complete(&rec);
-    let s2 = sources(&rec, 2);
-    let gap_start = s2.iter().position(|s| *s != CommandSource::Fresh).expect("robot 2 missed ticks while paused");
-    let back = gap_start + s2[gap_start..].iter().position(|s| *s == CommandSource::Fresh).expect("robot 2 back");
-    // Held for hold_ticks, then stopped by the watchdog, for about the pause.
-    assert_eq!(&s2[gap_start..gap_start + 2], &[CommandSource::Held, CommandSource::Held]);
-    assert!(s2[gap_start + 2..back].iter().all(|s| *s == CommandSource::Stopped), "{:?}", &s2[gap_start..back]);
-    assert!(back - gap_start >= 20, "paused 1.5 s but missed only {} ticks", back - gap_start);
-    let k_c = first_tick_after(&rec, continued_ns);
-    assert!(back <= k_c + 2, "continued before tick {k_c}, first command at tick {back}");
-    assert!(s2[back..].iter().all(|s| *s == CommandSource::Fresh));
-    for r in [1, 3] {
-        assert!(sources(&rec, r).iter().all(|s| *s == CommandSource::Fresh), "robot {r}");
-    }
-    // The same process all along: no exit, no restart, no hang.
-    assert!(events(&rec).is_empty(), "{:?}", events(&rec));
-    let s = summary(tmp.path());
-    assert_eq!(s["restarts"], serde_json::json!([0, 0, 0]));
-    assert_eq!(s["agent_exits"], serde_json::json!([0, 0, 0]));
-    assert_eq!(s["hangs"], serde_json::json!([0, 0, 0]));
-}
-
-#[test]
-fn a_paused_plant_resumes_the_run_where_it_was() {
-    let _cpu = exclusive();
-    let domain = unique_domain("pauseplant");
-    let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(&["--duration", "6", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
-    wait_for_live_run(&domain);
-    let stopped = Stopped::new(pid_of(&domain, "plant", None).unwrap(), &domain);
-    std::thread::sleep(PAUSE);
-    drop(stopped);
-    let f = run.wait(WATCHDOG);
-    ok(&f);
-    assert_domain_clean(&domain);
-
-    let rec = recording(tmp.path());
-    assert_complete(&rec);
-    let s = summary(tmp.path());
-    // The launcher waited for the paused plant, then ran the ticks it owed at once.
-    let overruns = s["overruns"].as_u64().unwrap();
-    assert!((20..=40).contains(&overruns), "overruns {overruns}");
-    // Neither the plant's pause nor the catching up cost any robot a command.
-    assert_eq!(s["late_commands"], 0, "{s}");
-    assert_eq!(s["hangs"], serde_json::json!([0, 0, 0]));
-    assert_eq!(s["restarts"], serde_json::json!([0, 0, 0]));
-}
-
-#[test]
-fn a_paused_launcher_runs_the_ticks_it_owes_and_counts_its_overruns() {
-    let _cpu = exclusive();
-    let domain = unique_domain("pauselaunch");
-    let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(&["--duration", "6", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
-    wait_for_live_run(&domain);
-    let stopped = Stopped::new(run.pid(), &domain);
-    std::thread::sleep(PAUSE);
-    let continued_ns = monotonic_ns();
-    drop(stopped);
-    let f = run.wait(WATCHDOG);
-    ok(&f);
-    assert_domain_clean(&domain);
-
-    let rec = recording(tmp.path());
-    assert_complete(&rec);
-    // Every tick k still at t_k = k·dt on the absolute schedule t_0 + k·dt.
-    let t0 = rec.frames[0].timing.scheduled_ns;
-    for (k, fr) in rec.frames.iter().enumerate() {
-        assert_eq!(fr.timing.scheduled_ns, t0 + k as u64 * 50_000_000, "tick {k}");
-        assert!((fr.time_s - k as f64 * 0.05).abs() < 1e-9, "tick {k}");
-    }
-    // The ticks owed started late, at once after the pause; how late is recorded.
-    let late: Vec<u64> =
-        rec.frames.iter().map(|f| f.timing.tick_sent_ns.saturating_sub(f.timing.scheduled_ns)).collect();
-    let worst = *late.iter().max().unwrap();
-    assert!(worst >= 1_300_000_000, "the latest tick started {worst} ns late");
-    let owed = late.iter().filter(|l| **l >= 50_000_000).count() as u64;
-    let s = summary(tmp.path());
-    assert_eq!(s["overruns"].as_u64().unwrap(), owed);
-    assert!((20..=40).contains(&owed), "overruns {owed}");
-    // Once caught up, the ticks are on time again.
-    let k_c = first_tick_after(&rec, continued_ns + 500_000_000);
-    assert!(late[k_c..].iter().all(|l| *l < 50_000_000));
-    assert_eq!(s["late_commands"], 0, "{s}");
-    assert_eq!(s["hangs"], serde_json::json!([0, 0, 0]));
-}
-
-#[test]
-fn an_agent_stopped_for_good_is_killed_as_hung_and_restarted() {
-    let _cpu = exclusive();
-    let domain = unique_domain("hang");
-    let tmp = tempfile::tempdir().unwrap();
-    let run = start_launch(&["--duration", "8", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
-    wait_for_live_run(&domain);
-    let pid2 = pid_of(&domain, "agent", Some(2)).unwrap();
-    // Never continued by the test (the guard continues it only if the test fails first).
-    let _stopped = Stopped::new(pid2, &domain);
-    let f = run.wait(WATCHDOG);
-    ok(&f);
-    assert_domain_clean(&domain);
-    let line = format!("agent 2 (pid {pid2}) answered nothing for ");
-    assert!(f.stderr.contains(&line) && f.stderr.contains("s: killed as hung"), "{}", f.stderr);
-
-    let rec = recording(tmp.path());
-    assert_complete(&rec);
-    let ev = events(&rec);
-    let hung = ev.iter().find(|(_, e)| matches!(e, Event::AgentHung { robot: 2, .. })).expect("hang recorded");
-    let Event::AgentHung { pid, silent_ms, .. } = hung.1 else { unreachable!() };
-    assert_eq!(pid, pid2);
-    assert!(silent_ms >= 2000, "killed after {silent_ms} ms");
-    let s2 = sources(&rec, 2);
-    let last_fresh = s2[..hung.0 as usize].iter().rposition(|s| *s == CommandSource::Fresh).unwrap();
-    let silent_ticks = hung.0 as usize - last_fresh;
-    assert!((40..=45).contains(&silent_ticks), "killed {silent_ticks} ticks after its last command");
-    assert!(ev.iter().any(|(k, e)| *k >= hung.0
-        && matches!(e, Event::AgentExited { robot: 2, clean: false, status } if status.contains("SIGKILL"))));
-    assert!(ev.iter().any(|(k, e)| *k >= hung.0 && matches!(e, Event::AgentRestarted { robot: 2, attempt: 1, .. })));
-    assert_eq!(*s2.last().unwrap(), CommandSource::Fresh, "robot 2 drives again");
-    let s = summary(tmp.path());
-    assert_eq!(s["hangs"], serde_json::json!([0, 1, 0]));
-    assert_eq!(s["restarts"], serde_json::json!([0, 1, 0]));
-    assert_eq!(s["agent_exits"], serde_json::json!([0, 1, 0]));
 }
 
 /// `--fault 2:KIND@100` in lockstep for `duration` s (with more launch arguments `extra`): the
 /// recording, the summary and the output.
-fn faulty_run(kind: &str, duration: &str, extra: &[&str]) -> (Recording, serde_json::Value, Finished) {
+pub(crate) fn faulty_run(kind: &str, duration: &str, extra: &[&str]) -> (Recording, serde_json::Value, Finished) {
     let _cpu = shared_cpu();
     let domain = unique_domain(&format!("fault{kind}"));
     let tmp = tempfile::tempdir().unwrap();
@@ -230,7 +88,7 @@ fn faulty_run(kind: &str, duration: &str, extra: &[&str]) -> (Recording, serde_j
 
 /// The launcher's kills of agent 2 as faulty (its commands refused 40 ticks in a row: the
 /// default hang timeout, 2 s, at 20 Hz), with their ticks.
-fn refusals(rec: &Recording) -> Vec<(u64, u64)> {
+pub(crate) fn refusals(rec: &Recording) -> Vec<(u64, u64)> {
     events(rec)
         .into_iter()
         .filter_map(|(t, e)| match e {
@@ -242,7 +100,7 @@ fn refusals(rec: &Recording) -> Vec<(u64, u64)> {
 
 /// What `--fault 2:…@100` must do: every pose finite, robot 2 held at 100 and 101 and stopped from
 /// 102 on, robots 1 and 3 fresh at every tick.
-fn assert_robot_2_refused_from_100(rec: &Recording) {
+pub(crate) fn assert_robot_2_refused_from_100(rec: &Recording) {
     assert_complete(rec);
     for f in &rec.frames {
         assert!(
