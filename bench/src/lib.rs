@@ -25,6 +25,7 @@ pub mod peers;
 pub mod placements;
 mod realtime;
 pub mod remote;
+pub mod ros2;
 pub mod sockets;
 pub mod switches;
 

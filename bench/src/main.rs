@@ -39,6 +39,14 @@ struct Cli {
     /// our agents; default: the Python paper agent if `target/py-venv` exists (`python/setup-venv.sh`).
     #[arg(long, value_name = "ID=PROGRAM")]
     other_agent: Option<String>,
+    /// Instead: the ROS 2 hop at 20 Hz (robot 2 driven by examples/ros2/paper_node.py through
+    /// ros2-bridge, beside our agents 1 and 3); writes bench-ros2.json. Run from the repository root.
+    #[arg(long, conflicts_with_all = ["scenario", "robots", "remote", "other_agent", "no_other_agent"])]
+    ros2: bool,
+    /// With --ros2: the Python of the ROS venv (python/setup-ros-venv.sh makes it).
+    /// [default: target/ros-venv/bin/python]
+    #[arg(long, value_name = "PY", requires = "ros2")]
+    ros_python: Option<PathBuf>,
     /// No second realtime run.
     #[arg(long, conflicts_with = "other_agent")]
     no_other_agent: bool,
@@ -77,6 +85,13 @@ fn main() -> ExitCode {
             };
             remote(&opts)
         }
+        None if cli.ros2 => ros2(&bench::ros2::Ros2BenchOptions {
+            out: cli.out,
+            realtime_s: cli.realtime,
+            quick: cli.quick,
+            python: cli.ros_python.unwrap_or_else(|| PathBuf::from("target/ros-venv/bin/python")),
+            node: PathBuf::from("examples/ros2/paper_node.py"),
+        }),
         None => local(&bench::BenchOptions {
             quick: cli.quick,
             out: cli.out,
@@ -115,6 +130,24 @@ fn remote(opts: &bench::remote::RemoteBenchOptions) -> ExitCode {
         }
         Err(e) => {
             eprintln!("launch bench --remote: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn ros2(opts: &bench::ros2::Ros2BenchOptions) -> ExitCode {
+    if let Err(e) = bench::ros2::check(opts) {
+        eprintln!("launch bench --ros2: {e}");
+        return ExitCode::from(2);
+    }
+    match bench::ros2::run(opts) {
+        Ok(report) => {
+            launch::say!("{}", bench::ros2::table(&report).trim_end());
+            launch::say!("wrote {}", opts.out.join("bench-ros2.json").display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("launch bench --ros2: {e}");
             ExitCode::FAILURE
         }
     }

@@ -341,3 +341,43 @@ fn a_nan_or_absurd_cmd_vel_is_refused() {
         assert!(f.stderr.contains("cmd_vel refused"), "{value}: {}", tail(&f.stderr, 20));
     }
 }
+
+/// p50 ≤ p99 ≤ max of a figure of `bench-ros2.json` (µs keys), with samples.
+fn ordered_figure(v: &serde_json::Value, what: &str) {
+    let vals: Vec<f64> = ["p50_us", "p99_us", "max_us"]
+        .iter()
+        .map(|k| v[*k].as_f64().unwrap_or_else(|| panic!("{what}: no {k} in {v}")))
+        .collect();
+    assert!(vals[0] > 0.0 && vals[0] <= vals[1] && vals[1] <= vals[2], "{what}: {vals:?}");
+    assert!(v["samples"].as_u64().is_some_and(|n| n > 0), "{what}: samples {v}");
+}
+
+#[test]
+fn bench_ros2_writes_the_ros2_hop_beside_the_iceoryx2_ones() {
+    let py = ros_python();
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cmd = Command::new(bin("launch"));
+    cmd.current_dir(repo_root()).args(["bench", "--ros2", "--realtime", "3", "--ros-python"]).arg(&py);
+    cmd.arg("--out").arg(tmp.path());
+    let f = Watched::spawn(cmd, "launch bench --ros2").wait(WATCHDOG);
+    ok(&f, "launch bench --ros2");
+    for line in ["iceoryx2: plant → agent (robots 1, 3)", "ROS 2 round trip", "robot 2's command in"] {
+        assert!(f.stdout.contains(line), "table lacks `{line}`:\n{}", f.stdout);
+    }
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("bench-ros2.json")).unwrap()).unwrap();
+    assert_domain_clean(j["domain"].as_str().unwrap());
+    assert!(j["agents"][1].as_str().unwrap().contains("ros2"), "{}", j["agents"]);
+    assert!(j["ticks"].as_u64().unwrap() >= 60, "{}", j["ticks"]);
+    for hop in ["plant_to_agent", "agent_to_plant"] {
+        ordered_figure(&j["iceoryx2_hops"][hop], &format!("iceoryx2 {hop}"));
+        ordered_figure(&j["ros2_iceoryx2_hops"][hop], &format!("robot 2 {hop}"));
+        for robot in ["robot 1", "robot 2", "robot 3"] {
+            ordered_figure(&j["hops_per_robot"][robot][hop], &format!("{robot} {hop}"));
+        }
+    }
+    ordered_figure(&j["ros2_round_trip"], "the bridge's round trip");
+    ordered_figure(&j["plant_tick_with_ros2"], "the plant's tick");
+    assert_eq!(j["late_commands_per_robot"].as_array().unwrap().len(), 3);
+}
