@@ -378,6 +378,7 @@ fn drive(
         fine_timer_slack();
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
+    let clock = if ipc::realtime::is_fifo() { clock.without_pre_wake() } else { clock };
     let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
     driver.live = Some(live);
     driver.run()

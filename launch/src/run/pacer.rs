@@ -74,13 +74,21 @@ pub struct TickClock<T: TimeSource> {
     t0_ns: u64,
     /// The tick period, ns.
     dt_ns: f64,
+    /// Whether a realtime tick is slept in two parts, waking 1 ms before it (see `realtime`).
+    pre_wake: bool,
 }
 
 impl<T: TimeSource> TickClock<T> {
     /// A clock of period 1/`rate_hz` s whose tick 0 starts about 1 ms from now.
     pub fn new(mode: Mode, rate_hz: f64, source: T) -> Self {
         let t0_ns = source.now_ns() + START_DELAY_NS;
-        Self { mode, source, t0_ns, dt_ns: 1e9 / rate_hz }
+        Self { mode, source, t0_ns, dt_ns: 1e9 / rate_hz, pre_wake: true }
+    }
+
+    /// The same clock sleeping to each tick in one absolute sleep: one wake-up a tick less. For
+    /// a launcher under SCHED_FIFO, which the scheduler wakes at once (BENCHMARKS.md, issue 30).
+    pub fn without_pre_wake(self) -> Self {
+        Self { pre_wake: false, ..self }
     }
 
     /// When realtime tick `k` should start: t0 + k·dt, from t0 every time (no accumulated drift).
@@ -94,7 +102,8 @@ impl<T: TimeSource> TickClock<T> {
         // the tick on an absolute clock_nanosleep: a single long sleep was measured to start
         // ticks later (the vCPU wakes from a deeper idle).
         let now = self.source.now_ns();
-        if scheduled > now + COARSE_MIN_NS
+        if self.pre_wake
+            && scheduled > now + COARSE_MIN_NS
             && self.source.nap(Duration::from_nanos(scheduled - now - FINE_SLEEP_NS))? == Wake::Terminate
         {
             return Ok(Paced::Interrupted);
@@ -245,6 +254,21 @@ mod tests {
         // Tick 0 is 1 ms away: no coarse nap; every later one naps to 1 ms before its tick.
         assert_eq!(clock.source.naps.len(), 999);
         assert!(clock.source.naps.iter().all(|&n| n == 50_000_000 - 3_000_000 - FINE_SLEEP_NS));
+    }
+
+    #[test]
+    fn without_pre_wake_each_tick_is_one_absolute_sleep_on_the_same_schedule() {
+        let mut clock =
+            TickClock::new(Mode::Realtime, 20.0, FakeTime { now_ns: 5_000, ..FakeTime::default() }).without_pre_wake();
+        let t0 = 5_000 + START_DELAY_NS;
+        for k in 0..100 {
+            let s = start(clock.pace(k).unwrap());
+            assert_eq!(s.scheduled_ns, t0 + k * 50_000_000, "tick {k}");
+            clock.source.now_ns += 3_000_000;
+        }
+        assert!(clock.source.naps.is_empty(), "{:?}", clock.source.naps);
+        assert_eq!(clock.source.sleeps.len(), 100);
+        assert_eq!(clock.source.sleeps.last().copied(), Some(t0 + 99 * 50_000_000));
     }
 
     #[test]
