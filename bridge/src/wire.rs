@@ -199,7 +199,10 @@ fn decode_models(r: &mut Reader<'_>) -> Result<(PlantConfig, SensingConfig), Wir
         seed: u64::from(r.u()?) | (u64::from(r.u()?) << 32),
         delay_ticks: r.u()?,
         frame: range("sensing.frame", r.u()?, 1)? as u8,
-        _reserved: [0; 3],
+        model: range("sensing.model", r.u()?, SensingConfig::RANGE_BEARING.into())? as u8,
+        _reserved: [0; 2],
+        range_m: r.f("sensing.range_m")?,
+        fov_deg: r.f("sensing.fov_deg")?,
     };
     Ok((plant, sensing))
 }
@@ -241,6 +244,9 @@ impl RunInfo {
         w.u((q.seed >> 32) as u32);
         w.u(q.delay_ticks);
         w.u(q.frame.into());
+        w.u(q.model.into());
+        w.f(q.range_m);
+        w.f(q.fov_deg);
         w.u(policy_code(self.restart.policy));
         w.u(self.restart.max_restarts);
         w.f(self.restart.backoff.as_secs_f64());

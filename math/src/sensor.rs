@@ -41,6 +41,32 @@ impl SensorParams {
     }
 }
 
+/// A range-and-bearing sensor's view: robot i sees neighbour j when the displacement p_j − p_i
+/// is at most `range_m` long and within `fov_deg / 2` of robot i's heading either side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldOfView {
+    /// The longest distance seen, m (> 0).
+    pub range_m: f64,
+    /// The whole field of view, centred on the heading, degrees, in (0, 360].
+    pub fov_deg: f64,
+}
+
+impl FieldOfView {
+    /// Whether a neighbour at `world_m` (p_j − p_i, world frame) is seen by a robot heading
+    /// `heading_rad`.
+    pub fn sees(&self, world_m: Vector2<f64>, heading_rad: f64) -> bool {
+        let r = world_m.norm();
+        if r > self.range_m {
+            return false;
+        }
+        if self.fov_deg >= 360.0 || r == 0.0 {
+            return true;
+        }
+        let body = rotate(-heading_rad, world_m);
+        body.y.atan2(body.x).abs() <= (self.fov_deg / 2.0).to_radians()
+    }
+}
+
 /// The random streams, so that no two draws of one (tick, robot, neighbour) share a number.
 #[derive(Debug, Clone, Copy)]
 enum Stream {
@@ -242,6 +268,25 @@ mod tests {
         let errs: Vec<_> = (0..20_000).map(|k| measured_heading(&p, k, 2, 1.0) - 1.0).collect();
         let (m, s) = mean_std(&errs);
         assert!(m.abs() < 4.0 * 0.05 / 20_000f64.sqrt() && (s - 0.05).abs() < 0.002, "{m} {s}");
+    }
+
+    #[test]
+    fn field_of_view_hides_what_is_behind_or_beyond_range() {
+        use std::f64::consts::PI;
+        let fov = FieldOfView { range_m: 3.0, fov_deg: 90.0 };
+        // Heading +x: 2 m ahead is seen, 2 m behind and 4 m ahead are not.
+        assert!(fov.sees(Vector2::new(2.0, 0.0), 0.0));
+        assert!(!fov.sees(Vector2::new(-2.0, 0.0), 0.0));
+        assert!(!fov.sees(Vector2::new(4.0, 0.0), 0.0));
+        // 45° either side is the edge; 50° is outside.
+        let at = |deg: f64| Vector2::new(deg.to_radians().cos(), deg.to_radians().sin());
+        assert!(fov.sees(at(44.9), 0.0) && fov.sees(at(-44.9), 0.0));
+        assert!(!fov.sees(at(50.0), 0.0) && !fov.sees(at(-50.0), 0.0));
+        // The field turns with the heading: heading −x, the one behind is in front.
+        assert!(fov.sees(Vector2::new(-2.0, 0.0), PI) && !fov.sees(Vector2::new(2.0, 0.0), PI));
+        // A full circle sees everything within range.
+        let all = FieldOfView { range_m: 3.0, fov_deg: 360.0 };
+        assert!(all.sees(Vector2::new(-2.0, 0.1), 0.0) && !all.sees(Vector2::new(-3.1, 0.0), 0.0));
     }
 
     #[test]

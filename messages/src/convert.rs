@@ -7,7 +7,7 @@ use crate::{Pose, WheelSpeeds};
 use math::control::LawParams;
 use math::dynamics::DynamicsParams;
 use math::kinematics::DiffDrive;
-use math::sensor::{SensorFrame, SensorParams};
+use math::sensor::{FieldOfView, SensorFrame, SensorParams};
 
 impl From<Pose> for math::Pose {
     fn from(p: Pose) -> Self {
@@ -69,6 +69,23 @@ pub struct UnknownPlantModel {
     pub code: u8,
 }
 
+/// Which sensor model plays robot i's sensor, with the model's own parameters (the camera's,
+/// [`SensorParams`], are common to both).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SensorModel {
+    /// The camera-like sensor (`plant::sensors::Camera`; the ideal one when it adds nothing).
+    Camera,
+    /// The camera's, blind beyond a range and outside a field of view (`math::sensor::FieldOfView`).
+    RangeBearing(FieldOfView),
+}
+
+/// A sensor model code this build does not know (a launcher newer than the plant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("`sensing.model` = {code} is not a sensor model this build knows (0 camera, 1 range_bearing)")]
+pub struct UnknownSensorModel {
+    pub code: u8,
+}
+
 impl RunConfig {
     /// The control law's parameters: K and v*.
     pub fn law(&self) -> LawParams {
@@ -102,7 +119,19 @@ impl RunConfig {
         }
     }
 
-    /// The sensor model's parameters.
+    /// The sensor model and its own parameters.
+    pub fn sensor_model(&self) -> Result<SensorModel, UnknownSensorModel> {
+        let s = &self.sensing;
+        match s.model {
+            SensingConfig::CAMERA => Ok(SensorModel::Camera),
+            SensingConfig::RANGE_BEARING => {
+                Ok(SensorModel::RangeBearing(FieldOfView { range_m: s.range_m, fov_deg: s.fov_deg }))
+            }
+            code => Err(UnknownSensorModel { code }),
+        }
+    }
+
+    /// The sensor's common parameters (noise, delay, dropout, frame, seed).
     pub fn sensor(&self) -> SensorParams {
         let s = &self.sensing;
         SensorParams {
@@ -146,7 +175,21 @@ impl SensingConfig {
             seed: s.seed,
             delay_ticks: s.delay_ticks,
             frame: frame_code(s.frame),
-            _reserved: [0; 3],
+            model: Self::CAMERA,
+            _reserved: [0; 2],
+            range_m: 0.0,
+            fov_deg: 0.0,
+        }
+    }
+
+    /// The wire form of the sensor model and the common parameters `s`.
+    pub fn from_model(model: &SensorModel, s: &SensorParams) -> Self {
+        let common = Self::from_params(s);
+        match model {
+            SensorModel::Camera => common,
+            SensorModel::RangeBearing(v) => {
+                Self { model: Self::RANGE_BEARING, range_m: v.range_m, fov_deg: v.fov_deg, ..common }
+            }
         }
     }
 }
@@ -205,6 +248,22 @@ mod tests {
         let mut c = config();
         c.sensing = SensingConfig::from_params(&s);
         assert_eq!(c.sensor(), s);
+    }
+
+    #[test]
+    fn sensor_models_round_trip_and_unknown_codes_are_refused() {
+        let s = SensorParams { noise_std_m: 0.01, seed: 3, ..SensorParams::default() };
+        let view = FieldOfView { range_m: 2.5, fov_deg: 120.0 };
+        for model in [SensorModel::Camera, SensorModel::RangeBearing(view)] {
+            let mut c = config();
+            c.sensing = SensingConfig::from_model(&model, &s);
+            assert_eq!(c.sensor(), s);
+            assert_eq!(c.sensor_model(), Ok(model));
+        }
+        assert_eq!(SensingConfig::from_model(&SensorModel::Camera, &s), SensingConfig::from_params(&s));
+        let mut c = config();
+        c.sensing.model = 7;
+        assert_eq!(c.sensor_model(), Err(UnknownSensorModel { code: 7 }));
     }
 
     #[test]

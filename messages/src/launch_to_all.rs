@@ -96,7 +96,14 @@ pub struct SensingConfig {
     pub delay_ticks: u32,
     /// 0: world frame; 1: robot i's frame ([`SensorFrame`]).
     pub frame: u8,
-    pub _reserved: [u8; 3],
+    /// [`SensingConfig::CAMERA`] or [`SensingConfig::RANGE_BEARING`] (`[sensing] model`).
+    pub model: u8,
+    pub _reserved: [u8; 2],
+    /// The range-and-bearing model's range, m (0 for the others).
+    pub range_m: f64,
+    /// The range-and-bearing model's field of view, centred on the heading, degrees (0 for the
+    /// others).
+    pub fov_deg: f64,
 }
 
 impl PlantConfig {
@@ -111,6 +118,11 @@ impl SensingConfig {
     pub const WORLD: u8 = crate::common::frame::WORLD;
     /// `frame` of displacements in robot i's own frame.
     pub const BODY: u8 = crate::common::frame::BODY;
+    /// `model` of the camera-like sensor (ideal when it adds nothing to the truth).
+    pub const CAMERA: u8 = 0;
+    /// `model` of the range-and-bearing sensor: the camera's, blind beyond `range_m` and
+    /// outside `fov_deg`.
+    pub const RANGE_BEARING: u8 = 1;
 }
 
 /// How a run's iceoryx2 events wake the process they notify.

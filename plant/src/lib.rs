@@ -44,6 +44,9 @@ pub enum PlantError {
     /// The run asks for a plant model this build does not have.
     #[error(transparent)]
     Model(#[from] messages::convert::UnknownPlantModel),
+    /// The run asks for a sensor model this build does not have.
+    #[error(transparent)]
+    Sensor(#[from] messages::convert::UnknownSensorModel),
     /// A transport other than iceoryx2 (another implementation of [`PlantBus`]) failed.
     #[error("{transport} transport: cannot {what}: {source}")]
     Bus {

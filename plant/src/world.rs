@@ -6,7 +6,7 @@ use crate::models::Model;
 use crate::sensors::{Scene, Sensor};
 use math::kinematics::{self, DiffDrive, control_point};
 use math::{Pose, WheelSpeeds};
-use messages::convert::{UnknownPlantModel, frame_code};
+use messages::convert::frame_code;
 use messages::launch_to_all::RunConfig;
 use messages::plant_to_agent::Sensing;
 use messages::plant_to_launch::{CommandSource, EdgeState, Frame, RobotState};
@@ -29,8 +29,8 @@ pub struct World {
 
 impl World {
     /// The world at t = 0, as the configuration places it; refused when the configuration names
-    /// a plant model this build does not have.
-    pub fn new(config: &RunConfig) -> Result<Self, UnknownPlantModel> {
+    /// a plant or sensor model this build does not have.
+    pub fn new(config: &RunConfig) -> Result<Self, crate::PlantError> {
         let n = config.robot_count as usize;
         let mut neighbours = vec![Vec::new(); n];
         for e in config.edges() {
@@ -42,7 +42,7 @@ impl World {
             config: *config,
             robot: config.robot(),
             model: Model::new(&config.plant_params()?, config.axle_track_m, &poses),
-            sensor: Sensor::new(config.sensor(), &poses),
+            sensor: Sensor::new(&config.sensor_model()?, config.sensor(), &poses),
             poses,
             last_applied: vec![WheelSpeeds::ZERO; n],
             missing_streak: vec![0; n],

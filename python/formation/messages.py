@@ -153,8 +153,19 @@ class SensingConfig(_Message):
         ("seed", u64),
         ("delay_ticks", u32),
         ("frame", u8),
-        ("_reserved", u8 * 3),
+        # SENSOR_MODEL_CAMERA or SENSOR_MODEL_RANGE_BEARING (``[sensing] model``).
+        ("model", u8),
+        ("_reserved", u8 * 2),
+        # The range-and-bearing model's range, m, and field of view, degrees (0 for the others).
+        ("range_m", f64),
+        ("fov_deg", f64),
     ]
+
+
+#: ``SensingConfig.model``: the camera-like sensor (ideal when it adds nothing).
+SENSOR_MODEL_CAMERA = 0
+#: ``SensingConfig.model``: the range-and-bearing sensor (limited range and field of view).
+SENSOR_MODEL_RANGE_BEARING = 1
 
 
 #: ``RunConfig.event_kind`` (``EventKind::code``): unix datagram sockets, iceoryx2's default.

@@ -21,8 +21,8 @@ RUST_SIZES = {
     "WheelCommand": 56,
     "EdgeSpec": 16,
     "PlantConfig": 56,
-    "SensingConfig": 40,
-    "RunConfig": 2480,
+    "SensingConfig": 56,
+    "RunConfig": 2496,
     "Tick": 40,
     "RobotState": 112,
     "EdgeState": 24,
@@ -88,6 +88,19 @@ def test_offsets_of_the_agent_messages():
     assert r["initial_poses"] == {"offset": 80, "size": 16 * 24}
     assert r["edges"] == {"offset": 464, "size": 120 * 16}
     assert r["plant"]["offset"] == 2384 and r["sensing"]["offset"] == 2440
+    q = layout()["SensingConfig"]["fields"]
+    assert [(k, v["offset"]) for k, v in q.items()] == [
+        ("noise_std_m", 0),
+        ("dropout", 8),
+        ("heading_noise_std_rad", 16),
+        ("seed", 24),
+        ("delay_ticks", 32),
+        ("frame", 36),
+        ("model", 37),
+        ("_reserved", 38),
+        ("range_m", 40),
+        ("fov_deg", 48),
+    ]
 
 
 def test_type_names_are_the_rust_type_names():

@@ -37,7 +37,7 @@ use math::Pose;
 use math::kinematics::{DiffDrive, control_point};
 use messages::launch_to_all::{EdgeSpec, EventKind, PlantConfig, RunConfig, SensingConfig};
 use messages::{MAX_EDGES, MAX_ROBOTS};
-pub use models::{PlantModel, PlantSection, SensingSection};
+pub use models::{PlantModel, PlantSection, RangeBearingSection, SensingModel, SensingSection};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -382,6 +382,12 @@ pub enum ScenarioError {
         "`sensing.heading_noise_std_rad` = {value}: heading noise only acts with `sensing.frame = \"body\"` (in the world frame the agent rotates nothing)"
     )]
     HeadingNoiseInWorldFrame { value: f64 },
+    #[error(
+        "`sensing.model` = \"{model}\" {}",
+        if *.given { "takes no `[sensing.range_bearing]` table (its keys are the range_bearing model's: set `model = \"range_bearing\"` or remove it)" }
+        else { "needs a `[sensing.range_bearing]` table with `range_m` and `fov_deg`" }
+    )]
+    SensingModelTable { model: &'static str, given: bool },
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
@@ -779,15 +785,7 @@ impl Scenario {
                 max_torque_nm: self.plant.max_torque_nm,
                 substep_s: self.plant.substep_s,
             },
-            sensing: SensingConfig {
-                noise_std_m: self.sensing.noise_std_m,
-                dropout: self.sensing.dropout,
-                heading_noise_std_rad: self.sensing.heading_noise_std_rad,
-                seed: self.sensing.seed,
-                delay_ticks: self.sensing.delay_ticks,
-                frame: messages::convert::frame_code(self.sensing.frame),
-                _reserved: [0; 3],
-            },
+            sensing: SensingConfig::from_model(&self.sensing.model(), &self.sensing.params()),
         }
     }
 }

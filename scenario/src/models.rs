@@ -5,7 +5,8 @@
 use super::ScenarioError;
 use crate::limits::{self, non_negative_at_most, positive_at_most};
 use math::dynamics::{self, DynamicsParams};
-use math::sensor::{SensorFrame, SensorParams};
+use math::sensor::{FieldOfView, SensorFrame, SensorParams};
+use messages::convert::SensorModel;
 use serde::{Deserialize, Serialize};
 
 /// The most ticks a sensor may lag (the plant keeps that many past states).
@@ -146,10 +147,57 @@ impl PlantSection {
     }
 }
 
+/// `[sensing] model`: which sensor model plays the robots' sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensingModel {
+    /// The camera-like sensor: noise, delay, dropout, frame (ideal when all are off).
+    #[default]
+    Camera,
+    /// The camera's, blind beyond `range_m` and outside `fov_deg` (`[sensing.range_bearing]`).
+    RangeBearing,
+}
+
+impl SensingModel {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Camera => "camera",
+            Self::RangeBearing => "range_bearing",
+        }
+    }
+}
+
+/// `[sensing.range_bearing]`: the range-and-bearing model's own keys, both required.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeBearingSection {
+    /// The longest distance seen, m, in (0, 10 000].
+    pub range_m: f64,
+    /// The whole field of view, centred on the robot's heading, degrees, in (0, 360].
+    pub fov_deg: f64,
+}
+
+impl RangeBearingSection {
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        positive_at_most("sensing.range_bearing.range_m", self.range_m, limits::MAX_LENGTH_M)?;
+        positive_at_most("sensing.range_bearing.fov_deg", self.fov_deg, 360.0)
+    }
+
+    pub fn view(&self) -> FieldOfView {
+        FieldOfView { range_m: self.range_m, fov_deg: self.fov_deg }
+    }
+}
+
 /// `[sensing]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensingSection {
+    /// The sensor model (`camera` or `range_bearing`).
+    #[serde(default)]
+    pub model: SensingModel,
+    /// The range-and-bearing model's keys (required with it, refused without it).
+    #[serde(default)]
+    pub range_bearing: Option<RangeBearingSection>,
     /// σ of the Gaussian noise on each displacement component, m.
     #[serde(default)]
     pub noise_std_m: f64,
@@ -182,7 +230,26 @@ impl SensingSection {
         }
     }
 
+    /// The chosen model with its own parameters (the section must be valid).
+    pub fn model(&self) -> SensorModel {
+        match (self.model, &self.range_bearing) {
+            (SensingModel::Camera, _) => SensorModel::Camera,
+            (SensingModel::RangeBearing, Some(rb)) => SensorModel::RangeBearing(rb.view()),
+            // Refused by `validate`; a full circle of no range sees nothing.
+            (SensingModel::RangeBearing, None) => {
+                SensorModel::RangeBearing(FieldOfView { range_m: 0.0, fov_deg: 360.0 })
+            }
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        match (self.model, &self.range_bearing) {
+            (SensingModel::Camera, None) => {}
+            (SensingModel::RangeBearing, Some(rb)) => rb.validate()?,
+            (model, table) => {
+                return Err(ScenarioError::SensingModelTable { model: model.as_str(), given: table.is_some() });
+            }
+        }
         non_negative_at_most("sensing.noise_std_m", self.noise_std_m, limits::MAX_LENGTH_M)?;
         non_negative_at_most(
             "sensing.heading_noise_std_rad",

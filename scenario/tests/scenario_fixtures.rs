@@ -122,3 +122,18 @@ fn the_events_key_picks_the_runs_event_kind() {
     assert_eq!(default.events, None);
     assert_eq!(default.run_config(1).events(), Ok(EventKind::Socket), "socket unless asked");
 }
+
+#[test]
+#[allow(clippy::unwrap_used)]
+fn range_bearing_model_is_chosen_by_its_key_and_crosses_to_the_wire() {
+    use messages::launch_to_all::SensingConfig;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good/sensing_range_bearing.toml");
+    let s = Scenario::load(&path).unwrap();
+    assert_eq!(s.sensing.model, scenario::SensingModel::RangeBearing);
+    let wire = s.run_config(0).sensing;
+    assert_eq!((wire.model, wire.range_m, wire.fov_deg), (SensingConfig::RANGE_BEARING, 4.0, 120.0));
+    // Without the key: the camera, with no range-and-bearing parameters on the wire.
+    let d = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good/minimal.toml")).unwrap();
+    let wire = d.run_config(0).sensing;
+    assert_eq!((wire.model, wire.range_m, wire.fov_deg), (SensingConfig::CAMERA, 0.0, 0.0));
+}

@@ -245,6 +245,11 @@ fn f64_of(v: &Value, what: &str) -> Result<f64, String> {
     }
 }
 
+/// A number an older export may lack (0 then).
+fn optional_f64(v: &Value, what: &str) -> Result<f64, String> {
+    if v.is_null() { Ok(0.0) } else { f64_of(v, what) }
+}
+
 fn u64_of(v: &Value, what: &str) -> Result<u64, String> {
     let n = match v {
         Value::String(s) => s.parse::<u64>().ok(),
@@ -295,6 +300,8 @@ pub fn config_from_json(head: &Value) -> Result<(RunConfig, u32), String> {
     let (p, s) = (&c["plant"], &c["sensing"]);
     let model = u32_of(&p["model"], "plant.model")?;
     let frame = u32_of(&s["frame"], "sensing.frame")?;
+    // Exports from before `[sensing] model` have the camera, without its keys.
+    let sensor_model = if s["model"].is_null() { 0 } else { u32_of(&s["model"], "sensing.model")? };
     let mut config = RunConfig::paper()
         .with_rate(f("rate_hz")?)
         .with_gain(f("gain")?)
@@ -318,7 +325,10 @@ pub fn config_from_json(head: &Value) -> Result<(RunConfig, u32), String> {
             seed: u64_of(&s["seed"], "sensing.seed")?,
             delay_ticks: u32_of(&s["delay_ticks"], "sensing.delay_ticks")?,
             frame: u8::try_from(frame).map_err(|_| format!("sensing.frame: {frame} is no frame"))?,
-            _reserved: [0; 3],
+            model: u8::try_from(sensor_model).map_err(|_| format!("sensing.model: {sensor_model} is no model"))?,
+            _reserved: [0; 2],
+            range_m: optional_f64(&s["range_m"], "sensing.range_m")?,
+            fov_deg: optional_f64(&s["fov_deg"], "sensing.fov_deg")?,
         });
     config.hold_ticks = u32_of(&c["hold_ticks"], "hold_ticks")?;
     config.launcher_pid = u32_of(&c["launcher_pid"], "launcher_pid")?;
@@ -414,6 +424,9 @@ pub fn config_json(samples: &Samples) -> Value {
                 "seed": c.sensing.seed,
                 "delay_ticks": c.sensing.delay_ticks,
                 "frame": c.sensing.frame,
+                "model": c.sensing.model,
+                "range_m": num(c.sensing.range_m),
+                "fov_deg": num(c.sensing.fov_deg),
             },
         },
     })

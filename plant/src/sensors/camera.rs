@@ -24,12 +24,17 @@ impl Camera {
     }
 }
 
-impl Sense for Camera {
-    fn frame(&self) -> SensorFrame {
-        self.params.frame
-    }
-
-    fn read(&self, scene: &Scene<'_>, id: u32, tick: u64) -> Reading {
+impl Camera {
+    /// What robot `id` reports at tick `tick` of the neighbours `seen` keeps (given p_j − p_i in
+    /// the world frame and robot i's heading, both at the time of measurement); the others are
+    /// missing from the sample, as a dropped one is.
+    pub fn read_seen(
+        &self,
+        scene: &Scene<'_>,
+        id: u32,
+        tick: u64,
+        seen: impl Fn(nalgebra::Vector2<f64>, f64) -> bool,
+    ) -> Reading {
         let i = id as usize - 1;
         let mut neighbours = [Neighbour::default(); MAX_NEIGHBOURS];
         let mut count = 0;
@@ -41,6 +46,9 @@ impl Sense for Camera {
         let p_i = control_point(&then[i], c);
         for &(j, d) in scene.neighbours[i].iter().take(MAX_NEIGHBOURS) {
             let world = control_point(&then[j as usize - 1], c) - p_i;
+            if !seen(world, then[i].theta_rad) {
+                continue;
+            }
             if let Some(m) = sensor::measure(&self.params, tick, id, j, world, then[i].theta_rad) {
                 neighbours[count] =
                     Neighbour { id: j, _reserved: 0, displacement_m: [m.x, m.y], desired_distance_m: d };
@@ -53,6 +61,16 @@ impl Sense for Camera {
             SensorFrame::Body => sensor::measured_heading(&self.params, tick, id, theta),
         };
         Reading { neighbours, count, heading_rad }
+    }
+}
+
+impl Sense for Camera {
+    fn frame(&self) -> SensorFrame {
+        self.params.frame
+    }
+
+    fn read(&self, scene: &Scene<'_>, id: u32, tick: u64) -> Reading {
+        self.read_seen(scene, id, tick, |_, _| true)
     }
 
     fn record(&mut self, poses: &[Pose]) {

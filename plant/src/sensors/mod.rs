@@ -1,16 +1,19 @@
 //! Sensor models: what robot i's sensor reports of its neighbours each tick. A model is one file
 //! here implementing [`Sense`] and one variant of [`Sensor`]; [`Sensor::new`] picks it from the
-//! run's `[sensing]` parameters.
+//! run's `[sensing] model` and parameters.
 
 mod camera;
 mod ideal;
+mod range_bearing;
 
 pub use camera::Camera;
 pub use ideal::Ideal;
+pub use range_bearing::RangeBearing;
 
 use math::Pose;
 use math::sensor::{SensorFrame, SensorParams};
 use messages::MAX_NEIGHBOURS;
+use messages::convert::SensorModel;
 use messages::plant_to_agent::Neighbour;
 
 /// What the sensors look at: the robots now, and the formation graph.
@@ -48,18 +51,25 @@ pub trait Sense {
 pub enum Sensor {
     Ideal(Ideal),
     Camera(Camera),
+    RangeBearing(RangeBearing),
 }
 
 impl Sensor {
-    /// The ideal sensor when `params` add nothing to the truth, else the camera-like one.
-    pub fn new(params: SensorParams, initial: &[Pose]) -> Self {
-        if params.is_ideal() { Self::Ideal(Ideal) } else { Self::Camera(Camera::new(params, initial)) }
+    /// The run's model: for the camera, the ideal sensor when `params` add nothing to the
+    /// truth, else the camera-like one.
+    pub fn new(model: &SensorModel, params: SensorParams, initial: &[Pose]) -> Self {
+        match model {
+            SensorModel::Camera if params.is_ideal() => Self::Ideal(Ideal),
+            SensorModel::Camera => Self::Camera(Camera::new(params, initial)),
+            SensorModel::RangeBearing(view) => Self::RangeBearing(RangeBearing::new(*view, params, initial)),
+        }
     }
 
     pub fn sense(&self) -> &dyn Sense {
         match self {
             Self::Ideal(s) => s,
             Self::Camera(s) => s,
+            Self::RangeBearing(s) => s,
         }
     }
 
@@ -67,6 +77,7 @@ impl Sensor {
         match self {
             Self::Ideal(s) => s,
             Self::Camera(s) => s,
+            Self::RangeBearing(s) => s,
         }
     }
 }

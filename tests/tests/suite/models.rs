@@ -131,3 +131,94 @@ fn bad_study_flags_are_refused_naming_the_flag() {
         assert!(!out.exists(), "{flag} {value}: nothing written");
     }
 }
+
+#[test]
+fn range_bearing_sensor_hides_the_neighbours_out_of_range_or_out_of_view() {
+    use math::kinematics::control_point;
+    use math::sensor::FieldOfView;
+    let _cpu = shared_cpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let (range_m, fov_deg) = (6.0, 120.0);
+    let scenario = scenario_with(
+        tmp.path(),
+        "range-bearing",
+        &format!(
+            "[sensing]\nmodel = \"range_bearing\"\n\n[sensing.range_bearing]\nrange_m = {range_m}\nfov_deg = {fov_deg}\n"
+        ),
+    );
+    let out = tmp.path().join("run");
+    run("lockstep", &scenario, &out, &[]);
+    let rec = launch::run_folder::recording::read_recording(&out.join("run.bin")).unwrap();
+    assert_eq!(rec.header.scenario.sensing.model, scenario::SensingModel::RangeBearing);
+    let view = FieldOfView { range_m, fov_deg };
+    let c = rec.header.scenario.robot.lookahead_m();
+    let neighbours = |i: u32| -> Vec<u32> {
+        rec.header
+            .scenario
+            .edges
+            .iter()
+            .filter_map(|e| match e.between {
+                [a, b] if a == i => Some(b),
+                [a, b] if b == i => Some(a),
+                _ => None,
+            })
+            .collect()
+    };
+    let (mut hidden, mut present) = (0, 0);
+    for frame in &rec.frames {
+        let point = |id: u32| control_point(&math::Pose::from(frame.robots[id as usize - 1].sensing.pose), c);
+        for (index, r) in frame.robots.iter().enumerate() {
+            let i = index as u32 + 1;
+            let heading = r.sensing.pose.theta_rad;
+            let got: Vec<u32> = r.sensing.neighbours.iter().map(|n| n.id).collect();
+            for j in neighbours(i) {
+                let d = point(j) - point(i);
+                // Far from the edges of the view, where rounding cannot decide.
+                let bearing = math::sensor::rotate(-heading, d);
+                let angle = bearing.y.atan2(bearing.x).abs().to_degrees();
+                if (d.norm() - range_m).abs() < 1e-6 || (angle - fov_deg / 2.0).abs() < 1e-6 {
+                    continue;
+                }
+                let seen = view.sees(d, heading);
+                assert_eq!(
+                    got.contains(&j),
+                    seen,
+                    "tick {} robot {i} neighbour {j}: {:.3} m at {angle:.1}°",
+                    frame.tick,
+                    d.norm()
+                );
+                if seen { present += 1 } else { hidden += 1 }
+            }
+        }
+    }
+    // At the start robot 1 (at the origin, heading +x) sees robot 2 (5 m ahead) but not robot 3
+    // (5.7 m away, 69° to its left).
+    let first: Vec<u32> = rec.frames[0].robots[0].sensing.neighbours.iter().map(|n| n.id).collect();
+    assert_eq!(first, [2]);
+    assert!(hidden > 0 && present > 0, "{hidden} hidden, {present} present");
+}
+
+#[test]
+fn bad_range_bearing_keys_are_refused_naming_field_and_value() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (keys, expect) in [
+        ("range_m = 3.0\nfov_deg = 0.0", "`sensing.range_bearing.fov_deg` must be positive, got 0"),
+        ("range_m = 3.0\nfov_deg = 400.0", "`sensing.range_bearing.fov_deg` must be in (0, 360], got 400"),
+        ("range_m = 0.0\nfov_deg = 90.0", "`sensing.range_bearing.range_m` must be positive, got 0"),
+        ("range_m = -1.0\nfov_deg = 90.0", "`sensing.range_bearing.range_m` must be positive, got -1"),
+    ] {
+        let path = scenario_with(
+            tmp.path(),
+            "bad",
+            &format!("[sensing]\nmodel = \"range_bearing\"\n\n[sensing.range_bearing]\n{keys}\n"),
+        );
+        let mut cmd = std::process::Command::new(bin("launch"));
+        cmd.args(["--mode", "lockstep", "--quiet", "--no-plots", "--scenario"])
+            .arg(&path)
+            .arg("--out")
+            .arg(tmp.path().join("out"));
+        let f = Watched::spawn(cmd, "launch").wait(WATCHDOG);
+        assert_eq!(f.status.code(), Some(2), "{keys}: {}", f.stderr);
+        assert!(f.stderr.contains(expect), "{keys}: {}", f.stderr);
+    }
+}

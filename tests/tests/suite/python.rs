@@ -72,7 +72,7 @@ fn python_messages_have_the_rust_layout() {
         l,
         SensingConfig,
         "SensingConfig",
-        [noise_std_m, dropout, heading_noise_std_rad, seed, delay_ticks, frame, _reserved]
+        [noise_std_m, dropout, heading_noise_std_rad, seed, delay_ticks, frame, model, _reserved, range_m, fov_deg]
     );
     check!(
         l,
