@@ -30,9 +30,14 @@ def main():
     node = Node("suite_recorder")
     got = {"odom": {str(i): [] for i in range(1, robots + 1)}, "tf": [], "clock": [], "errors": []}
     last = [None]
+    marked = [False]
 
     def seen():
         last[0] = time.monotonic()
+        # Once every robot's odom has come: the test may count ticks from here (out + ".seen").
+        if not marked[0] and all(got["odom"][str(i)] for i in range(1, robots + 1)):
+            marked[0] = True
+            open(out + ".seen", "w").close()
 
     def odom(i):
         def cb(m):

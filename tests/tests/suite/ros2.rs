@@ -182,18 +182,26 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors_besi
     // window waited on it would stall every topic for everyone).
     let doomed_rec = s.out("doomed.json");
     let doomed = s.python(&script, &[doomed_rec.to_str().unwrap(), "3", "90", "3"], "record.py (killed)");
-    // Realtime, 160 ticks: the bridge joins a live run, and ROS 2 sees it from discovery on (a
-    // second or two on a loaded machine: at least 20 ticks are asked for).
-    let run = s.launch("run", &["--duration", "8"]);
+    // Realtime: the bridge joins a live run, and ROS 2 sees it from discovery on, which takes
+    // seconds on a loaded machine. So the run is long, and the ticks are counted from the
+    // recorder's first odom of every robot (its `.seen` file), not from the run's start; 60 ticks
+    // later it is ended by SIGINT (the recording is written as at the end).
+    let run = s.launch("run", &["--duration", "120"]);
     assert!(wait_until(Duration::from_secs(20), || recorded_ticks(&s.out("run")) >= 1), "the run did not start");
     let mut cmd = Command::new(bin("ros2-bridge"));
     cmd.arg("--domain").arg(&s.domain);
     s.ros.env(&mut cmd, s.tmp.path());
     let bridge = Watched::spawn(cmd, "ros2-bridge");
-    wait_for_ticks(&s.out("run"), 60);
+    let seen = std::path::PathBuf::from(format!("{}.seen", rec.display()));
+    assert!(wait_until(Duration::from_secs(60), || seen.exists()), "no odom of every robot reached rclpy in 60 s");
+    let from = recorded_ticks(&s.out("run"));
+    wait_for_ticks(&s.out("run"), from + 30);
     signal(doomed.pid(), libc::SIGKILL);
     drop(doomed);
-    ok(&run.wait(WATCHDOG), "launch");
+    wait_for_ticks(&s.out("run"), from + 60);
+    signal(run.pid(), libc::SIGINT);
+    let f = run.wait(WATCHDOG);
+    assert_eq!(f.status.code(), Some(130), "launch after SIGINT: {}", tail(&f.stderr, 30));
     let b = bridge.wait(Duration::from_secs(30));
     ok(&b, "ros2-bridge");
     assert!(b.stderr.contains("the run ended (stop)"), "{}", b.stderr);
