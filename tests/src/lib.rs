@@ -58,6 +58,18 @@ impl Watched {
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
         let args: Vec<String> = cmd.get_args().map(|a| a.to_string_lossy().into_owned()).collect();
         let domain = args.windows(2).find(|w| w[0] == "--domain").map(|w| w[1].clone());
+        if FIFO_CHILDREN.get() {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: between fork and exec only sched_setscheduler, async-signal-safe; a refusal
+            // leaves the child on the normal scheduler (the probe said it is permitted).
+            unsafe {
+                cmd.pre_exec(|| {
+                    let param = libc::sched_param { sched_priority: TEST_RT_PRIORITY };
+                    libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+                    Ok(())
+                });
+            }
+        }
         let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
         Self { child: Some(child), what: what.into(), domain }
     }
@@ -335,10 +347,13 @@ pub fn signal(pid: u32, signal: i32) {
 }
 
 static CPU: std::sync::RwLock<()> = std::sync::RwLock::new(());
+/// Held by the [`realtime`] tests that run under SCHED_FIFO: one at a time.
+static FIFO: std::sync::Mutex<()> = std::sync::Mutex::new(());
+/// The SCHED_FIFO priority of the processes a [`realtime`] test starts.
+pub const TEST_RT_PRIORITY: i32 = 10;
 
-/// Held by a test that runs alone: one that counts late commands of a realtime run exactly (on a
-/// 2-core machine a busy neighbour test could make an agent miss its 25 ms deadline, failing the
-/// test for a reason that is not the system's), or one that keeps both cores busy.
+/// Held by a test that runs alone: one that keeps both cores busy or measures (the benchmarks),
+/// or a [`realtime`] one where SCHED_FIFO cannot be had.
 pub fn exclusive() -> std::sync::RwLockWriteGuard<'static, ()> {
     let start = Instant::now();
     let g = CPU.write().unwrap_or_else(|e| e.into_inner());
@@ -352,6 +367,61 @@ pub fn shared_cpu() -> std::sync::RwLockReadGuard<'static, ()> {
     let g = CPU.read().unwrap_or_else(|e| e.into_inner());
     note_lock_wait("shared", start);
     g
+}
+
+/// What a [`realtime`] test holds.
+pub enum Realtime {
+    /// Every process the test's thread starts through [`Watched`] (its launcher, bridges and
+    /// agents, and so all of theirs) runs under SCHED_FIFO, as `launch --rt-priority` runs a
+    /// robot's: a busy shared test beside it cannot make them late. The test's own threads (an
+    /// attacker, a token churner) stay on the normal scheduler.
+    Fifo { _one: std::sync::MutexGuard<'static, ()>, _shared: std::sync::RwLockReadGuard<'static, ()> },
+    /// SCHED_FIFO is not permitted (no CAP_SYS_NICE, `ulimit -r` 0): the test runs alone.
+    Alone(std::sync::RwLockWriteGuard<'static, ()>),
+}
+
+thread_local! {
+    /// Set while this thread holds [`Realtime::Fifo`].
+    static FIFO_CHILDREN: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Held by a test that counts the late commands of a realtime run exactly: on a 2-core machine a
+/// busy neighbour test could make an agent miss its 25 ms deadline, failing the test for a reason
+/// that is not the system's. Where SCHED_FIFO is permitted (as root, in CI) the test's processes
+/// run under it and it shares the cores with the other tests (one realtime test at a time);
+/// elsewhere, or with `FORMATION_TEST_FIFO=0`, it holds [`exclusive`] and runs alone.
+pub fn realtime() -> Realtime {
+    let start = Instant::now();
+    if std::env::var_os("FORMATION_TEST_FIFO").is_none_or(|v| v != "0") && fifo_permitted() {
+        let one = FIFO.lock().unwrap_or_else(|e| e.into_inner());
+        let shared = CPU.read().unwrap_or_else(|e| e.into_inner());
+        FIFO_CHILDREN.set(true);
+        note_lock_wait("realtime", start);
+        return Realtime::Fifo { _one: one, _shared: shared };
+    }
+    let g = CPU.write().unwrap_or_else(|e| e.into_inner());
+    note_lock_wait("exclusive", start);
+    Realtime::Alone(g)
+}
+
+impl Drop for Realtime {
+    fn drop(&mut self) {
+        FIFO_CHILDREN.set(false);
+    }
+}
+
+/// Whether this process may put a thread under SCHED_FIFO (tried once, on a thread of its own).
+fn fifo_permitted() -> bool {
+    static PERMITTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *PERMITTED.get_or_init(|| {
+        std::thread::spawn(|| {
+            let param = libc::sched_param { sched_priority: TEST_RT_PRIORITY };
+            // SAFETY: pthread_self() is this live thread, which ends right after.
+            unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0 }
+        })
+        .join()
+        .unwrap_or(false)
+    })
 }
 
 /// With `FORMATION_TEST_LOCK_LOG=FILE`, appends `TEST KIND WAITED_S` for each test's wait for the

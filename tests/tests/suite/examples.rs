@@ -39,10 +39,10 @@ fn locked(path: &Path) -> Vec<(String, String)> {
 
 /// Ignored in the README's test command: a cold build of the copy compiles iceoryx2 and the
 /// runtime's crates again (100–150 s of CPU; under load it starved the tests that hold
-/// [`exclusive`] for minutes). `.ci/run` runs it after the suite, alone:
-/// `cargo test --release --workspace --test suite -- --ignored`.
+/// [`exclusive`] for minutes). `.ci/run` runs it in a process of its own beside the tests, at
+/// nice 19: `cargo test --release --workspace --test suite -- --ignored`.
 #[test]
-#[ignore = "a cold cargo build of the copied example: .ci/run runs it after the suite (-- --ignored)"]
+#[ignore = "a cold cargo build of the copied example: .ci/run runs it beside the suite, at nice 19 (-- --ignored)"]
 fn the_rust_example_builds_outside_the_workspace_and_drives_a_robot() {
     let root = repo_root();
     let tmp = tempfile::tempdir().unwrap();

@@ -38,7 +38,7 @@ pub(crate) fn ok(f: &Finished) {
 }
 
 pub(crate) fn kill_agent_2_and_check(mode: &str, duration: &str, kill_tick: u64) {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain(&format!("kill{mode}"));
     let tmp = tempfile::tempdir().unwrap();
     let kill = format!("2@{kill_tick}");

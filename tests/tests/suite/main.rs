@@ -1,15 +1,16 @@
 //! The tests across processes, in one binary so that the workspace's crates link once: each
 //! module is one concern (a file of the former per-concern binaries), its tests named
 //! `MODULE::TEST` (`cargo test --release -p tests -- faults::`). Tests that start processes hold
-//! [`tests::shared_cpu`] or [`tests::exclusive`], so that one that counts realtime deadlines
-//! runs alone however many test threads run.
+//! [`tests::shared_cpu`], [`tests::realtime`] or [`tests::exclusive`], so that one that counts
+//! realtime deadlines runs under SCHED_FIFO (or alone, where that is not permitted) however many
+//! test threads run.
 // Tests: a failed unwrap is a failed test, with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod live_support;
 mod remote_support;
 
-// First in name order: the tests that run alone.
+// First in name order: the realtime tests (one at a time) and the ones that run alone.
 mod alone;
 
 mod bench;

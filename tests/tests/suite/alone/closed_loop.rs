@@ -1,4 +1,4 @@
-//! The tests of `closed_loop` that hold `exclusive()` (see `alone`): realtime_and_lockstep_give_the_same_trajectory.
+//! The tests of `closed_loop` that hold `realtime()` or `exclusive()` (see `alone`): realtime_and_lockstep_give_the_same_trajectory.
 
 use std::path::Path;
 use tests::*;
@@ -7,7 +7,7 @@ use crate::closed_loop::*;
 
 #[test]
 fn realtime_and_lockstep_give_the_same_trajectory() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let (d1, d2) = (unique_domain("rt"), unique_domain("ls"));
     let (t1, t2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let rt = launch(

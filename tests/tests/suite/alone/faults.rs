@@ -1,4 +1,4 @@
-//! The tests of `faults` that hold `exclusive()` (see `alone`), directly or through `kill_agent_2_and_check`: a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run.
+//! The tests of `faults` that hold `realtime()` or `exclusive()` (see `alone`), directly or through `kill_agent_2_and_check`: a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run.
 
 use std::time::Duration;
 use tests::*;
@@ -7,7 +7,7 @@ use crate::faults::*;
 
 #[test]
 fn a_second_agent_and_an_unknown_id_are_refused_and_so_is_a_second_run() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain("dup");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "5", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);

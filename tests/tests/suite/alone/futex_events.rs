@@ -1,4 +1,4 @@
-//! The tests of `futex_events` that hold `exclusive()` (see `alone`): futex_events_drive_the_same_trajectories_as_socket_events_bit_for_bit, a_paused_futex_agent_is_fresh_again_once_continued.
+//! The tests of `futex_events` that hold `realtime()` or `exclusive()` (see `alone`): futex_events_drive_the_same_trajectories_as_socket_events_bit_for_bit, a_paused_futex_agent_is_fresh_again_once_continued.
 
 use messages::plant_to_launch::CommandSource;
 use std::time::Duration;
@@ -8,7 +8,7 @@ use crate::futex_events::*;
 
 #[test]
 fn futex_events_drive_the_same_trajectories_as_socket_events_bit_for_bit() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let (socket, _) = run("lockstep", "socket", "5");
     let (futex, _) = run("lockstep", "futex", "5");
     assert_eq!(futex.frames.len(), 101);
@@ -23,7 +23,7 @@ fn futex_events_drive_the_same_trajectories_as_socket_events_bit_for_bit() {
 
 #[test]
 fn a_paused_futex_agent_is_fresh_again_once_continued() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain("futexpause");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(

@@ -1,4 +1,4 @@
-//! The tests of `models` that hold `exclusive()` (see `alone`): same_seed_same_run_in_both_modes_another_seed_another_run.
+//! The tests of `models` that hold `realtime()` or `exclusive()` (see `alone`): same_seed_same_run_in_both_modes_another_seed_another_run.
 
 use tests::*;
 #[allow(unused_imports)]
@@ -6,7 +6,7 @@ use crate::models::*;
 
 #[test]
 fn same_seed_same_run_in_both_modes_another_seed_another_run() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let seeded = scenario_with(tmp.path(), "camera5", &format!("{CAMERA}seed = 5"));
     let other = scenario_with(tmp.path(), "camera6", &format!("{CAMERA}seed = 6"));

@@ -1,4 +1,4 @@
-//! The tests of `remote` that hold `exclusive()` (see `alone`): bench_remote_quick_reports_the_bridge_beside_the_local_cycle, a_key_holder_can_neither_drive_stop_wedge_nor_end_another_hosts_robot, hosts_of_one_name_all_join_and_drive, idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged.
+//! The tests of `remote` that hold `realtime()` or `exclusive()` (see `alone`): bench_remote_quick_reports_the_bridge_beside_the_local_cycle, a_key_holder_can_neither_drive_stop_wedge_nor_end_another_hosts_robot, hosts_of_one_name_all_join_and_drive, idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged.
 
 use crate::remote_support::*;
 use messages::plant_to_launch::CommandSource;
@@ -38,7 +38,7 @@ fn bench_remote_quick_reports_the_bridge_beside_the_local_cycle() {
 
 #[test]
 fn a_key_holder_can_neither_drive_stop_wedge_nor_end_another_hosts_robot() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let password = "0123456789abcdef-hostile";
     let key = key_file(tmp.path(), "key", password);
@@ -95,7 +95,7 @@ fn a_key_holder_can_neither_drive_stop_wedge_nor_end_another_hosts_robot() {
 
 #[test]
 fn hosts_of_one_name_all_join_and_drive() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-onename");
     let (a, b, c) = (unique_domain("nameA"), unique_domain("nameB"), unique_domain("nameC"));
@@ -127,7 +127,7 @@ fn hosts_of_one_name_all_join_and_drive() {
 
 #[test]
 fn idle_connections_and_password_guesses_keep_no_bridge_out_and_are_logged() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let password = "0123456789abcdef-flood";
     let key = key_file(tmp.path(), "key", password);

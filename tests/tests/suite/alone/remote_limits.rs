@@ -1,4 +1,4 @@
-//! The tests of `remote_limits` that hold `exclusive()` (see `alone`): idle_connections_from_a_host_that_goes_silent_stall_no_remote_robot, bursts_of_idle_connections_expiring_together_delay_no_remote_robot, token_churn_on_a_hosts_own_robot_delays_no_other_hosts_robot.
+//! The tests of `remote_limits` that hold `realtime()` or `exclusive()` (see `alone`): idle_connections_from_a_host_that_goes_silent_stall_no_remote_robot, bursts_of_idle_connections_expiring_together_delay_no_remote_robot, token_churn_on_a_hosts_own_robot_delays_no_other_hosts_robot.
 
 use crate::remote_support::*;
 use messages::plant_to_launch::CommandSource;
@@ -10,7 +10,7 @@ use crate::remote_limits::*;
 #[test]
 fn idle_connections_from_a_host_that_goes_silent_stall_no_remote_robot() {
     // Counts late commands of a realtime run: alone.
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tag = format!("{}i", std::process::id() % 100_000);
     let Some(ns) = Netns::create(&tag) else {
         return;
@@ -63,7 +63,7 @@ fn idle_connections_from_a_host_that_goes_silent_stall_no_remote_robot() {
 #[test]
 fn bursts_of_idle_connections_expiring_together_delay_no_remote_robot() {
     // Counts late commands of a realtime run: alone.
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-bursts");
     let (a, b) = (unique_domain("burstA"), unique_domain("burstB"));
@@ -100,7 +100,7 @@ fn bursts_of_idle_connections_expiring_together_delay_no_remote_robot() {
 #[test]
 fn token_churn_on_a_hosts_own_robot_delays_no_other_hosts_robot() {
     // Counts late commands of a realtime run: alone.
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let (pb, pc) = ("0123456789abcdef-churn-b", "0123456789abcdef-churn-c");
     let users = users_file(tmp.path(), "users", &[("hostb", pb, "2"), ("hostc", pc, "3")]);

@@ -1,4 +1,4 @@
-//! The tests of `remote_users` that hold `exclusive()` (see `alone`): with_a_users_file_each_host_drives_its_own_robots_and_a_key_holder_cannot_touch_another_hosts.
+//! The tests of `remote_users` that hold `realtime()` or `exclusive()` (see `alone`): with_a_users_file_each_host_drives_its_own_robots_and_a_key_holder_cannot_touch_another_hosts.
 
 use crate::remote_support::*;
 use messages::plant_to_launch::CommandSource;
@@ -9,7 +9,7 @@ use crate::remote_users::*;
 
 #[test]
 fn with_a_users_file_each_host_drives_its_own_robots_and_a_key_holder_cannot_touch_another_hosts() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let users = users_file(tmp.path(), "users", &[("hostb", PB, "2"), ("hostc", PC, "3")]);
     let (key_b, key_c) =

@@ -1,4 +1,4 @@
-//! The tests of `robustness` that hold `exclusive()` (see `alone`): a_paused_agent_continues_and_its_robot_is_fresh_again_within_2_ticks, a_paused_plant_resumes_the_run_where_it_was, a_paused_launcher_runs_the_ticks_it_owes_and_counts_its_overruns, an_agent_stopped_for_good_is_killed_as_hung_and_restarted.
+//! The tests of `robustness` that hold `realtime()` or `exclusive()` (see `alone`): a_paused_agent_continues_and_its_robot_is_fresh_again_within_2_ticks, a_paused_plant_resumes_the_run_where_it_was, a_paused_launcher_runs_the_ticks_it_owes_and_counts_its_overruns, an_agent_stopped_for_good_is_killed_as_hung_and_restarted.
 
 use ipc::monotonic_ns;
 use launch::run_folder::recording::Event;
@@ -9,7 +9,7 @@ use crate::robustness::*;
 
 #[test]
 fn a_paused_agent_continues_and_its_robot_is_fresh_again_within_2_ticks() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain("pauseagent");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "8", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
@@ -48,7 +48,7 @@ fn a_paused_agent_continues_and_its_robot_is_fresh_again_within_2_ticks() {
 
 #[test]
 fn a_paused_plant_resumes_the_run_where_it_was() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain("pauseplant");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "6", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
@@ -74,7 +74,7 @@ fn a_paused_plant_resumes_the_run_where_it_was() {
 
 #[test]
 fn a_paused_launcher_runs_the_ticks_it_owes_and_counts_its_overruns() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain("pauselaunch");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "6", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
@@ -113,7 +113,7 @@ fn a_paused_launcher_runs_the_ticks_it_owes_and_counts_its_overruns() {
 
 #[test]
 fn an_agent_stopped_for_good_is_killed_as_hung_and_restarted() {
-    let _cpu = exclusive();
+    let _cpu = realtime();
     let domain = unique_domain("hang");
     let tmp = tempfile::tempdir().unwrap();
     let run = start_launch(&["--duration", "8", "--quiet", "--out", tmp.path().to_str().unwrap()], &domain);
