@@ -4,8 +4,9 @@
 #
 #   python/setup-venv.sh [VENV_DIR]     # default: <repo>/target/py-venv
 #
-# Needs python3 (3.9 or newer) with the venv module; reaches PyPI for iceoryx2, pytest and
-# pytest-xdist (the suite's tests run four at a time: each is mostly a realtime run's waiting).
+# Needs python3 (3.9 or newer; 3.10 or newer for mujoco's wheels) with the venv module; reaches PyPI
+# for iceoryx2, pytest and pytest-xdist (the suite's tests run four at a time: each is mostly a
+# realtime run's waiting) and mujoco (examples/mujoco, MuJoCo as the plant's model program).
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -26,13 +27,13 @@ pip=("$py" -m pip --disable-pip-version-check -q)
 # Installed already at the right versions: nothing to download.
 if ! "$py" - <<'PY' 2>/dev/null
 import importlib.metadata as m, sys
-ok = m.version("iceoryx2") == "0.10.0"
+ok = m.version("iceoryx2") == "0.10.0" and m.version("mujoco") == "4.0.0"
 m.version("pytest")
 m.version("pytest-xdist")
 sys.exit(0 if ok else 1)
 PY
 then
-    "${pip[@]}" install "iceoryx2==0.10.0" pytest pytest-xdist >&2
+    "${pip[@]}" install "iceoryx2==0.10.0" "mujoco==4.0.0" pytest pytest-xdist >&2
 fi
 # The package itself, editable (cheap when it is installed already).
 if ! "$py" -c 'import formation, sys; sys.exit(0 if formation.__file__.startswith(sys.argv[1]) else 1)' "$here" 2>/dev/null; then
