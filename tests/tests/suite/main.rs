@@ -25,6 +25,7 @@ mod lockstep_faults;
 mod logs;
 mod models;
 mod montecarlo;
+mod mujoco;
 mod offline;
 mod params;
 mod placement;
