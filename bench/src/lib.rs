@@ -213,6 +213,8 @@ pub(crate) fn spawn_peer(
         Role::Agent(id) => format!("agent:{id}"),
         // The bridge has no socket transport: the benchmark starts it only over iceoryx2.
         Role::Bridge => "bridge".to_string(),
+        // A model program of the user's speaks only iceoryx2.
+        Role::Model => "plant-model".to_string(),
     };
     let args = ["peer", "--role", &who, "--transport", transport.as_str(), "--domain", domain.as_str()];
     kids.spawn_program(role, &bins.join("bench"), &args.map(String::from))

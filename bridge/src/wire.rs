@@ -182,9 +182,12 @@ fn range(field: &'static str, value: u32, max: usize) -> Result<usize, WireError
 
 /// The `[plant]` and `[sensing]` parts of a run description.
 fn decode_models(r: &mut Reader<'_>) -> Result<(PlantConfig, SensingConfig), WireError> {
+    // The model code and its step timeout are checked with the configuration, by the plant's
+    // own rules (`RunConfig::plant_params`): no copy of the list of models here.
     let plant = PlantConfig {
-        model: range("plant.model", r.u()?, 1)? as u8,
-        _reserved: [0; 7],
+        model: range("plant.model", r.u()?, u8::MAX.into())? as u8,
+        _reserved: [0; 3],
+        step_timeout_ms: r.u()?,
         mass_kg: r.f("plant.mass_kg")?,
         yaw_inertia_kgm2: r.f("plant.yaw_inertia_kgm2")?,
         wheel_radius_m: r.f("plant.wheel_radius_m")?,
@@ -234,6 +237,7 @@ impl RunInfo {
         }
         let (p, q) = (&c.plant, &c.sensing);
         w.u(p.model.into());
+        w.u(p.step_timeout_ms);
         for v in [p.mass_kg, p.yaw_inertia_kgm2, p.wheel_radius_m, p.velocity_gain, p.max_torque_nm, p.substep_s] {
             w.f(v);
         }
@@ -335,6 +339,8 @@ impl RunInfo {
             plant,
             sensing,
         };
+        config.plant_params().map_err(|e| WireError::Decode { what: "run description", detail: e.to_string() })?;
+        config.sensor_model().map_err(|e| WireError::Decode { what: "run description", detail: e.to_string() })?;
         Ok(Self { host, instance, domain, remote, config, restart })
     }
 }

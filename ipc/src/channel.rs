@@ -15,6 +15,7 @@ use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::Sensing;
 use messages::plant_to_launch::Frame;
+use messages::plant_to_model::{ModelReply, ModelRequest};
 use messages::{MAX_ROBOTS, RobotId};
 use std::fmt::Debug;
 
@@ -31,6 +32,9 @@ const TICK_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
 const SENSING_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 4 };
 const COMMAND_SIZES: Sizes = Sizes { publishers: 4, subscribers: 4, buffer: 8 };
 const FRAME_SIZES: Sizes = Sizes { publishers: 2, subscribers: 4, buffer: 64 };
+/// One request and its reply at a time; room for a model program whose predecessor's ports are
+/// not yet cleaned up.
+const MODEL_SIZES: Sizes = Sizes { publishers: 2, subscribers: 2, buffer: 4 };
 const EVENT_PORTS: usize = 4 * MAX_ROBOTS;
 /// The largest event id of the run's event services: every notifier notifies the default id 0.
 /// A listener's wait takes in its notifications by swapping every counter of iceoryx2's event
@@ -161,6 +165,16 @@ pub fn command_channel(node: &IpcNode, robot: RobotId) -> Result<Channel<WheelCo
 
 pub fn frame_channel(node: &IpcNode) -> Result<Channel<Frame>, IpcError> {
     Channel::open(node, names::FRAME, FRAME_SIZES)
+}
+
+/// plant → external plant model: each tick's step request.
+pub fn model_request_channel(node: &IpcNode) -> Result<Channel<ModelRequest>, IpcError> {
+    Channel::open(node, names::MODEL_REQUEST, MODEL_SIZES)
+}
+
+/// external plant model → plant: the step replies.
+pub fn model_reply_channel(node: &IpcNode) -> Result<Channel<ModelReply>, IpcError> {
+    Channel::open(node, names::MODEL_REPLY, MODEL_SIZES)
 }
 
 /// A listener of either event kind: what [`crate::wait_on`] blocks on.

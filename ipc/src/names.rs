@@ -13,6 +13,10 @@ pub fn command(id: messages::RobotId) -> String {
 }
 /// plant → launch frames.
 pub const FRAME: &str = "formation/frame";
+/// plant → external plant model: the step requests (`[plant] model = "external"`).
+pub const MODEL_REQUEST: &str = "formation/model/request";
+/// external plant model → plant: the step replies.
+pub const MODEL_REPLY: &str = "formation/model/reply";
 /// plant → agent `id` sensing samples.
 pub fn sensing(id: messages::RobotId) -> String {
     format!("formation/sensing/{id}")
@@ -25,7 +29,8 @@ mod tests {
 
     #[test]
     fn every_service_of_a_full_run_has_its_own_valid_name() {
-        let mut all = vec![CONFIG.to_string(), TICK.into(), COMMAND.into(), FRAME.into()];
+        let mut all =
+            vec![CONFIG.to_string(), TICK.into(), COMMAND.into(), FRAME.into(), MODEL_REQUEST.into(), MODEL_REPLY.into()];
         for id in RobotId::all(MAX_ROBOTS) {
             all.push(command(id));
             all.push(sensing(id));
@@ -33,7 +38,7 @@ mod tests {
         let mut unique = all.clone();
         unique.sort();
         unique.dedup();
-        assert_eq!(unique.len(), 4 + 2 * MAX_ROBOTS, "no two services share a name");
+        assert_eq!(unique.len(), 6 + 2 * MAX_ROBOTS, "no two services share a name");
         for name in &all {
             assert!(crate::service_name(name).is_ok(), "`{name}` is an iceoryx2 service name");
         }

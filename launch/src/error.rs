@@ -95,6 +95,16 @@ pub enum LaunchError {
     #[error("the plant exited during tick {tick} ({status}); the recording holds the {recorded} frames before it")]
     PlantExited { tick: u64, status: String, recorded: usize },
     #[error(
+        "the plant model program `{program}` exited during tick {tick} ({status}); the recording holds the {recorded} frames before it"
+    )]
+    PlantModelExited { program: String, tick: u64, status: String, recorded: usize },
+    #[error(
+        "the plant model program `{program}` failed during tick {tick}: the plant stopped ({status}) on what it answered or did not (the plant's error above says which); the recording holds the {recorded} frames before it"
+    )]
+    PlantModelFailed { program: String, tick: u64, status: String, recorded: usize },
+    #[error("`plant.program` {why}")]
+    BadPlantModel { why: String },
+    #[error(
         "the plant sent no frame for tick {tick} within {waited:?}; the recording holds the {recorded} frames before it"
     )]
     PlantSilent { tick: u64, waited: Duration, recorded: usize },
@@ -110,6 +120,7 @@ impl LaunchError {
                 | LaunchError::BadKill { .. }
                 | LaunchError::BadFault { .. }
                 | LaunchError::BadAgent { .. }
+                | LaunchError::BadPlantModel { .. }
                 | LaunchError::BadRemote { .. }
                 | LaunchError::BadReplay { .. }
                 | LaunchError::BadParam { .. }

@@ -80,6 +80,11 @@ struct RunArgs {
     /// the launcher appends `--id ID --domain D`; overrides the scenario's `agent` key).
     #[arg(long, value_name = "ID=PROGRAM")]
     agent: Vec<launch::run::plan::AgentArg>,
+    /// The plant's model is PROGRAM, a simulator of one's own, as in
+    /// `--plant-model 'python3 examples/python/kinematic_model.py'` (split like shell words; the
+    /// launcher appends `--domain D`; sets `[plant] model = "external"` and its `program`).
+    #[arg(long, value_name = "PROGRAM")]
+    plant_model: Option<launch::run::plan::ProgramArg>,
     /// Robot ID's controller gets parameter KEY = VALUE (TOML; a bare word is a string), as in
     /// `--param 2.damping=0.3` (repeatable; overrides the scenario's `[[robots]] params`). The
     /// agent gets its robot's parameters as `--params JSON`.
@@ -360,6 +365,7 @@ fn run(a: RunArgs) -> ExitCode {
         rt_priority: a.rt_priority,
         faults: a.fault,
         agents: a.agent,
+        plant_model: a.plant_model.map(|p| p.0),
         params: a.param,
         connect_timeout_s: a.connect_timeout,
         mcap: !a.no_mcap,

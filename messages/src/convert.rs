@@ -60,13 +60,30 @@ pub enum PlantParams {
     Kinematic,
     /// Rigid bodies with torque-limited wheel motors (`math::dynamics`).
     Dynamic(DynamicsParams),
+    /// A program of the user's answers each step (`plant_to_model`).
+    External(ExternalParams),
 }
 
-/// A plant model code this build does not know (a launcher newer than the plant).
+/// The external model's parameters: the robots' dynamic parameters it is told (it may use them
+/// or its own), and the longest the plant waits for a step's reply.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExternalParams {
+    pub dynamics: DynamicsParams,
+    pub step_timeout_ms: u32,
+}
+
+/// The most a step's reply may be waited for, ms (`plant.step_timeout_s` at most 60 s).
+pub const MAX_STEP_TIMEOUT_MS: u32 = 60_000;
+
+/// A plant model code this build does not know (a launcher newer than the plant), or an
+/// external model's step timeout out of (0, [`MAX_STEP_TIMEOUT_MS`]].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("`plant.model` = {code} is not a plant model this build knows (0 kinematic, 1 dynamic)")]
+#[error(
+    "`plant.model` = {code} (step timeout {step_timeout_ms} ms) is not a plant model this build knows (0 kinematic, 1 dynamic, 2 external with a step timeout of 1 to 60000 ms)"
+)]
 pub struct UnknownPlantModel {
     pub code: u8,
+    pub step_timeout_ms: u32,
 }
 
 /// Which sensor model plays robot i's sensor, with the model's own parameters (the camera's,
@@ -101,21 +118,27 @@ impl RunConfig {
         }
     }
 
-    /// The plant model and its parameters.
+    /// The plant model and its parameters (refused: a model code this build does not know, an
+    /// external model's step timeout out of range).
     pub fn plant_params(&self) -> Result<PlantParams, UnknownPlantModel> {
         let p = &self.plant;
+        let dynamics = DynamicsParams {
+            mass_kg: p.mass_kg,
+            yaw_inertia_kgm2: p.yaw_inertia_kgm2,
+            wheel_radius_m: p.wheel_radius_m,
+            axle_track_m: self.axle_track_m,
+            velocity_gain: p.velocity_gain,
+            max_torque_nm: p.max_torque_nm,
+            substep_s: p.substep_s,
+        };
+        let unknown = UnknownPlantModel { code: p.model, step_timeout_ms: p.step_timeout_ms };
         match p.model {
             PlantConfig::KINEMATIC => Ok(PlantParams::Kinematic),
-            PlantConfig::DYNAMIC => Ok(PlantParams::Dynamic(DynamicsParams {
-                mass_kg: p.mass_kg,
-                yaw_inertia_kgm2: p.yaw_inertia_kgm2,
-                wheel_radius_m: p.wheel_radius_m,
-                axle_track_m: self.axle_track_m,
-                velocity_gain: p.velocity_gain,
-                max_torque_nm: p.max_torque_nm,
-                substep_s: p.substep_s,
-            })),
-            code => Err(UnknownPlantModel { code }),
+            PlantConfig::DYNAMIC => Ok(PlantParams::Dynamic(dynamics)),
+            PlantConfig::EXTERNAL if (1..=MAX_STEP_TIMEOUT_MS).contains(&p.step_timeout_ms) => {
+                Ok(PlantParams::External(ExternalParams { dynamics, step_timeout_ms: p.step_timeout_ms }))
+            }
+            _ => Err(unknown),
         }
     }
 
@@ -146,21 +169,31 @@ impl RunConfig {
 }
 
 impl PlantConfig {
-    /// The wire form of a plant model (the dynamic one's parameters but the axle track, which
+    /// The wire form of a plant model (the dynamic parameters but the axle track, which
     /// [`RunConfig`] carries).
     pub fn from_params(params: &PlantParams) -> Self {
         match params {
             PlantParams::Kinematic => Self { model: Self::KINEMATIC, ..Self::default() },
-            PlantParams::Dynamic(d) => Self {
-                model: Self::DYNAMIC,
-                _reserved: [0; 7],
-                mass_kg: d.mass_kg,
-                yaw_inertia_kgm2: d.yaw_inertia_kgm2,
-                wheel_radius_m: d.wheel_radius_m,
-                velocity_gain: d.velocity_gain,
-                max_torque_nm: d.max_torque_nm,
-                substep_s: d.substep_s,
-            },
+            PlantParams::Dynamic(d) => Self::with_dynamics(Self::DYNAMIC, d),
+            PlantParams::External(e) => {
+                Self { step_timeout_ms: e.step_timeout_ms, ..Self::with_dynamics(Self::EXTERNAL, &e.dynamics) }
+            }
+        }
+    }
+
+    /// Model `model` with the dynamic parameters `d` (the kinematic model carries them unused, as
+    /// the scenario's run configuration always has).
+    pub fn with_dynamics(model: u8, d: &DynamicsParams) -> Self {
+        Self {
+            model,
+            _reserved: [0; 3],
+            step_timeout_ms: 0,
+            mass_kg: d.mass_kg,
+            yaw_inertia_kgm2: d.yaw_inertia_kgm2,
+            wheel_radius_m: d.wheel_radius_m,
+            velocity_gain: d.velocity_gain,
+            max_torque_nm: d.max_torque_nm,
+            substep_s: d.substep_s,
         }
     }
 }
@@ -224,7 +257,8 @@ mod tests {
     #[test]
     fn plant_params_round_trip_and_unknown_codes_are_refused() {
         let d = DynamicsParams { axle_track_m: 0.5, ..DynamicsParams::p3dx() };
-        for params in [PlantParams::Kinematic, PlantParams::Dynamic(d)] {
+        let e = ExternalParams { dynamics: d, step_timeout_ms: 1500 };
+        for params in [PlantParams::Kinematic, PlantParams::Dynamic(d), PlantParams::External(e)] {
             let mut c = config();
             c.axle_track_m = 0.5;
             c.plant = PlantConfig::from_params(&params);
@@ -232,7 +266,12 @@ mod tests {
         }
         let mut c = config();
         c.plant.model = 9;
-        assert_eq!(c.plant_params(), Err(UnknownPlantModel { code: 9 }));
+        assert_eq!(c.plant_params(), Err(UnknownPlantModel { code: 9, step_timeout_ms: 0 }));
+        // An external model without a step timeout, or with one beyond the limit, is refused.
+        for ms in [0, MAX_STEP_TIMEOUT_MS + 1] {
+            c.plant = PlantConfig { step_timeout_ms: ms, ..PlantConfig::from_params(&PlantParams::External(e)) };
+            assert_eq!(c.plant_params(), Err(UnknownPlantModel { code: PlantConfig::EXTERNAL, step_timeout_ms: ms }));
+        }
     }
 
     #[test]

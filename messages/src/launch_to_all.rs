@@ -57,15 +57,19 @@ pub struct RunConfig {
     pub sensing: SensingConfig,
 }
 
-/// `[plant]` of the scenario: the model and the dynamic model's parameters.
+/// `[plant]` of the scenario: the model, the dynamic parameters (the dynamic model's, and what an
+/// external model is told of the robots) and the external model's step timeout.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[type_name("formation::launch_to_all::PlantConfig")]
 #[repr(C)]
 pub struct PlantConfig {
-    /// [`PlantConfig::KINEMATIC`] (a command is the wheels' speed at once) or
-    /// [`PlantConfig::DYNAMIC`] (`math::dynamics`).
+    /// [`PlantConfig::KINEMATIC`] (a command is the wheels' speed at once),
+    /// [`PlantConfig::DYNAMIC`] (`math::dynamics`) or [`PlantConfig::EXTERNAL`] (a program of the
+    /// user's answers each step, `plant_to_model`).
     pub model: u8,
-    pub _reserved: [u8; 7],
+    pub _reserved: [u8; 3],
+    /// The external model: the longest the plant waits for a step's reply, ms (0 for the others).
+    pub step_timeout_ms: u32,
     /// m, kg.
     pub mass_kg: f64,
     /// I about the axle mid-point, kg·m².
@@ -111,6 +115,8 @@ impl PlantConfig {
     pub const KINEMATIC: u8 = 0;
     /// `model` of the torque-limited dynamic plant.
     pub const DYNAMIC: u8 = 1;
+    /// `model` of a model program of the user's (`[plant] model = "external"`).
+    pub const EXTERNAL: u8 = 2;
 }
 
 impl SensingConfig {
@@ -269,7 +275,8 @@ impl RunConfig {
             edges,
             plant: PlantConfig {
                 model: PlantConfig::KINEMATIC,
-                _reserved: [0; 7],
+                _reserved: [0; 3],
+                step_timeout_ms: 0,
                 mass_kg: dynamics::P3DX_MASS_KG,
                 yaw_inertia_kgm2: dynamics::box_yaw_inertia(
                     dynamics::P3DX_MASS_KG,

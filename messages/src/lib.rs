@@ -20,6 +20,7 @@ pub mod launch_to_all;
 pub mod launch_to_plant;
 pub mod plant_to_agent;
 pub mod plant_to_launch;
+pub mod plant_to_model;
 
 pub use common::{Pose, WheelSpeeds};
 pub use ids::{RobotId, UnknownRobot};

@@ -1,7 +1,9 @@
 //! What the plant's cycle needs of a transport ([`PlantBus`]), and the system's own: iceoryx2
-//! ([`IoxPlantBus`]), which also answers which agents are alive from the domain's node registry.
+//! ([`IoxPlantBus`]), which also answers which agents are alive from the domain's node registry,
+//! and the external plant model's link to its program ([`IoxModelLink`]).
 
 use crate::PlantError;
+use crate::models::{ModelFault, StepLink};
 use ipc::Domain;
 use ipc::monotonic_ns;
 use ipc::{self, Channel, EventKind, IpcNode, Sender, Wake};
@@ -10,7 +12,9 @@ use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_all::RunConfig;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::Sensing;
+use messages::convert::PlantParams;
 use messages::plant_to_launch::Frame;
+use messages::plant_to_model::{ModelReply, ModelRequest};
 use std::time::{Duration, Instant};
 
 /// The plant's side of the cycle.
@@ -43,6 +47,11 @@ pub trait PlantBus {
     /// CLOCK_MONOTONIC now, ns (the deadlines of the cycle are on this clock).
     fn now_ns(&self) -> u64 {
         monotonic_ns()
+    }
+    /// The link to the run's external plant model program, once (`None`: the run's model is a
+    /// built-in one, or this bus has no such link).
+    fn model_link(&mut self) -> Option<Box<dyn StepLink>> {
+        None
     }
 }
 
@@ -106,6 +115,8 @@ pub struct IoxPlantBus {
     sensing: Vec<Sender<Sensing>>,
     liveness: Liveness,
     launcher_pid: u32,
+    /// The external model's link, until the cycle takes it.
+    model: Option<IoxModelLink>,
 }
 
 impl IoxPlantBus {
@@ -117,6 +128,10 @@ impl IoxPlantBus {
         // The command listener (which hears the ticks too) before the tick subscriber: whoever
         // sees the subscriber may rely on its first tick being heard.
         let commands = ipc::CommandInbox::new(node, n)?;
+        let model = match config.plant_params()? {
+            PlantParams::External(_) => Some(IoxModelLink::new(node)?),
+            PlantParams::Kinematic | PlantParams::Dynamic(_) => None,
+        };
         ipc::catch_termination();
         let bus = Self {
             ticks: ipc::tick_channel(node)?.inbox()?,
@@ -126,6 +141,7 @@ impl IoxPlantBus {
             sensing,
             liveness: Liveness::new(domain, node.kind(), n),
             launcher_pid: config.launcher_pid,
+            model,
         };
         Ok(bus)
     }
@@ -182,5 +198,53 @@ impl PlantBus for IoxPlantBus {
 
     fn launcher_alive(&self) -> bool {
         ipc::process_alive(self.launcher_pid)
+    }
+
+    fn model_link(&mut self) -> Option<Box<dyn StepLink>> {
+        self.model.take().map(|l| Box::new(l) as Box<dyn StepLink>)
+    }
+}
+
+/// The plant's iceoryx2 end of the exchange with an external model program: it publishes each
+/// step's request on `formation/model/request` and waits on `formation/model/reply`.
+pub struct IoxModelLink {
+    requests: Sender<ModelRequest>,
+    replies: ipc::Receiver<ModelReply>,
+}
+
+impl IoxModelLink {
+    pub fn new(node: &IpcNode) -> Result<Self, PlantError> {
+        let replies = ipc::model_reply_channel(node)?.receiver()?;
+        let requests = ipc::model_request_channel(node)?.sender()?;
+        Ok(Self { requests, replies })
+    }
+}
+
+impl StepLink for IoxModelLink {
+    fn exchange(&mut self, request: &ModelRequest, timeout: Duration) -> Result<Option<ModelReply>, ModelFault> {
+        let tick = request.tick;
+        let link = |e: ipc::IpcError| ModelFault::Link { tick, why: e.to_string() };
+        self.requests.send(*request).map_err(link)?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            // The first reply that came counts, whatever it says (a stale or unsolicited one
+            // is refused by its tick).
+            let mut first = None;
+            self.replies.receive_all(|r| first = first.or(Some(r))).map_err(link)?;
+            if first.is_some() {
+                return Ok(first);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            if ipc::wait_on(self.replies.listener(), deadline - now).map_err(link)? == Wake::Terminate {
+                return Err(ModelFault::Interrupted);
+            }
+        }
+    }
+
+    fn stop(&mut self, tick: u64) {
+        let _ = self.requests.send(ModelRequest { tick, stop: 1, ..ModelRequest::default() });
     }
 }

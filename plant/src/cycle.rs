@@ -3,6 +3,7 @@
 
 use crate::PlantError;
 use crate::bus::PlantBus;
+use crate::models::ModelFault;
 use crate::world::World;
 use ipc::Wake;
 use messages::RobotId;
@@ -84,11 +85,12 @@ impl std::fmt::Display for Rejection {
 }
 
 impl<B: PlantBus> Cycle<B> {
-    pub fn new(bus: B, config: &RunConfig) -> Result<Self, PlantError> {
+    pub fn new(mut bus: B, config: &RunConfig) -> Result<Self, PlantError> {
         let n = config.robot_count as usize;
+        let link = bus.model_link();
         Ok(Self {
             bus,
-            world: World::new(config)?,
+            world: World::with_link(config, link)?,
             expected: vec![true; n],
             pending: vec![None; n],
             latency: vec![(0, 0); n],
@@ -117,7 +119,9 @@ impl<B: PlantBus> Cycle<B> {
             if !self.collect_commands(&tick, received_ns, lockstep)? {
                 return Ok(());
             }
-            self.step_and_publish(&tick, received_ns)?;
+            if !self.step_and_publish(&tick, received_ns)? {
+                return Ok(());
+            }
         }
         Ok(())
     }
@@ -141,6 +145,7 @@ impl<B: PlantBus> Cycle<B> {
 
     /// The end of the run: every agent is told, then the plant leaves.
     fn send_stop(&mut self, tick: &Tick) -> Result<(), PlantError> {
+        self.world.end(tick.tick);
         for robot in RobotId::all(self.world.robot_count()) {
             let s = self.world.sensing(robot.get(), tick.tick, tick.time_s);
             self.bus.send_sensing(robot, Sensing { stop: 1, ..s })?;
@@ -272,8 +277,16 @@ impl<B: PlantBus> Cycle<B> {
         forgotten
     }
 
-    fn step_and_publish(&mut self, tick: &Tick, tick_received_ns: u64) -> Result<(), PlantError> {
-        let mut frame = self.world.step(tick.tick, tick.time_s, &self.pending);
+    /// Steps the world and publishes the frame. False: SIGINT/SIGTERM came while an external
+    /// model's reply was awaited. A failed model step is an error: the run ends without the
+    /// tick's frame.
+    fn step_and_publish(&mut self, tick: &Tick, tick_received_ns: u64) -> Result<bool, PlantError> {
+        let mut frame = match self.world.step(tick.tick, tick.time_s, &self.pending) {
+            Ok(frame) => frame,
+            Err(ModelFault::Interrupted) => return Ok(false),
+            // Not told the run is over: the launcher, which sees the plant fail, ends it.
+            Err(fault) => return Err(fault.into()),
+        };
         for (i, r) in frame.robots.iter_mut().take(self.pending.len()).enumerate() {
             r.commanded = self.commanded[i];
             frame.sensing[i] = self.sent[i];
@@ -285,7 +298,8 @@ impl<B: PlantBus> Cycle<B> {
         }
         frame.tick_received_ns = tick_received_ns;
         frame.sent_ns = self.bus.now_ns();
-        self.bus.send_frame(&frame)
+        self.bus.send_frame(&frame)?;
+        Ok(true)
     }
 }
 

@@ -14,7 +14,7 @@
 //! let config = RunConfig::paper();
 //! let mut world = World::new(&config).unwrap();
 //! assert_eq!(world.sensing(2, 0, 0.0).neighbour_count, 2);
-//! let frame = world.step(0, 0.0, &[Some(WheelSpeeds::new(0.2, 0.2)), None, None]);
+//! let frame = world.step(0, 0.0, &[Some(WheelSpeeds::new(0.2, 0.2)), None, None]).unwrap();
 //! assert_eq!(frame.robots[0].applied, WheelSpeeds::new(0.2, 0.2));
 //! let moved = world.sensing(1, 1, config.dt_s()).pose;
 //! assert!((moved.x_m - 0.2 * config.dt_s()).abs() < 1e-12, "{moved:?}");
@@ -44,6 +44,12 @@ pub enum PlantError {
     /// The run asks for a plant model this build does not have.
     #[error(transparent)]
     Model(#[from] messages::convert::UnknownPlantModel),
+    /// The run's external plant model failed: no reply in time, a refused one, its link broke.
+    #[error(transparent)]
+    ModelStep(#[from] models::ModelFault),
+    /// The run asks for the external plant model, and this plant has no link to a model program.
+    #[error("the run's plant model is external, and this plant has no link to a model program")]
+    NoModelLink,
     /// The run asks for a sensor model this build does not have.
     #[error(transparent)]
     Sensor(#[from] messages::convert::UnknownSensorModel),

@@ -2,7 +2,7 @@
 //! and one tick of the robots (through a plant [`Model`]) with the plant's command watchdog.
 //! Pure: no I/O, no clock. The wire types meet the math's here and only here.
 
-use crate::models::Model;
+use crate::models::{Model, ModelFault, StepLink};
 use crate::sensors::{Scene, Sensor};
 use math::kinematics::{self, DiffDrive, control_point};
 use math::{Pose, WheelSpeeds};
@@ -13,7 +13,7 @@ use messages::plant_to_launch::{CommandSource, EdgeState, Frame, RobotState};
 use messages::{MAX_EDGES, MAX_ROBOTS};
 
 /// The robots and their last applied commands.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct World {
     config: RunConfig,
     robot: DiffDrive,
@@ -29,8 +29,14 @@ pub struct World {
 
 impl World {
     /// The world at t = 0, as the configuration places it; refused when the configuration names
-    /// a plant or sensor model this build does not have.
+    /// a plant or sensor model this build does not have, or the external model (which needs a
+    /// link to its program: [`World::with_link`]).
     pub fn new(config: &RunConfig) -> Result<Self, crate::PlantError> {
+        Self::with_link(config, None)
+    }
+
+    /// [`World::new`] with the link to an external model's program, if the plant has one.
+    pub fn with_link(config: &RunConfig, link: Option<Box<dyn StepLink>>) -> Result<Self, crate::PlantError> {
         let n = config.robot_count as usize;
         let mut neighbours = vec![Vec::new(); n];
         for e in config.edges() {
@@ -41,7 +47,8 @@ impl World {
         Ok(Self {
             config: *config,
             robot: config.robot(),
-            model: Model::new(&config.plant_params()?, config.axle_track_m, &poses),
+            model: Model::new(&config.plant_params()?, config.axle_track_m, &poses, link)
+                .ok_or(crate::PlantError::NoModelLink)?,
             sensor: Sensor::new(&config.sensor_model()?, config.sensor(), &poses),
             poses,
             last_applied: vec![WheelSpeeds::ZERO; n],
@@ -83,8 +90,14 @@ impl World {
     /// arrive. A missing command is replaced by the robot's last one for up to `hold_ticks` ticks,
     /// then by zero wheel speeds. Every command passes the motors' per-wheel saturation (eq. 25).
     /// Returns the frame (poses and errors at t_k, the commands applied over [t_k, t_k + dt)) and
-    /// moves the world to t_{k+1} through the plant model.
-    pub fn step(&mut self, tick: u64, time_s: f64, commands: &[Option<messages::WheelSpeeds>]) -> Frame {
+    /// moves the world to t_{k+1} through the plant model; a model that fails (an external one)
+    /// says why, and the run ends.
+    pub fn step(
+        &mut self,
+        tick: u64,
+        time_s: f64,
+        commands: &[Option<messages::WheelSpeeds>],
+    ) -> Result<Frame, ModelFault> {
         let n = self.robot_count();
         let mut robots = [RobotState::default(); MAX_ROBOTS];
         for (i, slot) in robots.iter_mut().enumerate().take(n) {
@@ -116,9 +129,9 @@ impl World {
             let distance = (self.point(e.i as usize - 1) - self.point(e.j as usize - 1)).norm();
             *slot = EdgeState { i: e.i, j: e.j, distance_m: distance, error_m: distance - e.distance_m };
         }
-        self.model.motion().advance(&mut self.poses, &self.last_applied, self.config.dt_s(), &mut robots[..n]);
+        self.model.motion().advance(tick, &mut self.poses, &self.last_applied, self.config.dt_s(), &mut robots[..n])?;
         self.sensor.sense_mut().record(&self.poses);
-        Frame {
+        Ok(Frame {
             tick,
             time_s,
             robot_count: n as u32,
@@ -128,7 +141,12 @@ impl World {
             tick_received_ns: 0,
             sent_ns: 0,
             sensing: [Sensing::default(); MAX_ROBOTS],
-        }
+        })
+    }
+
+    /// The run is over after tick `tick`: the plant model is told (an external one's program).
+    pub fn end(&mut self, tick: u64) {
+        self.model.motion().end(tick);
     }
 }
 
@@ -150,7 +168,7 @@ mod tests {
             let cmds: Vec<_> = (1..=config.robot_count)
                 .map(|id| Some(controller.command(&world.sensing(id, k, t)).unwrap()))
                 .collect();
-            let f = world.step(k, t, &cmds);
+            let f = world.step(k, t, &cmds).unwrap();
             let max_e = f.edges().iter().map(|e| e.error_m.abs()).fold(0.0, f64::max);
             let speed = f.robots().iter().map(|r| r.applied.forward_mps()).sum::<f64>() / f.robot_count as f64;
             let wheel = f.robots().iter().map(|r| r.applied.max_abs_mps()).fold(0.0, f64::max);
@@ -180,11 +198,11 @@ mod tests {
         let config = s.run_config(0);
         let mut world = World::new(&config).unwrap();
         let w = WheelSpeeds::new(0.3, 0.2);
-        let f = world.step(0, 0.0, &[Some(w), Some(w), Some(w)]);
+        let f = world.step(0, 0.0, &[Some(w), Some(w), Some(w)]).unwrap();
         assert_eq!(f.robots[1].command, CommandSource::Fresh as u8);
         let sources: Vec<_> = (1..=4)
             .map(|k| {
-                let f = world.step(k, 0.0, &[Some(w), None, Some(w)]);
+                let f = world.step(k, 0.0, &[Some(w), None, Some(w)]).unwrap();
                 (f.robots[1].command, f.robots[1].applied)
             })
             .collect();
@@ -192,7 +210,7 @@ mod tests {
         assert_eq!(sources[1], (CommandSource::Held as u8, w));
         assert_eq!(sources[2], (CommandSource::Stopped as u8, WheelSpeeds::ZERO));
         assert_eq!(sources[3], (CommandSource::Stopped as u8, WheelSpeeds::ZERO));
-        let f = world.step(5, 0.0, &[Some(w), Some(w), Some(w)]);
+        let f = world.step(5, 0.0, &[Some(w), Some(w), Some(w)]).unwrap();
         assert_eq!((f.robots[1].command, f.robots[1].applied), (CommandSource::Fresh as u8, w));
     }
 

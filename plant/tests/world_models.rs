@@ -23,7 +23,7 @@ fn simulate(s: &Scenario) -> Trace {
         let time = s.tick_time_s(k);
         let cmds: Vec<_> =
             (1..=config.robot_count).map(|id| Some(controller.command(&world.sensing(id, k, time)).unwrap())).collect();
-        let f = world.step(k, time, &cmds);
+        let f = world.step(k, time, &cmds).unwrap();
         t.max_errors.push(f.edges().iter().map(|e| e.error_m.abs()).fold(0.0, f64::max));
         for r in f.robots() {
             t.max_torque = t.max_torque.max(r.torque_nm[0].abs()).max(r.torque_nm[1].abs());
@@ -85,8 +85,8 @@ fn delayed_sensor_reports_the_displacements_of_delay_ticks_ago() {
         let expected = &ideal_readings[k.saturating_sub(3) as usize];
         assert_eq!(&b.neighbours, expected, "tick {k}");
         assert_eq!(b.pose, a.pose, "the robot's own pose is not delayed");
-        wi.step(k, 0.0, &[Some(w); 3]);
-        wl.step(k, 0.0, &[Some(w); 3]);
+        wi.step(k, 0.0, &[Some(w); 3]).unwrap();
+        wl.step(k, 0.0, &[Some(w); 3]).unwrap();
     }
 }
 

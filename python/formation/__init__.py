@@ -13,11 +13,13 @@
     formation.run_agent(control)  # --id N --domain D from sys.argv
 
 The process joins the run live in the domain over iceoryx2 shared memory exactly as the Rust
-``agent`` does, and can stand in for it (``formation.agent`` says how).
+``agent`` does, and can stand in for it (``formation.agent`` says how). A simulator of one's own
+can be the plant's model the same way: ``formation.run_model(make_step)`` (``formation.model``).
 """
 
 from . import messages
 from .agent import Config, Sensed, main, run_agent, sensed
+from .model import ModelConfig, run_model
 
-__all__ = ["Config", "Sensed", "main", "messages", "run_agent", "sensed"]
+__all__ = ["Config", "ModelConfig", "Sensed", "main", "messages", "run_agent", "run_model", "sensed"]
 __version__ = "0.1.0"

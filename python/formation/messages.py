@@ -131,8 +131,11 @@ class PlantConfig(_Message):
 
     _type_name = "formation::launch_to_all::PlantConfig"
     _fields_ = [
+        # PLANT_KINEMATIC, PLANT_DYNAMIC or PLANT_EXTERNAL.
         ("model", u8),
-        ("_reserved", u8 * 7),
+        ("_reserved", u8 * 3),
+        # The external model: the longest the plant waits for a step's reply, ms.
+        ("step_timeout_ms", u32),
         ("mass_kg", f64),
         ("yaw_inertia_kgm2", f64),
         ("wheel_radius_m", f64),
@@ -262,6 +265,45 @@ class Frame(_Message):
     ]
 
 
+class ModelRequest(_Message):
+    """The plant asks an external model for tick k's step (``plant_to_model::ModelRequest``)."""
+
+    _type_name = "formation::plant_to_model::ModelRequest"
+    _fields_ = [
+        ("tick", u64),
+        ("dt_s", f64),
+        ("robot_count", u32),
+        # 1: the run is over, the model program leaves.
+        ("stop", u8),
+        ("_reserved", u8 * 3),
+        # Robot i+1's wheel rim speeds applied over the tick (saturated, watchdog-held), m/s.
+        ("wheels", WheelSpeeds * MAX_ROBOTS),
+    ]
+
+
+class ModelRobot(_Message):
+    """Robot i at the end of the tick, as the model has it (``plant_to_model::ModelRobot``)."""
+
+    _type_name = "formation::plant_to_model::ModelRobot"
+    _fields_ = [
+        ("pose", Pose),
+        ("applied", WheelSpeeds),
+        ("torque_nm", f64 * 2),
+    ]
+
+
+class ModelReply(_Message):
+    """An external model's answer to the request of ``tick`` (``plant_to_model::ModelReply``)."""
+
+    _type_name = "formation::plant_to_model::ModelReply"
+    _fields_ = [
+        ("tick", u64),
+        ("robot_count", u32),
+        ("_reserved", u32),
+        ("robots", ModelRobot * MAX_ROBOTS),
+    ]
+
+
 #: Every message type, by its Rust type's name.
 TYPES = {
     "Pose": Pose,
@@ -277,7 +319,15 @@ TYPES = {
     "RobotState": RobotState,
     "EdgeState": EdgeState,
     "Frame": Frame,
+    "ModelRequest": ModelRequest,
+    "ModelRobot": ModelRobot,
+    "ModelReply": ModelReply,
 }
+
+#: `PlantConfig.model` values.
+PLANT_KINEMATIC = 0
+PLANT_DYNAMIC = 1
+PLANT_EXTERNAL = 2
 
 #: `Sensing.frame` values.
 FRAME_WORLD = 0

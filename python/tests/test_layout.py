@@ -21,6 +21,9 @@ RUST_SIZES = {
     "WheelCommand": 56,
     "EdgeSpec": 16,
     "PlantConfig": 56,
+    "ModelRequest": 280,
+    "ModelRobot": 56,
+    "ModelReply": 912,
     "SensingConfig": 56,
     "RunConfig": 2496,
     "Tick": 40,
@@ -51,7 +54,8 @@ def test_fields_follow_each_other_without_overlap_and_fill_the_type():
 
 def test_explicit_padding_leaves_no_hole_in_the_samples_sent_as_bytes():
     # Sensing, Tick and WheelCommand carry `_reserved` fields so that no byte is padding.
-    for name in ("Sensing", "Tick", "WheelCommand", "Neighbour", "PlantConfig", "SensingConfig"):
+    for name in ("Sensing", "Tick", "WheelCommand", "Neighbour", "PlantConfig", "SensingConfig", "ModelRequest",
+                 "ModelRobot", "ModelReply"):
         t = layout()[name]
         covered = sum(f["size"] for f in t["fields"].values())
         assert covered == t["size"], name
@@ -88,6 +92,24 @@ def test_offsets_of_the_agent_messages():
     assert r["initial_poses"] == {"offset": 80, "size": 16 * 24}
     assert r["edges"] == {"offset": 464, "size": 120 * 16}
     assert r["plant"]["offset"] == 2384 and r["sensing"]["offset"] == 2440
+    p = layout()["PlantConfig"]["fields"]
+    assert [(k, v["offset"]) for k, v in p.items()][:4] == [
+        ("model", 0),
+        ("_reserved", 1),
+        ("step_timeout_ms", 4),
+        ("mass_kg", 8),
+    ]
+    m = layout()["ModelRequest"]["fields"]
+    assert [(k, v["offset"]) for k, v in m.items()] == [
+        ("tick", 0),
+        ("dt_s", 8),
+        ("robot_count", 16),
+        ("stop", 20),
+        ("_reserved", 21),
+        ("wheels", 24),
+    ]
+    m = layout()["ModelReply"]["fields"]
+    assert [(k, v["offset"]) for k, v in m.items()] == [("tick", 0), ("robot_count", 8), ("_reserved", 12), ("robots", 16)]
     q = layout()["SensingConfig"]["fields"]
     assert [(k, v["offset"]) for k, v in q.items()] == [
         ("noise_std_m", 0),

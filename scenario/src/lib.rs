@@ -35,7 +35,7 @@ pub mod tls;
 
 use math::Pose;
 use math::kinematics::{DiffDrive, control_point};
-use messages::launch_to_all::{EdgeSpec, EventKind, PlantConfig, RunConfig, SensingConfig};
+use messages::launch_to_all::{EdgeSpec, EventKind, RunConfig, SensingConfig};
 use messages::{MAX_EDGES, MAX_ROBOTS};
 pub use models::{PlantModel, PlantSection, RangeBearingSection, SensingModel, SensingSection};
 use serde::{Deserialize, Serialize};
@@ -388,6 +388,16 @@ pub enum ScenarioError {
         else { "needs a `[sensing.range_bearing]` table with `range_m` and `fov_deg`" }
     )]
     SensingModelTable { model: &'static str, given: bool },
+    #[error(
+        "`plant.{key}` is given but `plant.model` = \"{model}\": it is a key of the external model (set `model = \"external\"` or remove it)"
+    )]
+    ExternalKey { key: &'static str, model: &'static str },
+    #[error(
+        "`plant.model` = \"external\" needs `plant.program`, the model program's argv (such as [\"python3\", \"examples/python/kinematic_model.py\"]), or `launch --plant-model PROGRAM`"
+    )]
+    NoPlantProgram,
+    #[error("`plant.program` = {argv:?}: {why}")]
+    BadPlantProgram { argv: Vec<String>, why: String },
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
@@ -771,20 +781,7 @@ impl Scenario {
             _reserved: 0,
             initial_poses,
             edges,
-            plant: PlantConfig {
-                model: if self.plant.model == PlantModel::Dynamic {
-                    PlantConfig::DYNAMIC
-                } else {
-                    PlantConfig::KINEMATIC
-                },
-                _reserved: [0; 7],
-                mass_kg: self.plant.mass_kg,
-                yaw_inertia_kgm2: self.plant.yaw_inertia(),
-                wheel_radius_m: self.plant.wheel_radius_m,
-                velocity_gain: self.plant.velocity_gain,
-                max_torque_nm: self.plant.max_torque_nm,
-                substep_s: self.plant.substep_s,
-            },
+            plant: self.plant.wire(self.robot.axle_track),
             sensing: SensingConfig::from_model(&self.sensing.model(), &self.sensing.params()),
         }
     }

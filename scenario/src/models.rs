@@ -1,12 +1,15 @@
-//! The scenario's `[plant]` (kinematic or dynamic robots) and `[sensing]` (the sensor model)
-//! sections, their defaults and their checks. The defaults give the plant as it was before
+//! The scenario's `[plant]` (kinematic, dynamic or external robots) and `[sensing]` (the sensor
+//! model) sections, their defaults and their checks. Each plant model owns its keys, their checks
+//! ([`PlantSection::validate`]), its wire form ([`PlantSection::wire`]) and its figure rules
+//! ([`PlantModel::reports_wheels`]); every `match` on it is exhaustive. The defaults give the plant as it was before
 //! these sections: kinematic robots and an ideal world-frame sensor.
 
 use super::ScenarioError;
 use crate::limits::{self, non_negative_at_most, positive_at_most};
 use math::dynamics::{self, DynamicsParams};
 use math::sensor::{FieldOfView, SensorFrame, SensorParams};
-use messages::convert::SensorModel;
+use messages::convert::{ExternalParams, MAX_STEP_TIMEOUT_MS, PlantParams, SensorModel};
+use messages::launch_to_all::PlantConfig;
 use serde::{Deserialize, Serialize};
 
 /// The most ticks a sensor may lag (the plant keeps that many past states).
@@ -21,13 +24,32 @@ pub enum PlantModel {
     Kinematic,
     /// Rigid bodies with torque-limited velocity-controlled wheel motors ([`math::dynamics`]).
     Dynamic,
+    /// A program of the user's (`plant.program`) answers each step over iceoryx2: a simulator of
+    /// one's own (MuJoCo, Gazebo, …) as the plant's model.
+    External,
 }
 
+/// The external model's step timeout when `plant.step_timeout_s` is not given, s.
+pub const DEFAULT_STEP_TIMEOUT_S: f64 = 2.0;
+
 impl PlantModel {
+    pub const ALL: [PlantModel; 3] = [Self::Kinematic, Self::Dynamic, Self::External];
+
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Kinematic => "kinematic",
             Self::Dynamic => "dynamic",
+            Self::External => "external",
+        }
+    }
+
+    /// Whether the model reports the wheels' actual rim speeds, which the figures then draw
+    /// beside the commands (the kinematic model's are the commands).
+    pub fn reports_wheels(self) -> bool {
+        match self {
+            Self::Kinematic => false,
+            Self::Dynamic => true,
+            Self::External => true,
         }
     }
 }
@@ -38,15 +60,17 @@ impl std::str::FromStr for PlantModel {
         match s {
             "kinematic" => Ok(Self::Kinematic),
             "dynamic" => Ok(Self::Dynamic),
-            _ => Err(format!("`{s}` is not a plant model: use kinematic or dynamic")),
+            "external" => Ok(Self::External),
+            _ => Err(format!("`{s}` is not a plant model: use kinematic, dynamic or external")),
         }
     }
 }
 
 /// `[plant]`. The dynamic model's keys are checked against their ranges whichever model is
-/// chosen; how `substep_s` and `velocity_gain` fit the tick only for the dynamic model (the
-/// kinematic one integrates each tick exactly, in one step).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// chosen (an external model is told them); how `substep_s` and `velocity_gain` fit the tick only
+/// for the dynamic model (the kinematic one integrates each tick exactly, in one step). `program`
+/// and `step_timeout_s` are the external model's, refused with the others.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSection {
     #[serde(default)]
@@ -70,6 +94,14 @@ pub struct PlantSection {
     /// Longest dynamics sub-step, s; a tick is cut into ⌈dt / substep_s⌉ equal sub-steps.
     #[serde(default = "defaults::substep_s")]
     pub substep_s: f64,
+    /// The external model's program, as argv (`["python3", "examples/python/kinematic_model.py"]`);
+    /// the launcher appends `--domain D`, and starts it as it starts a user's agent program.
+    #[serde(default)]
+    pub program: Option<Vec<String>>,
+    /// The longest the plant waits for the external model's reply to a step, s, in
+    /// [0.001, 60]; [`DEFAULT_STEP_TIMEOUT_S`] when not given.
+    #[serde(default)]
+    pub step_timeout_s: Option<f64>,
 }
 
 impl Default for PlantSection {
@@ -82,6 +114,8 @@ impl Default for PlantSection {
             velocity_gain: defaults::velocity_gain(),
             max_torque_nm: defaults::max_torque_nm(),
             substep_s: defaults::substep_s(),
+            program: None,
+            step_timeout_s: None,
         }
     }
 }
@@ -105,6 +139,34 @@ impl PlantSection {
         }
     }
 
+    /// The model with its own parameters, as the plant gets it (the section must be valid).
+    pub fn params(&self, axle_track_m: f64) -> PlantParams {
+        match self.model {
+            PlantModel::Kinematic => PlantParams::Kinematic,
+            PlantModel::Dynamic => PlantParams::Dynamic(self.dynamics(axle_track_m)),
+            PlantModel::External => PlantParams::External(ExternalParams {
+                dynamics: self.dynamics(axle_track_m),
+                step_timeout_ms: self.step_timeout_ms(),
+            }),
+        }
+    }
+
+    /// The external model's step timeout, ms (rounded, at least 1).
+    pub fn step_timeout_ms(&self) -> u32 {
+        let s = self.step_timeout_s.unwrap_or(DEFAULT_STEP_TIMEOUT_S);
+        ((s * 1000.0).round() as u32).clamp(1, MAX_STEP_TIMEOUT_MS)
+    }
+
+    /// The wire form: the model's own parameters, and the dynamic ones whichever model it is (the
+    /// kinematic model carries them unused, as the run configuration always has).
+    pub fn wire(&self, axle_track_m: f64) -> PlantConfig {
+        let d = self.dynamics(axle_track_m);
+        match self.params(axle_track_m) {
+            PlantParams::Kinematic => PlantConfig::with_dynamics(PlantConfig::KINEMATIC, &d),
+            p @ (PlantParams::Dynamic(_) | PlantParams::External(_)) => PlantConfig::from_params(&p),
+        }
+    }
+
     /// Checks every key; `dt_s` is the tick, `axle_track_m` the robot's.
     pub fn validate(&self, dt_s: f64, axle_track_m: f64) -> Result<(), ScenarioError> {
         limits::in_range("plant.mass_kg", self.mass_kg, limits::MIN_MASS_KG, limits::MAX_MASS_KG)?;
@@ -120,9 +182,39 @@ impl PlantSection {
         positive_at_most("plant.velocity_gain", self.velocity_gain, limits::MAX_VELOCITY_GAIN)?;
         positive_at_most("plant.max_torque_nm", self.max_torque_nm, limits::MAX_TORQUE_NM)?;
         positive_at_most("plant.substep_s", self.substep_s, limits::MAX_SUBSTEP_S)?;
-        if self.model != PlantModel::Dynamic {
-            return Ok(());
+        match self.model {
+            PlantModel::Kinematic => self.refuse_external_keys(),
+            PlantModel::Dynamic => {
+                self.refuse_external_keys()?;
+                self.validate_dynamic(dt_s, axle_track_m)
+            }
+            PlantModel::External => self.validate_external(),
         }
+    }
+
+    /// `program` and `step_timeout_s` belong to the external model.
+    fn refuse_external_keys(&self) -> Result<(), ScenarioError> {
+        let given = [("program", self.program.is_some()), ("step_timeout_s", self.step_timeout_s.is_some())];
+        match given.into_iter().find(|(_, g)| *g) {
+            Some((key, _)) => Err(ScenarioError::ExternalKey { key, model: self.model.as_str() }),
+            None => Ok(()),
+        }
+    }
+
+    fn validate_external(&self) -> Result<(), ScenarioError> {
+        let Some(argv) = &self.program else { return Err(ScenarioError::NoPlantProgram) };
+        if let Some(why) = crate::agent_program_problem(argv) {
+            return Err(ScenarioError::BadPlantProgram { argv: argv.clone(), why });
+        }
+        if let Some(t) = self.step_timeout_s {
+            let max = f64::from(MAX_STEP_TIMEOUT_MS) / 1000.0;
+            limits::in_range("plant.step_timeout_s", t, limits::MIN_STEP_TIMEOUT_S, max)?;
+        }
+        Ok(())
+    }
+
+    /// How the sub-step and the wheel loop fit the tick.
+    fn validate_dynamic(&self, dt_s: f64, axle_track_m: f64) -> Result<(), ScenarioError> {
         if self.substep_s > dt_s {
             return Err(ScenarioError::SubstepTooLong { substep_s: self.substep_s, dt_s });
         }

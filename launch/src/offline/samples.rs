@@ -310,7 +310,13 @@ pub fn config_from_json(head: &Value) -> Result<(RunConfig, u32), String> {
         .with_formation(&poses, &edges)
         .with_plant(PlantConfig {
             model: u8::try_from(model).map_err(|_| format!("plant.model: {model} is no model"))?,
-            _reserved: [0; 7],
+            _reserved: [0; 3],
+            // Exports from before the external model have none.
+            step_timeout_ms: if p["step_timeout_ms"].is_null() {
+                0
+            } else {
+                u32_of(&p["step_timeout_ms"], "plant.step_timeout_ms")?
+            },
             mass_kg: f64_of(&p["mass_kg"], "plant.mass_kg")?,
             yaw_inertia_kgm2: f64_of(&p["yaw_inertia_kgm2"], "plant.yaw_inertia_kgm2")?,
             wheel_radius_m: f64_of(&p["wheel_radius_m"], "plant.wheel_radius_m")?,
@@ -410,6 +416,7 @@ pub fn config_json(samples: &Samples) -> Value {
             "edges": c.edges().iter().map(|e| json!([e.i, e.j, num(e.distance_m)])).collect::<Vec<_>>(),
             "plant": {
                 "model": c.plant.model,
+                "step_timeout_ms": c.plant.step_timeout_ms,
                 "mass_kg": num(c.plant.mass_kg),
                 "yaw_inertia_kgm2": num(c.plant.yaw_inertia_kgm2),
                 "wheel_radius_m": num(c.plant.wheel_radius_m),

@@ -25,6 +25,7 @@ use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::Sensing;
 use messages::plant_to_launch::Frame;
+use messages::plant_to_model::ModelRequest;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -137,6 +138,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         .enumerate()
         .filter_map(|(i, r)| r.agent.clone().map(|argv| (i as u32 + 1, argv)))
         .collect();
+    kids.model_program = model_program(&plan.scenario);
     let driven = drive(plan, &header, &dir, &bins, &mut kids, &live);
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
@@ -180,6 +182,14 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), write_resources)?;
     live.finish(Some(&out.summary));
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
+}
+
+/// The program of the run's plant model, if it is one of the user's.
+pub(crate) fn model_program(scenario: &scenario::Scenario) -> Option<Vec<String>> {
+    match scenario.plant.model {
+        scenario::PlantModel::Kinematic | scenario::PlantModel::Dynamic => None,
+        scenario::PlantModel::External => scenario.plant.program.clone(),
+    }
 }
 
 /// The launcher's usage, then every child's as it exited.
@@ -264,6 +274,8 @@ struct Ports {
     /// Each robot's commands (the plant subscribes to every one).
     commands: Vec<Channel<WheelCommand>>,
     sensing: Vec<Channel<Sensing>>,
+    /// The external plant model's requests (the model program subscribes), if the run has one.
+    model: Option<Channel<ModelRequest>>,
 }
 
 impl Ports {
@@ -274,7 +286,8 @@ impl Ports {
         let frames = ipc::frame_channel(&node)?;
         let commands = plan.robots().map(|id| ipc::command_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
         let sensing = plan.robots().map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
-        Ok(Self { node, _board, ticks, frames, commands, sensing })
+        let model = model_program(&plan.scenario).map(|_| ipc::model_request_channel(&node)).transpose()?;
+        Ok(Self { node, _board, ticks, frames, commands, sensing, model })
     }
 
     /// The processes whose ports are not connected yet: local ones by name, remote agents by id.
@@ -283,6 +296,9 @@ impl Ports {
         let commands = self.commands.iter().all(|c| c.subscribers() >= 1);
         if self.ticks.subscribers() < 1 || self.frames.publishers() < 1 || !commands {
             missing.push("plant".to_string());
+        }
+        if self.model.as_ref().is_some_and(|m| m.subscribers() < 1) {
+            missing.push("plant model".to_string());
         }
         for (i, c) in self.sensing.iter().enumerate() {
             let robot = messages::RobotId::from_index(i);
@@ -314,6 +330,11 @@ impl Ports {
                 if let (Role::Agent(robot), Some(2)) = (role, status.code()) {
                     return Err(LaunchError::AgentBadInput { robot, status: children::describe(status) });
                 }
+                if let (Role::Model, Some(argv)) = (role, &kids.model_program) {
+                    let program = scenario::name::printable(&argv.join(" "));
+                    let status = children::describe(status);
+                    return Err(LaunchError::PlantModelExited { program, tick: 0, status, recorded: 0 });
+                }
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });
             }
             let (missing, missing_remote) = self.missing(remote);
@@ -338,6 +359,9 @@ impl Ports {
 fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), LaunchError> {
     let spawn_err = |role| move |source| LaunchError::Spawn { role, source };
     kids.spawn(Role::Plant, bins, &plan.domain).map_err(spawn_err(Role::Plant))?;
+    if kids.model_program.is_some() {
+        kids.spawn(Role::Model, bins, &plan.domain).map_err(spawn_err(Role::Model))?;
+    }
     let remote = plan.remote.as_ref();
     for robot in plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get()))) {
         let role = Role::Agent(robot.get());

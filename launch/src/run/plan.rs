@@ -53,6 +53,9 @@ pub struct RunOptions {
     pub remote: Option<crate::remote::RemoteOptions>,
     /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
     pub agents: Vec<AgentArg>,
+    /// `--plant-model PROGRAM`: the plant's model is this program of the user's (sets `[plant]
+    /// model = "external"` and its `program`).
+    pub plant_model: Option<Vec<String>>,
     /// `--param ID.KEY=VALUE`: a controller's parameter (overrides the scenario's `params`).
     pub params: Vec<ParamArg>,
     /// `--connect-timeout S`: how long the processes may take to connect before tick 0 (10 s
@@ -98,6 +101,7 @@ impl Default for RunOptions {
             log_time: LogTimeArg::Sim,
             remote: None,
             agents: Vec::new(),
+            plant_model: None,
             params: Vec::new(),
             connect_timeout_s: None,
             events: None,
@@ -160,6 +164,18 @@ impl std::str::FromStr for AgentArg {
         let robot = id.trim().parse().map_err(|_| err(": the id is not a number"))?;
         let argv = shlex::split(program).ok_or_else(|| err(": unbalanced quotes in PROGRAM"))?;
         Ok(AgentArg { robot, argv })
+    }
+}
+
+/// `--plant-model PROGRAM` as written: an argv, split like a shell word list.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ProgramArg(pub Vec<String>);
+
+impl std::str::FromStr for ProgramArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let argv = shlex::split(s).ok_or_else(|| format!("`{s}`: unbalanced quotes in PROGRAM"))?;
+        Ok(ProgramArg(argv))
     }
 }
 
@@ -282,6 +298,10 @@ impl Plan {
             scenario.hang_timeout_s = h;
         }
         apply_agents(&mut scenario, &opts.agents)?;
+        if let Some(argv) = &opts.plant_model {
+            scenario.plant.model = scenario::PlantModel::External;
+            scenario.plant.program = Some(argv.clone());
+        }
         apply_params(&mut scenario, &opts.params)?;
         if let Some(k) = opts.events {
             scenario.events = Some(k);
@@ -340,6 +360,11 @@ impl Plan {
             }) {
                 return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
             }
+        }
+        if let Some(argv) = crate::run::model_program(&scenario)
+            && let Some(why) = argv.first().and_then(|p| program_problem(p))
+        {
+            return Err(LaunchError::BadPlantModel { why: format!("= {argv:?}: {why}") });
         }
         if let Some(r) = &opts.remote {
             r.validate(scenario.robots.len())?;

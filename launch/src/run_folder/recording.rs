@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
 /// Bumped whenever the layout of [`Header`] or [`FrameRecord`] changes.
-pub const FORMAT_VERSION: u32 = 6; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung; 4: Header::log_time; 5: sensing samples and commands as sent; 6: `[sensing] model` and `[sensing.range_bearing]`
+pub const FORMAT_VERSION: u32 = 7; // 2: plant models (wheels, torques); 3: hang_timeout_s, Event::AgentHung; 4: Header::log_time; 5: sensing samples and commands as sent; 6: `[sensing] model` and `[sensing.range_bearing]`; 7: `[plant] program`, `step_timeout_s` (the external model)
 
 /// A header for tests: the default scenario, lockstep, domain `test`.
 #[cfg(test)]

@@ -107,7 +107,8 @@ pub struct FigureData {
     /// The wheels' actual rim speeds v_L(t), v_R(t) per robot, (s, m/s).
     pub left: Vec<Vec<(f64, f64)>>,
     pub right: Vec<Vec<(f64, f64)>>,
-    /// The dynamic plant (`[plant] model`): the commands differ from the actual speeds.
+    /// A plant model that reports the wheels' actual speeds (`scenario::PlantModel::reports_wheels`:
+    /// dynamic, external): the commands differ from them.
     pub dynamic: bool,
     /// The commanded v_L(t), v_R(t) per robot, (s, m/s); gathered for the dynamic plant only
     /// (empty lines otherwise).
@@ -162,7 +163,7 @@ impl FigureSeries {
             errors: Vec::new(),
             left: Vec::new(),
             right: Vec::new(),
-            dynamic: s.plant.model == scenario::PlantModel::Dynamic,
+            dynamic: s.plant.model.reports_wheels(),
             command_left: Vec::new(),
             command_right: Vec::new(),
             paths: Vec::new(),

@@ -31,7 +31,7 @@ pub struct Summary {
     pub final_speed_mps: f64,
     /// Largest |v_L|, |v_R| applied over the run, m/s.
     pub max_wheel_speed_mps: f64,
-    /// `kinematic` or `dynamic` (`[plant] model`).
+    /// `kinematic`, `dynamic` or `external` (`[plant] model`).
     pub plant: String,
     /// Largest |τ| of any wheel at any tick, N·m (0 for the kinematic plant).
     pub max_torque_nm: f64,

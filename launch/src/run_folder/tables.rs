@@ -152,8 +152,8 @@ pub fn summary_text(s: &Summary, dir: &Path) -> String {
         s.max_wheel_speed_mps,
         s.late_commands,
         s.restarts.iter().sum::<u64>(),
-        if s.plant == "dynamic" {
-            format!("\ndynamic plant: largest |torque| {:.3} N·m", s.max_torque_nm)
+        if s.plant.parse::<scenario::PlantModel>().is_ok_and(scenario::PlantModel::reports_wheels) {
+            format!("\n{} plant: largest |torque| {:.3} N·m", s.plant, s.max_torque_nm)
         } else {
             String::new()
         },

@@ -112,6 +112,8 @@ pub struct Children {
     pub cpus_of: std::collections::HashMap<u32, String>,
     /// The robots driven by a program of the user's instead of our `agent`: its argv, by robot id.
     pub programs: std::collections::HashMap<u32, Vec<String>>,
+    /// The external plant model's program, as argv (`[plant] program`), if the run has one.
+    pub model_program: Option<Vec<String>>,
     /// Children sent SIGKILL and not reaped yet: dying, no longer running their role.
     killed: Vec<u32>,
     /// Where the children's standard output and error go, line by line; `None`: inherited.
@@ -171,6 +173,14 @@ impl Children {
         let (program, mut args) = match role {
             Role::Plant => (bin_dir.join("plant"), vec!["--domain".to_string(), domain.to_string()]),
             Role::Bridge => (bin_dir.join("bridge"), vec!["--domain".to_string(), domain.to_string()]),
+            Role::Model => match self.model_program.as_deref() {
+                Some([first, rest @ ..]) => {
+                    let mut args = rest.to_vec();
+                    args.extend(["--domain".to_string(), domain.to_string()]);
+                    (std::path::PathBuf::from(first), args)
+                }
+                _ => return Err(std::io::Error::other("the run has no plant model program")),
+            },
             Role::Agent(id) => {
                 ipc::cli::agent_command(self.programs.get(&id).map(Vec::as_slice), bin_dir, id, domain.as_str())
             }

@@ -1,7 +1,7 @@
 //! The dynamic plant: rigid bodies with torque-limited, velocity-controlled wheel motors
 //! (`math::dynamics`), integrated in sub-steps over the tick.
 
-use super::Motion;
+use super::{ModelFault, Motion};
 use math::dynamics::{self, BodyState, DynamicsParams};
 use math::{Pose, WheelSpeeds};
 use messages::plant_to_launch::RobotState;
@@ -21,7 +21,14 @@ impl Dynamic {
 }
 
 impl Motion for Dynamic {
-    fn advance(&mut self, poses: &mut [Pose], applied: &[WheelSpeeds], dt_s: f64, robots: &mut [RobotState]) {
+    fn advance(
+        &mut self,
+        _tick: u64,
+        poses: &mut [Pose],
+        applied: &[WheelSpeeds],
+        dt_s: f64,
+        robots: &mut [RobotState],
+    ) -> Result<(), ModelFault> {
         let l = self.params.axle_track_m;
         for (((r, body), pose), w) in robots.iter_mut().zip(&mut self.bodies).zip(poses).zip(applied) {
             r.wheels = body.wheels(l).into();
@@ -30,5 +37,6 @@ impl Motion for Dynamic {
             *body = out.next;
             *pose = out.next.pose;
         }
+        Ok(())
     }
 }

@@ -1,7 +1,7 @@
 //! The kinematic plant: a command is the wheels' speed at once, and each robot follows the exact
 //! arc of eq. (25) over the tick.
 
-use super::Motion;
+use super::{ModelFault, Motion};
 use math::kinematics;
 use math::{Pose, WheelSpeeds};
 use messages::plant_to_launch::RobotState;
@@ -18,9 +18,17 @@ impl Kinematic {
 }
 
 impl Motion for Kinematic {
-    fn advance(&mut self, poses: &mut [Pose], applied: &[WheelSpeeds], dt_s: f64, _robots: &mut [RobotState]) {
+    fn advance(
+        &mut self,
+        _tick: u64,
+        poses: &mut [Pose],
+        applied: &[WheelSpeeds],
+        dt_s: f64,
+        _robots: &mut [RobotState],
+    ) -> Result<(), ModelFault> {
         for (pose, w) in poses.iter_mut().zip(applied) {
             *pose = kinematics::integrate_arc(pose, *w, self.axle_track_m, dt_s);
         }
+        Ok(())
     }
 }

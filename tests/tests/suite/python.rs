@@ -8,6 +8,7 @@ use messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::{Neighbour, Sensing};
 use messages::plant_to_launch::{EdgeState, Frame, RobotState};
+use messages::plant_to_model::{ModelReply, ModelRequest, ModelRobot};
 use messages::{Pose, WheelSpeeds};
 use std::process::Command;
 use tests::*;
@@ -66,8 +67,21 @@ fn python_messages_have_the_rust_layout() {
         l,
         PlantConfig,
         "PlantConfig",
-        [model, _reserved, mass_kg, yaw_inertia_kgm2, wheel_radius_m, velocity_gain, max_torque_nm, substep_s]
+        [
+            model,
+            _reserved,
+            step_timeout_ms,
+            mass_kg,
+            yaw_inertia_kgm2,
+            wheel_radius_m,
+            velocity_gain,
+            max_torque_nm,
+            substep_s
+        ]
     );
+    check!(l, ModelRequest, "ModelRequest", [tick, dt_s, robot_count, stop, _reserved, wheels]);
+    check!(l, ModelRobot, "ModelRobot", [pose, applied, torque_nm]);
+    check!(l, ModelReply, "ModelReply", [tick, robot_count, _reserved, robots]);
     check!(
         l,
         SensingConfig,
