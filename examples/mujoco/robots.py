@@ -30,8 +30,8 @@ AXLE_TRACK_M = 0.331
 
 #: MuJoCo's own step, s: ten per 5 ms sub-step.
 TIMESTEP_S = 0.0005
-#: Each wheel's own mass, kg, and width, m (a 195 mm P3-DX wheel is about 0.5 kg; light here, and
-#: its share of the robot's inertia is taken off the chassis so the whole has the plant's m and I).
+#: Each wheel's own mass, kg (at most; see wheel_mass), and width, m: light, and their share of the
+#: robot's inertia is taken off the chassis so that the whole has the plant's m and I.
 WHEEL_MASS_KG = 0.1
 WHEEL_WIDTH_M = 0.047
 #: Rubber on the floor. The largest rim force is τ_max / r = 31 N per wheel against a normal load
@@ -50,18 +50,26 @@ def wheel_inertia(mass_kg, radius_m, width_m):
     return spin, across
 
 
+def wheel_mass(params, axle_track_m):
+    """Each wheel's mass, kg: WHEEL_MASS_KG, or less so that the wheels take at most a tenth of
+    the robot's mass and of its yaw inertia (a light or slim robot of the scenario's keys)."""
+    r = params["wheel_radius_m"]
+    spin, across = wheel_inertia(1.0, r, WHEEL_WIDTH_M)
+    per_kg_mass = 2.0 * (1.0 + spin / r**2)
+    per_kg_yaw = 2.0 * (across + (0.5 * axle_track_m) ** 2) + spin * axle_track_m**2 / (2.0 * r**2)
+    return min(WHEEL_MASS_KG, 0.1 * params["mass_kg"] / per_kg_mass, 0.1 * params["yaw_inertia_kgm2"] / per_kg_yaw)
+
+
 def chassis_inertia(params, axle_track_m):
     """The chassis' mass and yaw inertia such that chassis plus rolling wheels have the plant's
     m and I: rolling without slip, the wheels add 2 (m_w + I_s/r²) to the mass and
     2 (I_a + m_w (l/2)²) + I_s l²/(2 r²) to the yaw inertia (their kinetic energy at v and ω)."""
     r = params["wheel_radius_m"]
-    spin, across = wheel_inertia(WHEEL_MASS_KG, r, WHEEL_WIDTH_M)
-    mass = params["mass_kg"] - 2.0 * (WHEEL_MASS_KG + spin / r**2)
-    yaw = (params["yaw_inertia_kgm2"] - 2.0 * (across + WHEEL_MASS_KG * (0.5 * axle_track_m) ** 2)
+    m_w = wheel_mass(params, axle_track_m)
+    spin, across = wheel_inertia(m_w, r, WHEEL_WIDTH_M)
+    mass = params["mass_kg"] - 2.0 * (m_w + spin / r**2)
+    yaw = (params["yaw_inertia_kgm2"] - 2.0 * (across + m_w * (0.5 * axle_track_m) ** 2)
            - spin * axle_track_m**2 / (2.0 * r**2))
-    if mass <= 0.0 or yaw <= 0.0:
-        raise ValueError(f"plant mass_kg {params['mass_kg']} / yaw_inertia_kgm2 {params['yaw_inertia_kgm2']}: "
-                         f"too light for the wheels' {WHEEL_MASS_KG} kg each")
     return mass, yaw
 
 
@@ -70,7 +78,8 @@ def mjcf(initial_poses, params=P3DX, axle_track_m=AXLE_TRACK_M):
     r = params["wheel_radius_m"]
     half = 0.5 * axle_track_m
     mass, yaw = chassis_inertia(params, axle_track_m)
-    spin, across = wheel_inertia(WHEEL_MASS_KG, r, WHEEL_WIDTH_M)
+    m_w = wheel_mass(params, axle_track_m)
+    spin, across = wheel_inertia(m_w, r, WHEEL_WIDTH_M)
     tau = params["max_torque_nm"]
     bodies, motors, keys = [], [], []
     for i, (x, y, theta) in enumerate(initial_poses, start=1):
@@ -79,7 +88,7 @@ def mjcf(initial_poses, params=P3DX, axle_track_m=AXLE_TRACK_M):
             wheels.append(f"""
       <body name="r{i}_{side}" pos="0 {dy!r} 0">
         <joint name="r{i}_{side}" type="hinge" axis="0 1 0"/>
-        <inertial pos="0 0 0" mass="{WHEEL_MASS_KG!r}" diaginertia="{across!r} {spin!r} {across!r}"/>
+        <inertial pos="0 0 0" mass="{m_w!r}" diaginertia="{across!r} {spin!r} {across!r}"/>
         <geom type="sphere" size="{r!r}" contype="0" conaffinity="1" condim="3" friction="{FRICTION!r} 0 0"
               solref="{SOLREF[0]!r} {SOLREF[1]!r}" solimp="{SOLIMP[0]!r} {SOLIMP[1]!r} {SOLIMP[2]!r}" group="3"/>
         <geom type="cylinder" size="{r!r} {0.5 * WHEEL_WIDTH_M!r}" euler="90 0 0" contype="0" conaffinity="0"

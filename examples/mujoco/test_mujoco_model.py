@@ -58,6 +58,23 @@ def test_rolling_robots_have_the_plant_s_mass_and_yaw_inertia():
     assert fleet.rims(1) == (0.0, 0.0)
 
 
+@pytest.mark.parametrize("mass_kg, yaw_inertia_kgm2, wheel_radius_m, axle_track_m", [
+    (0.5, 1e-3, 0.05, 0.3),   # light and slim: the wheels are made lighter than 0.1 kg
+    (500.0, 80.0, 0.2, 1.0),  # a heavy robot
+])
+def test_other_robots_of_the_scenario_s_keys_have_their_mass_and_yaw_inertia(
+        mass_kg, yaw_inertia_kgm2, wheel_radius_m, axle_track_m):
+    params = dict(P, mass_kg=mass_kg, yaw_inertia_kgm2=yaw_inertia_kgm2, wheel_radius_m=wheel_radius_m)
+    fleet = robots.Fleet([(0.0, 0.0, 0.0)], params, axle_track_m)
+    r, l = wheel_radius_m, axle_track_m
+    assert rolling_inertia(fleet, 1, {"x": 1.0, "left": 1 / r, "right": 1 / r}) == pytest.approx(mass_kg, rel=1e-12)
+    turn = {"yaw": 1.0, "left": -0.5 * l / r, "right": 0.5 * l / r}
+    assert rolling_inertia(fleet, 1, turn) == pytest.approx(yaw_inertia_kgm2, rel=1e-12)
+    chassis = fleet.model.body("r1").id
+    assert fleet.model.body_mass[chassis] >= 0.9 * mass_kg * (1 - 1e-12)  # the wheels at most a tenth
+    assert fleet.model.body_inertia[chassis][2] >= 0.9 * yaw_inertia_kgm2 * (1 - 1e-12)
+
+
 def test_a_full_step_accelerates_at_the_torque_limit():
     # As math/src/dynamics.rs's unit test: 0 → 0.7 m/s wants 14.4 N·m and gets 3, so the whole first
     # tick is at the limit, a = 2 τ_max / (m r) = 6.838 m/s² (wheel inertia included in m).

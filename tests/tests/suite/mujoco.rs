@@ -59,7 +59,7 @@ fn the_mujoco_robots_agree_with_the_built_in_dynamic_plant_in_process() {
         Watched::spawn(cmd, "pytest examples/mujoco").wait(RUN_TIMEOUT)
     };
     assert!(out.status.success(), "pytest failed:\n{}\n{}", out.stdout, out.stderr);
-    assert!(out.stdout.contains("4 passed") && !out.stdout.contains("skipped"), "{}", out.stdout);
+    assert!(out.stdout.contains("6 passed") && !out.stdout.contains("skipped"), "{}", out.stdout);
     // The figure, for the test's output (`-- --nocapture`).
     if let Some(line) = out.stdout.lines().find(|l| l.contains("max pose difference")) {
         eprintln!("mujoco: {}", line.trim_start_matches('.'));
