@@ -102,6 +102,10 @@ pub enum LaunchError {
         "the plant model program `{program}` failed during tick {tick}: the plant stopped ({status}) on what it answered or did not (the plant's error above says which); the recording holds the {recorded} frames before it"
     )]
     PlantModelFailed { program: String, tick: u64, status: String, recorded: usize },
+    #[error(
+        "the plant sent no frame for tick {tick} within {waited:?} while its model program `{program}` stepped (it hangs, or is too slow for the run's rate); the recording holds the {recorded} frames before it"
+    )]
+    PlantModelSilent { program: String, tick: u64, waited: Duration, recorded: usize },
     #[error("`plant.program` {why}")]
     BadPlantModel { why: String },
     #[error(

@@ -72,14 +72,16 @@ pub struct ExternalParams {
     pub step_timeout_ms: u32,
 }
 
-/// The most a step's reply may be waited for, ms (`plant.step_timeout_s` at most 60 s).
-pub const MAX_STEP_TIMEOUT_MS: u32 = 60_000;
+/// The most a step's reply may be waited for, ms (`plant.step_timeout_s` at most 8 s): the
+/// launcher waits 10 s for a lockstep frame, of which the plant may spend 2 s on the commands, so
+/// that a silent model is named by the plant, not only by a silent plant.
+pub const MAX_STEP_TIMEOUT_MS: u32 = 8_000;
 
 /// A plant model code this build does not know (a launcher newer than the plant), or an
 /// external model's step timeout out of (0, [`MAX_STEP_TIMEOUT_MS`]].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "`plant.model` = {code} (step timeout {step_timeout_ms} ms) is not a plant model this build knows (0 kinematic, 1 dynamic, 2 external with a step timeout of 1 to 60000 ms)"
+    "`plant.model` = {code} (step timeout {step_timeout_ms} ms) is not a plant model this build knows (0 kinematic, 1 dynamic, 2 external with a step timeout of 1 to 8000 ms)"
 )]
 pub struct UnknownPlantModel {
     pub code: u8,

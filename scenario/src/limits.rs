@@ -42,7 +42,8 @@ pub const MAX_TORQUE_NM: f64 = 1e4;
 pub const MAX_SUBSTEP_S: f64 = 1.0;
 /// The most dynamics sub-steps per tick (⌈dt / plant.substep_s⌉).
 pub const MAX_SUBSTEPS: u32 = 1000;
-/// The shortest external model step timeout, s (`plant.step_timeout_s`; the longest is 60 s).
+/// The shortest external model step timeout, s (`plant.step_timeout_s`; the longest is 8 s,
+/// `messages::convert::MAX_STEP_TIMEOUT_MS`).
 pub const MIN_STEP_TIMEOUT_S: f64 = 0.001;
 /// The most ticks a missing command is held.
 pub const MAX_HOLD_TICKS: u32 = 1_000_000;

@@ -99,7 +99,7 @@ pub struct PlantSection {
     #[serde(default)]
     pub program: Option<Vec<String>>,
     /// The longest the plant waits for the external model's reply to a step, s, in
-    /// [0.001, 60]; [`DEFAULT_STEP_TIMEOUT_S`] when not given.
+    /// [0.001, 8]; [`DEFAULT_STEP_TIMEOUT_S`] when not given.
     #[serde(default)]
     pub step_timeout_s: Option<f64>,
 }

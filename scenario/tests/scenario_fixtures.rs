@@ -137,3 +137,26 @@ fn range_bearing_model_is_chosen_by_its_key_and_crosses_to_the_wire() {
     let wire = d.run_config(0).sensing;
     assert_eq!((wire.model, wire.range_m, wire.fov_deg), (SensingConfig::CAMERA, 0.0, 0.0));
 }
+
+#[test]
+#[allow(clippy::unwrap_used)]
+fn every_plant_model_crosses_to_the_wire_with_its_own_parameters() {
+    use messages::convert::PlantParams;
+    use messages::launch_to_all::PlantConfig;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/good");
+    let s = Scenario::load(&dir.join("plant_external.toml")).unwrap();
+    assert_eq!(s.plant.program.as_deref().unwrap()[1], "examples/python/kinematic_model.py");
+    let c = s.run_config(0);
+    assert_eq!((c.plant.model, c.plant.step_timeout_ms), (PlantConfig::EXTERNAL, 500));
+    // The model is told the robots' dynamic parameters, the axle track the robot's.
+    assert!(matches!(c.plant_params(), Ok(PlantParams::External(e)) if e.dynamics == s.plant.dynamics(0.331)));
+    for (file, code) in [("minimal.toml", PlantConfig::KINEMATIC), ("dynamic.toml", PlantConfig::DYNAMIC)] {
+        let c = Scenario::load(&dir.join(file)).unwrap().run_config(0);
+        assert_eq!((c.plant.model, c.plant.step_timeout_ms), (code, 0), "{file}");
+    }
+    // Every model has its name both ways, and its figure rule.
+    for m in scenario::PlantModel::ALL {
+        assert_eq!(m.as_str().parse::<scenario::PlantModel>(), Ok(m));
+    }
+    assert!(!scenario::PlantModel::Kinematic.reports_wheels() && scenario::PlantModel::External.reports_wheels());
+}

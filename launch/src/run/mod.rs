@@ -25,7 +25,7 @@ use messages::agent_to_plant::WheelCommand;
 use messages::launch_to_plant::Tick;
 use messages::plant_to_agent::Sensing;
 use messages::plant_to_launch::Frame;
-use messages::plant_to_model::ModelRequest;
+use messages::plant_to_model::{ModelReply, ModelRequest};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -139,7 +139,13 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
         .filter_map(|(i, r)| r.agent.clone().map(|argv| (i as u32 + 1, argv)))
         .collect();
     kids.model_program = model_program(&plan.scenario);
-    let driven = drive(plan, &header, &dir, &bins, &mut kids, &live);
+    let driven = drive(plan, &header, &dir, &bins, &mut kids, &live).map_err(|e| match (e, &kids.model_program) {
+        (LaunchError::PlantSilent { tick, waited, recorded }, Some(argv)) => {
+            let program = scenario::name::printable(&argv.join(" "));
+            LaunchError::PlantModelSilent { program, tick, waited, recorded }
+        }
+        (e, _) => e,
+    });
     // Every iceoryx2 object of the launcher is gone here; end the children, then their files.
     // After a clean end the children got the stop and leave by themselves; after a failure (the
     // plant died, so the agents hear nothing) they are told with SIGTERM at once.
@@ -274,8 +280,9 @@ struct Ports {
     /// Each robot's commands (the plant subscribes to every one).
     commands: Vec<Channel<WheelCommand>>,
     sensing: Vec<Channel<Sensing>>,
-    /// The external plant model's requests (the model program subscribes), if the run has one.
-    model: Option<Channel<ModelRequest>>,
+    /// The external plant model's requests (the model program subscribes) and replies, if the
+    /// run has one: made here, with the system's settings, before any process opens them.
+    model: Option<(Channel<ModelRequest>, Channel<ModelReply>)>,
 }
 
 impl Ports {
@@ -286,7 +293,10 @@ impl Ports {
         let frames = ipc::frame_channel(&node)?;
         let commands = plan.robots().map(|id| ipc::command_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
         let sensing = plan.robots().map(|id| ipc::sensing_channel(&node, id)).collect::<Result<Vec<_>, _>>()?;
-        let model = model_program(&plan.scenario).map(|_| ipc::model_request_channel(&node)).transpose()?;
+        let model = match model_program(&plan.scenario) {
+            Some(_) => Some((ipc::model_request_channel(&node)?, ipc::model_reply_channel(&node)?)),
+            None => None,
+        };
         Ok(Self { node, _board, ticks, frames, commands, sensing, model })
     }
 
@@ -297,7 +307,7 @@ impl Ports {
         if self.ticks.subscribers() < 1 || self.frames.publishers() < 1 || !commands {
             missing.push("plant".to_string());
         }
-        if self.model.as_ref().is_some_and(|m| m.subscribers() < 1) {
+        if self.model.as_ref().is_some_and(|(requests, _)| requests.subscribers() < 1) {
             missing.push("plant model".to_string());
         }
         for (i, c) in self.sensing.iter().enumerate() {

@@ -16,6 +16,7 @@ mod bench;
 mod closed_loop;
 mod descendants;
 mod examples;
+mod external_model;
 mod faults;
 mod figures;
 mod foxglove;
