@@ -109,7 +109,12 @@ def test_offsets_of_the_agent_messages():
         ("wheels", 24),
     ]
     m = layout()["ModelReply"]["fields"]
-    assert [(k, v["offset"]) for k, v in m.items()] == [("tick", 0), ("robot_count", 8), ("_reserved", 12), ("robots", 16)]
+    assert [(k, v["offset"]) for k, v in m.items()] == [
+        ("tick", 0),
+        ("robot_count", 8),
+        ("_reserved", 12),
+        ("robots", 16),
+    ]
     q = layout()["SensingConfig"]["fields"]
     assert [(k, v["offset"]) for k, v in q.items()] == [
         ("noise_std_m", 0),
