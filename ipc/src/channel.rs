@@ -300,6 +300,21 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
         Ok(())
     }
 
+    /// As [`send`](Self::send), copying `value` once, straight into the loaned sample: for
+    /// large samples (a frame is 13.5 KB), where passing by value costs a copy of its own on
+    /// every tick, from a cache that 50 ms of sleep left cold.
+    pub fn send_ref(&self, value: &T) -> Result<(), IpcError> {
+        each_kind!(&self.ends, (publisher, notifier) => {
+            let mut sample = publisher.loan_uninit().map_err(|e| self.fail("loan", e))?;
+            sample.payload_mut().write(*value);
+            // SAFETY: the payload was written in full on the line above.
+            let sample = unsafe { sample.assume_init() };
+            sample.send().map_err(|e| self.fail("send", e))?;
+            notifier.notify().map_err(|e| self.fail("notify", e))?;
+        });
+        Ok(())
+    }
+
     fn fail(&self, what: &str, e: impl std::error::Error + Send + Sync + 'static) -> IpcError {
         IpcError::Iceoryx { what: format!("{what} on `{}`", self.name), source: Box::new(e) }
     }
@@ -329,9 +344,55 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         Ok(())
     }
 
+    /// As [`receive_all`](Self::receive_all), lending each sample where it lies in shared
+    /// memory: the caller copies only what it keeps (see [`Sender::send_ref`]).
+    pub fn receive_each(&self, mut f: impl FnMut(&T)) -> Result<(), IpcError> {
+        each_kind!(&self.subscriber, s => {
+            while let Some(sample) = s.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
+                f(&sample);
+            }
+        });
+        Ok(())
+    }
+
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, f: impl FnMut(T)) -> Result<(), IpcError> {
         self.listener.take_pending(&format!("take the notifications of `{}`", self.name))?;
         self.receive_all(f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Domain, EventKind, node};
+    use messages::plant_to_launch::Frame;
+    use std::time::Duration;
+
+    #[test]
+    fn a_frame_sent_by_reference_is_lent_back_whole_and_notified_with_either_kind() {
+        for kind in EventKind::ALL {
+            let domain = Domain::new(&format!("channel_test_{}_{}", std::process::id(), kind.as_str())).unwrap();
+            {
+                let n = node(&domain, "launch", kind).unwrap();
+                let frames = frame_channel(&n).unwrap();
+                let (rx, tx) = (frames.receiver().unwrap(), frames.sender().unwrap());
+                // SAFETY: Frame is plain numbers (repr(C)); all zero is a valid value.
+                let mut f: Frame = unsafe { std::mem::zeroed() };
+                for k in [3u64, 4, 5] {
+                    f.tick = k;
+                    f.robots[15].pose.theta_rad = k as f64 + 0.25; // the last bytes, too
+                    tx.send_ref(&f).unwrap();
+                }
+                assert_eq!(crate::wait_on(rx.listener(), Duration::from_secs(1)).unwrap(), crate::Wake::Ready);
+                let mut seen = Vec::new();
+                rx.receive_each(|g| seen.push((g.tick, g.robots[15].pose.theta_rad))).unwrap();
+                assert_eq!(seen, [(3, 3.25), (4, 4.25), (5, 5.25)], "{kind:?}");
+                let mut again = 0;
+                rx.receive_each(|_| again += 1).unwrap();
+                assert_eq!(again, 0, "each sample is lent once");
+            }
+            let _ = crate::remove_domain_files(&domain);
+        }
     }
 }

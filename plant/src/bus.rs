@@ -157,7 +157,7 @@ impl PlantBus for IoxPlantBus {
     }
 
     fn send_frame(&mut self, f: &Frame) -> Result<(), PlantError> {
-        Ok(self.frames.send(*f)?)
+        Ok(self.frames.send_ref(f)?)
     }
 
     fn agents_present(&mut self, present: &mut [bool]) {

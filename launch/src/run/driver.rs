@@ -62,6 +62,9 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
     last: u64,
     /// `None` when quiet.
     status: Option<Status>,
+    /// Whether a child may have exited since the last tick: the tick's reaping looks child by
+    /// child only then (the real run: [`crate::run::exits::child_exited`]; by default always).
+    exit_check: fn() -> bool,
 }
 
 impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
@@ -76,7 +79,13 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         status: bool,
     ) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
-        Self { clock, link, sup, writer, recorded: 0, live: None, scenario, last, status }
+        Self { clock, link, sup, writer, recorded: 0, live: None, scenario, last, status, exit_check: || true }
+    }
+
+    /// The same loop, reaping at the start of a tick only when `exit_check` says that a child
+    /// may have exited (the wait for a late frame still reaps every time it is idle).
+    pub fn with_exit_check(self, exit_check: fn() -> bool) -> Self {
+        Self { exit_check, ..self }
     }
 
     /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
@@ -118,7 +127,9 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     }
 
     fn supervise(&mut self, k: u64) -> Result<(), LaunchError> {
-        self.sup.reap(k, self.recorded)?;
+        if (self.exit_check)() {
+            self.sup.reap(k, self.recorded)?;
+        }
         self.sup.on_tick(k)
     }
 
@@ -338,6 +349,31 @@ mod tests {
         assert_eq!(with_events, [2]);
         assert_eq!(frames[1].robots[1].command, CommandSource::Held);
         assert_eq!(frames[3].edges[0].error_m, 0.1 * 3.0);
+    }
+
+    #[test]
+    fn with_the_exit_check_a_tick_reaps_only_when_a_child_may_have_exited() {
+        let s = Scenario::default_scenario();
+        let dir = tempfile::tempdir().unwrap();
+        let writer = RecordWriter::create(&dir.path().join("run.bin"), &header(&s)).unwrap();
+        // The plant "dies" before tick 3; only the check of tick 3 says that a child exited.
+        let link = FakeLink { script: RefCell::new([Answer::Frame; 3].into_iter().collect()), ..FakeLink::default() };
+        let clock = TickClock::new(Mode::Realtime, s.rate_hz, FakeTime::default());
+        let sup = FakeSupervision { plant_dies_at: Some(3), ..FakeSupervision::default() };
+        thread_local!(static LOOKS: std::cell::Cell<u32> = const { std::cell::Cell::new(0) });
+        fn exited_before_tick_3() -> bool {
+            LOOKS.with(|l| {
+                l.set(l.get() + 1);
+                l.get() == 4
+            })
+        }
+        let mut d = Driver::new(clock, &link, sup, writer, &s, 10, false).with_exit_check(exited_before_tick_3);
+        let end = d.run();
+        assert!(matches!(end, Err(LaunchError::PlantExited { tick: 3, recorded: 3, .. })), "{end:?}");
+        let reaps: Vec<_> = d.sup.log.iter().filter(|l| l.starts_with("reap")).cloned().collect();
+        assert_eq!(reaps, ["reap 3 3"], "ticks 0-2 looked once each and did not reap");
+        // Every tick's other supervision ran regardless.
+        assert!(d.sup.log.starts_with(&["on_tick 0".into(), "on_tick 1".into(), "on_tick 2".into()]), "{:?}", d.sup.log);
     }
 
     #[test]

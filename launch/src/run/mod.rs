@@ -5,6 +5,7 @@
 //! drives the run, shuts down and cleans up.
 
 pub mod driver;
+pub mod exits;
 pub mod pacer;
 pub mod plan;
 pub mod tick_link;
@@ -379,7 +380,8 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
     let clock = if ipc::realtime::is_fifo() { clock.without_pre_wake() } else { clock };
-    let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status);
+    let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status)
+        .with_exit_check(exits::child_exited);
     driver.live = Some(live);
     driver.run()
 }

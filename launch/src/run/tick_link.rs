@@ -60,9 +60,10 @@ impl IoxTickLink {
     /// The frame of tick `k` if one is in; drops the others.
     fn take(&self, k: u64) -> Result<Option<(Frame, u64)>, IpcError> {
         let mut got = None;
-        self.frames.receive_all(|f| {
+        // Each frame looked at where it lies: only the one kept is copied (13.5 KB).
+        self.frames.receive_each(|f| {
             if f.tick == k {
-                got = Some((f, monotonic_ns()));
+                got = Some((*f, monotonic_ns()));
             }
         })?;
         Ok(got)
