@@ -141,8 +141,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     kids.model_program = model_program(&plan.scenario);
     let driven = drive(plan, &header, &dir, &bins, &mut kids, &live).map_err(|e| match (e, &kids.model_program) {
         (LaunchError::PlantSilent { tick, waited, recorded }, Some(argv)) => {
-            let program = scenario::name::printable(&argv.join(" "));
-            LaunchError::PlantModelSilent { program, tick, waited, recorded }
+            LaunchError::PlantModelSilent { program: children::shown(argv), tick, waited, recorded }
         }
         (e, _) => e,
     });
@@ -341,8 +340,7 @@ impl Ports {
                     return Err(LaunchError::AgentBadInput { robot, status: children::describe(status) });
                 }
                 if let (Role::Model, Some(argv)) = (role, &kids.model_program) {
-                    let program = scenario::name::printable(&argv.join(" "));
-                    let status = children::describe(status);
+                    let (program, status) = (children::shown(argv), children::describe(status));
                     return Err(LaunchError::PlantModelExited { program, tick: 0, status, recorded: 0 });
                 }
                 return Err(LaunchError::ExitedAtStart { role, status: children::describe(status) });

@@ -33,6 +33,12 @@ pub fn describe(status: ExitStatus) -> String {
     }
 }
 
+/// A program's argv as the launcher names it in a message: shell words, control characters
+/// escaped.
+pub fn shown(argv: &[String]) -> String {
+    scenario::name::printable(&shlex::try_join(argv.iter().map(String::as_str)).unwrap_or_else(|_| argv.join(" ")))
+}
+
 /// How long a child gets to exit after SIGTERM before SIGKILL.
 pub const TERM_GRACE: Duration = Duration::from_secs(1);
 

@@ -63,11 +63,6 @@ pub(crate) struct Supervisor<'a> {
     events: Vec<Event>,
 }
 
-/// A program's argv as the launcher names it in a message.
-fn shown(argv: &[String]) -> String {
-    scenario::name::printable(&shlex::try_join(argv.iter().map(String::as_str)).unwrap_or_else(|_| argv.join(" ")))
-}
-
 /// The arguments after `--id N --domain D` that agent `robot` is started with: its `--fault`,
 /// and its controller's `--params JSON` when the scenario gives it any.
 pub(crate) fn agent_args(faults: &[PlannedFault], params: &scenario::params::Params, robot: RobotId) -> Vec<String> {
@@ -246,12 +241,14 @@ impl Supervise for Supervisor<'_> {
                     return Err(match self.kids.model_program.as_deref() {
                         // The plant stops when its model program fails a step: the plant's line
                         // above says how.
-                        Some(argv) => LaunchError::PlantModelFailed { program: shown(argv), tick, status, recorded },
+                        Some(argv) => {
+                            LaunchError::PlantModelFailed { program: children::shown(argv), tick, status, recorded }
+                        }
                         None => LaunchError::PlantExited { tick, status, recorded },
                     });
                 }
                 Role::Model => {
-                    let program = self.kids.model_program.as_deref().map(shown).unwrap_or_default();
+                    let program = self.kids.model_program.as_deref().map(children::shown).unwrap_or_default();
                     let status = children::describe(status);
                     return Err(LaunchError::PlantModelExited { program, tick, status, recorded });
                 }
