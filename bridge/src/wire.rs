@@ -387,6 +387,22 @@ mod tests {
         assert!(matches!(RunInfo::decode(&bad.encode()), Err(WireError::OutOfRange { field: "remote", .. })));
     }
 
+    #[test]
+    fn every_plant_model_crosses_and_an_unknown_one_is_refused_by_the_plants_rules() {
+        use messages::launch_to_all::PlantConfig;
+        for (code, ms) in [(PlantConfig::DYNAMIC, 0), (PlantConfig::EXTERNAL, 500)] {
+            let mut i = info();
+            (i.config.plant.model, i.config.plant.step_timeout_ms) = (code, ms);
+            assert_eq!(RunInfo::decode(&i.encode()).unwrap(), i);
+        }
+        for (code, ms) in [(3, 0), (PlantConfig::EXTERNAL, 0)] {
+            let mut bad = info();
+            (bad.config.plant.model, bad.config.plant.step_timeout_ms) = (code, ms);
+            let e = RunInfo::decode(&bad.encode()).unwrap_err().to_string();
+            assert!(e.contains("`plant.model`") && e.contains(&format!("= {code}")), "{e}");
+        }
+    }
+
     fn command(robot_id: u32, tick: u64, left: f64) -> WheelCommand {
         WheelCommand {
             tick,
