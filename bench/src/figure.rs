@@ -3,7 +3,7 @@
 
 use super::BenchReport;
 use launch::run_folder::figures::PlotError;
-use launch::run_folder::tables::{ReportError, write_atomic};
+use launch::report::{ReportError, write_atomic};
 use plotters::prelude::*;
 use std::path::Path;
 

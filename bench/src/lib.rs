@@ -31,7 +31,7 @@ pub mod switches;
 
 use ipc::Domain;
 use launch::LaunchError;
-use launch::run_folder::tables::write_atomic;
+use launch::report::write_atomic;
 use launch::supervision::children::bin_dir;
 use launch::supervision::children::{Children, Role};
 use math::stats::Percentiles;
@@ -67,7 +67,7 @@ via_launch!(
     ipc::IpcError,
     ipc::InvalidDomain,
     launch::run_folder::recording::RecordError,
-    launch::run_folder::tables::ReportError,
+    launch::report::ReportError,
     scenario::ScenarioError,
     scenario::seconds::SecondsError
 );

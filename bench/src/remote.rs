@@ -10,7 +10,7 @@ use crate::BenchError;
 use launch::LaunchError;
 use launch::run::tick_link::{Awaited, IoxTickLink, TickLink};
 use launch::run_folder::recording::read_recording;
-use launch::run_folder::tables::write_atomic;
+use launch::report::write_atomic;
 use launch::supervision::children::{Children, Role, bin_dir};
 use math::stats::Percentiles;
 use serde::Serialize;

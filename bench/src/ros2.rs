@@ -8,7 +8,8 @@
 use crate::{BenchError, HopStats};
 use ipc::Domain;
 use launch::run_folder::recording::read_recording;
-use launch::run_folder::tables::{RUN_BIN, write_atomic};
+use launch::report::write_atomic;
+use launch::run_folder::tables::RUN_BIN;
 use launch::supervision::children::bin_dir;
 use math::stats::Percentiles;
 use messages::plant_to_launch::CommandSource;

@@ -2,7 +2,7 @@
 //! are bad input (exit code 2).
 
 use crate::run_folder::recording::RecordError;
-use crate::run_folder::tables::ReportError;
+use crate::report::ReportError;
 use crate::supervision::role::Role;
 use ipc::Domain;
 use ipc::IpcError;

@@ -9,6 +9,7 @@ pub mod error;
 pub mod montecarlo;
 pub mod offline;
 pub mod remote;
+pub mod report;
 pub mod run;
 pub mod run_folder;
 pub mod supervision;

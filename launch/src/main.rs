@@ -429,7 +429,7 @@ fn given_up(s: &launch::run_folder::tables::Summary) -> Option<String> {
 }
 
 fn report(dir: &std::path::Path, plots: bool, mcap: bool) -> ExitCode {
-    match launch::run_folder::rebuild::rebuild(dir, plots, mcap) {
+    match launch::report::rebuild(dir, plots, mcap) {
         Ok(out) => {
             if out.truncated {
                 launch::say!(

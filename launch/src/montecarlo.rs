@@ -10,7 +10,7 @@ use crate::run::plan::{Plan, RunOptions};
 use crate::run::run_plan;
 use crate::run_folder::figures::PlotError;
 use crate::run_folder::recording::{FrameRecord, RecordError, RecordReader};
-use crate::run_folder::tables::{ReportError, write_atomic};
+use crate::report::{ReportError, write_atomic};
 use ipc::Domain;
 use math::kinematics::control_point;
 use math::stats::quantile;

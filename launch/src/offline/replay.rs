@@ -143,7 +143,7 @@ fn feed(
     let sensing = sensing_channel.sender()?;
     let role = Role::Agent(robot.get());
     // The controller gets its recorded parameters, as in the run.
-    let args = crate::supervision::restarts::agent_args(&[], &scenario.robots[robot.index()].params, robot);
+    let args = crate::run::restarts::agent_args(&[], &scenario.robots[robot.index()].params, robot);
     kids.spawn_with(role, bins, &opts.domain, &args).map_err(|source| LaunchError::Spawn { role, source })?;
     let start = Instant::now();
     while sensing_channel.subscribers() < 1 {

@@ -130,7 +130,7 @@ pub fn resim(opts: &ResimOptions) -> Result<ResimOutcome, LaunchError> {
     let comparison = if changed {
         let c = compare(&opts.run, &run.dir)?;
         let json = serde_json::to_string_pretty(&c).unwrap_or_default();
-        tables::write_atomic(&run.dir.join("resim.json"), format!("{json}\n").as_bytes())?;
+        crate::report::write_atomic(&run.dir.join("resim.json"), format!("{json}\n").as_bytes())?;
         Some(c)
     } else {
         None

@@ -8,6 +8,7 @@ pub mod driver;
 pub mod exits;
 pub mod pacer;
 pub mod plan;
+pub(crate) mod restarts;
 pub mod tick_link;
 
 use crate::remote::RemoteOptions;
@@ -15,11 +16,11 @@ use crate::run::driver::{Driver, End};
 use crate::run::pacer::{Monotonic, TickClock, fine_timer_slack};
 use crate::run::plan::{LogTimeArg, Plan, RunOptions};
 use crate::run::tick_link::IoxTickLink;
-use crate::run_folder::rebuild;
+use crate::report::{self as rebuild, ReportError};
 use crate::run_folder::recording::{FORMAT_VERSION, Header, LogTime, MAGIC, Mode, RecordWriter};
-use crate::run_folder::tables::{self, ReportError, Summary};
+use crate::run_folder::tables::{self, Summary};
 use crate::supervision::children::{self, Children, Role};
-use crate::supervision::restarts::Supervisor;
+use crate::run::restarts::Supervisor;
 use ipc::Domain;
 use ipc::{self, Channel, ConfigBoard, EventKind, IpcNode};
 use messages::agent_to_plant::WheelCommand;
@@ -167,7 +168,7 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // cannot be written is said, never silently missing.
     let write_resources = || {
         // A `Value`'s alternate display is its pretty JSON (and cannot fail).
-        tables::write_atomic(&dir.join(tables::RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
+        rebuild::write_atomic(&dir.join(tables::RESOURCES_JSON), format!("{resources:#}\n").as_bytes())
     };
     let interrupted = match driven {
         Ok(end) => end == End::Interrupted,
@@ -375,7 +376,7 @@ fn spawn_all(plan: &Plan, bins: &Path, kids: &mut Children) -> Result<(), Launch
     for robot in plan.robots().filter(|id| !remote.is_some_and(|r| r.is_remote(id.get()))) {
         let role = Role::Agent(robot.get());
         let args =
-            crate::supervision::restarts::agent_args(&plan.faults, &plan.scenario.robots[robot.index()].params, robot);
+            crate::run::restarts::agent_args(&plan.faults, &plan.scenario.robots[robot.index()].params, robot);
         kids.spawn_with(role, bins, &plan.domain, &args).map_err(spawn_err(role))?;
     }
     if let Some(r) = remote {

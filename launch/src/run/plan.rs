@@ -277,35 +277,7 @@ impl Plan {
     /// Applies the overrides of `opts` to `scenario` (`opts.scenario` is not looked at) and
     /// checks everything: the Monte-Carlo study draws its scenarios this way.
     pub fn from_scenario(mut scenario: Scenario, opts: &RunOptions) -> Result<Self, LaunchError> {
-        if let Some(d) = opts.duration_s {
-            positive_seconds("--duration", d)?;
-            scenario.duration_s = d;
-        }
-        if let Some(p) = opts.restart {
-            scenario.restart = p;
-        }
-        // Each override is checked naming its flag, before the scenario's checks would name its key.
-        if let Some(m) = opts.max_restarts {
-            scenario::limits::count_at_most("--max-restarts", m, scenario::limits::MAX_RESTARTS)?;
-            scenario.max_restarts = m;
-        }
-        if let Some(b) = opts.restart_backoff_s {
-            scenario::check_backoff("--restart-backoff", b)?;
-            scenario.restart_backoff_s = b;
-        }
-        if let Some(h) = opts.hang_timeout_s {
-            scenario::check_hang_timeout("--hang-timeout", h, scenario.rate_hz)?;
-            scenario.hang_timeout_s = h;
-        }
-        apply_agents(&mut scenario, &opts.agents)?;
-        if let Some(argv) = &opts.plant_model {
-            scenario.plant.model = scenario::PlantModel::External;
-            scenario.plant.program = Some(argv.clone());
-        }
-        apply_params(&mut scenario, &opts.params)?;
-        if let Some(k) = opts.events {
-            scenario.events = Some(k);
-        }
+        apply_overrides(&mut scenario, opts)?;
         let events = scenario.events.unwrap_or_default();
         scenario.validate()?;
         let duration = positive_seconds("duration_s", scenario.duration_s)?;
@@ -342,51 +314,9 @@ impl Plan {
             return Err(LaunchError::BadFault { robot: f.robot.get(), kind: f.kind.as_str(), tick: f.tick, why });
         }
         let kills = check_kills(&opts.kills, scenario.robots.len(), last_tick)?;
-        // A program that cannot be started is found before anything of the run starts (exit 2),
-        // not by a restart loop once the plant and the other agents run.
-        for (i, r) in scenario.robots.iter().enumerate() {
-            if let Some(why) = r.agent.as_ref().and_then(|argv| match argv.as_slice() {
-                // Robot driven from ROS 2: our ros2-bridge is its agent (outside the default build).
-                [word] if word == ipc::cli::ROS2_AGENT => {
-                    let bridge = ipc::cli::bin_dir().join("ros2-bridge");
-                    (!bridge.is_file()).then(|| {
-                        format!(
-                            "`ros2` needs {}: build it with `cargo build --release -p ros2-bridge`",
-                            bridge.display()
-                        )
-                    })
-                }
-                _ => program_problem(&argv[0]),
-            }) {
-                return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
-            }
-        }
-        if let Some(argv) = crate::run::model_program(&scenario)
-            && let Some(why) = argv.first().and_then(|p| program_problem(p))
-        {
-            return Err(LaunchError::BadPlantModel { why: format!("= {argv:?}: {why}") });
-        }
+        check_programs(&scenario)?;
         if let Some(r) = &opts.remote {
-            r.validate(scenario.robots.len())?;
-            if let Some(i) =
-                scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1))
-            {
-                let why =
-                    format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
-                return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
-            }
-            if events == EventKind::Futex {
-                let value = r.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
-                let why =
-                    "remote agents join through the bridge, which waits on several channels at once (an iceoryx2 \
-                           WaitSet), and only socket events can be waited on so: run with --events socket"
-                        .to_string();
-                return Err(LaunchError::BadRemote { flag: "--remote", value, why });
-            }
-            if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
-                let why = "its agent runs on another host".to_string();
-                return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
-            }
+            check_remote(r, &scenario, events, &kills)?;
         }
         Ok(Self {
             scenario,
@@ -420,6 +350,92 @@ impl Plan {
     pub fn robots(&self) -> impl Iterator<Item = RobotId> {
         RobotId::all(self.scenario.robots.len())
     }
+}
+
+/// The command line's overrides of the scenario's keys, each checked naming its flag before the
+/// scenario's checks would name its key.
+fn apply_overrides(scenario: &mut Scenario, opts: &RunOptions) -> Result<(), LaunchError> {
+    if let Some(d) = opts.duration_s {
+        positive_seconds("--duration", d)?;
+        scenario.duration_s = d;
+    }
+    if let Some(p) = opts.restart {
+        scenario.restart = p;
+    }
+    if let Some(m) = opts.max_restarts {
+        scenario::limits::count_at_most("--max-restarts", m, scenario::limits::MAX_RESTARTS)?;
+        scenario.max_restarts = m;
+    }
+    if let Some(b) = opts.restart_backoff_s {
+        scenario::check_backoff("--restart-backoff", b)?;
+        scenario.restart_backoff_s = b;
+    }
+    if let Some(h) = opts.hang_timeout_s {
+        scenario::check_hang_timeout("--hang-timeout", h, scenario.rate_hz)?;
+        scenario.hang_timeout_s = h;
+    }
+    apply_agents(scenario, &opts.agents)?;
+    if let Some(argv) = &opts.plant_model {
+        scenario.plant.model = scenario::PlantModel::External;
+        scenario.plant.program = Some(argv.clone());
+    }
+    apply_params(scenario, &opts.params)?;
+    if let Some(k) = opts.events {
+        scenario.events = Some(k);
+    }
+    Ok(())
+}
+
+/// A program that cannot be started (an agent's, the plant model's) is found before anything of
+/// the run starts (exit 2), not by a restart loop once the plant and the other agents run.
+fn check_programs(scenario: &Scenario) -> Result<(), LaunchError> {
+    for (i, r) in scenario.robots.iter().enumerate() {
+        if let Some(why) = r.agent.as_ref().and_then(|argv| match argv.as_slice() {
+            // Robot driven from ROS 2: our ros2-bridge is its agent (outside the default build).
+            [word] if word == ipc::cli::ROS2_AGENT => {
+                let bridge = ipc::cli::bin_dir().join("ros2-bridge");
+                (!bridge.is_file()).then(|| {
+                    format!("`ros2` needs {}: build it with `cargo build --release -p ros2-bridge`", bridge.display())
+                })
+            }
+            _ => program_problem(&argv[0]),
+        }) {
+            return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
+        }
+    }
+    if let Some(argv) = crate::run::model_program(scenario)
+        && let Some(why) = argv.first().and_then(|p| program_problem(p))
+    {
+        return Err(LaunchError::BadPlantModel { why: format!("= {argv:?}: {why}") });
+    }
+    Ok(())
+}
+
+/// Agents on other hosts: no program of ours for them, socket events, no `--kill` of theirs.
+fn check_remote(
+    r: &crate::remote::RemoteOptions,
+    scenario: &Scenario,
+    events: EventKind,
+    kills: &[Kill],
+) -> Result<(), LaunchError> {
+    r.validate(scenario.robots.len())?;
+    if let Some(i) = scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1))
+    {
+        let why = format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
+        return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
+    }
+    if events == EventKind::Futex {
+        let value = r.robots.iter().map(u32::to_string).collect::<Vec<_>>().join(",");
+        let why = "remote agents join through the bridge, which waits on several channels at once (an iceoryx2 \
+                   WaitSet), and only socket events can be waited on so: run with --events socket"
+            .to_string();
+        return Err(LaunchError::BadRemote { flag: "--remote", value, why });
+    }
+    if let Some(k) = kills.iter().find(|k| r.is_remote(k.robot.get())) {
+        let why = "its agent runs on another host".to_string();
+        return Err(LaunchError::BadKill { robot: k.robot.get(), tick: k.tick, why });
+    }
+    Ok(())
 }
 
 /// Why `program` (an agent's argv\[0\]) cannot be started, if it cannot: a path that does not

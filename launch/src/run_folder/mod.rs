@@ -11,7 +11,6 @@ pub mod counts;
 pub mod figures;
 pub mod folder;
 pub mod names;
-pub mod rebuild;
 pub mod recording;
 pub mod resources;
 pub mod series;

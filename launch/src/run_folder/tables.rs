@@ -1,52 +1,14 @@
 //! What a run leaves besides `run.bin`: `poses.csv`, `errors.csv`, `edges.csv` and `summary.json`,
-//! computed from the frames alone (see [`crate::run_folder::rebuild`] for the order they are written in), so
+//! computed from the frames alone (see [`crate::report`] for the order they are written in), so
 //! that `launch report DIR` rebuilds exactly what the run wrote.
 
-use crate::run_folder::atomic::WriteError;
-use crate::run_folder::figures::PlotError;
-use crate::run_folder::recording::{FrameRecord, RecordError, Recording};
+use crate::run_folder::recording::{FrameRecord, Recording};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub use crate::run_folder::summary::{Summary, Tally};
 
 pub use crate::run_folder::names::{EDGES_CSV, ERRORS_CSV, POSES_CSV, RESOURCES_JSON, RUN_BIN, SUMMARY_JSON};
-
-/// Why a report, or one file of it, could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum ReportError {
-    #[error(transparent)]
-    Record(#[from] RecordError),
-    #[error(transparent)]
-    Write(#[from] WriteError),
-    #[error("{}: the recording holds no frame", path.display())]
-    Empty { path: PathBuf },
-    #[error(transparent)]
-    Figure(#[from] PlotError),
-    #[error("cannot encode {what}: {source}")]
-    Json {
-        what: &'static str,
-        #[source]
-        source: serde_json::Error,
-    },
-    #[error(transparent)]
-    Mcap(#[from] crate::viz::mcap::McapError),
-    #[error(transparent)]
-    Folder(#[from] crate::run_folder::folder::FolderError),
-    /// A termination request stopped the writing ([`crate::run_folder::cancel`]).
-    #[error("{what} not written: interrupted (`launch report` on the run folder writes it)")]
-    Interrupted { what: &'static str },
-}
-
-impl ReportError {
-    /// Whether a termination request, not a failure, left the file unwritten.
-    pub fn is_interrupted(&self) -> bool {
-        matches!(
-            self,
-            ReportError::Interrupted { .. } | ReportError::Mcap(crate::viz::mcap::McapError::Interrupted { .. })
-        )
-    }
-}
 
 /// Computes the summary of a recording read whole.
 pub fn summarize(rec: &Recording) -> Summary {
@@ -55,11 +17,6 @@ pub fn summarize(rec: &Recording) -> Summary {
         tally.push(f);
     }
     tally.finish(&rec.header)
-}
-
-/// `summary.json`'s text.
-pub fn summary_json(s: &Summary) -> Result<String, ReportError> {
-    Ok(serde_json::to_string_pretty(s).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n")
 }
 
 /// The header line of `poses.csv`.
@@ -121,11 +78,6 @@ pub fn edges_csv(s: &scenario::Scenario) -> String {
 /// every channel (the plant reports its edges so too).
 pub fn edge_pair(between: [u32; 2]) -> (u32, u32) {
     (between[0].min(between[1]), between[0].max(between[1]))
-}
-
-/// [`crate::run_folder::atomic::write_atomic`] for the code that writes through the report.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    Ok(crate::run_folder::atomic::write_atomic(path, bytes)?)
 }
 
 /// The lines printed at the end of a run or a report.

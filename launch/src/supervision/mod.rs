@@ -2,8 +2,8 @@
 //! processes, reaping them, ending only the ones it started, by pid, and what they started),
 //! where they run (CPU
 //! placement and realtime priority), which agents hang (decided from the recorded frames alone),
-//! and the restart policy with its back-off, `--kill` and `--fault` injection, and the events they
-//! leave in the recording; what the children write ([`output`]).
+//! the restart policy's terms, and what the children write ([`output`]). Applying the policy to a
+//! run (`--kill`, `--fault`, restarts after the back-off) is the run's: `run::restarts`.
 
 pub mod children;
 pub mod cpu_placement;
@@ -11,7 +11,6 @@ pub mod descendants;
 pub(crate) mod hangs;
 pub mod output;
 pub mod policy;
-pub(crate) mod restarts;
 pub mod role;
 
 pub use role::Role;

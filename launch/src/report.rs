@@ -5,14 +5,60 @@
 //! cannot be written is reported and the next one is tried, so that on a full disk what fits of
 //! the most valuable is kept; `launch report DIR` later makes the rest.
 
-use crate::run_folder::atomic::{AtomicFile, write_atomic};
+use crate::run_folder::atomic::{self, AtomicFile, WriteError};
 use crate::run_folder::cancel;
-use crate::run_folder::recording::{Header, RecordReader};
+use crate::run_folder::figures::PlotError;
+use crate::run_folder::recording::{Header, RecordError, RecordReader};
 use crate::run_folder::series::FigureSeries;
-use crate::run_folder::tables::{
-    self, EDGES_CSV, ERRORS_CSV, POSES_CSV, RUN_BIN, ReportError, SUMMARY_JSON, Summary, Tally,
-};
-use std::path::Path;
+use crate::run_folder::tables::{self, EDGES_CSV, ERRORS_CSV, POSES_CSV, RUN_BIN, SUMMARY_JSON, Summary, Tally};
+use std::path::{Path, PathBuf};
+
+/// Why a report, or one file of it, could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("{}: the recording holds no frame", path.display())]
+    Empty { path: PathBuf },
+    #[error(transparent)]
+    Figure(#[from] PlotError),
+    #[error("cannot encode {what}: {source}")]
+    Json {
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error(transparent)]
+    Mcap(#[from] crate::viz::mcap::McapError),
+    #[error(transparent)]
+    Folder(#[from] crate::run_folder::folder::FolderError),
+    /// A termination request stopped the writing ([`crate::run_folder::cancel`]).
+    #[error("{what} not written: interrupted (`launch report` on the run folder writes it)")]
+    Interrupted { what: &'static str },
+}
+
+impl ReportError {
+    /// Whether a termination request, not a failure, left the file unwritten.
+    pub fn is_interrupted(&self) -> bool {
+        matches!(
+            self,
+            ReportError::Interrupted { .. } | ReportError::Mcap(crate::viz::mcap::McapError::Interrupted { .. })
+        )
+    }
+}
+
+/// `summary.json`'s text.
+pub fn summary_json(s: &Summary) -> Result<String, ReportError> {
+    Ok(serde_json::to_string_pretty(s).map_err(|source| ReportError::Json { what: SUMMARY_JSON, source })? + "\n")
+}
+
+/// [`crate::run_folder::atomic::write_atomic`] for the code that writes through the report.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    Ok(atomic::write_atomic(path, bytes)?)
+}
+
 
 /// What [`write_outputs`] made.
 #[derive(Debug)]
@@ -63,9 +109,9 @@ pub fn write_outputs(
     let mut out = Outputs { summary, frames: tally.frames(), truncated, unwritten: Vec::new() };
     let mut json = None;
     {
-        let written = tables::summary_json(&out.summary).and_then(|text| {
+        let written = summary_json(&out.summary).and_then(|text| {
             let text = crate::run_folder::resources::with_placement(text, placement);
-            tables::write_atomic(&dir.join(SUMMARY_JSON), text.as_bytes())?;
+            write_atomic(&dir.join(SUMMARY_JSON), text.as_bytes())?;
             Ok(text)
         });
         match written {
@@ -85,7 +131,7 @@ pub fn write_outputs(
             // The summary's text as the run would have written it, even when summary.json was not.
             let text = json.map_or_else(
                 || {
-                    tables::summary_json(&out.summary)
+                    summary_json(&out.summary)
                         .map(|t| crate::run_folder::resources::with_placement(t, placement))
                 },
                 Ok,
@@ -152,7 +198,7 @@ fn write_csvs(
         failed.extend(file.and_then(|f| Ok(f.commit()?)).err());
     }
     let edges = tables::edges_csv(&header.scenario);
-    failed.extend(write_atomic(&dir.join(EDGES_CSV), edges.as_bytes()).err().map(ReportError::from));
+    failed.extend(atomic::write_atomic(&dir.join(EDGES_CSV), edges.as_bytes()).err().map(ReportError::from));
     (failed, series)
 }
 
