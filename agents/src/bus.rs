@@ -1,7 +1,7 @@
 //! What the agent's loop needs of a transport ([`AgentBus`]), and the system's own: iceoryx2
 //! ([`IoxAgentBus`]).
 
-use crate::AgentError;
+use crate::error::AgentError;
 use ipc::monotonic_ns;
 use ipc::{self, IpcNode, Receiver, Sender, Wake};
 use messages::RobotId;

@@ -54,51 +54,21 @@
 //! ```
 
 pub mod bus;
+pub mod controller;
+pub mod error;
 pub mod fault;
 mod life;
 pub mod logging;
 pub mod paper;
 
 pub use bus::{AgentBus, IoxAgentBus, Step};
+pub use controller::Controller;
+pub use error::AgentError;
 pub use fault::{Fault, FaultKind};
 pub use life::{Joined, join, run, serve};
 pub use paper::PaperLaw;
 
-use ipc::{Domain, IpcError, LockHolder};
 use messages::launch_to_all::RunConfig;
-use messages::plant_to_agent::Sensing;
-use messages::{RobotId, WheelSpeeds};
-use std::time::Duration;
-
-/// A control law: what one robot does with what it senses.
-pub trait Controller {
-    /// The wheel rim speeds (m/s) for one sensing sample; called once per tick. A non-finite
-    /// value is sent as is, and the plant refuses it (the robot is held, then stopped).
-    fn command(&mut self, sensing: &Sensing, config: &RunConfig) -> WheelSpeeds;
-}
-
-/// Why an agent stopped with an error.
-#[derive(Debug, thiserror::Error)]
-pub enum AgentError {
-    #[error(transparent)]
-    Ipc(#[from] IpcError),
-    #[error("no run is live in domain `{domain}` (waited {waited:?} for its launcher)")]
-    NoRun { domain: Domain, waited: Duration },
-    #[error("`--id {id}`: the run in domain `{domain}` has robots 1 to {count}")]
-    UnknownId { id: u32, domain: Domain, count: u32 },
-    #[error(
-        "agent {id} is already running in domain `{domain}` ({holder}); two controllers must never drive one robot"
-    )]
-    Duplicate { id: RobotId, domain: Domain, holder: LockHolder },
-    /// A transport other than iceoryx2 (another implementation of [`AgentBus`]) failed.
-    #[error("{transport} transport: cannot {what}: {source}")]
-    Bus {
-        transport: &'static str,
-        what: &'static str,
-        #[source]
-        source: std::io::Error,
-    },
-}
 
 /// `agent --id N [--domain NAME] [--fault KIND --fault-from TICK]`, the command line the
 /// launcher gives every agent it starts.

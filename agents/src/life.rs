@@ -4,7 +4,8 @@
 
 use crate::bus::{AgentBus, IoxAgentBus, Step};
 use crate::fault::Fault;
-use crate::{AgentError, Controller};
+use crate::controller::Controller;
+use crate::error::AgentError;
 use ipc::{self, AgentLock, Domain, EventKind, IpcNode, JOIN_TIMEOUT, monotonic_ns};
 use messages::RobotId;
 use messages::agent_to_plant::WheelCommand;

@@ -2,7 +2,7 @@
 //! the look-ahead transform (ERRATA §2) and the curvature-preserving wheel scaling (ERRATA §3).
 //! A pure struct: the sample and the run's parameters in, wheel speeds out.
 
-use crate::Controller;
+use crate::controller::Controller;
 use math::control::{ControlError, LawParams, NeighbourSense, algorithm1};
 use math::kinematics::DiffDrive;
 use math::sensor::{SensorFrame, to_world};

@@ -3,7 +3,7 @@
 //! processes and the same samples.
 
 use super::sockets::{Endpoint, Peer, Transport, Wire, socket_dir};
-use crate::BenchError;
+use crate::error::BenchError;
 use ipc::Domain;
 use ipc::monotonic_ns;
 use ipc::{self, ConfigBoard, IpcNode};

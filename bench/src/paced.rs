@@ -4,7 +4,7 @@
 //! that only sleeps to the next tick and wakes: what one wake-up from idle costs on this machine.
 //! The futex floor paced is the floor of a realtime run's CPU per tick.
 
-use crate::BenchError;
+use crate::error::BenchError;
 use crate::cycle::System;
 use crate::sockets::Transport;
 use crate::switches;
@@ -101,7 +101,7 @@ pub fn measure(scenario: &Scenario, tag: &str, ticks: usize, bins: &Path) -> Res
     let restore = Affinity::of(&allowed);
     let cpus = auto_cpus(&allowed);
     let shown = format_list(&cpus);
-    Affinity::of(&cpus).apply_to_self().map_err(|source| LaunchError::Affinity { cpus: shown.clone(), source })?;
+    Affinity::of(&cpus).apply_to_self().map_err(|source| LaunchError::Placement(launch::supervision::cpu_placement::PlacementError::Affinity { cpus: shown.clone(), source }))?;
     let result = measure_here(scenario, tag, ticks, bins, shown);
     let _ = restore.apply_to_self();
     result

@@ -5,7 +5,7 @@
 //! sends it back as the acknowledgement that releases the next message.
 
 use super::sockets::{Transport, socket_dir};
-use crate::BenchError;
+use crate::error::BenchError;
 use ipc::Domain;
 use ipc::monotonic_ns;
 use ipc::{self, Ipc, Wake};

@@ -4,7 +4,7 @@
 //! placement's systems; their processes inherit it.
 
 use super::{CycleStats, Measured, TRANSPORTS, measure_cycles};
-use crate::BenchError;
+use crate::error::BenchError;
 use launch::LaunchError;
 use launch::supervision::cpu_placement::{Affinity, allowed_cpus, auto_cpus};
 use scenario::Scenario;
@@ -63,7 +63,7 @@ pub fn measure(
     for (name, short) in PLACEMENTS {
         let cpus = if name == "one_core" { auto_cpus(&allowed) } else { allowed.clone() };
         let shown = format_list(&cpus);
-        Affinity::of(&cpus).apply_to_self().map_err(|source| LaunchError::Affinity { cpus: shown.clone(), source })?;
+        Affinity::of(&cpus).apply_to_self().map_err(|source| LaunchError::Placement(launch::supervision::cpu_placement::PlacementError::Affinity { cpus: shown.clone(), source }))?;
         eprintln!("bench: cycle, placement {name} (CPUs {shown}), {rounds} rounds of {block} cycles per transport");
         let measured = measure_cycles(scenario, &format!("{tag}-{short}-"), warmup, rounds, block, bins);
         let _ = restore.apply_to_self();

@@ -8,7 +8,7 @@
 //! computer has it.
 
 use super::HopStats;
-use crate::BenchError;
+use crate::error::BenchError;
 use crate::load::{Load, LoadKind};
 use ipc::Domain;
 use launch::run_folder::recording::read_recording;

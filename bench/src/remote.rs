@@ -6,7 +6,7 @@
 
 use super::cycle::{Cycle, System};
 use super::sockets::Transport;
-use crate::BenchError;
+use crate::error::BenchError;
 use launch::LaunchError;
 use launch::run::tick_link::{Awaited, IoxTickLink, TickLink};
 use launch::run_folder::recording::read_recording;

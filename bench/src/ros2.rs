@@ -5,7 +5,8 @@
 //! ROS 2 round trip from its log, and the plant's whole tick (sample out → last command in), which
 //! bounds robot 2's loop from the plant's sample through rclpy back to the plant.
 
-use crate::{BenchError, HopStats};
+use crate::HopStats;
+use crate::error::BenchError;
 use ipc::Domain;
 use launch::run_folder::recording::read_recording;
 use launch::report::write_atomic;

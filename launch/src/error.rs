@@ -19,14 +19,8 @@ pub enum LaunchError {
     Seconds(#[from] SecondsError),
     #[error("`--kill {robot}@{tick}`: {why}")]
     BadKill { robot: u32, tick: u64, why: String },
-    #[error("`{field} {value}`: {why}")]
-    BadPlacement { field: String, value: String, why: String },
-    #[error("cannot place the launcher on CPUs {cpus}: {source}")]
-    Affinity {
-        cpus: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Placement(#[from] crate::supervision::cpu_placement::PlacementError),
     /// A `--param` (the text names it).
     #[error("{why}")]
     BadParam { why: String },
@@ -130,11 +124,11 @@ impl LaunchError {
                 | LaunchError::BadParam { .. }
                 | LaunchError::AgentBadInput { .. }
                 | LaunchError::BridgeBadInput { .. }
-                | LaunchError::BadPlacement { .. }
                 | LaunchError::InvalidDomain(_)
                 | LaunchError::Live(
                     crate::viz::live::LiveError::Address { .. } | crate::viz::live::LiveError::Bind { .. }
                 )
         ) || matches!(self, LaunchError::Folder(f) if f.is_bad_input())
+            || matches!(self, LaunchError::Placement(p) if p.is_bad_input())
     }
 }

@@ -5,6 +5,8 @@
 //! [`viz`] (Foxglove), [`remote`] (agents on other hosts through the bridge), [`montecarlo`], [`offline`] (replay,
 //! resimulation).
 
+mod say;
+
 pub mod error;
 pub mod montecarlo;
 pub mod offline;
@@ -19,13 +21,3 @@ pub use error::LaunchError;
 pub use run::plan::{Kill, KillArg, Plan, RunOptions};
 pub use run::{RunOutcome, run, run_plan};
 pub use run_folder::recording::Mode;
-
-/// `println!` that ignores a closed standard output (`launch … | head`): the run goes on and
-/// writes its folder; only what it would have printed is lost.
-#[macro_export]
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
-}

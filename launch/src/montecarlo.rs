@@ -4,7 +4,7 @@
 //! runs (unicycles through the look-ahead transform, sampled, with saturated wheels), which its
 //! proofs (single integrators, continuous time) do not cover.
 
-use crate::Mode;
+use crate::run_folder::recording::Mode;
 use crate::error::LaunchError;
 use crate::run::plan::{Plan, RunOptions};
 use crate::run::run_plan;

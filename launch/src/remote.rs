@@ -207,7 +207,7 @@ mod tests {
         std::fs::write(key.path(), "formation:0123456789abcdef\n").unwrap();
         std::fs::set_permissions(key.path(), std::fs::Permissions::from_mode(0o600)).unwrap();
         let run = |events| {
-            let o = crate::RunOptions {
+            let o = crate::run::plan::RunOptions {
                 remote: Some(opts(vec![2], "tcp/127.0.0.1:7447", key.path())),
                 events,
                 ..Default::default()

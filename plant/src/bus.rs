@@ -2,7 +2,7 @@
 //! ([`IoxPlantBus`]), which also answers which agents are alive from the domain's node registry,
 //! and the external plant model's link to its program ([`IoxModelLink`]).
 
-use crate::PlantError;
+use crate::error::PlantError;
 use crate::models::{ModelFault, StepLink};
 use ipc::Domain;
 use ipc::monotonic_ns;

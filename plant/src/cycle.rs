@@ -1,7 +1,7 @@
 //! The plant's cycle over any [`PlantBus`]: per tick, which agents to expect, send the sensing,
 //! collect the commands, step the world, publish the frame.
 
-use crate::PlantError;
+use crate::error::PlantError;
 use crate::bus::PlantBus;
 use crate::models::ModelFault;
 use crate::world::World;

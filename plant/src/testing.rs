@@ -14,7 +14,7 @@
 //! A command travels on the channel of the robot whose end sent it (the robot a scripted answer
 //! is for), whatever robot it names, as over iceoryx2's per-robot services.
 
-use crate::PlantError;
+use crate::error::PlantError;
 use crate::bus::PlantBus;
 use agents::{AgentBus, AgentError, Step};
 use ipc::{Wake, monotonic_ns};

@@ -31,12 +31,12 @@ impl World {
     /// The world at t = 0, as the configuration places it; refused when the configuration names
     /// a plant or sensor model this build does not have, or the external model (which needs a
     /// link to its program: [`World::with_link`]).
-    pub fn new(config: &RunConfig) -> Result<Self, crate::PlantError> {
+    pub fn new(config: &RunConfig) -> Result<Self, crate::error::PlantError> {
         Self::with_link(config, None)
     }
 
     /// [`World::new`] with the link to an external model's program, if the plant has one.
-    pub fn with_link(config: &RunConfig, link: Option<Box<dyn StepLink>>) -> Result<Self, crate::PlantError> {
+    pub fn with_link(config: &RunConfig, link: Option<Box<dyn StepLink>>) -> Result<Self, crate::error::PlantError> {
         let n = config.robot_count as usize;
         let mut neighbours = vec![Vec::new(); n];
         for e in config.edges() {
@@ -48,7 +48,7 @@ impl World {
             config: *config,
             robot: config.robot(),
             model: Model::new(&config.plant_params()?, config.axle_track_m, &poses, link)
-                .ok_or(crate::PlantError::NoModelLink)?,
+                .ok_or(crate::error::PlantError::NoModelLink)?,
             sensor: Sensor::new(&config.sensor_model()?, config.sensor(), &poses),
             poses,
             last_applied: vec![WheelSpeeds::ZERO; n],

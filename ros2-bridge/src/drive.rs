@@ -3,7 +3,7 @@
 //! `launch --agent N=ros2`), publishes each sensing sample to ROS 2 in the robot's frame and
 //! answers it with the cmd_vel that answers it (the lockstep protocol: docs/ros2.md).
 
-use crate::Ros2Error;
+use crate::error::Ros2Error;
 use crate::command::{self, Refused};
 use crate::msgs::{Header, Pose, PoseArray, PoseStamped, Quaternion, Time, Twist, TwistStamped, Vector3, types};
 use crate::ros::{self, Dropped, RosDomain};

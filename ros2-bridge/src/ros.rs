@@ -1,7 +1,7 @@
 //! The DDS side: one participant and node in a ROS domain, the QoS of each topic, writers that
 //! never block the bridge, and a cmd_vel reader woken through mio (no executor, no spinner).
 
-use crate::Ros2Error;
+use crate::error::Ros2Error;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};

@@ -1,7 +1,7 @@
 //! What ROS 2 sees of a run: each frame of the plant as `/robotN/odom`, `/tf`, `/clock` and
 //! `/formation/separation_errors`, all stamped with the frame's simulated time.
 
-use crate::Ros2Error;
+use crate::error::Ros2Error;
 use crate::msgs::{self, Header, Odometry, Quaternion, Time, TransformStamped, Vector3, types};
 use crate::ros::{self, Dropped, Ros};
 use messages::launch_to_all::RunConfig;

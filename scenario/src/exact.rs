@@ -77,11 +77,11 @@ mod tests {
     #[test]
     fn the_recording_reads_as_before() {
         // bincode (the recording's codec) reads these fields as the plain arrays were written.
-        let mut s = crate::Scenario::default_scenario();
+        let mut s = crate::spec::Scenario::default_scenario();
         s.shape = Some(vec![[0.0, 0.0], [1.0, 0.0], [0.5, 0.8]]);
         let cfg = bincode::config::standard();
         let bytes = bincode::serde::encode_to_vec(&s, cfg).unwrap();
-        let (back, used): (crate::Scenario, usize) = bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+        let (back, used): (crate::spec::Scenario, usize) = bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
         assert_eq!((back, used), (s, bytes.len()));
     }
 }

@@ -3,7 +3,8 @@
 //! attack, not an experiment: it would overflow the law's arithmetic, lose every digit of
 //! precision, or make a run that never ends, so it is refused with exit 2 like a NaN.
 
-use crate::ScenarioError;
+pub use crate::error::shown;
+use crate::error::ScenarioError;
 
 /// The largest scenario file read, bytes (1 MiB; the 16-robot examples are about 2 KiB).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
@@ -56,7 +57,7 @@ pub const MIN_HANG_TIMEOUT_TICKS: f64 = 2.0;
 
 /// `value` finite and in (0, max].
 pub fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
-    crate::positive(field, value)?;
+    positive(field, value)?;
     if value > max {
         return Err(out_of_range(field, value, format!("(0, {max}]")));
     }
@@ -65,7 +66,7 @@ pub fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), Scenari
 
 /// `value` finite and in [min, max] (min > 0), named with the range when it is not.
 pub fn in_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), ScenarioError> {
-    crate::positive(field, value)?;
+    positive(field, value)?;
     if !(min..=max).contains(&value) {
         return Err(out_of_range(field, value, format!("[{}, {}]", shown(min), shown(max))));
     }
@@ -74,7 +75,7 @@ pub fn in_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), Scena
 
 /// `value` finite and in [0, max].
 pub fn non_negative_at_most(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
-    crate::finite(field, value)?;
+    finite(field, value)?;
     if value < 0.0 {
         return Err(ScenarioError::Negative { field: field.into(), value });
     }
@@ -86,7 +87,7 @@ pub fn non_negative_at_most(field: &str, value: f64, max: f64) -> Result<(), Sce
 
 /// `value` finite and in [−max, max].
 pub(crate) fn within(field: &str, value: f64, max: f64) -> Result<(), ScenarioError> {
-    crate::finite(field, value)?;
+    finite(field, value)?;
     if value.abs() > max {
         return Err(out_of_range(field, value, format!("[-{max}, {max}]")));
     }
@@ -105,17 +106,23 @@ pub fn out_of_range(field: &str, value: f64, range: String) -> ScenarioError {
     ScenarioError::OutOfRange { field: field.into(), value, range }
 }
 
-/// A number as a message shows it: whole numbers below 10¹⁶ in full, very large or very small
-/// ones in exponent form (`1e150`, not 151 digits).
-pub fn shown(value: f64) -> String {
-    let a = value.abs();
-    if value.fract() == 0.0 && a < 1e16 {
-        format!("{value}")
-    } else if a != 0.0 && !(1e-4..1e7).contains(&a) {
-        format!("{value:e}")
-    } else {
-        format!("{value}")
+/// `value` is a finite number above 0, or the error naming `field`.
+pub(crate) fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
+    if !value.is_finite() {
+        return Err(ScenarioError::NotFinite { field: field.into(), value });
     }
+    if value <= 0.0 {
+        return Err(ScenarioError::NotPositive { field: field.into(), value });
+    }
+    Ok(())
+}
+
+/// `value` is a finite number, or the error naming `field`.
+pub(crate) fn finite(field: &str, value: f64) -> Result<(), ScenarioError> {
+    if !value.is_finite() {
+        return Err(ScenarioError::NotFinite { field: field.into(), value });
+    }
+    Ok(())
 }
 
 #[cfg(test)]

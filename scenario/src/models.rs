@@ -4,7 +4,7 @@
 //! ([`PlantModel::reports_wheels`]); every `match` on it is exhaustive. The defaults give the plant as it was before
 //! these sections: kinematic robots and an ideal world-frame sensor.
 
-use super::ScenarioError;
+use crate::error::ScenarioError;
 use crate::limits::{self, non_negative_at_most, positive_at_most};
 use math::dynamics::{self, DynamicsParams};
 use math::sensor::{FieldOfView, SensorFrame, SensorParams};
@@ -348,7 +348,7 @@ impl SensingSection {
             self.heading_noise_std_rad,
             limits::MAX_HEADING_NOISE_RAD,
         )?;
-        crate::finite("sensing.dropout", self.dropout)?;
+        limits::finite("sensing.dropout", self.dropout)?;
         if !(0.0..1.0).contains(&self.dropout) {
             return Err(limits::out_of_range("sensing.dropout", self.dropout, "[0, 1)".into()));
         }

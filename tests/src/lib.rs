@@ -347,8 +347,35 @@ pub fn signal(pid: u32, signal: i32) {
 }
 
 static CPU: std::sync::RwLock<()> = std::sync::RwLock::new(());
-/// Held by the [`realtime`] tests that run under SCHED_FIFO: one at a time.
-static FIFO: std::sync::Mutex<()> = std::sync::Mutex::new(());
+/// How many [`realtime`] tests run under SCHED_FIFO at once. Two: their processes take a few %
+/// of a core each (one tick's work is about 0.4 ms of CPU in 50 ms), so two runs under FIFO leave
+/// each other's deadlines alone, and their chain, the suite's floor, takes half as long.
+pub const FIFO_AT_ONCE: u32 = 2;
+/// The [`realtime`] tests running under SCHED_FIFO now.
+static FIFO: std::sync::Mutex<u32> = std::sync::Mutex::new(0);
+static FIFO_FREED: std::sync::Condvar = std::sync::Condvar::new();
+
+/// A place among the [`FIFO_AT_ONCE`] realtime tests that may run at once.
+pub struct FifoPlace(());
+
+impl FifoPlace {
+    fn take() -> Self {
+        let mut running = FIFO.lock().unwrap_or_else(|e| e.into_inner());
+        while *running >= FIFO_AT_ONCE {
+            running = FIFO_FREED.wait(running).unwrap_or_else(|e| e.into_inner());
+        }
+        *running += 1;
+        Self(())
+    }
+}
+
+impl Drop for FifoPlace {
+    fn drop(&mut self) {
+        let mut running = FIFO.lock().unwrap_or_else(|e| e.into_inner());
+        *running -= 1;
+        FIFO_FREED.notify_one();
+    }
+}
 /// The SCHED_FIFO priority of the processes a [`realtime`] test starts.
 pub const TEST_RT_PRIORITY: i32 = 10;
 
@@ -375,7 +402,7 @@ pub enum Realtime {
     /// agents, and so all of theirs) runs under SCHED_FIFO, as `launch --rt-priority` runs a
     /// robot's: a busy shared test beside it cannot make them late. The test's own threads (an
     /// attacker, a token churner) stay on the normal scheduler.
-    Fifo { _one: std::sync::MutexGuard<'static, ()>, _shared: std::sync::RwLockReadGuard<'static, ()> },
+    Fifo { _place: FifoPlace, _shared: std::sync::RwLockReadGuard<'static, ()> },
     /// SCHED_FIFO is not permitted (no CAP_SYS_NICE, `ulimit -r` 0): the test runs alone.
     Alone(std::sync::RwLockWriteGuard<'static, ()>),
 }
@@ -388,16 +415,17 @@ thread_local! {
 /// Held by a test that counts the late commands of a realtime run exactly: on a 2-core machine a
 /// busy neighbour test could make an agent miss its 25 ms deadline, failing the test for a reason
 /// that is not the system's. Where SCHED_FIFO is permitted (as root, in CI) the test's processes
-/// run under it and it shares the cores with the other tests (one realtime test at a time);
+/// run under it and it shares the cores with the other tests ([`FIFO_AT_ONCE`] realtime tests at a
+/// time);
 /// elsewhere, or with `FORMATION_TEST_FIFO=0`, it holds [`exclusive`] and runs alone.
 pub fn realtime() -> Realtime {
     let start = Instant::now();
     if std::env::var_os("FORMATION_TEST_FIFO").is_none_or(|v| v != "0") && fifo_permitted() {
-        let one = FIFO.lock().unwrap_or_else(|e| e.into_inner());
+        let place = FifoPlace::take();
         let shared = CPU.read().unwrap_or_else(|e| e.into_inner());
         FIFO_CHILDREN.set(true);
         note_lock_wait("realtime", start);
-        return Realtime::Fifo { _one: one, _shared: shared };
+        return Realtime::Fifo { _place: place, _shared: shared };
     }
     let g = CPU.write().unwrap_or_else(|e| e.into_inner());
     note_lock_wait("exclusive", start);

@@ -161,7 +161,9 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // writing to a few seconds); the next one stops it.
     crate::run_folder::cancel::begin_writing(matches!(driven, Ok(End::Interrupted)) || ipc::termination_requested());
     let processes = processes(&kids);
-    let placed = crate::run_folder::resources::Placed::new(&placement, &kids);
+    let mut cpus = kids.cpus_of.clone();
+    cpus.insert(std::process::id(), crate::supervision::cpu_placement::cpus_of(0));
+    let placed = crate::run_folder::resources::Placed::new(placement.describe(), cpus);
     let resources = resources_json(&processes, &placed);
     let placement = crate::run_folder::resources::summary_placement(&resources);
     // resources.json after the summary, also when the run failed (a full disk): a file that

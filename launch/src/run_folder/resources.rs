@@ -1,8 +1,6 @@
 //! Where each process of a run ran, for `resources.json` and `summary.json`: the placement asked
 //! for and each process's CPU list as the kernel reported it after its start.
 
-use crate::supervision::children::Children;
-use crate::supervision::cpu_placement::{Placement, cpus_of};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -15,10 +13,9 @@ pub struct Placed {
 }
 
 impl Placed {
-    pub fn new(placement: &Placement, kids: &Children) -> Self {
-        let mut cpus = kids.cpus_of.clone();
-        cpus.insert(std::process::id(), cpus_of(0));
-        Self { placement: placement.describe(), cpus }
+    /// `placement` as `Placement::describe` gives it; `cpus` each process's CPU list by pid.
+    pub fn new(placement: serde_json::Value, cpus: HashMap<u32, String>) -> Self {
+        Self { placement, cpus }
     }
 
     /// Process `pid`'s CPU list (`0-1`), `?` if unknown.

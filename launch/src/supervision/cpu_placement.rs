@@ -13,7 +13,6 @@
 //! (`placements.one_core`, `placements.spread` in bench.json) so the rule can be checked on
 //! another machine.
 
-use crate::error::LaunchError;
 use scenario::cpus::{Cpus, format_list};
 
 /// A resolved CPU set: which CPUs, and the kernel's mask of them.
@@ -104,14 +103,34 @@ pub fn auto_cpus(allowed: &[u32]) -> Vec<u32> {
     allowed.last().map(|&c| vec![c]).unwrap_or_default()
 }
 
+/// Why a placement cannot be had.
+#[derive(Debug, thiserror::Error)]
+pub enum PlacementError {
+    /// `--cpus`, `cpus =` or `--rt-priority` names what this machine does not allow (bad input).
+    #[error("`{field} {value}`: {why}")]
+    Bad { field: String, value: String, why: String },
+    #[error("cannot place the launcher on CPUs {cpus}: {source}")]
+    Affinity {
+        cpus: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl PlacementError {
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, Self::Bad { .. })
+    }
+}
+
 impl Placement {
     /// Resolves `request` (named `field` in errors: `--cpus` or `cpus`) against the CPUs this
     /// process may use. A CPU outside them is bad input naming the value.
-    pub fn resolve(request: Option<&Cpus>, field: &str, rt_priority: Option<u32>) -> Result<Self, LaunchError> {
+    pub fn resolve(request: Option<&Cpus>, field: &str, rt_priority: Option<u32>) -> Result<Self, PlacementError> {
         if let Some(p) = rt_priority
             && !(1..=99).contains(&p)
         {
-            return Err(LaunchError::BadPlacement {
+            return Err(PlacementError::Bad {
                 field: "--rt-priority".into(),
                 value: p.to_string(),
                 why: "SCHED_FIFO priorities are 1 to 99".into(),
@@ -123,7 +142,7 @@ impl Placement {
             Some(Cpus::Auto) => Some(Affinity::of(&auto_cpus(&allowed))),
             Some(Cpus::List(list)) => {
                 if let Some(c) = list.iter().find(|c| !allowed.contains(c)) {
-                    return Err(LaunchError::BadPlacement {
+                    return Err(PlacementError::Bad {
                         field: field.into(),
                         value: format_list(list),
                         why: format!(
@@ -141,9 +160,9 @@ impl Placement {
     /// Applies the placement to the launcher itself. SCHED_FIFO that is not permitted is
     /// reported on stderr and left out (the run goes on with the normal scheduler); the
     /// placement actually in force comes back.
-    pub fn apply_to_self(&self) -> Result<Self, LaunchError> {
+    pub fn apply_to_self(&self) -> Result<Self, PlacementError> {
         if let Some(a) = &self.affinity {
-            a.apply_to_self().map_err(|source| LaunchError::Affinity { cpus: format_list(&a.cpus()), source })?;
+            a.apply_to_self().map_err(|source| PlacementError::Affinity { cpus: format_list(&a.cpus()), source })?;
         }
         let mut applied = *self;
         if let Some(p) = self.rt_priority

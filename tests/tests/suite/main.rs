@@ -10,7 +10,7 @@
 mod live_support;
 mod remote_support;
 
-// First in name order: the realtime tests (one at a time) and the ones that run alone.
+// First in name order: the realtime tests (two at a time) and the ones that run alone.
 mod alone;
 
 mod bench;
