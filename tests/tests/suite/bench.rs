@@ -16,9 +16,11 @@ fn ordered(v: &serde_json::Value, what: &str) {
 
 #[test]
 fn quick_bench_writes_complete_consistent_figures() {
-    // Its loaded rows keep a busy loop on every CPU for seconds: not beside the tests that count
-    // realtime deadlines, but beside those that tolerate load.
-    let _cpu = shared_cpu();
+    // A benchmark: its loaded rows keep a busy loop on every CPU for seconds, its `--rt-priority`
+    // rows run under SCHED_FIFO, and its payload peer is pinned to CPU 1. Beside the realtime
+    // tests' SCHED_FIFO processes (which a normal-priority peer cannot preempt) its peer once went
+    // 10 s without an acknowledgement, beside four busy loops: it runs alone.
+    let _cpu = exclusive();
     let tmp = tempfile::tempdir().unwrap();
     let mut cmd = std::process::Command::new(bin("launch"));
     let python =
