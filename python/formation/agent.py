@@ -399,10 +399,11 @@ def serve(robot_id: int, control, config: Config, bus, fault: Fault = None) -> N
         bus.send(command)
 
 
-def main(control, argv=None, prog: str = "agent") -> int:
-    """Runs agent ``--id N`` of ``argv`` (default ``sys.argv[1:]``) with ``control``; returns the
-    exit code: 0 when the run ended, the launcher left, or SIGINT/SIGTERM; 1 on an error or an
-    exception of ``control`` (its traceback on stderr); 2 for a bad command line."""
+def start_process(argv, prog: str, parse, make_parser):
+    """What a process the launcher starts does first (an agent, a plant model): its output line
+    by line, its command line ``argv`` (default ``sys.argv[1:]``) parsed by ``parse(argv, prog)``,
+    iceoryx2's log quiet, SIGINT/SIGTERM caught. A bad command line is said on stderr with the
+    usage of ``make_parser(prog)``, and its :class:`ArgumentError` raised again (exit 2)."""
     argv = sys.argv[1:] if argv is None else argv
     # The launcher reads our output through a pipe: a line each, as it is written, not a block
     # at the end (so that the run's logs and /log have it at its tick).
@@ -412,13 +413,29 @@ def main(control, argv=None, prog: str = "agent") -> int:
         except (AttributeError, ValueError):
             pass
     try:
-        args = parse_args(argv, prog)
+        parsed = parse(argv, prog)
     except ArgumentError as e:
-        print(f"error: {e}\n\n{parser(prog).format_usage().rstrip()}\n\nFor more information, try '--help'.",
+        print(f"error: {e}\n\n{make_parser(prog).format_usage().rstrip()}\n\nFor more information, try '--help'.",
               file=sys.stderr)
-        return 2
+        raise
     iox2.set_log_level(iox2.LogLevel.Error)
     catch_termination()
+    return parsed
+
+
+def program_name(default: str) -> str:
+    """The name the process was started as (``sys.argv[0]``'s file name), else ``default``."""
+    return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else default
+
+
+def main(control, argv=None, prog: str = "agent") -> int:
+    """Runs agent ``--id N`` of ``argv`` (default ``sys.argv[1:]``) with ``control``; returns the
+    exit code: 0 when the run ended, the launcher left, or SIGINT/SIGTERM; 1 on an error or an
+    exception of ``control`` (its traceback on stderr); 2 for a bad command line."""
+    try:
+        args = start_process(argv, prog, parse_args, parser)
+    except ArgumentError:
+        return 2
     bus = None
     try:
         joined = join(args.id, args.domain)
@@ -456,8 +473,4 @@ def run_agent(control, argv=None) -> None:
     ``(v_left, v_right)`` it returns (m/s) to the plant. Exits 0 when the run ends, when its
     launcher is gone, or on SIGINT/SIGTERM (as the Rust agent); 1 on an error or if ``control``
     raised (traceback on stderr); 2 for a bad command line."""
-    sys.exit(main(control, argv, prog=_prog()))
-
-
-def _prog() -> str:
-    return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "agent"
+    sys.exit(main(control, argv, prog=program_name("agent")))

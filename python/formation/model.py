@@ -23,7 +23,6 @@ within ``plant.step_timeout_s``. This side checks only the shape of what ``step`
 import argparse
 import ctypes
 import numbers
-import os
 import sys
 import traceback
 
@@ -35,7 +34,8 @@ from .agent import (
     _domain,
     _interrupted,
     _Parser,
-    catch_termination,
+    program_name,
+    start_process,
     terminating,
 )
 from .messages import EVENT_KIND_FUTEX, EVENT_KIND_SOCKET, MAX_ROBOTS, ModelReply, ModelRequest
@@ -262,20 +262,10 @@ def main(make_step, argv=None, prog: str = "model") -> int:
     """Runs the model of ``make_step`` with the arguments ``argv`` (default ``sys.argv[1:]``);
     returns the exit code: 0 when the run ended, the launcher left, or SIGINT/SIGTERM; 1 on an
     error or an exception of ``make_step``/``step`` (traceback on stderr); 2 for a bad command line."""
-    argv = sys.argv[1:] if argv is None else argv
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.reconfigure(line_buffering=True)
-        except (AttributeError, ValueError):
-            pass
     try:
-        domain = parse_args(argv, prog)
-    except ArgumentError as e:
-        print(f"error: {e}\n\n{parser(prog).format_usage().rstrip()}\n\nFor more information, try '--help'.",
-              file=sys.stderr)
+        domain = start_process(argv, prog, parse_args, parser)
+    except ArgumentError:
         return 2
-    iox2.set_log_level(iox2.LogLevel.Error)
-    catch_termination()
     bus = None
     try:
         joined = join(domain)
@@ -315,5 +305,4 @@ def run_model(make_step, argv=None) -> None:
     ``step(tick, dt_s, wheels)`` once per tick and sends the plant what it returns. Exits 0 when
     the run ends, when its launcher is gone, or on SIGINT/SIGTERM; 1 on an error or an exception;
     2 for a bad command line."""
-    prog = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "model"
-    sys.exit(main(make_step, argv, prog=prog))
+    sys.exit(main(make_step, argv, prog=program_name("model")))

@@ -60,12 +60,12 @@ impl Watched {
         let domain = args.windows(2).find(|w| w[0] == "--domain").map(|w| w[1].clone());
         if FIFO_CHILDREN.get() {
             use std::os::unix::process::CommandExt;
-            // SAFETY: between fork and exec only sched_setscheduler, async-signal-safe; a refusal
-            // leaves the child on the normal scheduler (the probe said it is permitted).
+            // SAFETY: between fork and exec only the launcher's `set_fifo` (sched_setscheduler,
+            // async-signal-safe); a refusal leaves the child on the normal scheduler (the probe
+            // said it is permitted).
             unsafe {
                 cmd.pre_exec(|| {
-                    let param = libc::sched_param { sched_priority: TEST_RT_PRIORITY };
-                    libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+                    let _ = launch::supervision::cpu_placement::set_fifo(0, TEST_RT_PRIORITY);
                     Ok(())
                 });
             }
@@ -377,7 +377,7 @@ impl Drop for FifoPlace {
     }
 }
 /// The SCHED_FIFO priority of the processes a [`realtime`] test starts.
-pub const TEST_RT_PRIORITY: i32 = 10;
+pub const TEST_RT_PRIORITY: u32 = 10;
 
 /// Held by a test that runs alone: one that keeps both cores busy or measures (the benchmarks),
 /// or a [`realtime`] one where SCHED_FIFO cannot be had.
@@ -443,7 +443,7 @@ fn fifo_permitted() -> bool {
     static PERMITTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *PERMITTED.get_or_init(|| {
         std::thread::spawn(|| {
-            let param = libc::sched_param { sched_priority: TEST_RT_PRIORITY };
+            let param = libc::sched_param { sched_priority: TEST_RT_PRIORITY as libc::c_int };
             // SAFETY: pthread_self() is this live thread, which ends right after.
             unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0 }
         })
