@@ -185,8 +185,9 @@ fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
 
 #[test]
 fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
-    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
-    let _cpu = shared_cpu();
+    // Counts the held and stopped ticks of a realtime run: under SCHED_FIFO (shared, beside four busy
+    // loops and a build, robot 2 was held and stopped).
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-dup");
     let (a, b, c) = (unique_domain("dupA"), unique_domain("dupB"), unique_domain("dupC"));
@@ -225,7 +226,9 @@ fn a_second_agent_2_on_any_host_is_refused_naming_the_host_that_drives_it() {
 
 #[test]
 fn a_bridge_asked_to_start_an_agent_for_a_robot_driven_elsewhere_starts_none_and_exits_1() {
-    let _cpu = shared_cpu();
+    // Counts the held and stopped ticks of a realtime run: under SCHED_FIFO (shared, beside four busy
+    // loops and a build, robot 2 was held and stopped).
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-agent-dup");
     let (a, b, c) = (unique_domain("adupA"), unique_domain("adupB"), unique_domain("adupC"));
@@ -374,8 +377,9 @@ fn a_second_bridge_in_a_domain_is_refused_at_once_naming_the_first() {
 fn a_bridge_starts_its_hosts_agents_restarts_a_killed_one_and_brings_them_back_after_its_own_restart() {
     // The Python environment is made (or found) before the lock: its installs need no quiet machine.
     let python_exe = venv_python();
-    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
-    let _cpu = shared_cpu();
+    // Counts the held and stopped ticks of a realtime run: under SCHED_FIFO (shared, beside four busy
+    // loops and a build, robot 2 was held and stopped).
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-agents");
     let (a, b) = (unique_domain("bagA"), unique_domain("bagB"));
