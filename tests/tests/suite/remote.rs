@@ -148,8 +148,9 @@ pub(crate) fn assert_held_stopped_then_driving(dir: &Path) {
 
 #[test]
 fn a_killed_bridge_stops_its_robots_and_a_restarted_one_drives_them_again() {
-    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
-    let _cpu = shared_cpu();
+    // Counts the held and stopped ticks of a realtime run (`assert_held_stopped_then_driving`):
+    // under SCHED_FIFO (shared, in a clean clone's `.ci/run`, robot 2 stopped again after the fault).
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-kill");
     let (a, b) = (unique_domain("killA"), unique_domain("killB"));
@@ -264,8 +265,9 @@ fn a_bridge_asked_to_start_an_agent_for_a_robot_driven_elsewhere_starts_none_and
 
 #[test]
 fn a_lost_network_stops_the_remote_robots_within_the_lease_and_they_drive_again_when_it_returns() {
-    // Realtime, and tolerant of a late command (counted, not failed): runs beside others.
-    let _cpu = shared_cpu();
+    // Counts the held and stopped ticks of a realtime run (`assert_held_stopped_then_driving`):
+    // under SCHED_FIFO (shared, in a clean clone's `.ci/run`, robot 2 stopped again after the fault).
+    let _cpu = realtime();
     let tag = format!("{}", std::process::id() % 100_000);
     let Some(ns) = Netns::create(&tag) else {
         return;
