@@ -44,8 +44,8 @@ impl std::str::FromStr for AgentSpec {
     }
 }
 
-/// The run's restart policy, as the run's host sends it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The run's restart policy, as the run's host sends it (in the run's description, bincode).
+#[derive(Debug, Clone, Copy, PartialEq, bincode::Encode, bincode::Decode)]
 pub struct Restart {
     pub policy: RestartPolicy,
     pub max_restarts: u32,

@@ -531,8 +531,11 @@ mod tests {
             let cfg = zenoh_config(&side, &key, DEFAULT_LEASE).unwrap();
             assert_eq!(cfg.get_json("transport/link/rx/max_message_size").unwrap(), MAX_MESSAGE.to_string());
         }
+        // About 2 KiB since the description is bincode (varint counts and ids).
         let largest = largest_answer();
-        assert!(largest > 2000 && largest * 8 < MAX_MESSAGE, "{largest} bytes");
+        assert!(largest > 1500 && largest * 8 < MAX_MESSAGE, "{largest} bytes");
+        // And the description within what a joining bridge reads of one.
+        assert!(largest < crate::wire::MAX_RUN_INFO, "{largest} bytes");
     }
 
     #[test]

@@ -3,9 +3,9 @@
 
 use messages::Pose;
 use messages::agent_to_plant::WheelCommand;
-use messages::launch_to_all::{EdgeSpec, PlantConfig, RunConfig, SensingConfig};
+use messages::launch_to_all::{EventKind, RunConfig};
 use messages::plant_to_agent::Sensing;
-use messages::{MAX_EDGES, MAX_NEIGHBOURS, MAX_ROBOTS};
+use messages::{MAX_NEIGHBOURS, MAX_ROBOTS};
 
 /// Why bytes from the network were not accepted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -20,6 +20,22 @@ pub enum WireError {
     WrongRobot { what: &'static str, expected: u32, got: u32 },
     #[error("{what} of tick {got}, expected tick {expected}")]
     WrongTick { what: &'static str, expected: u64, got: u64 },
+    #[error("{what}: {source}")]
+    Config {
+        what: &'static str,
+        #[source]
+        source: scenario::ScenarioError,
+    },
+    #[error("{what} of {len} bytes is longer than the limit of {max} bytes")]
+    TooLong { what: &'static str, len: usize, max: usize },
+    #[error(
+        "the run's description is of version {got}, this bridge's of version {VERSION}: run bridges of one version on all hosts"
+    )]
+    Version { got: u16 },
+    #[error(
+        "the run's description does not begin with `fRun` and a version: the run's host runs a bridge older than version {VERSION} of the description (or no bridge); run bridges of one version on all hosts"
+    )]
+    NoMark,
 }
 
 const BINCODE: bincode::config::Configuration = bincode::config::standard();
@@ -29,8 +45,17 @@ fn finite(what: &'static str, field: &'static str, value: f64) -> Result<(), Wir
 }
 
 fn decode<T: bincode::Decode<()>>(what: &'static str, bytes: &[u8]) -> Result<T, WireError> {
+    decode_with(what, bytes, BINCODE)
+}
+
+/// `bytes` as one `T` by bincode's `config`, nothing left over.
+fn decode_with<T: bincode::Decode<()>, C: bincode::config::Config>(
+    what: &'static str,
+    bytes: &[u8],
+    config: C,
+) -> Result<T, WireError> {
     let (v, used) =
-        bincode::decode_from_slice(bytes, BINCODE).map_err(|e| WireError::Decode { what, detail: e.to_string() })?;
+        bincode::decode_from_slice(bytes, config).map_err(|e| WireError::Decode { what, detail: e.to_string() })?;
     if used != bytes.len() {
         return Err(WireError::Decode { what, detail: format!("{} bytes left over", bytes.len() - used) });
     }
@@ -102,8 +127,10 @@ fn check_pose(what: &'static str, p: &Pose) -> Result<(), WireError> {
     finite(what, "pose.theta_rad", p.theta_rad)
 }
 
-/// The run as the serving bridge describes it to the joining ones.
-#[derive(Debug, Clone, PartialEq)]
+/// The run as the serving bridge describes it to the joining ones: on the wire [`MARK`],
+/// [`VERSION`] (2 bytes, little-endian) and bincode of these fields, the run's configuration as
+/// `messages` defines it for every process of the run.
+#[derive(Debug, Clone, PartialEq, bincode::Encode, bincode::Decode)]
 pub struct RunInfo {
     /// The serving host's name, as in its liveliness keys.
     pub host: String,
@@ -119,229 +146,74 @@ pub struct RunInfo {
     pub restart: crate::agents::Restart,
 }
 
-/// The wire code of a restart policy.
-fn policy_code(p: scenario::RestartPolicy) -> u32 {
-    match p {
-        scenario::RestartPolicy::OnFailure => 0,
-        scenario::RestartPolicy::Always => 1,
-        scenario::RestartPolicy::Never => 2,
-    }
-}
+/// The first bytes of a run description. A description of version 1 (a hand-written field list)
+/// had none: it began with the host name's length, never these bytes.
+pub const MARK: [u8; 4] = *b"fRun";
+/// The run description's version, after [`MARK`]: 2 is bincode of [`RunInfo`].
+pub const VERSION: u16 = 2;
+/// The longest run description read, bytes: the largest run's (16 robots, every edge, host and
+/// domain names of the longest) is about 2 KiB. Longer ones are refused before any decoding, and
+/// no length inside one makes the decoder hold more.
+pub const MAX_RUN_INFO: usize = 4096;
 
-struct Writer(Vec<u8>);
+/// The run description's bincode: lengths inside it are bounded by [`MAX_RUN_INFO`].
+const RUN_BINCODE: bincode::config::Configuration<
+    bincode::config::LittleEndian,
+    bincode::config::Varint,
+    bincode::config::Limit<MAX_RUN_INFO>,
+> = bincode::config::standard().with_limit::<MAX_RUN_INFO>();
 
-impl Writer {
-    fn f(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn u(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn s(&mut self, v: &str) {
-        self.u(v.len() as u32);
-        self.0.extend_from_slice(v.as_bytes());
-    }
-}
-
-struct Reader<'a>(&'a [u8]);
-
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], WireError> {
-        if self.0.len() < n {
-            return Err(WireError::Decode { what: "run description", detail: "it ends early".into() });
-        }
-        let (head, tail) = self.0.split_at(n);
-        self.0 = tail;
-        Ok(head)
-    }
-    fn f(&mut self, field: &'static str) -> Result<f64, WireError> {
-        let mut b = [0u8; 8];
-        b.copy_from_slice(self.take(8)?);
-        let v = f64::from_le_bytes(b);
-        finite("run description", field, v)?;
-        Ok(v)
-    }
-    fn u(&mut self) -> Result<u32, WireError> {
-        let mut b = [0u8; 4];
-        b.copy_from_slice(self.take(4)?);
-        Ok(u32::from_le_bytes(b))
-    }
-    fn s(&mut self) -> Result<String, WireError> {
-        let n = self.u()? as usize;
-        let bytes = self.take(n)?.to_vec();
-        String::from_utf8(bytes).map_err(|e| WireError::Decode { what: "run description", detail: e.to_string() })
-    }
-}
-
-fn range(field: &'static str, value: u32, max: usize) -> Result<usize, WireError> {
-    if value as usize > max {
-        return Err(WireError::OutOfRange { what: "run description", field, value: value.into() });
-    }
-    Ok(value as usize)
-}
-
-/// The `[plant]` and `[sensing]` parts of a run description.
-fn decode_models(r: &mut Reader<'_>) -> Result<(PlantConfig, SensingConfig), WireError> {
-    // The model code and its step timeout are checked with the configuration, by the plant's
-    // own rules (`RunConfig::plant_params`): no copy of the list of models here.
-    let plant = PlantConfig {
-        model: range("plant.model", r.u()?, u8::MAX.into())? as u8,
-        _reserved: [0; 3],
-        step_timeout_ms: r.u()?,
-        mass_kg: r.f("plant.mass_kg")?,
-        yaw_inertia_kgm2: r.f("plant.yaw_inertia_kgm2")?,
-        wheel_radius_m: r.f("plant.wheel_radius_m")?,
-        velocity_gain: r.f("plant.velocity_gain")?,
-        max_torque_nm: r.f("plant.max_torque_nm")?,
-        substep_s: r.f("plant.substep_s")?,
-    };
-    let sensing = SensingConfig {
-        noise_std_m: r.f("sensing.noise_std_m")?,
-        dropout: r.f("sensing.dropout")?,
-        heading_noise_std_rad: r.f("sensing.heading_noise_std_rad")?,
-        seed: u64::from(r.u()?) | (u64::from(r.u()?) << 32),
-        delay_ticks: r.u()?,
-        frame: range("sensing.frame", r.u()?, 1)? as u8,
-        model: range("sensing.model", r.u()?, SensingConfig::RANGE_BEARING.into())? as u8,
-        _reserved: [0; 2],
-        range_m: r.f("sensing.range_m")?,
-        fov_deg: r.f("sensing.fov_deg")?,
-    };
-    Ok((plant, sensing))
-}
+const RUN: &str = "run description";
 
 impl RunInfo {
     pub fn encode(&self) -> Vec<u8> {
-        let c = &self.config;
-        let mut w = Writer(Vec::with_capacity(4096));
-        w.s(&self.host);
-        w.u(self.instance as u32);
-        w.u((self.instance >> 32) as u32);
-        w.s(&self.domain);
-        w.u(self.remote.len() as u32);
-        self.remote.iter().for_each(|id| w.u(*id));
-        for v in [c.rate_hz, c.gain, c.velocity_mps[0], c.velocity_mps[1], c.axle_track_m, c.lookahead_m] {
-            w.f(v);
-        }
-        w.f(c.max_wheel_speed_mps);
-        for v in [c.hold_ticks, c.robot_count, c.edge_count, c.launcher_pid] {
-            w.u(v);
-        }
-        for p in c.initial_poses() {
-            [p.x_m, p.y_m, p.theta_rad].into_iter().for_each(|v| w.f(v));
-        }
-        for e in c.edges() {
-            w.u(e.i);
-            w.u(e.j);
-            w.f(e.distance_m);
-        }
-        let (p, q) = (&c.plant, &c.sensing);
-        w.u(p.model.into());
-        w.u(p.step_timeout_ms);
-        for v in [p.mass_kg, p.yaw_inertia_kgm2, p.wheel_radius_m, p.velocity_gain, p.max_torque_nm, p.substep_s] {
-            w.f(v);
-        }
-        for v in [q.noise_std_m, q.dropout, q.heading_noise_std_rad] {
-            w.f(v);
-        }
-        w.u(q.seed as u32);
-        w.u((q.seed >> 32) as u32);
-        w.u(q.delay_ticks);
-        w.u(q.frame.into());
-        w.u(q.model.into());
-        w.f(q.range_m);
-        w.f(q.fov_deg);
-        w.u(policy_code(self.restart.policy));
-        w.u(self.restart.max_restarts);
-        w.f(self.restart.backoff.as_secs_f64());
-        w.0
+        let mut bytes = [&MARK[..], &VERSION.to_le_bytes()].concat();
+        // Encoding into a Vec cannot fail for these fields; an empty body is refused on the other
+        // side.
+        bytes.extend(bincode::encode_to_vec(self, RUN_BINCODE).unwrap_or_default());
+        bytes
     }
 
-    /// Decodes and checks a run description: finite numbers, counts within the limits, robot ids
-    /// of the robots.
+    /// Decodes and checks a run description: at most [`MAX_RUN_INFO`] bytes of this
+    /// [`VERSION`], nothing left over; the configuration by the launcher's own rules
+    /// (`scenario::check_run_config`), the restart policy by the scenario's
+    /// (`scenario::check_restarts`), socket events, and remote robots of the run.
     pub fn decode(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = Reader(bytes);
-        let host = r.s()?;
-        let instance = u64::from(r.u()?) | (u64::from(r.u()?) << 32);
-        let domain = r.s()?;
-        let remote_count = range("remote", r.u()?, MAX_ROBOTS)?;
-        let remote = (0..remote_count).map(|_| r.u()).collect::<Result<Vec<_>, _>>()?;
-        let rate_hz = r.f("rate_hz")?;
-        let gain = r.f("gain")?;
-        let velocity_mps = [r.f("velocity_mps")?, r.f("velocity_mps")?];
-        let axle_track_m = r.f("axle_track_m")?;
-        let lookahead_m = r.f("lookahead_m")?;
-        let max_wheel_speed_mps = r.f("max_wheel_speed_mps")?;
-        let hold_ticks = r.u()?;
-        let robot_count = r.u()?;
-        let n = range("robot_count", robot_count, MAX_ROBOTS)?;
-        let edge_count = r.u()?;
-        let m = range("edge_count", edge_count, MAX_EDGES)?;
-        let launcher_pid = r.u()?;
-        let mut initial_poses = [Pose::default(); MAX_ROBOTS];
-        for p in initial_poses.iter_mut().take(n) {
-            *p = Pose::new(r.f("initial_poses")?, r.f("initial_poses")?, r.f("initial_poses")?);
+        if bytes.len() > MAX_RUN_INFO {
+            return Err(WireError::TooLong { what: RUN, len: bytes.len(), max: MAX_RUN_INFO });
         }
-        let mut edges = [EdgeSpec::default(); MAX_EDGES];
-        for e in edges.iter_mut().take(m) {
-            let (i, j) = (r.u()?, r.u()?);
-            for id in [i, j] {
-                if id == 0 || id > robot_count {
-                    return Err(WireError::OutOfRange { what: "run description", field: "edges", value: id.into() });
+        let body = match bytes.split_at_checked(MARK.len() + 2) {
+            Some((head, body)) if head[..MARK.len()] == MARK => {
+                let got = u16::from_le_bytes([head[MARK.len()], head[MARK.len() + 1]]);
+                if got != VERSION {
+                    return Err(WireError::Version { got });
                 }
+                body
             }
-            *e = EdgeSpec { i, j, distance_m: r.f("edges.distance_m")? };
-        }
-        let (plant, sensing) = decode_models(&mut r)?;
-        let policy = match r.u()? {
-            0 => scenario::RestartPolicy::OnFailure,
-            1 => scenario::RestartPolicy::Always,
-            2 => scenario::RestartPolicy::Never,
-            v => return Err(WireError::OutOfRange { what: "run description", field: "restart", value: v.into() }),
+            _ => return Err(WireError::NoMark),
         };
-        let max_restarts = r.u()?;
-        let backoff_s = r.f("restart_backoff_s")?;
-        let backoff = scenario::seconds::seconds("restart_backoff_s", backoff_s).map_err(|_| WireError::NotFinite {
-            what: "run description",
-            field: "restart_backoff_s",
-            value: backoff_s,
-        })?;
-        let restart = crate::agents::Restart { policy, max_restarts, backoff };
-        if let Some(bad) = remote.iter().find(|id| **id == 0 || **id > robot_count) {
-            return Err(WireError::OutOfRange { what: "run description", field: "remote", value: (*bad).into() });
+        let info: Self = decode_with(RUN, body, RUN_BINCODE)?;
+        info.check()?;
+        Ok(info)
+    }
+
+    fn check(&self) -> Result<(), WireError> {
+        let config = |source| WireError::Config { what: RUN, source };
+        scenario::check_run_config(&self.config).map_err(config)?;
+        if self.config.event_kind != EventKind::Socket.code() {
+            // Only runs with socket events are served, and the joining host's domain has them too.
+            let value = self.config.event_kind.into();
+            return Err(WireError::OutOfRange { what: RUN, field: "config.event_kind", value });
         }
-        if !r.0.is_empty() {
-            return Err(WireError::Decode {
-                what: "run description",
-                detail: format!("{} bytes left over", r.0.len()),
-            });
+        scenario::check_restarts(self.restart.max_restarts, self.restart.backoff.as_secs_f64()).map_err(config)?;
+        if self.remote.len() > MAX_ROBOTS {
+            return Err(WireError::OutOfRange { what: RUN, field: "remote", value: self.remote.len() as u64 });
         }
-        if rate_hz <= 0.0 {
-            return Err(WireError::NotFinite { what: "run description", field: "rate_hz", value: rate_hz });
+        let n = self.config.robot_count;
+        if let Some(bad) = self.remote.iter().find(|id| **id == 0 || **id > n) {
+            return Err(WireError::OutOfRange { what: RUN, field: "remote", value: (*bad).into() });
         }
-        let config = RunConfig {
-            rate_hz,
-            gain,
-            velocity_mps,
-            axle_track_m,
-            lookahead_m,
-            max_wheel_speed_mps,
-            hold_ticks,
-            robot_count,
-            edge_count,
-            launcher_pid,
-            // Only runs with socket events are served (the serving bridge refuses the others),
-            // and the joining host's domain has socket events too.
-            event_kind: messages::launch_to_all::EventKind::Socket.code(),
-            _reserved: 0,
-            initial_poses,
-            edges,
-            plant,
-            sensing,
-        };
-        config.plant_params().map_err(|e| WireError::Decode { what: "run description", detail: e.to_string() })?;
-        config.sensor_model().map_err(|e| WireError::Decode { what: "run description", detail: e.to_string() })?;
-        Ok(Self { host, instance, domain, remote, config, restart })
+        Ok(())
     }
 }
 
@@ -374,23 +246,107 @@ mod tests {
         assert_eq!(RunInfo::decode(&i.encode()).unwrap(), i);
     }
 
-    #[test]
-    fn a_cut_or_bad_run_description_is_refused() {
-        let bytes = info().encode();
-        assert!(RunInfo::decode(&bytes[..bytes.len() - 1]).is_err());
-        let mut bad = info();
-        bad.config.gain = f64::NAN;
-        let e = RunInfo::decode(&bad.encode()).unwrap_err();
-        assert!(matches!(e, WireError::NotFinite { field: "gain", .. }), "{e}");
-        let mut bad = info();
-        bad.remote = vec![9];
-        assert!(matches!(RunInfo::decode(&bad.encode()), Err(WireError::OutOfRange { field: "remote", .. })));
+    /// The error of decoding `i`'s description, as text.
+    fn refusal(i: &RunInfo) -> String {
+        RunInfo::decode(&i.encode()).unwrap_err().to_string()
     }
 
     #[test]
-    fn every_plant_model_crosses_and_an_unknown_one_is_refused_by_the_plants_rules() {
-        use messages::launch_to_all::PlantConfig;
-        for (code, ms) in [(PlantConfig::DYNAMIC, 0), (PlantConfig::EXTERNAL, 500)] {
+    fn a_cut_or_bad_run_description_is_refused() {
+        let bytes = info().encode();
+        let e = RunInfo::decode(&bytes[..bytes.len() - 1]).unwrap_err();
+        assert!(matches!(e, WireError::Decode { what: "run description", .. }), "{e}");
+        let e = RunInfo::decode(&[bytes.as_slice(), &[0]].concat()).unwrap_err();
+        assert!(e.to_string().contains("1 bytes left over"), "{e}");
+        let mut bad = info();
+        bad.config.gain = f64::NAN;
+        let e = RunInfo::decode(&bad.encode()).unwrap_err();
+        assert!(
+            matches!(&e, WireError::Config { source: scenario::ScenarioError::NotFinite { field, .. }, .. } if field == "gain"),
+            "{e}"
+        );
+        let mut bad = info();
+        bad.remote = vec![9];
+        assert!(matches!(RunInfo::decode(&bad.encode()), Err(WireError::OutOfRange { field: "remote", value: 9, .. })));
+    }
+
+    #[test]
+    fn an_oversized_unmarked_or_other_version_description_is_refused_before_decoding() {
+        let e = RunInfo::decode(&[0; MAX_RUN_INFO + 1]).unwrap_err();
+        assert_eq!(e, WireError::TooLong { what: "run description", len: MAX_RUN_INFO + 1, max: MAX_RUN_INFO });
+        // Version 1 began with the host name's length.
+        let old = [&1u32.to_le_bytes()[..], b"a"].concat();
+        assert_eq!(RunInfo::decode(&old), Err(WireError::NoMark));
+        assert_eq!(RunInfo::decode(b"fRu"), Err(WireError::NoMark));
+        let mut v1 = info().encode();
+        v1[MARK.len()] = 1;
+        let e = RunInfo::decode(&v1).unwrap_err();
+        assert_eq!(e, WireError::Version { got: 1 });
+        assert!(e.to_string().contains("version 1, this bridge's of version 2"), "{e}");
+        // A host name that claims 4 GiB: refused by the limit, nothing allocated.
+        let huge = [&MARK[..], &VERSION.to_le_bytes(), &[252], &u32::MAX.to_le_bytes()].concat();
+        let e = RunInfo::decode(&huge).unwrap_err().to_string();
+        assert!(e.contains("cannot decode run description") && e.contains("imit"), "{e}");
+    }
+
+    #[test]
+    fn a_configuration_is_checked_by_the_launchers_rules_naming_field_and_value() {
+        // An impossible formation, as the launcher refuses it: two robots on one spot.
+        let mut bad = info();
+        bad.config.initial_poses[1] = bad.config.initial_poses[0];
+        let e = refusal(&bad);
+        assert!(e.contains("robots[0].pose") && e.contains("coincide"), "{e}");
+        let mut bad = info();
+        bad.config.max_wheel_speed_mps = 1e9;
+        assert!(refusal(&bad).contains("robot.max_wheel_speed"), "{}", refusal(&bad));
+        let mut bad = info();
+        bad.config.edges[0].j = 1;
+        assert!(refusal(&bad).contains("joins robot 1 to itself"), "{}", refusal(&bad));
+        let mut bad = info();
+        bad.config.robot_count = 17;
+        assert!(refusal(&bad).contains("17 robots; at most 16"), "{}", refusal(&bad));
+        let mut bad = info();
+        bad.config.sensing.delay_ticks = 5000;
+        assert!(refusal(&bad).contains("`sensing.delay_ticks` must be at most 1000, got 5000"), "{}", refusal(&bad));
+        let mut bad = info();
+        bad.restart.max_restarts = u32::MAX;
+        assert!(refusal(&bad).contains("max_restarts"), "{}", refusal(&bad));
+        let mut bad = info();
+        bad.restart.backoff = std::time::Duration::from_secs(1 << 40);
+        assert!(refusal(&bad).contains("restart_backoff_s"), "{}", refusal(&bad));
+        let mut bad = info();
+        bad.config.event_kind = messages::launch_to_all::EventKind::Futex.code();
+        assert!(matches!(
+            RunInfo::decode(&bad.encode()),
+            Err(WireError::OutOfRange { field: "config.event_kind", .. })
+        ));
+        bad.config.event_kind = 9;
+        assert!(refusal(&bad).contains("`events` = 9"), "{}", refusal(&bad));
+    }
+
+    #[test]
+    fn what_no_launcher_makes_is_refused_naming_the_field() {
+        type Change = fn(&mut RunConfig);
+        let cases: [(&str, Change); 6] = [
+            ("`edges[3]` = EdgeSpec { i: 1, j: 2", |c| c.edges[3] = c.edges[0]),
+            ("`edges[0]` = EdgeSpec { i: 2, j: 1", |c| (c.edges[0].i, c.edges[0].j) = (2, 1)),
+            ("`initial_poses[5]`", |c| c.initial_poses[5].x_m = 1.0),
+            ("`plant._reserved` = [0, 7, 0]", |c| c.plant._reserved[1] = 7),
+            ("`sensing.frame` = 7", |c| c.sensing.frame = 7),
+            ("`sensing.range_m` = 3.0", |c| c.sensing.range_m = 3.0),
+        ];
+        for (want, change) in cases {
+            let mut bad = info();
+            change(&mut bad.config);
+            let e = refusal(&bad);
+            assert!(e.contains(want), "{want}: {e}");
+        }
+    }
+
+    #[test]
+    fn every_plant_and_sensor_model_crosses_and_an_unknown_one_is_refused_by_the_plants_rules() {
+        use messages::launch_to_all::{PlantConfig, SensingConfig};
+        for (code, ms) in [(PlantConfig::KINEMATIC, 0), (PlantConfig::DYNAMIC, 0), (PlantConfig::EXTERNAL, 500)] {
             let mut i = info();
             (i.config.plant.model, i.config.plant.step_timeout_ms) = (code, ms);
             assert_eq!(RunInfo::decode(&i.encode()).unwrap(), i);
@@ -398,9 +354,15 @@ mod tests {
         for (code, ms) in [(3, 0), (PlantConfig::EXTERNAL, 0)] {
             let mut bad = info();
             (bad.config.plant.model, bad.config.plant.step_timeout_ms) = (code, ms);
-            let e = RunInfo::decode(&bad.encode()).unwrap_err().to_string();
+            let e = refusal(&bad);
             assert!(e.contains("`plant.model`") && e.contains(&format!("= {code}")), "{e}");
         }
+        let mut i = info();
+        let rb = SensingConfig { model: SensingConfig::RANGE_BEARING, range_m: 4.0, fov_deg: 90.0, ..i.config.sensing };
+        i.config.sensing = rb;
+        assert_eq!(RunInfo::decode(&i.encode()).unwrap(), i);
+        i.config.sensing.model = 2;
+        assert!(refusal(&i).contains("`sensing.model` = 2"), "{}", refusal(&i));
     }
 
     fn command(robot_id: u32, tick: u64, left: f64) -> WheelCommand {

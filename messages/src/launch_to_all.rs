@@ -6,7 +6,7 @@ use crate::{MAX_EDGES, MAX_ROBOTS};
 use iceoryx2::prelude::*;
 
 /// One edge (i, j) of the formation graph with its desired distance.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::launch_to_all::EdgeSpec")]
 #[repr(C)]
 pub struct EdgeSpec {
@@ -17,8 +17,10 @@ pub struct EdgeSpec {
     pub distance_m: f64,
 }
 
-/// Everything the plant and the agents need of the scenario.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+/// Everything the plant and the agents need of the scenario. The same type crosses hosts (the
+/// bridge's run description, bincode of these fields) and is checked there by the launcher's
+/// own rules (`scenario::check_run_config`).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::launch_to_all::RunConfig")]
 #[repr(C)]
 pub struct RunConfig {
@@ -59,7 +61,7 @@ pub struct RunConfig {
 
 /// `[plant]` of the scenario: the model, the dynamic parameters (the dynamic model's, and what an
 /// external model is told of the robots) and the external model's step timeout.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::launch_to_all::PlantConfig")]
 #[repr(C)]
 pub struct PlantConfig {
@@ -85,7 +87,7 @@ pub struct PlantConfig {
 }
 
 /// `[sensing]` of the scenario.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[type_name("formation::launch_to_all::SensingConfig")]
 #[repr(C)]
 pub struct SensingConfig {

@@ -17,6 +17,14 @@ pub fn check_backoff(field: &str, value: f64) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// The restart policy's numbers, from the scenario or from the run's host (a joining bridge's
+/// agents restart by them): at most [`limits::MAX_RESTARTS`] restarts, the back-off as
+/// [`check_backoff`] takes it.
+pub fn check_restarts(max_restarts: u32, backoff_s: f64) -> Result<(), ScenarioError> {
+    limits::count_at_most("max_restarts", max_restarts, limits::MAX_RESTARTS)?;
+    check_backoff("restart_backoff_s", backoff_s)
+}
+
 /// The hang timeout, from the scenario or `--hang-timeout` (`field` names which): a time of at
 /// least two ticks of `rate_hz`.
 pub fn check_hang_timeout(field: &str, value: f64, rate_hz: f64) -> Result<(), ScenarioError> {
@@ -66,10 +74,11 @@ impl Scenario {
         Ok(())
     }
 
-    /// Checks every value; the first problem found is returned.
+    /// Checks every value; the first problem found is returned. What a run configuration carries
+    /// is checked first ([`Scenario::validate_run`]), then what only the launcher uses.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         use limits::*;
-        positive_at_most("rate_hz", self.rate_hz, MAX_RATE_HZ)?;
+        self.validate_run()?;
         positive("duration_s", self.duration_s)?;
         crate::seconds::seconds("duration_s", self.duration_s)?;
         if self.duration_s * self.rate_hz < 1.0 {
@@ -78,14 +87,31 @@ impl Scenario {
                 value: self.duration_s * self.rate_hz,
             });
         }
+        positive_at_most("settle_tolerance", self.settle_tolerance, MAX_LENGTH_M)?;
+        check_restarts(self.max_restarts, self.restart_backoff_s)?;
+        check_hang_timeout("hang_timeout_s", self.hang_timeout_s, self.rate_hz)?;
+        self.plant.validate_program()?;
+        for (index, r) in self.robots.iter().enumerate() {
+            if let Some(argv) = &r.agent
+                && let Some(why) = agent_program_problem(argv)
+            {
+                return Err(ScenarioError::BadAgent { index, argv: argv.clone(), why });
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks what the run's configuration carries ([`Scenario::run_config`]): the rate, the law,
+    /// the robot, `[plant]` but its program, `[sensing]`, the robots' poses and the formation
+    /// graph. The launcher's check ([`Scenario::validate`]) begins with it, and a run
+    /// configuration from another host passes it too ([`crate::check_run_config`]).
+    pub fn validate_run(&self) -> Result<(), ScenarioError> {
+        use limits::*;
+        positive_at_most("rate_hz", self.rate_hz, MAX_RATE_HZ)?;
         positive_at_most("gain", self.gain, MAX_GAIN)?;
         within("velocity[0]", self.velocity[0], MAX_SPEED_MPS)?;
         within("velocity[1]", self.velocity[1], MAX_SPEED_MPS)?;
-        positive_at_most("settle_tolerance", self.settle_tolerance, MAX_LENGTH_M)?;
         count_at_most("hold_ticks", self.hold_ticks, MAX_HOLD_TICKS)?;
-        count_at_most("max_restarts", self.max_restarts, MAX_RESTARTS)?;
-        check_backoff("restart_backoff_s", self.restart_backoff_s)?;
-        check_hang_timeout("hang_timeout_s", self.hang_timeout_s, self.rate_hz)?;
         limits::in_range("robot.axle_track", self.robot.axle_track, limits::MIN_ROBOT_SIZE_M, MAX_ROBOT_SIZE_M)?;
         if let Some(c) = self.robot.lookahead {
             positive_at_most("robot.lookahead", c, MAX_ROBOT_SIZE_M)?;
@@ -105,11 +131,6 @@ impl Scenario {
             for (k, v) in r.pose.iter().enumerate() {
                 let max = if k == 2 { MAX_HEADING_RAD } else { MAX_LENGTH_M };
                 within(&format!("robots[{index}].pose[{k}]"), *v, max)?;
-            }
-            if let Some(argv) = &r.agent
-                && let Some(why) = agent_program_problem(argv)
-            {
-                return Err(ScenarioError::BadAgent { index, argv: argv.clone(), why });
             }
         }
         self.validate_edges()?;

@@ -115,6 +115,15 @@ pub enum ScenarioError {
     NoPlantProgram,
     #[error("`plant.program` = {argv:?}: {why}")]
     BadPlantProgram { argv: Vec<String>, why: String },
+    /// A run configuration's plant model code (or step timeout) that no plant of this build runs.
+    #[error(transparent)]
+    PlantCode(#[from] messages::convert::UnknownPlantModel),
+    /// A run configuration's sensor model code that no plant of this build runs.
+    #[error(transparent)]
+    SensorCode(#[from] messages::convert::UnknownSensorModel),
+    /// A run configuration (from another host) that no launcher makes of a valid scenario.
+    #[error("`{field}` = {value}: a launcher's run configuration holds {made} there")]
+    NotLaunched { field: String, value: String, made: String },
 }
 
 /// A number as a message shows it: whole numbers below 10¹⁶ in full, very large or very small

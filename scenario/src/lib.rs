@@ -38,7 +38,10 @@ pub mod spec;
 pub mod tls;
 mod wire;
 
-pub use check::{COINCIDENT_TOLERANCE_M, COLLINEAR_TOLERANCE, check_backoff, check_hang_timeout};
+pub use check::{COINCIDENT_TOLERANCE_M, COLLINEAR_TOLERANCE, check_backoff, check_hang_timeout, check_restarts};
 pub use error::ScenarioError;
 pub use models::{PlantModel, PlantSection, RangeBearingSection, SensingModel, SensingSection};
-pub use spec::{DEFAULT_SCENARIO_TOML, EdgeDef, RestartPolicy, RobotModel, RobotStart, Scenario, agent_program_problem};
+pub use spec::{
+    DEFAULT_SCENARIO_TOML, EdgeDef, RestartPolicy, RobotModel, RobotStart, Scenario, agent_program_problem,
+};
+pub use wire::check_run_config;

@@ -167,7 +167,9 @@ impl PlantSection {
         }
     }
 
-    /// Checks every key; `dt_s` is the tick, `axle_track_m` the robot's.
+    /// Checks every key but the external model's program ([`PlantSection::validate_program`],
+    /// which runs on the run's host only and is not part of the run's configuration); `dt_s` is
+    /// the tick, `axle_track_m` the robot's.
     pub fn validate(&self, dt_s: f64, axle_track_m: f64) -> Result<(), ScenarioError> {
         limits::in_range("plant.mass_kg", self.mass_kg, limits::MIN_MASS_KG, limits::MAX_MASS_KG)?;
         if let Some(i) = self.yaw_inertia_kgm2 {
@@ -202,13 +204,22 @@ impl PlantSection {
     }
 
     fn validate_external(&self) -> Result<(), ScenarioError> {
-        let Some(argv) = &self.program else { return Err(ScenarioError::NoPlantProgram) };
-        if let Some(why) = crate::agent_program_problem(argv) {
-            return Err(ScenarioError::BadPlantProgram { argv: argv.clone(), why });
-        }
         if let Some(t) = self.step_timeout_s {
             let max = f64::from(MAX_STEP_TIMEOUT_MS) / 1000.0;
             limits::in_range("plant.step_timeout_s", t, limits::MIN_STEP_TIMEOUT_S, max)?;
+        }
+        Ok(())
+    }
+
+    /// The external model's program: given, and one that can be run (the other models have none,
+    /// as [`PlantSection::validate`] checks).
+    pub fn validate_program(&self) -> Result<(), ScenarioError> {
+        if self.model != PlantModel::External {
+            return Ok(());
+        }
+        let Some(argv) = &self.program else { return Err(ScenarioError::NoPlantProgram) };
+        if let Some(why) = crate::agent_program_problem(argv) {
+            return Err(ScenarioError::BadPlantProgram { argv: argv.clone(), why });
         }
         Ok(())
     }

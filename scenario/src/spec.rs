@@ -86,7 +86,7 @@ pub struct Scenario {
 }
 
 /// When the launcher restarts an agent that exited.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, bincode::Encode, bincode::Decode)]
 #[serde(rename_all = "kebab-case")]
 pub enum RestartPolicy {
     /// After a non-zero exit or a signal (a clean exit, for example after SIGTERM, is left alone).
