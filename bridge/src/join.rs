@@ -88,44 +88,13 @@ fn serve_agents(
         let _ = session.close().wait();
         return Ok(JoinEnd::Terminated);
     };
-    eprintln!(
-        "bridge: joined the run of host {} (domain `{}`, robots 1 to {}, remote {:?}) as host {} instance {}",
-        info.host,
-        info.domain,
-        info.config.robot_count,
-        info.remote,
-        opts.host,
-        keys::instance(bind.instance)
-    );
+    say_joined(opts, &info, &bind);
     let n = info.config.robot_count;
-    // Who drives which robot, in the run's host's word (not any session's own claim).
-    let owners = session
-        .liveliness()
-        .declare_subscriber(keys::OWNER_TOKENS)
-        .history(true)
-        .wait()
-        .map_err(z("subscribe to agent tokens"))?;
-    let runs = session
-        .liveliness()
-        .declare_subscriber(keys::RUN_TOKENS)
-        .history(true)
-        .wait()
-        .map_err(z("subscribe to run tokens"))?;
-    let ends = session.declare_subscriber(keys::end(bind.instance)).wait().map_err(z("subscribe to the end"))?;
+    let (owners, runs, ends) = subscribe(&session, &bind)?;
     let mut state =
         State { opts, owner, session: &session, bind: bind.clone(), remote: HashMap::new(), local: HashMap::new() };
     // The robots driven elsewhere now, before any agent here can read the configuration.
-    let current = session
-        .liveliness()
-        .get(keys::OWNER_TOKENS)
-        .timeout(Duration::from_secs(2))
-        .wait()
-        .map_err(z("query agent tokens"))?;
-    while let Ok(reply) = current.recv() {
-        if let Ok(sample) = reply.result() {
-            state.on_owner_token(sample.key_expr().as_str(), SampleKind::Put, n);
-        }
-    }
+    state.learn_owners(n)?;
     // Each robot of `--agent` is ours to drive, or the bridge starts none: its lock is free (this
     // bridge holds those of the robots driven elsewhere; an agent here holds its own).
     if !check_agents(opts, n, &mut state, &owners, node)? {
@@ -163,6 +132,38 @@ fn serve_agents(
         j.map_err(|_| BridgeError::Zenoh { what: "forwarding thread".into(), detail: "it panicked".into() })??;
     }
     Ok(end)
+}
+
+/// Says on stderr which run this bridge joined, and as whom.
+fn say_joined(opts: &JoinOptions, info: &wire::RunInfo, bind: &Bind) {
+    eprintln!(
+        "bridge: joined the run of host {} (domain `{}`, robots 1 to {}, remote {:?}) as host {} instance {}",
+        info.host,
+        info.domain,
+        info.config.robot_count,
+        info.remote,
+        opts.host,
+        keys::instance(bind.instance)
+    );
+}
+
+/// The run's host's owner tokens (who drives which robot, in its word, not any session's own
+/// claim), its run tokens, and the end of the run sent to this session: (owners, runs, ends).
+fn subscribe(session: &zenoh::Session, bind: &Bind) -> Result<(Sub, Sub, Sub), BridgeError> {
+    let owners = session
+        .liveliness()
+        .declare_subscriber(keys::OWNER_TOKENS)
+        .history(true)
+        .wait()
+        .map_err(z("subscribe to agent tokens"))?;
+    let runs = session
+        .liveliness()
+        .declare_subscriber(keys::RUN_TOKENS)
+        .history(true)
+        .wait()
+        .map_err(z("subscribe to run tokens"))?;
+    let ends = session.declare_subscriber(keys::end(bind.instance)).wait().map_err(z("subscribe to the end"))?;
+    Ok((owners, runs, ends))
 }
 
 /// Connects to the run's host, telling a refused key (the run's host closed the handshake at our
@@ -406,6 +407,24 @@ impl State<'_> {
                 return Ok(JoinEnd::Terminated); // the thread's error is reported by the caller
             }
         }
+    }
+
+    /// Holds the locks of the robots driven on other hosts now, as the run's host's owner tokens
+    /// say (of `n` robots).
+    fn learn_owners(&mut self, n: u32) -> Result<(), BridgeError> {
+        let current = self
+            .session
+            .liveliness()
+            .get(keys::OWNER_TOKENS)
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .map_err(z("query agent tokens"))?;
+        while let Ok(reply) = current.recv() {
+            if let Ok(sample) = reply.result() {
+                self.on_owner_token(sample.key_expr().as_str(), SampleKind::Put, n);
+            }
+        }
+        Ok(())
     }
 
     /// Holds robot `id`'s lock here while its agent runs on another host, as the run's host says.

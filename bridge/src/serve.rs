@@ -104,6 +104,18 @@ struct Shared {
     stop: AtomicBool,
 }
 
+impl Shared {
+    /// Nobody drives any of `n` robots yet; no tick sent.
+    fn new(n: u32) -> Self {
+        Self {
+            owners: Mutex::new(vec![None; n as usize]),
+            binds: Mutex::new(Binds::default()),
+            ticks: (0..n).map(|_| AtomicU64::new(NONE)).collect(),
+            stop: AtomicBool::new(false),
+        }
+    }
+}
+
 /// Runs the serving bridge until the run ends, the launcher is gone, or SIGINT/SIGTERM; returns
 /// which (`stop`, `launcher gone`, `terminated`).
 pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
@@ -124,36 +136,14 @@ pub fn run(opts: &ServeOptions) -> Result<String, BridgeError> {
 }
 
 fn serve(opts: &ServeOptions, access: Arc<Access>, tls: Option<&scenario::tls::TlsPem>) -> Result<String, BridgeError> {
-    let (node, config) = ipc::join(&opts.domain, "bridge", ipc::JOIN_TIMEOUT, &[ipc::EventKind::Socket], SOCKET_ONLY)?
-        .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
-    let n = config.robot_count;
-    if let Some(&id) = opts.serve.iter().find(|id| **id == 0 || **id > n) {
-        return Err(BridgeError::BadServe { id, count: n });
-    }
+    let (node, config) = join_run(opts)?;
     net::raise_open_files(net::ACCEPT_PENDING as u64 + 512);
-    let session = {
-        // Zenoh reads a users file's dictionary as the session opens; then it is removed.
-        let dictionary = match access.as_ref() {
-            Access::Users(users) => Some(access::write_dictionary(users)?),
-            Access::Shared(_) => None,
-        };
-        net::open(access.serve_config(&opts.listen, dictionary.as_ref().map(|d| d.path()), opts.lease, tls)?)?
-    };
+    let session = open_session(opts, &access, tls)?;
     let own = Bind::fresh();
-    let shared = Arc::new(Shared {
-        owners: Mutex::new(vec![None; n as usize]),
-        binds: Mutex::new(Binds::default()),
-        ticks: (0..n).map(|_| AtomicU64::new(NONE)).collect(),
-        stop: AtomicBool::new(false),
-    });
+    let shared = Arc::new(Shared::new(config.robot_count));
     // Commands are subscribed to before the run is described, so no joining bridge can send one
     // before we listen.
-    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-    let commands = {
-        let (domain, session, shared) = (opts.domain.clone(), session.clone(), shared.clone());
-        std::thread::spawn(move || forward_commands(&domain, &session, &shared, ready_tx))
-    };
-    let _ = ready_rx.recv_timeout(Duration::from_secs(5));
+    let commands = start_forwarding_commands(opts, &session, &shared);
     let info = wire::RunInfo {
         host: opts.host.clone(),
         instance: own.instance,
@@ -178,35 +168,12 @@ fn serve(opts: &ServeOptions, access: Arc<Access>, tls: Option<&scenario::tls::T
         .wait()
         .map_err(z("subscribe to agent tokens"))?;
     let ticks = ipc::tick_channel(&node)?.receiver()?;
-    let mut cycle = Cycle {
-        opts,
-        session: &session,
-        shared: &shared,
-        own,
-        stands: HashMap::new(),
-        local: HashMap::new(),
-        tokens: Tokens {
-            inbox,
-            known: tokens::Known::default(),
-            refused: 0,
-            left_out_next: 1,
-            changes: 0,
-            budget: tokens::Budget::default(),
-            deferred: false,
-        },
-        handshakes: handshake::Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING),
-    };
+    let mut cycle = Cycle::new(opts, &session, &shared, own, inbox);
     let why = cycle.run(&ticks, config.launcher_pid);
     if let Some(line) = cycle.handshakes.report(Instant::now()) {
         eprintln!("{line}");
     }
-    // The end, to every joining session, each sealed under its own bind.
-    let why_text = why.as_deref().unwrap_or("error").to_string();
-    let binds: Vec<Bind> = shared.binds.lock().map(|b| b.by_instance.values().cloned().collect()).unwrap_or_default();
-    for b in binds {
-        let key = keys::end(b.instance);
-        let _ = session.put(&key, b.seal(&key, why_text.as_bytes())).wait();
-    }
+    send_end(&session, &shared, why.as_deref().unwrap_or("error"));
     shared.stop.store(true, Ordering::Relaxed);
     let forwarded = commands.join();
     drop(cycle);
@@ -215,6 +182,57 @@ fn serve(opts: &ServeOptions, access: Arc<Access>, tls: Option<&scenario::tls::T
     match forwarded {
         Ok(r) => r.map(|()| why),
         Err(_) => Err(BridgeError::Zenoh { what: "command thread".into(), detail: "it panicked".into() }),
+    }
+}
+
+/// Joins the run's domain (socket events only) and checks that every robot of `--serve` is one
+/// of the run's.
+fn join_run(opts: &ServeOptions) -> Result<(ipc::IpcNode, messages::launch_to_all::RunConfig), BridgeError> {
+    let (node, config) = ipc::join(&opts.domain, "bridge", ipc::JOIN_TIMEOUT, &[ipc::EventKind::Socket], SOCKET_ONLY)?
+        .ok_or_else(|| BridgeError::NoRun { domain: opts.domain.to_string(), waited: ipc::JOIN_TIMEOUT })?;
+    let n = config.robot_count;
+    if let Some(&id) = opts.serve.iter().find(|id| **id == 0 || **id > n) {
+        return Err(BridgeError::BadServe { id, count: n });
+    }
+    Ok((node, config))
+}
+
+/// The Zenoh router on `--listen`, with the access rules of `access`.
+fn open_session(
+    opts: &ServeOptions,
+    access: &Access,
+    tls: Option<&scenario::tls::TlsPem>,
+) -> Result<zenoh::Session, BridgeError> {
+    // Zenoh reads a users file's dictionary as the session opens; then it is removed.
+    let dictionary = match access {
+        Access::Users(users) => Some(access::write_dictionary(users)?),
+        Access::Shared(_) => None,
+    };
+    net::open(access.serve_config(&opts.listen, dictionary.as_ref().map(|d| d.path()), opts.lease, tls)?)
+}
+
+/// Starts the thread that forwards the joining sessions' commands into the domain, and waits
+/// (at most 5 s) until it listens.
+fn start_forwarding_commands(
+    opts: &ServeOptions,
+    session: &zenoh::Session,
+    shared: &Arc<Shared>,
+) -> std::thread::JoinHandle<Result<(), BridgeError>> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let commands = {
+        let (domain, session, shared) = (opts.domain.clone(), session.clone(), shared.clone());
+        std::thread::spawn(move || forward_commands(&domain, &session, &shared, ready_tx))
+    };
+    let _ = ready_rx.recv_timeout(Duration::from_secs(5));
+    commands
+}
+
+/// The end of the run, to every joining session, each sealed under its own bind.
+fn send_end(session: &zenoh::Session, shared: &Shared, why: &str) {
+    let binds: Vec<Bind> = shared.binds.lock().map(|b| b.by_instance.values().cloned().collect()).unwrap_or_default();
+    for b in binds {
+        let key = keys::end(b.instance);
+        let _ = session.put(&key, b.seal(&key, why.as_bytes())).wait();
     }
 }
 
@@ -370,6 +388,36 @@ impl Tokens {
             due |= allowed;
         }
         gone || due
+    }
+}
+
+impl<'a> Cycle<'a> {
+    /// Standing in for no one yet; agent tokens come into `inbox`.
+    fn new(
+        opts: &'a ServeOptions,
+        session: &'a zenoh::Session,
+        shared: &'a Shared,
+        own: Bind,
+        inbox: Arc<tokens::Inbox>,
+    ) -> Self {
+        Self {
+            opts,
+            session,
+            shared,
+            own,
+            stands: HashMap::new(),
+            local: HashMap::new(),
+            tokens: Tokens {
+                inbox,
+                known: tokens::Known::default(),
+                refused: 0,
+                left_out_next: 1,
+                changes: 0,
+                budget: tokens::Budget::default(),
+                deferred: false,
+            },
+            handshakes: handshake::Reporter::new(net::ACCEPT_TIMEOUT, net::ACCEPT_PENDING),
+        }
     }
 }
 
