@@ -1,15 +1,22 @@
 //! The run's configuration blackboard: the launcher writes the [`RunConfig`] once; the plant and
 //! every agent read it to join a running system knowing only its domain. The configuration says
 //! the run's event kind ([`RunConfig::event_kind`]), so that a process that cannot speak it is
-//! refused before it opens a channel ([`crate::join`]).
+//! refused before it opens a channel (`join`).
 
+use crate::error::{IpcError, iox};
+use crate::futex_service::FutexIpc;
 use crate::kind::{ByKind, IpcNode, each_kind, map_kind};
-use crate::{CONFIG_KEY, FutexIpc, Ipc, IpcError, iox, names, service_name};
+use crate::names;
+use crate::service::{Ipc, service_name};
+use crate::wake::{Wake, node_waited};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::blackboard::PortFactory;
 use messages::MAX_ROBOTS;
 use messages::launch_to_all::RunConfig;
 use std::time::Duration;
+
+/// The blackboard key under which the run's configuration is stored.
+pub const CONFIG_KEY: u32 = 0;
 
 /// The run's configuration blackboard, as its creator holds it (the board lives as long as this).
 pub struct ConfigBoard(#[allow(dead_code)] ByKind<PortFactory<Ipc, u32>, PortFactory<FutexIpc, u32>>);
@@ -54,7 +61,7 @@ fn read_of<S: iceoryx2::service::Service>(node: &Node<S>, timeout: Duration) -> 
                 return Ok(Some(*entry.get()));
             }
             Err(_) if start.elapsed() < timeout => {
-                if crate::node_waited(node.wait(Duration::from_millis(20))) == crate::Wake::Terminate {
+                if node_waited(node.wait(Duration::from_millis(20))) == Wake::Terminate {
                     return Ok(None);
                 }
             }
@@ -64,7 +71,7 @@ fn read_of<S: iceoryx2::service::Service>(node: &Node<S>, timeout: Duration) -> 
 }
 
 /// Reads the run's configuration from the blackboard, waiting up to `timeout` for a launcher to
-/// create it. `None` when no run appeared in time. (To join a run, use [`crate::join`], which
+/// create it. `None` when no run appeared in time. (To join a run, use `join`, which
 /// also checks its event kind.)
 pub fn read_config(node: &IpcNode, timeout: Duration) -> Result<Option<RunConfig>, IpcError> {
     each_kind!(&node.0, n => read_of(n, timeout))

@@ -3,8 +3,11 @@
 //! run's four channels (ticks, sensing, commands, frames) and the ends of each. Each is of the
 //! event kind of the node that opened it ([`crate::kind`]).
 
-use crate::kind::{ByKind, IpcNode, each_kind, map_kind};
-use crate::{FutexIpc, Ipc, IpcError, iox, names, service_name};
+use crate::error::{IpcError, iox};
+use crate::futex_service::FutexIpc;
+use crate::kind::{ByKind, EventKind, IpcNode, each_kind, map_kind};
+use crate::names;
+use crate::service::{Ipc, service_name};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -196,7 +199,7 @@ impl AnyListener {
     }
 
     /// The event kind of the listener.
-    pub fn kind(&self) -> crate::EventKind {
+    pub fn kind(&self) -> EventKind {
         self.0.kind()
     }
 }
@@ -379,7 +382,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Domain, EventKind, node};
+    use crate::domain::Domain;
+    use crate::kind::node;
+    use crate::wait::wait_on;
+    use crate::wake::Wake;
     use messages::plant_to_launch::Frame;
     use std::time::Duration;
 
@@ -398,7 +404,7 @@ mod tests {
                     f.robots[15].pose.theta_rad = k as f64 + 0.25; // the last bytes, too
                     tx.send_ref(&f).unwrap();
                 }
-                assert_eq!(crate::wait_on(rx.listener(), Duration::from_secs(1)).unwrap(), crate::Wake::Ready);
+                assert_eq!(wait_on(rx.listener(), Duration::from_secs(1)).unwrap(), Wake::Ready);
                 let mut seen = Vec::new();
                 rx.receive_each(|g| seen.push((g.tick, g.robots[15].pose.theta_rad))).unwrap();
                 assert_eq!(seen, [(3, 3.25), (4, 4.25), (5, 5.25)], "{kind:?}");
@@ -406,7 +412,7 @@ mod tests {
                 rx.receive_each(|_| again += 1).unwrap();
                 assert_eq!(again, 0, "each sample is lent once");
             }
-            let _ = crate::remove_domain_files(&domain);
+            let _ = crate::registry::remove_domain_files(&domain);
         }
     }
 }

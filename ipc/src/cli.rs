@@ -2,14 +2,14 @@
 //! every process takes its domain ([`JoinArgs`]); an agent takes `--id N` and, ours only,
 //! `--fault KIND@TICK` ([`FaultKind`]). Flattened into the `plant` and `agent` argument parsers.
 
-use crate::Domain;
+use crate::domain::{DEFAULT_DOMAIN, Domain};
 use std::path::{Path, PathBuf};
 
 /// `--domain NAME`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct JoinArgs {
     /// The run's domain (its iceoryx2 prefix): 1 to 32 of A-Z a-z 0-9 _ -.
-    #[arg(long, default_value = crate::DEFAULT_DOMAIN)]
+    #[arg(long, default_value = DEFAULT_DOMAIN)]
     pub domain: Domain,
 }
 

@@ -30,7 +30,7 @@
 //! # Guarantees and limits
 //!
 //! * **EINTR**: a signal handler that runs during the wait does not end it. The wait asks
-//!   whether termination was requested ([`crate::termination_requested`], a request kept for
+//!   whether termination was requested ([`crate::termination::termination_requested`], a request kept for
 //!   the life of the process); only then does it return
 //!   [`ListenerWaitError::InterruptSignal`]. Any other signal (SIGCONT after a pause, which
 //!   iceoryx2's handler catches; SIGUSR1; SIGCHLD) is retried toward the same deadline. So an

@@ -6,13 +6,16 @@
 //! node and each port hold one of two values ([`ByKind`]), and every call matches on it and runs
 //! the same generic code for either type ([`each_kind!`]). One predictable branch per call on the
 //! hot path, against system calls that cost microseconds; the callers see no type parameter and
-//! choose the kind once, when they create their node ([`node`]) or join a run ([`join`]).
+//! choose the kind once, when they create their node ([`node`]) or join a run
+//! (`join`).
 
-use crate::{Domain, config};
-use crate::{FutexIpc, Ipc, IpcError, iox};
+use crate::domain::Domain;
+use crate::error::{IpcError, iox};
+use crate::futex_service::FutexIpc;
+use crate::service::{Ipc, config};
+use crate::wake::{Wake, node_waited};
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
-use messages::launch_to_all::RunConfig;
 pub use messages::launch_to_all::{EventKind, UnknownEventKind};
 use std::time::Duration;
 
@@ -71,11 +74,11 @@ impl IpcNode {
         each_kind!(&self.0, n => n.wait(d))
     }
 
-    /// Sleeps `d` (less when a signal comes) and says whether to go on: [`crate::Wake::Terminate`]
+    /// Sleeps `d` (less when a signal comes) and says whether to go on: [`Wake::Terminate`]
     /// once termination was requested, whenever it came; any other signal (SIGCONT after a pause)
-    /// is [`crate::Wake::Ready`].
-    pub fn nap(&self, d: Duration) -> crate::Wake {
-        crate::node_waited(self.wait(d))
+    /// is [`Wake::Ready`].
+    pub fn nap(&self, d: Duration) -> Wake {
+        node_waited(self.wait(d))
     }
 
     /// The node as iceoryx2's default (socket-event) type, if it is one: for the few places that
@@ -105,59 +108,4 @@ pub fn node(domain: &Domain, name: &str, kind: EventKind) -> Result<IpcNode, Ipc
         EventKind::Socket => ByKind::Socket(node_of(domain, name)?),
         EventKind::Futex => ByKind::Futex(node_of(domain, name)?),
     }))
-}
-
-/// Joins the run in `domain` as node `name`: reads the run's configuration from its blackboard
-/// (waiting up to `timeout` for a launcher to create it), then returns a node of the run's event
-/// kind with it. A run of a kind not in `speaks` is refused with a sentence that names the kind
-/// and `why` this process cannot speak it ([`IpcError::EventKind`]). `None` when no run appeared
-/// in time (or SIGINT/SIGTERM came first).
-pub fn join(
-    domain: &Domain,
-    name: &str,
-    timeout: Duration,
-    speaks: &[EventKind],
-    why: &str,
-) -> Result<Option<(IpcNode, RunConfig)>, IpcError> {
-    // The blackboard is the same for both kinds (the storage types of a blackboard do not depend
-    // on the event concept): read it with a socket node, then come back with the run's kind.
-    let reader = node(domain, name, EventKind::Socket)?;
-    let Some(config) = crate::read_config(&reader, timeout)? else { return Ok(None) };
-    let kind = config.events().map_err(|e| IpcError::UnknownEventKind { domain: domain.clone(), source: e })?;
-    if !speaks.contains(&kind) {
-        return Err(IpcError::EventKind { domain: domain.clone(), kind, why: why.to_string() });
-    }
-    if kind == EventKind::Socket {
-        return Ok(Some((reader, config)));
-    }
-    drop(reader);
-    Ok(Some((node(domain, name, kind)?, config)))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_process_refuses_a_run_of_a_kind_it_cannot_speak_naming_it() {
-        let domain = Domain::new(&format!("kind_test_{}", std::process::id())).unwrap();
-        let launcher = node(&domain, "launch", EventKind::Futex).unwrap();
-        // SAFETY: RunConfig is plain numbers (repr(C)); all zero is a valid value.
-        let config: RunConfig = unsafe { std::mem::zeroed() };
-        // The board takes the kind from the launcher's node (the socket code 0 here is overruled).
-        let board = crate::create_config_board(&launcher, config).unwrap();
-        let refused = join(&domain, "bridge", Duration::from_secs(1), &[EventKind::Socket], "it needs a WaitSet");
-        let e = refused.unwrap_err().to_string();
-        assert_eq!(
-            e,
-            format!(
-                "the run in domain `{domain}` uses futex events, which this process cannot speak: it needs a WaitSet"
-            )
-        );
-        let (joined, read) = join(&domain, "plant", Duration::from_secs(1), &EventKind::ALL, "").unwrap().unwrap();
-        assert_eq!(joined.kind(), EventKind::Futex);
-        assert_eq!(read.events(), Ok(EventKind::Futex), "the board says the launcher's kind");
-        drop((joined, board, launcher));
-        let _ = crate::remove_domain_files(&domain);
-    }
 }

@@ -1,7 +1,10 @@
 //! Locks of roles that must be unique in a domain (one agent per robot, one plant, one serving
 //! bridge): an exclusive `flock` that the kernel releases when the process ends, however it ends.
 
-use crate::{Domain, IpcError, config, sys};
+use crate::domain::Domain;
+use crate::error::IpcError;
+use crate::service::config;
+use crate::sys;
 use messages::RobotId;
 
 /// A role that at most one process of a domain may hold.

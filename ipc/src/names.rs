@@ -29,8 +29,14 @@ mod tests {
 
     #[test]
     fn every_service_of_a_full_run_has_its_own_valid_name() {
-        let mut all =
-            vec![CONFIG.to_string(), TICK.into(), COMMAND.into(), FRAME.into(), MODEL_REQUEST.into(), MODEL_REPLY.into()];
+        let mut all = vec![
+            CONFIG.to_string(),
+            TICK.into(),
+            COMMAND.into(),
+            FRAME.into(),
+            MODEL_REQUEST.into(),
+            MODEL_REPLY.into(),
+        ];
         for id in RobotId::all(MAX_ROBOTS) {
             all.push(command(id));
             all.push(sensing(id));
@@ -40,7 +46,7 @@ mod tests {
         unique.dedup();
         assert_eq!(unique.len(), 6 + 2 * MAX_ROBOTS, "no two services share a name");
         for name in &all {
-            assert!(crate::service_name(name).is_ok(), "`{name}` is an iceoryx2 service name");
+            assert!(crate::service::service_name(name).is_ok(), "`{name}` is an iceoryx2 service name");
         }
         // Named by the 1-based id, as the processes' command lines and files are.
         assert_eq!(command(RobotId::from_index(0)), "formation/command/1");

@@ -1,8 +1,12 @@
 //! The nodes of a domain as iceoryx2's registry lists them, the removal of what dead ones left
 //! behind, and the files of a domain.
 
-use crate::{Domain, EventKind, FutexIpc, Ipc, IpcError, config, iox};
+use crate::domain::Domain;
+use crate::error::{IpcError, iox};
+use crate::futex_service::FutexIpc;
+use crate::service::{Ipc, config};
 use iceoryx2::prelude::*;
+use messages::launch_to_all::EventKind;
 
 /// A node of a domain, as iceoryx2's node registry lists it.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -7,9 +7,11 @@
 //! process that waits on several sources at once (the bridge) uses a WaitSet ([`wait`]), which
 //! only socket events allow.
 
+use crate::channel::AnyListener;
+use crate::error::{IpcError, iox};
 use crate::kind::ByKind;
-use crate::termination::termination_requested;
-use crate::{AnyListener, Ipc, IpcError, iox};
+use crate::service::Ipc;
+use crate::wake::{Wake, interrupted, unless_terminating};
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -33,45 +35,13 @@ pub fn wait_on(listener: &AnyListener, timeout: Duration) -> Result<Wake, IpcErr
     }
 }
 
-/// What a wait cut short by a signal means: [`Wake::Terminate`] once SIGINT, SIGTERM or SIGHUP
-/// came (the request is kept: a SIGCONT after it changes nothing), else [`Wake::Ready`] (look
-/// again, then wait again).
-pub fn interrupted() -> Wake {
-    if termination_requested() { Wake::Terminate } else { Wake::Ready }
-}
-
-/// What an iceoryx2 `Node::wait` ended with, as a [`Wake`]: [`Wake::Terminate`] once termination
-/// was requested, whenever it came; any other signal (SIGCONT after a pause) is [`Wake::Ready`].
-pub fn node_waited(result: Result<(), iceoryx2::node::NodeWaitFailure>) -> Wake {
-    match result {
-        Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => Wake::Terminate,
-        _ => interrupted(),
-    }
-}
-
-/// [`Wake::Terminate`] if termination was requested, whatever `woke` says: a signal that came
-/// while the process was not waiting (computing, writing) interrupted no wait, and a wait that
-/// returns at once with samples (lockstep) would never look otherwise.
-fn unless_terminating(woke: Wake) -> Wake {
-    if termination_requested() { Wake::Terminate } else { woke }
-}
-
-/// [`crate::catch_termination`], under the name the binaries call first thing in `main`:
+/// [`catch_termination`](crate::termination::catch_termination), under the name the binaries
+/// call first thing in `main`:
 /// SIGINT, SIGTERM and SIGHUP (the terminal closed) each request termination, which every wait
 /// then reports, so that the process ends in order, its files written and its shared memory
 /// released, instead of at once (SIGHUP's default, exit 129) with everything left behind.
 pub fn catch_termination_and_hangup() {
     crate::termination::catch_termination();
-}
-
-/// What a wait ended with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Wake {
-    /// A notification arrived, the timeout passed, or a signal other than a termination request
-    /// interrupted the wait: look for samples.
-    Ready,
-    /// SIGINT or SIGTERM: shut down.
-    Terminate,
 }
 
 /// Blocks on a waitset until one of its attachments is notified or `timeout` passes: for a process
