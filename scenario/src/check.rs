@@ -3,7 +3,8 @@
 
 use crate::error::ScenarioError;
 use crate::limits;
-use crate::spec::{EdgeDef, Scenario, agent_program_problem};
+use crate::program::agent_program_problem;
+use crate::spec::{EdgeDef, Scenario};
 use math::kinematics::control_point;
 use messages::{MAX_EDGES, MAX_ROBOTS};
 

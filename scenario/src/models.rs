@@ -203,7 +203,7 @@ impl PlantSection {
 
     fn validate_external(&self) -> Result<(), ScenarioError> {
         let Some(argv) = &self.program else { return Err(ScenarioError::NoPlantProgram) };
-        if let Some(why) = crate::agent_program_problem(argv) {
+        if let Some(why) = crate::program::agent_program_problem(argv) {
             return Err(ScenarioError::BadPlantProgram { argv: argv.clone(), why });
         }
         if let Some(t) = self.step_timeout_s {
