@@ -69,8 +69,7 @@ impl System {
         let sock = |e: std::io::Error| BenchError::Failed { what: format!("{} transport: {e}", transport.as_str()) };
         let mut kids = Children::default();
         let spawn = |kids: &mut Children, role: Role| {
-            super::spawn_peer(kids, role, bins, &domain, transport)
-                .map_err(|source| LaunchError::Spawn { role, source })
+            spawn_peer(kids, role, bins, &domain, transport).map_err(|source| LaunchError::Spawn { role, source })
         };
         let link = match transport {
             Transport::Iceoryx2 | Transport::Iceoryx2Futex => {
@@ -282,4 +281,29 @@ impl System {
         let _ = std::fs::remove_dir_all(socket_dir(&domain));
         super::futex::remove_board(&domain);
     }
+}
+
+/// Starts `role` of a system on `transport`: the real `plant` or `agent` binary over iceoryx2, or
+/// `bench peer` running the same loops over a socket transport.
+fn spawn_peer(
+    kids: &mut Children,
+    role: Role,
+    bins: &Path,
+    domain: &Domain,
+    transport: Transport,
+) -> std::io::Result<u32> {
+    if matches!(transport, Transport::Iceoryx2 | Transport::Iceoryx2Futex) {
+        // The real binaries: they read the event kind from the run's board.
+        return kids.spawn(role, bins, domain);
+    }
+    let who = match role {
+        Role::Plant => "plant".to_string(),
+        Role::Agent(id) => format!("agent:{id}"),
+        // The bridge has no socket transport: the benchmark starts it only over iceoryx2.
+        Role::Bridge => "bridge".to_string(),
+        // A model program of the user's speaks only iceoryx2.
+        Role::Model => "plant-model".to_string(),
+    };
+    let args = ["peer", "--role", &who, "--transport", transport.as_str(), "--domain", domain.as_str()];
+    kids.spawn_program(role, &bins.join("bench"), &args.map(String::from))
 }

@@ -1,9 +1,9 @@
 //! `bench.svg`: the cycle's latency distribution on each transport (left) and the payload sweep's
 //! medians (right).
 
-use super::BenchReport;
-use launch::run_folder::figures::PlotError;
+use crate::report::{BenchReport, PayloadPoint};
 use launch::report::{ReportError, write_atomic};
+use launch::run_folder::figures::PlotError;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -78,7 +78,7 @@ fn draw(svg: &mut String, r: &BenchReport, cycles: &[(&str, &[u64])]) -> Result<
         .draw()?;
     for name in ["iceoryx2", "baseline"] {
         let c = colour(name);
-        let pick = |p: &super::PayloadPoint, q99: bool| {
+        let pick = |p: &PayloadPoint, q99: bool| {
             let s = if name == "iceoryx2" { &p.iceoryx2 } else { &p.baseline };
             (p.bytes as f64, if q99 { s.p99_us } else { s.p50_us })
         };

@@ -3,8 +3,9 @@
 //! the scheduler: the default). The bench process sets its own affinity before it starts a
 //! placement's systems; their processes inherit it.
 
-use super::{CycleStats, Measured, TRANSPORTS, measure_cycles};
 use crate::error::BenchError;
+use crate::rounds::measure_cycles;
+use crate::stats::{CycleStats, Measured, TRANSPORTS};
 use launch::LaunchError;
 use launch::supervision::cpu_placement::{Affinity, allowed_cpus, auto_cpus};
 use scenario::Scenario;
@@ -63,7 +64,12 @@ pub fn measure(
     for (name, short) in PLACEMENTS {
         let cpus = if name == "one_core" { auto_cpus(&allowed) } else { allowed.clone() };
         let shown = format_list(&cpus);
-        Affinity::of(&cpus).apply_to_self().map_err(|source| LaunchError::Placement(launch::supervision::cpu_placement::PlacementError::Affinity { cpus: shown.clone(), source }))?;
+        Affinity::of(&cpus).apply_to_self().map_err(|source| {
+            LaunchError::Placement(launch::supervision::cpu_placement::PlacementError::Affinity {
+                cpus: shown.clone(),
+                source,
+            })
+        })?;
         eprintln!("bench: cycle, placement {name} (CPUs {shown}), {rounds} rounds of {block} cycles per transport");
         let measured = measure_cycles(scenario, &format!("{tag}-{short}-"), warmup, rounds, block, bins);
         let _ = restore.apply_to_self();

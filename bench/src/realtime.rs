@@ -7,9 +7,9 @@
 //! load ([`crate::load`]) with the normal scheduler and with `--rt-priority`, as a robot's
 //! computer has it.
 
-use super::HopStats;
 use crate::error::BenchError;
 use crate::load::{Load, LoadKind};
+use crate::stats::HopStats;
 use ipc::Domain;
 use launch::run_folder::recording::read_recording;
 use math::stats::Percentiles;

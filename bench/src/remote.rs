@@ -4,13 +4,13 @@
 //! cycle; then a realtime 20 Hz run with the two remote agents: late commands, and the extra
 //! latency of each hop against the local agent's.
 
-use super::cycle::{Cycle, System};
-use super::sockets::Transport;
+use crate::cycle::{Cycle, System};
 use crate::error::BenchError;
+use crate::sockets::Transport;
 use launch::LaunchError;
+use launch::report::write_atomic;
 use launch::run::tick_link::{Awaited, IoxTickLink, TickLink};
 use launch::run_folder::recording::read_recording;
-use launch::report::write_atomic;
 use launch::supervision::children::{Children, Role, bin_dir};
 use math::stats::Percentiles;
 use serde::Serialize;
@@ -266,75 +266,18 @@ pub fn run(opts: &RemoteBenchOptions) -> Result<RemoteBenchReport, BenchError> {
     Ok(report)
 }
 
+/// The lockstep cycle local and behind the bridges (and over TLS with `--tls`), alternated block
+/// by block, then the realtime run.
 fn measure(opts: &RemoteBenchOptions, domains: &[Domain], key: &Path) -> Result<RemoteBenchReport, BenchError> {
     let scenario = Scenario::default_scenario();
     let bins = bin_dir();
     let (warmup, rounds, block) = if opts.quick { (100, 2, 300) } else { (500, 4, 2000) };
     eprintln!("bench --remote: lockstep cycle, {rounds} rounds of {block} cycles, local and remote alternated");
-    let mut local = System::start(&scenario, Transport::Iceoryx2, domains[0].clone(), &bins)?;
-    let remote = RemoteSystem::start(&scenario, [&domains[1], &domains[2]], key, &bins, None);
-    let mut remote = match remote {
-        Ok(r) => r,
-        Err(e) => {
-            local.stop();
-            return Err(e);
-        }
-    };
-    let mut over_tls = match opts
-        .tls
-        .as_deref()
-        .map(|d| RemoteSystem::start(&scenario, [&domains[5], &domains[6]], key, &bins, Some(d)))
-    {
-        Some(Err(e)) => {
-            local.stop();
-            remote.stop();
-            return Err(e);
-        }
-        Some(Ok(t)) => Some(t),
-        None => None,
-    };
-    let (mut local_ns, mut remote_ns, mut hops) = (Vec::new(), Vec::new(), Hops::default());
-    let (mut tls_ns, mut tls_hops) = (Vec::new(), Hops::default());
-    let mut blocks = || -> Result<(), BenchError> {
-        for _ in 0..warmup {
-            local.cycle()?;
-            remote.cycle()?;
-            if let Some(t) = over_tls.as_mut() {
-                t.cycle()?;
-            }
-        }
-        for _ in 0..rounds {
-            for _ in 0..block {
-                local_ns.push(local.cycle()?.cycle_ns);
-            }
-            for _ in 0..block {
-                let c = remote.cycle()?;
-                remote_ns.push(c.cycle_ns);
-                for (i, (s, k)) in c.hops.iter().take(c.robots).enumerate() {
-                    hops.add(i as u32 + 1, *s, *k);
-                }
-            }
-            let Some(t) = over_tls.as_mut() else {
-                continue;
-            };
-            for _ in 0..block {
-                let c = t.cycle()?;
-                tls_ns.push(c.cycle_ns);
-                for (i, (s, k)) in c.hops.iter().take(c.robots).enumerate() {
-                    tls_hops.add(i as u32 + 1, *s, *k);
-                }
-            }
-        }
-        Ok(())
-    };
-    let measured = blocks();
-    local.stop();
-    remote.stop();
-    let tls = over_tls.is_some();
-    if let Some(t) = over_tls {
-        t.stop();
-    }
-    measured?;
+    let mut systems = Systems::start(&scenario, opts.tls.as_deref(), domains, key, &bins)?;
+    let measured = systems.alternate(warmup, rounds, block);
+    let tls = systems.over_tls.is_some();
+    systems.stop();
+    let Lockstep { mut local_ns, mut remote_ns, hops, mut tls_ns, tls_hops } = measured?;
     let (lock_p2a, lock_a2p) = hops.compare();
     let (tls_p2a, tls_a2p) = if tls {
         let (p, a) = tls_hops.compare();
@@ -362,6 +305,104 @@ fn measure(opts: &RemoteBenchOptions, domains: &[Domain], key: &Path) -> Result<
         realtime_plant_to_agent: rt.3,
         realtime_agent_to_plant: rt.4,
     })
+}
+
+/// The systems the lockstep section alternates: all local, agents 2 and 3 behind a bridge pair
+/// over TCP, and (`--tls`) the same over TLS.
+struct Systems {
+    local: System,
+    remote: RemoteSystem,
+    over_tls: Option<RemoteSystem>,
+}
+
+/// The cycle latencies (ns) and the hops of the lockstep section, by system.
+struct Lockstep {
+    local_ns: Vec<u64>,
+    remote_ns: Vec<u64>,
+    hops: Hops,
+    tls_ns: Vec<u64>,
+    tls_hops: Hops,
+}
+
+impl Systems {
+    /// Starts them in the domains `domains[0]` (local), `[1]`, `[2]` (remote) and `[5]`, `[6]`
+    /// (TLS, with the certificates in `tls`); those started are stopped again if one fails.
+    fn start(
+        scenario: &Scenario,
+        tls: Option<&Path>,
+        domains: &[Domain],
+        key: &Path,
+        bins: &Path,
+    ) -> Result<Self, BenchError> {
+        let local = System::start(scenario, Transport::Iceoryx2, domains[0].clone(), bins)?;
+        let remote = match RemoteSystem::start(scenario, [&domains[1], &domains[2]], key, bins, None) {
+            Ok(r) => r,
+            Err(e) => {
+                local.stop();
+                return Err(e);
+            }
+        };
+        let over_tls = match tls.map(|d| RemoteSystem::start(scenario, [&domains[5], &domains[6]], key, bins, Some(d)))
+        {
+            Some(Err(e)) => {
+                local.stop();
+                remote.stop();
+                return Err(e);
+            }
+            Some(Ok(t)) => Some(t),
+            None => None,
+        };
+        Ok(Self { local, remote, over_tls })
+    }
+
+    /// `warmup` cycles on each, then `rounds` rounds of one block of `block` cycles on each in
+    /// turn.
+    fn alternate(&mut self, warmup: usize, rounds: usize, block: usize) -> Result<Lockstep, BenchError> {
+        let mut m = Lockstep {
+            local_ns: Vec::new(),
+            remote_ns: Vec::new(),
+            hops: Hops::default(),
+            tls_ns: Vec::new(),
+            tls_hops: Hops::default(),
+        };
+        for _ in 0..warmup {
+            self.local.cycle()?;
+            self.remote.cycle()?;
+            if let Some(t) = self.over_tls.as_mut() {
+                t.cycle()?;
+            }
+        }
+        for _ in 0..rounds {
+            for _ in 0..block {
+                m.local_ns.push(self.local.cycle()?.cycle_ns);
+            }
+            remote_block(&mut self.remote, block, &mut m.remote_ns, &mut m.hops)?;
+            if let Some(t) = self.over_tls.as_mut() {
+                remote_block(t, block, &mut m.tls_ns, &mut m.tls_hops)?;
+            }
+        }
+        Ok(m)
+    }
+
+    fn stop(self) {
+        self.local.stop();
+        self.remote.stop();
+        if let Some(t) = self.over_tls {
+            t.stop();
+        }
+    }
+}
+
+/// `block` cycles of `system`, their latencies into `ns` and each robot's hops into `hops`.
+fn remote_block(system: &mut RemoteSystem, block: usize, ns: &mut Vec<u64>, hops: &mut Hops) -> Result<(), BenchError> {
+    for _ in 0..block {
+        let c = system.cycle()?;
+        ns.push(c.cycle_ns);
+        for (i, (s, k)) in c.hops.iter().take(c.robots).enumerate() {
+            hops.add(i as u32 + 1, *s, *k);
+        }
+    }
+    Ok(())
 }
 
 type Realtime = (usize, usize, usize, HopCompare, HopCompare);

@@ -5,11 +5,11 @@
 //! ROS 2 round trip from its log, and the plant's whole tick (sample out → last command in), which
 //! bounds robot 2's loop from the plant's sample through rclpy back to the plant.
 
-use crate::HopStats;
 use crate::error::BenchError;
+use crate::stats::HopStats;
 use ipc::Domain;
-use launch::run_folder::recording::read_recording;
 use launch::report::write_atomic;
+use launch::run_folder::recording::read_recording;
 use launch::run_folder::tables::RUN_BIN;
 use launch::supervision::children::bin_dir;
 use math::stats::Percentiles;
