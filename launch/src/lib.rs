@@ -3,10 +3,11 @@
 //! the processes allow), records every frame, and leaves a run folder that `launch report`
 //! rebuilds from `run.bin` alone. Its modules by role: [`run`], [`supervision`], [`run_folder`],
 //! [`viz`] (Foxglove), [`remote`] (agents on other hosts through the bridge), [`montecarlo`], [`offline`] (replay,
-//! resimulation).
+//! resimulation); [`cli`], the command line of the `launch` binary.
 
 mod say;
 
+pub mod cli;
 pub mod error;
 pub mod montecarlo;
 pub mod offline;

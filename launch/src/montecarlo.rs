@@ -4,13 +4,13 @@
 //! runs (unicycles through the look-ahead transform, sampled, with saturated wheels), which its
 //! proofs (single integrators, continuous time) do not cover.
 
-use crate::run_folder::recording::Mode;
 use crate::error::LaunchError;
+use crate::report::{ReportError, write_atomic};
 use crate::run::plan::{Plan, RunOptions};
 use crate::run::run_plan;
 use crate::run_folder::figures::PlotError;
+use crate::run_folder::recording::Mode;
 use crate::run_folder::recording::{FrameRecord, RecordError, RecordReader};
-use crate::report::{ReportError, write_atomic};
 use ipc::Domain;
 use math::kinematics::control_point;
 use math::stats::quantile;
@@ -29,32 +29,60 @@ pub const COLLINEAR_THRESHOLD_M2: f64 = 0.25;
 /// Draws with two control points closer than this (m) are drawn again (robots overlap).
 pub const MIN_SEPARATION_M: f64 = 0.5;
 
-/// What to study.
-#[derive(Debug, Clone)]
+/// What to study: `launch montecarlo`'s flags (each field's doc comment is its help; `runs`,
+/// `seed` and `out` have none).
+#[derive(clap::Args, Debug, Clone)]
 pub struct MonteCarloOptions {
+    #[arg(long, default_value_t = 100)]
     pub runs: usize,
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// The base scenario (formation, gains, rates); the paper's when `None`.
+    /// Base scenario (formation, gains); the paper's if not given.
+    #[arg(long)]
     pub scenario: Option<PathBuf>,
+    #[arg(long, default_value = "montecarlo")]
     pub out: PathBuf,
-    /// Runs at once.
-    pub jobs: usize,
-    /// Half-width of the square the initial axle mid-points are drawn from, m.
+    /// Runs at once (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Initial axle mid-points uniform in [-B, B]² m.
+    #[arg(long = "box", value_name = "BOX_HALF", default_value_t = 4.0)]
     pub box_half_m: f64,
-    /// Overrides: control rate, wheel limit, simulated seconds.
+    /// Override the control rate, Hz.
+    #[arg(long = "rate", value_name = "RATE")]
     pub rate_hz: Option<f64>,
+    /// Override the wheel limit v_m, m/s (a large value: no saturation).
+    #[arg(long)]
     pub max_wheel_speed: Option<f64>,
+    /// Override the simulated seconds of each run.
+    #[arg(long = "duration", value_name = "DURATION")]
     pub duration_s: Option<f64>,
-    /// Print a progress bar on stderr.
+    /// Print a progress bar on stderr (always, from the command line).
+    #[arg(skip = true)]
     pub progress: bool,
-    /// Run only these indices of the seeded sequence (to reproduce given runs), not 0..runs.
+    /// Run only these indices of the seeded sequence (for example the runs that flipped in
+    /// another case), instead of 0..runs.
+    #[arg(long, value_delimiter = ',')]
     pub only: Vec<usize>,
-    /// Overrides of `[sensing]`: noise σ (m), delay (ticks), dropout probability.
+    /// Sensor noise σ per displacement component, m (`[sensing] noise_std_m`).
+    #[arg(long = "noise", value_name = "NOISE", allow_hyphen_values = true)]
     pub noise_std_m: Option<f64>,
+    /// Sensor delay, ticks (`[sensing] delay_ticks`).
+    #[arg(long = "delay", value_name = "DELAY")]
     pub delay_ticks: Option<u32>,
+    /// Probability that a neighbour is missing from a sample (`[sensing] dropout`).
+    #[arg(long, allow_hyphen_values = true)]
     pub dropout: Option<f64>,
-    /// Override of `[plant] model`.
+    /// The plant model: kinematic or dynamic (`[plant] model`).
+    #[arg(long)]
     pub plant: Option<PlantModel>,
+}
+
+impl MonteCarloOptions {
+    /// Runs at once: `jobs`, or one per core.
+    pub fn jobs(&self) -> usize {
+        self.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()))
+    }
 }
 
 /// One run's outcome.
@@ -270,9 +298,9 @@ impl Study<'_> {
             // "mc" and two numbers of at most 10 and 20 digits: always a valid domain.
             domain: Domain::new(&format!("mc{}-{job}", std::process::id()))
                 .unwrap_or_else(|_| Domain::default_domain()),
-            status: false,
-            plots: false,
-            mcap: false,
+            quiet: true,
+            no_plots: true,
+            no_mcap: true,
             ..RunOptions::default()
         };
         let outcome = Plan::from_scenario(s, &run_opts)
@@ -345,7 +373,7 @@ pub fn run_montecarlo(opts: &MonteCarloOptions) -> Result<MonteCarloReport, Laun
         failure: Mutex::new(None),
     };
     std::thread::scope(|scope| {
-        for job in 0..opts.jobs.max(1) {
+        for job in 0..opts.jobs().max(1) {
             let study = &study;
             scope.spawn(move || study.worker(job));
         }

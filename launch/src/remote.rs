@@ -8,7 +8,7 @@ use crate::error::LaunchError;
 use crate::supervision::children::{Children, Role};
 use ipc::Domain;
 pub use scenario::credentials::AccessFile;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// How long the launcher waits for remote agents unless told otherwise.
@@ -29,6 +29,80 @@ pub struct RemoteOptions {
     pub lease_s: Option<f64>,
     /// The TLS files for `tls/` endpoints, passed to the serving bridge.
     pub tls: scenario::tls::TlsFiles,
+}
+
+/// `--remote` and its companions as the command line gives them (flattened into `launch`'s flags);
+/// [`RemoteArgs::options`] makes them the [`RemoteOptions`] the run checks with the scenario.
+#[derive(clap::Args, Debug, Clone, Default)]
+#[command(group(clap::ArgGroup::new("remote_access").args(["key_file", "users"])))]
+pub struct RemoteArgs {
+    /// Agents on other hosts: these robots' agents join through the Zenoh bridge, for example
+    /// `--remote 2,3` (needs --listen, and --key-file or --users).
+    #[arg(long, value_delimiter = ',', requires_all = ["listen", "remote_access"])]
+    pub remote: Vec<u32>,
+    /// With --remote: where the bridge listens for the other hosts, tcp/ADDR:PORT or tls/ADDR:PORT
+    /// (repeatable).
+    #[arg(long, requires = "remote")]
+    pub listen: Vec<String>,
+    /// With --remote: the key file every host's bridge holds (one line USER:PASSWORD, mode 600);
+    /// every holder of it is trusted fully.
+    #[arg(long, requires = "remote", conflicts_with = "users")]
+    pub key_file: Option<PathBuf>,
+    /// With --remote, instead of --key-file: who may join, one line USER:PASSWORD:ROBOTS per host
+    /// (mode 600); each host's bridge holds its own USER:PASSWORD and may drive its robots only.
+    #[arg(long, requires = "remote")]
+    pub users: Option<PathBuf>,
+    /// With --remote: seconds to wait for the remote agents before tick 0 (default 30).
+    #[arg(long, requires = "remote", allow_hyphen_values = true)]
+    pub join_timeout: Option<f64>,
+    /// With --remote: the Zenoh link lease, s (default 3): a host silent this long is gone.
+    #[arg(long, requires = "remote", allow_hyphen_values = true)]
+    pub lease: Option<f64>,
+    /// With --remote and --listen tls/ADDR:PORT: the certificate (PEM) of the CA that signed every
+    /// host's certificate.
+    #[arg(long, requires = "remote")]
+    pub tls_ca: Option<PathBuf>,
+    /// With --listen tls/…: the run's host's certificate (PEM), naming the address the others
+    /// connect to.
+    #[arg(long, requires = "remote")]
+    pub tls_cert: Option<PathBuf>,
+    /// With --listen tls/…: the run's host's private key (PEM), mode 600.
+    #[arg(long, requires = "remote")]
+    pub tls_key: Option<PathBuf>,
+    /// With --listen tls/…: mutual TLS, every joining host presents a certificate the CA signed
+    /// (with --users, one whose common name is its user name).
+    #[arg(long, requires = "remote")]
+    pub mtls: bool,
+}
+
+impl RemoteArgs {
+    /// The remote agents the flags ask for, `None` without `--remote` (checked with the scenario
+    /// later, [`RemoteOptions::validate`]).
+    pub fn options(&self) -> Option<RemoteOptions> {
+        if self.remote.is_empty() {
+            return None;
+        }
+        let join_timeout_s = self.join_timeout.unwrap_or(DEFAULT_JOIN_TIMEOUT.as_secs_f64());
+        // Neither: the check names --key-file (an empty path is no file).
+        let access = match (&self.users, &self.key_file) {
+            (Some(users), _) => AccessFile::Users(users.clone()),
+            (None, key) => AccessFile::Key(key.clone().unwrap_or_default()),
+        };
+        let tls = scenario::tls::TlsFiles {
+            ca: self.tls_ca.clone(),
+            cert: self.tls_cert.clone(),
+            key: self.tls_key.clone(),
+            mtls: self.mtls,
+        };
+        Some(RemoteOptions {
+            robots: self.remote.clone(),
+            listen: self.listen.clone(),
+            access,
+            join_timeout_s,
+            lease_s: self.lease,
+            tls,
+        })
+    }
 }
 
 impl RemoteOptions {
@@ -207,11 +281,14 @@ mod tests {
         std::fs::write(key.path(), "formation:0123456789abcdef\n").unwrap();
         std::fs::set_permissions(key.path(), std::fs::Permissions::from_mode(0o600)).unwrap();
         let run = |events| {
-            let o = crate::run::plan::RunOptions {
-                remote: Some(opts(vec![2], "tcp/127.0.0.1:7447", key.path())),
-                events,
+            let remote = RemoteArgs {
+                remote: vec![2],
+                listen: vec!["tcp/127.0.0.1:7447".into()],
+                key_file: Some(key.path().into()),
                 ..Default::default()
             };
+            assert_eq!(remote.options(), Some(opts(vec![2], "tcp/127.0.0.1:7447", key.path())));
+            let o = crate::run::options::RunOptions { remote, events, ..Default::default() };
             crate::run::plan::Plan::new(&o).map(|p| p.events)
         };
         assert_eq!(run(None).unwrap(), ipc::EventKind::Socket);

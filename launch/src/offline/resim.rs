@@ -14,20 +14,29 @@ use std::path::{Path, PathBuf};
 /// A deviation of a robot's position beyond this counts as the trajectories parting, m.
 pub const PARTED_M: f64 = 1e-3;
 
-/// What to resimulate.
-#[derive(Debug, Clone)]
+/// What to resimulate: `launch resim`'s arguments (each field's doc comment is its help).
+#[derive(clap::Args, Debug, Clone)]
 pub struct ResimOptions {
     /// The recorded run folder.
     pub run: PathBuf,
-    /// The new run folder (`runs/<name>-resim-<time>` when `None`).
+    /// The new run folder (default runs/<scenario>-<date>-<time>).
+    #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Robots driven by another program than in the recording.
+    /// Robot ID is driven by PROGRAM in the resimulation (repeatable), as in `launch --agent`.
+    #[arg(long = "agent", value_name = "ID=PROGRAM")]
     pub agents: Vec<AgentArg>,
-    /// Scenario keys changed, `KEY=VALUE` with a dotted key (`gain=2`, `sensing.noise_std_m=0.01`).
+    /// A scenario key changed, with a dotted name: `--set gain=2`, `--set sensing.noise_std_m=0.01`
+    /// (repeatable; VALUE is TOML).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    #[arg(long, default_value = ipc::DEFAULT_DOMAIN)]
     pub domain: ipc::Domain,
-    pub plots: bool,
-    pub mcap: bool,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Skip run.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
 }
 
 /// One robot in the comparison.
@@ -118,9 +127,9 @@ pub fn resim(opts: &ResimOptions) -> Result<ResimOutcome, LaunchError> {
         duration_s: None,
         out: opts.out.clone(),
         domain: opts.domain.clone(),
-        status: false,
-        plots: opts.plots,
-        mcap: opts.mcap,
+        quiet: true,
+        no_plots: opts.no_plots,
+        no_mcap: opts.no_mcap,
         agents: opts.agents.clone(),
         ..RunOptions::default()
     };

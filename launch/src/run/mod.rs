@@ -6,6 +6,7 @@
 
 pub mod driver;
 pub mod exits;
+pub mod options;
 pub mod pacer;
 pub mod plan;
 pub(crate) mod restarts;

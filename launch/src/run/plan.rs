@@ -7,199 +7,14 @@ use crate::run_folder::recording::Mode;
 use ipc::cli::FaultKind;
 use ipc::{Domain, EventKind};
 use messages::RobotId;
+use scenario::Scenario;
 use scenario::seconds::{positive_seconds, seconds};
-use scenario::{RestartPolicy, Scenario};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// What to run, as given: not yet checked.
-#[derive(Debug, Clone)]
-pub struct RunOptions {
-    /// The scenario file; the built-in default (the paper's Section 4) when `None`.
-    pub scenario: Option<PathBuf>,
-    pub mode: Mode,
-    /// Overrides the scenario's `duration_s`.
-    pub duration_s: Option<f64>,
-    /// The run folder; `runs/<scenario>-<local time>` when `None`.
-    pub out: Option<PathBuf>,
-    /// Names the run's iceoryx2 prefix: runs in different domains never meet.
-    pub domain: Domain,
-    /// Print the live status line about once a second.
-    pub status: bool,
-    /// Draw the figures (errors, trajectories, wheels) into the run folder at the end.
-    pub plots: bool,
-    /// Overrides the scenario's `restart`, `max_restarts`, `restart_backoff_s`.
-    pub restart: Option<RestartPolicy>,
-    pub max_restarts: Option<u32>,
-    pub restart_backoff_s: Option<f64>,
-    /// Overrides the scenario's `hang_timeout_s`.
-    pub hang_timeout_s: Option<f64>,
-    /// Fault injection: SIGKILL agent `robot` when tick `tick` starts.
-    pub kills: Vec<KillArg>,
-    /// Where the processes run (overrides the scenario's `cpus`); the scheduler's choice when
-    /// neither says.
-    pub cpus: Option<scenario::cpus::Cpus>,
-    /// SCHED_FIFO priority of every process (1–99), where permitted.
-    pub rt_priority: Option<u32>,
-    /// Fault injection: agent `robot` misbehaves from tick `tick` on.
-    pub faults: Vec<FaultArg>,
-    /// Write `run.mcap` (Foxglove) into the run folder at the end.
-    pub mcap: bool,
-    /// `--live HOST:PORT`: serve the run to Foxglove over a WebSocket while it goes.
-    pub live: Option<String>,
-    /// `--log-time`: what the Foxglove log times count from.
-    pub log_time: LogTimeArg,
-    /// Agents on other hosts, behind the Zenoh bridge (`--remote`).
-    pub remote: Option<crate::remote::RemoteOptions>,
-    /// Robots driven by a program of the user's (overrides the scenario's `agent` keys).
-    pub agents: Vec<AgentArg>,
-    /// `--plant-model PROGRAM`: the plant's model is this program of the user's (sets `[plant]
-    /// model = "external"` and its `program`).
-    pub plant_model: Option<Vec<String>>,
-    /// `--param ID.KEY=VALUE`: a controller's parameter (overrides the scenario's `params`).
-    pub params: Vec<ParamArg>,
-    /// `--connect-timeout S`: how long the processes may take to connect before tick 0 (10 s
-    /// when `None`).
-    pub connect_timeout_s: Option<f64>,
-    /// How the run's events wake the processes (overrides the scenario's `events`; socket when
-    /// neither says).
-    pub events: Option<EventKind>,
-}
-
-/// The shortest and longest `--connect-timeout`, s.
-pub const CONNECT_TIMEOUT_RANGE_S: (f64, f64) = (0.1, 3600.0);
-
-/// `--log-time sim|wall`: the log times of `run.mcap` and the live view are simulation time from
-/// 0 (`sim`, the default), or start at the run's wall-clock start (`wall`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum LogTimeArg {
-    #[default]
-    Sim,
-    Wall,
-}
-
-impl Default for RunOptions {
-    fn default() -> Self {
-        Self {
-            scenario: None,
-            mode: Mode::Realtime,
-            duration_s: None,
-            out: None,
-            domain: Domain::default_domain(),
-            status: true,
-            plots: true,
-            restart: None,
-            max_restarts: None,
-            restart_backoff_s: None,
-            hang_timeout_s: None,
-            kills: Vec::new(),
-            cpus: None,
-            rt_priority: None,
-            faults: Vec::new(),
-            mcap: true,
-            live: None,
-            log_time: LogTimeArg::Sim,
-            remote: None,
-            agents: Vec::new(),
-            plant_model: None,
-            params: Vec::new(),
-            connect_timeout_s: None,
-            events: None,
-        }
-    }
-}
-
-/// `--kill ID@TICK` as written: the launcher sends SIGKILL to agent ID when tick TICK starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct KillArg {
-    pub robot: u32,
-    pub tick: u64,
-}
-
-impl std::str::FromStr for KillArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let err = || format!("`{s}` is not ID@TICK (for example 2@100)");
-        let (id, tick) = s.split_once('@').ok_or_else(err)?;
-        Ok(KillArg { robot: id.trim().parse().map_err(|_| err())?, tick: tick.trim().parse().map_err(|_| err())? })
-    }
-}
-
-/// `--fault ID:KIND@TICK` as written: agent ID is started with `--fault KIND --fault-from TICK`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FaultArg {
-    pub robot: u32,
-    pub kind: FaultKind,
-    pub tick: u64,
-}
-
-impl std::str::FromStr for FaultArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let err = |why: &str| format!("`{s}` is not ID:KIND@TICK (for example 2:nan@100){why}");
-        let (id, rest) = s.split_once(':').ok_or_else(|| err(""))?;
-        let (kind, tick) = rest.split_once('@').ok_or_else(|| err(""))?;
-        let kind = kind.trim().parse::<FaultKind>().map_err(|e| err(&format!(": {e}")))?;
-        Ok(FaultArg {
-            robot: id.trim().parse().map_err(|_| err(""))?,
-            kind,
-            tick: tick.trim().parse().map_err(|_| err(""))?,
-        })
-    }
-}
-
-/// `--agent ID=PROGRAM` as written: robot ID is driven by PROGRAM (split like a shell word list:
-/// `--agent '2=python3 examples/python/paper_agent.py'`) instead of our `agent`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct AgentArg {
-    pub robot: u32,
-    pub argv: Vec<String>,
-}
-
-impl std::str::FromStr for AgentArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let err = |why: &str| format!("`{s}` is not ID=PROGRAM (for example '2=python3 my_agent.py'){why}");
-        let (id, program) = s.split_once('=').ok_or_else(|| err(""))?;
-        let robot = id.trim().parse().map_err(|_| err(": the id is not a number"))?;
-        let argv = shlex::split(program).ok_or_else(|| err(": unbalanced quotes in PROGRAM"))?;
-        Ok(AgentArg { robot, argv })
-    }
-}
-
-/// `--plant-model PROGRAM` as written: an argv, split like a shell word list.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ProgramArg(pub Vec<String>);
-
-impl std::str::FromStr for ProgramArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let argv = shlex::split(s).ok_or_else(|| format!("`{s}`: unbalanced quotes in PROGRAM"))?;
-        Ok(ProgramArg(argv))
-    }
-}
-
-/// `--param ID.KEY=VALUE` as written: robot ID's controller gets KEY = VALUE (TOML; a bare word
-/// is a string) among its parameters.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ParamArg {
-    pub robot: u32,
-    pub key: String,
-    pub value: String,
-    /// As written, for errors.
-    pub text: String,
-}
-
-impl std::str::FromStr for ParamArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let err = || format!("`{s}` is not ID.KEY=VALUE (for example 2.damping=0.3)");
-        let (target, value) = s.split_once('=').ok_or_else(err)?;
-        let (id, key) = target.split_once('.').ok_or_else(err)?;
-        let robot = id.trim().parse().map_err(|_| err())?;
-        Ok(ParamArg { robot, key: key.trim().to_string(), value: value.to_string(), text: s.to_string() })
-    }
-}
+pub use crate::run::options::{
+    AgentArg, CONNECT_TIMEOUT_RANGE_S, FaultArg, KillArg, LogTimeArg, ParamArg, ProgramArg, RunOptions,
+};
 
 /// Puts each `--param` into its robot's `params` (a later one for the same key wins).
 fn apply_params(scenario: &mut Scenario, params: &[ParamArg]) -> Result<(), LaunchError> {
@@ -315,7 +130,8 @@ impl Plan {
         }
         let kills = check_kills(&opts.kills, scenario.robots.len(), last_tick)?;
         check_programs(&scenario)?;
-        if let Some(r) = &opts.remote {
+        let remote = opts.remote.options();
+        if let Some(r) = &remote {
             check_remote(r, &scenario, events, &kills)?;
         }
         Ok(Self {
@@ -325,17 +141,17 @@ impl Plan {
             last_tick,
             out: opts.out.clone(),
             domain: opts.domain.clone(),
-            status: opts.status,
-            plots: opts.plots,
+            status: !opts.quiet,
+            plots: !opts.no_plots,
             restart,
             hang_timeout,
             kills,
             placement,
             faults,
-            mcap: opts.mcap,
+            mcap: !opts.no_mcap,
             live: opts.live.clone(),
             log_time: opts.log_time,
-            remote: opts.remote.clone(),
+            remote,
             events,
             connect_timeout,
         })
@@ -375,7 +191,7 @@ fn apply_overrides(scenario: &mut Scenario, opts: &RunOptions) -> Result<(), Lau
         scenario.hang_timeout_s = h;
     }
     apply_agents(scenario, &opts.agents)?;
-    if let Some(argv) = &opts.plant_model {
+    if let Some(ProgramArg(argv)) = &opts.plant_model {
         scenario.plant.model = scenario::PlantModel::External;
         scenario.plant.program = Some(argv.clone());
     }
@@ -419,7 +235,8 @@ fn check_remote(
     kills: &[Kill],
 ) -> Result<(), LaunchError> {
     r.validate(scenario.robots.len())?;
-    if let Some(i) = scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1))
+    if let Some(i) =
+        scenario.robots.iter().enumerate().position(|(i, s)| s.agent.is_some() && r.is_remote(i as u32 + 1))
     {
         let why = format!("robot {} runs on another host; its program is started there (`bridge --agent`)", i + 1);
         return Err(LaunchError::BadAgent { robot: i as u32 + 1, why });
