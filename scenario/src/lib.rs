@@ -33,6 +33,7 @@ mod load;
 pub mod models;
 pub mod name;
 pub mod params;
+pub mod program;
 pub mod seconds;
 pub mod spec;
 pub mod tls;
@@ -41,7 +42,6 @@ mod wire;
 pub use check::{COINCIDENT_TOLERANCE_M, COLLINEAR_TOLERANCE, check_backoff, check_hang_timeout, check_restarts};
 pub use error::ScenarioError;
 pub use models::{PlantModel, PlantSection, RangeBearingSection, SensingModel, SensingSection};
-pub use spec::{
-    DEFAULT_SCENARIO_TOML, EdgeDef, RestartPolicy, RobotModel, RobotStart, Scenario, agent_program_problem,
-};
+pub use program::agent_program_problem;
+pub use spec::{DEFAULT_SCENARIO_TOML, EdgeDef, RestartPolicy, RobotModel, RobotStart, Scenario};
 pub use wire::check_run_config;

@@ -218,7 +218,7 @@ impl PlantSection {
             return Ok(());
         }
         let Some(argv) = &self.program else { return Err(ScenarioError::NoPlantProgram) };
-        if let Some(why) = crate::agent_program_problem(argv) {
+        if let Some(why) = crate::program::agent_program_problem(argv) {
             return Err(ScenarioError::BadPlantProgram { argv: argv.clone(), why });
         }
         Ok(())
