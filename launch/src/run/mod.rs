@@ -161,11 +161,11 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     // The writing of the folder begins: a request that came before ended the run (and limits the
     // writing to a few seconds); the next one stops it.
     crate::run_folder::cancel::begin_writing(matches!(driven, Ok(End::Interrupted)) || ipc::termination_requested());
+    // The folder is no robot's deadline: written on the normal scheduler, so that under SCHED_FIFO
+    // (where RT throttling is off, nothing else would get the core) it starves nothing.
+    crate::supervision::cpu_placement::leave_fifo();
     let processes = processes(&kids);
-    let mut cpus = kids.cpus_of.clone();
-    cpus.insert(std::process::id(), crate::supervision::cpu_placement::cpus_of(0));
-    let placed = crate::run_folder::resources::Placed::new(placement.describe(), cpus);
-    let resources = resources_json(&processes, &placed);
+    let resources = resources_json(&processes, &placed(&kids, &placement));
     let placement = crate::run_folder::resources::summary_placement(&resources);
     // resources.json after the summary, also when the run failed (a full disk): a file that
     // cannot be written is said, never silently missing.
@@ -192,6 +192,16 @@ pub fn run_plan(plan: &Plan) -> Result<RunOutcome, LaunchError> {
     let out = rebuild::write_outputs(&dir, plan.plots, plan.mcap, placement.as_ref(), write_resources)?;
     live.finish(Some(&out.summary));
     Ok(RunOutcome { dir, summary: out.summary, interrupted, processes, unwritten: out.unwritten })
+}
+
+/// Where the run's processes ran: the placement and each one's CPUs.
+fn placed(
+    kids: &Children,
+    placement: &crate::supervision::cpu_placement::Placement,
+) -> crate::run_folder::resources::Placed {
+    let mut cpus = kids.cpus_of.clone();
+    cpus.insert(std::process::id(), crate::supervision::cpu_placement::cpus_of(0));
+    crate::run_folder::resources::Placed::new(placement.describe(), cpus)
 }
 
 /// The program of the run's plant model, if it is one of the user's.

@@ -190,6 +190,18 @@ impl Placement {
     }
 }
 
+/// Puts the calling thread back on the normal scheduler (SCHED_OTHER), where it was under
+/// SCHED_FIFO; threads it starts after inherit that. Cannot fail for a thread lowering itself.
+pub fn leave_fifo() {
+    // SAFETY: sched_getscheduler and sched_setscheduler on the caller (0), with a valid param.
+    unsafe {
+        if libc::sched_getscheduler(0) == libc::SCHED_FIFO {
+            let param = libc::sched_param { sched_priority: 0 };
+            let _ = libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
+        }
+    }
+}
+
 /// Sets SCHED_FIFO at `priority` for process `pid` (0: the caller). Async-signal-safe.
 pub fn set_fifo(pid: u32, priority: u32) -> std::io::Result<()> {
     let param = libc::sched_param { sched_priority: priority as libc::c_int };

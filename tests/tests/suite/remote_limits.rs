@@ -37,7 +37,10 @@ pub(crate) fn assert_remote_robots_mostly_fresh(dir: &Path, what: &str) {
 
 #[test]
 fn a_key_holders_oversized_message_raises_no_bridges_memory_and_the_run_goes_on() {
-    let _cpu = shared_cpu();
+    // It counts the fresh commands of a realtime run (at least 90 %): shared, beside builds at a
+    // load of 7.6, robot 2 was fresh on 121 of 201 ticks. The key holder (this test's thread)
+    // stays on the normal scheduler.
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let password = "0123456789abcdef-oversized";
     let key = key_file(tmp.path(), "key", password);
