@@ -515,8 +515,10 @@ pub(crate) fn hold_idle_connections(
 
 #[test]
 fn sigcont_and_a_pause_do_not_end_a_joined_bridge() {
-    // Realtime, tolerant of a late command: runs beside others.
-    let _cpu = shared_cpu();
+    // Realtime, and the launcher's exit 0 means the formation settled in its 8 s: beside four
+    // busy loops and slower (opt-level 0) binaries, 190 commands came late and it did not.
+    // The signals come from this test's thread, on the normal scheduler.
+    let _cpu = realtime();
     let tmp = tempfile::tempdir().unwrap();
     let key = key_file(tmp.path(), "key", "0123456789abcdef-sigcont");
     let (a, b) = (unique_domain("contA"), unique_domain("contB"));
