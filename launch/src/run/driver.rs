@@ -94,7 +94,12 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         let end = self.ticks();
         let stop = self.last + 1;
         let _ = self.link.send_tick(Tick::stop(stop, self.scenario.tick_time_s(stop)));
-        end
+        // The frames still in the writer's buffer, however the run ended; a run that failed keeps
+        // its own error.
+        let flushed = self.writer.flush();
+        let end = end?;
+        flushed?;
+        Ok(end)
     }
 
     fn ticks(&mut self) -> Result<End, LaunchError> {

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// Written first in every recording, so that a reader can tell what it is reading.
 pub const MAGIC: &str = "formation-run";
@@ -474,31 +475,61 @@ pub enum RecordError {
     },
 }
 
-/// Appends frames to `run.bin`, flushing each so that the file is a readable prefix at any time.
+/// How long a recorded frame may wait in the writer's buffer before it is written to `run.bin`:
+/// a quarter of a second (five ticks at 20 Hz). Writing each frame on its own was one `write`, and
+/// ext4's update of the file's times, per tick on the tick's path (about 22 µs of the launcher's
+/// 110, issue 30); a lockstep run wrote 40,001 times where it now writes a few dozen. A reader of
+/// a live run (a test waiting for N ticks) sees each frame at most this late, and a launcher
+/// killed with SIGKILL loses at most this much of the end (docs/run-folder.md). Every other end
+/// of a run flushes the rest ([`RecordWriter::flush`]).
+pub const FLUSH_EVERY: Duration = Duration::from_millis(250);
+
+/// The writer's buffer: many frames (one is about 700 bytes with three robots, 10 KiB with 16).
+const BUFFER_BYTES: usize = 64 << 10;
+
+/// Appends frames to `run.bin`. The file is a readable prefix at any time: the frames written so
+/// far, and at most one cut off (a reader keeps the ones before it). Frames reach the file at
+/// least every [`FLUSH_EVERY`], and when the buffer is full.
 pub struct RecordWriter {
     path: PathBuf,
     out: BufWriter<File>,
+    /// When the buffer was last written out.
+    flushed: Instant,
 }
 
 impl RecordWriter {
     /// Creates `path` new (never through a link; whatever was there is replaced) and writes
-    /// `header`.
+    /// `header`, at once.
     pub fn create(path: &Path, header: &Header) -> Result<Self, RecordError> {
         let io = |source| RecordError::Io { what: "create", path: path.to_path_buf(), source };
         let file = crate::run_folder::atomic::create_new_file(path).map_err(io)?;
-        let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(file) };
-        w.write(header)?;
+        let out = BufWriter::with_capacity(BUFFER_BYTES, file);
+        let mut w = Self { path: path.to_path_buf(), out, flushed: Instant::now() };
+        w.encode(header)?;
+        w.flush()?;
         Ok(w)
     }
 
-    fn write<T: Serialize>(&mut self, value: &T) -> Result<(), RecordError> {
+    fn encode<T: Serialize>(&mut self, value: &T) -> Result<(), RecordError> {
         codec::write_serde(value, &mut self.out)
-            .map_err(|source| RecordError::Encode { path: self.path.clone(), source })?;
-        self.out.flush().map_err(|source| RecordError::Io { what: "write", path: self.path.clone(), source })
+            .map(drop)
+            .map_err(|source| RecordError::Encode { path: self.path.clone(), source })
     }
 
+    /// Appends `frame`; writes the buffer out when [`FLUSH_EVERY`] has passed since the last time.
     pub fn append(&mut self, frame: &FrameRecord) -> Result<(), RecordError> {
-        self.write(frame)
+        self.encode(frame)?;
+        if self.flushed.elapsed() >= FLUSH_EVERY {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes out every frame appended so far.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.out.flush().map_err(|source| RecordError::Io { what: "write", path: self.path.clone(), source })?;
+        self.flushed = Instant::now();
+        Ok(())
     }
 }
 
@@ -626,5 +657,46 @@ impl<R: std::io::Read> std::io::Read for CountingReader<R> {
         let n = self.inner.read(buf)?;
         self.read += n as u64;
         Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(k: u64) -> FrameRecord {
+        FrameRecord {
+            tick: k,
+            time_s: k as f64 * 0.05,
+            robots: Vec::new(),
+            edges: vec![EdgeRecord { i: 1, j: 2, distance_m: 1.0, error_m: 0.5 }],
+            timing: TickTiming::default(),
+            events: Vec::new(),
+            logs: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_live_recording_is_a_readable_prefix_and_a_flush_writes_every_frame_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.bin");
+        let mut w = RecordWriter::create(&path, &test_header()).unwrap();
+        // The header is in the file at once: a reader of the live run opens it.
+        assert_eq!(read_recording(&path).unwrap().frames.len(), 0);
+        for k in 0..3 {
+            w.append(&frame(k)).unwrap();
+        }
+        let live = read_recording(&path).unwrap();
+        assert!(live.frames.len() <= 3 && !live.truncated, "{} frames", live.frames.len());
+        w.flush().unwrap();
+        let ticks: Vec<u64> = read_recording(&path).unwrap().frames.iter().map(|f| f.tick).collect();
+        assert_eq!(ticks, [0, 1, 2]);
+        // More than the buffer holds goes out without a flush, whole frames and at most one cut.
+        for k in 3..(3 + 2 * BUFFER_BYTES as u64 / 40) {
+            w.append(&frame(k)).unwrap();
+        }
+        let live = read_recording(&path).unwrap();
+        assert!(live.frames.len() > 3, "{} frames", live.frames.len());
+        assert!(live.frames.iter().enumerate().all(|(i, f)| f.tick == i as u64));
     }
 }
