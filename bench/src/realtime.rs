@@ -183,7 +183,7 @@ fn stats(long: &Run, short: &Run, c: &Conditions<'_>) -> RealtimeStats {
         .iter()
         .filter(|f| {
             f.robots.iter().any(|r| r.source() != CommandSource::Fresh)
-                || f.timing.frame_received_ns > f.timing.scheduled_ns + dt_ns
+                || f.timing.frame_sent_ns > f.timing.scheduled_ns + dt_ns
         })
         .count();
     let late = frames.iter().flat_map(|f| f.robots.iter()).filter(|r| r.source() != CommandSource::Fresh).count();

@@ -65,6 +65,27 @@ pub struct Driver<'a, P: Pacer, L: TickLink, S: Supervise> {
     /// Whether a child may have exited since the last tick: the tick's reaping looks child by
     /// child only then (the real run: [`crate::run::exits::child_exited`]; by default always).
     exit_check: fn() -> bool,
+    /// Whether a tick's frame is taken in when the clock wakes the launcher for the next tick
+    /// (realtime) instead of by a wake-up of its own ([`Driver::taking_frames_at_the_next_tick`]).
+    defer: bool,
+    /// The tick sent whose frame is to be taken in at the start of the next one.
+    in_flight: Option<InFlight>,
+}
+
+/// A tick sent, its frame not yet taken in.
+#[derive(Debug, Clone, Copy)]
+struct InFlight {
+    k: u64,
+    start: TickStart,
+    sent_ns: u64,
+}
+
+/// A frame taken in, with what goes into its record beside it.
+struct Taken {
+    frame: Frame,
+    timing: TickTiming,
+    events: Vec<Event>,
+    logs: Vec<crate::run_folder::recording::LogRecord>,
 }
 
 impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
@@ -79,7 +100,20 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         status: bool,
     ) -> Self {
         let status = status.then(|| Status { next: Instant::now() + Duration::from_secs(1), late_total: 0 });
-        Self { clock, link, sup, writer, recorded: 0, live: None, scenario, last, status, exit_check: || true }
+        Self {
+            clock,
+            link,
+            sup,
+            writer,
+            recorded: 0,
+            live: None,
+            scenario,
+            last,
+            status,
+            exit_check: || true,
+            defer: false,
+            in_flight: None,
+        }
     }
 
     /// The same loop, reaping at the start of a tick only when `exit_check` says that a child
@@ -88,16 +122,30 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         Self { exit_check, ..self }
     }
 
+    /// The same loop, taking each tick's frame in (but the last's) when the clock next wakes the
+    /// launcher, for the next tick, rather than by a wake-up of its own: one wake-up per tick less
+    /// (issue 30). A realtime run's frame comes within a millisecond or so, long before the next
+    /// tick; one that has not come by then is waited for as before, and the next tick is sent
+    /// once it is in. The record of a tick is written after the next tick is sent, with the
+    /// events of its own supervision; the frame's `frame_received_ns` is when it was taken in.
+    pub fn taking_frames_at_the_next_tick(self) -> Self {
+        Self { defer: true, ..self }
+    }
+
     /// Runs every tick, then tells the plant (and through it the agents) that the run is over,
     /// however it ended.
     pub fn run(&mut self) -> Result<End, LaunchError> {
         let end = self.ticks();
+        // A tick sent whose frame was to be taken in at the next one (SIGINT came meanwhile):
+        // recorded if it is in.
+        let in_flight = self.record_in_flight();
         let stop = self.last + 1;
         let _ = self.link.send_tick(Tick::stop(stop, self.scenario.tick_time_s(stop)));
         // The frames still in the writer's buffer, however the run ended; a run that failed keeps
         // its own error.
         let flushed = self.writer.flush();
         let end = end?;
+        in_flight?;
         flushed?;
         Ok(end)
     }
@@ -113,27 +161,48 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
 
     /// One tick: its named steps.
     fn tick(&mut self, k: u64) -> Result<End, LaunchError> {
-        let Paced::Start(start) = self.clock.pace(k)? else { return Ok(End::Interrupted) };
-        self.supervise(k)?;
-        let tick = self.send_tick(k, start)?;
-        let Some((frame, received_ns)) = self.await_frame(k)? else { return Ok(End::Interrupted) };
-        let timing = TickTiming {
-            scheduled_ns: start.scheduled_ns,
-            tick_sent_ns: tick.sent_ns,
-            tick_received_ns: frame.tick_received_ns,
-            frame_sent_ns: frame.sent_ns,
-            frame_received_ns: received_ns,
+        let Paced::Start(mut start) = self.clock.pace(k)? else { return Ok(End::Interrupted) };
+        // The previous tick's frame, which came while the launcher slept (deferred frames only).
+        let previous = match self.in_flight.take() {
+            Some(f) => match self.link.take_frame(f.k)? {
+                Some((frame, received_ns)) => Some(self.taken(f, frame, received_ns)),
+                None => {
+                    // Not in when this tick was due: waited for, and this tick starts once it is
+                    // in, paced again (late, it gives the agents their window from then).
+                    let Some(taken) = self.take_in(f)? else { return Ok(End::Interrupted) };
+                    match self.clock.pace(k)? {
+                        Paced::Start(again) => start = again,
+                        Paced::Interrupted => {
+                            self.keep(taken)?;
+                            return Ok(End::Interrupted);
+                        }
+                    }
+                    Some(taken)
+                }
+            },
+            None => None,
         };
-        let record = self.record(&frame, timing)?;
-        self.sup.on_frame(&record);
-        self.report_status(k, &record);
-        self.recorded += 1;
+        let recorded = self.recorded + usize::from(previous.is_some());
+        let sent = self.supervise(k, recorded).and_then(|()| self.send_tick(k, start));
+        if let Some(taken) = previous {
+            self.keep(taken)?;
+        }
+        let sent_ns = sent?.sent_ns;
+        let f = InFlight { k, start, sent_ns };
+        if self.defer && k < self.last {
+            self.in_flight = Some(f);
+            return Ok(End::Completed);
+        }
+        match self.take_in(f)? {
+            Some(taken) => self.keep(taken)?,
+            None => return Ok(End::Interrupted),
+        }
         Ok(End::Completed)
     }
 
-    fn supervise(&mut self, k: u64) -> Result<(), LaunchError> {
+    fn supervise(&mut self, k: u64, recorded: usize) -> Result<(), LaunchError> {
         if (self.exit_check)() {
-            self.sup.reap(k, self.recorded)?;
+            self.sup.reap(k, recorded)?;
         }
         self.sup.on_tick(k)
     }
@@ -142,6 +211,36 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         let tick = Tick::new(k, self.scenario.tick_time_s(k), start.deadline_ns, ipc::monotonic_ns());
         self.link.send_tick(tick)?;
         Ok(tick)
+    }
+
+    /// The frame of `f` (waited for if it is not in yet) with the events and log lines that go
+    /// into its record; `None` on SIGINT/SIGTERM.
+    fn take_in(&mut self, f: InFlight) -> Result<Option<Taken>, LaunchError> {
+        let Some((frame, received_ns)) = self.await_frame(f.k)? else { return Ok(None) };
+        Ok(Some(self.taken(f, frame, received_ns)))
+    }
+
+    fn taken(&mut self, f: InFlight, frame: Frame, received_ns: u64) -> Taken {
+        let timing = TickTiming {
+            scheduled_ns: f.start.scheduled_ns,
+            tick_sent_ns: f.sent_ns,
+            tick_received_ns: frame.tick_received_ns,
+            frame_sent_ns: frame.sent_ns,
+            frame_received_ns: received_ns,
+        };
+        Taken { frame, timing, events: self.sup.take_events(), logs: self.sup.take_logs() }
+    }
+
+    /// The in-flight tick's frame if it is in, without waiting, recorded.
+    fn record_in_flight(&mut self) -> Result<(), LaunchError> {
+        let Some(f) = self.in_flight.take() else { return Ok(()) };
+        match self.link.take_frame(f.k)? {
+            Some((frame, received_ns)) => {
+                let taken = self.taken(f, frame, received_ns);
+                self.keep(taken)
+            }
+            None => Ok(()),
+        }
     }
 
     /// The frame of tick `k` and when it came; `None` on SIGINT/SIGTERM. While none comes, looks
@@ -161,13 +260,18 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         }
     }
 
-    fn record(&mut self, frame: &Frame, timing: TickTiming) -> Result<FrameRecord, LaunchError> {
-        let record = FrameRecord::from_frame(frame, timing, self.sup.take_events(), self.sup.take_logs());
+    /// Records a frame taken in, offers it to the live view and the supervision, and reports it.
+    fn keep(&mut self, t: Taken) -> Result<(), LaunchError> {
+        let record = FrameRecord::from_frame(&t.frame, t.timing, t.events, t.logs);
         self.writer.append(&record)?;
         if let Some(live) = self.live {
             live.offer(&record);
         }
-        Ok(record)
+        self.sup.on_frame(&record);
+        let k = record.tick;
+        self.report_status(k, &record);
+        self.recorded += 1;
+        Ok(())
     }
 
     fn report_status(&mut self, k: u64, record: &FrameRecord) {
@@ -197,6 +301,7 @@ mod tests {
     use crate::run_folder::recording::{FORMAT_VERSION, Header, MAGIC, Mode, read_recording};
     use messages::plant_to_launch::{EdgeState, RobotState};
     use messages::{MAX_EDGES, MAX_ROBOTS};
+    use ipc::IpcError;
     use std::cell::RefCell;
     use std::collections::VecDeque;
 
@@ -208,6 +313,8 @@ mod tests {
         StaleThenFrame,
         Silent,
         Terminate,
+        /// Not in when the next tick is due (none to take), then awaited.
+        Late,
     }
 
     /// The plant's side in memory: records the ticks, answers from a script (then with frames).
@@ -217,6 +324,30 @@ mod tests {
         script: RefCell<VecDeque<Answer>>,
         /// How often `on_idle` ran.
         idles: RefCell<u32>,
+        /// What the loop did, in order: `send k`, `await k`, `take k` (and `pace k`, from
+        /// [`LoggedClock`]).
+        calls: std::rc::Rc<RefCell<Vec<String>>>,
+    }
+
+    /// A realtime fake clock that logs each pace into the link's calls and reports SIGTERM at
+    /// tick `interrupt_at`.
+    struct LoggedClock {
+        clock: TickClock<FakeTime>,
+        calls: std::rc::Rc<RefCell<Vec<String>>>,
+        interrupt_at: Option<u64>,
+    }
+
+    impl Pacer for LoggedClock {
+        fn pace(&mut self, k: u64) -> Result<Paced, IpcError> {
+            self.calls.borrow_mut().push(format!("pace {k}"));
+            if self.interrupt_at == Some(k) {
+                return Ok(Paced::Interrupted);
+            }
+            self.clock.pace(k)
+        }
+        fn frame_limit(&self) -> Duration {
+            self.clock.frame_limit()
+        }
     }
 
     fn frame(tick: u64) -> Frame {
@@ -239,8 +370,25 @@ mod tests {
 
     impl TickLink for FakeLink {
         fn send_tick(&self, tick: Tick) -> Result<(), LaunchError> {
+            self.calls.borrow_mut().push(format!("send {}", tick.tick));
             self.sent.borrow_mut().push(tick);
             Ok(())
+        }
+
+        /// The frame when the script's next answer is a plain frame (taken from the script);
+        /// otherwise none, the answer left for [`TickLink::await_frame`].
+        fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
+            self.calls.borrow_mut().push(format!("take {k}"));
+            let mut script = self.script.borrow_mut();
+            if matches!(script.front(), None | Some(Answer::Frame)) {
+                script.pop_front();
+                return Ok(Some((frame(k), 30 + k)));
+            }
+            if matches!(script.front(), Some(Answer::Late)) {
+                script.pop_front();
+                script.push_front(Answer::Frame);
+            }
+            Ok(None)
         }
 
         fn await_frame(
@@ -249,6 +397,7 @@ mod tests {
             _limit: Duration,
             mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
         ) -> Result<Awaited, LaunchError> {
+            self.calls.borrow_mut().push(format!("await {k}"));
             let answer = self.script.borrow_mut().pop_front().unwrap_or(Answer::Frame);
             let frame = |f: Frame| Awaited::Frame { frame: f, received_ns: 30 + f.tick };
             match answer {
@@ -264,6 +413,7 @@ mod tests {
                     Ok(Awaited::TimedOut)
                 }
                 Answer::Terminate => Ok(Awaited::Interrupted),
+                Answer::Late => Ok(frame(self::frame(k))),
             }
         }
     }
@@ -414,5 +564,83 @@ mod tests {
         assert_eq!(end.unwrap(), End::Interrupted);
         assert_eq!(frames.len(), 2);
         assert_eq!(sent.iter().map(|t| t.tick).collect::<Vec<_>>(), [0, 1, 2, 11]);
+    }
+
+    /// Runs ticks 0..=`last` taking frames at the next tick, on a logged realtime fake clock that
+    /// reports SIGTERM at `interrupt_at`; returns the end, the frames, the calls, the supervision.
+    fn drive_deferred(
+        last: u64,
+        script: &[Answer],
+        interrupt_at: Option<u64>,
+    ) -> (Result<End, LaunchError>, Vec<FrameRecord>, Vec<String>, FakeSupervision) {
+        let s = Scenario::default_scenario();
+        let dir = tempfile::tempdir().unwrap();
+        let writer = RecordWriter::create(&dir.path().join("run.bin"), &header(&s)).unwrap();
+        let link = FakeLink { script: RefCell::new(script.iter().copied().collect()), ..FakeLink::default() };
+        let clock = TickClock::new(Mode::Realtime, s.rate_hz, FakeTime::default());
+        let clock = LoggedClock { clock, calls: link.calls.clone(), interrupt_at };
+        let mut d = Driver::new(clock, &link, FakeSupervision::default(), writer, &s, last, false)
+            .taking_frames_at_the_next_tick();
+        let end = d.run();
+        let on_disk = read_recording(&dir.path().join("run.bin")).unwrap();
+        assert_eq!(on_disk.frames.len(), d.recorded, "run.bin holds every frame the loop counted");
+        let calls = link.calls.borrow().clone();
+        (end, on_disk.frames, calls, d.sup)
+    }
+
+    #[test]
+    fn a_deferred_frame_is_taken_in_when_the_clock_wakes_for_the_next_tick_and_recorded_as_its_own() {
+        let (end, frames, calls, sup) = drive_deferred(3, &[], None);
+        assert_eq!(end.unwrap(), End::Completed);
+        // No wait for a frame between a tick's send and the next pace; the last tick's frame is
+        // awaited at once; then the stop.
+        let expected = [
+            "pace 0", "send 0", "pace 1", "take 0", "send 1", "pace 2", "take 1", "send 2", "pace 3", "take 2",
+            "send 3", "await 3", "send 4",
+        ];
+        assert_eq!(calls, expected);
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2, 3]);
+        // Each record holds its own tick's timing and its own supervision's events: the kill at
+        // tick 2 is in frame 2, though frame 1 was recorded after tick 2's supervision.
+        let t0 = frames[0].timing.scheduled_ns;
+        for (k, f) in frames.iter().enumerate() {
+            assert_eq!(f.timing.scheduled_ns, t0 + k as u64 * 50_000_000);
+            assert_eq!(f.timing.frame_received_ns, 30 + k as u64);
+        }
+        let with_events: Vec<_> = frames.iter().filter(|f| !f.events.is_empty()).map(|f| f.tick).collect();
+        assert_eq!(with_events, [2]);
+        // Supervision counts the frame taken in before it as recorded.
+        assert_eq!(sup.log[..4], ["reap 0 0", "on_tick 0", "reap 1 1", "on_tick 1"]);
+    }
+
+    #[test]
+    fn sigterm_at_the_next_tick_still_records_the_frame_in_flight() {
+        let (end, frames, calls, _) = drive_deferred(10, &[], Some(3));
+        assert_eq!(end.unwrap(), End::Interrupted);
+        // Frames 0 and 1 were taken in at ticks 1 and 2; frame 2, in flight when SIGTERM came,
+        // is taken without a wait (a wait would end at once on the termination request).
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2]);
+        assert!(calls.ends_with(&["pace 3".into(), "take 2".into(), "send 11".into()]), "{calls:?}");
+    }
+
+    #[test]
+    fn a_silent_plant_found_at_the_next_tick_ends_the_run_with_the_frames_before_it() {
+        let script = [Answer::Frame, Answer::Silent];
+        let (end, frames, calls, _) = drive_deferred(10, &script, None);
+        assert!(matches!(end, Err(LaunchError::PlantSilent { tick: 1, recorded: 1, .. })), "{end:?}");
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0]);
+        // Tick 2 was never sent: the frame of tick 1 is awaited before it.
+        assert!(!calls.contains(&"send 2".to_string()), "{calls:?}");
+    }
+
+    #[test]
+    fn a_frame_not_in_when_the_next_tick_is_due_is_awaited_and_that_tick_paced_again() {
+        let script = [Answer::Frame, Answer::Late];
+        let (end, frames, calls, _) = drive_deferred(3, &script, None);
+        assert_eq!(end.unwrap(), End::Completed);
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2, 3]);
+        // Tick 2 starts once frame 1 is in: paced again then (its agents' window from then).
+        let i = calls.iter().position(|c| c == "take 1").unwrap();
+        assert_eq!(calls[i..i + 4], ["take 1", "await 1", "pace 2", "send 2"], "{calls:?}");
     }
 }

@@ -426,8 +426,10 @@ fn drive(
     }
     let clock = TickClock::new(plan.mode, plan.scenario.rate_hz, Monotonic::new());
     let clock = if ipc::realtime::is_fifo() { clock.without_pre_wake() } else { clock };
-    let mut driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status)
+    let driver = Driver::new(clock, &link, sup, writer, &plan.scenario, plan.last_tick, plan.status)
         .with_exit_check(exits::child_exited);
+    // Realtime: a tick's frame is taken in when the clock wakes the launcher for the next tick.
+    let mut driver = if plan.mode == Mode::Realtime { driver.taking_frames_at_the_next_tick() } else { driver };
     driver.live = Some(live);
     driver.run()
 }

@@ -41,6 +41,9 @@ pub trait TickLink {
         limit: Duration,
         on_idle: impl FnMut() -> Result<bool, LaunchError>,
     ) -> Result<Awaited, LaunchError>;
+    /// The frame of tick `k` and when it was taken in, if it is in, without waiting (also
+    /// when termination was requested); frames of other ticks are dropped.
+    fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError>;
 }
 
 /// [`TickLink`] over iceoryx2: the tick sender and the frame receiver, waited on with its own
@@ -102,6 +105,13 @@ impl TickLink for IoxTickLink {
                 counted += slice_counted(took, slice);
             }
         }
+    }
+
+    fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
+        // The notifications pending are taken in too (a socket event's datagram would queue up
+        // otherwise); whether termination was requested is the caller's to look at.
+        ipc::wait_on(self.frames.listener(), Duration::ZERO)?;
+        Ok(self.take(k)?)
     }
 }
 

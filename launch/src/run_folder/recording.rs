@@ -253,7 +253,9 @@ pub struct TickTiming {
     pub tick_received_ns: u64,
     /// When the plant sent the frame.
     pub frame_sent_ns: u64,
-    /// When the launcher received the frame.
+    /// When the launcher took the frame in: in realtime, when the clock woke it for the next tick
+    /// (or when the frame came, if later); in lockstep, when it came. Whether a frame was in time
+    /// is `frame_sent_ns` against the next tick.
     pub frame_received_ns: u64,
 }
 
