@@ -372,6 +372,25 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         Ok(())
     }
 
+    /// As [`receive_each`](Self::receive_each), until `f` returns `true`: the samples after that
+    /// one stay buffered for the next receive.
+    pub fn receive_until(&self, mut f: impl FnMut(&T) -> bool) -> Result<(), IpcError> {
+        each_kind!(&self.subscriber, s => {
+            while let Some(sample) = s.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
+                if f(&sample) {
+                    break;
+                }
+            }
+        });
+        Ok(())
+    }
+
+    /// Whether a sample is buffered, without taking it.
+    pub fn has_samples(&self) -> Result<bool, IpcError> {
+        let has = each_kind!(&self.subscriber, s => s.has_samples());
+        has.map_err(|e| iox(format!("look for samples on `{}`", self.name))(e))
+    }
+
     /// Consumes the pending notifications, then hands every buffered sample to `f`, oldest first.
     pub fn drain(&self, f: impl FnMut(T)) -> Result<(), IpcError> {
         self.listener.take_pending(&format!("take the notifications of `{}`", self.name))?;
@@ -411,6 +430,23 @@ mod tests {
                 let mut again = 0;
                 rx.receive_each(|_| again += 1).unwrap();
                 assert_eq!(again, 0, "each sample is lent once");
+                assert!(!rx.has_samples().unwrap());
+                // Received until one: the ones after it stay buffered, for either kind.
+                for k in [6u64, 7, 8] {
+                    f.tick = k;
+                    tx.send_ref(&f).unwrap();
+                }
+                assert!(rx.has_samples().unwrap(), "{kind:?}");
+                let mut upto = Vec::new();
+                rx.receive_until(|g| {
+                    upto.push(g.tick);
+                    g.tick >= 7
+                })
+                .unwrap();
+                assert_eq!(upto, [6, 7], "{kind:?}");
+                let mut rest = Vec::new();
+                rx.receive_each(|g| rest.push(g.tick)).unwrap();
+                assert_eq!(rest, [8], "{kind:?}");
             }
             let _ = crate::registry::remove_domain_files(&domain);
         }

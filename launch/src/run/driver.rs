@@ -80,6 +80,14 @@ struct InFlight {
     sent_ns: u64,
 }
 
+/// The previous tick's frame at the start of a tick (deferred frames).
+enum Previous {
+    /// Waited for (it was late): taken in (boxed: only a late frame allocates).
+    Taken(Box<Taken>),
+    /// In, to be copied once this tick is sent; the events and lines of its record.
+    In { f: InFlight, events: Vec<Event>, logs: Vec<crate::run_folder::recording::LogRecord> },
+}
+
 /// A frame taken in, with what goes into its record beside it.
 struct Taken {
     frame: Frame,
@@ -161,31 +169,17 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
 
     /// One tick: its named steps.
     fn tick(&mut self, k: u64) -> Result<End, LaunchError> {
-        let Paced::Start(mut start) = self.clock.pace(k)? else { return Ok(End::Interrupted) };
-        // The previous tick's frame, which came while the launcher slept (deferred frames only).
-        let previous = match self.in_flight.take() {
-            Some(f) => match self.link.take_frame(f.k)? {
-                Some((frame, received_ns)) => Some(self.taken(f, frame, received_ns)),
-                None => {
-                    // Not in when this tick was due: waited for, and this tick starts once it is
-                    // in, paced again (late, it gives the agents their window from then).
-                    let Some(taken) = self.take_in(f)? else { return Ok(End::Interrupted) };
-                    match self.clock.pace(k)? {
-                        Paced::Start(again) => start = again,
-                        Paced::Interrupted => {
-                            self.keep(taken)?;
-                            return Ok(End::Interrupted);
-                        }
-                    }
-                    Some(taken)
-                }
-            },
-            None => None,
-        };
+        let Paced::Start(start) = self.clock.pace(k)? else { return Ok(End::Interrupted) };
+        let Some((previous, start)) = self.previous_frame(k, start)? else { return Ok(End::Interrupted) };
         let recorded = self.recorded + usize::from(previous.is_some());
         let sent = self.supervise(k, recorded).and_then(|()| self.send_tick(k, start));
-        if let Some(taken) = previous {
-            self.keep(taken)?;
+        // The previous tick's frame is copied and recorded once this tick is out: off the span
+        // between the clock's wake-up and the send (the tick's start jitter).
+        if let Some(p) = previous {
+            match p {
+                Previous::Taken(taken) => self.keep(*taken)?,
+                Previous::In { f, events, logs } => self.copy_and_keep(f, events, logs)?,
+            }
         }
         let sent_ns = sent?.sent_ns;
         let f = InFlight { k, start, sent_ns };
@@ -198,6 +192,46 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
             None => return Ok(End::Interrupted),
         }
         Ok(End::Completed)
+    }
+
+    /// Deferred frames: whether the previous tick's frame came while the launcher slept (it is
+    /// then copied after this tick is sent), or else the frame, waited for, and this tick paced
+    /// again, since it starts only once that frame is in (late, it gives the agents their window
+    /// from then). `None` on SIGINT/SIGTERM.
+    fn previous_frame(&mut self, k: u64, start: TickStart) -> Result<Option<(Option<Previous>, TickStart)>, LaunchError> {
+        let Some(f) = self.in_flight.take() else { return Ok(Some((None, start))) };
+        if self.link.frame_in()? {
+            // Its record holds the events of its own tick's supervision, not of this one's.
+            let (events, logs) = (self.sup.take_events(), self.sup.take_logs());
+            return Ok(Some((Some(Previous::In { f, events, logs }), start)));
+        }
+        let Some(taken) = self.take_in(f)? else { return Ok(None) };
+        match self.clock.pace(k)? {
+            Paced::Start(again) => Ok(Some((Some(Previous::Taken(Box::new(taken))), again))),
+            Paced::Interrupted => {
+                self.keep(taken)?;
+                Ok(None)
+            }
+        }
+    }
+
+    /// Copies in the frame of `f`, which [`TickLink::frame_in`] said had come, and records it
+    /// (waiting for it after all if what had come was another tick's).
+    fn copy_and_keep(
+        &mut self,
+        f: InFlight,
+        events: Vec<Event>,
+        logs: Vec<crate::run_folder::recording::LogRecord>,
+    ) -> Result<(), LaunchError> {
+        let (frame, received_ns) = match self.link.take_frame(f.k)? {
+            Some(got) => got,
+            None => match self.await_frame(f.k)? {
+                Some(got) => got,
+                None => return Ok(()),
+            },
+        };
+        let timing = self.timing(f, &frame, received_ns);
+        self.keep(Taken { frame, timing, events, logs })
     }
 
     fn supervise(&mut self, k: u64, recorded: usize) -> Result<(), LaunchError> {
@@ -221,14 +255,18 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     }
 
     fn taken(&mut self, f: InFlight, frame: Frame, received_ns: u64) -> Taken {
-        let timing = TickTiming {
+        let timing = self.timing(f, &frame, received_ns);
+        Taken { frame, timing, events: self.sup.take_events(), logs: self.sup.take_logs() }
+    }
+
+    fn timing(&self, f: InFlight, frame: &Frame, received_ns: u64) -> TickTiming {
+        TickTiming {
             scheduled_ns: f.start.scheduled_ns,
             tick_sent_ns: f.sent_ns,
             tick_received_ns: frame.tick_received_ns,
             frame_sent_ns: frame.sent_ns,
             frame_received_ns: received_ns,
-        };
-        Taken { frame, timing, events: self.sup.take_events(), logs: self.sup.take_logs() }
+        }
     }
 
     /// The in-flight tick's frame if it is in, without waiting, recorded.
@@ -375,6 +413,17 @@ mod tests {
             Ok(())
         }
 
+        fn frame_in(&self) -> Result<bool, LaunchError> {
+            let mut script = self.script.borrow_mut();
+            if matches!(script.front(), Some(Answer::Late)) {
+                // Late: not in now; when awaited, a plain frame.
+                script.pop_front();
+                script.push_front(Answer::Frame);
+                return Ok(false);
+            }
+            Ok(matches!(script.front(), None | Some(Answer::Frame)))
+        }
+
         /// The frame when the script's next answer is a plain frame (taken from the script);
         /// otherwise none, the answer left for [`TickLink::await_frame`].
         fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
@@ -383,10 +432,6 @@ mod tests {
             if matches!(script.front(), None | Some(Answer::Frame)) {
                 script.pop_front();
                 return Ok(Some((frame(k), 30 + k)));
-            }
-            if matches!(script.front(), Some(Answer::Late)) {
-                script.pop_front();
-                script.push_front(Answer::Frame);
             }
             Ok(None)
         }
@@ -592,11 +637,12 @@ mod tests {
     fn a_deferred_frame_is_taken_in_when_the_clock_wakes_for_the_next_tick_and_recorded_as_its_own() {
         let (end, frames, calls, sup) = drive_deferred(3, &[], None);
         assert_eq!(end.unwrap(), End::Completed);
-        // No wait for a frame between a tick's send and the next pace; the last tick's frame is
-        // awaited at once; then the stop.
+        // No wait for a frame between a tick's send and the next pace; the frame that came is
+        // copied after the next tick is sent; the last tick's frame is awaited at once; then the
+        // stop.
         let expected = [
-            "pace 0", "send 0", "pace 1", "take 0", "send 1", "pace 2", "take 1", "send 2", "pace 3", "take 2",
-            "send 3", "await 3", "send 4",
+            "pace 0", "send 0", "pace 1", "send 1", "take 0", "pace 2", "send 2", "take 1", "pace 3", "send 3",
+            "take 2", "await 3", "send 4",
         ];
         assert_eq!(calls, expected);
         assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2, 3]);
@@ -640,7 +686,7 @@ mod tests {
         assert_eq!(end.unwrap(), End::Completed);
         assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2, 3]);
         // Tick 2 starts once frame 1 is in: paced again then (its agents' window from then).
-        let i = calls.iter().position(|c| c == "take 1").unwrap();
-        assert_eq!(calls[i..i + 4], ["take 1", "await 1", "pace 2", "send 2"], "{calls:?}");
+        let i = calls.iter().position(|c| c == "await 1").unwrap();
+        assert_eq!(calls[i - 1..i + 3], ["pace 2", "await 1", "pace 2", "send 2"], "{calls:?}");
     }
 }

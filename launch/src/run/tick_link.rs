@@ -41,6 +41,9 @@ pub trait TickLink {
         limit: Duration,
         on_idle: impl FnMut() -> Result<bool, LaunchError>,
     ) -> Result<Awaited, LaunchError>;
+    /// Whether a frame is in, without taking it (deferred frames: looked at before the next tick
+    /// is sent, the frame copied after).
+    fn frame_in(&self) -> Result<bool, LaunchError>;
     /// The frame of tick `k` and when it was taken in, if it is in, without waiting (also
     /// when termination was requested); frames of other ticks are dropped.
     fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError>;
@@ -60,14 +63,16 @@ impl IoxTickLink {
         Ok(Self { ticks, frames })
     }
 
-    /// The frame of tick `k` if one is in; drops the others.
+    /// The frame of tick `k` if one is in; drops those of earlier ticks and leaves the ones after
+    /// it buffered (a deferred frame is taken after the next tick is sent, whose frame may follow).
     fn take(&self, k: u64) -> Result<Option<(Frame, u64)>, IpcError> {
         let mut got = None;
         // Each frame looked at where it lies: only the one kept is copied (13.5 KB).
-        self.frames.receive_each(|f| {
+        self.frames.receive_until(|f| {
             if f.tick == k {
                 got = Some((*f, monotonic_ns()));
             }
+            f.tick >= k
         })?;
         Ok(got)
     }
@@ -85,7 +90,11 @@ impl TickLink for IoxTickLink {
         mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
     ) -> Result<Awaited, LaunchError> {
         let mut counted = Duration::ZERO;
-        // Wait first, then read: a frame already in makes the wait return at once.
+        // Read first: the frame may be in with its notification already taken in (by
+        // `take_frame`, which took a later frame's notification with its own).
+        if let Some((frame, received_ns)) = self.take(k)? {
+            return Ok(Awaited::Frame { frame, received_ns });
+        }
         loop {
             if counted >= limit {
                 return Ok(Awaited::TimedOut);
@@ -105,6 +114,10 @@ impl TickLink for IoxTickLink {
                 counted += slice_counted(took, slice);
             }
         }
+    }
+
+    fn frame_in(&self) -> Result<bool, LaunchError> {
+        Ok(self.frames.has_samples()?)
     }
 
     fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError> {
