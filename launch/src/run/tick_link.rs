@@ -54,16 +54,13 @@ pub trait TickLink {
 pub struct IoxTickLink {
     ticks: Sender<Tick>,
     frames: Receiver<Frame>,
-    /// Whether [`TickLink::take_frame`] took in notifications since the last wait: a frame may
-    /// then be in whose notification is gone, so the next wait looks first.
-    look_first: std::cell::Cell<bool>,
 }
 
 impl IoxTickLink {
     /// Takes the tick sender and the frame receiver.
     pub fn new(ticks: Sender<Tick>, frames: Receiver<Frame>) -> Result<Self, IpcError> {
         ipc::catch_termination();
-        Ok(Self { ticks, frames, look_first: std::cell::Cell::new(false) })
+        Ok(Self { ticks, frames })
     }
 
     /// The frame of tick `k` if one is in; drops those of earlier ticks and leaves the ones after
@@ -93,12 +90,9 @@ impl TickLink for IoxTickLink {
         mut on_idle: impl FnMut() -> Result<bool, LaunchError>,
     ) -> Result<Awaited, LaunchError> {
         let mut counted = Duration::ZERO;
-        // After a `take_frame`, read first: it may have taken this frame's notification in with
-        // the one of the frame it took. Otherwise (lockstep, the one-core cycle) wait first: a
-        // frame already in makes the wait return at once.
-        if self.look_first.replace(false)
-            && let Some((frame, received_ns)) = self.take(k)?
-        {
+        // Read first: the frame may be in with its notification already taken in (by
+        // `take_frame`, which took a later frame's notification with its own).
+        if let Some((frame, received_ns)) = self.take(k)? {
             return Ok(Awaited::Frame { frame, received_ns });
         }
         loop {
@@ -130,7 +124,6 @@ impl TickLink for IoxTickLink {
         // The notifications pending are taken in too (a socket event's datagram would queue up
         // otherwise); whether termination was requested is the caller's to look at.
         ipc::wait_on(self.frames.listener(), Duration::ZERO)?;
-        self.look_first.set(true);
         Ok(self.take(k)?)
     }
 }
