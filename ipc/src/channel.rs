@@ -364,12 +364,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     /// As [`receive_all`](Self::receive_all), lending each sample where it lies in shared
     /// memory: the caller copies only what it keeps (see [`Sender::send_ref`]).
     pub fn receive_each(&self, mut f: impl FnMut(&T)) -> Result<(), IpcError> {
-        each_kind!(&self.subscriber, s => {
-            while let Some(sample) = s.receive().map_err(|e| iox(format!("receive on `{}`", self.name))(e))? {
-                f(&sample);
-            }
-        });
-        Ok(())
+        self.receive_until(|t| {
+            f(t);
+            false
+        })
     }
 
     /// As [`receive_each`](Self::receive_each), until `f` returns `true`: the samples after that
