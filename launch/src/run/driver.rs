@@ -4,7 +4,7 @@
 
 use crate::error::LaunchError;
 use crate::run::pacer::{Paced, Pacer, TickStart};
-use crate::run::tick_link::{Awaited, TickLink};
+use crate::run::tick_link::{Awaited, IN_FLIGHT_LIMIT, TickLink};
 use crate::run_folder::recording::{Event, FrameRecord, RecordWriter, TickTiming};
 use messages::launch_to_plant::Tick;
 use messages::plant_to_launch::{CommandSource, Frame};
@@ -189,7 +189,11 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         }
         match self.take_in(f)? {
             Some(taken) => self.keep(taken)?,
-            None => return Ok(End::Interrupted),
+            None => {
+                // Sent: its frame is still recorded if it comes (`record_in_flight`).
+                self.in_flight = Some(f);
+                return Ok(End::Interrupted);
+            }
         }
         Ok(End::Completed)
     }
@@ -205,7 +209,10 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
             let (events, logs) = (self.sup.take_events(), self.sup.take_logs());
             return Ok(Some((Some(Previous::In { f, events, logs }), start)));
         }
-        let Some(taken) = self.take_in(f)? else { return Ok(None) };
+        let Some(taken) = self.take_in(f)? else {
+            self.in_flight = Some(f);
+            return Ok(None);
+        };
         match self.clock.pace(k)? {
             Paced::Start(again) => Ok(Some((Some(Previous::Taken(Box::new(taken))), again))),
             Paced::Interrupted => {
@@ -269,10 +276,11 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         }
     }
 
-    /// The in-flight tick's frame if it is in, without waiting, recorded.
+    /// The frame of the tick in flight when SIGINT/SIGTERM ended the run, recorded if it is in
+    /// or comes within [`IN_FLIGHT_LIMIT`] (the frame limit, if shorter).
     fn record_in_flight(&mut self) -> Result<(), LaunchError> {
         let Some(f) = self.in_flight.take() else { return Ok(()) };
-        match self.link.take_frame(f.k)? {
+        match self.link.last_frame(f.k, IN_FLIGHT_LIMIT.min(self.clock.frame_limit()))? {
             Some((frame, received_ns)) => {
                 let taken = self.taken(f, frame, received_ns);
                 self.keep(taken)
@@ -434,6 +442,15 @@ mod tests {
                 return Ok(Some((frame(k), 30 + k)));
             }
             Ok(None)
+        }
+
+        /// The frame unless the script's next answer is a silent plant (or SIGTERM).
+        fn last_frame(&self, k: u64, _within: Duration) -> Result<Option<(Frame, u64)>, LaunchError> {
+            self.calls.borrow_mut().push(format!("last {k}"));
+            match self.script.borrow_mut().pop_front() {
+                Some(Answer::Silent | Answer::Terminate) => Ok(None),
+                _ => Ok(Some((frame(k), 30 + k))),
+            }
         }
 
         fn await_frame(
@@ -603,8 +620,16 @@ mod tests {
     }
 
     #[test]
-    fn sigterm_while_awaiting_stops_the_run_as_interrupted() {
+    fn sigterm_while_awaiting_stops_the_run_as_interrupted_with_the_frame_of_the_tick_sent() {
+        // Tick 2 was sent when SIGTERM came: its frame, when it comes, is the run's last record
+        // (the bridges, which read the plant's frames themselves, publish it too).
         let script = [Answer::Frame, Answer::Frame, Answer::Terminate];
+        let (end, frames, sent, _, _) = drive(10, &script, FakeSupervision::default());
+        assert_eq!(end.unwrap(), End::Interrupted);
+        assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2]);
+        assert_eq!(sent.iter().map(|t| t.tick).collect::<Vec<_>>(), [0, 1, 2, 11]);
+        // A plant that never answers it: the run still ends, with the frames before.
+        let script = [Answer::Frame, Answer::Frame, Answer::Terminate, Answer::Silent];
         let (end, frames, sent, _, _) = drive(10, &script, FakeSupervision::default());
         assert_eq!(end.unwrap(), End::Interrupted);
         assert_eq!(frames.len(), 2);
@@ -664,9 +689,9 @@ mod tests {
         let (end, frames, calls, _) = drive_deferred(10, &[], Some(3));
         assert_eq!(end.unwrap(), End::Interrupted);
         // Frames 0 and 1 were taken in at ticks 1 and 2; frame 2, in flight when SIGTERM came,
-        // is taken without a wait (a wait would end at once on the termination request).
+        // is taken in (waited for a little, if it had not come yet) before the stop is sent.
         assert_eq!(frames.iter().map(|f| f.tick).collect::<Vec<_>>(), [0, 1, 2]);
-        assert!(calls.ends_with(&["pace 3".into(), "take 2".into(), "send 11".into()]), "{calls:?}");
+        assert!(calls.ends_with(&["pace 3".into(), "last 2".into(), "send 11".into()]), "{calls:?}");
     }
 
     #[test]

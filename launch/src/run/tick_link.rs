@@ -8,6 +8,11 @@ use messages::launch_to_plant::Tick;
 use messages::plant_to_launch::Frame;
 use std::time::{Duration, Instant};
 
+/// How long the tick in flight when SIGINT/SIGTERM ended the run is waited for: its frame is
+/// recorded if it comes by then. A realtime plant answers by the tick's deadline, half a period
+/// after its start, within a few ms on a quiet machine.
+pub const IN_FLIGHT_LIMIT: Duration = Duration::from_millis(250);
+
 /// The longest single wait on the waitset while a frame is awaited: between slices the caller's
 /// `on_idle` runs (the run looks whether the plant is still alive).
 pub const IDLE_SLICE: Duration = Duration::from_millis(100);
@@ -47,6 +52,10 @@ pub trait TickLink {
     /// The frame of tick `k` and when it was taken in, if it is in, without waiting (also
     /// when termination was requested); frames of other ticks are dropped.
     fn take_frame(&self, k: u64) -> Result<Option<(Frame, u64)>, LaunchError>;
+    /// The frame of tick `k` if it is in or comes within `within`, also after termination was
+    /// requested: the tick in flight when a signal ended the run was sent, so the plant answers
+    /// it, and its frame belongs in the recording (the bridges publish it too).
+    fn last_frame(&self, k: u64, within: Duration) -> Result<Option<(Frame, u64)>, LaunchError>;
 }
 
 /// [`TickLink`] over iceoryx2: the tick sender and the frame receiver, waited on with its own
@@ -125,6 +134,22 @@ impl TickLink for IoxTickLink {
         // otherwise); whether termination was requested is the caller's to look at.
         ipc::wait_on(self.frames.listener(), Duration::ZERO)?;
         Ok(self.take(k)?)
+    }
+
+    fn last_frame(&self, k: u64, within: Duration) -> Result<Option<(Frame, u64)>, LaunchError> {
+        let until = Instant::now() + within;
+        loop {
+            if let Some(got) = self.take_frame(k)? {
+                return Ok(Some(got));
+            }
+            let left = until.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            // Termination was requested: the wait still blocks until a notification or `left`
+            // (only the signal's own arrival cut a wait short), and says so; that is known.
+            ipc::wait_on(self.frames.listener(), left)?;
+        }
     }
 }
 

@@ -406,8 +406,12 @@ fn a_client_that_never_reads_neither_holds_the_launcher_nor_its_files() {
     drop(client);
 }
 
+/// The launcher's stop never waits on a client that stopped reading (the SDK's server waited
+/// without limit: SIGINT was ignored). Not a timing test: under load the folder alone may take
+/// seconds; what would fail is a stop that waits for the client (then the live view says that it
+/// did not stop in time) or never ends.
 #[test]
-fn sigint_with_a_client_that_never_reads_exits_130_within_a_second() {
+fn sigint_with_a_client_that_never_reads_exits_130_without_waiting_for_it() {
     let _cpu = shared_cpu();
     let domain = unique_domain("noreadint");
     let tmp = tempfile::tempdir().unwrap();
@@ -426,8 +430,13 @@ fn sigint_with_a_client_that_never_reads_exits_130_within_a_second() {
     let after = ended.duration_since(sent);
     assert_eq!(status.code(), Some(130), "{status:?}: {:?}", run.seen);
     eprintln!("the launcher ended {after:?} after SIGINT");
-    assert!(after < Duration::from_secs(1), "the launcher ended {after:?} after SIGINT");
-    assert!(run.said("interrupted"), "{:?}", run.seen);
+    let said: Vec<String> = run.seen.iter().map(|(t, l)| format!("{:+.3} s {l}", secs_since(sent, *t))).collect();
+    assert!(!run.said("did not stop"), "the live view's stop waited for the client: {said:#?}");
+    assert!(
+        after < crate::faults::STOP_BOUND + Duration::from_secs(5),
+        "the launcher ended {after:?} after SIGINT: {said:#?}"
+    );
+    assert!(run.said("interrupted"), "{said:#?}");
     assert_domain_clean(&domain);
     assert_run_folder_written(tmp.path());
     let s = summary(tmp.path());
@@ -493,4 +502,9 @@ fn every_reading_client_gets_the_last_tick_in_ten_runs() {
             );
         }
     }
+}
+
+/// Seconds from `from` to `t`, negative if `t` came first.
+fn secs_since(from: Instant, t: Instant) -> f64 {
+    if t >= from { t.duration_since(from).as_secs_f64() } else { -from.duration_since(t).as_secs_f64() }
 }

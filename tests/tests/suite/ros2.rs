@@ -217,7 +217,12 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors_besi
         let first = odom[0]["stamp_ns"].as_u64().unwrap() / 50_000_000;
         // The run's rate: one sample per tick, every tick from the first received to the last.
         let ticks: Vec<u64> = odom.iter().map(|o| o["stamp_ns"].as_u64().unwrap()).collect();
-        assert!(ticks.last() == Some(&(last_tick * 50_000_000)), "robot {robot}: the last tick missing");
+        let last_odom = ticks.last().map(|t| t / 50_000_000);
+        assert!(
+            last_odom == Some(last_tick),
+            "robot {robot}: the last odom is of tick {last_odom:?}, the recording's last tick is {last_tick}; launch: {}",
+            tail(&f.stderr, 10)
+        );
         let want: Vec<u64> = (first..=last_tick).map(|k| k * 50_000_000).collect();
         assert_eq!(ticks, want, "robot {robot}: stamps");
         for o in odom {
