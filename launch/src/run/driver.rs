@@ -189,11 +189,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
         }
         match self.take_in(f)? {
             Some(taken) => self.keep(taken)?,
-            None => {
-                // Sent: its frame is still recorded if it comes (`record_in_flight`).
-                self.in_flight = Some(f);
-                return Ok(End::Interrupted);
-            }
+            None => return Ok(End::Interrupted),
         }
         Ok(End::Completed)
     }
@@ -209,10 +205,7 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
             let (events, logs) = (self.sup.take_events(), self.sup.take_logs());
             return Ok(Some((Some(Previous::In { f, events, logs }), start)));
         }
-        let Some(taken) = self.take_in(f)? else {
-            self.in_flight = Some(f);
-            return Ok(None);
-        };
+        let Some(taken) = self.take_in(f)? else { return Ok(None) };
         match self.clock.pace(k)? {
             Paced::Start(again) => Ok(Some((Some(Previous::Taken(Box::new(taken))), again))),
             Paced::Interrupted => {
@@ -255,9 +248,13 @@ impl<'a, P: Pacer, L: TickLink, S: Supervise> Driver<'a, P, L, S> {
     }
 
     /// The frame of `f` (waited for if it is not in yet) with the events and log lines that go
-    /// into its record; `None` on SIGINT/SIGTERM.
+    /// into its record; `None` on SIGINT/SIGTERM, `f` then kept in flight: it was sent, so its
+    /// frame is still recorded if it comes ([`Self::record_in_flight`]).
     fn take_in(&mut self, f: InFlight) -> Result<Option<Taken>, LaunchError> {
-        let Some((frame, received_ns)) = self.await_frame(f.k)? else { return Ok(None) };
+        let Some((frame, received_ns)) = self.await_frame(f.k)? else {
+            self.in_flight = Some(f);
+            return Ok(None);
+        };
         Ok(Some(self.taken(f, frame, received_ns)))
     }
 
