@@ -17,6 +17,7 @@
 mod conformance;
 pub mod cycle;
 pub mod error;
+pub mod fastdds_shm;
 mod figure;
 pub mod futex;
 pub mod load;

@@ -6,6 +6,7 @@
 //! bounds robot 2's loop from the plant's sample through rclpy back to the plant.
 
 use crate::error::BenchError;
+use crate::fastdds_shm;
 use crate::stats::HopStats;
 use ipc::Domain;
 use launch::report::write_atomic;
@@ -152,12 +153,16 @@ impl Drop for Owned {
         if matches!(self.child.try_wait(), Ok(Some(_))) {
             return;
         }
+        // Its Fast DDS segments (an rclpy node's), read while it runs: a clean end removes them,
+        // a kill leaves them, and they are removed here once it is gone.
+        let segments = fastdds_shm::segments_of(self.child.id());
         // SAFETY: a signal to our own child, which is not yet waited for (its pid is not reused).
         unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) };
         if self.wait_for(self.grace).is_none() {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+        fastdds_shm::remove_unheld(Path::new(fastdds_shm::SHM_DIR), &segments, None);
     }
 }
 
@@ -190,6 +195,8 @@ pub fn run(opts: &Ros2BenchOptions) -> Result<Ros2BenchReport, BenchError> {
     let result = realtime(opts, seconds, &domain, &ros, &dir);
     let _ = ipc::remove_dead_nodes(&domain, ipc::EventKind::Socket);
     let _ = ipc::remove_domain_files(&domain);
+    // The port files Fast DDS leaves after its last listener, of the domain id only we hold.
+    fastdds_shm::remove_unheld(Path::new(fastdds_shm::SHM_DIR), &[], Some(ros.id));
     result?;
     let mut report = figures(&dir, seconds, &domain, ros.id)?;
     report.zenoh_reference = zenoh_reference(&opts.out.join("bench-remote.json"));

@@ -9,6 +9,7 @@ import sys
 
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -28,8 +29,12 @@ def main():
     node.create_subscription(PoseStamped, f"/robot{robot}/sensing/pose", answer, qos)
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        # A clean shutdown: Fast DDS removes the node's shared-memory segment.
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":

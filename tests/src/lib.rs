@@ -80,6 +80,26 @@ impl Watched {
 
     /// Waits for the process to end; past `timeout` it is killed and the test fails.
     pub fn wait(mut self, timeout: Duration) -> Finished {
+        let (f, in_time) = self.collect(timeout);
+        assert!(in_time, "watchdog: {} still running after {timeout:?}; killed it", self.what);
+        f
+    }
+
+    /// Sends `sig`, then waits up to `grace` for the process to end: its output, or `None` if it
+    /// was still running (it is then killed). It never panics, so that a `Drop` may call it.
+    pub fn end(mut self, sig: i32, grace: Duration) -> Option<Finished> {
+        let pid = self.pid();
+        if pid == 0 {
+            return None;
+        }
+        signal(pid, sig);
+        let (f, in_time) = self.collect(grace);
+        in_time.then_some(f)
+    }
+
+    /// The process's output once it ends, and whether that was within `timeout` (if not, it was
+    /// killed).
+    fn collect(&mut self, timeout: Duration) -> (Finished, bool) {
         let start = Instant::now();
         let mut child = self.child.take().expect("child");
         // Read the pipes on threads so that a chatty child never blocks on a full pipe.
@@ -95,18 +115,18 @@ impl Watched {
             std::io::Read::read_to_string(&mut err, &mut s).ok();
             s
         });
-        let status = loop {
-            if let Some(status) = child.try_wait().expect("try_wait") {
-                break status;
+        let (status, in_time) = loop {
+            if let Ok(Some(status)) = child.try_wait() {
+                break (status, true);
             }
             if start.elapsed() > timeout {
                 let _ = child.kill();
-                let _ = child.wait();
-                panic!("watchdog: {} still running after {timeout:?}; killed it", self.what);
+                break (child.wait().expect("wait for a killed child"), false);
             }
             std::thread::sleep(Duration::from_millis(10));
         };
-        Finished { status, stdout: t_out.join().unwrap(), stderr: t_err.join().unwrap() }
+        let f = Finished { status, stdout: t_out.join().unwrap_or_default(), stderr: t_err.join().unwrap_or_default() };
+        (f, in_time)
     }
 }
 

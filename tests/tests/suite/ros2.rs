@@ -3,8 +3,11 @@
 //! node (`examples/ros2/paper_node.py`) drives robot 2 in lockstep as the all-Rust run does;
 //! killing the node holds and then stops robot 2, a new node brings it back; a NaN or absurd
 //! cmd_vel is refused. Each test has its own ROS domain id (a lock file per id) and discovers on
-//! localhost only; rclpy logs into the test's temp folder.
+//! localhost only; rclpy logs into the test's temp folder. rclpy's nodes are ended by SIGINT and
+//! must leave no Fast DDS shared-memory file; a node killed on purpose has its files removed once
+//! it is gone, and so has the test's domain's port files (`bench::fastdds_shm`).
 
+use bench::fastdds_shm;
 use launch::run_folder::recording::RecordReader;
 use messages::plant_to_launch::CommandSource;
 use std::path::{Path, PathBuf};
@@ -13,6 +16,12 @@ use std::time::Duration;
 use tests::*;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
+/// How long an rclpy node may take to end after SIGINT (its shutdown, on a loaded machine).
+const NODE_GRACE: Duration = Duration::from_secs(30);
+
+fn shm() -> &'static Path {
+    Path::new(fastdds_shm::SHM_DIR)
+}
 
 /// The Python of `target/ros-venv` (rclpy, the message packages, tf2_msgs built locally),
 /// made once by `python/setup-ros-venv.sh` (which locks against a second caller).
@@ -105,22 +114,92 @@ impl Setup {
     }
 
     /// An rclpy script of `path` with `args`.
-    fn python(&self, path: &Path, args: &[&str], what: &str) -> Watched {
+    fn python(&self, path: &Path, args: &[&str], what: &str) -> RosNode {
         let mut cmd = Command::new(ros_python());
         cmd.arg(path).args(args);
         self.ros.env(&mut cmd, self.tmp.path());
-        Watched::spawn(cmd, what)
+        RosNode { w: Some(Watched::spawn(cmd, what)), what: what.into() }
     }
 
     /// The example node driving robot 2.
-    fn paper_node(&self) -> Watched {
+    fn paper_node(&self) -> RosNode {
         self.python(&repo_root().join("examples/ros2/paper_node.py"), &[], "paper_node.py")
     }
 
+    /// Once every process of the test has ended: removes the Fast DDS port files of the test's
+    /// ROS domain (Fast DDS leaves them after their last listener), none of which a live process
+    /// may still hold.
+    fn assert_fastdds_clean(&self) {
+        let r = fastdds_shm::remove_unheld(shm(), &[], Some(self.ros.id));
+        assert!(r.held.is_empty(), "Fast DDS files of ROS domain {} still held by a live process: {:?}", self.ros.id, r.held);
+    }
+
     /// The example node driving robot 2 with TwistStamped.
-    fn stamped_paper_node(&self) -> Watched {
+    fn stamped_paper_node(&self) -> RosNode {
         let args = ["--ros-args", "-p", "stamped:=true"];
         self.python(&repo_root().join("examples/ros2/paper_node.py"), &args, "paper_node.py stamped")
+    }
+}
+
+impl Drop for Setup {
+    /// Also when the test failed: the domain's port files, before its id is given up.
+    fn drop(&mut self) {
+        fastdds_shm::remove_unheld(shm(), &[], Some(self.ros.id));
+    }
+}
+
+/// An rclpy process of the test. Ended by SIGINT, as a user ends a node, rclpy shuts down and
+/// Fast DDS removes the node's shared-memory segment itself; killed (or left running by a failed
+/// test, then ended here), its segments, read from `/proc` while it ran, are removed once it is
+/// gone.
+struct RosNode {
+    w: Option<Watched>,
+    what: String,
+}
+
+impl RosNode {
+    fn pid(&self) -> u32 {
+        self.w.as_ref().map_or(0, Watched::pid)
+    }
+
+    /// SIGINT: it must exit 0 within [`NODE_GRACE`] and leave none of its Fast DDS segments.
+    fn end(mut self) -> Finished {
+        let segments = fastdds_shm::segments_of(self.pid());
+        let f = self.w.take().and_then(|w| w.end(libc::SIGINT, NODE_GRACE));
+        let left: Vec<&String> = segments.iter().filter(|g| shm().join(g).exists()).collect();
+        let held = fastdds_shm::remove_unheld(shm(), &segments, None).held;
+        let f = f.unwrap_or_else(|| panic!("{} still running {NODE_GRACE:?} after SIGINT; killed it", self.what));
+        ok(&f, &format!("{} after SIGINT", self.what));
+        assert!(left.is_empty(), "{} ended by SIGINT left its Fast DDS segments {left:?} (held: {held:?})", self.what);
+        f
+    }
+
+    /// Waits for a node that ends by itself; past `timeout` it is killed and the test fails.
+    fn wait(mut self, timeout: Duration) -> Finished {
+        self.w.take().expect("a running node").wait(timeout)
+    }
+
+    /// SIGKILL, as a crash: Fast DDS leaves the node's segments, which are removed once it is
+    /// gone. Returns them.
+    fn kill(mut self) -> Vec<String> {
+        let segments = fastdds_shm::segments_of(self.pid());
+        if let Some(w) = self.w.take() {
+            let _ = w.end(libc::SIGKILL, NODE_GRACE);
+        }
+        let r = fastdds_shm::remove_unheld(shm(), &segments, None);
+        assert!(r.held.is_empty(), "{}: its segments {:?} still held after it was killed", self.what, r.held);
+        assert!(segments.iter().all(|g| !shm().join(g).exists()), "{}: {segments:?} not removed", self.what);
+        segments
+    }
+}
+
+impl Drop for RosNode {
+    fn drop(&mut self) {
+        if let Some(w) = self.w.take() {
+            let segments = fastdds_shm::segments_of(w.pid());
+            let _ = w.end(libc::SIGINT, NODE_GRACE);
+            fastdds_shm::remove_unheld(shm(), &segments, None);
+        }
     }
 }
 
@@ -196,8 +275,7 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors_besi
     assert!(wait_until(Duration::from_secs(60), || seen.exists()), "no odom of every robot reached rclpy in 60 s");
     let from = recorded_ticks(&s.out("run"));
     wait_for_ticks(&s.out("run"), from + 30);
-    signal(doomed.pid(), libc::SIGKILL);
-    drop(doomed);
+    doomed.kill();
     wait_for_ticks(&s.out("run"), from + 60);
     signal(run.pid(), libc::SIGINT);
     let f = run.wait(WATCHDOG);
@@ -207,6 +285,7 @@ fn an_rclpy_subscriber_gets_odom_equal_to_poses_csv_and_tf_clock_and_errors_besi
     assert!(b.stderr.contains("the run ended (stop)"), "{}", b.stderr);
     ok(&recorder.wait(WATCHDOG), "record.py");
     assert_domain_clean(&s.domain);
+    s.assert_fastdds_clean();
 
     let got: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
     let rows = poses(&s.out("run"));
@@ -269,9 +348,10 @@ fn the_example_node_drives_robot_2_in_lockstep_as_the_all_rust_run_to_1e9_m() {
             args.extend(["--param", "2.cmd_vel=stamped"]);
         }
         let f = s.launch(name, &args).wait(WATCHDOG);
-        drop(node);
+        node.end();
         ok(&f, &format!("launch {}", args.join(" ")));
         assert_domain_clean(&s.domain);
+        s.assert_fastdds_clean();
         let b = poses(&s.out(name));
         assert_eq!(a.len(), b.len(), "{name}");
         for (x, y) in a.iter().zip(&b) {
@@ -302,8 +382,9 @@ fn killing_the_node_holds_then_stops_robot_2_and_a_new_node_brings_it_back() {
         "robot 2 never driven: {:?}",
         sources(&s.out("run"), 2)
     );
-    signal(node.pid(), libc::SIGKILL);
-    drop(node);
+    let segments = node.kill();
+    // The node had its segment (so `kill` was seen to remove what Fast DDS leaves of a killed node).
+    assert!(!segments.is_empty(), "the node had no Fast DDS segment in /dev/shm");
     let killed_at = sources(&s.out("run"), 2).len();
     let stopped = wait_until(Duration::from_secs(60), || {
         sources(&dir, 2).iter().skip(killed_at).any(|c| *c == CommandSource::Stopped)
@@ -315,9 +396,10 @@ fn killing_the_node_holds_then_stops_robot_2_and_a_new_node_brings_it_back() {
     assert!(back, "robot 2 not driven again by a new node: {:?}", &sources(&s.out("run"), 2)[stopped_at..]);
     signal(run.pid(), libc::SIGINT);
     let f = run.wait(WATCHDOG);
-    drop(node);
+    node.end();
     assert_eq!(f.status.code(), Some(130), "launch after SIGINT: {}", tail(&f.stderr, 30));
     assert_domain_clean(&s.domain);
+    s.assert_fastdds_clean();
     let robot2: Vec<String> = poses(&s.out("run")).into_iter().filter(|r| r.1 == 2).map(|r| r.5).collect();
     let after_kill = &robot2[killed_at..];
     let held = after_kill.iter().position(|c| c == "held");
@@ -342,11 +424,12 @@ fn a_nan_or_absurd_cmd_vel_is_refused() {
         let run =
             s.launch(name, &["--mode", "lockstep", "--duration", "1", "--agent", "2=ros2", "--connect-timeout", "60"]);
         let f = run.wait(WATCHDOG);
-        drop(node);
+        node.end();
         // Its robot was not driven: exit 1, said (as for an agent of ours that answers NaN).
         assert_eq!(f.status.code(), Some(1), "{value}: {}", tail(&f.stderr, 20));
         assert!(f.stderr.contains("robot 2 was not driven by its controller"), "{value}: {}", tail(&f.stderr, 20));
         assert_domain_clean(&s.domain);
+        s.assert_fastdds_clean();
         let rows = poses(&s.out(name));
         assert_eq!(rows.len(), 21 * 3, "{value}: the whole run");
         let robot2: Vec<&str> = rows.iter().filter(|r| r.1 == 2).map(|r| r.5.as_str()).collect();
@@ -381,6 +464,15 @@ fn bench_ros2_writes_the_ros2_hop_beside_the_iceoryx2_ones() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("bench-ros2.json")).unwrap()).unwrap();
     assert_domain_clean(j["domain"].as_str().unwrap());
+    // The bench ended its node by SIGINT and removed its ROS domain's Fast DDS port files.
+    let ports = fastdds_shm::domain_ports(j["ros_domain_id"].as_u64().unwrap() as u16);
+    let left: Vec<String> = std::fs::read_dir(shm())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("fastdds_port") && ports.clone().any(|p| n.contains(&format!("port{p}"))))
+        .collect();
+    assert!(left.is_empty(), "the bench left Fast DDS files of its domain: {left:?}");
     assert!(j["agents"][1].as_str().unwrap().contains("ros2"), "{}", j["agents"]);
     assert!(j["ticks"].as_u64().unwrap() >= 60, "{}", j["ticks"]);
     for hop in ["plant_to_agent", "agent_to_plant"] {
