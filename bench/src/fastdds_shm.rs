@@ -74,6 +74,18 @@ fn port_of(name: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
+/// The port files in `dir` (`SHM_DIR` but in tests) of ROS domain `id`'s ports.
+pub fn port_files(dir: &Path, id: u16) -> Vec<String> {
+    let range = domain_ports(id);
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    entries
+        .take(MAX_ENTRIES)
+        .flatten()
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| port_of(n).is_some_and(|p| range.contains(&p)))
+        .collect()
+}
+
 /// Whether a live process holds `lock` (an `flock` on it fails). A lock file that is not there
 /// is held by no one.
 fn held(lock: &Path) -> bool {
@@ -111,16 +123,7 @@ pub fn remove_unheld(dir: &Path, segments: &[String], domain_id: Option<u16>) ->
         }
     }
     let Some(id) = domain_id else { return r };
-    let range = domain_ports(id);
-    let mut ports: Vec<u32> = match std::fs::read_dir(dir) {
-        Ok(entries) => entries
-            .take(MAX_ENTRIES)
-            .flatten()
-            .filter_map(|e| e.file_name().to_str().and_then(port_of))
-            .filter(|p| range.contains(p))
-            .collect(),
-        Err(_) => Vec::new(),
-    };
+    let mut ports: Vec<u32> = port_files(dir, id).iter().filter_map(|n| port_of(n)).collect();
     ports.sort_unstable();
     ports.dedup();
     for p in ports {
@@ -177,6 +180,9 @@ mod tests {
         // SAFETY: as above.
         assert_eq!(unsafe { libc::flock(listener.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) }, 0);
         touch(d, "fastdds_port7911");
+        let mut files = port_files(d, 1);
+        files.sort();
+        assert_eq!(files.len(), 5, "{files:?}");
         let segs = ["fastdds_00000000000000aa".to_string(), "fastdds_00000000000000bb".to_string()];
         let mut r = remove_unheld(d, &segs, Some(1));
         r.removed.sort();

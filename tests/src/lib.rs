@@ -80,9 +80,8 @@ impl Watched {
 
     /// Waits for the process to end; past `timeout` it is killed and the test fails.
     pub fn wait(mut self, timeout: Duration) -> Finished {
-        let (f, in_time) = self.collect(timeout);
-        assert!(in_time, "watchdog: {} still running after {timeout:?}; killed it", self.what);
-        f
+        let f = self.collect(timeout);
+        f.unwrap_or_else(|| panic!("watchdog: {} still running after {timeout:?}; killed it", self.what))
     }
 
     /// Sends `sig`, then waits up to `grace` for the process to end: its output, or `None` if it
@@ -93,13 +92,12 @@ impl Watched {
             return None;
         }
         signal(pid, sig);
-        let (f, in_time) = self.collect(grace);
-        in_time.then_some(f)
+        self.collect(grace)
     }
 
-    /// The process's output once it ends, and whether that was within `timeout` (if not, it was
-    /// killed).
-    fn collect(&mut self, timeout: Duration) -> (Finished, bool) {
+    /// The process's output once it ends within `timeout`; past it, the process is killed and its
+    /// output is not waited for (a child of it may still hold the pipes).
+    fn collect(&mut self, timeout: Duration) -> Option<Finished> {
         let start = Instant::now();
         let mut child = self.child.take().expect("child");
         // Read the pipes on threads so that a chatty child never blocks on a full pipe.
@@ -115,18 +113,18 @@ impl Watched {
             std::io::Read::read_to_string(&mut err, &mut s).ok();
             s
         });
-        let (status, in_time) = loop {
+        let status = loop {
             if let Ok(Some(status)) = child.try_wait() {
-                break (status, true);
+                break status;
             }
             if start.elapsed() > timeout {
                 let _ = child.kill();
-                break (child.wait().expect("wait for a killed child"), false);
+                let _ = child.wait();
+                return None;
             }
             std::thread::sleep(Duration::from_millis(10));
         };
-        let f = Finished { status, stdout: t_out.join().unwrap_or_default(), stderr: t_err.join().unwrap_or_default() };
-        (f, in_time)
+        Some(Finished { status, stdout: t_out.join().unwrap_or_default(), stderr: t_err.join().unwrap_or_default() })
     }
 }
 

@@ -465,13 +465,7 @@ fn bench_ros2_writes_the_ros2_hop_beside_the_iceoryx2_ones() {
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("bench-ros2.json")).unwrap()).unwrap();
     assert_domain_clean(j["domain"].as_str().unwrap());
     // The bench ended its node by SIGINT and removed its ROS domain's Fast DDS port files.
-    let ports = fastdds_shm::domain_ports(j["ros_domain_id"].as_u64().unwrap() as u16);
-    let left: Vec<String> = std::fs::read_dir(shm())
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.contains("fastdds_port") && ports.clone().any(|p| n.contains(&format!("port{p}"))))
-        .collect();
+    let left = fastdds_shm::port_files(shm(), j["ros_domain_id"].as_u64().unwrap() as u16);
     assert!(left.is_empty(), "the bench left Fast DDS files of its domain: {left:?}");
     assert!(j["agents"][1].as_str().unwrap().contains("ros2"), "{}", j["agents"]);
     assert!(j["ticks"].as_u64().unwrap() >= 60, "{}", j["ticks"]);
