@@ -7,6 +7,11 @@
 //! [`catch_termination`] installs the handler once per process, after iceoryx2's (which it
 //! chains to, so that iceoryx2's WaitSet still returns its termination result at once). The
 //! handler only stores an atomic and calls the previous handler: async-signal-safe.
+//!
+//! The kernel hands a signal sent to a process to any one of its threads that does not block it.
+//! A helper thread that took it would run the handler, but the thread that waits (the launcher's
+//! tick loop) would sleep on, its wait not cut short; so a process's helper threads are started
+//! with [`spawn_without_termination_signals`], and the signals always reach its main thread.
 
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::sync::Once;
@@ -91,6 +96,49 @@ pub fn termination_signal() -> Option<i32> {
     }
 }
 
+/// Spawns a thread with SIGINT, SIGTERM and SIGHUP blocked in it, so that a termination request
+/// sent to the process always reaches a thread that does not block them (its main thread, whose
+/// waits it cuts short) and never wakes only this one. A signal sent to this thread alone (by
+/// `tgkill`) stays pending until it ends.
+pub fn spawn_without_termination_signals<F, T>(
+    builder: std::thread::Builder,
+    f: F,
+) -> std::io::Result<std::thread::JoinHandle<T>>
+where
+    F: FnOnce() -> T + Send + 'static,
+    T: Send + 'static,
+{
+    // SAFETY: `set` and `old` are local signal sets initialised by sigemptyset/pthread_sigmask
+    // before use; pthread_sigmask changes only the calling thread's mask, which the new thread
+    // inherits, and the old mask is put back right after the spawn.
+    let old = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        let mut old: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for signal in SIGNALS {
+            libc::sigaddset(&mut set, signal);
+        }
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
+        old
+    };
+    let spawned = builder.spawn(f);
+    // SAFETY: `old` is the mask pthread_sigmask returned above.
+    unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut()) };
+    spawned
+}
+
+/// Whether the calling thread blocks every termination signal (a thread of
+/// [`spawn_without_termination_signals`]).
+pub fn termination_signals_blocked() -> bool {
+    // SAFETY: a null new set only reads the calling thread's mask into `now`, initialised first.
+    unsafe {
+        let mut now: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut now);
+        libc::pthread_sigmask(libc::SIG_BLOCK, std::ptr::null(), &mut now);
+        SIGNALS.iter().all(|&s| libc::sigismember(&now, s) == 1)
+    }
+}
+
 #[cfg(test)]
 // Tests: a failed unwrap is a failed test, with its message.
 #[allow(clippy::unwrap_used, clippy::expect_used)]
@@ -136,6 +184,14 @@ mod tests {
             unsafe { libc::raise(libc::SIGINT) };
             assert_eq!((termination_signal(), termination_count()), (Some(libc::SIGTERM), 2));
         });
+    }
+
+    #[test]
+    fn a_helper_thread_blocks_the_termination_signals_and_its_spawner_keeps_its_mask() {
+        let helper = std::thread::Builder::new().name("helper".into());
+        let blocked = spawn_without_termination_signals(helper, termination_signals_blocked).unwrap();
+        assert!(blocked.join().unwrap(), "the helper thread does not block SIGINT, SIGTERM and SIGHUP");
+        assert!(!termination_signals_blocked(), "the spawning thread was left blocking them");
     }
 
     #[test]

@@ -358,6 +358,23 @@ pub fn tail(text: &str, lines: usize) -> String {
     all[all.len().saturating_sub(lines)..].join("\n")
 }
 
+/// The threads of process `pid` as (thread id, name, whether it blocks SIGINT, SIGTERM and
+/// SIGHUP all three), from `/proc/PID/task/*/status`; the main thread's id is `pid`.
+pub fn thread_signal_masks(pid: u32) -> Vec<(u32, String, bool)> {
+    const TERMINATION: u64 = (1 << (libc::SIGHUP - 1)) | (1 << (libc::SIGINT - 1)) | (1 << (libc::SIGTERM - 1));
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return Vec::new() };
+    let mut threads = Vec::new();
+    for task in tasks.flatten() {
+        let Some(tid) = task.file_name().to_str().and_then(|t| t.parse().ok()) else { continue };
+        let Ok(status) = std::fs::read_to_string(task.path().join("status")) else { continue };
+        let field = |name: &str| status.lines().find_map(|l| l.strip_prefix(name)).map(str::trim).unwrap_or("");
+        let Ok(blocked) = u64::from_str_radix(field("SigBlk:"), 16) else { continue };
+        threads.push((tid, field("Name:").to_string(), blocked & TERMINATION == TERMINATION));
+    }
+    threads.sort();
+    threads
+}
+
 /// Sends `signal` to `pid` (a process of this test's own domain).
 pub fn signal(pid: u32, signal: i32) {
     // SAFETY: the pid was found running one of our binaries with this test's unique domain.

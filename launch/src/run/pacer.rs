@@ -97,6 +97,11 @@ impl<T: TimeSource> TickClock<T> {
     }
 
     fn realtime(&mut self, k: u64) -> Result<Paced, IpcError> {
+        // A request that came while the launcher was not sleeping (computing, writing, or handed
+        // to another thread) cut no sleep short: looked at once per tick, whatever woke it.
+        if self.source.termination_requested() {
+            return Ok(Paced::Interrupted);
+        }
         let scheduled = self.scheduled_ns(k);
         // Sleep on the waitset until 1 ms before the tick (it wakes for SIGINT/SIGTERM), then to
         // the tick on an absolute clock_nanosleep: a single long sleep was measured to start
@@ -164,9 +169,9 @@ impl TimeSource for Monotonic {
     }
 
     fn nap(&mut self, d: Duration) -> Result<Wake, IpcError> {
-        if ipc::sleep_until_ns(ipc::monotonic_ns() + d.as_nanos() as u64) {
-            return Ok(Wake::Ready);
-        }
+        // Slept through or cut short, the request is looked at: it may have come to another
+        // thread, or before the nap.
+        let _ = ipc::sleep_until_ns(ipc::monotonic_ns() + d.as_nanos() as u64);
         Ok(ipc::interrupted())
     }
 
@@ -198,6 +203,9 @@ pub(crate) mod fake {
         pub sleeps: Vec<u64>,
         /// The next nap reports SIGTERM.
         pub terminate: bool,
+        /// Termination was requested while no wait was cut short (the signal went to another
+        /// thread, or came between waits): only asking tells.
+        pub requested: bool,
     }
 
     impl TimeSource for FakeTime {
@@ -221,7 +229,7 @@ pub(crate) mod fake {
         }
 
         fn termination_requested(&self) -> bool {
-            self.terminate
+            self.terminate || self.requested
         }
     }
 }
@@ -304,6 +312,18 @@ mod tests {
         start(clock.pace(0).unwrap());
         clock.source.terminate = true;
         assert_eq!(clock.pace(1).unwrap(), Paced::Interrupted);
+    }
+
+    #[test]
+    fn a_termination_that_cut_no_sleep_short_ends_the_pacing_at_the_next_tick() {
+        for pre_wake in [true, false] {
+            let clock = TickClock::new(Mode::Realtime, 20.0, FakeTime::default());
+            let mut clock = if pre_wake { clock } else { clock.without_pre_wake() };
+            start(clock.pace(0).unwrap());
+            clock.source.requested = true;
+            assert_eq!(clock.pace(1).unwrap(), Paced::Interrupted, "pre-wake {pre_wake}");
+            assert_eq!(clock.pace(2).unwrap(), Paced::Interrupted, "pre-wake {pre_wake}: it stays");
+        }
     }
 
     #[test]

@@ -64,7 +64,9 @@ impl Output {
     /// thread of its own until it closes.
     pub fn attach(&self, name: String, pipe: impl Read + Send + 'static, stderr: bool) {
         let me = self.clone();
-        let reader = std::thread::Builder::new().name(format!("output {name}")).spawn(move || {
+        // The termination signals blocked: sent to the launcher, they cut the tick loop's sleep.
+        let builder = std::thread::Builder::new().name(format!("output {name}"));
+        let reader = ipc::spawn_without_termination_signals(builder, move || {
             let mut lines = BufReader::new(pipe);
             let mut buf = Vec::with_capacity(256);
             loop {

@@ -5,7 +5,8 @@
 //! It stays off the tick path: the tick loop hands each frame to [`Live::offer`], which returns at
 //! once when no client is connected and otherwise clones the frame into a bounded queue with
 //! `try_send` (a full queue loses the frame, it never waits). One thread of its own (a
-//! single-threaded tokio runtime, SIGINT and SIGTERM blocked so that they reach the tick loop)
+//! single-threaded tokio runtime, SIGINT, SIGTERM and SIGHUP blocked so that they reach the tick
+//! loop)
 //! encodes the frames and serves the clients ([`super::ws`]: a bounded backlog per client that
 //! drops its oldest, a ping every second, a client that answers none for 5 s dropped).
 //!
@@ -108,7 +109,7 @@ impl Live {
         let clients = Arc::new(AtomicUsize::new(0));
         let hub = Arc::new(Hub::new(clients.clone(), &header.started_at));
         let encoder = Encoder::new(header);
-        let thread = spawn_without_termination_signals(move || {
+        let thread = ipc::spawn_without_termination_signals(std::thread::Builder::new().name("live".into()), move || {
             rt.block_on(serve(listener, hub, encoder, frames_rx, stop_rx));
             // Whatever client task is left (the stop's bounds passed) ends with the runtime.
             drop(rt);
@@ -223,27 +224,6 @@ impl Drop for Live {
     fn drop(&mut self) {
         self.stop(None);
     }
-}
-
-/// Spawns the live thread with SIGINT and SIGTERM blocked in it, so that they always reach the
-/// tick loop's thread (whose naps they cut short) and never wake only this one.
-fn spawn_without_termination_signals(f: impl FnOnce() + Send + 'static) -> std::io::Result<JoinHandle<()>> {
-    // SAFETY: `set` and `old` are local signal sets initialised by sigemptyset/pthread_sigmask
-    // before use; pthread_sigmask changes only the calling thread's mask, which the new thread
-    // inherits, and the old mask is put back right after the spawn.
-    let old = unsafe {
-        let mut set: libc::sigset_t = std::mem::zeroed();
-        let mut old: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut set);
-        libc::sigaddset(&mut set, libc::SIGINT);
-        libc::sigaddset(&mut set, libc::SIGTERM);
-        libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
-        old
-    };
-    let spawned = std::thread::Builder::new().name("live".into()).spawn(f);
-    // SAFETY: `old` is the mask pthread_sigmask returned above.
-    unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut()) };
-    spawned
 }
 
 /// The live thread: accepts clients and sends them each frame until the queue closes, serves on

@@ -259,6 +259,12 @@ fn sigint_sigterm_and_sighup_stop_the_run_and_write_the_summary() {
         wait_for_live_run(&domain);
         // Acts on what the run recorded, not on how long it has had: five ticks in run.bin.
         wait_for_ticks(tmp.path(), 5);
+        // The signal reaches the tick loop's thread, whose sleep it cuts short: every other
+        // thread blocks it (one that took it would leave the loop sleeping on, the run going).
+        let threads = thread_signal_masks(run.pid());
+        let helpers: Vec<_> = threads.iter().filter(|t| t.0 != run.pid()).collect();
+        assert!(!helpers.is_empty() && helpers.iter().all(|t| t.2), "signal {sig}: {threads:?}");
+        assert!(threads.iter().any(|t| t.0 == run.pid() && !t.2), "signal {sig}: {threads:?}");
         signal(run.pid(), sig);
         let sent = Instant::now();
         let f = run.wait(WATCHDOG);
