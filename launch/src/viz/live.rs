@@ -109,13 +109,14 @@ impl Live {
         let clients = Arc::new(AtomicUsize::new(0));
         let hub = Arc::new(Hub::new(clients.clone(), &header.started_at));
         let encoder = Encoder::new(header);
-        let thread = ipc::spawn_without_termination_signals(std::thread::Builder::new().name("live".into()), move || {
-            rt.block_on(serve(listener, hub, encoder, frames_rx, stop_rx));
-            // Whatever client task is left (the stop's bounds passed) ends with the runtime.
-            drop(rt);
-            let _ = done_tx.send(());
-        })
-        .map_err(thread_err)?;
+        let thread =
+            ipc::spawn_without_termination_signals(std::thread::Builder::new().name("live".into()), move || {
+                rt.block_on(serve(listener, hub, encoder, frames_rx, stop_rx));
+                // Whatever client task is left (the stop's bounds passed) ends with the runtime.
+                drop(rt);
+                let _ = done_tx.send(());
+            })
+            .map_err(thread_err)?;
         let shown = if host.contains(':') { format!("[{host}]") } else { host };
         crate::say!("live view: ws://{shown}:{port} (Foxglove: Open connection → Foxglove WebSocket)");
         let running = Running {
