@@ -489,22 +489,25 @@ def test_an_unknown_id_and_no_run_are_said_as_the_rust_agent_says_them(remote, d
 
 
 def test_the_launcher_restarts_a_killed_python_agent(tmp_path, domain):
+    # Lockstep, so that what is asserted does not hang on how fast a new Python starts on a
+    # loaded machine: the back-off is counted in ticks (2 s: 40) and the launcher awaits the
+    # restarted agent, whose first tick is then the restart's.
     log = tmp_path / "python-agents.log"
     bins = wrapper_bins(tmp_path / "bin-py", [2], log)
-    r = run_launch(bins, domain, tmp_path / "run", "--mode", "realtime", "--duration", "4", "--kill", "2@20")
+    r = run_launch(bins, domain, tmp_path / "run", "--mode", "lockstep", "--duration", "6", "--kill", "2@20",
+                   "--restart-backoff", "2")
     assert r.returncode == 0, (r.stdout, r.stderr)
     assert len(log.read_text().splitlines()) == 2  # started, killed at tick 20, started again
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert "restart" in json.dumps(summary)
+    assert summary["restarts"] == [0, 1, 0], summary
     sources = [row["command"] for row in poses(tmp_path / "run") if row["robot"] == "2"]
-    # Driving before the kill; then without commands while a new Python starts (how long that
-    # takes depends on the machine's load); then driving again, to the end. A late command under
-    # load is counted, not failed: most ticks on either side of the gap are fresh.
-    before, gap_end = sources[:20], next(k for k in range(20, len(sources)) if sources[k] == "fresh")
-    after = sources[gap_end:]
-    assert before.count("fresh") >= 0.9 * len(before), sources
-    assert all(s != "fresh" for s in sources[20:gap_end]) and gap_end > 20, sources
-    assert sources[-1] == "fresh" and after.count("fresh") >= 0.9 * len(after), sources
+    assert len(sources) == 121, sources
+    # Driving before the kill; then without commands through the back-off (held, then
+    # stopped); then driving again, every tick to the end.
+    gap_end = next(k for k in range(20, len(sources)) if sources[k] == "fresh")
+    assert sources[:20] == ["fresh"] * 20, sources
+    assert gap_end >= 20 + 40 and all(s != "fresh" for s in sources[20:gap_end]), sources
+    assert sources[gap_end:] == ["fresh"] * (len(sources) - gap_end), sources
 
 
 def test_a_futex_event_run_refuses_the_python_agent_with_a_sentence(tmp_path, domain):
