@@ -53,13 +53,8 @@ pub fn run<C: Controller>(
     let _ = ipc::realtime::lock_memory_if_fifo();
     let ran = drive(id, domain, fault, make);
     // Every iceoryx2 object of ours is gone: an agent that found no run leaves nothing behind.
-    if matches!(ran, Err(AgentError::NoRun { .. })) {
-        ipc::release_domain_if_unused(domain);
-        // Told to stop before a run appeared (its launcher gave up at the start): not an error
-        // of ours, and no "no run is live" line that would mislead.
-        if ipc::termination_requested() {
-            return Ok(());
-        }
+    if matches!(ran, Err(AgentError::NoRun { .. })) && ipc::leave_without_a_run(domain) {
+        return Ok(());
     }
     ran
 }

@@ -86,6 +86,15 @@ pub fn release_domain_if_unused(domain: &Domain) -> bool {
     remove_domain_files(domain).is_ok_and(|removed| !removed.is_empty())
 }
 
+/// What a plant or an agent that found no run in `domain` does once its own iceoryx2 objects are
+/// gone: releases the domain ([`release_domain_if_unused`]) and says whether it was told to stop
+/// meanwhile (its launcher gave up at the start). Then the missing run is not its error, and it
+/// leaves without the "no run is live" line, which would mislead.
+pub fn leave_without_a_run(domain: &Domain) -> bool {
+    release_domain_if_unused(domain);
+    crate::termination_requested()
+}
+
 /// The folders where iceoryx2 keeps the files of a domain: shared memory and its root folder.
 pub fn resource_dirs(domain: &Domain) -> Result<Vec<std::path::PathBuf>, IpcError> {
     let cfg = config(domain)?;

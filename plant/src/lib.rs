@@ -51,13 +51,8 @@ pub fn run(domain: &Domain) -> Result<(), PlantError> {
         .map_err(|holder| PlantError::Duplicate { domain: domain.clone(), holder })?;
     let ran = serve(domain);
     // Every iceoryx2 object of ours is gone: a plant that found no run leaves nothing behind.
-    if matches!(ran, Err(PlantError::NoRun { .. })) {
-        ipc::release_domain_if_unused(domain);
-        // Told to stop before a run appeared (its launcher gave up at the start): not an error
-        // of ours, and no "no run is live" line that would mislead.
-        if ipc::termination_requested() {
-            return Ok(());
-        }
+    if matches!(ran, Err(PlantError::NoRun { .. })) && ipc::leave_without_a_run(domain) {
+        return Ok(());
     }
     drop(lock);
     ran
