@@ -417,8 +417,8 @@ fn sigint_with_a_client_that_never_reads_exits_130_without_waiting_for_it() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().to_str().unwrap();
     // Long, so that only the SIGINT below can end it. (A 10 s run once ended complete: the SIGINT
-    // had gone to a helper thread of the launcher and cut no sleep short, which the launcher
-    // now guards against; see `faults::sigint_sigterm_and_sighup…`.)
+    // had cut no sleep of the tick loop short, and the loop did not ask; it now asks every tick,
+    // docs/supervision.md "Signals".)
     let mut run = Timed::start(&["--live", "127.0.0.1:0", "--duration", "120", "--no-plots", "--out", out], &domain);
     let url = run.url();
     let mut client = Client::connect(&url, "foxglove.sdk.v1", "foxglove.sdk.v1");
