@@ -52,7 +52,6 @@ pub use service::{Ipc, config};
 pub use sys::{host_name, monotonic_ns, process_alive, sleep_until_ns};
 pub use termination::{
     catch_termination, spawn_without_termination_signals, termination_count, termination_requested, termination_signal,
-    termination_signals_blocked,
 };
 pub use wait::*;
 pub use wake::{Wake, interrupted, node_waited};

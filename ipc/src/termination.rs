@@ -127,18 +127,6 @@ where
     spawned
 }
 
-/// Whether the calling thread blocks every termination signal (a thread of
-/// [`spawn_without_termination_signals`]).
-pub fn termination_signals_blocked() -> bool {
-    // SAFETY: a null new set only reads the calling thread's mask into `now`, initialised first.
-    unsafe {
-        let mut now: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut now);
-        libc::pthread_sigmask(libc::SIG_BLOCK, std::ptr::null(), &mut now);
-        SIGNALS.iter().all(|&s| libc::sigismember(&now, s) == 1)
-    }
-}
-
 #[cfg(test)]
 // Tests: a failed unwrap is a failed test, with its message.
 #[allow(clippy::unwrap_used, clippy::expect_used)]
@@ -184,6 +172,18 @@ mod tests {
             unsafe { libc::raise(libc::SIGINT) };
             assert_eq!((termination_signal(), termination_count()), (Some(libc::SIGTERM), 2));
         });
+    }
+
+    /// Whether the calling thread blocks every termination signal (a thread of
+    /// [`spawn_without_termination_signals`]).
+    fn termination_signals_blocked() -> bool {
+        // SAFETY: a null new set only reads the calling thread's mask into `now`, initialised first.
+        unsafe {
+            let mut now: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut now);
+            libc::pthread_sigmask(libc::SIG_BLOCK, std::ptr::null(), &mut now);
+            SIGNALS.iter().all(|&s| libc::sigismember(&now, s) == 1)
+        }
     }
 
     #[test]
